@@ -1,0 +1,56 @@
+//! The `phalanx` command line (FORMATS.md): every step of the method as a command on files.
+
+mod device;
+mod evaluate;
+mod fk;
+mod ik;
+mod model;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Skeletal finger models from a Polhemus Liberty, and two-receiver finger tracking.
+#[derive(Debug, Parser)]
+#[command(name = "phalanx", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Write a simulated session folder, with truth.json and truth/.
+    Simulate(simulate::Args),
+    /// Build or inspect the skeletal finger model.
+    #[command(subcommand)]
+    Model(model::Command),
+    /// Joint positions from the receivers on every segment.
+    Fk(fk::Args),
+    /// Joint positions from the dorsum and distal receivers alone.
+    Ik(ik::Args),
+    /// Build both models and print the thesis-style tables (with truth: errors too).
+    Evaluate(evaluate::Args),
+    /// Talk to a Liberty, or serve a simulated one.
+    #[command(subcommand)]
+    Device(device::Command),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate::run(&args),
+        Command::Model(cmd) => model::run(&cmd),
+        Command::Fk(args) => fk::run(&args),
+        Command::Ik(args) => ik::run(&args),
+        Command::Evaluate(args) => evaluate::run(&args),
+        Command::Device(cmd) => device::run(&cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("phalanx: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! One capture session in memory: what `phalanx-session` reads from and writes to
+//! a session folder (FORMATS.md), what `synth` simulates and what `model` consumes.
+
+use crate::math::{Point3, Vector3};
+use crate::sample::{Frame, Hand, Joint, StationMap};
+use serde::{Deserialize, Serialize};
+
+/// The contents of `session.json`, without its `format` tag.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SessionMeta {
+    /// Subject identifier, e.g. `A`.
+    pub subject: String,
+    /// Which hand.
+    pub hand: Hand,
+    /// Which finger (`index`).
+    pub finger: String,
+    /// The device's sampling rate.
+    pub rate_hz: f64,
+    /// Segment roles to station numbers.
+    pub stations: StationMap,
+    /// When the session was created (RFC 3339).
+    pub created: String,
+    /// `simulated`, or the device's name.
+    pub device: String,
+}
+
+/// The frames captured while the stylus tip rested on one landmark.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LandmarkRecording {
+    /// `tip`, `dip`, `pip`, `mp`, or `target_N`.
+    pub label: String,
+    /// The frames, every station.
+    pub frames: Vec<Frame>,
+}
+
+/// A further recording under `trials/` (same schema as `grasp.csv`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trial {
+    /// The file stem, e.g. `two_receiver` for `trials/two_receiver.csv`.
+    pub name: String,
+    /// The frames.
+    pub frames: Vec<Frame>,
+}
+
+/// Every recording of one session, as captured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Capture {
+    /// `session.json`.
+    pub meta: SessionMeta,
+    /// `stylus_pivot.csv`.
+    pub stylus_pivot: Vec<Frame>,
+    /// `reference.csv`.
+    pub reference: Vec<Frame>,
+    /// `landmarks.csv`, one entry per label in file order.
+    pub landmarks: Vec<LandmarkRecording>,
+    /// `grasp.csv`.
+    pub grasp: Vec<Frame>,
+    /// `trials/*.csv`.
+    pub trials: Vec<Trial>,
+}
+
+impl Capture {
+    /// The frames of a landmark label, if captured.
+    pub fn landmark(&self, label: &str) -> Option<&LandmarkRecording> {
+        self.landmarks.iter().find(|l| l.label == label)
+    }
+
+    /// A trial by name, if recorded.
+    pub fn trial(&self, name: &str) -> Option<&Trial> {
+        self.trials.iter().find(|t| t.name == name)
+    }
+}
+
+/// One position per joint and the fingertip.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointPositions {
+    /// Metacarpophalangeal joint centre.
+    pub mp: Point3,
+    /// Proximal interphalangeal joint centre.
+    pub pip: Point3,
+    /// Distal interphalangeal joint centre.
+    pub dip: Point3,
+    /// Fingertip.
+    pub tip: Point3,
+}
+
+impl JointPositions {
+    /// The position of one joint.
+    pub fn get(&self, joint: Joint) -> Point3 {
+        match joint {
+            Joint::Mp => self.mp,
+            Joint::Pip => self.pip,
+            Joint::Dip => self.dip,
+            Joint::Tip => self.tip,
+        }
+    }
+}
+
+/// One axis per hinge-like joint, unit vectors whose positive rotation is flexion.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointAxes {
+    /// MP flexion axis.
+    pub mp: Vector3,
+    /// PIP axis.
+    pub pip: Vector3,
+    /// DIP axis.
+    pub dip: Vector3,
+}
+
+/// Bone lengths in millimetres.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentLengths {
+    /// `|mp − pip|`.
+    pub proximal: f64,
+    /// `|pip − dip|`.
+    pub middle: f64,
+    /// `|dip − tip|`.
+    pub distal: f64,
+}
+
+/// The ground truth of a simulated session (`truth.json` without its `format` tag):
+/// world frame at the reference posture, plus sensor-frame quantities.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Joint centres and fingertip at the reference posture.
+    pub reference: JointPositions,
+    /// Joint axes at the reference posture (MP: its pure flexion axis).
+    pub axes: JointAxes,
+    /// Bone lengths.
+    pub lengths_mm: SegmentLengths,
+    /// The stylus tip in the stylus receiver's frame.
+    pub stylus_tip_in_sensor_mm: Vector3,
+}
+
+/// One joint's position at one frame: a row of `joints.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointSample {
+    /// The device frame counter.
+    pub frame: u64,
+    /// Device time, seconds.
+    pub t_s: f64,
+    /// Which joint.
+    pub joint: Joint,
+    /// Its position in the world frame, mm.
+    pub position: Point3,
+}

@@ -1,0 +1,1 @@
+//! phalanx-liberty: the Polhemus Liberty host protocol, transports and a simulated Liberty.

@@ -1,0 +1,1 @@
+//! phalanx-session: the capture protocol and the session folder on disk (FORMATS.md).
