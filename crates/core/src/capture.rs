@@ -144,3 +144,12 @@ pub struct JointSample {
     /// Its position in the world frame, mm.
     pub position: Point3,
 }
+
+/// The true joint positions of one recording (`truth/<name>.joints.csv`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TruthRecording {
+    /// The recording's name: `stylus_pivot`, `reference`, `landmarks`, `grasp`, or a trial's name.
+    pub name: String,
+    /// One row per joint per frame.
+    pub joints: Vec<JointSample>,
+}

@@ -1,0 +1,1 @@
+//! `cycles`: see the issue that builds it.

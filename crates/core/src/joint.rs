@@ -1,0 +1,1 @@
+//! `joint`: see the issue that builds it.

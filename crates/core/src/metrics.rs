@@ -1,0 +1,1 @@
+//! `metrics`: see the issue that builds it.

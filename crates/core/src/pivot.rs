@@ -1,0 +1,1 @@
+//! `pivot`: see the issue that builds it.
