@@ -1,1 +1,380 @@
-//! `joint`: see the issue that builds it.
+//! Joint centre and axis from two receivers (thesis 2-2-3 "modified AJPE",
+//! 4-1-2; METHODS §4-5).
+//!
+//! The centre is a point fixed in both adjacent receivers:
+//! `t_P + R_P c_P = t_C + R_C c_C`, stacked over frames as
+//! `[R_P  −R_C] [c_P; c_C] = t_C − t_P` (SCoRE, Ehrig et al. 2006). For a hinge the
+//! system has a one-dimensional near-null space: its right singular vector is the
+//! axis in both frames (SARA, Ehrig et al. 2007). The thesis instead fits a line
+//! through per-cycle centres (eq. 4.1, Shakarji's NIST line fit).
+
+use crate::math::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
+use crate::pose::Pose;
+use nalgebra::{Matrix6, SymmetricEigen, Vector6};
+use serde::{Deserialize, Serialize};
+
+/// Below this ratio of the smallest to the largest singular value a direction is
+/// numerically null (exact, noise-free data): the minimum-norm solution drops it.
+/// The normal equations put rounding at about √ε ≈ 1.5e-8 of the largest; a
+/// Liberty's 0.05° orientation noise puts a hinge's weakest value near 1e-3.
+const NULL_RATIO: f64 = 1e-6;
+
+/// Fewest frame pairs a joint solve accepts.
+pub const MIN_JOINT_FRAMES: usize = 10;
+
+/// Why a joint solve failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum JointError {
+    /// Too few frames with both receivers.
+    #[error("{joint}: only {frames} frames hold both adjacent receivers (need {needed})")]
+    TooFewFrames {
+        /// The joint.
+        joint: String,
+        /// Frames found.
+        frames: usize,
+        /// Frames needed.
+        needed: usize,
+    },
+    /// The two receivers did not move relative to each other.
+    #[error(
+        "{joint}: the adjacent receivers did not rotate relative to each other (singular values {singular_values:?}); record grasp.csv again with full flexion and extension"
+    )]
+    NoRelativeMotion {
+        /// The joint.
+        joint: String,
+        /// The system's singular values, largest first.
+        singular_values: [f64; 6],
+    },
+    /// The thesis's line fit is undefined: the per-cycle centres coincide (noise-free
+    /// data) or too few cycles.
+    #[error(
+        "{joint}: the line fit through {cycles} per-cycle centres is undefined (their spread along the best line is {spread_mm:.2e} mm, across it {across_mm:.2e} mm)"
+    )]
+    LineFitUndefined {
+        /// The joint.
+        joint: String,
+        /// Cycles given.
+        cycles: usize,
+        /// RMS spread along the principal direction, mm.
+        spread_mm: f64,
+        /// RMS spread across it, mm.
+        across_mm: f64,
+    },
+}
+
+/// A SCoRE solve: the centre in both receivers' frames and the system's conditioning.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScoreFit {
+    /// The (minimum-norm along the axis, for a hinge) centre in the parent frame, mm.
+    pub centre_in_parent: Point3,
+    /// The same in the child frame, mm.
+    pub centre_in_child: Point3,
+    /// RMS of `|t_P + R_P c_P − t_C − R_C c_C|`, mm.
+    pub residual_rms_mm: f64,
+    /// Singular values of the stacked system, largest first.
+    pub singular_values: [f64; 6],
+    /// The right singular vector of the smallest singular value: `[a_P; a_C]`.
+    pub null_vector: [f64; 6],
+    /// Frames used.
+    pub frames: usize,
+}
+
+/// The joint centre from two receivers over a set of frames (thesis 2-2-3, METHODS §4).
+///
+/// `drop_weakest` solves with the weakest direction removed (the minimum-norm
+/// point of the best hinge line); otherwise it is removed only when numerically
+/// null, so noise decides the slide along the axis, as in the thesis's per-cycle solve.
+pub fn score(
+    joint: &str,
+    pairs: &[(Pose, Pose)],
+    drop_weakest: bool,
+) -> Result<ScoreFit, JointError> {
+    if pairs.len() < MIN_JOINT_FRAMES {
+        return Err(JointError::TooFewFrames {
+            joint: joint.to_owned(),
+            frames: pairs.len(),
+            needed: MIN_JOINT_FRAMES,
+        });
+    }
+    // Centre the translations on their mean difference: it changes b only and keeps
+    // the normal equations well scaled.
+    let mut ata = Matrix6::<f64>::zeros();
+    let mut atb = Vector6::<f64>::zeros();
+    for (p, c) in pairs {
+        let mut a = nalgebra::Matrix3x6::<f64>::zeros();
+        a.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(p.rotation.matrix());
+        a.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-c.rotation.matrix()));
+        let b = c.translation - p.translation;
+        ata += a.transpose() * a;
+        atb += a.transpose() * b;
+    }
+    let eig = SymmetricEigen::new(ata);
+    let mut order: Vec<usize> = (0..6).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+    let singular_values: [f64; 6] =
+        std::array::from_fn(|k| eig.eigenvalues[order[k]].max(0.0).sqrt());
+    let largest = singular_values[0];
+    // Rotations give a unit-norm 3×6 block per frame: σ₁ is about √(2N) whatever the
+    // motion. Relative rotation shows only in σ₂…σ₆; a rigid pair leaves three of them null.
+    if !(singular_values[3] > largest * 1e-6) {
+        return Err(JointError::NoRelativeMotion {
+            joint: joint.to_owned(),
+            singular_values,
+        });
+    }
+    let mut x = Vector6::zeros();
+    for (rank, &k) in order.iter().enumerate() {
+        let sigma = singular_values[rank];
+        let null = sigma <= largest * NULL_RATIO;
+        if null || (drop_weakest && rank == 5) {
+            continue;
+        }
+        let v = eig.eigenvectors.column(k);
+        x += v * (v.dot(&atb) / eig.eigenvalues[k]);
+    }
+    let weakest = eig.eigenvectors.column(order[5]);
+    let null_vector: [f64; 6] = std::array::from_fn(|k| weakest[k]);
+    let cp = Vector3::new(x[0], x[1], x[2]);
+    let cc = Vector3::new(x[3], x[4], x[5]);
+    let sum_sq: f64 = pairs
+        .iter()
+        .map(|(p, c)| {
+            (p.translation + p.rotation * cp - c.translation - c.rotation * cc).norm_squared()
+        })
+        .sum();
+    Ok(ScoreFit {
+        centre_in_parent: Point3::from(cp),
+        centre_in_child: Point3::from(cc),
+        residual_rms_mm: (sum_sq / pairs.len() as f64).sqrt(),
+        singular_values,
+        null_vector,
+        frames: pairs.len(),
+    })
+}
+
+/// A joint axis as a line in the parent and child frames.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AxisLine {
+    /// A point on the axis, parent frame, mm.
+    pub point_in_parent: Point3,
+    /// The unit direction, parent frame.
+    pub dir_in_parent: Vector3,
+    /// A point on the axis, child frame, mm.
+    pub point_in_child: Point3,
+    /// The unit direction, child frame.
+    pub dir_in_child: Vector3,
+}
+
+/// The axis by SARA (Ehrig et al. 2007): the weakest right singular vector of the
+/// SCoRE system, its halves the axis in the parent and child frames (METHODS §5).
+pub fn sara_axis(fit: &ScoreFit) -> AxisLine {
+    let v = fit.null_vector;
+    let dp = Vector3::new(v[0], v[1], v[2]);
+    let dc = Vector3::new(v[3], v[4], v[5]);
+    AxisLine {
+        point_in_parent: fit.centre_in_parent,
+        dir_in_parent: dp.try_normalize(0.0).unwrap_or_else(Vector3::x),
+        point_in_child: fit.centre_in_child,
+        dir_in_child: dc.try_normalize(0.0).unwrap_or_else(Vector3::x),
+    }
+}
+
+/// Shakarji's least-squares line through points (thesis eq. 4.1): `e` the mean,
+/// `a` the principal eigenvector of the scatter. Returns `(e, a, along, across)` with
+/// the RMS spreads along and across the line.
+pub fn fit_line(points: &[Point3]) -> Option<(Point3, Vector3, f64, f64)> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let e = points.iter().map(|p| p.coords).sum::<Vector3>() / n;
+    let scatter: Matrix3 = points
+        .iter()
+        .map(|p| (p.coords - e) * (p.coords - e).transpose())
+        .sum();
+    let eig = SymmetricEigen::new(scatter / n);
+    let imax = eig.eigenvalues.imax();
+    let a = eig.eigenvectors.column(imax).into_owned();
+    let along = eig.eigenvalues[imax].max(0.0).sqrt();
+    let across = (eig.eigenvalues.sum() - eig.eigenvalues[imax])
+        .max(0.0)
+        .sqrt();
+    Some((Point3::from(e), a, along, across))
+}
+
+/// The thesis's axis (eq. 4.1): the line through the per-cycle centres in the parent
+/// frame. Undefined (an error, no division by zero) when the centres do not spread
+/// along a line clearly more than across it, as on noise-free data.
+pub fn thesis_axis(joint: &str, cycle_centres: &[Point3]) -> Result<(Point3, Vector3), JointError> {
+    let undefined = |along: f64, across: f64| JointError::LineFitUndefined {
+        joint: joint.to_owned(),
+        cycles: cycle_centres.len(),
+        spread_mm: along,
+        across_mm: across,
+    };
+    let Some((e, a, along, across)) = fit_line(cycle_centres) else {
+        return Err(undefined(0.0, 0.0));
+    };
+    // The direction is meaningful only if the spread is well above rounding and
+    // dominates the spread across: otherwise the eigenvector is arbitrary.
+    if cycle_centres.len() < 3 || !(along > 1e-6) || !(along > 2.0 * across) {
+        return Err(undefined(along, across));
+    }
+    Ok((e, a))
+}
+
+/// Distance from a point to a line through `e` along unit `a`.
+pub fn distance_to_line(p: &Point3, e: &Point3, a: &Vector3) -> f64 {
+    (p - e).cross(a).norm()
+}
+
+/// The relative rotation of the child receiver in the parent receiver's frame.
+pub fn relative_rotation(parent: &Pose, child: &Pose) -> Rotation3 {
+    parent.rotation.inverse() * child.rotation
+}
+
+/// The rotation of the child since the reference, expressed in the parent frame:
+/// `ΔR = R_PC · R_PC,refᵀ`.
+pub fn motion_in_parent(rel: &Rotation3, rel_ref: &Rotation3) -> Rotation3 {
+    rel * rel_ref.inverse()
+}
+
+/// The twist angle (radians, in (−π, π]) of a rotation about a unit axis
+/// (swing-twist decomposition): the joint angle about a hinge axis (METHODS §8).
+pub fn twist_angle(rotation: &Rotation3, axis: &Vector3) -> f64 {
+    let q = UnitQuaternion::from_rotation_matrix(rotation);
+    let w = q.w;
+    let proj = q.imag().dot(axis);
+    let angle = 2.0 * proj.atan2(w);
+    crate::pose::wrap_half_open(angle)
+}
+
+/// The sign that makes `axis` a flexion axis: `+1` or `−1` by the mean projection
+/// of the rotation vectors of the most flexed frames (the grasp flexes from the
+/// stretched reference; true for either hand).
+pub fn flexion_sign(axis_in_parent: &Vector3, motions: &[Rotation3]) -> f64 {
+    let angles: Vec<f64> = motions.iter().map(Rotation3::angle).collect();
+    let peak = angles.iter().copied().fold(0.0, f64::max);
+    let s: f64 = motions
+        .iter()
+        .zip(&angles)
+        .filter(|&(_, &a)| a >= 0.5 * peak)
+        .map(|(m, _)| m.scaled_axis().dot(axis_in_parent))
+        .sum();
+    if s < 0.0 { -1.0 } else { 1.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A hinge: parent receiver moving around, child rotating about a known axis through
+    /// a known centre.
+    fn hinge(n: usize, noise: f64, seed: u64) -> (Vec<(Pose, Pose)>, Vector3, Vector3, Vector3) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let c_p = Vector3::new(12.0, -3.0, -8.0);
+        let a_p = Vector3::new(0.1, 1.0, 0.15).normalize();
+        let c_c = Vector3::new(-10.0, 2.0, -7.0);
+        let r_pc0 = Rotation3::new(Vector3::new(0.05, -0.1, 0.2));
+        let pairs = (0..n)
+            .map(|i| {
+                let s = i as f64 / n as f64;
+                let theta = 1.2 * (0.5 - 0.5 * (s * 20.0 * std::f64::consts::PI).cos());
+                let rp = Rotation3::new(Vector3::new(0.3 * s, -0.2 + 0.1 * s, 1.0 + s));
+                let tp = Vector3::new(200.0 + 10.0 * s, 30.0, -20.0 * s);
+                let rel =
+                    Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a_p), theta) * r_pc0;
+                let rc = rp * rel;
+                // Joint centre world: tp + rp c_p = tc + rc c_c.
+                let tc = tp + rp * c_p - rc * c_c;
+                let mut jitter = || {
+                    Vector3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    ) * noise
+                };
+                let tilt = Rotation3::new(jitter() * 0.02);
+                (
+                    Pose::new(rp, tp + jitter()),
+                    Pose::new(tilt * rc, tc + jitter()),
+                )
+            })
+            .collect();
+        (pairs, c_p, a_p, c_c)
+    }
+
+    #[test]
+    fn sara_recovers_the_axis_of_an_exact_hinge() {
+        let (pairs, c_p, a_p, _) = hinge(2000, 0.0, 1);
+        let fit = score("pip", &pairs, true).unwrap();
+        assert!(fit.residual_rms_mm < 1e-9, "{fit:?}");
+        assert!(fit.singular_values[5] < fit.singular_values[0] * 1e-6);
+        let axis = sara_axis(&fit);
+        assert!(axis.dir_in_parent.cross(&a_p).norm() < 1e-9);
+        assert!(
+            distance_to_line(
+                &Point3::from(c_p),
+                &axis.point_in_parent,
+                &axis.dir_in_parent
+            ) < 1e-9
+        );
+        // Halves agree in the world.
+        let (p, c) = pairs[700];
+        let wp = p.rotation * axis.dir_in_parent;
+        let wc = c.rotation * axis.dir_in_child;
+        assert!(wp.cross(&wc).norm() < 1e-9);
+    }
+
+    #[test]
+    fn thesis_line_fit_is_undefined_on_exact_data_and_works_with_noise() {
+        let (pairs, _, a_p, _) = hinge(2000, 0.0, 2);
+        let centres: Vec<Point3> = pairs
+            .chunks(200)
+            .map(|c| score("dip", c, false).unwrap().centre_in_parent)
+            .collect();
+        assert!(matches!(
+            thesis_axis("dip", &centres),
+            Err(JointError::LineFitUndefined { .. })
+        ));
+        let (pairs, c_p, a_p2, _) = hinge(2000, 0.05, 3);
+        assert_eq!(a_p, a_p2);
+        let centres: Vec<Point3> = pairs
+            .chunks(200)
+            .map(|c| score("dip", c, false).unwrap().centre_in_parent)
+            .collect();
+        let (e, a) = thesis_axis("dip", &centres).unwrap();
+        let err = a.cross(&a_p).norm().asin().to_degrees();
+        assert!(err < 3.0, "{err}");
+        assert!(distance_to_line(&Point3::from(c_p), &e, &a) < 1.0);
+    }
+
+    #[test]
+    fn rigid_pair_is_an_error() {
+        let pairs: Vec<(Pose, Pose)> = (0..50)
+            .map(|i| {
+                let r = Rotation3::new(Vector3::new(0.01 * f64::from(i), 0.0, 0.0));
+                (Pose::new(r, Vector3::zeros()), Pose::new(r, Vector3::x()))
+            })
+            .collect();
+        assert!(matches!(
+            score("mp", &pairs, true),
+            Err(JointError::NoRelativeMotion { .. })
+        ));
+    }
+
+    #[test]
+    fn twist_about_the_axis_is_the_hinge_angle() {
+        let a = Vector3::new(0.2, 0.9, -0.1).normalize();
+        let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), 0.8);
+        assert!((twist_angle(&r, &a) - 0.8).abs() < 1e-12);
+        assert!((twist_angle(&r, &-a) + 0.8).abs() < 1e-12);
+        assert!((flexion_sign(&a, &[r]) - 1.0).abs() < 1e-12);
+        assert!((flexion_sign(&-a, &[r]) + 1.0).abs() < 1e-12);
+    }
+}
