@@ -1,0 +1,343 @@
+//! `session.json` and `truth.json` (FORMATS.md).
+
+use crate::error::{Problem, SessionError};
+use crate::json::{self, Doc, Node};
+use crate::sink::write_atomic;
+use crate::table::read_bytes;
+use phalanx_core::capture::{JointAxes, JointPositions, SegmentLengths, SessionMeta, Truth};
+use phalanx_core::math::{Point3, Vector3};
+use phalanx_core::sample::{Hand, MAX_STATION, Segment, StationMap};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The `format` tag of `session.json`.
+pub const SESSION_FORMAT: &str = "phalanx-session/1";
+/// The `format` tag of `truth.json`.
+pub const TRUTH_FORMAT: &str = "phalanx-truth/1";
+
+/// An axis whose length differs from 1 by more than this is refused.
+const UNIT_TOLERANCE: f64 = 1e-6;
+
+fn check_format(
+    doc: &Doc<'_>,
+    root: &Node,
+    entries: &[(String, Node)],
+    expected: &'static str,
+) -> Result<(), SessionError> {
+    let node = doc.get(entries, root.line, &["format"])?;
+    let found = doc.str(node, &["format"])?;
+    if found != expected {
+        return Err(doc.err(
+            node.line,
+            &["format"],
+            Problem::UnknownFormat {
+                found: found.to_owned(),
+                expected,
+            },
+        ));
+    }
+    Ok(())
+}
+
+/// Reads the station map of `session.json`: every key a segment role, every
+/// value a station 1-16, no role twice (caught by the JSON reader as a duplicate
+/// key) and no station shared.
+fn station_map(doc: &Doc<'_>, node: &Node) -> Result<StationMap, SessionError> {
+    let entries = doc.object(node, &["stations"])?;
+    let mut pairs: Vec<(Segment, u32)> = Vec::with_capacity(entries.len());
+    for (key, value) in entries {
+        let field = ["stations", key.as_str()];
+        let segment: Segment = key.parse().map_err(|_| {
+            doc.err(
+                value.line,
+                &field,
+                Problem::UnknownSegment { text: key.clone() },
+            )
+        })?;
+        let number = doc.f64(value, &field)?;
+        let text = format!("{number}");
+        if number.fract() != 0.0 || number < 0.0 {
+            return Err(doc.err(value.line, &field, Problem::NotAnInteger { text }));
+        }
+        if !(1.0..=f64::from(MAX_STATION)).contains(&number) {
+            return Err(doc.err(value.line, &field, Problem::StationOutOfRange { text }));
+        }
+        // In 1..=16 and whole: exact.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let station = number as u32;
+        if let Some(&(other, _)) = pairs.iter().find(|&&(_, s)| s == station) {
+            return Err(doc.err(
+                value.line,
+                &field,
+                Problem::SharedStation {
+                    #[allow(clippy::cast_possible_truncation)]
+                    station: station as u8,
+                    other,
+                },
+            ));
+        }
+        pairs.push((segment, station));
+    }
+    // Every rule StationMap::new checks was checked above with a line to report;
+    // a failure here would be a new rule, reported on the map's line.
+    StationMap::new(pairs).map_err(|e| {
+        doc.err(
+            node.line,
+            &["stations"],
+            Problem::Syntax {
+                message: e.to_string(),
+            },
+        )
+    })
+}
+
+fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionError> {
+    let doc = Doc { path };
+    let root = json::parse(path, bytes)?;
+    let entries = doc.object(&root, &[])?;
+    check_format(&doc, &root, entries, SESSION_FORMAT)?;
+    let string = |key: &str| -> Result<String, SessionError> {
+        let node = doc.get(entries, root.line, &[key])?;
+        doc.str(node, &[key]).map(str::to_owned)
+    };
+    let hand_node = doc.get(entries, root.line, &["hand"])?;
+    let hand_text = doc.str(hand_node, &["hand"])?;
+    let hand: Hand = hand_text.parse().map_err(|_| {
+        doc.err(
+            hand_node.line,
+            &["hand"],
+            Problem::UnknownHand {
+                text: hand_text.to_owned(),
+            },
+        )
+    })?;
+    let rate_node = doc.get(entries, root.line, &["rate_hz"])?;
+    let rate_hz = doc.f64(rate_node, &["rate_hz"])?;
+    if rate_hz <= 0.0 {
+        return Err(doc.err(
+            rate_node.line,
+            &["rate_hz"],
+            Problem::NotPositive { value: rate_hz },
+        ));
+    }
+    let stations = station_map(&doc, doc.get(entries, root.line, &["stations"])?)?;
+    Ok(SessionMeta {
+        subject: string("subject")?,
+        hand,
+        finger: string("finger")?,
+        rate_hz,
+        stations,
+        created: string("created")?,
+        device: string("device")?,
+    })
+}
+
+/// Reads `session.json`. Keys it does not know are ignored; a key given twice,
+/// an unknown `format` tag, an unknown segment role or a station outside 1-16
+/// or shared by two roles is an error naming its line.
+pub fn read_session_meta(path: &Path) -> Result<SessionMeta, SessionError> {
+    parse_session_meta(path, &read_bytes(path)?)
+}
+
+#[derive(Serialize)]
+struct SessionFile<'a> {
+    format: &'static str,
+    subject: &'a str,
+    hand: Hand,
+    finger: &'a str,
+    rate_hz: f64,
+    stations: BTreeMap<Segment, u32>,
+    created: &'a str,
+    device: &'a str,
+}
+
+fn to_json(path: &Path, value: &impl Serialize) -> Result<Vec<u8>, SessionError> {
+    let mut bytes = serde_json::to_vec_pretty(value)
+        .map_err(|e| SessionError::io(path, "cannot serialise", std::io::Error::other(e)))?;
+    bytes.push(b'\n');
+    Ok(bytes)
+}
+
+/// Writes `session.json` with its `format` tag (to a temporary name, then renamed).
+pub fn write_session_meta(path: &Path, meta: &SessionMeta) -> Result<(), SessionError> {
+    if !meta.rate_hz.is_finite() || meta.rate_hz <= 0.0 {
+        return Err(SessionError::invalid(
+            path,
+            1,
+            "rate_hz",
+            Problem::NotPositive {
+                value: meta.rate_hz,
+            },
+        ));
+    }
+    let file = SessionFile {
+        format: SESSION_FORMAT,
+        subject: &meta.subject,
+        hand: meta.hand,
+        finger: &meta.finger,
+        rate_hz: meta.rate_hz,
+        stations: meta.stations.clone().into(),
+        created: &meta.created,
+        device: &meta.device,
+    };
+    write_atomic(path, &to_json(path, &file)?)
+}
+
+/// An object node and its entries.
+type Section<'n> = (&'n Node, &'n [(String, Node)]);
+
+fn parse_truth(path: &Path, bytes: &[u8]) -> Result<Truth, SessionError> {
+    let doc = Doc { path };
+    let root = json::parse(path, bytes)?;
+    let entries = doc.object(&root, &[])?;
+    check_format(&doc, &root, entries, TRUTH_FORMAT)?;
+    let section = |key: &'static str| -> Result<Section<'_>, SessionError> {
+        let node = doc.get(entries, root.line, &[key])?;
+        Ok((node, doc.object(node, &[key])?))
+    };
+    let (ref_node, reference) = section("reference")?;
+    let point = |key: &str| -> Result<Point3, SessionError> {
+        let field = ["reference", key];
+        let v = doc.vec3(doc.get(reference, ref_node.line, &field)?, &field)?;
+        Ok(Point3::from(v))
+    };
+    let reference = JointPositions {
+        mp: point("mp")?,
+        pip: point("pip")?,
+        dip: point("dip")?,
+        tip: point("tip")?,
+    };
+    let (axes_node, axes) = section("axes")?;
+    let axis = |key: &str| -> Result<Vector3, SessionError> {
+        let field = ["axes", key];
+        let node = doc.get(axes, axes_node.line, &field)?;
+        let v = Vector3::from(doc.vec3(node, &field)?);
+        let norm = v.norm();
+        if (norm - 1.0).abs() > UNIT_TOLERANCE {
+            return Err(doc.err(node.line, &field, Problem::NotUnit { norm }));
+        }
+        Ok(v)
+    };
+    let axes = JointAxes {
+        mp: axis("mp")?,
+        pip: axis("pip")?,
+        dip: axis("dip")?,
+    };
+    let (len_node, lengths) = section("lengths_mm")?;
+    let length = |key: &str| -> Result<f64, SessionError> {
+        let field = ["lengths_mm", key];
+        let node = doc.get(lengths, len_node.line, &field)?;
+        let v = doc.f64(node, &field)?;
+        if v <= 0.0 {
+            return Err(doc.err(node.line, &field, Problem::NotPositive { value: v }));
+        }
+        Ok(v)
+    };
+    let lengths_mm = SegmentLengths {
+        proximal: length("proximal")?,
+        middle: length("middle")?,
+        distal: length("distal")?,
+    };
+    let tip_field = ["stylus_tip_in_sensor_mm"];
+    let stylus = doc.vec3(doc.get(entries, root.line, &tip_field)?, &tip_field)?;
+    Ok(Truth {
+        reference,
+        axes,
+        lengths_mm,
+        stylus_tip_in_sensor_mm: Vector3::from(stylus),
+    })
+}
+
+/// Reads `truth.json`.
+pub fn read_truth_json(path: &Path) -> Result<Truth, SessionError> {
+    parse_truth(path, &read_bytes(path)?)
+}
+
+#[derive(Serialize)]
+struct Joints4 {
+    mp: [f64; 3],
+    pip: [f64; 3],
+    dip: [f64; 3],
+    tip: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct Axes3 {
+    mp: [f64; 3],
+    pip: [f64; 3],
+    dip: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct Lengths {
+    proximal: f64,
+    middle: f64,
+    distal: f64,
+}
+
+#[derive(Serialize)]
+struct TruthFile {
+    format: &'static str,
+    reference: Joints4,
+    axes: Axes3,
+    lengths_mm: Lengths,
+    stylus_tip_in_sensor_mm: [f64; 3],
+}
+
+fn arr(v: &Vector3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// Writes `truth.json` with its `format` tag (to a temporary name, then renamed).
+/// Numbers are written in full precision (`serde_json`'s shortest round-trip form).
+pub fn write_truth_json(path: &Path, truth: &Truth) -> Result<(), SessionError> {
+    let r = &truth.reference;
+    let file = TruthFile {
+        format: TRUTH_FORMAT,
+        reference: Joints4 {
+            mp: arr(&r.mp.coords),
+            pip: arr(&r.pip.coords),
+            dip: arr(&r.dip.coords),
+            tip: arr(&r.tip.coords),
+        },
+        axes: Axes3 {
+            mp: arr(&truth.axes.mp),
+            pip: arr(&truth.axes.pip),
+            dip: arr(&truth.axes.dip),
+        },
+        lengths_mm: Lengths {
+            proximal: truth.lengths_mm.proximal,
+            middle: truth.lengths_mm.middle,
+            distal: truth.lengths_mm.distal,
+        },
+        stylus_tip_in_sensor_mm: arr(&truth.stylus_tip_in_sensor_mm),
+    };
+    // serde_json writes NaN and infinities as null, which would not read back.
+    let all = [
+        file.reference.mp,
+        file.reference.pip,
+        file.reference.dip,
+        file.reference.tip,
+        file.axes.mp,
+        file.axes.pip,
+        file.axes.dip,
+        [
+            truth.lengths_mm.proximal,
+            truth.lengths_mm.middle,
+            truth.lengths_mm.distal,
+        ],
+        file.stylus_tip_in_sensor_mm,
+    ];
+    if let Some(v) = all.iter().flatten().find(|v| !v.is_finite()) {
+        return Err(SessionError::invalid(
+            path,
+            1,
+            "(top level)",
+            Problem::NotFinite {
+                text: v.to_string(),
+            },
+        ));
+    }
+    write_atomic(path, &to_json(path, &file)?)
+}
