@@ -1,9 +1,125 @@
-//! `phalanx model …`.
+//! `phalanx model …`: build the skeletal finger model of a session (FORMATS.md).
+
+use anyhow::Context as _;
+use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
 
 /// Subcommands of `phalanx model`.
 #[derive(Debug, clap::Subcommand)]
-pub enum Command {}
+pub enum Command {
+    /// Build the skeletal finger model from a session folder (never reads the truth).
+    Build(BuildArgs),
+}
 
+/// Which axes the model uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AxesArg {
+    /// The estimated joint axes (thesis 4-1-4-2).
+    User,
+    /// Axes orthogonal to the bones (thesis 4-1-4-1).
+    Orthogonal,
+}
+
+/// How the axes are estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AxisMethodArg {
+    /// SARA: one solve over all cycles (the default).
+    Sara,
+    /// The thesis's line fit through per-cycle centres (eq. 4.1).
+    Thesis,
+}
+
+/// Arguments of `phalanx model build`.
+#[derive(Debug, clap::Args)]
+pub struct BuildArgs {
+    /// The session folder.
+    pub session: PathBuf,
+    /// Estimated (`user`) or orthogonal axes.
+    #[arg(long, value_enum, default_value = "user")]
+    pub axes: AxesArg,
+    /// Axis estimation method.
+    #[arg(long = "axis-method", value_enum, default_value = "sara")]
+    pub axis_method: AxisMethodArg,
+    /// Where to write model.json.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+}
+
+impl BuildArgs {
+    /// The library options these arguments ask for.
+    pub fn options(&self) -> BuildOptions {
+        BuildOptions {
+            axes: match self.axes {
+                AxesArg::User => AxesKind::User,
+                AxesArg::Orthogonal => AxesKind::Orthogonal,
+            },
+            axis_method: match self.axis_method {
+                AxisMethodArg::Sara => AxisMethod::Sara,
+                AxisMethodArg::Thesis => AxisMethod::Thesis,
+            },
+            ..BuildOptions::default()
+        }
+    }
+}
+
+/// Writes `text` to `path` through a temporary sibling, renamed into place.
+pub fn write_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file name", path.display()))?;
+    let mut tmp_name = name.to_os_string();
+    tmp_name.push(".partial");
+    let tmp = path.with_file_name(tmp_name);
+    let result = (|| -> std::io::Result<()> {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(text.as_bytes())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(err) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err).with_context(|| format!("{}: cannot write", path.display()));
+    }
+    Ok(())
+}
+
+/// Reads a session's capture, printing the reader's warnings to stderr.
+pub fn read_capture(dir: &Path) -> anyhow::Result<phalanx_core::capture::Capture> {
+    let (capture, warnings) = phalanx_session::read_capture(dir)?;
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    Ok(capture)
+}
+
+/// Runs a `phalanx model` subcommand.
 pub fn run(command: &Command) -> anyhow::Result<()> {
-    match *command {}
+    match command {
+        Command::Build(args) => {
+            let capture = read_capture(&args.session)?;
+            let model = build_model(&capture, &args.options())
+                .with_context(|| format!("{}", args.session.display()))?;
+            let json = model.to_json()?;
+            write_atomically(&args.output, &json)?;
+            let q = &model.quality;
+            eprintln!(
+                "model of {} ({} axes, {}): pivot RMS {:.3} mm; lengths {:.2} / {:.2} / {:.2} mm; cycles MP {} PIP {} DIP {}",
+                model.subject,
+                match model.axes_kind {
+                    AxesKind::User => "user",
+                    AxesKind::Orthogonal => "orthogonal",
+                },
+                q.axis_method.name(),
+                q.pivot.rms_mm,
+                model.lengths_mm.proximal,
+                model.lengths_mm.middle,
+                model.lengths_mm.distal,
+                q.joints.mp.cycles.len(),
+                q.joints.pip.cycles.len(),
+                q.joints.dip.cycles.len(),
+            );
+            Ok(())
+        }
+    }
 }
