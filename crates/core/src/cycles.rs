@@ -7,6 +7,9 @@
 //! period, where the speed exceeds a fraction of the cycle's peak, is kept: the
 //! thesis found that the static holds at full flexion and extension spoil the fit.
 
+// `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use serde::{Deserialize, Serialize};
 
 /// Settings of the cycle extraction.
@@ -71,6 +74,12 @@ pub enum CycleError {
         /// Cycles needed.
         needed: usize,
     },
+}
+
+#[derive(PartialEq, Clone, Copy)]
+enum Zone {
+    Extended,
+    Flexed,
 }
 
 /// One flexion-extension cycle, as indices into the joint's frame series.
@@ -174,11 +183,6 @@ pub fn extract_cycles(
     let lo_th = low + 0.25 * (high - low);
     let hi_th = low + 0.75 * (high - low);
     // Alternating zones: extended (below lo_th) and flexed (above hi_th), with hysteresis.
-    #[derive(PartialEq, Clone, Copy)]
-    enum Zone {
-        Extended,
-        Flexed,
-    }
     let mut zones: Vec<(Zone, usize, usize)> = Vec::new();
     let mut state: Option<Zone> = None;
     for (i, &a) in angle.iter().enumerate() {

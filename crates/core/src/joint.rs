@@ -8,6 +8,9 @@
 //! axis in both frames (SARA, Ehrig et al. 2007). The thesis instead fits a line
 //! through per-cycle centres (eq. 4.1, Shakarji's NIST line fit).
 
+// `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::math::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 use crate::pose::Pose;
 use nalgebra::{Matrix6, SymmetricEigen, Vector6};

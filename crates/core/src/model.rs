@@ -4,6 +4,9 @@
 //! The data layout below is the contract between model building and kinematics;
 //! building it from a session is the job of this module's builder.
 
+// `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::capture::{Capture, JointAxes, JointPositions, SegmentLengths};
 use crate::cycles::{CycleError, CycleOptions, extract_cycles};
 use crate::joint::{

@@ -6,6 +6,9 @@
 //! Frames beyond three RMS are rejected and the solve repeated. Pratt's algebraic
 //! sphere fit to the receiver positions (the thesis's own method) is a cross-check.
 
+// `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::math::{Point3, Vector3};
 use crate::pose::{Pose, mean_rotation, rotation_angle};
 use nalgebra::{DMatrix, Matrix5, Matrix6, SymmetricEigen, Vector5, Vector6};

@@ -1,6 +1,13 @@
 //! `build_model` on a hand-made hinge-chain session with known answers,
 //! independent of the simulator: exact data must give exact centres, axes and lengths.
 
+// Test code: a failed unwrap is a failed test; the casts are of small frame counts.
+#![allow(
+    clippy::unwrap_used,
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss
+)]
+
 use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};
 use phalanx_core::kinematics::fk::{fk_frame, model_fingertip};
 use phalanx_core::math::{Point3, Rotation3, Vector3};
