@@ -2,10 +2,13 @@
 //! `file:line: field F: problem` message, and the valid oddities (CRLF, a BOM,
 //! reordered and extra columns, no final newline) must read.
 
+// Test helpers, like the tests, fail by panicking.
+#![allow(clippy::unwrap_used)]
+
 use phalanx_core::sample::{Segment, StationMap};
 use phalanx_session::{
-    Problem, SessionError, Warning, read_joints, read_landmarks, read_recording,
-    read_session_meta, read_truth_json,
+    Problem, SessionError, Warning, read_joints, read_landmarks, read_recording, read_session_meta,
+    read_truth_json,
 };
 use std::path::{Path, PathBuf};
 
@@ -42,10 +45,22 @@ const CASES: &[(&str, &str)] = &[
         "recording/text_in_number.csv",
         ":4: field elevation_deg: \"abc\" is not a number",
     ),
-    ("recording/nan.csv", ":3: field x_mm: \"NaN\" is not a finite number"),
-    ("recording/inf.csv", ":3: field y_mm: \"inf\" is not a finite number"),
-    ("recording/station_zero.csv", ":3: field station: station 0 is outside 1-16"),
-    ("recording/station_17.csv", ":3: field station: station 17 is outside 1-16"),
+    (
+        "recording/nan.csv",
+        ":3: field x_mm: \"NaN\" is not a finite number",
+    ),
+    (
+        "recording/inf.csv",
+        ":3: field y_mm: \"inf\" is not a finite number",
+    ),
+    (
+        "recording/station_zero.csv",
+        ":3: field station: station 0 is outside 1-16",
+    ),
+    (
+        "recording/station_17.csv",
+        ":3: field station: station 17 is outside 1-16",
+    ),
     (
         "recording/station_text.csv",
         ":3: field station: \"two\" is not a non-negative integer",
@@ -90,7 +105,10 @@ const CASES: &[(&str, &str)] = &[
         "recording/angle_minus_180.csv",
         ":3: field roll_deg: -180.5 is outside (-180, 180] degrees",
     ),
-    ("recording/bad_flag.csv", ":3: field flags: \"uv\" is not a single flag letter"),
+    (
+        "recording/bad_flag.csv",
+        ":3: field flags: \"uv\" is not a single flag letter",
+    ),
     (
         "recording/negative_frame.csv",
         ":2: field frame: \"-1\" is not a non-negative integer",
@@ -103,13 +121,22 @@ const CASES: &[(&str, &str)] = &[
         "recording/duplicate_column.csv",
         ":1: field x_mm: column appears twice in the header (first as column 4)",
     ),
-    ("recording/empty.csv", ":1: field header: the file is empty (no header row)"),
-    ("recording/not_utf8.csv", ":3: field x_mm: the file is not valid UTF-8"),
+    (
+        "recording/empty.csv",
+        ":1: field header: the file is empty (no header row)",
+    ),
+    (
+        "recording/not_utf8.csv",
+        ":3: field x_mm: the file is not valid UTF-8",
+    ),
     (
         "recording/header_only_cut.csv",
         ":1: field elevation_deg: required column is missing from the header",
     ),
-    ("landmarks/empty_label.csv", ":3: field label: the label is empty"),
+    (
+        "landmarks/empty_label.csv",
+        ":3: field label: the label is empty",
+    ),
     (
         "landmarks/label_repeated.csv",
         ":4: field label: label \"tip\" appears again after other labels (its rows began on line 2)",
@@ -130,7 +157,10 @@ const CASES: &[(&str, &str)] = &[
         "joints/unknown_joint.csv",
         ":3: field joint: \"thumb\" is not a joint (expected mp, pip, dip or tip)",
     ),
-    ("joints/duplicate_joint.csv", ":4: field joint: joint mp appears twice in frame 0"),
+    (
+        "joints/duplicate_joint.csv",
+        ":4: field joint: joint mp appears twice in frame 0",
+    ),
     (
         "joints/frames_backwards.csv",
         ":3: field frame: frame 2 comes after frame 3 (line 2): frames must increase",
@@ -151,7 +181,10 @@ const CASES: &[(&str, &str)] = &[
         "session/unknown_segment.json",
         ":9: field stations.thumb: \"thumb\" is not a segment (expected dorsum, proximal, middle, distal or stylus)",
     ),
-    ("session/station_17.json", ":8: field stations.dorsum: station 17 is outside 1-16"),
+    (
+        "session/station_17.json",
+        ":8: field stations.dorsum: station 17 is outside 1-16",
+    ),
     (
         "session/station_fraction.json",
         ":8: field stations.dorsum: \"2.5\" is not a non-negative integer",
@@ -160,7 +193,10 @@ const CASES: &[(&str, &str)] = &[
         "session/shared_station.json",
         ":9: field stations.distal: station 1 is already mapped to dorsum",
     ),
-    ("session/missing_hand.json", ":1: field hand: required key is missing"),
+    (
+        "session/missing_hand.json",
+        ":1: field hand: required key is missing",
+    ),
     (
         "session/rate_as_text.json",
         ":6: field rate_hz: expected a number, found a string",
@@ -185,7 +221,10 @@ const CASES: &[(&str, &str)] = &[
         "truth/unknown_format.json",
         ":2: field format: unknown format \"phalanx-model/1\" (this reader reads \"phalanx-truth/1\")",
     ),
-    ("truth/axis_not_unit.json", ":6: field axes.pip: axis has length 2, not 1"),
+    (
+        "truth/axis_not_unit.json",
+        ":6: field axes.pip: axis has length 2, not 1",
+    ),
     (
         "truth/short_array.json",
         ":5: field reference.pip: expected 3 numbers, found 2",
@@ -223,7 +262,10 @@ fn every_corpus_file_is_covered() {
             let name = entry.unwrap().file_name().into_string().unwrap();
             let rel = format!("{dir}/{name}");
             if !name.starts_with("valid") {
-                assert!(listed.binary_search(&rel.as_str()).is_ok(), "{rel} has no expected message");
+                assert!(
+                    listed.binary_search(&rel.as_str()).is_ok(),
+                    "{rel} has no expected message"
+                );
             }
         }
     }
@@ -232,7 +274,10 @@ fn every_corpus_file_is_covered() {
 #[test]
 fn errors_carry_path_line_and_field_as_data() {
     let err = error_of("recording/text_in_number.csv");
-    assert_eq!(err.path(), Some(corpus("recording/text_in_number.csv").as_path()));
+    assert_eq!(
+        err.path(),
+        Some(corpus("recording/text_in_number.csv").as_path())
+    );
     assert_eq!(err.line(), Some(4));
     assert_eq!(err.field(), Some("elevation_deg"));
     assert_eq!(
