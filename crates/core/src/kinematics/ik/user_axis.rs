@@ -1,0 +1,451 @@
+//! The user-axis IK (METHODS §9, beyond the thesis: its outlook in 5-2).
+
+use super::thesis::signed_angle;
+use super::{
+    ChainAngles, IkError, IkMethod, IkSolution, InverseKinematics, JointLimits, Posture,
+    check_length, check_point, check_pose, check_unit, rotate,
+};
+use crate::capture::JointPositions;
+use crate::math::{Point3, Rotation3, Vector3};
+use crate::model::FingerModel;
+use crate::pose::{Pose, rotation_angle, wrap_half_open};
+use nalgebra::{Matrix4, Unit, Vector4};
+
+/// Settings of [`UserAxisChain`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainOptions {
+    /// The joint ranges: a root of the closed form outside them is rejected, and the
+    /// chain refinement stays inside them.
+    pub limits: JointLimits,
+    /// Report the PIP of the refined chain (`true`) or of the closed form (`false`).
+    /// The refinement runs either way: its misfit is the frame's residual.
+    pub refine_pip: bool,
+    /// How many millimetres of DIP position one radian of fingertip orientation
+    /// misfit is worth in the chain's least squares (and its residual).
+    pub orientation_weight_mm_per_rad: f64,
+    /// Gauss-Newton iterations at most per frame.
+    pub max_iterations: usize,
+    /// Levenberg-Marquardt damping added to the normal equations, mm².
+    pub damping_mm2: f64,
+    /// Pull of the previous frame's angles, mm² per rad²: continuity from frame to frame.
+    pub continuity_mm2_per_rad2: f64,
+}
+
+impl Default for ChainOptions {
+    fn default() -> Self {
+        Self {
+            limits: JointLimits::default(),
+            refine_pip: false,
+            // One degree of orientation misfit counts as much as ~0.35 mm at the DIP:
+            // the middle phalanx's lever arm (~25 mm) over a radian, about the ratio of
+            // the Liberty's orientation to position noise.
+            orientation_weight_mm_per_rad: 20.0,
+            max_iterations: 8,
+            damping_mm2: 1e-6,
+            continuity_mm2_per_rad2: 0.0,
+        }
+    }
+}
+
+/// A rotation about the line through `c` along the unit `a`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Screw {
+    a: Vector3,
+    c: Point3,
+}
+
+impl Screw {
+    fn pose(&self, angle_rad: f64) -> Pose {
+        let r = Rotation3::from_axis_angle(&Unit::new_unchecked(self.a), angle_rad);
+        Pose::new(r, self.c.coords - r * self.c.coords)
+    }
+}
+
+/// The user-axis IK: the model's estimated axes, closed form then the whole chain.
+///
+/// *Circle meets sphere* (METHODS §9). In the distal receiver's frame the PIP centre
+/// turns about the model's DIP axis as the DIP flexes by `θ`, so it lies on a circle
+/// `o + e1 cos θ + e2 sin θ`; it also lies on the sphere of radius `l2` (proximal)
+/// around the MP centre. That is `A cos θ + B sin θ = C`: two roots, of which the
+/// one inside the joint ranges, with PIP and DIP bent the same way (the thesis's
+/// flexion / over-extension decision, in joint terms) and nearest the previous frame
+/// is kept. Where the circle misses the sphere, the nearest point is taken and the
+/// miss reported. No assumption that the MP lies in a plane normal to any axis.
+///
+/// *The whole chain.* dorsum → MP (flexion about the MP axis, abduction about the
+/// normal to it and the proximal bone) → PIP → DIP, as a product of rotations about
+/// the model's axes through its joint centres at the reference posture. Its four
+/// angles start from the closed form and are refined by damped Gauss-Newton, inside
+/// the joint limits, so that the chain's distal frame matches the fingertip
+/// receiver (DIP position and orientation). The fingertip receiver gives six
+/// constraints for four angles; the misfit is the frame's residual, and it jumps
+/// when a receiver slips.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UserAxisChain {
+    options: ChainOptions,
+    mp_in_dorsum: Point3,
+    dip_in_distal: Point3,
+    tip_in_distal: Point3,
+    /// The PIP circle in the distal receiver's frame: centre, and the two radius vectors.
+    circle_centre: Point3,
+    circle_e1: Vector3,
+    circle_e2: Vector3,
+    proximal_mm: f64,
+    /// The chain at the reference posture, world frame.
+    dorsum_ref: Pose,
+    distal_ref_inv: Pose,
+    mp: Screw,
+    abduction: Screw,
+    pip: Screw,
+    dip: Screw,
+    pip_ref: Point3,
+    /// Unit MP→PIP at the reference.
+    proximal_dir_ref: Vector3,
+}
+
+/// One root of the closed form, with the chain angles it implies.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    pip_w: Point3,
+    q: [f64; 4],
+    cost: f64,
+}
+
+impl UserAxisChain {
+    /// Prepares the IK for a model: its joint centres and axes in the receiver frames,
+    /// the reference receiver poses and the proximal length.
+    pub fn new(model: &FingerModel, options: ChainOptions) -> Result<Self, IkError> {
+        let j = &model.joints;
+        let distal_ref = model.reference_receivers.distal;
+        let dorsum_ref = model.reference_receivers.dorsum;
+        let proximal_mm = check_length("the proximal phalanx length", model.lengths_mm.proximal)?;
+        check_length(
+            "the orientation weight",
+            options.orientation_weight_mm_per_rad,
+        )?;
+        let mp_in_dorsum = check_point("the MP centre", &j.mp.centre_in_parent_mm)?;
+        let dip_in_distal = check_point("the DIP centre", &j.dip.centre_in_child_mm)?;
+        let tip_in_distal = check_point("the fingertip", &model.tip_in_distal_mm)?;
+        let dip_axis_in_distal = check_unit("the DIP axis", &j.dip.axis_in_child)?;
+        let pip_ref = check_point("the reference PIP", &model.reference.pip)?;
+
+        // The circle: the reference PIP, seen from the distal receiver, turned about the DIP axis.
+        let pip0 = distal_ref.inverse_transform_point(&pip_ref);
+        let u = pip0 - dip_in_distal;
+        let u_par = dip_axis_in_distal * dip_axis_in_distal.dot(&u);
+        let circle_e1 = u - u_par;
+        check_length("the PIP's distance from the DIP axis", circle_e1.norm())?;
+        // R(a, −θ)·e1 = e1 cos θ − (a × e1) sin θ: the middle turns by −θ relative to the distal.
+        let circle_e2 = -dip_axis_in_distal.cross(&circle_e1);
+        let circle_centre = dip_in_distal + u_par;
+
+        let c_mp = dorsum_ref.transform_point(&mp_in_dorsum);
+        let c_dip = distal_ref.transform_point(&dip_in_distal);
+        let a_mp = check_unit(
+            "the MP axis",
+            &dorsum_ref.transform_vector(&j.mp.axis_in_parent),
+        )?;
+        let a_pip = check_unit("the PIP axis", &model.axes.pip)?;
+        let a_dip = distal_ref.transform_vector(&dip_axis_in_distal);
+        let proximal_dir_ref = check_unit("the proximal bone", &(pip_ref - c_mp))?;
+        let a_abd = check_unit(
+            "the MP abduction axis (MP axis along the bone?)",
+            &a_mp.cross(&proximal_dir_ref),
+        )?;
+        Ok(Self {
+            options,
+            mp_in_dorsum,
+            dip_in_distal,
+            tip_in_distal,
+            circle_centre,
+            circle_e1,
+            circle_e2,
+            proximal_mm,
+            dorsum_ref,
+            distal_ref_inv: distal_ref.inverse(),
+            mp: Screw { a: a_mp, c: c_mp },
+            abduction: Screw { a: a_abd, c: c_mp },
+            pip: Screw {
+                a: a_pip,
+                c: pip_ref,
+            },
+            dip: Screw { a: a_dip, c: c_dip },
+            pip_ref,
+            proximal_dir_ref,
+        })
+    }
+
+    /// The options this IK runs with.
+    pub fn options(&self) -> &ChainOptions {
+        &self.options
+    }
+
+    /// The chain's four angles implied by a closed-form root: MP flexion and
+    /// abduction from the proximal bone's direction, DIP from the root, PIP from what
+    /// rotation is left (`motion` is the distal's motion since the reference, in the
+    /// dorsum's reference coordinates).
+    fn implied_angles(&self, pip_ref_coords: &Point3, motion: &Pose, dip_rad: f64) -> [f64; 4] {
+        let a_mp = self.mp.a;
+        let a_abd = self.abduction.a;
+        let u0 = self.proximal_dir_ref;
+        let u = (pip_ref_coords - self.mp.c).normalize();
+        // Abduction tilts the bone out of the flexion plane; flexion keeps that tilt.
+        let w0 = a_abd.cross(&u0);
+        let (ca, cb, cc) = (u0.dot(&a_mp), w0.dot(&a_mp), u.dot(&a_mp));
+        let rho = ca.hypot(cb);
+        let q2 = if rho > 1e-12 {
+            let psi = cb.atan2(ca);
+            let delta = (cc / rho).clamp(-1.0, 1.0).acos();
+            let r1 = wrap_half_open(psi + delta);
+            let r2 = wrap_half_open(psi - delta);
+            if r1.abs() <= r2.abs() { r1 } else { r2 }
+        } else {
+            0.0
+        };
+        let v = rotate(&a_abd, q2, &u0);
+        let perp = |x: &Vector3| x - a_mp * a_mp.dot(x);
+        let q1 = signed_angle(&perp(&v), &perp(&u), &a_mp);
+        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1)
+            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2);
+        let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
+        let r3 = r12.inverse() * motion.rotation * r4.inverse();
+        let m = r3.matrix();
+        let vee = Vector3::new(
+            m[(2, 1)] - m[(1, 2)],
+            m[(0, 2)] - m[(2, 0)],
+            m[(1, 0)] - m[(0, 1)],
+        );
+        let q3 = (0.5 * vee.dot(&self.pip.a)).atan2(0.5 * (m.trace() - 1.0));
+        [q1, q2, q3, dip_rad]
+    }
+
+    /// The chain's pose of the distal receiver's motion, and its joint frames' poses.
+    fn forward(&self, q: &[f64; 4]) -> [Pose; 4] {
+        let t1 = self.mp.pose(q[0]);
+        let t12 = t1 * self.abduction.pose(q[1]);
+        let t123 = t12 * self.pip.pose(q[2]);
+        let t1234 = t123 * self.dip.pose(q[3]);
+        [t1, t12, t123, t1234]
+    }
+
+    /// The weighted misfit of the chain at `q` to the measured distal motion:
+    /// `[DIP position (3); weight · rotation vector (3)]`, mm.
+    fn residual(&self, frames: &[Pose; 4], motion: &Pose) -> [f64; 6] {
+        let x_chain = frames[2].transform_point(&self.dip.c);
+        let x_meas = motion.transform_point(&self.dip.c);
+        let dp = x_chain - x_meas;
+        let dr = log_rotation(&(frames[3].rotation * motion.rotation.inverse()))
+            * self.options.orientation_weight_mm_per_rad;
+        [dp.x, dp.y, dp.z, dr.x, dr.y, dr.z]
+    }
+
+    /// Damped Gauss-Newton over the four angles, inside the limits (METHODS §9).
+    fn refine(&self, q0: [f64; 4], motion: &Pose, prior: Option<[f64; 4]>) -> ([f64; 4], f64) {
+        let limits = self.options.limits.to_array();
+        let w = self.options.orientation_weight_mm_per_rad;
+        let mut q = q0;
+        for (qi, lim) in q.iter_mut().zip(&limits) {
+            *qi = lim.clamp(*qi);
+        }
+        let mut frames = self.forward(&q);
+        let mut r = self.residual(&frames, motion);
+        for _ in 0..self.options.max_iterations {
+            let x = frames[2].transform_point(&self.dip.c);
+            // Each joint's axis and a point on it, moved by the joints before it.
+            let axes = [
+                (self.mp.a, self.mp.c),
+                (
+                    frames[0].transform_vector(&self.abduction.a),
+                    self.abduction.c,
+                ),
+                (
+                    frames[1].transform_vector(&self.pip.a),
+                    frames[1].transform_point(&self.pip.c),
+                ),
+                (
+                    frames[2].transform_vector(&self.dip.a),
+                    frames[2].transform_point(&self.dip.c),
+                ),
+            ];
+            let mut jt = [[0.0; 6]; 4];
+            for (col, (a, p)) in jt.iter_mut().zip(&axes) {
+                let v = a.cross(&(x - p));
+                *col = [v.x, v.y, v.z, w * a.x, w * a.y, w * a.z];
+            }
+            let mut h = Matrix4::<f64>::zeros();
+            let mut g = Vector4::<f64>::zeros();
+            for i in 0..4 {
+                for k in 0..4 {
+                    h[(i, k)] = (0..6).map(|n| jt[i][n] * jt[k][n]).sum();
+                }
+                g[i] = (0..6).map(|n| jt[i][n] * r[n]).sum();
+            }
+            let mu = self.options.continuity_mm2_per_rad2;
+            let lambda = self.options.damping_mm2 * (1.0 + h.trace());
+            for i in 0..4 {
+                h[(i, i)] += lambda + mu;
+                if let Some(p) = prior {
+                    g[i] += mu * (q[i] - p[i]);
+                }
+            }
+            let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
+                break;
+            };
+            let mut next = q;
+            for i in 0..4 {
+                next[i] = limits[i].clamp(q[i] + step[i]);
+            }
+            let next_frames = self.forward(&next);
+            let next_r = self.residual(&next_frames, motion);
+            if norm6(&next_r) > norm6(&r) * (1.0 + 1e-12) {
+                break;
+            }
+            let moved = (0..4).map(|i| (next[i] - q[i]).abs()).fold(0.0, f64::max);
+            q = next;
+            frames = next_frames;
+            r = next_r;
+            if moved < 1e-11 {
+                break;
+            }
+        }
+        (q, norm6(&r))
+    }
+}
+
+/// The rotation vector (axis × angle) of a rotation, stable near the identity where
+/// `acos` of the trace is not.
+fn log_rotation(r: &Rotation3) -> Vector3 {
+    let m = r.matrix();
+    let vee = Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    );
+    let sin = 0.5 * vee.norm();
+    let angle = rotation_angle(r);
+    if sin < 1e-12 {
+        vee * 0.5
+    } else {
+        vee * (0.5 * angle / sin)
+    }
+}
+
+fn norm6(r: &[f64; 6]) -> f64 {
+    r.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl InverseKinematics for UserAxisChain {
+    fn method(&self) -> IkMethod {
+        IkMethod::UserAxis
+    }
+
+    fn solve(
+        &self,
+        dorsum: &Pose,
+        distal: &Pose,
+        previous: Option<&IkSolution>,
+    ) -> Result<IkSolution, IkError> {
+        check_pose("dorsum", dorsum)?;
+        check_pose("distal", distal)?;
+        let l2 = self.proximal_mm;
+        let mp = dorsum.transform_point(&self.mp_in_dorsum);
+        let dip = distal.transform_point(&self.dip_in_distal);
+        let tip = distal.transform_point(&self.tip_in_distal);
+
+        // Circle meets sphere, in the distal receiver's frame.
+        let m = distal.inverse_transform_point(&mp);
+        let w = self.circle_centre - m;
+        let (e1, e2) = (self.circle_e1, self.circle_e2);
+        let a = 2.0 * e1.dot(&w);
+        let b = 2.0 * e2.dot(&w);
+        let c = l2 * l2 - w.norm_squared() - e1.norm_squared();
+        let amplitude = a.hypot(b);
+        if amplitude < 1e-9 {
+            return Err(IkError::Degenerate {
+                what: "the MP centre lies on the DIP axis",
+                value_mm: (w - e1.normalize() * e1.normalize().dot(&w)).norm(),
+            });
+        }
+        let phase = b.atan2(a);
+        let ratio = c / amplitude;
+        let roots: [f64; 2] = if ratio.abs() <= 1.0 {
+            let spread = ratio.acos();
+            [phase + spread, phase - spread]
+        } else if ratio > 1.0 {
+            [phase, phase]
+        } else {
+            [phase + std::f64::consts::PI; 2]
+        };
+        let circle = |theta: f64| {
+            let (s, co) = theta.sin_cos();
+            self.circle_centre + e1 * co + e2 * s
+        };
+
+        // The distal receiver's motion since the reference, in the dorsum's
+        // reference coordinates: the chain's target.
+        let dorsum_motion = *dorsum * self.dorsum_ref.inverse();
+        let motion = dorsum_motion.inverse() * *distal * self.distal_ref_inv;
+        let prior = previous
+            .map(|p| p.angles.to_array())
+            .filter(|p| p.iter().all(|x| x.is_finite()));
+        let limits = self.options.limits.to_array();
+        let candidates = roots.map(|theta| {
+            let theta = wrap_half_open(theta);
+            let pip_w = distal.transform_point(&circle(theta));
+            let q = self.implied_angles(
+                &dorsum_motion.inverse_transform_point(&pip_w),
+                &motion,
+                theta,
+            );
+            let outside: f64 = q.iter().zip(&limits).map(|(x, l)| l.violation(*x)).sum();
+            // PIP and DIP bent opposite ways is the mirror of the triangle (figure 5.2).
+            let against_coupling = (-q[2] * q[3]).max(0.0);
+            let jump = prior.map_or(0.0, |p| (0..4).map(|i| (q[i] - p[i]).powi(2)).sum());
+            let cost = 10.0 * outside + against_coupling + 0.01 * jump;
+            Candidate {
+                pip_w,
+                q,
+                cost: if cost.is_finite() {
+                    cost
+                } else {
+                    f64::INFINITY
+                },
+            }
+        });
+        let chosen = if candidates[1].cost < candidates[0].cost {
+            candidates[1]
+        } else {
+            candidates[0]
+        };
+        let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
+
+        let (q, residual_mm) = self.refine(chosen.q, &motion, prior);
+        if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
+            return Err(IkError::Degenerate {
+                what: "the chain refinement did not converge",
+                value_mm: residual_mm,
+            });
+        }
+        let pip = if self.options.refine_pip {
+            let frames = self.forward(&q);
+            dorsum_motion.transform_point(&frames[1].transform_point(&self.pip_ref))
+        } else {
+            chosen.pip_w
+        };
+        // ratio < −1: even the circle's nearest point is farther from the MP than `l2`.
+        let posture = if ratio < -1.0 {
+            Posture::Stretched
+        } else if q[2] >= 0.0 {
+            Posture::Flexion
+        } else {
+            Posture::OverExtension
+        };
+        Ok(IkSolution {
+            joints: JointPositions { mp, pip, dip, tip },
+            angles: ChainAngles::from_array(q),
+            posture,
+            miss_mm,
+            residual_mm,
+        })
+    }
+}
