@@ -1,7 +1,7 @@
 //! `phalanx model …`: build the skeletal finger model of a session (FORMATS.md).
 
 use anyhow::Context as _;
-use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model};
+use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model_report};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -98,11 +98,10 @@ pub fn run(command: &Command) -> anyhow::Result<()> {
     match command {
         Command::Build(args) => {
             let capture = read_capture(&args.session)?;
-            let model = build_model(&capture, &args.options())
+            let (model, q) = build_model_report(&capture, &args.options())
                 .with_context(|| format!("{}", args.session.display()))?;
             let json = model.to_json()?;
             write_atomically(&args.output, &json)?;
-            let q = &model.quality;
             eprintln!(
                 "model of {} ({} axes, {}): pivot RMS {:.3} mm; lengths {:.2} / {:.2} / {:.2} mm; cycles MP {} PIP {} DIP {}",
                 model.subject,

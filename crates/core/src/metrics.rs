@@ -10,7 +10,8 @@ use crate::capture::{Capture, Truth, TruthRecording};
 use crate::kinematics::fk::fk_frame;
 use crate::math::Vector3;
 use crate::model::{
-    AxesKind, AxisMethod, BuildOptions, FingerModel, ModelError, PerJoint, build_model,
+    AxesKind, AxisMethod, BuildOptions, FingerModel, ModelError, ModelQuality, PerJoint,
+    build_model_report,
 };
 use crate::pivot::mean_sd;
 use crate::sample::{Frame, Hand, Joint};
@@ -143,9 +144,12 @@ fn frame_near(frames: &[Frame], t: f64) -> Option<&Frame> {
 
 /// Fingertip error at maximal flexion (thesis 4-2-3): per DIP cycle, the model
 /// fingertip (DIP twist) against the tip fixed in the distal receiver.
-pub fn fingertip_at_max_flexion(model: &FingerModel, grasp: &[Frame]) -> Vec<f64> {
-    model
-        .quality
+pub fn fingertip_at_max_flexion(
+    model: &FingerModel,
+    quality: &ModelQuality,
+    grasp: &[Frame],
+) -> Vec<f64> {
+    quality
         .joints
         .dip
         .cycles
@@ -159,9 +163,8 @@ pub fn fingertip_at_max_flexion(model: &FingerModel, grasp: &[Frame]) -> Vec<f64
 
 /// Segment lengths per grasp cycle (thesis 4-2-2, Table 4.1), from the fk joint
 /// positions (each the mean of its two receivers' placements), over the PIP cycles.
-pub fn length_table(model: &FingerModel, grasp: &[Frame]) -> LengthTable {
-    let per_cycle: Vec<[f64; 3]> = model
-        .quality
+pub fn length_table(model: &FingerModel, quality: &ModelQuality, grasp: &[Frame]) -> LengthTable {
+    let per_cycle: Vec<[f64; 3]> = quality
         .joints
         .pip
         .cycles
@@ -206,6 +209,7 @@ fn angle_deg(a: &Vector3, b: &Vector3) -> f64 {
 /// The errors of a model against the truth.
 pub fn truth_errors(
     model: &FingerModel,
+    quality: &ModelQuality,
     truth: &Truth,
     recordings: &[TruthRecording],
     grasp: &[Frame],
@@ -269,13 +273,12 @@ pub fn truth_errors(
             model.lengths_mm.middle - truth.lengths_mm.middle,
             model.lengths_mm.distal - truth.lengths_mm.distal,
         ],
-        stylus_tip_mm: (model.quality.pivot.tip_in_sensor_mm - truth.stylus_tip_in_sensor_mm)
-            .norm(),
+        stylus_tip_mm: (quality.pivot.tip_in_sensor_mm - truth.stylus_tip_in_sensor_mm).norm(),
         grasp_fk_rms_mm,
     }
 }
 
-fn centre_to_axis(model: &FingerModel, method: AxisMethod) -> PerJoint<MeanSd> {
+fn centre_to_axis(quality: &ModelQuality, method: AxisMethod) -> PerJoint<MeanSd> {
     let of = |q: &crate::model::JointQuality| {
         let d = match method {
             AxisMethod::Thesis => q.cycle_centre_to_thesis_axis_mm.clone().unwrap_or_default(),
@@ -283,7 +286,7 @@ fn centre_to_axis(model: &FingerModel, method: AxisMethod) -> PerJoint<MeanSd> {
         };
         MeanSd::of(&d)
     };
-    let j = &model.quality.joints;
+    let j = &quality.joints;
     PerJoint {
         mp: of(&j.mp),
         pip: of(&j.pip),
@@ -298,14 +301,14 @@ pub fn evaluate(
     truth: Option<(&Truth, &[TruthRecording])>,
     options: &BuildOptions,
 ) -> Result<Evaluation, ModelError> {
-    let user = build_model(
+    let (user, uq) = build_model_report(
         capture,
         &BuildOptions {
             axes: AxesKind::User,
             ..*options
         },
     )?;
-    let ortho = build_model(
+    let (ortho, oq) = build_model_report(
         capture,
         &BuildOptions {
             axes: AxesKind::Orthogonal,
@@ -315,10 +318,10 @@ pub fn evaluate(
     let grasp = &capture.grasp;
     let mut methods = Vec::new();
     for method in [AxisMethod::Sara, AxisMethod::Thesis] {
-        let m = if method == options.axis_method {
-            user.clone()
+        let (m, mq) = if method == options.axis_method {
+            (user.clone(), uq.clone())
         } else {
-            build_model(
+            build_model_report(
                 capture,
                 &BuildOptions {
                     axes: AxesKind::User,
@@ -327,16 +330,16 @@ pub fn evaluate(
                 },
             )?
         };
-        let j = &m.quality.joints;
+        let j = &mq.joints;
         let defined = [&j.mp, &j.pip, &j.dip]
             .iter()
             .all(|q| q.axis_method_used == method);
         methods.push(MethodFigures {
             method,
             defined,
-            centre_to_axis_mm: centre_to_axis(&m, method),
-            fingertip_max_flexion_mm: MeanSd::of(&fingertip_at_max_flexion(&m, grasp)),
-            truth: truth.map(|(t, r)| truth_errors(&m, t, r, grasp)),
+            centre_to_axis_mm: centre_to_axis(&mq, method),
+            fingertip_max_flexion_mm: MeanSd::of(&fingertip_at_max_flexion(&m, &mq, grasp)),
+            truth: truth.map(|(t, r)| truth_errors(&m, &mq, t, r, grasp)),
         });
     }
     let mut dis = [Vec::new(), Vec::new(), Vec::new()];
@@ -348,9 +351,8 @@ pub fn evaluate(
             }
         }
     }
-    let q = &user.quality;
-    let used = |jq: &crate::model::JointQuality| jq.axis_method_used;
-    let cta = centre_to_axis(&user, used(&q.joints.pip));
+    let q = &uq;
+    let cta = centre_to_axis(q, q.joints.pip.axis_method_used);
     Ok(Evaluation {
         subject: capture.meta.subject.clone(),
         hand: capture.meta.hand,
@@ -383,16 +385,16 @@ pub fn evaluate(
             user.lengths_mm.middle,
             user.lengths_mm.distal,
         ],
-        lengths: length_table(&user, grasp),
-        fingertip_user_mm: MeanSd::of(&fingertip_at_max_flexion(&user, grasp)),
-        fingertip_orthogonal_mm: MeanSd::of(&fingertip_at_max_flexion(&ortho, grasp)),
+        lengths: length_table(&user, q, grasp),
+        fingertip_user_mm: MeanSd::of(&fingertip_at_max_flexion(&user, q, grasp)),
+        fingertip_orthogonal_mm: MeanSd::of(&fingertip_at_max_flexion(&ortho, &oq, grasp)),
         fk_disagreement_mm: PerJoint {
             mp: MeanSd::of(&dis[0]),
             pip: MeanSd::of(&dis[1]),
             dip: MeanSd::of(&dis[2]),
         },
         methods,
-        truth: truth.map(|(t, r)| truth_errors(&user, t, r, grasp)),
+        truth: truth.map(|(t, r)| truth_errors(&user, q, t, r, grasp)),
     })
 }
 

@@ -94,8 +94,10 @@ pub struct FingerModel {
     pub joints: ModelJoints,
     /// The fingertip in the distal receiver's frame, mm.
     pub tip_in_distal_mm: Point3,
-    /// Per-step quality figures (pivot RMS, centre-to-axis distances, cycles used, ...).
-    pub quality: ModelQuality,
+    /// Per-step quality figures (pivot RMS, centre-to-axis distances, cycles used, ...):
+    /// a [`ModelQuality`] as JSON (see [`FingerModel::quality_report`]). It stays an
+    /// open JSON value so that models written by other tools, or by hand, still load.
+    pub quality: serde_json::Value,
 }
 
 /// The `format` tag of `model.json`.
@@ -125,6 +127,11 @@ impl FingerModel {
             }
         }
         serde_json::from_value(value).map_err(ModelFileError::Json)
+    }
+
+    /// The typed quality report, when `quality` holds one.
+    pub fn quality_report(&self) -> Option<ModelQuality> {
+        serde_json::from_value(self.quality.clone()).ok()
     }
 
     /// The joint's receivers and its data, MP (dorsum → proximal), PIP, DIP.
@@ -602,6 +609,14 @@ fn segment_frame(towards_proximal: &Vector3, y: &Vector3) -> Rotation3 {
 /// calibration (2-2-3-2) and the user- or orthogonal-axis model (4-1-4).
 /// Never reads the truth.
 pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerModel, ModelError> {
+    build_model_report(capture, options).map(|(model, _)| model)
+}
+
+/// [`build_model`], with its quality report typed (the model carries it as JSON too).
+pub fn build_model_report(
+    capture: &Capture,
+    options: &BuildOptions,
+) -> Result<(FingerModel, ModelQuality), ModelError> {
     let map = &capture.meta.stations;
     let st = |s| station_of(map, s);
     let (s_dorsum, s_prox, s_mid, s_dist, s_stylus) = (
@@ -826,7 +841,7 @@ pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerMo
         (Segment::Distal, u32::from(s_dist)),
     ])
     .unwrap_or_else(|_| map.without(Segment::Stylus));
-    Ok(FingerModel {
+    let model = FingerModel {
         subject: capture.meta.subject.clone(),
         hand: capture.meta.hand,
         finger: capture.meta.finger.clone(),
@@ -839,6 +854,7 @@ pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerMo
         segment_in_receiver,
         joints,
         tip_in_distal_mm,
-        quality,
-    })
+        quality: serde_json::to_value(&quality).unwrap_or_default(),
+    };
+    Ok((model, quality))
 }

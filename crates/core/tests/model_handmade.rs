@@ -237,8 +237,12 @@ fn exact_hinge_chain_gives_exact_model() {
         assert!(est.dot(&truth) > 0.0, "sign");
         assert!(est.angle(&truth) < 1e-8, "{est:?} {truth:?}");
     }
-    assert!((model.quality.pivot.tip_in_sensor_mm - Vector3::new(1.5, -0.5, -140.0)).norm() < 1e-9);
-    assert_eq!(model.quality.joints.pip.cycles.len(), 10);
+    assert!(
+        (model.quality_report().unwrap().pivot.tip_in_sensor_mm - Vector3::new(1.5, -0.5, -140.0))
+            .norm()
+            < 1e-9
+    );
+    assert_eq!(model.quality_report().unwrap().joints.pip.cycles.len(), 10);
     // Noise-free: the line fit is undefined, so asking for it falls back to SARA.
     let thesis = build_model(
         &capture,
@@ -248,8 +252,19 @@ fn exact_hinge_chain_gives_exact_model() {
         },
     )
     .unwrap();
-    assert_eq!(thesis.quality.joints.dip.axis_method_used, AxisMethod::Sara);
-    assert!(thesis.quality.joints.dip.thesis_axis_error.is_some());
+    assert_eq!(
+        thesis.quality_report().unwrap().joints.dip.axis_method_used,
+        AxisMethod::Sara
+    );
+    assert!(
+        thesis
+            .quality_report()
+            .unwrap()
+            .joints
+            .dip
+            .thesis_axis_error
+            .is_some()
+    );
     // FK: every joint agrees from both receivers, and the model fingertip is exact.
     for f in capture.grasp.iter().step_by(37) {
         let k = fk_frame(&model, f);
@@ -271,7 +286,7 @@ fn exact_hinge_chain_gives_exact_model() {
         assert!((a.centre_in_parent_mm - b.centre_in_parent_mm).norm() < 1e-12);
         assert!((a.axis_in_child - b.axis_in_child).norm() < 1e-12);
     }
-    assert_eq!(back.quality.joints.pip.cycles.len(), 10);
+    assert_eq!(back.quality_report().unwrap().joints.pip.cycles.len(), 10);
 }
 
 #[test]
@@ -310,7 +325,7 @@ fn noisy_chain_is_close_and_line_fit_is_defined() {
             },
         )
         .unwrap();
-        let q = &model.quality.joints;
+        let q = &model.quality_report().unwrap().joints;
         assert_eq!(q.pip.axis_method_used, method);
         assert!((model.reference.pip - ch.pip).norm() < 1.0, "{method:?}");
         assert!((model.reference.dip - ch.dip).norm() < 1.0, "{method:?}");
@@ -355,4 +370,29 @@ fn degenerate_sessions_say_what_to_redo() {
     capture.stylus_pivot = vec![first; 300];
     let err = build_model(&capture, &BuildOptions::default()).unwrap_err();
     assert!(err.to_string().contains("swing"), "{err}");
+}
+
+#[test]
+fn evaluation_reports_the_thesis_figures() {
+    let ch = chain(8.0);
+    let capture = session(&ch, Hand::Right, 10, 0.05, 0.05);
+    let eval = phalanx_core::metrics::evaluate(&capture, None, &BuildOptions::default()).unwrap();
+    assert_eq!(eval.cycles.pip, 10);
+    assert_eq!(eval.lengths.per_cycle.len(), 10);
+    // The bones are rigid: lengths over the grasp vary only by the noise.
+    assert!(eval.lengths.proximal.sd < 0.2, "{:?}", eval.lengths);
+    assert!((eval.lengths.proximal.mean - (ch.mp - ch.pip).norm()).abs() < 1.0);
+    // Tilted axes: the orthogonal model misses the fingertip by more.
+    assert!(
+        eval.fingertip_user_mm.mean * 2.0 < eval.fingertip_orthogonal_mm.mean,
+        "{} vs {}",
+        eval.fingertip_user_mm,
+        eval.fingertip_orthogonal_mm
+    );
+    assert_eq!(eval.methods.len(), 2);
+    assert!(eval.methods.iter().all(|m| m.defined));
+    let table = eval.to_table();
+    assert!(table.contains("Table 4.1"), "{table}");
+    assert!(table.contains("user axis model"));
+    println!("{table}");
 }
