@@ -380,4 +380,62 @@ mod tests {
         assert!((flexion_sign(&a, &[r]) - 1.0).abs() < 1e-12);
         assert!((flexion_sign(&-a, &[r]) + 1.0).abs() < 1e-12);
     }
+
+    mod props {
+        use super::super::*;
+        use proptest::prelude::*;
+
+        fn unit() -> impl Strategy<Value = Vector3> {
+            prop::array::uniform3(-1.0..1.0f64)
+                .prop_filter("non-zero", |v| Vector3::from(*v).norm() > 0.2)
+                .prop_map(|v| Vector3::from(v).normalize())
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(32))]
+
+            #[test]
+            fn sara_recovers_any_exact_hinge(
+                axis in unit(),
+                c_p in prop::array::uniform3(-30.0..30.0f64),
+                c_c in prop::array::uniform3(-30.0..30.0f64),
+                r0 in prop::array::uniform3(-2.0..2.0f64),
+                range in 0.5..1.5f64,
+            ) {
+                let (c_p, c_c) = (Vector3::from(c_p), Vector3::from(c_c));
+                let r0 = Rotation3::new(Vector3::from(r0));
+                let pairs: Vec<(Pose, Pose)> = (0..200)
+                    .map(|i| {
+                        let s = f64::from(i) / 200.0;
+                        let rp = Rotation3::new(Vector3::new(s, 0.5 - s, 2.0 * s));
+                        let tp = Vector3::new(100.0 * s, 20.0, -5.0);
+                        let rel = Rotation3::from_axis_angle(
+                            &nalgebra::Unit::new_normalize(axis),
+                            range * (s * 12.0).sin(),
+                        ) * r0;
+                        let rc = rp * rel;
+                        (Pose::new(rp, tp), Pose::new(rc, tp + rp * c_p - rc * c_c))
+                    })
+                    .collect();
+                let fit = score("pip", &pairs, true).unwrap();
+                let line = sara_axis(&fit);
+                prop_assert!(line.dir_in_parent.cross(&axis).norm() < 1e-7);
+                prop_assert!(distance_to_line(&Point3::from(c_p), &line.point_in_parent, &line.dir_in_parent) < 1e-6);
+                prop_assert!(fit.residual_rms_mm < 1e-6);
+            }
+
+            #[test]
+            fn twist_is_the_angle_about_the_axis(axis in unit(), theta in -3.0..3.0f64, swing in unit(), s in -0.5..0.5f64) {
+                let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), theta);
+                prop_assert!((twist_angle(&r, &axis) - theta).abs() < 1e-9);
+                // A swing about a perpendicular axis before it leaves the twist alone.
+                let perp = axis.cross(&swing);
+                if perp.norm() > 0.1 {
+                    let sw = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(perp), s);
+                    let t = twist_angle(&(r * sw), &axis);
+                    prop_assert!(t.is_finite());
+                }
+            }
+        }
+    }
 }
