@@ -1,1 +1,380 @@
-//! Simulated subjects with ground truth.
+//! Simulated subjects with ground truth: the source of every simulated stream.
+//!
+//! A [`Subject`] holds every true parameter of one index finger (bone lengths after the
+//! thesis's Table 4.1, tilted PIP and DIP hinge axes, an MP joint that abducts a little as it
+//! flexes, dorsal skin landmarks, receivers taped on at arbitrary angles, the stylus). A
+//! [`LiveSubject`] moves it frame by frame as instructed ([`Activity`]) and reports what a
+//! Liberty would see: receiver poses with soft-tissue artefact, noise, drift and dropouts.
+//! [`simulate_session`] walks it through the capture protocol and returns the recordings
+//! with their ground truth.
+//!
+//! ```
+//! use phalanx_core::synth::{simulate_session, SimConfig, Subject};
+//! let subject = Subject::preset("A").unwrap();
+//! let session = simulate_session(&subject, &SimConfig { rate_hz: 120.0, ..SimConfig::default() });
+//! assert_eq!(session.capture.meta.subject, "A");
+//! assert_eq!(session.truth.lengths_mm.middle, 24.1);
+//! assert!(session.capture.trial("two_receiver").is_some());
+//! ```
+
+mod live;
+mod motion;
+mod rng;
+mod subject;
+
+pub use live::{Activity, LiveSubject, Mirror, TRANSITION_S, TrueState};
+pub use subject::{
+    AxisTilt, ChainGeometry, GraspRange, JointAngles, MP_ABDUCTION_REFERENCE_DEG, PRESET_IDS,
+    SegmentMotions, SoftTissue, Subject, rotation_about,
+};
+
+use crate::capture::{
+    Capture, JointPositions, JointSample, LandmarkRecording, SessionMeta, Trial, Truth,
+    TruthRecording,
+};
+use crate::sample::{Frame, Hand, Joint, StationMap};
+use serde::{Deserialize, Serialize};
+
+/// How a simulated session is recorded: the device, the artefacts, the protocol's lengths.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimConfig {
+    /// Which hand (a left hand is the mirror image of the right through the sagittal plane).
+    pub hand: Hand,
+    /// Segment roles to station numbers; unmapped roles are not reported.
+    pub stations: StationMap,
+    /// Device rate, Hz (the Liberty runs at 240 or 120).
+    pub rate_hz: f64,
+    /// Standard deviation of position noise per axis, mm.
+    pub noise_pos_mm: f64,
+    /// Standard deviation of orientation noise per axis (a small rotation in the receiver's
+    /// frame), degrees.
+    pub noise_rot_deg: f64,
+    /// Scale of the soft-tissue artefact: 1 is the subject's own (up to about 1 mm, 1°), 0 off.
+    pub soft_tissue: f64,
+    /// Slow whole-hand drift, the hand's sway during landmarks and a slight finger wobble.
+    pub drift: bool,
+    /// Probability that a station row is lost from a frame (never a whole frame).
+    pub dropout_prob: f64,
+    /// Over-extend the finger at the open end of each grasp.
+    pub hyperextension: bool,
+    /// Seed of the noise, dropouts and motions (the anatomy comes from the [`Subject`]).
+    pub seed: u64,
+    /// Name written into `session.json`; `None` uses the subject's id.
+    pub subject_name: Option<String>,
+    /// `created` of `session.json` (RFC 3339); fixed by default so output is reproducible.
+    pub created: String,
+    /// Grasp cycles to record.
+    pub grasp_cycles: usize,
+    /// Length of the stylus pivot recording, s.
+    pub pivot_s: f64,
+    /// Length of the reference posture recording, s.
+    pub reference_s: f64,
+    /// Length of each landmark's recording, s.
+    pub landmark_s: f64,
+    /// Length of the two-receiver trial, s.
+    pub two_receiver_s: f64,
+    /// Keep every n-th device frame in the stored recordings (1 keeps all): smaller files,
+    /// the frame counter then jumps as if frames were lost.
+    pub keep_every: usize,
+}
+
+impl Default for SimConfig {
+    /// Five receivers numbered 1-5, 240 Hz, 0.05 mm and 0.05° noise, the subject's
+    /// soft-tissue artefact, drift on, no dropouts, no hyperextension, seed 0.
+    fn default() -> Self {
+        Self {
+            hand: Hand::Right,
+            stations: StationMap::standard(),
+            rate_hz: 240.0,
+            noise_pos_mm: 0.05,
+            noise_rot_deg: 0.05,
+            soft_tissue: 1.0,
+            drift: true,
+            dropout_prob: 0.0,
+            hyperextension: false,
+            seed: 0,
+            subject_name: None,
+            created: "2026-12-13T10:00:00Z".to_owned(),
+            grasp_cycles: 10,
+            pivot_s: 10.0,
+            reference_s: 3.0,
+            landmark_s: 1.0,
+            two_receiver_s: 20.0,
+            keep_every: 1,
+        }
+    }
+}
+
+/// A setting the simulator cannot honour.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A rate that is not a positive finite number.
+    #[error("rate {rate_hz} Hz is not a positive number")]
+    BadRate {
+        /// The rate given.
+        rate_hz: f64,
+    },
+    /// A negative or non-finite noise level or artefact scale.
+    #[error("{name} = {value} must be a finite number ≥ 0")]
+    BadLevel {
+        /// Which setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A dropout probability outside [0, 1].
+    #[error("dropout probability {prob} is outside 0-1")]
+    BadDropout {
+        /// The probability given.
+        prob: f64,
+    },
+    /// A recording length that is not a finite number ≥ 0, or `keep_every` of 0.
+    #[error("{name} = {value} is not a usable length")]
+    BadLength {
+        /// Which setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl SimConfig {
+    /// Noise, soft-tissue artefact, drift and dropouts all off: the truth holds exactly.
+    pub fn noiseless() -> Self {
+        Self {
+            noise_pos_mm: 0.0,
+            noise_rot_deg: 0.0,
+            soft_tissue: 0.0,
+            drift: false,
+            dropout_prob: 0.0,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every setting, naming the first one that is out of range.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(SimError::BadRate {
+                rate_hz: self.rate_hz,
+            });
+        }
+        for (name, value) in [
+            ("noise_pos_mm", self.noise_pos_mm),
+            ("noise_rot_deg", self.noise_rot_deg),
+            ("soft_tissue", self.soft_tissue),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(SimError::BadLevel { name, value });
+            }
+        }
+        if !(0.0..=1.0).contains(&self.dropout_prob) {
+            return Err(SimError::BadDropout {
+                prob: self.dropout_prob,
+            });
+        }
+        for (name, value) in [
+            ("pivot_s", self.pivot_s),
+            ("reference_s", self.reference_s),
+            ("landmark_s", self.landmark_s),
+            ("two_receiver_s", self.two_receiver_s),
+            ("keep_every", self.keep_every as f64),
+        ] {
+            if !(value.is_finite() && value >= 0.0) || (name == "keep_every" && value < 1.0) {
+                return Err(SimError::BadLength { name, value });
+            }
+        }
+        Ok(())
+    }
+
+    /// This configuration with every out-of-range setting replaced by something safe: a bad
+    /// rate by 240 Hz, bad levels and lengths by 0, the dropout probability clamped to 0-1,
+    /// `keep_every` at least 1.
+    #[must_use]
+    pub fn sanitized(self) -> Self {
+        let level = |v: f64| if v.is_finite() && v >= 0.0 { v } else { 0.0 };
+        Self {
+            rate_hz: if self.rate_hz.is_finite() && self.rate_hz > 0.0 {
+                self.rate_hz
+            } else {
+                240.0
+            },
+            noise_pos_mm: level(self.noise_pos_mm),
+            noise_rot_deg: level(self.noise_rot_deg),
+            soft_tissue: level(self.soft_tissue),
+            dropout_prob: if self.dropout_prob.is_nan() {
+                0.0
+            } else {
+                self.dropout_prob.clamp(0.0, 1.0)
+            },
+            pivot_s: level(self.pivot_s),
+            reference_s: level(self.reference_s),
+            landmark_s: level(self.landmark_s),
+            two_receiver_s: level(self.two_receiver_s),
+            keep_every: self.keep_every.max(1),
+            ..self
+        }
+    }
+}
+
+/// A simulated session: what was captured and what was true.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulatedSession {
+    /// The recordings, as a session folder holds them.
+    pub capture: Capture,
+    /// `truth.json`.
+    pub truth: Truth,
+    /// `truth/<recording>.joints.csv`: `stylus_pivot`, `reference`, `landmarks`, `grasp`,
+    /// then each trial by name.
+    pub truth_joints: Vec<TruthRecording>,
+}
+
+/// The labels recorded by [`simulate_session`], in order.
+pub const LANDMARK_LABELS: [&str; 4] = ["tip", "dip", "pip", "mp"];
+
+/// The name of the two-receiver trial.
+pub const TWO_RECEIVER_TRIAL: &str = "two_receiver";
+
+/// Frames taken from the generator for one recording, with their truth, `t_s` from 0.
+struct Take {
+    frames: Vec<Frame>,
+    joints: Vec<JointSample>,
+}
+
+impl Take {
+    fn new() -> Self {
+        Self {
+            frames: Vec::new(),
+            joints: Vec::new(),
+        }
+    }
+
+    /// Lets the subject settle into what it was told, then records `seconds`, keeping every
+    /// `keep_every`-th frame; `t0` is the recording's first instant (set on first use).
+    fn record(&mut self, live: &mut LiveSubject, seconds: f64, t0: &mut Option<f64>) {
+        let rate = live.config().rate_hz;
+        let keep = live.config().keep_every;
+        for _ in 0..frames_in(TRANSITION_S, rate) {
+            live.next_frame();
+        }
+        for i in 0..frames_in(seconds, rate) {
+            let mut frame = live.next_frame();
+            if i % keep != 0 {
+                continue;
+            }
+            let start = *t0.get_or_insert(frame.t_s);
+            frame.t_s -= start;
+            for s in &mut frame.samples {
+                s.t_s = frame.t_s;
+            }
+            push_joints(&mut self.joints, &frame, &live.true_joints());
+            self.frames.push(frame);
+        }
+    }
+
+    fn truth(&self, name: &str) -> TruthRecording {
+        TruthRecording {
+            name: name.to_owned(),
+            joints: self.joints.clone(),
+        }
+    }
+}
+
+/// The number of whole frames in `seconds` at `rate_hz`.
+fn frames_in(seconds: f64, rate_hz: f64) -> usize {
+    let n = (seconds * rate_hz).round();
+    // Lengths and rates are sanitised finite and non-negative; a session is far below 2^52 frames.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let frames = n.max(0.0) as usize;
+    frames
+}
+
+fn push_joints(out: &mut Vec<JointSample>, frame: &Frame, joints: &JointPositions) {
+    out.extend(Joint::ALL.map(|joint| JointSample {
+        frame: frame.frame,
+        t_s: frame.t_s,
+        joint,
+        position: joints.get(joint),
+    }));
+}
+
+/// Walks a subject through the whole capture protocol (thesis 3-2-2, FORMATS.md): stylus
+/// pivot, reference posture, the landmarks `tip`, `dip`, `pip`, `mp`, ten grasps at the
+/// two-second beat, and the two-receiver trial `two_receiver`. Every recording starts once
+/// the subject has settled into the step; the device's frame counter runs on between them.
+///
+/// Built on [`LiveSubject`], so a session and a live stream of the same seed agree.
+pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSession {
+    let mut live = LiveSubject::new(subject.clone(), config.clone());
+    let config = live.config().clone();
+
+    live.set_activity(Activity::Rest);
+    let mut pivot = Take::new();
+    live.set_activity(Activity::StylusPivot);
+    pivot.record(&mut live, config.pivot_s, &mut None);
+
+    let mut reference = Take::new();
+    live.set_activity(Activity::Reference);
+    reference.record(&mut live, config.reference_s, &mut None);
+
+    let mut landmarks_truth = Take::new();
+    let mut landmarks = Vec::new();
+    let mut t0 = None;
+    for label in LANDMARK_LABELS {
+        live.set_activity(Activity::Landmark(label.to_owned()));
+        let mut take = Take::new();
+        take.record(&mut live, config.landmark_s, &mut t0);
+        landmarks_truth.joints.extend(take.joints);
+        landmarks.push(LandmarkRecording {
+            label: label.to_owned(),
+            frames: take.frames,
+        });
+    }
+
+    let mut grasp = Take::new();
+    live.set_activity(Activity::Grasp);
+    // The settling half second is the start of the grasp's lead-in hold; stop half a
+    // second into the hold after the last cycle.
+    let grasp_s = live.grasp_end_s() + 0.5 - TRANSITION_S;
+    grasp.record(&mut live, grasp_s, &mut None);
+
+    let mut trial = Take::new();
+    live.set_activity(Activity::TwoReceiverTrial);
+    trial.record(&mut live, config.two_receiver_s, &mut None);
+
+    live.set_activity(Activity::Rest);
+    let meta = SessionMeta {
+        subject: config
+            .subject_name
+            .clone()
+            .unwrap_or_else(|| subject.id.clone()),
+        hand: config.hand,
+        finger: "index".to_owned(),
+        rate_hz: config.rate_hz,
+        stations: config.stations.clone(),
+        created: config.created.clone(),
+        device: "simulated".to_owned(),
+    };
+    let truth_joints = vec![
+        pivot.truth("stylus_pivot"),
+        reference.truth("reference"),
+        landmarks_truth.truth("landmarks"),
+        grasp.truth("grasp"),
+        trial.truth(TWO_RECEIVER_TRIAL),
+    ];
+    SimulatedSession {
+        capture: Capture {
+            meta,
+            stylus_pivot: pivot.frames,
+            reference: reference.frames,
+            landmarks,
+            grasp: grasp.frames,
+            trials: vec![Trial {
+                name: TWO_RECEIVER_TRIAL.to_owned(),
+                frames: trial.frames,
+            }],
+        },
+        truth: live.truth(),
+        truth_joints,
+    }
+}
