@@ -1,9 +1,222 @@
-//! `phalanx simulate`.
+//! `phalanx simulate`: a simulated session folder with its ground truth (FORMATS.md).
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use phalanx_core::sample::{Hand, Segment, StationMap};
+use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use std::path::PathBuf;
+use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Arguments of `phalanx simulate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Subject: a preset `A`-`E` (the thesis's five subjects), or any other name for a
+    /// random subject drawn from the seed.
+    #[arg(long)]
+    pub subject: String,
+    /// Seed of the random subject, noise, motions and dropouts.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The session folder to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which hand: `right` or `left` (the mirror image of the right).
+    #[arg(long, default_value = "right")]
+    pub hand: Hand,
+    /// Station numbers of the segment roles, e.g. `dorsum=1,proximal=2,middle=3,distal=4,stylus=5`;
+    /// roles left out are not simulated.
+    #[arg(long, default_value = "dorsum=1,proximal=2,middle=3,distal=4,stylus=5")]
+    pub stations: String,
+    /// Device rate, Hz (the Liberty's 240 or 120).
+    #[arg(long, default_value_t = 240.0)]
+    pub rate: f64,
+    /// Position noise, standard deviation per axis, mm.
+    #[arg(long = "noise-mm", default_value_t = 0.05)]
+    pub noise_mm: f64,
+    /// Orientation noise, standard deviation per axis, degrees.
+    #[arg(long = "noise-deg", default_value_t = 0.05)]
+    pub noise_deg: f64,
+    /// Soft-tissue artefact scale: 1 the subject's own (up to about 1 mm and 1°), 0 off.
+    #[arg(long = "soft-tissue", default_value_t = 1.0)]
+    pub soft_tissue: f64,
+    /// Probability that a station row is lost from a frame (never a whole frame).
+    #[arg(long, default_value_t = 0.0)]
+    pub dropouts: f64,
+    /// No slow drift or sway of the hand.
+    #[arg(long = "no-drift")]
+    pub no_drift: bool,
+    /// Over-extend the finger at the open end of each grasp.
+    #[arg(long)]
+    pub hyperextension: bool,
+    /// Store every n-th device frame only (smaller files; the frame counter then jumps).
+    #[arg(long = "keep-every", default_value_t = 1)]
+    pub keep_every: usize,
+    /// `created` in session.json (RFC 3339); default: now.
+    #[arg(long)]
+    pub created: Option<String>,
+    /// Write into an existing, non-empty folder.
+    #[arg(long)]
+    pub force: bool,
+}
 
-pub fn run(_args: &Args) -> anyhow::Result<()> {
-    anyhow::bail!("phalanx simulate is not built yet")
+/// Parses `dorsum=1,proximal=2,...` into a station map.
+fn parse_stations(text: &str) -> anyhow::Result<StationMap> {
+    let mut pairs = Vec::new();
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let Some((role, number)) = item.split_once('=') else {
+            bail!("--stations: {item:?} is not role=number");
+        };
+        let segment: Segment = role
+            .trim()
+            .parse()
+            .with_context(|| format!("--stations: {item:?}"))?;
+        let station: u32 = number
+            .trim()
+            .parse()
+            .with_context(|| format!("--stations: {item:?}: {number:?} is not a station number"))?;
+        pairs.push((segment, station));
+    }
+    StationMap::new(pairs).context("--stations")
+}
+
+/// Now, as RFC 3339 UTC (seconds).
+fn now_rfc3339() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let days = i64::try_from(secs / 86_400).unwrap_or(0);
+    let rem = secs % 86_400;
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// Runs `phalanx simulate`.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let config = SimConfig {
+        hand: args.hand,
+        stations: parse_stations(&args.stations)?,
+        rate_hz: args.rate,
+        noise_pos_mm: args.noise_mm,
+        noise_rot_deg: args.noise_deg,
+        soft_tissue: args.soft_tissue,
+        drift: !args.no_drift,
+        dropout_prob: args.dropouts,
+        hyperextension: args.hyperextension,
+        seed: args.seed,
+        created: args.created.clone().unwrap_or_else(now_rfc3339),
+        keep_every: args.keep_every,
+        ..SimConfig::default()
+    };
+    config.validate().context("phalanx simulate")?;
+    if !args.force
+        && args
+            .out
+            .read_dir()
+            .is_ok_and(|mut entries| entries.next().is_some())
+    {
+        bail!(
+            "{}: folder exists and is not empty (use --force to write into it)",
+            args.out.display()
+        );
+    }
+
+    let progress = ProgressBar::new(3).with_style(
+        ProgressStyle::with_template("{spinner} {msg} [{bar:20}] {pos}/{len}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    progress.set_message(format!("simulating subject {}", args.subject));
+    let subject = Subject::from_id(&args.subject, args.seed);
+    let session = simulate_session(&subject, &config);
+    progress.inc(1);
+    progress.set_message(format!("writing {}", args.out.display()));
+    phalanx_session::write_capture(&args.out, &session.capture)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    progress.inc(1);
+    progress.set_message("writing the ground truth");
+    phalanx_session::write_truth(&args.out, &session.truth, &session.truth_joints)
+        .with_context(|| format!("writing the truth into {}", args.out.display()))?;
+    progress.inc(1);
+    progress.finish_and_clear();
+
+    let c = &session.capture;
+    let frames = c.stylus_pivot.len()
+        + c.reference.len()
+        + c.landmarks.iter().map(|l| l.frames.len()).sum::<usize>()
+        + c.grasp.len()
+        + c.trials.iter().map(|t| t.frames.len()).sum::<usize>();
+    println!(
+        "{}: subject {} ({} hand), {frames} frames at {} Hz, with truth.json and truth/",
+        args.out.display(),
+        c.meta.subject,
+        c.meta.hand,
+        c.meta.rate_hz
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stations_parse_and_errors_name_the_item() {
+        let map = parse_stations("dorsum=7, distal=3").unwrap();
+        assert_eq!(map.station(Segment::Distal), Some(3));
+        assert_eq!(map.station(Segment::Proximal), None);
+        let err = parse_stations("dorsum=1,thumb=2").unwrap_err();
+        assert!(format!("{err:#}").contains("thumb"));
+        assert!(parse_stations("dorsum=1,distal=1").is_err());
+        assert!(parse_stations("dorsum:1").is_err());
+        assert!(parse_stations("dorsum=40").is_err());
+    }
+
+    #[test]
+    fn now_is_rfc3339() {
+        let now = now_rfc3339();
+        assert_eq!(now.len(), 20);
+        assert!(now.starts_with("20") && now.ends_with('Z'), "{now}");
+    }
+
+    #[test]
+    fn writes_a_session_that_reads_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("s");
+        let args = Args {
+            subject: "B".into(),
+            seed: 2,
+            out: out.clone(),
+            hand: Hand::Left,
+            stations: "dorsum=1,proximal=2,middle=3,distal=4,stylus=5".into(),
+            rate: 120.0,
+            noise_mm: 0.05,
+            noise_deg: 0.05,
+            soft_tissue: 1.0,
+            dropouts: 0.01,
+            no_drift: false,
+            hyperextension: true,
+            keep_every: 2,
+            created: Some("2026-12-13T10:00:00Z".into()),
+            force: false,
+        };
+        run(&args).unwrap();
+        let (capture, _) = phalanx_session::read_capture(&out).unwrap();
+        assert_eq!(capture.meta.subject, "B");
+        assert_eq!(capture.meta.hand, Hand::Left);
+        assert!(phalanx_session::read_truth(&out).unwrap().is_some());
+        assert!(run(&args).is_err(), "refuses a non-empty folder");
+    }
 }
