@@ -440,3 +440,128 @@ impl Doc<'_> {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Converts `serde_json`'s value to ours (`serde_json` keeps the last of equal
+    /// keys, so the generator below never makes any).
+    fn from_serde(v: &serde_json::Value) -> Value {
+        match v {
+            serde_json::Value::Null => Value::Null,
+            serde_json::Value::Bool(b) => Value::Bool(*b),
+            serde_json::Value::Number(n) => Value::Number(n.as_f64().unwrap()),
+            serde_json::Value::String(s) => Value::String(s.clone()),
+            serde_json::Value::Array(a) => Value::Array(
+                a.iter()
+                    .map(|v| Node {
+                        line: 0,
+                        value: from_serde(v),
+                    })
+                    .collect(),
+            ),
+            serde_json::Value::Object(o) => Value::Object(
+                o.iter()
+                    .map(|(k, v)| {
+                        (
+                            k.clone(),
+                            Node {
+                                line: 0,
+                                value: from_serde(v),
+                            },
+                        )
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
+    /// Our value without lines, for comparing structure.
+    fn strip(v: &Value) -> Value {
+        match v {
+            Value::Array(a) => Value::Array(
+                a.iter()
+                    .map(|n| Node {
+                        line: 0,
+                        value: strip(&n.value),
+                    })
+                    .collect(),
+            ),
+            Value::Object(o) => Value::Object(
+                o.iter()
+                    .map(|(k, n)| {
+                        (
+                            k.clone(),
+                            Node {
+                                line: 0,
+                                value: strip(&n.value),
+                            },
+                        )
+                    })
+                    .collect(),
+            ),
+            other => other.clone(),
+        }
+    }
+
+    fn json_value() -> impl Strategy<Value = serde_json::Value> {
+        let leaf = prop_oneof![
+            Just(serde_json::Value::Null),
+            any::<bool>().prop_map(serde_json::Value::Bool),
+            any::<i64>().prop_map(|i| serde_json::json!(i)),
+            (-1e300..1e300f64).prop_map(|f| serde_json::json!(f)),
+            any::<String>().prop_map(serde_json::Value::String),
+        ];
+        leaf.prop_recursive(4, 32, 6, |inner| {
+            prop_oneof![
+                proptest::collection::vec(inner.clone(), 0..6).prop_map(serde_json::Value::Array),
+                proptest::collection::btree_map(any::<String>(), inner, 0..6)
+                    .prop_map(|m| serde_json::Value::Object(m.into_iter().collect())),
+            ]
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn reads_what_serde_json_writes(v in json_value(), pretty in any::<bool>()) {
+            let text = if pretty {
+                serde_json::to_string_pretty(&v).unwrap()
+            } else {
+                serde_json::to_string(&v).unwrap()
+            };
+            let node = parse(Path::new("t.json"), text.as_bytes()).unwrap();
+            prop_assert_eq!(strip(&node.value), from_serde(&v));
+        }
+
+        #[test]
+        fn refuses_what_serde_json_refuses(bytes in proptest::collection::vec(
+            prop::sample::select(b" \n{}[]:,\"\\-+.0123456789eEtruefalsn".to_vec()), 0..24)) {
+            let ours = parse(Path::new("t.json"), &bytes);
+            let theirs = serde_json::from_slice::<serde_json::Value>(&bytes);
+            // serde_json accepts duplicate keys, which we refuse on purpose.
+            if let Err(SessionError::Invalid { problem: Problem::DuplicateKey { .. }, .. }) = ours {
+                prop_assert!(theirs.is_ok());
+            } else {
+                prop_assert_eq!(ours.is_ok(), theirs.is_ok(), "{:?}", String::from_utf8_lossy(&bytes));
+            }
+        }
+    }
+
+    #[test]
+    fn lines_and_key_paths_are_tracked() {
+        let text = "{\n  \"a\": {\n    \"b\": [1,\n  2, x]\n  }\n}";
+        let err = parse(Path::new("f.json"), text.as_bytes()).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "f.json:4: field a.b.[2]: expected a value, found 'x'"
+        );
+        let text = "{\"k\": \"\\ud83d\\ude00 \\u00e9\"}";
+        let node = parse(Path::new("f.json"), text.as_bytes()).unwrap();
+        let Value::Object(o) = node.value else {
+            panic!()
+        };
+        assert_eq!(o[0].1.value, Value::String("😀 é".to_owned()));
+    }
+}
