@@ -13,7 +13,7 @@ pub const fn control(letter: u8) -> u8 {
     letter & 0x1F
 }
 
-/// The command byte of WhoAmI (`^V`), also the command byte of its binary reply.
+/// The command byte of `WhoAmI` (`^V`), also the command byte of its binary reply.
 pub const WHO_AM_I: u8 = control(b'V');
 /// The command byte of the station enable / station map command (`^U`).
 pub const STATION_ENABLE: u8 = control(b'U');
@@ -300,7 +300,7 @@ pub enum Command {
     EnableStation(Target, bool),
     /// `^U0`: asks for the detected and active station maps.
     QueryStations,
-    /// `^V`: WhoAmI.
+    /// `^V`: `WhoAmI`.
     WhoAmI,
     /// `^T`: built-in-test errors.
     BitErrors,

@@ -1,5 +1,5 @@
 //! Liberty output records: the binary decoder that resynchronises after garbage,
-//! the matching encoder, ASCII records, and the WhoAmI and `^U0` replies
+//! the matching encoder, ASCII records, and the `WhoAmI` and `^U0` replies
 //! (LIBERTY.md, "Replies", "Binary records", "ASCII records").
 //!
 //! The decoder is incremental: bytes are pushed as they arrive (a pseudo-terminal
@@ -21,14 +21,14 @@ use std::fmt::Write as _;
 pub const HEADER_LEN: usize = 8;
 /// The header magic of a Liberty (`"LY"`; a Patriot says `"PA"`, a Latus `"LU"`).
 pub const LIBERTY_MAGIC: [u8; 2] = *b"LY";
-/// The longest reply payload the decoder accepts (a WhoAmI is about 250 bytes).
+/// The longest reply payload the decoder accepts (a `WhoAmI` is about 250 bytes).
 pub const MAX_REPLY_PAYLOAD: usize = 1024;
 
 /// Why a reply could not be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordError {
-    /// A WhoAmI reply without readable text.
+    /// A `WhoAmI` reply without readable text.
     #[error("WhoAmI reply holds no text ({len} bytes)")]
     NotWhoAmI {
         /// Bytes received.
@@ -232,7 +232,7 @@ impl Decoder {
         self.start = 0;
     }
 
-    fn classify(&self, h: &Header) -> Option<(Kind, usize)> {
+    fn classify(&self, h: Header) -> Option<(Kind, usize)> {
         if !protocol::station_in_range(u32::from(h.station)) {
             return None;
         }
@@ -314,7 +314,7 @@ impl Decoder {
                 reserved: avail[5],
                 len: u16::from_le_bytes([avail[6], avail[7]]),
             };
-            let Some((kind, payload_len)) = self.classify(&header) else {
+            let Some((kind, payload_len)) = self.classify(header) else {
                 self.skip(1);
                 continue;
             };
@@ -462,14 +462,14 @@ pub fn write_values(list: &OutputList, values: &Values, out: &mut Vec<u8>) {
             Item::DirectionCosines => floats(out, &values.direction_cosines.unwrap_or_default()),
             Item::Quaternion => floats(out, &values.quaternion.unwrap_or_default()),
             Item::Timestamp => {
-                out.extend_from_slice(&values.timestamp_ms.unwrap_or(0).to_le_bytes())
+                out.extend_from_slice(&values.timestamp_ms.unwrap_or(0).to_le_bytes());
             }
             Item::FrameCount => {
-                out.extend_from_slice(&values.frame_count.unwrap_or(0).to_le_bytes())
+                out.extend_from_slice(&values.frame_count.unwrap_or(0).to_le_bytes());
             }
             Item::StylusFlag => out.extend_from_slice(&values.stylus.unwrap_or(0).to_le_bytes()),
             Item::Distortion => {
-                out.extend_from_slice(&values.distortion.unwrap_or(0).to_le_bytes())
+                out.extend_from_slice(&values.distortion.unwrap_or(0).to_le_bytes());
             }
             Item::ExternalSync => {
                 out.extend_from_slice(&values.external_sync.unwrap_or(0).to_le_bytes());
@@ -508,7 +508,7 @@ pub fn encode_ascii(record: &DataRecord, list: &OutputList) -> String {
             Item::Space => s.push(' '),
             Item::CrLf => s.push_str("\r\n"),
             Item::Position | Item::PositionExtended => {
-                floats(&mut s, &v.position.unwrap_or_default())
+                floats(&mut s, &v.position.unwrap_or_default());
             }
             Item::Euler | Item::EulerExtended => floats(&mut s, &v.euler_deg.unwrap_or_default()),
             Item::DirectionCosines => floats(&mut s, &v.direction_cosines.unwrap_or_default()),
@@ -607,7 +607,7 @@ pub fn parse_ascii(line: &str, list: &OutputList) -> Result<DataRecord, RecordEr
     })
 }
 
-/// The unit's WhoAmI text, and what could be read out of it.
+/// The unit's `WhoAmI` text, and what could be read out of it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct WhoAmI {
     /// The whole text, lines joined with `\n`.
@@ -620,7 +620,7 @@ pub struct WhoAmI {
     pub serial: Option<String>,
 }
 
-/// Parses a WhoAmI reply (a binary payload, or ASCII text).
+/// Parses a `WhoAmI` reply (a binary payload, or ASCII text).
 pub fn parse_who_am_i(bytes: &[u8]) -> Result<WhoAmI, RecordError> {
     let raw = String::from_utf8_lossy(bytes);
     let lines: Vec<&str> = raw

@@ -1,0 +1,115 @@
+//! Shared helpers of the integration tests: hand-made receiver motion and a driver
+//! run against a simulated Liberty over a pseudo-terminal.
+#![allow(dead_code, clippy::unwrap_used, clippy::missing_panics_doc)]
+
+use phalanx_core::math::Vector3;
+use phalanx_core::pose::{Euler, Pose, angle_between};
+use phalanx_core::sample::{Frame, Sample, Station};
+use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Stats};
+use phalanx_liberty::sim::{SimConfig, SimHandle, SimulatedLiberty};
+use phalanx_liberty::source::{self, FrameSource, ReplaySource};
+use phalanx_liberty::transport::SerialTransport;
+use std::time::{Duration, Instant};
+
+/// The true pose of a station at a frame index: smooth motion in front of the
+/// transmitter (+x), within a hand's speed.
+pub fn pose(i: u64, station: Station) -> Pose {
+    let t = i as f64 / 240.0;
+    let s = f64::from(station);
+    Pose::from_liberty(
+        Vector3::new(
+            250.0 + 15.0 * s + 20.0 * (1.3 * t + s).sin(),
+            -40.0 + 12.0 * s + 15.0 * (0.7 * t).cos(),
+            60.0 + 5.0 * (2.1 * t + s).sin(),
+        ),
+        Euler::from_deg(
+            30.0 * (0.9 * t + s).sin(),
+            20.0 * (0.5 * t).cos(),
+            10.0 * s + 25.0 * (1.7 * t).sin(),
+        ),
+    )
+}
+
+/// `n` frames of `stations`, frame numbers 0.., with station `dropout` missing from every 50th.
+pub fn frames(n: u64, stations: &[Station], dropout: Option<Station>) -> Vec<Frame> {
+    (0..n)
+        .map(|i| {
+            let mut f = Frame::new(i, i as f64 / 240.0);
+            for &s in stations {
+                if dropout == Some(s) && i % 50 == 7 {
+                    continue;
+                }
+                f.insert(s, pose(i, s), None);
+            }
+            f
+        })
+        .collect()
+}
+
+/// Whether a received pose equals a true one within f32 precision (the link
+/// carries f32 centimetres and f32 degrees).
+pub fn equal_within_f32(got: &Pose, want: &Pose) -> bool {
+    let dp = (got.translation - want.translation).norm();
+    let tol = want.translation.norm() * 4.0 * f64::from(f32::EPSILON);
+    dp <= tol && angle_between(&got.rotation, &want.rotation) <= 1e-6
+}
+
+/// A simulated Liberty on one end of a pseudo-terminal, the other end for a driver.
+pub fn sim_on_pty(
+    config: SimConfig,
+    src: impl FrameSource + 'static,
+) -> (SimHandle, SerialTransport) {
+    let (controller, device) = SerialTransport::pty_pair().unwrap();
+    let sim = SimulatedLiberty::new(config, source::shared(src));
+    (sim.spawn(controller).unwrap(), device)
+}
+
+/// Runs a driver until `samples` arrived, the stream fell silent, or `limit` passed.
+pub fn collect(
+    driver: &Driver,
+    samples: usize,
+    limit: Duration,
+) -> (Vec<Sample>, Vec<DriverEvent>) {
+    let t0 = Instant::now();
+    let mut got = Vec::new();
+    let mut other = Vec::new();
+    while got.len() < samples && t0.elapsed() < limit {
+        match driver.events().recv_timeout(Duration::from_millis(200)) {
+            Ok(DriverEvent::Sample(s)) => got.push(s),
+            Ok(DriverEvent::Silent { .. }) if !got.is_empty() => {
+                other.push(DriverEvent::Silent {
+                    since_last_byte: Duration::ZERO,
+                });
+                break;
+            }
+            Ok(e) => other.push(e),
+            Err(_) => {}
+        }
+    }
+    (got, other)
+}
+
+/// Starts a driver on the device end with the default configuration.
+pub fn start(device: SerialTransport) -> Driver {
+    Driver::start(Box::new(device), DriverConfig::default()).unwrap()
+}
+
+/// Prints the figures of a run (visible with `--nocapture`).
+pub fn report(name: &str, stats: &Stats, wall: Duration) {
+    eprintln!(
+        "{name}: {} frames, {} samples, {} dropped, {} resyncs, {} skipped bytes, {} rejected, {} implausible in {:.2} s",
+        stats.frames,
+        stats.samples,
+        stats.dropped_frames,
+        stats.resyncs,
+        stats.skipped_bytes,
+        stats.rejected_records,
+        stats.implausible,
+        wall.as_secs_f64()
+    );
+}
+
+/// A replay of `frames`.
+pub fn replay(frames: Vec<Frame>) -> ReplaySource {
+    ReplaySource::new(frames)
+}
