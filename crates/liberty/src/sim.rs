@@ -863,7 +863,7 @@ impl SimulatedLiberty {
             let mut source = self.source.lock().unwrap_or_else(PoisonError::into_inner);
             for _ in 0..periods.clamp(1, 240) {
                 if let Some(f) = source.next_frame() {
-                    self.last_frame = Some(f)
+                    self.last_frame = Some(f);
                 } else {
                     self.ended = true;
                     break;
