@@ -72,7 +72,7 @@ fn bench(c: &mut Criterion) {
                     &OutputList::capture(),
                     Units::Centimetres,
                     Rate::Hz240,
-                    Some(Default::default()),
+                    Some(phalanx_liberty::frames::Plausibility::default()),
                 );
                 let mut out = Vec::with_capacity(4096);
                 for chunk in bytes.chunks(512) {
