@@ -1,5 +1,7 @@
 //! The two IKs against a known chain: exactness without noise, the right side of
 //! the triangle in over-extension for both hands, and the geometry's invariants.
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
 
 #[path = "ik_support/chain.rs"]
 mod chain;
