@@ -40,6 +40,10 @@ pub struct QualityOptions {
     /// A gap of more frames than this drops the previous solution (no continuity
     /// across a long dropout).
     pub max_gap_frames: u64,
+    /// This many suspect frames in a row raise the alarm, which stays raised until
+    /// [`Tracker::reset`]: a slipped receiver stays slipped, even in the postures
+    /// where the chain can absorb the misfit.
+    pub alarm_frames: usize,
 }
 
 impl Default for QualityOptions {
@@ -51,6 +55,8 @@ impl Default for QualityOptions {
             floor_mm: 0.5,
             smoothing: 0.01,
             max_gap_frames: 24,
+            // 25 ms at 240 Hz: longer than a noise spike, shorter than any slip.
+            alarm_frames: 6,
         }
     }
 }
@@ -69,6 +75,10 @@ pub struct Quality {
     pub suspect: bool,
     /// The device marked the dorsum or distal record as suspect (a runtime error letter).
     pub device_flagged: bool,
+    /// The frame from which the residual stayed above its level long enough to
+    /// raise the alarm (a receiver slipped, or the field is distorted); latched
+    /// until [`Tracker::reset`].
+    pub alarm_since_frame: Option<u64>,
 }
 
 /// One frame's joints and quality.
@@ -147,6 +157,8 @@ pub struct TrackerStats {
     pub failed: usize,
     /// Tracked frames flagged suspect.
     pub suspect: usize,
+    /// Tracked frames reported while the alarm was raised.
+    pub under_alarm: usize,
 }
 
 /// The stateful two-receiver tracker for live use.
@@ -171,6 +183,8 @@ pub struct Tracker {
     previous: Option<(u64, IkSolution)>,
     baseline_mm: Option<f64>,
     warmup: Vec<f64>,
+    suspect_run: Option<(u64, usize)>,
+    alarm_since_frame: Option<u64>,
     stats: TrackerStats,
 }
 
@@ -217,6 +231,8 @@ impl Tracker {
             previous: None,
             baseline_mm: None,
             warmup: Vec::new(),
+            suspect_run: None,
+            alarm_since_frame: None,
             stats: TrackerStats::default(),
         }
     }
@@ -243,6 +259,8 @@ impl Tracker {
         self.previous = None;
         self.baseline_mm = None;
         self.warmup.clear();
+        self.suspect_run = None;
+        self.alarm_since_frame = None;
     }
 
     /// Solves one frame.
@@ -299,6 +317,16 @@ impl Tracker {
         };
         if suspect {
             self.stats.suspect += 1;
+            let (first, len) = self.suspect_run.map_or((frame.frame, 0), |(f, l)| (f, l));
+            self.suspect_run = Some((first, len + 1));
+            if len + 1 >= self.options.alarm_frames && self.alarm_since_frame.is_none() {
+                self.alarm_since_frame = Some(first);
+            }
+        } else {
+            self.suspect_run = None;
+        }
+        if self.alarm_since_frame.is_some() {
+            self.stats.under_alarm += 1;
         }
         self.previous = Some((frame.frame, solution));
         FrameOutcome::Tracked(TrackedFrame {
@@ -311,6 +339,7 @@ impl Tracker {
                 baseline_mm,
                 suspect,
                 device_flagged: dorsum.flag.is_some() || distal.flag.is_some(),
+                alarm_since_frame: self.alarm_since_frame,
             },
         })
     }
