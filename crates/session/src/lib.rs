@@ -1,26 +1,4 @@
-//! phalanx-session: the capture protocol and the session folder on disk (FORMATS.md).
-//!
-//! Readers and writers for every file of a session folder:
-//!
-//! | file | read | write |
-//! | --- | --- | --- |
-//! | `session.json` | [`read_session_meta`] | [`write_session_meta`] |
-//! | `stylus_pivot.csv`, `reference.csv`, `grasp.csv`, `trials/*.csv` | [`read_recording`] | [`write_recording`], [`RecordingWriter`] |
-//! | `landmarks.csv` | [`read_landmarks`] | [`write_landmarks`], [`LandmarksWriter`] |
-//! | `truth.json`, `truth/<name>.joints.csv` | [`read_truth`] | [`write_truth`] |
-//! | `joints.csv` | [`read_joints`] | [`write_joints`], [`JointsWriter`] |
-//! | the whole folder | [`read_capture`] | [`write_capture`] |
-//!
-//! Every data error names the file, the line and the field
-//! (`grasp.csv:1234: field elevation_deg: "abc" is not a number`); what a reader
-//! tolerates (an unmapped station, an unfinished `.partial` file) comes back as
-//! [`Warning`]s, never printed.
-//!
-//! Every file is written under `<name>.partial` in its own directory and renamed
-//! into place once complete, so a file under its final name is always whole. A
-//! `.partial` left by a crash is not part of the session: [`read_capture`]
-//! warns about it, and [`recover_recording`] / [`recover_landmarks`] keep its
-//! complete rows and rename it into place.
+#![doc = include_str!("../README.md")]
 
 mod error;
 mod joints;
