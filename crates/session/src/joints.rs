@@ -42,7 +42,7 @@ pub fn read_joints(path: &Path) -> Result<Vec<JointSample>, SessionError> {
     table::for_each_row(path, &data, &SCHEMA, CutLine::Check, |row| {
         let frame = row.u64(0)?;
         let t_s = row.f64(1)?;
-        let name = row.text(2)?;
+        let name = row.text(2);
         let joint: Joint = name.parse().map_err(|_| {
             row.error(
                 2,

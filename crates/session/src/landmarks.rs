@@ -43,7 +43,7 @@ fn read_landmarks_bytes(
     let mut first_lines: Vec<u64> = Vec::new();
     let mut collector = FrameCollector::new(path, stations);
     let dropped = table::for_each_row(path, data, &SCHEMA, cut, |row| {
-        let label = row.text(0)?;
+        let label = row.text(0);
         if label.is_empty() {
             return Err(row.error(0, Problem::EmptyLabel));
         }

@@ -231,8 +231,8 @@ fn read_recording_bytes(
     stations: Option<&StationMap>,
     cut: CutLine,
 ) -> Result<Read<Vec<Frame>>, SessionError> {
-    // 9 fields of ~10 bytes and a newline per row: a good first guess.
-    let mut frames = Vec::with_capacity(data.len() / 90);
+    // Rows of ~90 bytes, ~5 stations a frame: a good first guess.
+    let mut frames = Vec::with_capacity(data.len() / 450);
     let mut collector = FrameCollector::new(path, stations);
     let dropped = table::for_each_row(path, data, &SCHEMA, cut, |row| {
         let sample = parse_sample(row, 0)?;

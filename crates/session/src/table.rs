@@ -39,7 +39,7 @@ pub(crate) enum CutLine {
 /// One data row: its fields and where it came from.
 pub(crate) struct Row<'a> {
     path: &'a Path,
-    record: &'a csv::ByteRecord,
+    record: &'a csv::StringRecord,
     /// 1-based line the row starts on.
     pub line: u64,
     cols: &'a [usize],
@@ -53,29 +53,25 @@ impl Row<'_> {
         SessionError::invalid(self.path, self.line, field, problem)
     }
 
-    fn text_at(&self, index: usize, name: &str) -> Result<&str, SessionError> {
-        // The header check guarantees every row has every header column.
-        let bytes = self.record.get(index).unwrap_or_default();
-        let text = std::str::from_utf8(bytes).map_err(|_| self.err(name, Problem::NotUtf8))?;
-        Ok(text.trim())
+    fn text_at(&self, index: usize) -> &str {
+        // The header check guarantees every row has every header column; the
+        // CSV reader has checked the row is UTF-8.
+        self.record.get(index).unwrap_or_default().trim_ascii()
     }
 
     /// The text of required column `i` (index into `Schema::required`).
-    pub fn text(&self, i: usize) -> Result<&str, SessionError> {
-        self.text_at(self.cols[i], self.names[i])
+    pub fn text(&self, i: usize) -> &str {
+        self.text_at(self.cols[i])
     }
 
     /// The text of optional column `i`, if the header has it.
-    pub fn opt_text(&self, i: usize) -> Result<Option<&str>, SessionError> {
-        match self.opt[i] {
-            Some(index) => self.text_at(index, self.opt_names[i]).map(Some),
-            None => Ok(None),
-        }
+    pub fn opt_text(&self, i: usize) -> Option<&str> {
+        self.opt[i].map(|index| self.text_at(index))
     }
 
     /// A finite number.
     pub fn f64(&self, i: usize) -> Result<f64, SessionError> {
-        let text = self.text(i)?;
+        let text = self.text(i);
         parse_f64(text).map_err(|p| self.err(self.names[i], p))
     }
 
@@ -90,7 +86,7 @@ impl Row<'_> {
 
     /// A non-negative integer.
     pub fn u64(&self, i: usize) -> Result<u64, SessionError> {
-        let text = self.text(i)?;
+        let text = self.text(i);
         text.parse::<u64>().map_err(|_| {
             self.err(
                 self.names[i],
@@ -103,7 +99,7 @@ impl Row<'_> {
 
     /// A station number, 1 to 16.
     pub fn station(&self, i: usize) -> Result<Station, SessionError> {
-        let text = self.text(i)?;
+        let text = self.text(i);
         let number = text.parse::<u64>().map_err(|_| {
             self.err(
                 self.names[i],
@@ -127,7 +123,7 @@ impl Row<'_> {
 
     /// The optional `flags` letter at optional column `i`.
     pub fn flag(&self, i: usize) -> Result<Option<char>, SessionError> {
-        let Some(text) = self.opt_text(i)? else {
+        let Some(text) = self.opt_text(i) else {
             return Ok(None);
         };
         let mut chars = text.chars();
@@ -206,20 +202,27 @@ pub(crate) fn for_each_row(
         .has_headers(false)
         .flexible(true)
         .from_reader(data);
-    let mut record = csv::ByteRecord::new();
-    let read = |reader: &mut csv::Reader<&[u8]>, record: &mut csv::ByteRecord| {
-        reader
-            .read_byte_record(record)
-            .map_err(|e| SessionError::io(path, "cannot parse CSV", std::io::Error::other(e)))
-    };
-    if !read(&mut reader, &mut record)? {
+    let mut record = csv::StringRecord::new();
+    let read =
+        |reader: &mut csv::Reader<&[u8]>, record: &mut csv::StringRecord, names: &[String]| {
+            reader.read_record(record).map_err(|e| match e.kind() {
+                csv::ErrorKind::Utf8 { pos, err } => {
+                    // The header, once read, names the field.
+                    let field = names
+                        .get(err.field())
+                        .cloned()
+                        .unwrap_or_else(|| "header".to_owned());
+                    let line = pos.as_ref().map_or(1, csv::Position::line);
+                    SessionError::invalid(path, line, field, Problem::NotUtf8)
+                }
+                _ => SessionError::io(path, "cannot parse CSV", std::io::Error::other(e)),
+            })
+        };
+    if !read(&mut reader, &mut record, &[])? {
         return Err(SessionError::invalid(path, 1, "header", Problem::Empty));
     }
     let header_line = record.position().map_or(1, csv::Position::line);
-    let header: Vec<String> = record
-        .iter()
-        .map(|f| String::from_utf8_lossy(f).trim().to_owned())
-        .collect();
+    let header: Vec<String> = record.iter().map(|f| f.trim().to_owned()).collect();
     for (i, name) in header.iter().enumerate() {
         if let Some(first) = header[..i].iter().position(|n| n == name) {
             return Err(SessionError::invalid(
@@ -246,7 +249,7 @@ pub(crate) fn for_each_row(
     let opt: Vec<Option<usize>> = schema.optional.iter().map(|n| find(n)).collect();
     let expected = header.len();
     loop {
-        if !read(&mut reader, &mut record)? {
+        if !read(&mut reader, &mut record, &header)? {
             return Ok(None);
         }
         let (line, byte) = record.position().map_or((0, 0), |p| (p.line(), p.byte()));
@@ -290,7 +293,7 @@ pub(crate) fn for_each_row(
 fn check_last_field(
     path: &Path,
     line: u64,
-    record: &csv::ByteRecord,
+    record: &csv::StringRecord,
     header: &[String],
     schema: &Schema,
 ) -> Result<(), SessionError> {
@@ -301,9 +304,7 @@ fn check_last_field(
     if !schema.precise.contains(&name.as_str()) {
         return Ok(());
     }
-    let text = String::from_utf8_lossy(record.get(last).unwrap_or_default())
-        .trim()
-        .to_owned();
+    let text = record.get(last).unwrap_or_default().trim().to_owned();
     let decimals = text.split_once('.').map_or(0, |(_, frac)| {
         frac.bytes().take_while(u8::is_ascii_digit).count()
     });
