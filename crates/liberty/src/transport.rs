@@ -83,6 +83,7 @@ pub struct SerialTransport {
     port: serialport::TTYPort,
     name: String,
     timeout: Duration,
+    write_stall: Duration,
 }
 
 impl std::fmt::Debug for SerialTransport {
@@ -117,7 +118,17 @@ impl SerialTransport {
             port,
             name,
             timeout: Duration::from_millis(100),
+            write_stall: WRITE_STALL_LIMIT,
         }
+    }
+
+    /// How long a write may wait for a full link before it fails with a timeout
+    /// (default [`WRITE_STALL_LIMIT`]). A simulated unit serving a pseudo-terminal
+    /// nobody reads wants this short: a real unit's output to nobody is just lost.
+    #[must_use]
+    pub fn with_write_stall(mut self, stall: Duration) -> Self {
+        self.write_stall = stall;
+        self
     }
 
     /// A pseudo-terminal pair: `(controller, device_path_end)`. The simulated
@@ -177,11 +188,11 @@ impl Transport for SerialTransport {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.set_timeout(Duration::from_millis(50))?;
+        self.set_timeout(Duration::from_millis(20).min(self.write_stall.max(Duration::from_millis(1))))?;
         let started = Instant::now();
         let mut rest = bytes;
         while !rest.is_empty() {
-            if started.elapsed() > WRITE_STALL_LIMIT {
+            if started.elapsed() > self.write_stall {
                 return Err(TransportError::Io {
                     what: self.name.clone(),
                     source: std::io::Error::new(
@@ -222,8 +233,8 @@ impl Transport for SerialTransport {
     }
 }
 
-/// A serial write gives up after the link has stayed full this long, so a
-/// reader that went away is reported instead of hanging the writer.
+/// By default a serial write gives up after the link has stayed full this long, so
+/// a reader that went away is reported instead of hanging the writer.
 pub const WRITE_STALL_LIMIT: Duration = Duration::from_secs(1);
 
 #[derive(Debug, Default)]
