@@ -1,0 +1,569 @@
+//! State-machine tests of the guided protocol, without any GUI: every gate blocks
+//! with its reason and lets the step be recorded again.
+//!
+//! The frames are made by hand from a known geometry (a pivot point, a stylus
+//! tip offset, a hinge-like grasp), with a small deterministic noise, so that
+//! each figure has a known value to compare with.
+
+use phalanx_core::capture::SessionMeta;
+use phalanx_core::math::{Point3, Rotation3, Vector3};
+use phalanx_core::pose::Pose;
+use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
+use phalanx_session::protocol::{
+    Blocked, Gates, LANDMARKS, Phase, Protocol, Record, RecordingFile, Step, StepStatus,
+};
+
+const RATE_HZ: f64 = 240.0;
+
+fn meta() -> SessionMeta {
+    SessionMeta {
+        subject: "T".into(),
+        hand: Hand::Right,
+        finger: "index".into(),
+        rate_hz: RATE_HZ,
+        stations: StationMap::standard(),
+        created: "2026-12-13T10:00:00Z".into(),
+        device: "test".into(),
+    }
+}
+
+/// A small deterministic noise source (xorshift), uniform in [−a, a].
+struct Noise(u64);
+impl Noise {
+    fn next(&mut self, a: f64) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * a
+    }
+    fn vec(&mut self, a: f64) -> Vector3 {
+        Vector3::new(self.next(a), self.next(a), self.next(a))
+    }
+}
+
+/// The hand at rest: dorsum, proximal, middle and distal receivers along +x,
+/// with `sway_mm` of noise on every position; the distal receiver rotated by
+/// `flex_rad` about y relative to the dorsum.
+struct Hand4 {
+    noise: Noise,
+    sway_mm: f64,
+}
+
+const STYLUS_TIP: Vector3 = Vector3::new(0.0, 0.0, -140.0);
+const PIVOT: Point3 = Point3::new(100.0, 200.0, 50.0);
+
+impl Hand4 {
+    fn new(sway_mm: f64) -> Self {
+        Self {
+            noise: Noise(0x9e37_79b9_7f4a_7c15),
+            sway_mm,
+        }
+    }
+
+    fn hand_pose(&mut self, seg: Segment, flex_rad: f64) -> Pose {
+        let base = match seg {
+            Segment::Dorsum => Vector3::new(200.0, 0.0, 30.0),
+            Segment::Proximal => Vector3::new(250.0, 0.0, 30.0),
+            Segment::Middle => Vector3::new(285.0, 0.0, 28.0),
+            Segment::Distal | Segment::Stylus => Vector3::new(310.0, 0.0, 25.0),
+        };
+        let rot = if seg == Segment::Distal {
+            Rotation3::from_scaled_axis(Vector3::y() * flex_rad)
+        } else {
+            Rotation3::identity()
+        };
+        let sway = self.noise.vec(self.sway_mm);
+        Pose::new(rot, base + sway)
+    }
+
+    /// A frame with the hand at `flex_rad` and the stylus at `stylus`.
+    fn frame(&mut self, i: u64, flex_rad: f64, stylus: Pose) -> Frame {
+        let mut f = Frame::new(i, i as f64 / RATE_HZ);
+        for (seg, st) in StationMap::standard().iter() {
+            let pose = if seg == Segment::Stylus {
+                stylus
+            } else {
+                self.hand_pose(seg, flex_rad)
+            };
+            f.insert(st, pose, None);
+        }
+        f
+    }
+}
+
+/// A stylus pose whose tip (STYLUS_TIP in its frame) is at `point` plus noise,
+/// tilted by `tilt_rad` about a horizontal axis turning with `phase`.
+fn stylus_at(
+    point: Point3,
+    tilt_rad: f64,
+    phase: f64,
+    noise: &mut Noise,
+    tip_noise_mm: f64,
+) -> Pose {
+    let axis = Vector3::new(phase.cos(), phase.sin(), 0.0);
+    let r = Rotation3::from_scaled_axis(axis * tilt_rad);
+    let tip_world = point.coords + noise.vec(tip_noise_mm);
+    Pose::new(r, tip_world - r * STYLUS_TIP)
+}
+
+fn parked() -> Pose {
+    Pose::new(Rotation3::identity(), Vector3::new(0.0, 300.0, 0.0))
+}
+
+struct Bench {
+    protocol: Protocol,
+    hand: Hand4,
+    stylus_noise: Noise,
+    frame: u64,
+    records: Vec<Record>,
+}
+
+impl Bench {
+    fn new(gates: Gates) -> Self {
+        Self {
+            protocol: Protocol::new(meta(), gates),
+            hand: Hand4::new(0.05),
+            stylus_noise: Noise(12345),
+            frame: 1000,
+            records: Vec::new(),
+        }
+    }
+
+    fn feed(&mut self, n: usize, mut make: impl FnMut(&mut Hand4, &mut Noise, u64) -> Frame) {
+        for _ in 0..n {
+            let f = make(&mut self.hand, &mut self.stylus_noise, self.frame);
+            self.frame += 1;
+            let out = self.protocol.push(&f);
+            self.records.extend(out);
+        }
+    }
+
+    fn rest(&mut self, n: usize) {
+        self.feed(n, |h, _, i| h.frame(i, 0.0, parked()));
+    }
+
+    fn pivot(&mut self, n: usize, tip_noise_mm: f64) {
+        self.feed(n, |h, noise, i| {
+            let phase = i as f64 * 0.02;
+            let s = stylus_at(PIVOT, 0.5, phase, noise, tip_noise_mm);
+            h.frame(i, 0.0, s)
+        });
+    }
+
+    fn accept(&mut self) -> Result<(), Blocked> {
+        let out = self.protocol.accept()?;
+        self.records.extend(out);
+        Ok(())
+    }
+
+    fn start(&mut self) {
+        let out = self.protocol.start().unwrap();
+        self.records.extend(out);
+    }
+
+    /// The landmark point of a label, in the world (on the hand at rest).
+    fn landmark_point(label: &str) -> Point3 {
+        match label {
+            "tip" => Point3::new(320.0, 0.0, 35.0),
+            "dip" => Point3::new(298.0, 0.0, 36.0),
+            "pip" => Point3::new(268.0, 0.0, 38.0),
+            _ => Point3::new(230.0, 0.0, 40.0),
+        }
+    }
+
+    fn touch(&mut self, label: &str, tip_noise_mm: f64) {
+        let out = self.protocol.capture_landmark(label).unwrap();
+        self.records.extend(out);
+        let point = Self::landmark_point(label);
+        let n = (self.protocol.gates().landmark_duration_s * RATE_HZ).round() as usize;
+        self.feed(n, |h, noise, i| {
+            let s = stylus_at(point, 0.3, 1.0, noise, tip_noise_mm);
+            h.frame(i, 0.0, s)
+        });
+    }
+
+    /// Grasp cycles: flexion 0 → 70° → 0 over `period_s`.
+    fn grasp(&mut self, seconds: f64, period_s: f64) {
+        let n = (seconds * RATE_HZ) as usize;
+        let mut k = 0u64;
+        self.feed(n, |h, _, i| {
+            let t = k as f64 / RATE_HZ;
+            k += 1;
+            let flex =
+                70f64.to_radians() * 0.5 * (1.0 - (std::f64::consts::TAU * t / period_s).cos());
+            h.frame(i, flex, parked())
+        });
+    }
+
+    fn through_setup(&mut self) {
+        self.rest(240);
+        self.accept().unwrap();
+    }
+
+    fn through_pivot(&mut self) {
+        self.start();
+        self.pivot(720, 0.2);
+        self.accept().unwrap();
+    }
+
+    fn through_reference(&mut self) {
+        self.rest(240);
+        self.start();
+        self.rest(600);
+        self.accept().unwrap();
+    }
+
+    fn through_landmarks(&mut self) {
+        for l in LANDMARKS {
+            self.touch(l, 0.1);
+        }
+        self.accept().unwrap();
+    }
+
+    fn frames_of(&self, file: &RecordingFile) -> usize {
+        self.records
+            .iter()
+            .filter(|r| matches!(r, Record::Frame { file: f, .. } if f == file))
+            .count()
+    }
+}
+
+#[test]
+fn setup_blocks_until_every_station_is_seen() {
+    let mut b = Bench::new(Gates::default());
+    assert_eq!(b.accept().unwrap_err(), Blocked::NoFrames);
+    // Frames without the stylus: the stylus is named as missing.
+    b.feed(240, |h, _, i| {
+        let mut f = h.frame(i, 0.0, Pose::identity());
+        f.samples.retain(|s| s.station != 5);
+        f
+    });
+    match b.accept().unwrap_err() {
+        Blocked::StationsNotSeen { missing, .. } => {
+            assert_eq!(missing, vec![(Segment::Stylus, 5)]);
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    assert_eq!(b.protocol.current(), Step::Setup);
+    b.rest(10);
+    b.accept().unwrap();
+    assert_eq!(b.protocol.current(), Step::StylusPivot);
+    assert!(matches!(b.records.first(), Some(Record::Meta(_))));
+    assert_eq!(b.protocol.status(Step::Setup), StepStatus::Done);
+    assert_eq!(
+        b.protocol.status(Step::Grasp),
+        StepStatus::Waiting("waits for Stylus pivot".into())
+    );
+}
+
+#[test]
+fn setup_blocks_on_an_unmapped_role() {
+    let mut b = Bench::new(Gates::default());
+    let mut m = meta();
+    m.stations = StationMap::standard().without(Segment::Stylus);
+    b.protocol.set_meta(m).unwrap();
+    b.rest(10);
+    assert_eq!(
+        b.accept().unwrap_err(),
+        Blocked::RoleUnmapped {
+            segment: Segment::Stylus
+        }
+    );
+}
+
+#[test]
+fn pivot_recovers_the_tip_and_blocks_on_high_rms_until_redone() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    assert_eq!(
+        b.accept().unwrap_err(),
+        Blocked::NothingRecorded {
+            step: Step::StylusPivot
+        }
+    );
+    // A wobbly tip: uniform noise of ±3 mm per axis has σ = √3 mm per axis, so
+    // |r| RMS ≈ 3 mm before the fit absorbs a little of it: far above the 1 mm gate.
+    b.start();
+    b.pivot(720, 3.0);
+    let q = b.protocol.quality().unwrap();
+    assert!(!q.passes(), "{q:?}");
+    match b.accept().unwrap_err() {
+        Blocked::PivotRms { rms_mm, limit_mm } => {
+            assert!(rms_mm > 2.5 && rms_mm < 3.1, "rms {rms_mm}");
+            assert_eq!(limit_mm, 1.0);
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    assert_eq!(b.protocol.current(), Step::StylusPivot);
+    // Record again with a steady tip (±0.2 mm per axis: 0.2 mm RMS).
+    b.start();
+    b.pivot(720, 0.2);
+    let sol = b.protocol.pivot().unwrap();
+    assert!(sol.rms_mm < 0.25, "rms {}", sol.rms_mm);
+    // The tip offset and the pivot are known to well within the noise.
+    assert!((sol.tip_in_sensor_mm - STYLUS_TIP).norm() < 0.2);
+    assert!((sol.pivot_mm - PIVOT).norm() < 0.2);
+    b.accept().unwrap();
+    assert_eq!(b.protocol.current(), Step::Reference);
+    // The file was restarted for the second recording: Begin twice, Finish once,
+    // and the finished file holds only the second recording.
+    let begins = b
+        .records
+        .iter()
+        .filter(|r| **r == Record::Begin(RecordingFile::StylusPivot))
+        .count();
+    assert_eq!(begins, 2);
+    let last_begin = b
+        .records
+        .iter()
+        .rposition(|r| *r == Record::Begin(RecordingFile::StylusPivot))
+        .unwrap();
+    let after: Vec<_> = b.records[last_begin..]
+        .iter()
+        .filter_map(|r| match r {
+            Record::Frame {
+                file: RecordingFile::StylusPivot,
+                frame,
+                ..
+            } => Some(frame.t_s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(after.len(), 720);
+    assert_eq!(after[0], 0.0, "t_s restarts at the file's first frame");
+    assert_eq!(
+        b.records.last(),
+        Some(&Record::Finish(RecordingFile::StylusPivot))
+    );
+}
+
+#[test]
+fn pivot_blocks_without_swing_and_with_too_few_frames() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.start();
+    b.pivot(100, 0.1);
+    assert!(matches!(
+        b.accept().unwrap_err(),
+        Blocked::TooFewFrames {
+            got: 100,
+            needed: 480
+        }
+    ));
+    // The stylus held at one orientation: no swing, no pivot.
+    b.start();
+    b.feed(600, |h, noise, i| {
+        let s = stylus_at(PIVOT, 0.3, 0.0, noise, 0.05);
+        h.frame(i, 0.0, s)
+    });
+    assert!(matches!(
+        b.accept().unwrap_err(),
+        Blocked::TooLittleSwing { .. }
+    ));
+    assert_eq!(b.protocol.current(), Step::StylusPivot);
+}
+
+#[test]
+fn reference_blocks_while_the_hand_moves_and_passes_when_still() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.through_pivot();
+    assert_eq!(b.protocol.current(), Step::Reference);
+    // The hand drifts 10 mm along x over the two seconds: RMS 10/√12 ≈ 2.9 mm.
+    b.start();
+    let mut k = 0.0;
+    b.feed(480, |h, _, i| {
+        let mut f = h.frame(i, 0.0, parked());
+        for s in &mut f.samples {
+            if s.station != 5 {
+                s.pose.translation.x += k;
+            }
+        }
+        k += 10.0 / 480.0;
+        f
+    });
+    assert_eq!(b.protocol.phase(), Phase::Recorded, "stops itself after 2 s");
+    match b.accept().unwrap_err() {
+        Blocked::HandMoving {
+            stillness_mm,
+            limit_mm,
+        } => {
+            assert!(
+                (stillness_mm - 10.0 / 12f64.sqrt()).abs() < 0.2,
+                "{stillness_mm}"
+            );
+            assert_eq!(limit_mm, 1.0);
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    // Still: ±0.05 mm uniform noise per axis is 0.05 mm RMS.
+    b.start();
+    b.rest(600);
+    assert_eq!(b.frames_of(&RecordingFile::Reference), 480 + 480);
+    let q = b.protocol.quality().unwrap();
+    assert!(q.value < 0.1 && q.passes(), "{q:?}");
+    b.accept().unwrap();
+    assert_eq!(b.protocol.current(), Step::Landmarks);
+}
+
+#[test]
+fn landmarks_block_until_all_four_are_captured_and_repeatable() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.through_pivot();
+    b.through_reference();
+    b.touch("tip", 0.1);
+    b.touch("dip", 0.1);
+    assert_eq!(
+        b.accept().unwrap_err(),
+        Blocked::LandmarkMissing {
+            labels: vec!["pip".into(), "mp".into()]
+        }
+    );
+    assert_eq!(b.protocol.next_landmark(), Some("pip"));
+    b.touch("pip", 0.1);
+    // The stylus slides around on mp: ±4 mm uniform per axis.
+    b.touch("mp", 4.0);
+    match b.accept().unwrap_err() {
+        Blocked::LandmarkRepeatability { label, .. } => assert_eq!(label, "mp"),
+        other => panic!("unexpected {other:?}"),
+    }
+    // Capture mp again, steadily: the file restarts with the other labels replayed.
+    let before = b.records.len();
+    b.touch("mp", 0.1);
+    assert_eq!(b.records[before], Record::Begin(RecordingFile::Landmarks));
+    let statuses = b.protocol.landmark_statuses();
+    for s in &statuses {
+        assert_eq!(s.frames, 120, "{s:?}");
+        assert!(s.repeatability_mm.unwrap() < 0.3, "{s:?}");
+        let err = (s.world_mm.unwrap() - Bench::landmark_point(s.label)).norm();
+        assert!(err < 0.3, "{} off by {err}", s.label);
+    }
+    b.accept().unwrap();
+    assert_eq!(b.protocol.current(), Step::Grasp);
+    // The finished file holds each label once: 4 × 120 rows after the last Begin.
+    let last_begin = b
+        .records
+        .iter()
+        .rposition(|r| *r == Record::Begin(RecordingFile::Landmarks))
+        .unwrap();
+    let mut labels: Vec<String> = b.records[last_begin..]
+        .iter()
+        .filter_map(|r| match r {
+            Record::Frame {
+                file: RecordingFile::Landmarks,
+                label,
+                ..
+            } => label.clone(),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(labels.len(), 480);
+    labels.dedup();
+    assert_eq!(labels, vec!["tip", "dip", "pip", "mp"]);
+}
+
+#[test]
+fn grasp_counts_ten_cycles_stops_itself_and_blocks_below_ten() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.through_pivot();
+    b.through_reference();
+    b.through_landmarks();
+    // Six cycles, then Stop.
+    b.start();
+    b.grasp(12.2, 2.0);
+    assert_eq!(b.protocol.cycles(), 6);
+    assert!(b.protocol.metronome().is_some());
+    b.protocol.stop();
+    assert_eq!(
+        b.accept().unwrap_err(),
+        Blocked::TooFewCycles {
+            cycles: 6,
+            needed: 10
+        }
+    );
+    // Again: the recording stops by itself at the tenth cycle.
+    b.start();
+    b.grasp(30.0, 2.0);
+    assert_eq!(b.protocol.cycles(), 10);
+    assert_eq!(b.protocol.phase(), Phase::Recorded);
+    let frames = b.protocol.capture().grasp.len();
+    // A cycle completes when the flexion falls back below 30 % of its range,
+    // late in each 2-s period: the tenth a little before 20 s.
+    assert!(frames > 18 * 240 && frames < 20 * 240, "{frames}");
+    b.accept().unwrap();
+    assert_eq!(b.protocol.current(), Step::Model);
+}
+
+#[test]
+fn model_gate_and_redo() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.through_pivot();
+    b.through_reference();
+    b.through_landmarks();
+    b.start();
+    b.grasp(22.0, 2.0);
+    b.accept().unwrap();
+    assert_eq!(b.accept().unwrap_err(), Blocked::NoModel);
+    let capture = b.protocol.capture();
+    assert_eq!(capture.landmarks.len(), 4);
+    assert_eq!(capture.reference.len(), 480);
+    b.protocol
+        .set_model(Err("too little motion".into()))
+        .unwrap();
+    assert!(matches!(
+        b.accept().unwrap_err(),
+        Blocked::ModelFailed { .. }
+    ));
+    // Redo the grasp: the model is dropped and the grasp becomes current.
+    b.protocol.redo(Step::Grasp).unwrap();
+    assert_eq!(b.protocol.current(), Step::Grasp);
+    assert!(b.protocol.model().is_none());
+    assert_eq!(
+        b.protocol.status(Step::Model),
+        StepStatus::Waiting("waits for Grasp".into())
+    );
+    // A step whose predecessors are not done cannot be redone.
+    assert_eq!(
+        b.protocol.redo(Step::Trials).unwrap_err(),
+        Blocked::Waiting {
+            step: Step::Trials,
+            waits_for: Step::Grasp
+        }
+    );
+}
+
+#[test]
+fn redo_of_an_earlier_step_returns_to_the_first_undone_step() {
+    let mut b = Bench::new(Gates::default());
+    b.through_setup();
+    b.through_pivot();
+    b.through_reference();
+    b.protocol.redo(Step::StylusPivot).unwrap();
+    assert_eq!(b.protocol.current(), Step::StylusPivot);
+    assert_eq!(b.protocol.status(Step::Reference), StepStatus::Done);
+    b.through_pivot();
+    // The reference posture is still done: the landmarks come next.
+    assert_eq!(b.protocol.current(), Step::Landmarks);
+}
+
+#[test]
+fn actions_of_other_steps_are_refused() {
+    let mut b = Bench::new(Gates::default());
+    assert!(matches!(
+        b.protocol.capture_landmark("tip").unwrap_err(),
+        Blocked::NotCurrent { .. }
+    ));
+    assert!(b.protocol.start().is_err());
+    b.through_setup();
+    b.through_pivot();
+    b.through_reference();
+    assert_eq!(
+        b.protocol.capture_landmark("nail").unwrap_err(),
+        Blocked::UnknownLandmark {
+            label: "nail".into()
+        }
+    );
+}
