@@ -34,6 +34,7 @@ use figures::{CycleCounter, Metronome, PivotAccumulator, PivotSolution, Stillnes
 use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::FingerModel;
+use phalanx_core::pivot::{PivotError, PivotFit, fit_pivot};
 use phalanx_core::pose::{Pose, mean_rotation};
 use phalanx_core::sample::{Frame, Segment, Station};
 use std::collections::BTreeMap;
@@ -451,6 +452,7 @@ pub struct Protocol {
     pivot: PivotAccumulator,
     pivot_frames: Vec<Frame>,
     pivot_tip: Option<PivotSolution>,
+    pivot_fit: Option<PivotFit>,
     stillness: StillnessWindow,
     reference_frames: Vec<Frame>,
     reference_still: StillnessWindow,
@@ -478,6 +480,7 @@ impl Protocol {
             pivot: PivotAccumulator::new(),
             pivot_frames: Vec::new(),
             pivot_tip: None,
+            pivot_fit: None,
             stillness,
             reference_frames: Vec::new(),
             reference_still,
@@ -667,6 +670,11 @@ impl Protocol {
     /// The stylus pivot so far (or accepted).
     pub fn pivot(&self) -> Option<PivotSolution> {
         self.pivot_tip.or_else(|| self.pivot.solve())
+    }
+
+    /// The accepted pivot calibration, with the method's quality figures.
+    pub fn pivot_fit(&self) -> Option<&PivotFit> {
+        self.pivot_fit.as_ref()
     }
 
     /// How far the stylus has swung in the pivot recording, degrees.
@@ -923,6 +931,7 @@ impl Protocol {
                 self.pivot = PivotAccumulator::new();
                 self.pivot_frames.clear();
                 self.pivot_tip = None;
+                self.pivot_fit = None;
                 RecordingFile::StylusPivot
             }
             Step::Reference => {
@@ -1093,8 +1102,14 @@ impl Protocol {
                 out.push(Record::Meta(self.meta.clone()));
             }
             Step::StylusPivot => {
-                self.check_pivot()?;
-                self.pivot_tip = self.pivot.solve();
+                let fit = self.check_pivot()?;
+                self.pivot_tip = Some(PivotSolution {
+                    tip_in_sensor_mm: fit.tip_in_sensor_mm,
+                    pivot_mm: fit.pivot_world,
+                    rms_mm: fit.rms_mm,
+                    frames: fit.frames_used,
+                });
+                self.pivot_fit = Some(fit);
                 out.push(Record::Finish(RecordingFile::StylusPivot));
             }
             Step::Reference => {
@@ -1170,7 +1185,7 @@ impl Protocol {
         Ok(out)
     }
 
-    fn check_pivot(&self) -> Result<(), Blocked> {
+    fn check_pivot(&self) -> Result<PivotFit, Blocked> {
         if self.pivot_frames.is_empty() {
             return Err(Blocked::NothingRecorded {
                 step: Step::StylusPivot,
@@ -1188,16 +1203,45 @@ impl Protocol {
                 needed_deg: self.gates.pivot_min_swing_deg,
             });
         }
-        let Some(solution) = self.pivot.solve() else {
-            return Err(Blocked::PivotUndetermined);
+        // The gate uses the method's own fit (METHODS §3: least squares, frames
+        // beyond 3 RMS rejected, solved again), the one the model will use.
+        let poses = self.stylus_poses();
+        let fit = match fit_pivot(&poses) {
+            Ok(fit) => fit,
+            Err(PivotError::TooFewFrames { frames, needed }) => {
+                return Err(Blocked::TooFewFrames {
+                    got: frames,
+                    needed,
+                });
+            }
+            Err(PivotError::DidNotSwing {
+                swing_deg,
+                needed_deg,
+            }) => {
+                return Err(Blocked::TooLittleSwing {
+                    swing_deg,
+                    needed_deg,
+                });
+            }
+            Err(_) => return Err(Blocked::PivotUndetermined),
         };
-        if solution.rms_mm > self.gates.pivot_rms_mm {
+        if fit.rms_mm > self.gates.pivot_rms_mm {
             return Err(Blocked::PivotRms {
-                rms_mm: solution.rms_mm,
+                rms_mm: fit.rms_mm,
                 limit_mm: self.gates.pivot_rms_mm,
             });
         }
-        Ok(())
+        Ok(fit)
+    }
+
+    fn stylus_poses(&self) -> Vec<Pose> {
+        let Some(st) = self.meta.stations.station(Segment::Stylus) else {
+            return Vec::new();
+        };
+        self.pivot_frames
+            .iter()
+            .filter_map(|f| f.pose(st).copied())
+            .collect()
     }
 
     /// Goes back to a step to record it again: the step must be done or be
@@ -1222,6 +1266,7 @@ impl Protocol {
                 self.pivot = PivotAccumulator::new();
                 self.pivot_frames.clear();
                 self.pivot_tip = None;
+                self.pivot_fit = None;
             }
             Step::Reference => {
                 self.reference_frames.clear();

@@ -1,0 +1,620 @@
+//! The studio window: steps on the left, the live 3D finger in the centre, the
+//! current step's instructions, figures and plots on the right, the device's
+//! statistics at the bottom. It only draws: everything else runs on the
+//! session's threads.
+
+use crate::device::{self, DeviceChoice, DeviceCommand, DeviceEvent};
+use crate::recorder::{self, RecorderMsg};
+use crate::session::{self, Command, HISTORY_S, Input, Live, lock};
+use crate::view3d::{OrbitCamera, Scene, finger_view_ui};
+use egui::{Color32, RichText, Ui};
+use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
+use phalanx_core::capture::SessionMeta;
+use phalanx_core::math::Vector3;
+use phalanx_core::sample::{Hand, Segment};
+use phalanx_session::protocol::{
+    Gates, LANDMARKS, Phase, Protocol, Step, StepStatus, landmark_description,
+};
+use std::path::PathBuf;
+use std::sync::mpsc::{self, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+/// How the studio starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudioConfig {
+    /// The device.
+    pub device: DeviceChoice,
+    /// The session folder.
+    pub dir: PathBuf,
+    /// The subject identifier.
+    pub subject: String,
+}
+
+/// The application.
+pub struct Studio {
+    live: Arc<Mutex<Live>>,
+    inputs: Sender<Input>,
+    device: Sender<DeviceCommand>,
+    threads: Vec<JoinHandle<()>>,
+    camera: OrbitCamera,
+    camera_placed: bool,
+    subject: String,
+}
+
+/// Device frames buffered between the device and session threads: two seconds.
+const FRAME_BUFFER: usize = 480;
+
+/// The current UTC time in RFC 3339, from the system clock (days to civil date
+/// after Howard Hinnant's algorithm), without a date crate.
+fn rfc3339_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let days = i64::try_from(secs / 86_400).unwrap_or(0);
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+impl Studio {
+    /// Starts the device, session and recorder threads.
+    pub fn start(config: &StudioConfig) -> anyhow::Result<Self> {
+        let (frames_tx, frames_rx) = mpsc::sync_channel::<DeviceEvent>(FRAME_BUFFER);
+        let (device_tx, device_rx) = mpsc::channel();
+        let (info, device_thread) = device::spawn(&config.device, frames_tx, device_rx)?;
+        let meta = SessionMeta {
+            subject: config.subject.clone(),
+            hand: Hand::Right,
+            finger: "index".into(),
+            rate_hz: info.rate_hz,
+            stations: info.stations.clone(),
+            created: rfc3339_now(),
+            device: info.name.clone(),
+        };
+        std::fs::create_dir_all(&config.dir)?;
+        let protocol = Protocol::new(meta, Gates::default());
+        let live = Arc::new(Mutex::new(Live::new(
+            protocol,
+            config.dir.clone(),
+            info.truth.clone(),
+        )));
+        let (rec_tx, rec_rx) = mpsc::channel::<RecorderMsg>();
+        let rec_stats = lock(&live).recorder.clone();
+        let recorder_thread = recorder::spawn(config.dir.clone(), rec_rx, rec_stats)?;
+        let (inputs_tx, inputs_rx) = mpsc::channel::<Input>();
+        let session_thread = {
+            let live = live.clone();
+            let inputs_tx = inputs_tx.clone();
+            let device_tx = device_tx.clone();
+            std::thread::Builder::new()
+                .name("session".into())
+                .spawn(move || {
+                    session::run(
+                        &live, &frames_rx, &inputs_rx, &inputs_tx, &rec_tx, &device_tx,
+                    );
+                })?
+        };
+        Ok(Self {
+            live,
+            inputs: inputs_tx,
+            device: device_tx,
+            threads: vec![device_thread, session_thread, recorder_thread],
+            camera: OrbitCamera::default(),
+            camera_placed: false,
+            subject: config.subject.clone(),
+        })
+    }
+
+    /// The shared live state (for tests and scripts).
+    pub fn live(&self) -> &Arc<Mutex<Live>> {
+        &self.live
+    }
+
+    /// Sends a command to the session thread.
+    pub fn command(&self, command: Command) {
+        let _ = self.inputs.send(Input::Command(command));
+    }
+
+    /// Stops the device and waits for every thread, so that the recorder has
+    /// written everything it was given.
+    pub fn shutdown(&mut self) {
+        device::send(&self.device, DeviceCommand::Stop);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+
+    /// The whole window.
+    pub fn studio_ui(&mut self, ui: &mut Ui) {
+        let live = self.live.clone();
+        let l = lock(&live);
+        let mut commands = Vec::new();
+        egui::Panel::bottom("status").show(ui, |ui| status_bar_ui(ui, &l));
+        egui::Panel::left("steps")
+            .default_size(230.0)
+            .resizable(false)
+            .show(ui, |ui| steps_ui(ui, &l.protocol, &mut commands));
+        egui::Panel::right("step")
+            .default_size(430.0)
+            .resizable(false)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    step_ui(ui, &l, &mut self.subject, &mut commands);
+                });
+            });
+        egui::CentralPanel::default().show(ui, |ui| {
+            if !self.camera_placed
+                && let Some(frame) = &l.frame
+            {
+                let hand: Vec<Vector3> = [Segment::Dorsum, Segment::Distal]
+                    .into_iter()
+                    .filter_map(|s| frame.pose(l.protocol.meta().stations.station(s)?))
+                    .map(|p| p.translation)
+                    .collect();
+                if !hand.is_empty() {
+                    let c = hand.iter().sum::<Vector3>() / hand.len() as f64;
+                    self.camera.target = glam::DVec3::new(c.x, c.y, c.z);
+                    self.camera_placed = true;
+                }
+            }
+            let scene = scene_of(&l);
+            finger_view_ui(ui, &mut self.camera, &scene);
+        });
+        drop(l);
+        // Space captures the next landmark, as a foot pedal or a helper's key would.
+        if ui.input(|i| i.key_pressed(egui::Key::Space)) {
+            let l = lock(&live);
+            if l.protocol.current() == Step::Landmarks
+                && let Some(next) = l.protocol.next_landmark()
+            {
+                commands.push(Command::Capture(next));
+            }
+        }
+        for c in commands {
+            self.command(c);
+        }
+        ui.ctx()
+            .request_repaint_after(std::time::Duration::from_millis(16));
+    }
+}
+
+impl Drop for Studio {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+impl eframe::App for Studio {
+    fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
+        self.studio_ui(ui);
+    }
+}
+
+fn scene_of(l: &Live) -> Scene {
+    let mut scene = Scene::default();
+    let Some(frame) = &l.frame else {
+        return scene;
+    };
+    let meta = l.protocol.meta();
+    for s in &frame.samples {
+        let role = meta.stations.segment(s.station);
+        if role == Some(Segment::Stylus) {
+            continue;
+        }
+        let m = s.pose.rotation.matrix();
+        let axes = [
+            m.column(0).into_owned(),
+            m.column(1).into_owned(),
+            m.column(2).into_owned(),
+        ];
+        let label = role.map_or_else(|| format!("{}", s.station), |r| format!("{} {r}", s.station));
+        scene.receivers.push((s.pose.translation.into(), axes, label));
+    }
+    if let Some(p) = meta
+        .stations
+        .station(Segment::Stylus)
+        .and_then(|st| frame.pose(st))
+    {
+        scene.stylus = Some((p.translation.into(), l.protocol.stylus_tip(frame)));
+    }
+    scene.landmarks = l
+        .protocol
+        .landmark_statuses()
+        .into_iter()
+        .filter_map(|s| Some((s.world_mm?, s.label.to_owned())))
+        .collect();
+    scene.skeleton = l.skeleton;
+    scene
+}
+
+fn steps_ui(ui: &mut Ui, protocol: &Protocol, commands: &mut Vec<Command>) {
+    ui.heading("Session");
+    ui.label(format!(
+        "Subject {} · {} {}",
+        protocol.meta().subject,
+        protocol.meta().hand,
+        protocol.meta().finger
+    ));
+    ui.separator();
+    for step in Step::ALL {
+        let status = protocol.status(step);
+        let (mark, colour, note) = match &status {
+            StepStatus::Done => ("✔", Color32::from_rgb(110, 200, 110), "done".to_owned()),
+            StepStatus::Current => ("▶", Color32::from_rgb(250, 200, 80), "current".to_owned()),
+            StepStatus::Waiting(reason) => ("○", Color32::GRAY, reason.clone()),
+        };
+        ui.horizontal(|ui| {
+            ui.label(RichText::new(mark).color(colour).strong());
+            ui.label(RichText::new(step.title()).color(colour).strong());
+        });
+        ui.horizontal(|ui| {
+            ui.add_space(18.0);
+            ui.label(RichText::new(note).small().color(Color32::GRAY));
+            if status == StepStatus::Done
+                && step != Step::Setup
+                && ui.small_button(format!("Redo {}", step.title())).clicked()
+            {
+                commands.push(Command::Redo(step));
+            }
+        });
+        ui.add_space(4.0);
+    }
+}
+
+fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
+    if let Some(q) = protocol.quality() {
+        let colour = if q.passes() {
+            Color32::from_rgb(110, 210, 110)
+        } else {
+            Color32::from_rgb(235, 110, 90)
+        };
+        let value = if q.unit == "mm" {
+            format!("{:.2} {}", q.value, q.unit)
+        } else {
+            format!("{:.0} {}", q.value, q.unit)
+        };
+        let limit = if q.lower_is_better { "≤" } else { "≥" };
+        ui.label(
+            RichText::new(format!(
+                "{}: {value} (needs {limit} {} {})",
+                q.name,
+                if q.unit == "mm" {
+                    format!("{:.2}", q.limit)
+                } else {
+                    format!("{:.0}", q.limit)
+                },
+                q.unit
+            ))
+            .color(colour)
+            .strong()
+            .size(16.0),
+        );
+    } else {
+        ui.label(RichText::new("no quality figure yet").color(Color32::GRAY));
+    }
+}
+
+fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Command>) {
+    let p = &l.protocol;
+    let step = p.current();
+    ui.heading(step.title());
+    ui.label(RichText::new(p.instructions()).size(15.0));
+    ui.add_space(6.0);
+    quality_ui(ui, p);
+    ui.separator();
+    let recording = p.phase() == Phase::Recording;
+    match step {
+        Step::Setup => {
+            ui.horizontal(|ui| {
+                ui.label("Subject");
+                let r = ui.text_edit_singleline(subject);
+                if r.lost_focus() && *subject != p.meta().subject {
+                    commands.push(Command::SetSubject(subject.clone()));
+                }
+            });
+            ui.label(format!("Device: {}", p.meta().device));
+            egui::Grid::new("stations").striped(true).show(ui, |ui| {
+                ui.strong("receiver");
+                ui.strong("station");
+                ui.strong("seen");
+                ui.end_row();
+                let now = l.frame.as_ref();
+                for (seg, st) in p.meta().stations.iter() {
+                    ui.label(seg.name());
+                    ui.label(st.to_string());
+                    let seen = now.and_then(|f| f.pose(st)).is_some();
+                    ui.label(if seen { "✔ seen" } else { "✘ not seen" });
+                    ui.end_row();
+                }
+            });
+            if ui.button("Next").clicked() {
+                commands.push(Command::Next);
+            }
+        }
+        Step::StylusPivot | Step::Reference => {
+            if step == Step::StylusPivot {
+                ui.label(format!(
+                    "{} frames · swing {:.0}°",
+                    p.capture().stylus_pivot.len(),
+                    p.pivot_swing_deg()
+                ));
+            } else {
+                ui.label(format!("{} frames recorded", p.capture().reference.len()));
+            }
+            start_stop_next_ui(ui, recording, commands);
+        }
+        Step::Landmarks => landmarks_ui(ui, p, commands),
+        Step::Grasp => {
+            if let Some(m) = p.metronome() {
+                let fill = if m.flexing() {
+                    m.phase() * 2.0
+                } else {
+                    2.0 - m.phase() * 2.0
+                };
+                // The bar is drawn in f32: the narrowing is only for display.
+                #[allow(clippy::cast_possible_truncation)]
+                let fill = fill as f32;
+                let text = if m.flexing() { "Flex" } else { "Extend" };
+                ui.add(
+                    egui::ProgressBar::new(fill)
+                        .text(RichText::new(text).strong())
+                        .fill(if m.flexing() {
+                            Color32::from_rgb(200, 120, 60)
+                        } else {
+                            Color32::from_rgb(70, 130, 200)
+                        }),
+                );
+            }
+            ui.label(
+                RichText::new(format!(
+                    "Cycles: {} of {}",
+                    p.cycles(),
+                    p.gates().grasp_cycles
+                ))
+                .size(18.0)
+                .strong(),
+            );
+            start_stop_next_ui(ui, recording, commands);
+        }
+        Step::Model => {
+            ui.horizontal(|ui| {
+                if ui
+                    .add_enabled(!l.building, egui::Button::new("Build model"))
+                    .clicked()
+                {
+                    commands.push(Command::BuildModel);
+                }
+                if l.building {
+                    ui.spinner();
+                    ui.label("building…");
+                }
+                if ui.button("Next").clicked() {
+                    commands.push(Command::Next);
+                }
+            });
+            if let Some(Err(e)) = p.model() {
+                ui.colored_label(Color32::from_rgb(235, 110, 90), e);
+            }
+        }
+        Step::Trials => {
+            ui.horizontal(|ui| {
+                if ui.button("Start trial").clicked() {
+                    commands.push(Command::Start);
+                }
+                if ui.button("Stop trial").clicked() {
+                    commands.push(Command::Stop);
+                }
+            });
+            if recording {
+                ui.label(RichText::new(format!("● recording {}", p.next_trial_name())).color(Color32::RED));
+            }
+            for t in p.trials() {
+                ui.label(format!("✔ trials/{t}.csv"));
+            }
+        }
+    }
+    if let Some(message) = &l.message {
+        ui.add_space(4.0);
+        ui.colored_label(Color32::from_rgb(235, 110, 90), message);
+    }
+    if let Some(report) = &l.report {
+        ui.separator();
+        report_ui(ui, report);
+    }
+    ui.separator();
+    plots_ui(ui, l);
+}
+
+fn start_stop_next_ui(ui: &mut Ui, recording: bool, commands: &mut Vec<Command>) {
+    ui.horizontal(|ui| {
+        if ui.button("Start").clicked() {
+            commands.push(Command::Start);
+        }
+        if ui.add_enabled(recording, egui::Button::new("Stop")).clicked() {
+            commands.push(Command::Stop);
+        }
+        if ui.button("Next").clicked() {
+            commands.push(Command::Next);
+        }
+        if recording {
+            ui.label(RichText::new("● recording").color(Color32::RED));
+        }
+    });
+}
+
+fn landmarks_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
+    egui::Grid::new("landmarks").striped(true).show(ui, |ui| {
+        ui.strong("landmark");
+        ui.strong("frames");
+        ui.strong("spread");
+        ui.strong("");
+        ui.end_row();
+        for s in p.landmark_statuses() {
+            ui.label(s.label).on_hover_text(landmark_description(s.label));
+            ui.label(s.frames.to_string());
+            ui.label(
+                s.repeatability_mm
+                    .map_or_else(|| "—".to_owned(), |r| format!("{r:.2} mm")),
+            );
+            if ui.button(format!("Capture {}", s.label)).clicked() {
+                commands.push(Command::Capture(s.label));
+            }
+            ui.end_row();
+        }
+    });
+    if let Some(label) = p.capturing_landmark() {
+        ui.label(RichText::new(format!("● capturing {label}")).color(Color32::RED));
+    } else if let Some(next) = p.next_landmark() {
+        ui.label(format!("Space captures {next}."));
+    }
+    debug_assert!(LANDMARKS.len() == 4);
+    if ui.button("Next").clicked() {
+        commands.push(Command::Next);
+    }
+}
+
+fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
+    ui.heading("Model report");
+    ui.label(format!(
+        "Stylus pivot RMS {:.2} mm{} · reference sway {:.2}°",
+        r.pivot_rms_mm,
+        r.stylus_tip_error_mm
+            .map_or_else(String::new, |e| format!(" (tip error {e:.2} mm)")),
+        r.reference_sway_deg
+    ));
+    egui::Grid::new("lengths").striped(true).show(ui, |ui| {
+        ui.strong("segment");
+        ui.strong("length");
+        ui.strong("error vs truth");
+        ui.end_row();
+        for (k, name) in ["proximal", "middle", "distal"].iter().enumerate() {
+            ui.label(*name);
+            ui.label(format!("{:.2} mm", r.lengths_mm[k]));
+            ui.label(
+                r.length_errors_mm
+                    .map_or_else(|| "—".to_owned(), |e| format!("{:+.2} mm", e[k])),
+            );
+            ui.end_row();
+        }
+    });
+    ui.add_space(4.0);
+    egui::Grid::new("joints").striped(true).show(ui, |ui| {
+        for h in ["joint", "cycles", "range", "centre–axis", "centre err", "axis err"] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        for j in &r.joints {
+            ui.label(j.joint.name());
+            ui.label(j.cycles.to_string());
+            ui.label(format!("{:.0}°", j.range_deg));
+            ui.label(j.centre_to_axis_mm.map_or_else(|| "—".into(), |v| format!("{v:.2} mm")));
+            ui.label(j.centre_error_mm.map_or_else(|| "—".into(), |v| format!("{v:.2} mm")));
+            ui.label(j.axis_error_deg.map_or_else(|| "—".into(), |v| format!("{v:.2}°")));
+            ui.end_row();
+        }
+    });
+    if let Some(ok) = r.within_tolerances() {
+        let (text, colour) = if ok {
+            ("within the model tolerances against the simulated truth", Color32::from_rgb(110, 210, 110))
+        } else {
+            ("outside the model tolerances against the simulated truth", Color32::from_rgb(235, 110, 90))
+        };
+        ui.colored_label(colour, text);
+    }
+}
+
+fn plots_ui(ui: &mut Ui, l: &Live) {
+    let now = l.frame.as_ref().map_or(0.0, |f| f.t_s);
+    let p = &l.protocol;
+    if let Some(q) = p.quality() {
+        ui.label(RichText::new(format!("{} over time", q.name)).strong());
+        let points: PlotPoints = l.quality.iter().map(|(t, v)| [t - now, *v]).collect();
+        Plot::new("quality_plot")
+            .height(130.0)
+            .include_y(0.0)
+            .include_y(q.limit * 1.5)
+            .include_x(-HISTORY_S * 2.0)
+            .include_x(0.0)
+            .allow_drag(false)
+            .allow_zoom(false)
+            .allow_scroll(false)
+            .x_axis_label("s")
+            .show(ui, |plot| {
+                plot.line(Line::new(q.name, points));
+                plot.hline(HLine::new("limit", q.limit).color(Color32::from_rgb(235, 110, 90)));
+            });
+    }
+    let signed = matches!(p.model(), Some(Ok(_)));
+    ui.label(
+        RichText::new(if signed {
+            "Joint angles (model flexion, °)"
+        } else {
+            "Joint angles (rotation since the reference posture, °)"
+        })
+        .strong(),
+    );
+    Plot::new("angles_plot")
+        .height(170.0)
+        .legend(Legend::default())
+        .include_y(0.0)
+        .include_y(90.0)
+        .include_x(-HISTORY_S)
+        .include_x(0.0)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .x_axis_label("s")
+        .show(ui, |plot| {
+            for (k, name) in ["mp", "pip", "dip"].iter().enumerate() {
+                let points: PlotPoints = l
+                    .angles
+                    .iter()
+                    .filter_map(|(t, a)| Some([t - now, a[k]?]))
+                    .collect();
+                plot.line(Line::new(*name, points));
+            }
+        });
+}
+
+fn status_bar_ui(ui: &mut Ui, l: &Live) {
+    let rec = l.recorder.lock().map(|r| r.clone()).unwrap_or_default();
+    ui.horizontal(|ui| {
+        let d = &l.device;
+        ui.label(format!("device: {}", if d.name.is_empty() { "—" } else { &d.name }));
+        ui.separator();
+        ui.label(format!("rate {:.1} Hz", d.rate_hz));
+        ui.separator();
+        ui.label(format!("dropped {}", d.dropped));
+        ui.separator();
+        ui.label(format!("resyncs {}", d.resyncs));
+        ui.separator();
+        ui.label(format!("link: {}", if d.link.is_empty() { "—" } else { &d.link }));
+        ui.separator();
+        ui.label(format!(
+            "recorded {} of {} frames",
+            rec.frames_written, l.frames_recorded
+        ));
+        ui.separator();
+        ui.label(format!("session {}", l.dir.display()));
+        if let Some(e) = &l.device_error {
+            ui.colored_label(Color32::RED, e);
+        }
+        if let Some(e) = &rec.error {
+            ui.colored_label(Color32::RED, e);
+        }
+    });
+}

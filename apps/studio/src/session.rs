@@ -1,0 +1,344 @@
+//! The session thread: owns the [`Protocol`], feeds it the device's frames and
+//! the user's commands, hands its records to the recorder, keeps the live
+//! figures the UI draws, and tells the simulated subject what to do.
+
+use crate::device::{DeviceCommand, DeviceEvent, DeviceStats};
+use crate::recorder::{RecorderMsg, RecorderStats};
+use crate::report::ModelReport;
+use crate::sim_hand::Activity;
+use phalanx_core::capture::{JointPositions, Truth};
+use phalanx_core::kinematics::fk;
+use phalanx_core::math::{Point3, Rotation3};
+use phalanx_core::model::{BuildOptions, FingerModel, build_model};
+use phalanx_core::pose::{angle_between, mean_rotation};
+use phalanx_core::sample::{Frame, Joint, Segment};
+use phalanx_session::protocol::{Phase, Protocol, Record, Step};
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+/// A user action, as the buttons name it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Command {
+    /// Start the current step's recording (or a trial).
+    Start,
+    /// Stop the current recording.
+    Stop,
+    /// Capture a landmark.
+    Capture(&'static str),
+    /// Accept the current step (its gate decides).
+    Next,
+    /// Go back to a step.
+    Redo(Step),
+    /// Build the model on a worker thread.
+    BuildModel,
+    /// Change the session's subject (setup only).
+    SetSubject(String),
+}
+
+/// What the UI and the model thread send to the session thread.
+#[derive(Debug)]
+pub enum Input {
+    /// From the UI.
+    Command(Command),
+    /// From the model thread.
+    Model(Box<Result<FingerModel, String>>),
+}
+
+/// How many seconds of history the plots show.
+pub const HISTORY_S: f64 = 10.0;
+/// Plot samples per device second (every fourth frame at 240 Hz).
+const HISTORY_EVERY: u64 = 4;
+
+/// The state the UI draws, shared behind a mutex.
+#[derive(Debug)]
+pub struct Live {
+    /// The protocol.
+    pub protocol: Protocol,
+    /// The latest frame.
+    pub frame: Option<Frame>,
+    /// The simulator's true joints at the latest frame.
+    pub true_joints: Option<JointPositions>,
+    /// Joint angles (MP, PIP, DIP), degrees, over the last seconds: `(t_s, angles)`.
+    pub angles: VecDeque<(f64, [Option<f64>; 3])>,
+    /// The current step's quality figure over the last seconds.
+    pub quality: VecDeque<(f64, f64)>,
+    /// The step the quality history belongs to.
+    pub quality_step: Step,
+    /// The device's figures.
+    pub device: DeviceStats,
+    /// The device's failure, if it failed.
+    pub device_error: Option<String>,
+    /// The last refusal of a gate or an action, in words.
+    pub message: Option<String>,
+    /// A model build is running.
+    pub building: bool,
+    /// The model's report, once built.
+    pub report: Option<ModelReport>,
+    /// The finger skeleton at the latest frame, once a model exists.
+    pub skeleton: Option<[Option<Point3>; 4]>,
+    /// The simulator's truth, when simulated.
+    pub truth: Option<Truth>,
+    /// The session folder.
+    pub dir: PathBuf,
+    /// Frames the session thread received.
+    pub frames_received: u64,
+    /// Frames handed to the recorder.
+    pub frames_recorded: u64,
+    /// The recorder's figures.
+    pub recorder: Arc<Mutex<RecorderStats>>,
+}
+
+impl Live {
+    /// A fresh state.
+    pub fn new(protocol: Protocol, dir: PathBuf, truth: Option<Truth>) -> Self {
+        Self {
+            protocol,
+            frame: None,
+            true_joints: None,
+            angles: VecDeque::new(),
+            quality: VecDeque::new(),
+            quality_step: Step::Setup,
+            device: DeviceStats::default(),
+            device_error: None,
+            message: None,
+            building: false,
+            report: None,
+            skeleton: None,
+            truth,
+            dir,
+            frames_received: 0,
+            frames_recorded: 0,
+            recorder: Arc::new(Mutex::new(RecorderStats::default())),
+        }
+    }
+}
+
+/// Locks the shared state, recovering it if a thread panicked while holding it
+/// (the data is plain figures: better shown than lost).
+pub fn lock(live: &Mutex<Live>) -> MutexGuard<'_, Live> {
+    live.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// What the simulated subject does at this point of the protocol.
+pub fn activity_for(protocol: &Protocol) -> Activity {
+    match protocol.current() {
+        Step::Setup | Step::Model => Activity::Rest,
+        Step::StylusPivot => Activity::StylusPivot,
+        Step::Reference => Activity::Reference,
+        Step::Landmarks => match protocol.capturing_landmark().or(protocol.next_landmark()) {
+            Some(label) => Activity::Landmark(label.to_owned()),
+            None => Activity::Reference,
+        },
+        Step::Grasp => {
+            if protocol.phase() == Phase::Recording {
+                Activity::Grasp
+            } else {
+                Activity::Reference
+            }
+        }
+        Step::Trials => Activity::TwoReceiverTrial,
+    }
+}
+
+/// The session thread's loop: commands are taken between frames, so that a
+/// button acts within a frame. Ends when the device's channel closes.
+pub fn run(
+    live: &Arc<Mutex<Live>>,
+    frames: &Receiver<DeviceEvent>,
+    inputs: &Receiver<Input>,
+    inputs_tx: &Sender<Input>,
+    recorder: &Sender<RecorderMsg>,
+    device: &Sender<DeviceCommand>,
+) {
+    let mut activity = None;
+    let mut reference_rel: Option<[Rotation3; 3]> = None;
+    loop {
+        let mut pending: Vec<Input> = inputs.try_iter().collect();
+        let event = match frames.recv_timeout(std::time::Duration::from_millis(20)) {
+            Ok(e) => Some(e),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        pending.extend(inputs.try_iter());
+        let mut l = lock(live);
+        let mut records = Vec::new();
+        for input in pending {
+            match input {
+                Input::Command(cmd) => match apply(&mut l, cmd, inputs_tx) {
+                    Ok(r) => {
+                        records.extend(r);
+                        l.message = None;
+                    }
+                    Err(e) => l.message = Some(e),
+                },
+                Input::Model(result) => model_built(&mut l, *result, recorder),
+            }
+        }
+        match event {
+            Some(DeviceEvent::Frame(frame, truth)) => {
+                l.frames_received += 1;
+                records.extend(l.protocol.push(&frame));
+                if !l.protocol.is_done(Step::Reference) {
+                    reference_rel = None;
+                } else if reference_rel.is_none() {
+                    reference_rel = reference_relatives(&l.protocol);
+                }
+                update_live(&mut l, &frame, reference_rel.as_ref());
+                l.true_joints = truth;
+                l.frame = Some(frame);
+            }
+            Some(DeviceEvent::Stats(stats)) => l.device = stats,
+            Some(DeviceEvent::Failed(e)) => l.device_error = Some(e),
+            None => {}
+        }
+        for r in records {
+            if matches!(r, Record::Frame { .. }) {
+                l.frames_recorded += 1;
+            }
+            let _ = recorder.send(RecorderMsg::Record(r));
+        }
+        let wanted = activity_for(&l.protocol);
+        drop(l);
+        if activity.as_ref() != Some(&wanted) {
+            let _ = device.send(DeviceCommand::Activity(wanted.clone()));
+            activity = Some(wanted);
+        }
+    }
+}
+
+fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sender<RecorderMsg>) {
+    l.building = false;
+    if let Ok(model) = &result {
+        l.report = Some(ModelReport::new(model, l.truth.as_ref()));
+        match model.to_json() {
+            Ok(text) => {
+                let _ = recorder.send(RecorderMsg::Model(text));
+            }
+            Err(e) => l.message = Some(format!("model.json: {e}")),
+        }
+    } else {
+        l.report = None;
+    }
+    if let Err(e) = l.protocol.set_model(result) {
+        l.message = Some(e.to_string());
+    }
+}
+
+fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Record>, String> {
+    let p = &mut l.protocol;
+    let out = match cmd {
+        Command::Start => p.start(),
+        Command::Stop => Ok(p.stop()),
+        Command::Capture(label) => p.capture_landmark(label),
+        Command::Next => p.accept(),
+        Command::Redo(step) => {
+            let r = p.redo(step);
+            if r.is_ok() && step != Step::Trials {
+                l.report = None;
+                l.skeleton = None;
+            }
+            r
+        }
+        Command::SetSubject(subject) => {
+            let mut meta = p.meta().clone();
+            meta.subject = subject;
+            p.set_meta(meta).map(|()| Vec::new())
+        }
+        Command::BuildModel => {
+            if p.current() != Step::Model {
+                return Err("Build model belongs to the Model step".into());
+            }
+            if l.building {
+                return Ok(Vec::new());
+            }
+            l.building = true;
+            let capture = p.capture();
+            let tx = inputs_tx.clone();
+            std::thread::Builder::new()
+                .name("model".into())
+                .spawn(move || {
+                    let result =
+                        build_model(&capture, &BuildOptions::default()).map_err(|e| e.to_string());
+                    let _ = tx.send(Input::Model(Box::new(result)));
+                })
+                .map_err(|e| format!("cannot start the model thread: {e}"))?;
+            return Ok(Vec::new());
+        }
+    };
+    out.map_err(|e| e.to_string())
+}
+
+/// The adjacent-receiver relative rotations (dorsum→proximal, proximal→middle,
+/// middle→distal) averaged over the reference posture.
+fn reference_relatives(protocol: &Protocol) -> Option<[Rotation3; 3]> {
+    let capture = protocol.capture();
+    let st = |s| protocol.meta().stations.station(s);
+    let chain = [
+        (st(Segment::Dorsum)?, st(Segment::Proximal)?),
+        (st(Segment::Proximal)?, st(Segment::Middle)?),
+        (st(Segment::Middle)?, st(Segment::Distal)?),
+    ];
+    let mut out = [Rotation3::identity(); 3];
+    for (k, (a, b)) in chain.into_iter().enumerate() {
+        let rel: Vec<Rotation3> = capture
+            .reference
+            .iter()
+            .filter_map(|f| Some(f.pose(a)?.rotation.inverse() * f.pose(b)?.rotation))
+            .collect();
+        out[k] = mean_rotation(&rel)?;
+    }
+    Some(out)
+}
+
+fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3]>) {
+    let meta = l.protocol.meta().clone();
+    let pose = |s| frame.pose(meta.stations.station(s)?);
+    let model = match l.protocol.model() {
+        Some(Ok(m)) => Some(m),
+        _ => None,
+    };
+    let pairs = [
+        (Joint::Mp, Segment::Dorsum, Segment::Proximal),
+        (Joint::Pip, Segment::Proximal, Segment::Middle),
+        (Joint::Dip, Segment::Middle, Segment::Distal),
+    ];
+    let mut angles = [None; 3];
+    for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
+        let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
+            continue;
+        };
+        angles[k] = match model {
+            // The model's signed flexion angle about its axis.
+            Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
+            // Before the model: the magnitude of the relative rotation since the
+            // reference posture (METHODS §6), unsigned.
+            None => reference_rel.map(|r| {
+                angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
+            }),
+        };
+    }
+    l.skeleton = model.map(|m| {
+        let fk = fk::fk_frame(m, frame);
+        Joint::ALL.map(|j| fk.position(j))
+    });
+    if frame.frame % HISTORY_EVERY == 0 {
+        let t = frame.t_s;
+        l.angles.push_back((t, angles));
+        while l.angles.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S) {
+            l.angles.pop_front();
+        }
+        let step = l.protocol.current();
+        if step != l.quality_step {
+            l.quality.clear();
+            l.quality_step = step;
+        }
+        if let Some(q) = l.protocol.quality() {
+            l.quality.push_back((t, q.value));
+        }
+        while l.quality.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0) {
+            l.quality.pop_front();
+        }
+    }
+}

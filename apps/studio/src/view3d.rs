@@ -1,0 +1,219 @@
+//! The live 3D view: an orbit camera and a projection drawn with egui's painter.
+
+use egui::{Color32, Pos2, Rect, Sense, Stroke, Ui, Vec2};
+use glam::{DMat4, DVec3};
+use phalanx_core::math::Point3;
+
+/// An orbit camera around a target: drag to rotate, scroll to zoom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrbitCamera {
+    /// The point looked at, world frame, mm.
+    pub target: DVec3,
+    /// Rotation about the world up axis, radians.
+    pub yaw_rad: f64,
+    /// Elevation above the horizontal plane, radians.
+    pub pitch_rad: f64,
+    /// Distance from the target, mm.
+    pub distance_mm: f64,
+    /// The world's up direction (the Liberty's +Z points down, so `-Z` by default).
+    pub up: DVec3,
+    /// Vertical field of view, radians.
+    pub fov_y_rad: f64,
+}
+
+impl Default for OrbitCamera {
+    fn default() -> Self {
+        Self {
+            target: DVec3::new(300.0, 0.0, 0.0),
+            yaw_rad: -0.9,
+            pitch_rad: 0.55,
+            distance_mm: 450.0,
+            up: DVec3::NEG_Z,
+            fov_y_rad: 45f64.to_radians(),
+        }
+    }
+}
+
+impl OrbitCamera {
+    /// The eye position.
+    pub fn eye(&self) -> DVec3 {
+        // An orthonormal basis (a, b, up) of the world with `up` vertical.
+        let up = self.up.normalize_or(DVec3::Z);
+        let a = up.any_orthonormal_vector();
+        let b = up.cross(a);
+        let horizontal = a * self.yaw_rad.cos() + b * self.yaw_rad.sin();
+        self.target
+            + (horizontal * self.pitch_rad.cos() + up * self.pitch_rad.sin()) * self.distance_mm
+    }
+
+    /// World → clip space for a viewport of `aspect` (width / height).
+    pub fn view_projection(&self, aspect: f64) -> DMat4 {
+        let view = DMat4::look_at_rh(self.eye(), self.target, self.up);
+        let proj = DMat4::perspective_rh(self.fov_y_rad, aspect.max(1e-3), 1.0, 1.0e5);
+        proj * view
+    }
+
+    /// Applies a mouse drag (points) and a scroll (points).
+    pub fn orbit(&mut self, drag: Vec2, scroll_y: f32) {
+        self.yaw_rad -= f64::from(drag.x) * 0.01;
+        self.pitch_rad = (self.pitch_rad + f64::from(drag.y) * 0.01).clamp(-1.5, 1.5);
+        self.distance_mm = (self.distance_mm * (-f64::from(scroll_y) * 0.002).exp()).clamp(50.0, 5000.0);
+    }
+}
+
+/// A projection of world points into a screen rectangle.
+pub struct Projector {
+    m: DMat4,
+    rect: Rect,
+}
+
+impl Projector {
+    /// The projector of a camera into `rect`.
+    pub fn new(camera: &OrbitCamera, rect: Rect) -> Self {
+        let aspect = f64::from(rect.width()) / f64::from(rect.height().max(1.0));
+        Self {
+            m: camera.view_projection(aspect),
+            rect,
+        }
+    }
+
+    /// The screen position of a world point, `None` behind the camera.
+    pub fn project(&self, p: &Point3) -> Option<Pos2> {
+        let clip = self.m * DVec3::new(p.x, p.y, p.z).extend(1.0);
+        if clip.w <= 1e-6 {
+            return None;
+        }
+        let ndc = clip.truncate() / clip.w;
+        // Narrowing to f32 for drawing: screen coordinates are far below f32's range.
+        #[allow(clippy::cast_possible_truncation)]
+        let (x, y) = (ndc.x as f32, ndc.y as f32);
+        Some(Pos2::new(
+            self.rect.center().x + x * self.rect.width() * 0.5,
+            self.rect.center().y - y * self.rect.height() * 0.5,
+        ))
+    }
+}
+
+/// What the view draws.
+#[derive(Debug, Clone, Default)]
+pub struct Scene {
+    /// Receivers: position, axes (x, y, z unit vectors in the world), label.
+    pub receivers: Vec<(Point3, [phalanx_core::math::Vector3; 3], String)>,
+    /// The stylus: receiver position and tip, when the tip is calibrated.
+    pub stylus: Option<(Point3, Option<Point3>)>,
+    /// Landmarks captured: world position and label.
+    pub landmarks: Vec<(Point3, String)>,
+    /// The finger skeleton mp → pip → dip → tip, when known.
+    pub skeleton: Option<[Point3; 4]>,
+}
+
+/// Draws the scene with an orbit camera; drag rotates, scroll zooms.
+pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
+    let size = ui.available_size();
+    let (response, painter) = ui.allocate_painter(size, Sense::drag());
+    if response.dragged() {
+        camera.orbit(response.drag_delta(), 0.0);
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            camera.orbit(Vec2::ZERO, scroll);
+        }
+    }
+    let rect = response.rect;
+    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+    let proj = Projector::new(camera, rect);
+    let line = |a: &Point3, b: &Point3, stroke: Stroke| {
+        if let (Some(pa), Some(pb)) = (proj.project(a), proj.project(b)) {
+            painter.line_segment([pa, pb], stroke);
+        }
+    };
+
+    // A floor grid through the target, 20 mm squares, to give depth.
+    let up = camera.up.normalize_or(DVec3::Z);
+    let a = up.any_orthonormal_vector();
+    let b = up.cross(a);
+    let grid = Stroke::new(1.0, Color32::from_gray(48));
+    let to_p = |v: DVec3| Point3::new(v.x, v.y, v.z);
+    let base = camera.target - up * 40.0;
+    for k in -10..=10 {
+        let o = f64::from(k) * 20.0;
+        line(&to_p(base + a * o - b * 200.0), &to_p(base + a * o + b * 200.0), grid);
+        line(&to_p(base + b * o - a * 200.0), &to_p(base + b * o + a * 200.0), grid);
+    }
+
+    let font = egui::FontId::proportional(12.0);
+    for (p, axes, label) in &scene.receivers {
+        let colours = [Color32::from_rgb(230, 80, 80), Color32::from_rgb(80, 200, 80), Color32::from_rgb(90, 140, 255)];
+        for (axis, colour) in axes.iter().zip(colours) {
+            line(p, &(p + axis * 12.0), Stroke::new(2.0, colour));
+        }
+        if let Some(s) = proj.project(p) {
+            painter.circle_filled(s, 3.0, Color32::WHITE);
+            painter.text(s + Vec2::new(6.0, -6.0), egui::Align2::LEFT_BOTTOM, label, font.clone(), Color32::LIGHT_GRAY);
+        }
+    }
+    if let Some((receiver, tip)) = &scene.stylus {
+        if let Some(tip) = tip {
+            line(receiver, tip, Stroke::new(3.0, Color32::from_rgb(240, 200, 60)));
+            if let Some(s) = proj.project(tip) {
+                painter.circle_filled(s, 3.5, Color32::from_rgb(255, 230, 120));
+            }
+        } else if let Some(s) = proj.project(receiver) {
+            painter.circle_stroke(s, 6.0, Stroke::new(2.0, Color32::from_rgb(240, 200, 60)));
+        }
+    }
+    if let Some(joints) = &scene.skeleton {
+        let bone = Stroke::new(5.0, Color32::from_rgb(235, 225, 210));
+        for w in joints.windows(2) {
+            line(&w[0], &w[1], bone);
+        }
+        for (j, name) in joints.iter().zip(["mp", "pip", "dip", "tip"]) {
+            if let Some(s) = proj.project(j) {
+                painter.circle_filled(s, 5.0, Color32::from_rgb(255, 120, 60));
+                painter.text(s + Vec2::new(6.0, 6.0), egui::Align2::LEFT_TOP, name, font.clone(), Color32::from_rgb(255, 170, 120));
+            }
+        }
+    }
+    for (p, label) in &scene.landmarks {
+        if let Some(s) = proj.project(p) {
+            painter.circle_stroke(s, 5.0, Stroke::new(2.0, Color32::from_rgb(120, 220, 255)));
+            painter.text(s + Vec2::new(-6.0, -8.0), egui::Align2::RIGHT_BOTTOM, label, font.clone(), Color32::from_rgb(120, 220, 255));
+        }
+    }
+    painter.text(
+        rect.left_bottom() + Vec2::new(8.0, -8.0),
+        egui::Align2::LEFT_BOTTOM,
+        "drag to rotate · scroll to zoom",
+        font,
+        Color32::GRAY,
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_target_projects_to_the_centre_and_depth_order_holds() {
+        let camera = OrbitCamera::default();
+        let rect = Rect::from_min_size(Pos2::ZERO, Vec2::new(800.0, 600.0));
+        let proj = Projector::new(&camera, rect);
+        let t = camera.target;
+        let c = proj.project(&Point3::new(t.x, t.y, t.z)).unwrap();
+        assert!((c - rect.center()).length() < 1e-3);
+        // A point behind the eye is not drawn.
+        let behind = camera.eye() + (camera.eye() - camera.target);
+        assert!(proj.project(&Point3::new(behind.x, behind.y, behind.z)).is_none());
+    }
+
+    #[test]
+    fn orbit_keeps_the_distance_and_zoom_changes_it() {
+        let mut camera = OrbitCamera::default();
+        let d0 = (camera.eye() - camera.target).length();
+        camera.orbit(Vec2::new(40.0, 10.0), 0.0);
+        assert!(((camera.eye() - camera.target).length() - d0).abs() < 1e-9);
+        camera.orbit(Vec2::ZERO, 100.0);
+        assert!(camera.distance_mm < d0);
+    }
+}
