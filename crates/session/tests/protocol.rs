@@ -5,6 +5,16 @@
 //! tip offset, a hinge-like grasp), with a small deterministic noise, so that
 //! each figure has a known value to compare with.
 
+// The bench's helpers are test code outside `#[test]` functions: a failed step
+// should stop the test where it happened; the frame counts are small and positive;
+// the exact comparisons are of values the protocol copies, not computes.
+#![allow(
+    clippy::unwrap_used,
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss,
+    clippy::float_cmp
+)]
+
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::pose::Pose;
@@ -382,7 +392,11 @@ fn reference_blocks_while_the_hand_moves_and_passes_when_still() {
         k += 10.0 / 480.0;
         f
     });
-    assert_eq!(b.protocol.phase(), Phase::Recorded, "stops itself after 2 s");
+    assert_eq!(
+        b.protocol.phase(),
+        Phase::Recorded,
+        "stops itself after 2 s"
+    );
     match b.accept().unwrap_err() {
         Blocked::HandMoving {
             stillness_mm,

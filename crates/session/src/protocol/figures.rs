@@ -88,7 +88,8 @@ impl PivotAccumulator {
         // The smallest eigenvalue of `m` / n measures how far the orientations are
         // from all being equal; below this the tip is not determined.
         let min_eig = m.symmetric_eigenvalues().min();
-        if !(min_eig / n > 1e-4) {
+        // Written so that a NaN eigenvalue also refuses.
+        if min_eig.is_nan() || min_eig / n <= 1e-4 {
             return None;
         }
         let rhs = s.transpose() * self.sum_t / n - self.sum_rt_t;
@@ -115,7 +116,10 @@ pub fn rms_spread_mm(points: &[Point3]) -> Option<f64> {
     }
     let n = points.len() as f64;
     let mean = points.iter().map(|p| p.coords).sum::<Vector3>() / n;
-    let sum_sq: f64 = points.iter().map(|p| (p.coords - mean).norm_squared()).sum();
+    let sum_sq: f64 = points
+        .iter()
+        .map(|p| (p.coords - mean).norm_squared())
+        .sum();
     Some((sum_sq / n).sqrt())
 }
 

@@ -292,7 +292,9 @@ pub enum Blocked {
         needed: usize,
     },
     /// The stylus was not swung enough.
-    #[error("the stylus swung only {swing_deg:.1}°, {needed_deg:.0}° needed: swing it wider, tip still in the dimple")]
+    #[error(
+        "the stylus swung only {swing_deg:.1}°, {needed_deg:.0}° needed: swing it wider, tip still in the dimple"
+    )]
     TooLittleSwing {
         /// Largest swing seen, degrees.
         swing_deg: f64,
@@ -303,7 +305,9 @@ pub enum Blocked {
     #[error("the pivot is not determined yet: swing the stylus in a cone, tip still in the dimple")]
     PivotUndetermined,
     /// The pivot residual is too high.
-    #[error("pivot RMS {rms_mm:.2} mm is above {limit_mm:.2} mm: keep the tip fixed in the dimple and redo")]
+    #[error(
+        "pivot RMS {rms_mm:.2} mm is above {limit_mm:.2} mm: keep the tip fixed in the dimple and redo"
+    )]
     PivotRms {
         /// The RMS, mm.
         rms_mm: f64,
@@ -311,7 +315,9 @@ pub enum Blocked {
         limit_mm: f64,
     },
     /// The hand moved during the reference posture.
-    #[error("the hand moved: stillness {stillness_mm:.2} mm is above {limit_mm:.2} mm; rest the hand flat, keep still and redo")]
+    #[error(
+        "the hand moved: stillness {stillness_mm:.2} mm is above {limit_mm:.2} mm; rest the hand flat, keep still and redo"
+    )]
     HandMoving {
         /// Worst receiver's RMS deviation, mm.
         stillness_mm: f64,
@@ -337,7 +343,9 @@ pub enum Blocked {
         label: String,
     },
     /// A landmark captured with too much spread.
-    #[error("landmark {label} spread {repeatability_mm:.2} mm, above {limit_mm:.2} mm: hold the stylus still on it and capture it again")]
+    #[error(
+        "landmark {label} spread {repeatability_mm:.2} mm, above {limit_mm:.2} mm: hold the stylus still on it and capture it again"
+    )]
     LandmarkRepeatability {
         /// The label.
         label: String,
@@ -347,7 +355,9 @@ pub enum Blocked {
         limit_mm: f64,
     },
     /// A landmark whose frames lacked the stylus or its receiver.
-    #[error("landmark {label}: the stylus or the {segment} receiver was missing from every frame; capture it again")]
+    #[error(
+        "landmark {label}: the stylus or the {segment} receiver was missing from every frame; capture it again"
+    )]
     LandmarkUnseen {
         /// The label.
         label: String,
@@ -550,7 +560,11 @@ impl Protocol {
             Step::Model => self.model.is_some(),
             Step::Setup | Step::Trials => false,
         };
-        if recorded { Phase::Recorded } else { Phase::Idle }
+        if recorded {
+            Phase::Recorded
+        } else {
+            Phase::Idle
+        }
     }
 
     /// The current step's instructions, in words a subject can follow.
@@ -601,9 +615,11 @@ impl Protocol {
             Step::Model => "Press Build model. Check the quality table; redo any step whose \
                             figure is poor, then press Next."
                 .to_owned(),
-            Step::Trials => "The proximal and middle receivers may be removed now. Press Start trial, \
+            Step::Trials => {
+                "The proximal and middle receivers may be removed now. Press Start trial, \
                              move the finger freely, and press Stop trial when done."
-                .to_owned(),
+                    .to_owned()
+            }
         }
     }
 
@@ -859,7 +875,10 @@ impl Protocol {
         };
         let start = *active.start_t_s.get_or_insert(frame.t_s);
         active.frames += 1;
-        let elapsed_s = frame.t_s - start;
+        // The time the recording covers: each frame stands for one sampling
+        // period, so that 2 s at 240 Hz is 480 frames. Half a period of slack
+        // absorbs a device clock that rounds its timestamps.
+        let covered_s = frame.t_s - start + 1.5 / self.meta.rate_hz.max(1.0);
         let file = active.file.clone();
         let label = active.label.clone();
         let mut out = Vec::new();
@@ -881,9 +900,7 @@ impl Protocol {
                 self.reference_still.push(frame.t_s, positions);
                 self.reference_frames.push(frame.clone());
                 out.push(rebased(file, None, frame, start));
-                // `>=` with half a frame of slack so that a 2-s recording at 240 Hz
-                // holds 480 frames, not 481.
-                stop = elapsed_s + 0.5 / self.meta.rate_hz >= self.gates.reference_duration_s;
+                stop = covered_s >= self.gates.reference_duration_s;
             }
             RecordingFile::Landmarks => {
                 let label_s = label.clone().unwrap_or_default();
@@ -892,7 +909,7 @@ impl Protocol {
                     rec.frames.push(frame.clone());
                 }
                 out.push(rebased(file, label, frame, t0));
-                stop = elapsed_s + 0.5 / self.meta.rate_hz >= self.gates.landmark_duration_s;
+                stop = covered_s >= self.gates.landmark_duration_s;
             }
             RecordingFile::Grasp => {
                 let st = &self.meta.stations;
@@ -917,7 +934,7 @@ impl Protocol {
     fn landmarks_t0(&self) -> Option<f64> {
         self.landmarks
             .iter()
-            .flat_map(|r| r.frames.first())
+            .filter_map(|r| r.frames.first())
             .map(|f| f.t_s)
             .reduce(f64::min)
     }
@@ -941,10 +958,8 @@ impl Protocol {
             }
             Step::Grasp => {
                 self.grasp_frames.clear();
-                self.grasp = CycleCounter::new(
-                    self.reference_relative(),
-                    self.gates.min_cycle_range_deg,
-                );
+                self.grasp =
+                    CycleCounter::new(self.reference_relative(), self.gates.min_cycle_range_deg);
                 RecordingFile::Grasp
             }
             Step::Trials => {
@@ -1261,7 +1276,7 @@ impl Protocol {
             out.push(Record::Discard(active.file));
         }
         match step {
-            Step::Setup | Step::Trials => {}
+            Step::Setup | Step::Trials | Step::Model => {}
             Step::StylusPivot => {
                 self.pivot = PivotAccumulator::new();
                 self.pivot_frames.clear();
@@ -1277,7 +1292,6 @@ impl Protocol {
                 self.grasp_frames.clear();
                 self.grasp = CycleCounter::new(None, self.gates.min_cycle_range_deg);
             }
-            Step::Model => {}
         }
         if step != Step::Trials {
             self.model = None;
