@@ -94,10 +94,8 @@ pub struct FingerModel {
     pub joints: ModelJoints,
     /// The fingertip in the distal receiver's frame, mm.
     pub tip_in_distal_mm: Point3,
-    /// Per-step quality figures (pivot RMS, centre-to-axis distances, cycles used, ...):
-    /// a [`ModelQuality`] as JSON (see [`FingerModel::quality_report`]). It stays an
-    /// open JSON value so that models written by other tools, or by hand, still load.
-    pub quality: serde_json::Value,
+    /// Per-step quality figures (pivot RMS, centre-to-axis distances, cycles used, ...).
+    pub quality: ModelQuality,
 }
 
 /// The `format` tag of `model.json`.
@@ -129,9 +127,9 @@ impl FingerModel {
         serde_json::from_value(value).map_err(ModelFileError::Json)
     }
 
-    /// The typed quality report, when `quality` holds one.
+    /// The quality report (a copy of `quality`).
     pub fn quality_report(&self) -> Option<ModelQuality> {
-        serde_json::from_value(self.quality.clone()).ok()
+        Some(self.quality.clone())
     }
 
     /// The joint's receivers and its data, MP (dorsum → proximal), PIP, DIP.
@@ -612,7 +610,7 @@ pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerMo
     build_model_report(capture, options).map(|(model, _)| model)
 }
 
-/// [`build_model`], with its quality report typed (the model carries it as JSON too).
+/// [`build_model`], with a copy of its quality report alongside.
 pub fn build_model_report(
     capture: &Capture,
     options: &BuildOptions,
@@ -854,7 +852,7 @@ pub fn build_model_report(
         segment_in_receiver,
         joints,
         tip_in_distal_mm,
-        quality: serde_json::to_value(&quality).unwrap_or_default(),
+        quality: quality.clone(),
     };
     Ok((model, quality))
 }

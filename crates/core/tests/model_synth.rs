@@ -1,0 +1,370 @@
+//! `build_model` on simulated subjects against their ground truth (issue 3, "Done means").
+//!
+//! Where the tolerances come from. The simulator adds (a) Gaussian noise, 0.05 mm and
+//! 0.05° per receiver reading, and (b) a soft-tissue artefact (STA) on the proximal and
+//! middle receivers that grows with flexion to about 1 mm and 1°.
+//! - Noise averages out over ~4800 grasp frames: with the artefact off, PIP/DIP centres
+//!   and lengths come out within ~0.01 mm and axes within ~0.01°, so the issue's
+//!   tolerances (1.0 mm, 1.0°, 0.8 mm) hold with a wide margin: checked on the 5 presets
+//!   and 20 seeds in `noise_only_meets_the_issue_tolerances`.
+//! - The artefact is a flexion-correlated motion of the receiver on the bone: no
+//!   two-receiver method can tell it from joint motion, so it biases centres by up to its
+//!   shift plus its tilt times the receiver-joint lever (~1 mm + 1°·25 mm ≈ 1.4 mm), axes
+//!   by up to about its tilt, and lengths by the difference of two such centre errors.
+//!   Measured with the artefact alone (no noise) the errors equal those with both, so
+//!   they are the artefact's, not the estimator's. The default-config checks use those
+//!   bounds (1.5 mm, 1.5°, 2.5 mm); the issue's tighter figures are reported, not tuned to.
+//! - MP is not a hinge: the simulator couples an abduction of 2-5° (quadratic in the
+//!   flexion) to it, which tilts the best hinge axis from the pure flexion axis of
+//!   `truth.json` by 2-4° even without noise (the mean slope 5°/70° is atan 0.07 = 4°);
+//!   the MP axis bound is 5° without the artefact and 6° with it.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+use phalanx_core::metrics::{TruthErrors, evaluate, truth_errors};
+use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, ModelError, build_model_report};
+use phalanx_core::sample::Hand;
+use phalanx_core::synth::{SimConfig, SimulatedSession, Subject, simulate_session};
+
+fn simulate(subject: &Subject, config: &SimConfig) -> SimulatedSession {
+    simulate_session(subject, config)
+}
+
+fn errors(s: &SimulatedSession, method: AxisMethod) -> TruthErrors {
+    let options = BuildOptions {
+        axis_method: method,
+        ..BuildOptions::default()
+    };
+    let (model, q) = build_model_report(&s.capture, &options)
+        .unwrap_or_else(|e| panic!("{}: {e}", s.capture.meta.subject));
+    for j in [&q.joints.mp, &q.joints.pip, &q.joints.dip] {
+        assert_eq!(j.cycles.len(), 10, "{}: cycles", s.capture.meta.subject);
+    }
+    truth_errors(&model, &q, &s.truth, &s.truth_joints, &s.capture.grasp)
+}
+
+fn report(name: &str, e: &TruthErrors) -> String {
+    format!(
+        "{name:>8}  centre mp {:.3} pip {:.3} dip {:.3} tip {:.3} | axis mp {:.3} pip {:.3} dip {:.3} | len {:+.3} {:+.3} {:+.3} | stylus {:.3}",
+        e.centre_mm.mp,
+        e.centre_mm.pip,
+        e.centre_mm.dip,
+        e.tip_mm,
+        e.axis_deg.mp,
+        e.axis_deg.pip,
+        e.axis_deg.dip,
+        e.length_mm[0],
+        e.length_mm[1],
+        e.length_mm[2],
+        e.stylus_tip_mm
+    )
+}
+
+/// The five presets and twenty random subjects, each with its own simulation seed.
+fn subjects() -> Vec<(String, Subject, u64)> {
+    let mut v: Vec<(String, Subject, u64)> = ["A", "B", "C", "D", "E"]
+        .iter()
+        .map(|id| ((*id).to_owned(), Subject::preset(id).unwrap(), 0))
+        .collect();
+    for seed in 100..120u64 {
+        v.push((format!("seed{seed}"), Subject::random(seed), seed));
+    }
+    v
+}
+
+struct Bounds {
+    centre_hinge_mm: f64,
+    centre_mp_mm: f64,
+    axis_hinge_deg: f64,
+    axis_mp_deg: f64,
+    length_mm: f64,
+}
+
+fn check(name: &str, e: &TruthErrors, b: &Bounds) {
+    let line = report(name, e);
+    assert!(
+        e.centre_mm.pip <= b.centre_hinge_mm && e.centre_mm.dip <= b.centre_hinge_mm,
+        "{line}"
+    );
+    assert!(e.centre_mm.mp <= b.centre_mp_mm, "{line}");
+    assert!(
+        e.axis_deg.pip <= b.axis_hinge_deg && e.axis_deg.dip <= b.axis_hinge_deg,
+        "{line}"
+    );
+    assert!(e.axis_deg.mp <= b.axis_mp_deg, "{line}");
+    assert!(e.length_mm.iter().all(|l| l.abs() <= b.length_mm), "{line}");
+    assert!(e.stylus_tip_mm <= 0.2, "{line}");
+    assert!(
+        e.axis_sign_right.mp && e.axis_sign_right.pip && e.axis_sign_right.dip,
+        "{line}"
+    );
+}
+
+#[test]
+fn noise_only_meets_the_issue_tolerances() {
+    let b = Bounds {
+        centre_hinge_mm: 1.0,
+        centre_mp_mm: 1.5,
+        axis_hinge_deg: 1.0,
+        axis_mp_deg: 5.0,
+        length_mm: 0.8,
+    };
+    for (name, subject, seed) in subjects() {
+        let config = SimConfig {
+            soft_tissue: 0.0,
+            seed,
+            ..SimConfig::default()
+        };
+        let e = errors(&simulate(&subject, &config), AxisMethod::Sara);
+        check(&name, &e, &b);
+        // Far inside: noise alone gives hundredths.
+        assert!(
+            e.centre_mm.pip < 0.1 && e.axis_deg.dip < 0.1,
+            "{}",
+            report(&name, &e)
+        );
+    }
+}
+
+#[test]
+fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
+    let b = Bounds {
+        centre_hinge_mm: 1.5,
+        centre_mp_mm: 1.5,
+        axis_hinge_deg: 1.5,
+        // Hinge bias from the coupled abduction (~4°) plus the artefact's tilt (~1°).
+        axis_mp_deg: 6.0,
+        // A length is the difference of two centres, each biased by up to ~1.4 mm.
+        length_mm: 2.5,
+    };
+    let mut over_issue = Vec::new();
+    for (name, subject, seed) in subjects() {
+        let s = simulate(
+            &subject,
+            &SimConfig {
+                seed,
+                ..SimConfig::default()
+            },
+        );
+        let e = errors(&s, AxisMethod::Sara);
+        check(&name, &e, &b);
+        if e.centre_mm.pip > 1.0
+            || e.centre_mm.dip > 1.0
+            || e.axis_deg.pip > 1.0
+            || e.axis_deg.dip > 1.0
+            || e.axis_deg.mp > 3.0
+            || e.length_mm.iter().any(|l| l.abs() > 0.8)
+        {
+            over_issue.push(report(&name, &e));
+        }
+    }
+    println!(
+        "over the issue's figures (soft-tissue artefact):\n{}",
+        over_issue.join("\n")
+    );
+}
+
+#[test]
+fn noise_free_is_exact() {
+    for (name, subject, seed) in subjects().into_iter().step_by(3) {
+        let s = simulate(
+            &subject,
+            &SimConfig {
+                seed,
+                ..SimConfig::noiseless()
+            },
+        );
+        let e = errors(&s, AxisMethod::Sara);
+        let line = report(&name, &e);
+        assert!(
+            e.centre_mm.mp < 1e-6 && e.centre_mm.pip < 1e-6 && e.centre_mm.dip < 1e-6,
+            "{line}"
+        );
+        assert!(e.tip_mm < 1e-6, "{line}");
+        assert!(e.length_mm.iter().all(|l| l.abs() < 1e-6), "{line}");
+        assert!(e.axis_deg.pip < 1e-6 && e.axis_deg.dip < 1e-6, "{line}");
+        assert!(e.stylus_tip_mm < 1e-6, "{line}");
+        // The line fit is undefined on exact data: the model says so and uses SARA.
+        let (_, q) = build_model_report(
+            &s.capture,
+            &BuildOptions {
+                axis_method: AxisMethod::Thesis,
+                ..BuildOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(q.joints.pip.axis_method_used, AxisMethod::Sara, "{name}");
+        assert!(q.joints.pip.thesis_axis_error.is_some(), "{name}");
+    }
+}
+
+#[test]
+fn left_hands_get_flexion_axes_too() {
+    for (name, subject, seed) in subjects().into_iter().step_by(4) {
+        let config = SimConfig {
+            hand: Hand::Left,
+            seed,
+            ..SimConfig::default()
+        };
+        let s = simulate(&subject, &config);
+        assert_eq!(s.capture.meta.hand, Hand::Left);
+        let e = errors(&s, AxisMethod::Sara);
+        assert!(
+            e.axis_sign_right.mp && e.axis_sign_right.pip && e.axis_sign_right.dip,
+            "{}",
+            report(&name, &e)
+        );
+        assert!(
+            e.axis_deg.pip < 1.5 && e.centre_mm.dip < 1.5,
+            "{}",
+            report(&name, &e)
+        );
+    }
+}
+
+/// Thesis 4-2-3: the user-axis fingertip at maximal flexion at most half the orthogonal
+/// model's on every subject whose PIP or DIP axis is tilted 5° or more; and the
+/// SARA-versus-line-fit table.
+#[test]
+fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
+    println!(
+        "subject   tilt pip/dip [deg]  tip user / ortho [mm]   axis err pip/dip sara | thesis [deg]   centre-to-axis dip sara | thesis [mm]"
+    );
+    let mut sara_total = 0.0;
+    let mut thesis_total = 0.0;
+    let mut tilted = 0;
+    let mut not_halved = Vec::new();
+    for (name, subject, seed) in subjects() {
+        let s = simulate(
+            &subject,
+            &SimConfig {
+                seed,
+                ..SimConfig::default()
+            },
+        );
+        let eval = evaluate(
+            &s.capture,
+            Some((&s.truth, s.truth_joints.as_slice())),
+            &BuildOptions::default(),
+        )
+        .unwrap();
+        let (_, ortho) = build_model_report(
+            &s.capture,
+            &BuildOptions {
+                axes: AxesKind::Orthogonal,
+                ..BuildOptions::default()
+            },
+        )
+        .unwrap();
+        let normal = ortho.sagittal_plane.normal;
+        let tilt_pip = s.truth.axes.pip.angle(&normal).to_degrees();
+        let tilt_dip = s.truth.axes.dip.angle(&normal).to_degrees();
+        // The same subject without the artefact: the comparison of the axes alone.
+        let clean = simulate(
+            &subject,
+            &SimConfig {
+                seed,
+                soft_tissue: 0.0,
+                ..SimConfig::default()
+            },
+        );
+        let clean_eval = evaluate(&clean.capture, None, &BuildOptions::default()).unwrap();
+        // The comparison is only meaningful where the orthogonal model's error stands
+        // clear of the noise floor of the fingertip check itself (~0.1 mm measured here):
+        // a tilt about the bone's own direction barely moves the fingertip.
+        if (tilt_pip >= 5.0 || tilt_dip >= 5.0) && clean_eval.fingertip_orthogonal_mm.mean >= 0.5 {
+            tilted += 1;
+            // With the artefact the user model's error has a floor of the middle receiver's
+            // slip (up to ~1 mm, which the orthogonal model's tilt error may even cancel), so
+            // the thesis's halving is checked without it; with it, it is only reported.
+            assert!(
+                clean_eval.fingertip_user_mm.mean <= 0.5 * clean_eval.fingertip_orthogonal_mm.mean,
+                "{name} (no artefact): user {} vs orthogonal {}",
+                clean_eval.fingertip_user_mm,
+                clean_eval.fingertip_orthogonal_mm
+            );
+            if eval.fingertip_user_mm.mean > 0.5 * eval.fingertip_orthogonal_mm.mean {
+                not_halved.push(name.clone());
+            }
+        }
+        let [sara, thesis] = [&eval.methods[0], &eval.methods[1]];
+        assert!(sara.defined && thesis.defined, "{name}");
+        let (st, tt) = (sara.truth.as_ref().unwrap(), thesis.truth.as_ref().unwrap());
+        sara_total += st.axis_deg.pip + st.axis_deg.dip;
+        thesis_total += tt.axis_deg.pip + tt.axis_deg.dip;
+        println!(
+            "{name:<8}  {tilt_pip:>5.1} / {tilt_dip:>5.1}      {:>5.2} / {:>5.2} (no STA {:.2} / {:.2})   {:.2}/{:.2} | {:.2}/{:.2}                {:.3} | {:.3}",
+            eval.fingertip_user_mm.mean,
+            eval.fingertip_orthogonal_mm.mean,
+            clean_eval.fingertip_user_mm.mean,
+            clean_eval.fingertip_orthogonal_mm.mean,
+            st.axis_deg.pip,
+            st.axis_deg.dip,
+            tt.axis_deg.pip,
+            tt.axis_deg.dip,
+            sara.centre_to_axis_mm.dip.mean,
+            thesis.centre_to_axis_mm.dip.mean,
+        );
+    }
+    let n = subjects().len() as f64 * 2.0;
+    println!(
+        "mean PIP/DIP axis error: SARA {:.3}°, line fit {:.3}°",
+        sara_total / n,
+        thesis_total / n
+    );
+    println!("tilted subjects {tilted}; with the artefact not halved: {not_halved:?}");
+    assert!(tilted >= 5);
+}
+
+#[test]
+fn degenerate_simulated_sessions_say_what_to_redo() {
+    let subject = Subject::preset("B").unwrap();
+    let config = SimConfig {
+        rate_hz: 120.0,
+        ..SimConfig::default()
+    };
+    let base = simulate(&subject, &config).capture;
+    let build = |c: &phalanx_core::capture::Capture| {
+        build_model_report(c, &BuildOptions::default()).map(|_| ())
+    };
+
+    let two = simulate(
+        &subject,
+        &SimConfig {
+            grasp_cycles: 2,
+            ..config.clone()
+        },
+    )
+    .capture;
+    let err = build(&two).unwrap_err();
+    assert!(matches!(err, ModelError::Cycles(_)), "{err}");
+
+    let mut still = base.clone();
+    still.grasp = base.reference.iter().cycle().take(2400).cloned().collect();
+    let err = build(&still).unwrap_err();
+    assert!(err.to_string().contains("grasp.csv"), "{err}");
+
+    let mut absent = base.clone();
+    let middle = base
+        .meta
+        .stations
+        .station(phalanx_core::sample::Segment::Middle)
+        .unwrap();
+    for f in &mut absent.grasp {
+        f.samples.retain(|s| s.station != middle);
+    }
+    let err = build(&absent).unwrap_err();
+    assert!(matches!(err, ModelError::StationAbsent { .. }), "{err}");
+
+    let mut no_tip = base.clone();
+    no_tip.landmarks.retain(|l| l.label != "tip");
+    let err = build(&no_tip).unwrap_err();
+    assert!(matches!(err, ModelError::MissingLandmark { .. }), "{err}");
+
+    let mut rigid = base.clone();
+    let first = base.stylus_pivot[0].clone();
+    rigid.stylus_pivot = vec![first; 500];
+    let err = build(&rigid).unwrap_err();
+    assert!(err.to_string().contains("swing"), "{err}");
+}
