@@ -28,8 +28,7 @@ pub fn read_model(path: &std::path::Path) -> anyhow::Result<FingerModel> {
 /// Runs `phalanx fk`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let model = read_model(&args.model)?;
-    let (frames, warnings) =
-        phalanx_session::read_recording(&args.recording, Some(&model.stations))?;
+    let (frames, warnings) = phalanx_session::read_recording(&args.recording, None)?;
     for w in warnings {
         eprintln!("phalanx: warning: {w}");
     }

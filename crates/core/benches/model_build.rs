@@ -1,19 +1,19 @@
-//! Criterion bench of `build_model` on one full session (pivot, reference,
+//! Criterion bench of `build_model` on one full simulated session: subject A at 240 Hz
+//! with the default noise and soft-tissue artefact (10 s pivot, 3 s reference, four
 //! landmarks, ten grasp cycles of four receivers).
 
 #![allow(missing_docs)]
 
-#[path = "../tests/model_support/mod.rs"]
-mod model_support;
-
 use criterion::{Criterion, criterion_group, criterion_main};
 use phalanx_core::model::{AxisMethod, BuildOptions, build_model};
-use phalanx_core::sample::Hand;
+use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let ch = model_support::chain(8.0);
-    let capture = model_support::session(&ch, Hand::Right, 10, 0.05, 0.05);
+    let Some(subject) = Subject::preset("A") else {
+        return;
+    };
+    let capture = simulate_session(&subject, &SimConfig::default()).capture;
     let mut group = c.benchmark_group("model_build");
     group.sample_size(20);
     for method in [AxisMethod::Sara, AxisMethod::Thesis] {
