@@ -10,7 +10,7 @@ use phalanx_core::capture::{JointSample, TruthRecording};
 use phalanx_core::kinematics::evaluation::error_against_truth;
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::metrics::truth_errors;
-use phalanx_core::model::{BuildOptions, build_model};
+use phalanx_core::model::{BuildOptions, build_model_report};
 use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
 use phalanx_core::synth::{SimConfig, SimulatedSession, Subject, simulate_session};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
@@ -28,6 +28,7 @@ fn serve_and_record(
     frames: &[Frame],
     detected: &[u8],
     rate: Rate,
+    plausibility: bool,
     mut sink: impl FnMut(&Sample),
 ) -> usize {
     let (controller, device) = SerialTransport::pty_pair().unwrap();
@@ -37,13 +38,18 @@ fn serve_and_record(
     let handle = unit.spawn(controller).unwrap();
     let driver_config = DriverConfig {
         rate,
+        plausibility: if plausibility {
+            DriverConfig::default().plausibility
+        } else {
+            None
+        },
         ..DriverConfig::default()
     };
     let mut driver = Driver::start(Box::new(device), driver_config).unwrap();
     let expected: usize = frames.iter().map(|f| f.samples.len()).sum();
     let mut received = 0;
     let t0 = Instant::now();
-    while received < expected && t0.elapsed() < Duration::from_secs(120) {
+    while received < expected && t0.elapsed() < Duration::from_secs(30) {
         match driver.events().recv_timeout(Duration::from_millis(500)) {
             Ok(DriverEvent::Sample(s)) => {
                 sink(&s);
@@ -57,13 +63,19 @@ fn serve_and_record(
     driver.stop();
     drop(handle);
     assert_eq!(stats.dropped_frames, 0, "frames lost on the link");
+    assert_eq!(
+        received, expected,
+        "samples lost between device and disk: {stats:?}"
+    );
     received
 }
 
 /// Records one recording of the session through the device into `path`.
 fn record(path: &Path, frames: &[Frame], detected: &[u8], rate: Rate) {
     let mut writer = RecordingWriter::create(path).unwrap();
-    let n = serve_and_record(frames, detected, rate, |s| writer.write_sample(s).unwrap());
+    let n = serve_and_record(frames, detected, rate, true, |s| {
+        writer.write_sample(s).unwrap()
+    });
     assert_eq!(n, frames.iter().map(|f| f.samples.len()).sum::<usize>());
     writer.finish().unwrap();
 }
@@ -138,7 +150,10 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     }
     let mut writer = LandmarksWriter::create(&root.join("landmarks.csv")).unwrap();
     let (mut k, mut last_frame) = (0usize, None);
-    serve_and_record(&all, &detected, rate, |s| {
+    // The replay jumps the stylus from one landmark to the next within a frame,
+    // faster than any hand: the driver's motion-plausibility check would rightly
+    // refuse those samples, so it is off for this recording alone.
+    serve_and_record(&all, &detected, rate, false, |s| {
         if last_frame.is_some_and(|f| f != s.frame) {
             k += 1;
         }
@@ -163,13 +178,19 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     assert_eq!(recorded.landmarks.len(), capture.landmarks.len());
 
     // The model, against the truth (issue 3's tolerances).
-    let model = build_model(&recorded, &BuildOptions::default()).unwrap();
+    let (model, quality) = build_model_report(&recorded, &BuildOptions::default()).unwrap();
     let grasp_truth = truth_joints.iter().find(|t| t.name == "grasp").unwrap();
     let renumbered_grasp = TruthRecording {
         name: "grasp".to_owned(),
         joints: renumber_truth(grasp_truth, &capture.grasp, &recorded.grasp),
     };
-    let errors = truth_errors(&model, &truth, &[renumbered_grasp], &recorded.grasp);
+    let errors = truth_errors(
+        &model,
+        &quality,
+        &truth,
+        &[renumbered_grasp],
+        &recorded.grasp,
+    );
     eprintln!("{subject_id} model errors: {errors:?}");
     assert!(
         errors.centre_mm.mp <= 1.5,

@@ -214,7 +214,12 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
         ..DriverConfig::default()
     };
     let mut driver = Driver::start(Box::new(t), config).with_context(|| args.port.clone())?;
-    let stations: Vec<String> = driver.info().stations().iter().map(ToString::to_string).collect();
+    let stations: Vec<String> = driver
+        .info()
+        .stations()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
     eprintln!(
         "{}: {}, stations {}",
         args.port,
@@ -244,8 +249,15 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
             Ok(DriverEvent::HemisphereFlip { station, frame }) => {
                 eprintln!("\nwarning: station {station} flipped hemisphere at frame {frame}");
             }
-            Ok(DriverEvent::DeviceError { command, station, code }) => {
-                eprintln!("\nwarning: the unit answered {:?} (station {station}) with {code}", char::from(command));
+            Ok(DriverEvent::DeviceError {
+                command,
+                station,
+                code,
+            }) => {
+                eprintln!(
+                    "\nwarning: the unit answered {:?} (station {station}) with {code}",
+                    char::from(command)
+                );
             }
             Ok(DriverEvent::Silent { since_last_byte }) => {
                 eprintln!("\nwarning: no data for {} ms", since_last_byte.as_millis());
@@ -261,7 +273,13 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
             let s = driver.stats();
             eprint!(
                 "\r{device_s:6.1}/{:.1} s  {} frames  {:5.1} Hz  dropped {}  resyncs {}  skipped {} B  rejected {}   ",
-                args.seconds, s.frames, s.rate_hz, s.dropped_frames, s.resyncs, s.skipped_bytes, s.rejected_records
+                args.seconds,
+                s.frames,
+                s.rate_hz,
+                s.dropped_frames,
+                s.resyncs,
+                s.skipped_bytes,
+                s.rejected_records
             );
             last_status = Instant::now();
         }

@@ -118,7 +118,8 @@ impl Live {
 /// Locks the shared state, recovering it if a thread panicked while holding it
 /// (the data is plain figures: better shown than lost).
 pub fn lock(live: &Mutex<Live>) -> MutexGuard<'_, Live> {
-    live.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    live.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// What the simulated subject does at this point of the protocol.
@@ -314,9 +315,8 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
             Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
             // Before the model: the magnitude of the relative rotation since the
             // reference posture (METHODS §6), unsigned.
-            None => reference_rel.map(|r| {
-                angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
-            }),
+            None => reference_rel
+                .map(|r| angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()),
         };
     }
     l.skeleton = model.map(|m| {
@@ -337,7 +337,11 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         if let Some(q) = l.protocol.quality() {
             l.quality.push_back((t, q.value));
         }
-        while l.quality.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0) {
+        while l
+            .quality
+            .front()
+            .is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0)
+        {
             l.quality.pop_front();
         }
     }
