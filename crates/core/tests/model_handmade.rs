@@ -198,3 +198,43 @@ fn evaluation_reports_the_thesis_figures() {
     assert!(table.contains("user axis model"));
     println!("{table}");
 }
+
+/// Advanced calibration (METHODS §2): the segment frame stays fixed to its receiver, so
+/// at any frame `R_WS(t) · R_SSeg` has `x` along the bone towards its proximal end and
+/// `y` along the flexion axis of the user model where it is orthogonal to the bone.
+/// (1e-6 rad: the centres are exact to about 1e-6 mm over a 25-41 mm bone.)
+#[test]
+fn segment_frames_follow_their_bones() {
+    let ch = chain(0.0);
+    let capture = session(&ch, Hand::Right, 10, 0.0, 0.0);
+    let model = build_model(&capture, &BuildOptions::default()).unwrap();
+    for f in capture.grasp.iter().step_by(53) {
+        let k = fk_frame(&model, f);
+        let (mp, pip, dip) = (
+            k.mp.position().unwrap(),
+            k.pip.position().unwrap(),
+            k.dip.position().unwrap(),
+        );
+        let frame_x = |station: u8, r: &phalanx_core::math::Rotation3| {
+            f.pose(station).unwrap().rotation * r * Vector3::x()
+        };
+        let x_prox = frame_x(2, &model.segment_in_receiver.proximal);
+        let x_mid = frame_x(3, &model.segment_in_receiver.middle);
+        assert!(
+            x_prox.angle(&(mp - pip)) < 1e-6,
+            "{} {}",
+            x_prox.angle(&(mp - pip)),
+            f.t_s
+        );
+        assert!(x_mid.angle(&(pip - dip)) < 1e-6);
+        // Orthogonal axes: the PIP axis, in the proximal segment, is its frame's y.
+        let y_prox =
+            f.pose(2).unwrap().rotation * model.segment_in_receiver.proximal * Vector3::y();
+        let pip_axis = f.pose(2).unwrap().rotation * model.joints.pip.axis_in_parent;
+        assert!(
+            y_prox.angle(&pip_axis) < 1e-6,
+            "{}",
+            y_prox.angle(&pip_axis)
+        );
+    }
+}
