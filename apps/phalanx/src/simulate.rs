@@ -48,6 +48,10 @@ pub struct Args {
     /// Over-extend the finger at the open end of each grasp.
     #[arg(long)]
     pub hyperextension: bool,
+    /// Also digitise the evaluation target's notches (`target_20` … `target_120`) and record
+    /// the trial `targets`, the fingertip touching each notch in turn.
+    #[arg(long)]
+    pub targets: bool,
     /// Store every n-th device frame only (smaller files; the frame counter then jumps).
     #[arg(long = "keep-every", default_value_t = 1)]
     pub keep_every: usize,
@@ -119,6 +123,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         seed: args.seed,
         created: args.created.clone().unwrap_or_else(now_rfc3339),
         keep_every: args.keep_every,
+        targets: args.targets,
         ..SimConfig::default()
     };
     config.validate().context("phalanx simulate")?;
@@ -209,6 +214,7 @@ mod tests {
             no_drift: false,
             hyperextension: true,
             keep_every: 2,
+            targets: true,
             created: Some("2026-12-13T10:00:00Z".into()),
             force: false,
         };
@@ -216,7 +222,10 @@ mod tests {
         let (capture, _) = phalanx_session::read_capture(&out).unwrap();
         assert_eq!(capture.meta.subject, "B");
         assert_eq!(capture.meta.hand, Hand::Left);
-        assert!(phalanx_session::read_truth(&out).unwrap().is_some());
+        assert!(capture.trial("targets").is_some());
+        assert!(capture.landmark("target_120").is_some());
+        let (_, joints) = phalanx_session::read_truth(&out).unwrap().unwrap();
+        assert_eq!(joints.len(), 6);
         assert!(run(&args).is_err(), "refuses a non-empty folder");
     }
 }

@@ -672,3 +672,42 @@ fn rate_and_thinning_set_the_frame_count() {
     );
     assert!(SimConfig::default().validate().is_ok());
 }
+
+#[test]
+fn the_fingertip_touches_each_digitised_notch_in_the_targets_trial() {
+    let config = SimConfig {
+        targets: true,
+        ..short(SimConfig::noiseless())
+    };
+    for hand in [Hand::Right, Hand::Left] {
+        let s = simulate_session(
+            &Subject::preset("D").unwrap(),
+            &SimConfig {
+                hand,
+                ..config.clone()
+            },
+        );
+        let q = Point3::from(s.truth.stylus_tip_in_sensor_mm);
+        let stylus = s.capture.meta.stations.station(Segment::Stylus).unwrap();
+        let trial = s.capture.trial("targets").unwrap();
+        let truth = s.truth_joints.iter().find(|t| t.name == "targets").unwrap();
+        assert_eq!(trial.frames.len() * 4, truth.joints.len());
+        for (k, n) in phalanx_core::synth::TARGET_NOTCHES.iter().enumerate() {
+            let lm = s.capture.landmark(&format!("target_{n}")).unwrap();
+            let notch = lm.frames[0].pose(stylus).unwrap().transform_point(&q);
+            // Holding on notch k: from 1 s after its move began to the next move.
+            let hold = trial.frames.iter().filter(|f| {
+                let tau = f.t_s + phalanx_core::synth::TRANSITION_S
+                    - k as f64 * phalanx_core::synth::REACH_S;
+                (1.05..2.45).contains(&tau)
+            });
+            let mut held = 0;
+            for f in hold {
+                let tip = truth_at(truth, f.frame).tip;
+                assert!((tip - notch).norm() < 1e-9, "{hand:?} notch {n}");
+                held += 1;
+            }
+            assert!(held > 100, "{held}");
+        }
+    }
+}

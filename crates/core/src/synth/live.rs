@@ -36,6 +36,8 @@ pub enum Activity {
 
 /// How long the subject takes to move from one activity into the next.
 pub const TRANSITION_S: f64 = 0.5;
+/// Time per notch of the target task: one second moving, the rest on the notch.
+pub const REACH_S: f64 = 2.5;
 /// Holding open before the first grasp.
 pub(crate) const GRASP_LEAD_S: f64 = 1.0;
 
@@ -143,6 +145,9 @@ pub struct LiveSubject {
     parked: Pose,
     grasp: GraspProgram,
     activity: Activity,
+    /// The evaluation task of thesis 4-2-3 (not an [`Activity`]: only sessions record it):
+    /// the fingertip touches these notches in turn.
+    reaching: Option<Vec<u32>>,
     started_s: f64,
     from: State,
     frame: u64,
@@ -216,6 +221,7 @@ impl LiveSubject {
             parked,
             grasp,
             activity: Activity::Rest,
+            reaching: None,
             started_s: 0.0,
             from: State {
                 hand_offset: Pose::identity(),
@@ -292,7 +298,16 @@ impl LiveSubject {
         let t = self.time_s();
         self.from = self.state(t);
         self.activity = activity;
+        self.reaching = None;
         self.started_s = t;
+    }
+
+    /// Starts the target task (thesis 4-2-3): the hand rests still at its reference placement
+    /// and the fingertip touches the notches `target_N` in the order given, [`REACH_S`] each:
+    /// a one-second move, then holding on the notch. [`LiveSubject::activity`] reads `Rest`.
+    pub fn reach_targets(&mut self, notches: Vec<u32>) {
+        self.set_activity(Activity::Rest);
+        self.reaching = Some(notches);
     }
 
     /// The next frame: every mapped station (only `dorsum` and `distal` in the two-receiver
@@ -470,6 +485,13 @@ impl LiveSubject {
             )
         };
         let rest = JointAngles::default();
+        if let Some(notches) = &self.reaching {
+            return State {
+                hand_offset: Pose::identity(),
+                angles: self.reach_angles(notches, tau_s),
+                stylus: self.parked,
+            };
+        }
         match &self.activity {
             Activity::Rest | Activity::Grasp => State {
                 hand_offset: drift_offset(),
@@ -547,6 +569,46 @@ impl LiveSubject {
         }
     }
 
+    /// The finger posture that puts the fingertip on notch `n` (mm between thumb and index
+    /// in the thesis's target, 20-120): the narrower, the more flexed.
+    fn notch_posture(&self, n: u32) -> JointAngles {
+        let f = ((120.0 - f64::from(n)) / 100.0).clamp(0.0, 1.0);
+        let pip = 15.0 + 55.0 * f;
+        JointAngles::from_deg(10.0 + 40.0 * f, pip, self.subject.grasp.dip_ratio * pip)
+    }
+
+    /// Notch `n` of the evaluation target, world frame (right-hand space): where the
+    /// fingertip is in [`Self::notch_posture`] with the hand at its reference placement.
+    fn notch(&self, n: u32) -> Point3 {
+        let motions = self
+            .subject
+            .segment_motions(&self.geometry, &self.notch_posture(n));
+        let tip = Subject::joints_in_hand(&self.geometry, &motions).tip;
+        self.hand_reference.transform_point(&tip)
+    }
+
+    fn reach_angles(&self, notches: &[u32], tau_s: f64) -> JointAngles {
+        let step = (tau_s / REACH_S).floor().max(0.0);
+        let within = tau_s - step * REACH_S;
+        // `step` is a non-negative whole number; past the last notch the finger stays there.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let k = step as usize;
+        let posture = |k: usize| {
+            notches
+                .get(k.min(notches.len().saturating_sub(1)))
+                .map_or(JointAngles::default(), |&n| self.notch_posture(n))
+        };
+        if k >= notches.len() {
+            return posture(k);
+        }
+        let before = if k == 0 {
+            JointAngles::default()
+        } else {
+            posture(k - 1)
+        };
+        before.lerp(&posture(k), ramp(within / 1.0))
+    }
+
     /// A landmark's true position in the world (right-hand space), carried by its segment.
     fn landmark_in_world(
         &self,
@@ -561,7 +623,10 @@ impl LiveSubject {
             "pip" => motions.proximal.transform_point(&l.pip),
             "dip" => motions.middle.transform_point(&l.dip),
             "tip" => motions.distal.transform_point(&l.tip),
-            _ => return None,
+            other => {
+                let n = other.strip_prefix("target_")?.parse::<u32>().ok()?;
+                return Some(self.notch(n));
+            }
         };
         Some(
             self.hand_reference

@@ -16,13 +16,56 @@
 //! assert_eq!(session.truth.lengths_mm.middle, 24.1);
 //! assert!(session.capture.trial("two_receiver").is_some());
 //! ```
+//!
+//! # What is modelled, with its ranges
+//!
+//! - **Chain**: dorsum → MP → PIP → DIP → fingertip, each joint turning about its centre.
+//!   MP: flexion about its pure flexion axis, then an abduction about the proximal bone's
+//!   dorsal direction of ±2-5° at 70° flexion, growing with flexion² (so MP is not a hinge).
+//!   PIP, DIP: hinges. Every axis is tilted from the sagittal normal by 2-15° (presets: A and
+//!   C 2-3°, B 6-12°, D 5-7°, E 6-9°) about a per-joint direction in the plane normal to it.
+//! - **Bones**: proximal 38-44 mm, middle 24-27 mm (presets: Table 4.1), distal 18-22 mm
+//!   (DIP centre to the nail's distal edge); inclined 1-9° below horizontal at the reference.
+//! - **Placement**: the hand flat, the finger horizontal pointing at the transmitter within
+//!   ±15°, MP centre 230-300 mm from it (world +Z, the transmitter's, points down, so the
+//!   dorsum faces −Z). Joint centres lie in the vertical plane through the finger (METHODS §7);
+//!   the `mp`, `pip`, `dip` landmarks 6-9, 4-6, 3-4.5 mm dorsal of their centres in it.
+//! - **Receivers**: dorsum 35-55 mm proximal of MP, 12-18 mm dorsal; the others mid-bone,
+//!   5-10 mm dorsal (skin and housing), ±3 mm to the side; each turned 10-45° about a random
+//!   axis. Soft-tissue artefact on the proximal and middle receivers: a slide of 0.6-1 mm
+//!   and a turn of 0.5-1° at full flexion, linear in the summed flexion of the two joints
+//!   that bend the skin under them (scaled by [`SimConfig::soft_tissue`]).
+//! - **Device**: Gaussian noise per axis on position (default 0.05 mm) and on orientation
+//!   (a small rotation in the receiver frame, default 0.05°); any rate (the Liberty's 240 or
+//!   120 Hz); any station numbering; a station row lost with [`SimConfig::dropout_prob`],
+//!   never a whole frame; right or left hand (the mirror image through the sagittal plane).
+//! - **Protocol**: stylus pivot (tip 100-140 mm from its receiver, within 20° of its −x;
+//!   circles at a tilt breathing between 12° and 40°, ±25° twist); reference posture (held
+//!   still, exactly the truth's posture); landmarks with the stylus tilted 28-42° and the
+//!   hand swaying ±0.4 mm, ±0.25° and the finger wobbling ±0.2°; ten grasps on a 2-s beat
+//!   (0.25 s holds at both ends, MP to 58-72°, PIP to 84-98°, DIP 0.58-0.74 of PIP, each cycle
+//!   varying by a few percent, DIP lagging and MP leading slightly; optional hyperextension:
+//!   MP −10…−20°, PIP −3…−8°, DIP −5…−12° at the open end); the two-receiver trial (only
+//!   `dorsum` and `distal`; MP about 30 ± 27°, PIP 32 ± 40°, DIP following PIP ± 12°, dipping
+//!   into hyperextension; the hand turning ±16° about the wrist and moving ±26 mm); optional
+//!   target notches and the trial that touches them.
+//! - **Drift**: the whole hand wanders by up to about 1.1 mm and 0.45° per axis over tens
+//!   of seconds (periods 7-50 s), except in the reference posture and the target task.
+//!
+//! # What is left out
+//!
+//! Magnetic distortion and the Liberty's compensation map (no `flags`), latency and
+//! timestamp jitter, lost whole frames, sensor slip beyond the soft-tissue model, skin
+//! deformation under the stylus, the instantaneous centre of rotation moving with flexion
+//! (the joints have fixed centres), joint limits and muscle dynamics beyond the programmed
+//! motions, the other fingers and the thumb, and the metacarpal's own motion within the hand.
 
 mod live;
 mod motion;
 mod rng;
 mod subject;
 
-pub use live::{Activity, LiveSubject, Mirror, TRANSITION_S, TrueState};
+pub use live::{Activity, LiveSubject, Mirror, REACH_S, TRANSITION_S, TrueState};
 pub use subject::{
     AxisTilt, ChainGeometry, GraspRange, JointAngles, MP_ABDUCTION_REFERENCE_DEG, PRESET_IDS,
     SegmentMotions, SoftTissue, Subject, rotation_about,
@@ -73,6 +116,9 @@ pub struct SimConfig {
     pub landmark_s: f64,
     /// Length of the two-receiver trial, s.
     pub two_receiver_s: f64,
+    /// Also digitise the evaluation target's notches (`target_20` … `target_120` in
+    /// `landmarks.csv`) and record the trial `targets`, the fingertip touching each in turn.
+    pub targets: bool,
     /// Keep every n-th device frame in the stored recordings (1 keeps all): smaller files,
     /// the frame counter then jumps as if frames were lost.
     pub keep_every: usize,
@@ -100,6 +146,7 @@ impl Default for SimConfig {
             reference_s: 3.0,
             landmark_s: 1.0,
             two_receiver_s: 20.0,
+            targets: false,
             keep_every: 1,
         }
     }
@@ -232,6 +279,12 @@ pub struct SimulatedSession {
 /// The labels recorded by [`simulate_session`], in order.
 pub const LANDMARK_LABELS: [&str; 4] = ["tip", "dip", "pip", "mp"];
 
+/// The notches of the evaluation target (thesis 4-2-3: 20 mm to 120 mm).
+pub const TARGET_NOTCHES: [u32; 6] = [20, 40, 60, 80, 100, 120];
+
+/// The name of the target trial.
+pub const TARGETS_TRIAL: &str = "targets";
+
 /// The name of the two-receiver trial.
 pub const TWO_RECEIVER_TRIAL: &str = "two_receiver";
 
@@ -300,7 +353,10 @@ fn push_joints(out: &mut Vec<JointSample>, frame: &Frame, joints: &JointPosition
 
 /// Walks a subject through the whole capture protocol (thesis 3-2-2, FORMATS.md): stylus
 /// pivot, reference posture, the landmarks `tip`, `dip`, `pip`, `mp`, ten grasps at the
-/// two-second beat, and the two-receiver trial `two_receiver`. Every recording starts once
+/// two-second beat, and the two-receiver trial `two_receiver`; with
+/// [`SimConfig::targets`] also the notches `target_20` … `target_120` as landmarks and the
+/// trial `targets` (the fingertip on each notch in turn, [`REACH_S`] each, the first
+/// half second of the first move not recorded). Every recording starts once
 /// the subject has settled into the step; the device's frame counter runs on between them.
 ///
 /// Built on [`LiveSubject`], so a session and a live stream of the same seed agree.
@@ -320,13 +376,22 @@ pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSessi
     let mut landmarks_truth = Take::new();
     let mut landmarks = Vec::new();
     let mut t0 = None;
-    for label in LANDMARK_LABELS {
-        live.set_activity(Activity::Landmark(label.to_owned()));
+    let notches = if config.targets {
+        TARGET_NOTCHES.to_vec()
+    } else {
+        Vec::new()
+    };
+    let labels = LANDMARK_LABELS
+        .iter()
+        .map(|&l| l.to_owned())
+        .chain(notches.iter().map(|n| format!("target_{n}")));
+    for label in labels {
+        live.set_activity(Activity::Landmark(label.clone()));
         let mut take = Take::new();
         take.record(&mut live, config.landmark_s, &mut t0);
         landmarks_truth.joints.extend(take.joints);
         landmarks.push(LandmarkRecording {
-            label: label.to_owned(),
+            label,
             frames: take.frames,
         });
     }
@@ -342,6 +407,29 @@ pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSessi
     live.set_activity(Activity::TwoReceiverTrial);
     trial.record(&mut live, config.two_receiver_s, &mut None);
 
+    let mut trials = vec![Trial {
+        name: TWO_RECEIVER_TRIAL.to_owned(),
+        frames: trial.frames.clone(),
+    }];
+    let mut truth_joints = vec![
+        pivot.truth("stylus_pivot"),
+        reference.truth("reference"),
+        landmarks_truth.truth("landmarks"),
+        grasp.truth("grasp"),
+        trial.truth(TWO_RECEIVER_TRIAL),
+    ];
+    if !notches.is_empty() {
+        let mut reach = Take::new();
+        let seconds = notches.len() as f64 * REACH_S - TRANSITION_S;
+        live.reach_targets(notches);
+        reach.record(&mut live, seconds, &mut None);
+        truth_joints.push(reach.truth(TARGETS_TRIAL));
+        trials.push(Trial {
+            name: TARGETS_TRIAL.to_owned(),
+            frames: reach.frames,
+        });
+    }
+
     live.set_activity(Activity::Rest);
     let meta = SessionMeta {
         subject: config
@@ -355,13 +443,6 @@ pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSessi
         created: config.created.clone(),
         device: "simulated".to_owned(),
     };
-    let truth_joints = vec![
-        pivot.truth("stylus_pivot"),
-        reference.truth("reference"),
-        landmarks_truth.truth("landmarks"),
-        grasp.truth("grasp"),
-        trial.truth(TWO_RECEIVER_TRIAL),
-    ];
     SimulatedSession {
         capture: Capture {
             meta,
@@ -369,10 +450,7 @@ pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSessi
             reference: reference.frames,
             landmarks,
             grasp: grasp.frames,
-            trials: vec![Trial {
-                name: TWO_RECEIVER_TRIAL.to_owned(),
-                frames: trial.frames,
-            }],
+            trials,
         },
         truth: live.truth(),
         truth_joints,
