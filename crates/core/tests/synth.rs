@@ -711,3 +711,22 @@ fn the_fingertip_touches_each_digitised_notch_in_the_targets_trial() {
         }
     }
 }
+
+#[test]
+fn a_live_subject_can_grasp_on_for_ever() {
+    let config = SimConfig {
+        grasp_cycles: usize::MAX,
+        rate_hz: 120.0,
+        ..SimConfig::noiseless()
+    };
+    let mut live = LiveSubject::new(Subject::preset("E").unwrap(), config);
+    live.set_activity(Activity::Grasp);
+    let mut late_peak: f64 = 0.0;
+    for i in 0..120 * 40 {
+        live.next_frame();
+        if i > 120 * 30 {
+            late_peak = late_peak.max(live.true_state().angles.to_deg()[1]);
+        }
+    }
+    assert!(late_peak > 70.0, "still grasping after 30 s: {late_peak}");
+}

@@ -185,7 +185,7 @@ impl LiveSubject {
         let trial_angles = FreeMotion::new(&mut motion, subject.grasp.dip_ratio);
         let pivot = PivotSwing::new(&mut motion);
         let grasp = GraspProgram::new(
-            &mut motion,
+            config.seed,
             &subject.grasp,
             config.grasp_cycles,
             config.hyperextension,

@@ -106,7 +106,8 @@ pub struct SimConfig {
     pub subject_name: Option<String>,
     /// `created` of `session.json` (RFC 3339); fixed by default so output is reproducible.
     pub created: String,
-    /// Grasp cycles to record.
+    /// Grasp cycles to record (a [`LiveSubject`] grasps this many times, then holds open;
+    /// `usize::MAX` grasps on for ever, for a live demonstration).
     pub grasp_cycles: usize,
     /// Length of the stylus pivot recording, s.
     pub pivot_s: f64,

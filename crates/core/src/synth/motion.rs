@@ -1,7 +1,7 @@
 //! The motions the subject and the experimenter make: smooth waves for drift, sway and
 //! free movement, the grasp on its two-second beat, and the stylus held in a cone or on a point.
 
-use super::rng::Draw;
+use super::rng::{Draw, rng_for};
 use super::subject::{GraspRange, JointAngles};
 use crate::math::{Point3, Rotation3, UnitQuaternion, Vector3};
 use crate::pose::Pose;
@@ -86,11 +86,14 @@ pub(crate) struct CycleShape {
 }
 
 /// The grasp of one recording: `cycles` cycles on a two-second beat after `lead_s` of
-/// holding open, then holding open again.
+/// holding open, then holding open again. Each cycle's shape is drawn from its own seeded
+/// stream when needed, so an endless grasp (`usize::MAX` cycles) costs no memory.
 #[derive(Debug, Clone)]
 pub(crate) struct GraspProgram {
-    /// One shape per cycle, plus the open posture after the last one.
-    shapes: Vec<CycleShape>,
+    seed: u64,
+    range: GraspRange,
+    open_deg: [f64; 3],
+    cycles: usize,
     /// Holding open before the first cycle.
     lead_s: f64,
 }
@@ -104,7 +107,7 @@ const HOLD_FLEXED: f64 = 0.125;
 
 impl GraspProgram {
     pub(crate) fn new(
-        rng: &mut impl Draw,
+        seed: u64,
         range: &GraspRange,
         cycles: usize,
         hyperextension: bool,
@@ -115,25 +118,36 @@ impl GraspProgram {
         } else {
             range.open_deg
         };
-        let shapes = (0..=cycles)
-            .map(|_| {
-                let mut jitter = |sd: f64| 1.0 + (sd * rng.normal()).clamp(-0.1, 0.1);
-                let mp = range.mp_peak_deg * jitter(0.04);
-                let pip = range.pip_peak_deg * jitter(0.04);
-                let ratio = range.dip_ratio * jitter(0.06);
-                let open = open_deg.map(|a| a + rng.normal().clamp(-2.0, 2.0));
-                CycleShape {
-                    peak: JointAngles::from_deg(mp, pip, ratio * pip),
-                    open: JointAngles::from_deg(open[0], open[1], open[2]),
-                }
-            })
-            .collect();
-        Self { shapes, lead_s }
+        Self {
+            seed,
+            range: *range,
+            open_deg,
+            cycles,
+            lead_s,
+        }
+    }
+
+    /// Cycle `k`'s peak, and the open posture that starts it: no two grasps are the same.
+    fn shape(&self, k: usize) -> CycleShape {
+        let mut rng = rng_for(
+            self.seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            0x6772,
+        );
+        let range = &self.range;
+        let mut jitter = |sd: f64| 1.0 + (sd * rng.normal()).clamp(-0.1, 0.1);
+        let mp = range.mp_peak_deg * jitter(0.04);
+        let pip = range.pip_peak_deg * jitter(0.04);
+        let ratio = range.dip_ratio * jitter(0.06);
+        let open = self.open_deg.map(|a| a + rng.normal().clamp(-2.0, 2.0));
+        CycleShape {
+            peak: JointAngles::from_deg(mp, pip, ratio * pip),
+            open: JointAngles::from_deg(open[0], open[1], open[2]),
+        }
     }
 
     /// The number of full cycles.
     pub(crate) fn cycles(&self) -> usize {
-        self.shapes.len().saturating_sub(1)
+        self.cycles
     }
 
     /// The time the last cycle ends, from the program's start.
@@ -143,22 +157,19 @@ impl GraspProgram {
 
     /// The angles at `tau_s` into the program.
     pub(crate) fn at(&self, tau_s: f64) -> JointAngles {
-        let Some(last) = self.shapes.last() else {
-            return JointAngles::default();
-        };
         let u = (tau_s - self.lead_s) / CYCLE_S;
         if u < 0.0 {
-            return self.shapes[0].open;
+            return self.shape(0).open;
         }
         let k = u.floor();
         if k >= self.cycles() as f64 {
-            return last.open;
+            return self.shape(self.cycles).open;
         }
         // k is a non-negative whole number below the cycle count.
         #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
         let k_index = k as usize;
-        let shape = &self.shapes[k_index];
-        let next_open = &self.shapes[k_index + 1].open;
+        let shape = self.shape(k_index);
+        let next_open = self.shape(k_index + 1).open;
         let phase = u - k;
         // The MP leads and the DIP lags a little, so DIP is not a fixed multiple of PIP.
         let profile = |lag: f64| {
