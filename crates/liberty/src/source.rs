@@ -67,3 +67,10 @@ impl<F: FnMut(u64) -> Option<Frame> + Send> FrameSource for FnSource<F> {
         out
     }
 }
+
+/// A live simulated subject never ends: it streams as long as it is asked.
+impl FrameSource for phalanx_core::synth::LiveSubject {
+    fn next_frame(&mut self) -> Option<Frame> {
+        Some(phalanx_core::synth::LiveSubject::next_frame(self))
+    }
+}
