@@ -204,6 +204,9 @@ fn probe(args: &ProbeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Silence after which `record` gives up on a unit that was streaming.
+const GIVE_UP: Duration = Duration::from_secs(2);
+
 fn record(args: &RecordArgs) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: expected a positive number", args.seconds);
@@ -214,7 +217,12 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
         ..DriverConfig::default()
     };
     let mut driver = Driver::start(Box::new(t), config).with_context(|| args.port.clone())?;
-    let stations: Vec<String> = driver.info().stations().iter().map(ToString::to_string).collect();
+    let stations: Vec<String> = driver
+        .info()
+        .stations()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
     eprintln!(
         "{}: {}, stations {}",
         args.port,
@@ -228,8 +236,10 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     let mut written = 0u64;
     let mut disconnected = None;
     let mut device_s = 0.0;
+    let mut last_sample = Instant::now();
     'outer: loop {
-        if started.elapsed() > wall_limit {
+        // A unit that stopped sending for good (or a replay that ended) ends the recording.
+        if started.elapsed() > wall_limit || (written > 0 && last_sample.elapsed() > GIVE_UP) {
             break;
         }
         match driver.events().recv_timeout(Duration::from_millis(50)) {
@@ -240,12 +250,20 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
                 device_s = s.t_s;
                 writer.write_sample(&s)?;
                 written += 1;
+                last_sample = Instant::now();
             }
             Ok(DriverEvent::HemisphereFlip { station, frame }) => {
                 eprintln!("\nwarning: station {station} flipped hemisphere at frame {frame}");
             }
-            Ok(DriverEvent::DeviceError { command, station, code }) => {
-                eprintln!("\nwarning: the unit answered {:?} (station {station}) with {code}", char::from(command));
+            Ok(DriverEvent::DeviceError {
+                command,
+                station,
+                code,
+            }) => {
+                eprintln!(
+                    "\nwarning: the unit answered {:?} (station {station}) with {code}",
+                    char::from(command)
+                );
             }
             Ok(DriverEvent::Silent { since_last_byte }) => {
                 eprintln!("\nwarning: no data for {} ms", since_last_byte.as_millis());
@@ -261,7 +279,13 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
             let s = driver.stats();
             eprint!(
                 "\r{device_s:6.1}/{:.1} s  {} frames  {:5.1} Hz  dropped {}  resyncs {}  skipped {} B  rejected {}   ",
-                args.seconds, s.frames, s.rate_hz, s.dropped_frames, s.resyncs, s.skipped_bytes, s.rejected_records
+                args.seconds,
+                s.frames,
+                s.rate_hz,
+                s.dropped_frames,
+                s.resyncs,
+                s.skipped_bytes,
+                s.rejected_records
             );
             last_status = Instant::now();
         }
@@ -288,11 +312,114 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     }
     if device_s + 1.0 / 120.0 < args.seconds {
         bail!(
-            "{}: only {device_s:.2} s of data arrived in {:.0} s; the {written} samples received are in {}",
+            "{}: only {device_s:.2} s of data arrived (the unit fell silent or never streamed); \
+             the {written} samples received are in {}",
             args.port,
-            wall_limit.as_secs_f64(),
             path.display()
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phalanx_core::math::Vector3;
+    use phalanx_core::pose::{Euler, Pose, angle_between};
+    use phalanx_liberty::sim::{Fault, SimHandle};
+
+    fn serve(
+        src: SharedSource,
+        stations: Vec<Station>,
+        pacing: Pacing,
+    ) -> (SimHandle, SerialTransport) {
+        let (controller, device) = SerialTransport::pty_pair().unwrap();
+        let sim = SimulatedLiberty::new(SimConfig::new(stations).with_pacing(pacing), src);
+        (sim.spawn(controller).unwrap(), device)
+    }
+
+    fn args(port: &str, seconds: f64, out: &Path) -> RecordArgs {
+        RecordArgs {
+            port: port.to_owned(),
+            seconds,
+            out: out.to_owned(),
+            link: LinkArgs {
+                link: "usb".to_owned(),
+                baud: 115_200,
+            },
+        }
+    }
+
+    #[test]
+    fn a_recording_replayed_through_the_simulator_records_back_equal() {
+        let dir = tempfile::tempdir().unwrap();
+        let original = dir.path().join("grasp.csv");
+        let mut w = RecordingWriter::create(&original).unwrap();
+        let n = 480u32;
+        for i in 0..n {
+            let t = f64::from(i) / 240.0;
+            let mut f = Frame::new(u64::from(i), t);
+            for s in [1u8, 2, 4] {
+                if s == 2 && i % 40 == 3 {
+                    continue;
+                }
+                let p = Vector3::new(250.0 + 10.0 * t.sin(), f64::from(s) * 10.0, 30.0 - t);
+                f.insert(
+                    s,
+                    Pose::from_liberty(p, Euler::from_deg(20.0 * t, -10.0, 5.0 * f64::from(s))),
+                    None,
+                );
+            }
+            w.write_frame(&f).unwrap();
+        }
+        w.finish().unwrap();
+        let (src, stations) = replay_source(&original).unwrap();
+        assert_eq!(stations, vec![1, 2, 4]);
+        let (_sim, device) = serve(src, stations, Pacing::AsFastAsLinkAllows);
+        let out = dir.path().join("back.csv");
+        // The last frame is the one at `seconds`: everything before it is recorded.
+        record(&args(&device.name(), f64::from(n - 1) / 240.0, &out)).unwrap();
+        let (want, _) = phalanx_session::read_recording(&original, None).unwrap();
+        let (got, _) = phalanx_session::read_recording(&out, None).unwrap();
+        assert_eq!(got.len(), want.len() - 1);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g.t_s - w.t_s).abs() < 1e-9);
+            assert_eq!(
+                g.stations().collect::<Vec<_>>(),
+                w.stations().collect::<Vec<_>>()
+            );
+            for (a, b) in g.samples.iter().zip(&w.samples) {
+                // The CSV's 6 decimals, then f32 centimetres on the link.
+                assert!((a.pose.translation - b.pose.translation).norm() < 1e-4);
+                assert!(angle_between(&a.pose.rotation, &b.pose.rotation) < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn a_pulled_cable_leaves_a_complete_readable_recording() {
+        let (src, stations) = live_source("B", 3);
+        let (sim, device) = serve(src, stations, Pacing::RealTime);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("grasp.csv");
+        let a = args(&device.name(), 30.0, &out);
+        let recorder = std::thread::spawn(move || record(&a));
+        std::thread::sleep(Duration::from_millis(700));
+        sim.inject(Fault::Disconnect);
+        let pulled = Instant::now();
+        let result = recorder.join().unwrap();
+        let took = pulled.elapsed();
+        let err = result.unwrap_err().to_string();
+        assert!(err.contains("disconnected"), "{err}");
+        // Reported, the unit stopped and the file finished well within a second.
+        assert!(took < Duration::from_millis(500), "{took:?}");
+        let (frames, warnings) = phalanx_session::read_recording(&out, None).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert!(frames.len() > 48, "{} frames", frames.len());
+        assert!(
+            frames.windows(2).all(|w| w[1].frame == w[0].frame + 1),
+            "no frame lost"
+        );
+        drop(device);
+    }
 }

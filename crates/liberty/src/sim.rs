@@ -503,7 +503,11 @@ impl SimulatedLiberty {
         if self.line.is_empty() && (byte == b'P' || byte == b'p') {
             self.report.commands += 1;
             self.state.continuous = false;
-            let count = self.clock.count(Instant::now());
+            // The answer to `P` is a new sampling period, never the last one again.
+            let count = self
+                .clock
+                .count(Instant::now())
+                .max(self.last_emitted.map_or(0, |l| l + 1));
             if self.emit(transport, b'P', count, 1)?
                 && self.config.pacing == Pacing::AsFastAsLinkAllows
             {

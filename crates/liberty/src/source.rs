@@ -67,3 +67,11 @@ impl<F: FnMut(u64) -> Option<Frame> + Send> FrameSource for FnSource<F> {
         out
     }
 }
+
+/// A live simulated subject following the capture protocol: the studio or a
+/// script steers it with `set_activity` through the [`SharedSource`].
+impl FrameSource for phalanx_core::synth::LiveSubject {
+    fn next_frame(&mut self) -> Option<Frame> {
+        Some(phalanx_core::synth::LiveSubject::next_frame(self))
+    }
+}

@@ -188,7 +188,9 @@ impl Transport for SerialTransport {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
-        self.set_timeout(Duration::from_millis(20).min(self.write_stall.max(Duration::from_millis(1))))?;
+        self.set_timeout(
+            Duration::from_millis(20).min(self.write_stall.max(Duration::from_millis(1))),
+        )?;
         let started = Instant::now();
         let mut rest = bytes;
         while !rest.is_empty() {
