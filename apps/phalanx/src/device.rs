@@ -3,7 +3,7 @@
 use anyhow::{Context, bail};
 use phalanx_core::sample::{Frame, Station};
 use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link};
-use phalanx_liberty::sim::{Pacing, SimConfig, SimulatedLiberty};
+use phalanx_liberty::sim::{Pacing, SimConfig};
 use phalanx_liberty::source::{self, ReplaySource, SharedSource};
 use phalanx_liberty::transport::{SerialTransport, Transport};
 use phalanx_session::RecordingWriter;
@@ -170,17 +170,14 @@ fn sim(args: &SimArgs) -> anyhow::Result<()> {
         (None, Some(id)) => live_source(id, args.seed),
         (None, None) => live_source("A", args.seed),
     };
-    let (controller, device) = SerialTransport::pty_pair()?;
-    let path = device.name();
     let pacing = if args.fast {
         Pacing::AsFastAsLinkAllows
     } else {
         Pacing::RealTime
     };
     let config = SimConfig::new(stations).with_pacing(pacing);
-    let mut handle = SimulatedLiberty::new(config, src)
-        .spawn(controller.with_write_stall(Duration::from_millis(50)))
-        .context("cannot start the simulator thread")?;
+    let (mut handle, device) = phalanx_liberty::sim::serve_on_pty(config, src)?;
+    let path = device.name();
     let mut stdout = std::io::stdout();
     writeln!(stdout, "{path}")?;
     stdout.flush()?;
@@ -326,7 +323,7 @@ mod tests {
     use super::*;
     use phalanx_core::math::Vector3;
     use phalanx_core::pose::{Euler, Pose, angle_between};
-    use phalanx_liberty::sim::{Fault, SimHandle};
+    use phalanx_liberty::sim::{Fault, SimHandle, SimulatedLiberty};
 
     fn serve(
         src: SharedSource,

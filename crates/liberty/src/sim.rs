@@ -227,7 +227,19 @@ impl Clock {
     }
 }
 
-/// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport.
+/// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport
+/// (or use [`serve_on_pty`]).
+///
+/// To steer a live subject while it runs, keep the concrete source and hand the
+/// simulator a clone:
+///
+/// ```no_run
+/// use phalanx_core::synth::{Activity, LiveSubject, SimConfig as Synth, Subject};
+/// use phalanx_liberty::{sim, source};
+/// let live = source::shared(LiveSubject::new(Subject::from_id("A", 1), Synth::default()));
+/// let (handle, device) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live.clone()).unwrap();
+/// live.lock().unwrap().set_activity(Activity::Grasp);
+/// ```
 pub struct SimulatedLiberty {
     config: SimConfig,
     detected: u32,
@@ -300,6 +312,31 @@ impl Drop for SimHandle {
             let _ = t.join();
         }
     }
+}
+
+/// Why a simulator could not be started on a pseudo-terminal.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ServeError {
+    /// No pseudo-terminal.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// No thread.
+    #[error("cannot start the simulator thread: {0}")]
+    Spawn(#[from] std::io::Error),
+}
+
+/// Starts a simulated Liberty on a new pseudo-terminal. Returns its handle and the
+/// device end: pass that to a driver, or its [`Transport::name`] (the device path)
+/// to another program; keeping it open keeps the pseudo-terminal alive between clients.
+pub fn serve_on_pty(
+    config: SimConfig,
+    source: SharedSource,
+) -> Result<(SimHandle, crate::transport::SerialTransport), ServeError> {
+    let (controller, device) = crate::transport::SerialTransport::pty_pair()?;
+    let handle = SimulatedLiberty::new(config, source)
+        .spawn(controller.with_write_stall(Duration::from_millis(50)))?;
+    Ok((handle, device))
 }
 
 fn bitmap(stations: &[Station]) -> u32 {
@@ -1126,6 +1163,37 @@ mod tests {
         );
         let e = events(&ask(&mut t, b"F\r"));
         assert!(matches!(&e[..], [Event::Reply { command: b'F', payload, .. }] if payload == &[1]));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases(300)))]
+        #[test]
+        fn random_commands_never_panic(
+            lines in proptest::collection::vec(
+                proptest::collection::vec(proptest::prelude::any::<u8>(), 0..24), 0..20),
+            texts in proptest::collection::vec("[A-Za-z^*0-9,.\\-]{0,20}", 0..10),
+        ) {
+            let (mut a, _b) = pipe_pair();
+            let mut f = Frame::new(0, 0.0);
+            f.insert(2, Pose::identity(), Some('u'));
+            let mut sim = SimulatedLiberty::new(
+                SimConfig::new([1, 2, 16]),
+                shared(ReplaySource::new(vec![f; 3])),
+            );
+            for line in lines.iter().chain(texts.iter().map(|t| t.as_bytes().to_vec()).collect::<Vec<_>>().iter()) {
+                for &byte in line.iter().chain(b"\r") {
+                    sim.feed(byte, &mut a).unwrap();
+                }
+            }
+            sim.feed(b'P', &mut a).unwrap();
+        }
+    }
+
+    fn cases(default: u32) -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
     }
 
     #[test]

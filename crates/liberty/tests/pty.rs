@@ -252,3 +252,37 @@ fn faults_show_as_events_and_figures() {
     assert!(frames.len() >= 2399, "{} frames", frames.len());
     drop(sim);
 }
+
+#[test]
+fn a_unit_left_streaming_binary_by_another_program_is_brought_up() {
+    use phalanx_liberty::transport::Transport;
+    let stations = [1, 2];
+    let src = FnSource::new(move |i| {
+        let mut f = Frame::new(i, 0.0);
+        for s in stations {
+            f.insert(s, pose(i, s), None);
+        }
+        Some(f)
+    });
+    let (sim, mut device) = sim_on_pty(SimConfig::new(stations), src);
+    // Another program left the unit streaming binary at 120 Hz in inches.
+    device.write_all(b"F1\rR3\rO*,2,4\rC\r").unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut driver = start(device);
+    let (samples, _) = collect(&driver, 2 * 240, Duration::from_secs(5));
+    driver.stop();
+    let frames = group_frames(samples);
+    assert_eq!(frames.len(), 240);
+    assert_eq!(
+        frames.last().unwrap().frame - frames[0].frame,
+        239,
+        "240 Hz again"
+    );
+    assert!(frames.iter().all(|f| f.samples.len() == 2));
+    let stats = driver.stats();
+    assert_eq!(
+        (stats.resyncs, stats.rejected_records, stats.implausible),
+        (0, 0, 0)
+    );
+    drop(sim);
+}
