@@ -10,7 +10,7 @@ use crate::record::{self, Decoder, Event, RecordError, StationMaps, WhoAmI};
 use crate::transport::{Transport, TransportError};
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose};
-use phalanx_core::sample::{Sample, Station};
+use phalanx_core::sample::{Frame, Sample, Station};
 use std::collections::VecDeque;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -580,6 +580,37 @@ impl Driver {
     /// Sends a command while streaming (its reply or error arrives as an event).
     pub fn send(&self, command: &Command) {
         let _ = self.commands.send(command.to_bytes());
+    }
+
+    /// Collects the next `n` frames of samples (other events are dropped), or fewer
+    /// when the stream falls silent for `quiet`, disconnects, or `limit` passes.
+    /// A convenience for scripts and tests; live consumers read [`Driver::events`].
+    pub fn frames(&self, n: usize, quiet: Duration, limit: Duration) -> Vec<Frame> {
+        let deadline = Instant::now() + limit;
+        let mut frames: Vec<Frame> = Vec::new();
+        let mut current: Option<Frame> = None;
+        while frames.len() < n {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            match self.events.recv_timeout(quiet.min(deadline - now)) {
+                Ok(DriverEvent::Sample(s)) => {
+                    if current.as_ref().is_some_and(|f| f.frame != s.frame) {
+                        frames.extend(current.take());
+                    }
+                    current
+                        .get_or_insert_with(|| Frame::new(s.frame, s.t_s))
+                        .insert(s.station, s.pose, s.flag);
+                }
+                Ok(DriverEvent::Disconnected { .. }) | Err(_) => break,
+                Ok(_) => {}
+            }
+        }
+        if frames.len() < n {
+            frames.extend(current);
+        }
+        frames
     }
 
     /// Whether the reader thread has ended (stopped, or the link went away).

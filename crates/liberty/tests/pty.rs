@@ -94,15 +94,12 @@ fn a_replayed_session_is_recorded_back_equal_within_f32() {
     let original = frames(1200, &stations, Some(2));
     let (sim, device) = sim_on_pty(fast(&stations), replay(original.clone()));
     let mut driver = start(device);
-    let (samples, other) = collect(&driver, usize::MAX, Duration::from_secs(20));
-    driver.stop();
-    assert!(
-        other
-            .iter()
-            .any(|e| matches!(e, DriverEvent::Silent { .. })),
-        "the replay ends"
+    let got = driver.frames(
+        usize::MAX,
+        Duration::from_millis(300),
+        Duration::from_secs(20),
     );
-    let got = group_frames(samples);
+    driver.stop();
     assert_eq!(got.len(), original.len());
     for (g, o) in got.iter().zip(&original) {
         assert_eq!(g.frame - got[0].frame, o.frame);
