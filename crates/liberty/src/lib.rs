@@ -1,3 +1,5 @@
+#![doc = include_str!("../README.md")]
+//!
 //! phalanx-liberty: the Polhemus Liberty host protocol, transports and a simulated Liberty.
 //!
 //! - [`protocol`]: the host commands and their bytes.

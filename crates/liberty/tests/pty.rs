@@ -110,6 +110,7 @@ fn a_replayed_session_is_recorded_back_equal_within_f32() {
         );
         for (a, b) in g.samples.iter().zip(&o.samples) {
             assert!(equal_within_f32(&a.pose, &b.pose));
+            assert_eq!(a.flag, b.flag, "runtime letters arrive with their sample");
         }
     }
     drop(sim);

@@ -39,7 +39,9 @@ pub fn frames(n: u64, stations: &[Station], dropout: Option<Station>) -> Vec<Fra
                 if dropout == Some(s) && i % 50 == 7 {
                     continue;
                 }
-                f.insert(s, pose(i, s), None);
+                // Out of the compensation map now and then: suspect, not lost.
+                let flag = (s == 4 && i % 100 == 11).then_some('u');
+                f.insert(s, pose(i, s), flag);
             }
             f
         })
