@@ -1165,6 +1165,48 @@ mod tests {
         assert!(matches!(&e[..], [Event::Reply { command: b'F', payload, .. }] if payload == &[1]));
     }
 
+    #[test]
+    fn reinitialise_is_silent_then_back_at_power_on() {
+        let (a, mut t) = pipe_pair();
+        let mut config = SimConfig::new([1]);
+        config.reinit_silence = Duration::from_millis(300);
+        let mut f = Frame::new(0, 0.0);
+        f.insert(1, Pose::identity(), None);
+        let _sim = SimulatedLiberty::new(config, shared(ReplaySource::new(vec![f])))
+            .spawn(a)
+            .unwrap();
+        ask(&mut t, b"F1\rU1\r\x19\r");
+        assert!(
+            ask(&mut t, b"\x16\r").is_empty(),
+            "silent while re-initialising"
+        );
+        std::thread::sleep(Duration::from_millis(300));
+        let text = String::from_utf8(ask(&mut t, b"\x16\r")).unwrap();
+        assert!(text.contains("LIBERTY"), "ASCII again after ^Y: {text:?}");
+    }
+
+    #[test]
+    fn ascii_continuous_output_streams_text_records() {
+        let (_sim, mut t) = unit(&[1]);
+        t.write_all(b"C\r").unwrap();
+        let mut bytes = Vec::new();
+        let mut buf = [0u8; 4096];
+        let until = Instant::now() + Duration::from_millis(100);
+        while Instant::now() < until {
+            let n = t.read(&mut buf, Duration::from_millis(10)).unwrap();
+            bytes.extend_from_slice(&buf[..n]);
+        }
+        ask(&mut t, b"P");
+        let text = String::from_utf8(bytes).unwrap();
+        let end = text.rfind("\r\n").unwrap();
+        let lines: Vec<&str> = text[..end].split_terminator("\r\n").collect();
+        assert!(lines.len() > 5, "{text:?}");
+        for l in lines {
+            let r = record::parse_ascii(l, &OutputList::power_on()).unwrap();
+            assert_eq!((r.station, r.command), (1, b'C'));
+        }
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases(300)))]
         #[test]
