@@ -3,6 +3,7 @@
 use anyhow::{Context, bail};
 use phalanx_core::sample::{Frame, Station};
 use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link};
+use phalanx_liberty::protocol::Rate;
 use phalanx_liberty::sim::{Pacing, SimConfig};
 use phalanx_liberty::source::{self, ReplaySource, SharedSource};
 use phalanx_liberty::transport::{SerialTransport, Transport};
@@ -83,6 +84,9 @@ pub struct RecordArgs {
     /// The recording CSV to write.
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
+    /// Sampling rate, Hz: 240 (`R4`) or 120 (`R3`).
+    #[arg(long, default_value_t = 240)]
+    rate: u32,
     #[command(flatten)]
     link: LinkArgs,
 }
@@ -100,15 +104,22 @@ fn open(port: &str, link: &LinkArgs) -> anyhow::Result<SerialTransport> {
     Ok(SerialTransport::open(port, link.baud)?)
 }
 
+/// The recordings of a session folder in capture order (pivot, reference,
+/// landmarks, grasp, trials), or the one recording CSV given.
 fn recordings_of(path: &Path) -> Vec<PathBuf> {
     if path.is_file() {
         return vec![path.to_owned()];
     }
-    let mut files: Vec<PathBuf> = ["stylus_pivot.csv", "reference.csv", "grasp.csv"]
-        .iter()
-        .map(|f| path.join(f))
-        .filter(|p| p.is_file())
-        .collect();
+    let mut files: Vec<PathBuf> = [
+        "stylus_pivot.csv",
+        "reference.csv",
+        "landmarks.csv",
+        "grasp.csv",
+    ]
+    .iter()
+    .map(|f| path.join(f))
+    .filter(|p| p.is_file())
+    .collect();
     if let Ok(dir) = std::fs::read_dir(path.join("trials")) {
         let mut trials: Vec<PathBuf> = dir
             .filter_map(Result::ok)
@@ -121,6 +132,22 @@ fn recordings_of(path: &Path) -> Vec<PathBuf> {
     files
 }
 
+fn read_frames(file: &Path) -> anyhow::Result<Vec<Frame>> {
+    let (frames, warnings) = if file.file_name().is_some_and(|n| n == "landmarks.csv") {
+        let (landmarks, warnings) = phalanx_session::read_landmarks(file, None)?;
+        (
+            landmarks.into_iter().flat_map(|l| l.frames).collect(),
+            warnings,
+        )
+    } else {
+        phalanx_session::read_recording(file, None)?
+    };
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    Ok(frames)
+}
+
 fn replay_source(path: &Path) -> anyhow::Result<(SharedSource, Vec<Station>)> {
     let files = recordings_of(path);
     if files.is_empty() {
@@ -131,11 +158,7 @@ fn replay_source(path: &Path) -> anyhow::Result<(SharedSource, Vec<Station>)> {
     }
     let mut frames: Vec<Frame> = Vec::new();
     for file in &files {
-        let (f, warnings) = phalanx_session::read_recording(file, None)?;
-        for w in warnings {
-            eprintln!("phalanx: warning: {w}");
-        }
-        frames.extend(f);
+        frames.extend(read_frames(file)?);
     }
     let mut stations: Vec<Station> = frames.iter().flat_map(Frame::stations).collect();
     stations.sort_unstable();
@@ -208,9 +231,15 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: expected a positive number", args.seconds);
     }
+    let rate = match args.rate {
+        240 => Rate::Hz240,
+        120 => Rate::Hz120,
+        other => bail!("--rate {other}: a Liberty samples at 240 or 120 Hz"),
+    };
     let t = open(&args.port, &args.link)?;
     let config = DriverConfig {
         link: args.link.link(),
+        rate,
         ..DriverConfig::default()
     };
     let mut driver = Driver::start(Box::new(t), config).with_context(|| args.port.clone())?;
@@ -340,6 +369,7 @@ mod tests {
             port: port.to_owned(),
             seconds,
             out: out.to_owned(),
+            rate: 240,
             link: LinkArgs {
                 link: "usb".to_owned(),
                 baud: 115_200,
