@@ -348,7 +348,11 @@ impl Decoder {
             let payload = &avail[HEADER_LEN..total];
             let event = match kind {
                 Kind::Data => {
-                    let list = self.lists[usize::from(header.station - 1)].as_ref()?;
+                    let Some(list) = self.lists[usize::from(header.station - 1)].as_ref() else {
+                        // Unreachable (classify checked the list), but never stall on it.
+                        self.skip(1);
+                        continue;
+                    };
                     Event::Data(DataRecord {
                         station: header.station,
                         command: header.command,
