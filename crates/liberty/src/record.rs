@@ -348,7 +348,11 @@ impl Decoder {
             let payload = &avail[HEADER_LEN..total];
             let event = match kind {
                 Kind::Data => {
-                    let list = self.lists[usize::from(header.station - 1)].as_ref()?;
+                    let Some(list) = self.lists[usize::from(header.station - 1)].as_ref() else {
+                        // Unreachable (classify checked the list), but never stall on it.
+                        self.skip(1);
+                        continue;
+                    };
                     Event::Data(DataRecord {
                         station: header.station,
                         command: header.command,
@@ -898,7 +902,10 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+        // PROPTEST_CASES=200000 for a long run.
+        #![proptest_config(ProptestConfig::with_cases(
+            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
+        ))]
         #[test]
         fn random_input_never_panics(
             bytes in proptest::collection::vec(any::<u8>(), 0..600),

@@ -227,7 +227,19 @@ impl Clock {
     }
 }
 
-/// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport.
+/// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport
+/// (or use [`serve_on_pty`]).
+///
+/// To steer a live subject while it runs, keep the concrete source and hand the
+/// simulator a clone:
+///
+/// ```no_run
+/// use phalanx_core::synth::{Activity, LiveSubject, SimConfig as Synth, Subject};
+/// use phalanx_liberty::{sim, source};
+/// let live = source::shared(LiveSubject::new(Subject::from_id("A", 1), Synth::default()));
+/// let (handle, device) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live.clone()).unwrap();
+/// live.lock().unwrap().set_activity(Activity::Grasp);
+/// ```
 pub struct SimulatedLiberty {
     config: SimConfig,
     detected: u32,
@@ -300,6 +312,31 @@ impl Drop for SimHandle {
             let _ = t.join();
         }
     }
+}
+
+/// Why a simulator could not be started on a pseudo-terminal.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ServeError {
+    /// No pseudo-terminal.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// No thread.
+    #[error("cannot start the simulator thread: {0}")]
+    Spawn(#[from] std::io::Error),
+}
+
+/// Starts a simulated Liberty on a new pseudo-terminal. Returns its handle and the
+/// device end: pass that to a driver, or its [`Transport::name`] (the device path)
+/// to another program; keeping it open keeps the pseudo-terminal alive between clients.
+pub fn serve_on_pty(
+    config: SimConfig,
+    source: SharedSource,
+) -> Result<(SimHandle, crate::transport::SerialTransport), ServeError> {
+    let (controller, device) = crate::transport::SerialTransport::pty_pair()?;
+    let handle = SimulatedLiberty::new(config, source)
+        .spawn(controller.with_write_stall(Duration::from_millis(50)))?;
+    Ok((handle, device))
 }
 
 fn bitmap(stations: &[Station]) -> u32 {
@@ -503,7 +540,11 @@ impl SimulatedLiberty {
         if self.line.is_empty() && (byte == b'P' || byte == b'p') {
             self.report.commands += 1;
             self.state.continuous = false;
-            let count = self.clock.count(Instant::now());
+            // The answer to `P` is a new sampling period, never the last one again.
+            let count = self
+                .clock
+                .count(Instant::now())
+                .max(self.last_emitted.map_or(0, |l| l + 1));
             if self.emit(transport, b'P', count, 1)?
                 && self.config.pacing == Pacing::AsFastAsLinkAllows
             {
@@ -1122,6 +1163,79 @@ mod tests {
         );
         let e = events(&ask(&mut t, b"F\r"));
         assert!(matches!(&e[..], [Event::Reply { command: b'F', payload, .. }] if payload == &[1]));
+    }
+
+    #[test]
+    fn reinitialise_is_silent_then_back_at_power_on() {
+        let (a, mut t) = pipe_pair();
+        let mut config = SimConfig::new([1]);
+        config.reinit_silence = Duration::from_millis(300);
+        let mut f = Frame::new(0, 0.0);
+        f.insert(1, Pose::identity(), None);
+        let _sim = SimulatedLiberty::new(config, shared(ReplaySource::new(vec![f])))
+            .spawn(a)
+            .unwrap();
+        ask(&mut t, b"F1\rU1\r\x19\r");
+        assert!(
+            ask(&mut t, b"\x16\r").is_empty(),
+            "silent while re-initialising"
+        );
+        std::thread::sleep(Duration::from_millis(300));
+        let text = String::from_utf8(ask(&mut t, b"\x16\r")).unwrap();
+        assert!(text.contains("LIBERTY"), "ASCII again after ^Y: {text:?}");
+    }
+
+    #[test]
+    fn ascii_continuous_output_streams_text_records() {
+        let (_sim, mut t) = unit(&[1]);
+        t.write_all(b"C\r").unwrap();
+        let mut bytes = Vec::new();
+        let mut buf = [0u8; 4096];
+        let until = Instant::now() + Duration::from_millis(100);
+        while Instant::now() < until {
+            let n = t.read(&mut buf, Duration::from_millis(10)).unwrap();
+            bytes.extend_from_slice(&buf[..n]);
+        }
+        ask(&mut t, b"P");
+        let text = String::from_utf8(bytes).unwrap();
+        let end = text.rfind("\r\n").unwrap();
+        let lines: Vec<&str> = text[..end].split_terminator("\r\n").collect();
+        assert!(lines.len() > 5, "{text:?}");
+        for l in lines {
+            let r = record::parse_ascii(l, &OutputList::power_on()).unwrap();
+            assert_eq!((r.station, r.command), (1, b'C'));
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases(300)))]
+        #[test]
+        fn random_commands_never_panic(
+            lines in proptest::collection::vec(
+                proptest::collection::vec(proptest::prelude::any::<u8>(), 0..24), 0..20),
+            texts in proptest::collection::vec("[A-Za-z^*0-9,.\\-]{0,20}", 0..10),
+        ) {
+            let (mut a, _b) = pipe_pair();
+            let mut f = Frame::new(0, 0.0);
+            f.insert(2, Pose::identity(), Some('u'));
+            let mut sim = SimulatedLiberty::new(
+                SimConfig::new([1, 2, 16]),
+                shared(ReplaySource::new(vec![f; 3])),
+            );
+            for line in lines.iter().chain(texts.iter().map(|t| t.as_bytes().to_vec()).collect::<Vec<_>>().iter()) {
+                for &byte in line.iter().chain(b"\r") {
+                    sim.feed(byte, &mut a).unwrap();
+                }
+            }
+            sim.feed(b'P', &mut a).unwrap();
+        }
+    }
+
+    fn cases(default: u32) -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
     }
 
     #[test]
