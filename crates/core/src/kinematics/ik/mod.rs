@@ -234,6 +234,8 @@ pub struct IkSolution {
     /// the MP from the plane the method assumes it lies in, combined with the miss.
     /// Grows when a receiver slips or the model does not fit.
     pub residual_mm: f64,
+    /// Gauss-Newton iterations the chain refinement took (0 for `thesis`).
+    pub iterations: usize,
 }
 
 /// Two-receiver inverse kinematics: the joints from the dorsum and distal receivers.

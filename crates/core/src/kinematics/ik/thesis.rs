@@ -140,6 +140,7 @@ impl InverseKinematics for ThesisTriangulation {
             posture,
             miss_mm,
             residual_mm: out_of_plane_mm.hypot(miss_mm),
+            iterations: 0,
         })
     }
 }

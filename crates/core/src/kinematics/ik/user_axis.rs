@@ -240,7 +240,12 @@ impl UserAxisChain {
     }
 
     /// Damped Gauss-Newton over the four angles, inside the limits (METHODS §9).
-    fn refine(&self, q0: [f64; 4], motion: &Pose, prior: Option<[f64; 4]>) -> ([f64; 4], f64) {
+    fn refine(
+        &self,
+        q0: [f64; 4],
+        motion: &Pose,
+        prior: Option<[f64; 4]>,
+    ) -> ([f64; 4], f64, usize) {
         let limits = self.options.limits.to_array();
         let w = self.options.orientation_weight_mm_per_rad;
         let mut q = q0;
@@ -249,7 +254,9 @@ impl UserAxisChain {
         }
         let mut frames = self.forward(&q);
         let mut r = self.residual(&frames, motion);
+        let mut iterations = 0;
         for _ in 0..self.options.max_iterations {
+            iterations += 1;
             let x = frames[2].transform_point(&self.dip.c);
             // Each joint's axis and a point on it, moved by the joints before it.
             let axes = [
@@ -304,11 +311,13 @@ impl UserAxisChain {
             q = next;
             frames = next_frames;
             r = next_r;
-            if moved < 1e-11 {
+            // A microradian moves the chain by well under a micrometre: far below any
+            // figure reported.
+            if moved < 1e-6 {
                 break;
             }
         }
-        (q, norm6(&r))
+        (q, norm6(&r), iterations)
     }
 }
 
@@ -419,7 +428,7 @@ impl InverseKinematics for UserAxisChain {
         };
         let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
 
-        let (q, residual_mm) = self.refine(chosen.q, &motion, prior);
+        let (q, residual_mm, iterations) = self.refine(chosen.q, &motion, prior);
         if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
             return Err(IkError::Degenerate {
                 what: "the chain refinement did not converge",
@@ -446,6 +455,7 @@ impl InverseKinematics for UserAxisChain {
             posture,
             miss_mm,
             residual_mm,
+            iterations,
         })
     }
 }
