@@ -141,7 +141,7 @@ fn bench_ik(c: &mut Criterion) {
     let target = |d: &Pose, t: &Pose| {
         let dorsum_motion = *d * dorsum_ref.inverse();
         let m = dorsum_motion.inverse() * *t * distal_ref_inv;
-        pose30(&(m * Pose::new(Default::default(), c_dip.coords)))
+        pose30(&(m * Pose::new(phalanx_core::math::Rotation3::identity(), c_dip.coords)))
     };
     // Undamped Jacobian steps diverge from the straight finger, where the chain is
     // singular; start k where a live system would: at the first frame's solution
