@@ -1,8 +1,9 @@
 //! `phalanx evaluate`: both models and the thesis-style tables (METHODS §10); with
 //! `truth.json`, the errors against the truth too.
 
+use crate::evaluate_ik::evaluate_ik;
 use phalanx_core::metrics::evaluate;
-use phalanx_core::model::{AxisMethod, BuildOptions};
+use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model};
 use std::path::PathBuf;
 
 /// Arguments of `phalanx evaluate`.
@@ -35,10 +36,29 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &options,
     )
     .map_err(|e| anyhow::anyhow!("{}: {e}", args.session.display()))?;
+    // Chapter 5: the thesis IK runs on the orthogonal-axis model, user-axis on the user model.
+    let build = |axes| {
+        build_model(&capture, &BuildOptions { axes, ..options })
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.session.display()))
+    };
+    let user = build(AxesKind::User)?;
+    let orthogonal = build(AxesKind::Orthogonal)?;
+    let ik = evaluate_ik(
+        &capture,
+        &user,
+        &orthogonal,
+        truth.as_ref().map(|(_, r)| r.as_slice()),
+    )?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&eval)?);
+        let mut value = serde_json::to_value(&eval)?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert("ik".to_owned(), ik.to_json());
+        }
+        println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         print!("{}", eval.to_table());
+        println!();
+        print!("{}", ik.to_table());
     }
     Ok(())
 }

@@ -151,3 +151,44 @@ impl IkEvaluation {
         out
     }
 }
+
+fn stats_json(d: &DistanceStats) -> serde_json::Value {
+    serde_json::json!({ "mean_mm": d.mean_mm, "sd_mm": d.sd_mm, "max_mm": d.max_mm, "n": d.n })
+}
+
+impl IkEvaluation {
+    /// The same figures as JSON, for `phalanx evaluate --json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let two: Vec<serde_json::Value> = self
+            .two_vs_four
+            .iter()
+            .map(|t| {
+                serde_json::json!({
+                    "method": t.method.name(),
+                    "pip_distance_mm": stats_json(&t.pip),
+                    "mp_distance_mm": stats_json(&t.mp),
+                    "pip_pearson_xyz": t.pip_pearson,
+                    "mp_pearson_xyz": t.mp_pearson,
+                    "frames_tracked": t.tracker.tracked,
+                    "frames_skipped": t.tracker.missing_dorsum + t.tracker.missing_distal,
+                })
+            })
+            .collect();
+        let truth: Vec<serde_json::Value> = self
+            .against_truth
+            .iter()
+            .map(|(name, e)| {
+                serde_json::json!({
+                    "recording": name,
+                    "method": e.method.name(),
+                    "mp_mm": stats_json(&e.mp),
+                    "pip_mm": stats_json(&e.pip),
+                    "dip_mm": stats_json(&e.dip),
+                    "tip_mm": stats_json(&e.tip),
+                    "frames_tracked": e.tracker.tracked,
+                })
+            })
+            .collect();
+        serde_json::json!({ "two_vs_four_receivers": two, "against_truth": truth })
+    }
+}

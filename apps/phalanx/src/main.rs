@@ -2,6 +2,7 @@
 
 mod device;
 mod evaluate;
+mod evaluate_ik;
 mod fk;
 mod ik;
 mod model;
