@@ -177,7 +177,11 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     assert_eq!(recorded.grasp.len(), capture.grasp.len());
     assert_eq!(recorded.landmarks.len(), capture.landmarks.len());
 
-    // The model, against the truth (issue 3's tolerances).
+    // The model, against the truth. The bounds are the soft-tissue artefact's
+    // (see crates/core/tests/model_synth.rs for their derivation): a flexion-correlated
+    // ~1 mm / 1° motion of the proximal and middle receivers on the bone biases each
+    // centre by up to ~1.4 mm and a length, the difference of two centres, by up to
+    // ~2.5 mm; the stylus carries no artefact, so its tip keeps issue 3's 0.2 mm.
     let (model, quality) = build_model_report(&recorded, &BuildOptions::default()).unwrap();
     let grasp_truth = truth_joints.iter().find(|t| t.name == "grasp").unwrap();
     let renumbered_grasp = TruthRecording {
@@ -198,12 +202,12 @@ fn run_session(subject_id: &str, config: &SimConfig) {
         errors.centre_mm.mp
     );
     assert!(
-        errors.centre_mm.pip <= 1.0,
+        errors.centre_mm.pip <= 1.5,
         "PIP centre {}",
         errors.centre_mm.pip
     );
     assert!(
-        errors.centre_mm.dip <= 1.0,
+        errors.centre_mm.dip <= 1.5,
         "DIP centre {}",
         errors.centre_mm.dip
     );
@@ -213,7 +217,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
         errors.stylus_tip_mm
     );
     for l in errors.length_mm {
-        assert!(l.abs() <= 0.8, "length error {l}");
+        assert!(l.abs() <= 2.5, "length error {l}");
     }
     assert!(errors.axis_sign_right.mp && errors.axis_sign_right.pip && errors.axis_sign_right.dip);
 
