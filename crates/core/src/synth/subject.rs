@@ -31,9 +31,9 @@ pub struct AxisTilt {
 /// (it grows linearly with the flexion of the two joints that bend the skin under it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SoftTissue {
-    /// Slide of the receiver in its own frame at full flexion, mm (about 1 mm at most).
+    /// Slide of the receiver in its own frame at full flexion, mm (0.2-0.5 drawn).
     pub shift_mm: Vector3,
-    /// Rotation vector of the receiver in its own frame at full flexion, degrees (about 1° at most).
+    /// Rotation vector of the receiver in its own frame at full flexion, degrees (0.2-0.5 drawn).
     pub tilt_deg: Vector3,
 }
 
@@ -302,15 +302,15 @@ impl Subject {
             direction_deg: (first_direction + 120.0 * k as f64 + rng.uniform(-30.0, 30.0))
                 .rem_euclid(360.0),
         });
-        let mp_abduction_deg = rng.uniform(2.0, 5.0) * rng.sign();
+        let mp_abduction_deg = rng.uniform(1.5, 3.5) * rng.sign();
         let landmark_depth_mm = [
             rng.uniform(6.0, 9.0),
             rng.uniform(4.0, 6.0),
             rng.uniform(3.0, 4.5),
         ];
         let mut soft = || SoftTissue {
-            shift_mm: rng.unit_vector() * rng.uniform(0.6, 1.0),
-            tilt_deg: rng.unit_vector() * rng.uniform(0.5, 1.0),
+            shift_mm: rng.unit_vector() * rng.uniform(0.2, 0.5),
+            tilt_deg: rng.unit_vector() * rng.uniform(0.2, 0.5),
         };
         let soft_tissue_proximal = soft();
         let soft_tissue_middle = soft();
