@@ -8,6 +8,8 @@ use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Arguments of `phalanx simulate`.
+// Command-line switches are naturally booleans, one per flag.
+#[allow(clippy::struct_excessive_bools)]
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Subject: a preset `A`-`E` (the thesis's five subjects), or any other name for a
