@@ -3,7 +3,8 @@
 use anyhow::{Context, bail};
 use phalanx_core::sample::{Frame, Station};
 use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link};
-use phalanx_liberty::sim::{Pacing, SimConfig, SimulatedLiberty};
+use phalanx_liberty::protocol::Rate;
+use phalanx_liberty::sim::{Pacing, SimConfig};
 use phalanx_liberty::source::{self, ReplaySource, SharedSource};
 use phalanx_liberty::transport::{SerialTransport, Transport};
 use phalanx_session::RecordingWriter;
@@ -83,6 +84,9 @@ pub struct RecordArgs {
     /// The recording CSV to write.
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
+    /// Sampling rate, Hz: 240 (`R4`) or 120 (`R3`).
+    #[arg(long, default_value_t = 240)]
+    rate: u32,
     #[command(flatten)]
     link: LinkArgs,
 }
@@ -100,15 +104,22 @@ fn open(port: &str, link: &LinkArgs) -> anyhow::Result<SerialTransport> {
     Ok(SerialTransport::open(port, link.baud)?)
 }
 
+/// The recordings of a session folder in capture order (pivot, reference,
+/// landmarks, grasp, trials), or the one recording CSV given.
 fn recordings_of(path: &Path) -> Vec<PathBuf> {
     if path.is_file() {
         return vec![path.to_owned()];
     }
-    let mut files: Vec<PathBuf> = ["stylus_pivot.csv", "reference.csv", "grasp.csv"]
-        .iter()
-        .map(|f| path.join(f))
-        .filter(|p| p.is_file())
-        .collect();
+    let mut files: Vec<PathBuf> = [
+        "stylus_pivot.csv",
+        "reference.csv",
+        "landmarks.csv",
+        "grasp.csv",
+    ]
+    .iter()
+    .map(|f| path.join(f))
+    .filter(|p| p.is_file())
+    .collect();
     if let Ok(dir) = std::fs::read_dir(path.join("trials")) {
         let mut trials: Vec<PathBuf> = dir
             .filter_map(Result::ok)
@@ -121,6 +132,22 @@ fn recordings_of(path: &Path) -> Vec<PathBuf> {
     files
 }
 
+fn read_frames(file: &Path) -> anyhow::Result<Vec<Frame>> {
+    let (frames, warnings) = if file.file_name().is_some_and(|n| n == "landmarks.csv") {
+        let (landmarks, warnings) = phalanx_session::read_landmarks(file, None)?;
+        (
+            landmarks.into_iter().flat_map(|l| l.frames).collect(),
+            warnings,
+        )
+    } else {
+        phalanx_session::read_recording(file, None)?
+    };
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    Ok(frames)
+}
+
 fn replay_source(path: &Path) -> anyhow::Result<(SharedSource, Vec<Station>)> {
     let files = recordings_of(path);
     if files.is_empty() {
@@ -131,11 +158,7 @@ fn replay_source(path: &Path) -> anyhow::Result<(SharedSource, Vec<Station>)> {
     }
     let mut frames: Vec<Frame> = Vec::new();
     for file in &files {
-        let (f, warnings) = phalanx_session::read_recording(file, None)?;
-        for w in warnings {
-            eprintln!("phalanx: warning: {w}");
-        }
-        frames.extend(f);
+        frames.extend(read_frames(file)?);
     }
     let mut stations: Vec<Station> = frames.iter().flat_map(Frame::stations).collect();
     stations.sort_unstable();
@@ -170,17 +193,14 @@ fn sim(args: &SimArgs) -> anyhow::Result<()> {
         (None, Some(id)) => live_source(id, args.seed),
         (None, None) => live_source("A", args.seed),
     };
-    let (controller, device) = SerialTransport::pty_pair()?;
-    let path = device.name();
     let pacing = if args.fast {
         Pacing::AsFastAsLinkAllows
     } else {
         Pacing::RealTime
     };
     let config = SimConfig::new(stations).with_pacing(pacing);
-    let mut handle = SimulatedLiberty::new(config, src)
-        .spawn(controller.with_write_stall(Duration::from_millis(50)))
-        .context("cannot start the simulator thread")?;
+    let (mut handle, device) = phalanx_liberty::sim::serve_on_pty(config, src)?;
+    let path = device.name();
     let mut stdout = std::io::stdout();
     writeln!(stdout, "{path}")?;
     stdout.flush()?;
@@ -204,13 +224,22 @@ fn probe(args: &ProbeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Silence after which `record` gives up on a unit that was streaming.
+const GIVE_UP: Duration = Duration::from_secs(2);
+
 fn record(args: &RecordArgs) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: expected a positive number", args.seconds);
     }
+    let rate = match args.rate {
+        240 => Rate::Hz240,
+        120 => Rate::Hz120,
+        other => bail!("--rate {other}: a Liberty samples at 240 or 120 Hz"),
+    };
     let t = open(&args.port, &args.link)?;
     let config = DriverConfig {
         link: args.link.link(),
+        rate,
         ..DriverConfig::default()
     };
     let mut driver = Driver::start(Box::new(t), config).with_context(|| args.port.clone())?;
@@ -233,8 +262,10 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     let mut written = 0u64;
     let mut disconnected = None;
     let mut device_s = 0.0;
+    let mut last_sample = Instant::now();
     'outer: loop {
-        if started.elapsed() > wall_limit {
+        // A unit that stopped sending for good (or a replay that ended) ends the recording.
+        if started.elapsed() > wall_limit || (written > 0 && last_sample.elapsed() > GIVE_UP) {
             break;
         }
         match driver.events().recv_timeout(Duration::from_millis(50)) {
@@ -245,6 +276,7 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
                 device_s = s.t_s;
                 writer.write_sample(&s)?;
                 written += 1;
+                last_sample = Instant::now();
             }
             Ok(DriverEvent::HemisphereFlip { station, frame }) => {
                 eprintln!("\nwarning: station {station} flipped hemisphere at frame {frame}");
@@ -306,11 +338,115 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
     }
     if device_s + 1.0 / 120.0 < args.seconds {
         bail!(
-            "{}: only {device_s:.2} s of data arrived in {:.0} s; the {written} samples received are in {}",
+            "{}: only {device_s:.2} s of data arrived (the unit fell silent or never streamed); \
+             the {written} samples received are in {}",
             args.port,
-            wall_limit.as_secs_f64(),
             path.display()
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phalanx_core::math::Vector3;
+    use phalanx_core::pose::{Euler, Pose, angle_between};
+    use phalanx_liberty::sim::{Fault, SimHandle, SimulatedLiberty};
+
+    fn serve(
+        src: SharedSource,
+        stations: Vec<Station>,
+        pacing: Pacing,
+    ) -> (SimHandle, SerialTransport) {
+        let (controller, device) = SerialTransport::pty_pair().unwrap();
+        let sim = SimulatedLiberty::new(SimConfig::new(stations).with_pacing(pacing), src);
+        (sim.spawn(controller).unwrap(), device)
+    }
+
+    fn args(port: &str, seconds: f64, out: &Path) -> RecordArgs {
+        RecordArgs {
+            port: port.to_owned(),
+            seconds,
+            out: out.to_owned(),
+            rate: 240,
+            link: LinkArgs {
+                link: "usb".to_owned(),
+                baud: 115_200,
+            },
+        }
+    }
+
+    #[test]
+    fn a_recording_replayed_through_the_simulator_records_back_equal() {
+        let dir = tempfile::tempdir().unwrap();
+        let original = dir.path().join("grasp.csv");
+        let mut w = RecordingWriter::create(&original).unwrap();
+        let n = 480u32;
+        for i in 0..n {
+            let t = f64::from(i) / 240.0;
+            let mut f = Frame::new(u64::from(i), t);
+            for s in [1u8, 2, 4] {
+                if s == 2 && i % 40 == 3 {
+                    continue;
+                }
+                let p = Vector3::new(250.0 + 10.0 * t.sin(), f64::from(s) * 10.0, 30.0 - t);
+                f.insert(
+                    s,
+                    Pose::from_liberty(p, Euler::from_deg(20.0 * t, -10.0, 5.0 * f64::from(s))),
+                    None,
+                );
+            }
+            w.write_frame(&f).unwrap();
+        }
+        w.finish().unwrap();
+        let (src, stations) = replay_source(&original).unwrap();
+        assert_eq!(stations, vec![1, 2, 4]);
+        let (_sim, device) = serve(src, stations, Pacing::AsFastAsLinkAllows);
+        let out = dir.path().join("back.csv");
+        // The last frame is the one at `seconds`: everything before it is recorded.
+        record(&args(&device.name(), f64::from(n - 1) / 240.0, &out)).unwrap();
+        let (want, _) = phalanx_session::read_recording(&original, None).unwrap();
+        let (got, _) = phalanx_session::read_recording(&out, None).unwrap();
+        assert_eq!(got.len(), want.len() - 1);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g.t_s - w.t_s).abs() < 1e-9);
+            assert_eq!(
+                g.stations().collect::<Vec<_>>(),
+                w.stations().collect::<Vec<_>>()
+            );
+            for (a, b) in g.samples.iter().zip(&w.samples) {
+                // The CSV's 6 decimals, then f32 centimetres on the link.
+                assert!((a.pose.translation - b.pose.translation).norm() < 1e-4);
+                assert!(angle_between(&a.pose.rotation, &b.pose.rotation) < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn a_pulled_cable_leaves_a_complete_readable_recording() {
+        let (src, stations) = live_source("B", 3);
+        let (sim, device) = serve(src, stations, Pacing::RealTime);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("grasp.csv");
+        let a = args(&device.name(), 30.0, &out);
+        let recorder = std::thread::spawn(move || record(&a));
+        std::thread::sleep(Duration::from_millis(700));
+        sim.inject(Fault::Disconnect);
+        let pulled = Instant::now();
+        let result = recorder.join().unwrap();
+        let took = pulled.elapsed();
+        let err = result.unwrap_err().to_string();
+        assert!(err.contains("disconnected"), "{err}");
+        // Reported, the unit stopped and the file finished well within a second.
+        assert!(took < Duration::from_millis(500), "{took:?}");
+        let (frames, warnings) = phalanx_session::read_recording(&out, None).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert!(frames.len() > 48, "{} frames", frames.len());
+        assert!(
+            frames.windows(2).all(|w| w[1].frame == w[0].frame + 1),
+            "no frame lost"
+        );
+        drop(device);
+    }
 }

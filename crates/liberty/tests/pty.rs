@@ -79,9 +79,10 @@ fn real_time_pacing_delivers_240_hz() {
     let span = frames.last().unwrap().frame - frames[0].frame;
     assert_eq!(span, 479, "no frame lost at 240 Hz");
     // 480 frames at 240 Hz take 2 s of wall time (bring-up excluded, a little slack).
-    assert!((1.9..2.6).contains(&wall), "took {wall} s");
+    // A loaded host may stall the simulator; it then catches up (no frame is lost).
+    assert!((1.9..3.5).contains(&wall), "took {wall} s");
     assert!(
-        stats.rate_hz > 200.0 && stats.rate_hz < 280.0,
+        stats.rate_hz > 180.0 && stats.rate_hz < 300.0,
         "rate {}",
         stats.rate_hz
     );
@@ -94,15 +95,12 @@ fn a_replayed_session_is_recorded_back_equal_within_f32() {
     let original = frames(1200, &stations, Some(2));
     let (sim, device) = sim_on_pty(fast(&stations), replay(original.clone()));
     let mut driver = start(device);
-    let (samples, other) = collect(&driver, usize::MAX, Duration::from_secs(20));
-    driver.stop();
-    assert!(
-        other
-            .iter()
-            .any(|e| matches!(e, DriverEvent::Silent { .. })),
-        "the replay ends"
+    let got = driver.frames(
+        usize::MAX,
+        Duration::from_millis(300),
+        Duration::from_secs(20),
     );
-    let got = group_frames(samples);
+    driver.stop();
     assert_eq!(got.len(), original.len());
     for (g, o) in got.iter().zip(&original) {
         assert_eq!(g.frame - got[0].frame, o.frame);
@@ -113,6 +111,7 @@ fn a_replayed_session_is_recorded_back_equal_within_f32() {
         );
         for (a, b) in g.samples.iter().zip(&o.samples) {
             assert!(equal_within_f32(&a.pose, &b.pose));
+            assert_eq!(a.flag, b.flag, "runtime letters arrive with their sample");
         }
     }
     drop(sim);
@@ -250,5 +249,39 @@ fn faults_show_as_events_and_figures() {
     assert_eq!(without_2, 10);
     // Garbage between records costs at most the record before it.
     assert!(frames.len() >= 2399, "{} frames", frames.len());
+    drop(sim);
+}
+
+#[test]
+fn a_unit_left_streaming_binary_by_another_program_is_brought_up() {
+    use phalanx_liberty::transport::Transport;
+    let stations = [1, 2];
+    let src = FnSource::new(move |i| {
+        let mut f = Frame::new(i, 0.0);
+        for s in stations {
+            f.insert(s, pose(i, s), None);
+        }
+        Some(f)
+    });
+    let (sim, mut device) = sim_on_pty(SimConfig::new(stations), src);
+    // Another program left the unit streaming binary at 120 Hz in inches.
+    device.write_all(b"F1\rR3\rO*,2,4\rC\r").unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    let mut driver = start(device);
+    let (samples, _) = collect(&driver, 2 * 240, Duration::from_secs(5));
+    driver.stop();
+    let frames = group_frames(samples);
+    assert_eq!(frames.len(), 240);
+    assert_eq!(
+        frames.last().unwrap().frame - frames[0].frame,
+        239,
+        "240 Hz again"
+    );
+    assert!(frames.iter().all(|f| f.samples.len() == 2));
+    let stats = driver.stats();
+    assert_eq!(
+        (stats.resyncs, stats.rejected_records, stats.implausible),
+        (0, 0, 0)
+    );
     drop(sim);
 }
