@@ -38,8 +38,8 @@ pub struct Args {
     /// Orientation noise, standard deviation per axis, degrees.
     #[arg(long = "noise-deg", default_value_t = 0.05)]
     pub noise_deg: f64,
-    /// Soft-tissue artefact scale: 1 the subject's own (0.2-0.5 mm and 0.2-0.5° at full
-    /// flexion), 2 the worst case of about 1 mm and 1°, 0 off.
+    /// Soft-tissue artefact scale: 1 the subject's own (0.3-1 mm and 0.3-1° at full
+    /// flexion), 0 off.
     #[arg(long = "soft-tissue", default_value_t = 1.0)]
     pub soft_tissue: f64,
     /// Probability that a station row is lost from a frame (never a whole frame).

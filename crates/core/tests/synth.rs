@@ -601,10 +601,10 @@ fn noise_has_the_configured_spread() {
 }
 
 #[test]
-fn soft_tissue_artefact_at_twice_the_default_reaches_about_a_millimetre_and_a_degree() {
+fn soft_tissue_artefact_stays_within_a_millimetre_and_a_degree() {
     let subject = Subject::preset("D").unwrap();
     let config = SimConfig {
-        soft_tissue: 2.0,
+        soft_tissue: 1.0,
         ..SimConfig::noiseless()
     };
     let s = simulate_session(&subject, &config);
@@ -620,8 +620,9 @@ fn soft_tissue_artefact_at_twice_the_default_reaches_about_a_millimetre_and_a_de
         assert_eq!(a.pose(1), b.pose(1), "the dorsum has none");
         assert_eq!(a.pose(4), b.pose(4), "the nail has none");
     }
-    assert!((0.35..=1.15).contains(&worst_mm), "{worst_mm}");
-    assert!((0.35..=1.15).contains(&worst_deg), "{worst_deg}");
+    // Drawn 0.3-1 mm and 0.3-1° at full flexion; the grasp nearly reaches it.
+    assert!((0.25..=1.05).contains(&worst_mm), "{worst_mm}");
+    assert!((0.25..=1.05).contains(&worst_deg), "{worst_deg}");
     let r0 = (
         clean.capture.reference[0].pose(2),
         s.capture.reference[0].pose(2),

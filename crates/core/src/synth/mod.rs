@@ -32,11 +32,11 @@
 //!   the `mp`, `pip`, `dip` landmarks 6-9, 4-6, 3-4.5 mm dorsal of their centres in it.
 //! - **Receivers**: dorsum 35-55 mm proximal of MP, 12-18 mm dorsal; the others mid-bone,
 //!   5-10 mm dorsal (skin and housing), ±3 mm to the side; each turned 10-45° about a random
-//!   axis. Soft-tissue artefact on the proximal and middle receivers: a slide of 0.2-0.5 mm
-//!   and a turn of 0.2-0.5° (random directions) at full flexion, linear in the summed
-//!   flexion of the two joints that bend the skin under them, scaled by
-//!   [`SimConfig::soft_tissue`] (2 gives the 1 mm, 1° worst case; the artefact, not the
-//!   noise, dominates the model's errors against the truth).
+//!   axis. Soft-tissue artefact on the proximal and middle receivers: a slide of 0.3-1 mm
+//!   and a turn of 0.3-1° (random directions, drawn per subject) at full flexion, linear in
+//!   the summed flexion of the two joints that bend the skin under them, scaled by
+//!   [`SimConfig::soft_tissue`] (the artefact, not the noise, dominates the model's errors
+//!   against the truth).
 //! - **Device**: Gaussian noise per axis on position (default 0.05 mm) and on orientation
 //!   (a small rotation in the receiver frame, default 0.05°); any rate (the Liberty's 240 or
 //!   120 Hz); any station numbering; a station row lost with [`SimConfig::dropout_prob`],
@@ -94,8 +94,8 @@ pub struct SimConfig {
     /// Standard deviation of orientation noise per axis (a small rotation in the receiver's
     /// frame), degrees.
     pub noise_rot_deg: f64,
-    /// Scale of the soft-tissue artefact: 1 is the subject's own (0.2-0.5 mm and 0.2-0.5° at
-    /// full flexion), 2 the worst case of about 1 mm and 1°, 0 off.
+    /// Scale of the soft-tissue artefact: 1 is the subject's own (0.3-1 mm and 0.3-1° at
+    /// full flexion), 0 off.
     pub soft_tissue: f64,
     /// Slow whole-hand drift, the hand's sway during landmarks and a slight finger wobble.
     pub drift: bool,

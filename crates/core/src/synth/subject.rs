@@ -31,9 +31,9 @@ pub struct AxisTilt {
 /// (it grows linearly with the flexion of the two joints that bend the skin under it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SoftTissue {
-    /// Slide of the receiver in its own frame at full flexion, mm (0.2-0.5 drawn).
+    /// Slide of the receiver in its own frame at full flexion, mm (0.3-1.0 drawn).
     pub shift_mm: Vector3,
-    /// Rotation vector of the receiver in its own frame at full flexion, degrees (0.2-0.5 drawn).
+    /// Rotation vector of the receiver in its own frame at full flexion, degrees (0.3-1.0 drawn).
     pub tilt_deg: Vector3,
 }
 
@@ -309,8 +309,8 @@ impl Subject {
             rng.uniform(3.0, 4.5),
         ];
         let mut soft = || SoftTissue {
-            shift_mm: rng.unit_vector() * rng.uniform(0.2, 0.5),
-            tilt_deg: rng.unit_vector() * rng.uniform(0.2, 0.5),
+            shift_mm: rng.unit_vector() * rng.uniform(0.3, 1.0),
+            tilt_deg: rng.unit_vector() * rng.uniform(0.3, 1.0),
         };
         let soft_tissue_proximal = soft();
         let soft_tissue_middle = soft();
