@@ -74,7 +74,7 @@ fn serve_and_record(
 fn record(path: &Path, frames: &[Frame], detected: &[u8], rate: Rate) {
     let mut writer = RecordingWriter::create(path).unwrap();
     let n = serve_and_record(frames, detected, rate, true, |s| {
-        writer.write_sample(s).unwrap()
+        writer.write_sample(s).unwrap();
     });
     assert_eq!(n, frames.iter().map(|f| f.samples.len()).sum::<usize>());
     writer.finish().unwrap();
@@ -124,7 +124,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     let root = dir.path();
 
     let mut meta = capture.meta.clone();
-    meta.device = "simulated Liberty over a pseudo-terminal".to_owned();
+    "simulated Liberty over a pseudo-terminal".clone_into(&mut meta.device);
     write_session_meta(&root.join("session.json"), &meta).unwrap();
     record(
         &root.join("stylus_pivot.csv"),
