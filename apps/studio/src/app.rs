@@ -221,8 +221,13 @@ fn scene_of(l: &Live) -> Scene {
             m.column(1).into_owned(),
             m.column(2).into_owned(),
         ];
-        let label = role.map_or_else(|| format!("{}", s.station), |r| format!("{} {r}", s.station));
-        scene.receivers.push((s.pose.translation.into(), axes, label));
+        let label = role.map_or_else(
+            || format!("{}", s.station),
+            |r| format!("{} {r}", s.station),
+        );
+        scene
+            .receivers
+            .push((s.pose.translation.into(), axes, label));
     }
     if let Some(p) = meta
         .stations
@@ -420,7 +425,10 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
                 }
             });
             if recording {
-                ui.label(RichText::new(format!("● recording {}", p.next_trial_name())).color(Color32::RED));
+                ui.label(
+                    RichText::new(format!("● recording {}", p.next_trial_name()))
+                        .color(Color32::RED),
+                );
             }
             for t in p.trials() {
                 ui.label(format!("✔ trials/{t}.csv"));
@@ -444,7 +452,10 @@ fn start_stop_next_ui(ui: &mut Ui, recording: bool, commands: &mut Vec<Command>)
         if ui.button("Start").clicked() {
             commands.push(Command::Start);
         }
-        if ui.add_enabled(recording, egui::Button::new("Stop")).clicked() {
+        if ui
+            .add_enabled(recording, egui::Button::new("Stop"))
+            .clicked()
+        {
             commands.push(Command::Stop);
         }
         if ui.button("Next").clicked() {
@@ -464,7 +475,8 @@ fn landmarks_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
         ui.strong("");
         ui.end_row();
         for s in p.landmark_statuses() {
-            ui.label(s.label).on_hover_text(landmark_description(s.label));
+            ui.label(s.label)
+                .on_hover_text(landmark_description(s.label));
             ui.label(s.frames.to_string());
             ui.label(
                 s.repeatability_mm
@@ -513,7 +525,14 @@ fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
     });
     ui.add_space(4.0);
     egui::Grid::new("joints").striped(true).show(ui, |ui| {
-        for h in ["joint", "cycles", "range", "centre–axis", "centre err", "axis err"] {
+        for h in [
+            "joint",
+            "cycles",
+            "range",
+            "centre–axis",
+            "centre err",
+            "axis err",
+        ] {
             ui.strong(h);
         }
         ui.end_row();
@@ -521,17 +540,32 @@ fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
             ui.label(j.joint.name());
             ui.label(j.cycles.to_string());
             ui.label(format!("{:.0}°", j.range_deg));
-            ui.label(j.centre_to_axis_mm.map_or_else(|| "—".into(), |v| format!("{v:.2} mm")));
-            ui.label(j.centre_error_mm.map_or_else(|| "—".into(), |v| format!("{v:.2} mm")));
-            ui.label(j.axis_error_deg.map_or_else(|| "—".into(), |v| format!("{v:.2}°")));
+            ui.label(
+                j.centre_to_axis_mm
+                    .map_or_else(|| "—".into(), |v| format!("{v:.2} mm")),
+            );
+            ui.label(
+                j.centre_error_mm
+                    .map_or_else(|| "—".into(), |v| format!("{v:.2} mm")),
+            );
+            ui.label(
+                j.axis_error_deg
+                    .map_or_else(|| "—".into(), |v| format!("{v:.2}°")),
+            );
             ui.end_row();
         }
     });
     if let Some(ok) = r.within_tolerances() {
         let (text, colour) = if ok {
-            ("within the model tolerances against the simulated truth", Color32::from_rgb(110, 210, 110))
+            (
+                "within the model tolerances against the simulated truth",
+                Color32::from_rgb(110, 210, 110),
+            )
         } else {
-            ("outside the model tolerances against the simulated truth", Color32::from_rgb(235, 110, 90))
+            (
+                "outside the model tolerances against the simulated truth",
+                Color32::from_rgb(235, 110, 90),
+            )
         };
         ui.colored_label(colour, text);
     }
@@ -594,7 +628,10 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
     let rec = l.recorder.lock().map(|r| r.clone()).unwrap_or_default();
     ui.horizontal(|ui| {
         let d = &l.device;
-        ui.label(format!("device: {}", if d.name.is_empty() { "—" } else { &d.name }));
+        ui.label(format!(
+            "device: {}",
+            if d.name.is_empty() { "—" } else { &d.name }
+        ));
         ui.separator();
         ui.label(format!("rate {:.1} Hz", d.rate_hz));
         ui.separator();
@@ -602,7 +639,10 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
         ui.separator();
         ui.label(format!("resyncs {}", d.resyncs));
         ui.separator();
-        ui.label(format!("link: {}", if d.link.is_empty() { "—" } else { &d.link }));
+        ui.label(format!(
+            "link: {}",
+            if d.link.is_empty() { "—" } else { &d.link }
+        ));
         ui.separator();
         ui.label(format!(
             "recorded {} of {} frames",

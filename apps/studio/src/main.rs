@@ -54,6 +54,10 @@ fn main() -> anyhow::Result<()> {
         ..Default::default()
     };
     let studio = Studio::start(&config).context("cannot start the session")?;
-    eframe::run_native("phalanx-studio", options, Box::new(|_cc| Ok(Box::new(studio))))
-        .map_err(|e| anyhow::anyhow!("{e}"))
+    eframe::run_native(
+        "phalanx-studio",
+        options,
+        Box::new(|_cc| Ok(Box::new(studio))),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))
 }

@@ -2,13 +2,13 @@
 //! folder as they arrive (each row flushed, each file under its `.partial` name
 //! until finished), so that a crash loses at most the last moments.
 
-use phalanx_session::protocol::{Record, RecordingFile};
 use anyhow::Context;
+use phalanx_session::protocol::{Record, RecordingFile};
 use phalanx_session::{LandmarksWriter, RecordingWriter, partial_path};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::sync::mpsc::Receiver;
+use std::sync::{Arc, Mutex};
 
 /// What the recorder is asked to do.
 #[derive(Debug)]
@@ -104,7 +104,9 @@ fn handle(
             if let Some(w) = open.get_mut(&file) {
                 match w {
                     Writer::Recording(w) => w.write_frame(&frame)?,
-                    Writer::Landmarks(w) => w.write_frame(label.as_deref().unwrap_or(""), &frame)?,
+                    Writer::Landmarks(w) => {
+                        w.write_frame(label.as_deref().unwrap_or(""), &frame)?
+                    }
                 }
                 *frames += 1;
             }

@@ -69,9 +69,7 @@ impl ModelReport {
                 let centre_to_axis = jq
                     .cycle_centre_to_thesis_axis_mm
                     .as_deref()
-                    .filter(|_| {
-                        jq.axis_method_used == phalanx_core::model::AxisMethod::Thesis
-                    })
+                    .filter(|_| jq.axis_method_used == phalanx_core::model::AxisMethod::Thesis)
                     .unwrap_or(&jq.cycle_centre_to_sara_axis_mm);
                 let axis = match joint {
                     Joint::Mp => model.axes.mp,
@@ -122,7 +120,11 @@ impl ModelReport {
         let lengths = self.length_errors_mm?.iter().all(|e| e.abs() <= 0.8);
         let tip = self.stylus_tip_error_mm? <= 0.2;
         let joints = self.joints.iter().all(|j| {
-            let (c, a) = if j.joint == Joint::Mp { (1.5, 3.0) } else { (1.0, 1.0) };
+            let (c, a) = if j.joint == Joint::Mp {
+                (1.5, 3.0)
+            } else {
+                (1.0, 1.0)
+            };
             j.centre_error_mm.is_some_and(|e| e <= c) && j.axis_error_deg.is_some_and(|e| e <= a)
         });
         Some(lengths && tip && joints)

@@ -8,6 +8,8 @@ use crate::report::ModelReport;
 use crate::sim_hand::Activity;
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::kinematics::fk;
+use phalanx_core::kinematics::ik::IkMethod;
+use phalanx_core::kinematics::tracker::Tracker;
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
@@ -88,6 +90,10 @@ pub struct Live {
     pub frames_recorded: u64,
     /// The recorder's figures.
     pub recorder: Arc<Mutex<RecorderStats>>,
+    /// Two-receiver tracking, once a model exists (trials).
+    pub tracker: Option<Tracker>,
+    /// The IK's residual at the latest tracked frame, mm.
+    pub ik_residual_mm: Option<f64>,
 }
 
 impl Live {
@@ -111,6 +117,8 @@ impl Live {
             frames_received: 0,
             frames_recorded: 0,
             recorder: Arc::new(Mutex::new(RecorderStats::default())),
+            tracker: None,
+            ik_residual_mm: None,
         }
     }
 }
@@ -118,7 +126,8 @@ impl Live {
 /// Locks the shared state, recovering it if a thread panicked while holding it
 /// (the data is plain figures: better shown than lost).
 pub fn lock(live: &Mutex<Live>) -> MutexGuard<'_, Live> {
-    live.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+    live.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// What the simulated subject does at this point of the protocol.
@@ -212,6 +221,13 @@ fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sen
     l.building = false;
     if let Ok(model) = &result {
         l.report = Some(ModelReport::new(model, l.truth.as_ref()));
+        l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                l.message = Some(format!("two-receiver tracking unavailable: {e}"));
+                None
+            }
+        };
         match model.to_json() {
             Ok(text) => {
                 let _ = recorder.send(RecorderMsg::Model(text));
@@ -238,6 +254,7 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
             if r.is_ok() && step != Step::Trials {
                 l.report = None;
                 l.skeleton = None;
+                l.tracker = None;
             }
             r
         }
@@ -305,24 +322,40 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         (Joint::Dip, Segment::Middle, Segment::Distal),
     ];
     let mut angles = [None; 3];
-    for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
-        let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
-            continue;
-        };
-        angles[k] = match model {
-            // The model's signed flexion angle about its axis.
-            Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
-            // Before the model: the magnitude of the relative rotation since the
-            // reference posture (METHODS §6), unsigned.
-            None => reference_rel.map(|r| {
-                angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
-            }),
-        };
+    let trials = l.protocol.current() == Step::Trials;
+    if trials && let Some(tracker) = l.tracker.as_mut() {
+        // Two receivers: the joints and angles come from the IK (chapter 5).
+        let tracked = tracker.feed(frame).tracked().copied();
+        l.ik_residual_mm = tracked.map(|t| t.quality.residual_mm);
+        l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
+        if let Some(t) = tracked {
+            let a = t.solution.angles;
+            angles = [
+                Some(a.mp_flexion_rad.to_degrees()),
+                Some(a.pip_rad.to_degrees()),
+                Some(a.dip_rad.to_degrees()),
+            ];
+        }
+    } else {
+        for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
+            let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
+                continue;
+            };
+            angles[k] = match model {
+                // The model's signed flexion angle about its axis.
+                Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
+                // Before the model: the magnitude of the relative rotation since the
+                // reference posture (METHODS §6), unsigned.
+                None => reference_rel.map(|r| {
+                    angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
+                }),
+            };
+        }
+        l.skeleton = model.map(|m| {
+            let fk = fk::fk_frame(m, frame);
+            Joint::ALL.map(|j| fk.position(j))
+        });
     }
-    l.skeleton = model.map(|m| {
-        let fk = fk::fk_frame(m, frame);
-        Joint::ALL.map(|j| fk.position(j))
-    });
     if frame.frame % HISTORY_EVERY == 0 {
         let t = frame.t_s;
         l.angles.push_back((t, angles));
@@ -337,7 +370,11 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         if let Some(q) = l.protocol.quality() {
             l.quality.push_back((t, q.value));
         }
-        while l.quality.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0) {
+        while l
+            .quality
+            .front()
+            .is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0)
+        {
             l.quality.pop_front();
         }
     }

@@ -70,7 +70,12 @@ impl SimHand {
             noise: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1,
             noise_mm: 0.05,
             noise_deg: 0.02,
-            mounts: [m(4.0, -3.0, 8.0), m(-6.0, 5.0, -4.0), m(3.0, 7.0, 2.0), m(-5.0, -2.0, 6.0)],
+            mounts: [
+                m(4.0, -3.0, 8.0),
+                m(-6.0, 5.0, -4.0),
+                m(3.0, 7.0, 2.0),
+                m(-5.0, -2.0, 6.0),
+            ],
         }
     }
 
@@ -104,12 +109,20 @@ impl SimHand {
         match self.activity {
             Activity::Grasp => {
                 let s = 0.5 * (1.0 - (std::f64::consts::TAU * t / 2.0).cos());
-                [55f64.to_radians() * s, 75f64.to_radians() * s, 45f64.to_radians() * s]
+                [
+                    55f64.to_radians() * s,
+                    75f64.to_radians() * s,
+                    45f64.to_radians() * s,
+                ]
             }
             Activity::TwoReceiverTrial => {
                 let s = 0.5 * (1.0 - (std::f64::consts::TAU * t / 3.1).cos());
                 let u = 0.5 * (1.0 - (std::f64::consts::TAU * t / 4.3).cos());
-                [40f64.to_radians() * s, 70f64.to_radians() * (0.6 * s + 0.4 * u), 40f64.to_radians() * u]
+                [
+                    40f64.to_radians() * s,
+                    70f64.to_radians() * (0.6 * s + 0.4 * u),
+                    40f64.to_radians() * u,
+                ]
             }
             _ => [0.0; 3],
         }
@@ -219,13 +232,20 @@ impl SimHand {
             on_bone(&segs[2], LENGTHS[1] * 0.5),
             on_bone(&segs[3], LENGTHS[2] * 0.45),
         ];
-        let roles = [Segment::Dorsum, Segment::Proximal, Segment::Middle, Segment::Distal];
+        let roles = [
+            Segment::Dorsum,
+            Segment::Proximal,
+            Segment::Middle,
+            Segment::Distal,
+        ];
         for (k, seg) in roles.into_iter().enumerate() {
             let two_receiver = self.activity == Activity::TwoReceiverTrial;
             if two_receiver && matches!(seg, Segment::Proximal | Segment::Middle) {
                 continue;
             }
-            let Some(st) = self.stations.station(seg) else { continue };
+            let Some(st) = self.stations.station(seg) else {
+                continue;
+            };
             let pose = Pose::new(segs[k].rotation * self.mounts[k], places[k].coords);
             let pose = self.noisy(pose);
             frame.insert(st, pose, None);

@@ -57,7 +57,8 @@ impl OrbitCamera {
     pub fn orbit(&mut self, drag: Vec2, scroll_y: f32) {
         self.yaw_rad -= f64::from(drag.x) * 0.01;
         self.pitch_rad = (self.pitch_rad + f64::from(drag.y) * 0.01).clamp(-1.5, 1.5);
-        self.distance_mm = (self.distance_mm * (-f64::from(scroll_y) * 0.002).exp()).clamp(50.0, 5000.0);
+        self.distance_mm =
+            (self.distance_mm * (-f64::from(scroll_y) * 0.002).exp()).clamp(50.0, 5000.0);
     }
 }
 
@@ -138,24 +139,46 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
     let base = camera.target - up * 40.0;
     for k in -10..=10 {
         let o = f64::from(k) * 20.0;
-        line(&to_p(base + a * o - b * 200.0), &to_p(base + a * o + b * 200.0), grid);
-        line(&to_p(base + b * o - a * 200.0), &to_p(base + b * o + a * 200.0), grid);
+        line(
+            &to_p(base + a * o - b * 200.0),
+            &to_p(base + a * o + b * 200.0),
+            grid,
+        );
+        line(
+            &to_p(base + b * o - a * 200.0),
+            &to_p(base + b * o + a * 200.0),
+            grid,
+        );
     }
 
     let font = egui::FontId::proportional(12.0);
     for (p, axes, label) in &scene.receivers {
-        let colours = [Color32::from_rgb(230, 80, 80), Color32::from_rgb(80, 200, 80), Color32::from_rgb(90, 140, 255)];
+        let colours = [
+            Color32::from_rgb(230, 80, 80),
+            Color32::from_rgb(80, 200, 80),
+            Color32::from_rgb(90, 140, 255),
+        ];
         for (axis, colour) in axes.iter().zip(colours) {
             line(p, &(p + axis * 12.0), Stroke::new(2.0, colour));
         }
         if let Some(s) = proj.project(p) {
             painter.circle_filled(s, 3.0, Color32::WHITE);
-            painter.text(s + Vec2::new(6.0, -6.0), egui::Align2::LEFT_BOTTOM, label, font.clone(), Color32::LIGHT_GRAY);
+            painter.text(
+                s + Vec2::new(6.0, -6.0),
+                egui::Align2::LEFT_BOTTOM,
+                label,
+                font.clone(),
+                Color32::LIGHT_GRAY,
+            );
         }
     }
     if let Some((receiver, tip)) = &scene.stylus {
         if let Some(tip) = tip {
-            line(receiver, tip, Stroke::new(3.0, Color32::from_rgb(240, 200, 60)));
+            line(
+                receiver,
+                tip,
+                Stroke::new(3.0, Color32::from_rgb(240, 200, 60)),
+            );
             if let Some(s) = proj.project(tip) {
                 painter.circle_filled(s, 3.5, Color32::from_rgb(255, 230, 120));
             }
@@ -171,14 +194,26 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
         for (j, name) in joints.iter().zip(["mp", "pip", "dip", "tip"]) {
             if let Some(s) = proj.project(j) {
                 painter.circle_filled(s, 5.0, Color32::from_rgb(255, 120, 60));
-                painter.text(s + Vec2::new(6.0, 6.0), egui::Align2::LEFT_TOP, name, font.clone(), Color32::from_rgb(255, 170, 120));
+                painter.text(
+                    s + Vec2::new(6.0, 6.0),
+                    egui::Align2::LEFT_TOP,
+                    name,
+                    font.clone(),
+                    Color32::from_rgb(255, 170, 120),
+                );
             }
         }
     }
     for (p, label) in &scene.landmarks {
         if let Some(s) = proj.project(p) {
             painter.circle_stroke(s, 5.0, Stroke::new(2.0, Color32::from_rgb(120, 220, 255)));
-            painter.text(s + Vec2::new(-6.0, -8.0), egui::Align2::RIGHT_BOTTOM, label, font.clone(), Color32::from_rgb(120, 220, 255));
+            painter.text(
+                s + Vec2::new(-6.0, -8.0),
+                egui::Align2::RIGHT_BOTTOM,
+                label,
+                font.clone(),
+                Color32::from_rgb(120, 220, 255),
+            );
         }
     }
     painter.text(
@@ -204,7 +239,10 @@ mod tests {
         assert!((c - rect.center()).length() < 1e-3);
         // A point behind the eye is not drawn.
         let behind = camera.eye() + (camera.eye() - camera.target);
-        assert!(proj.project(&Point3::new(behind.x, behind.y, behind.z)).is_none());
+        assert!(
+            proj.project(&Point3::new(behind.x, behind.y, behind.z))
+                .is_none()
+        );
     }
 
     #[test]

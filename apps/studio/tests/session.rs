@@ -1,0 +1,220 @@
+//! The whole guided session on the simulated device, driven through the window
+//! by the labels a user reads: setup → pivot → reference → landmarks → ten
+//! grasps → model (scored against the simulated truth) → one two-receiver
+//! trial; then the session folder on disk must pass the session readers.
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use phalanx_core::model::FingerModel;
+use phalanx_session::protocol::{Phase, Step};
+use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::session::lock;
+use phalanx_studio::{Studio, StudioConfig};
+use std::time::{Duration, Instant};
+
+/// The simulated device runs this many times faster than real time.
+const SPEED: f64 = 25.0;
+
+fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
+    let config = StudioConfig {
+        device: DeviceChoice::Simulated {
+            seed: 7,
+            speed: SPEED,
+        },
+        dir: dir.to_owned(),
+        subject: "K".into(),
+    };
+    let studio = Studio::start(&config).expect("studio starts");
+    Harness::builder()
+        .with_size(egui::Vec2::new(1400.0, 900.0))
+        .build_eframe(|_cc| studio)
+}
+
+/// Steps the UI until `done` holds, failing after `timeout` of wall time.
+fn wait_until(
+    h: &mut Harness<'static, Studio>,
+    what: &str,
+    timeout: Duration,
+    mut done: impl FnMut(&Studio) -> bool,
+) {
+    let start = Instant::now();
+    loop {
+        h.step();
+        if done(h.state()) {
+            return;
+        }
+        let message = lock(h.state().live()).message.clone();
+        assert!(
+            start.elapsed() < timeout,
+            "timed out waiting for {what} (last message: {message:?})"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn device_time(s: &Studio) -> f64 {
+    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
+}
+
+/// Lets `seconds` of device time pass (the simulated subject moves into place).
+fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
+    let t0 = device_time(h.state());
+    wait_until(h, "device time", Duration::from_secs(20), |s| {
+        device_time(s) >= t0 + seconds
+    });
+}
+
+fn current(s: &Studio) -> Step {
+    lock(s.live()).protocol.current()
+}
+
+fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    h.get_by_label(label).click();
+    h.step();
+}
+
+#[test]
+fn a_whole_session_on_the_simulated_device() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    let long = Duration::from_secs(60);
+
+    // Setup: wait for the receivers, then Next.
+    wait_device(&mut h, 1.0);
+    assert!(h.query_all_by_label("Setup").count() >= 1);
+    click(&mut h, "Next");
+    wait_until(&mut h, "pivot step", long, |s| {
+        current(s) == Step::StylusPivot
+    });
+
+    // Pivot: the subject puts the stylus in the dimple; Start, swing, Next.
+    wait_device(&mut h, 1.0);
+    click(&mut h, "Start");
+    wait_device(&mut h, 4.0);
+    click(&mut h, "Next");
+    wait_until(&mut h, "reference step", long, |s| {
+        current(s) == Step::Reference
+    });
+
+    // Reference: wait for the stillness figure to pass, Start, let it run out, Next.
+    wait_device(&mut h, 1.5);
+    wait_until(&mut h, "stillness", long, |s| {
+        lock(s.live())
+            .protocol
+            .quality()
+            .is_some_and(|q| q.passes())
+    });
+    click(&mut h, "Start");
+    wait_until(&mut h, "reference recorded", long, |s| {
+        lock(s.live()).protocol.phase() == Phase::Recorded
+    });
+    click(&mut h, "Next");
+    wait_until(&mut h, "landmarks step", long, |s| {
+        current(s) == Step::Landmarks
+    });
+
+    // Landmarks: for each, let the stylus reach it, then Capture.
+    for label in ["tip", "dip", "pip", "mp"] {
+        wait_device(&mut h, 1.0);
+        click(&mut h, &format!("Capture {label}"));
+        wait_until(&mut h, "landmark captured", long, |s| {
+            let l = lock(s.live());
+            l.protocol.capturing_landmark().is_none()
+                && l.protocol
+                    .landmark_statuses()
+                    .iter()
+                    .any(|x| x.label == label && x.frames > 0)
+        });
+    }
+    click(&mut h, "Next");
+    wait_until(&mut h, "grasp step", long, |s| current(s) == Step::Grasp);
+
+    // Grasp: Start; the recording stops by itself at ten cycles.
+    wait_device(&mut h, 1.0);
+    click(&mut h, "Start");
+    h.get_by_label_contains("Cycles:");
+    wait_until(&mut h, "ten cycles", long, |s| {
+        let l = lock(s.live());
+        l.protocol.cycles() >= 10 && l.protocol.phase() == Phase::Recorded
+    });
+    click(&mut h, "Next");
+    wait_until(&mut h, "model step", long, |s| current(s) == Step::Model);
+
+    // Model: build it; its errors against the simulated truth must be within
+    // the model issue's tolerances.
+    click(&mut h, "Build model");
+    wait_until(&mut h, "model built", Duration::from_secs(120), |s| {
+        lock(s.live()).protocol.model().is_some()
+    });
+    {
+        let l = lock(h.state().live());
+        if let Some(Err(e)) = l.protocol.model() {
+            panic!("model failed: {e}");
+        }
+        let report = l.report.clone().expect("a report");
+        assert_eq!(report.within_tolerances(), Some(true), "{report:#?}");
+    }
+    h.step();
+    h.get_by_label("Model report");
+    click(&mut h, "Next");
+    wait_until(&mut h, "trials step", long, |s| current(s) == Step::Trials);
+
+    // One two-receiver trial, tracked live by the IK.
+    wait_device(&mut h, 1.0);
+    click(&mut h, "Start trial");
+    wait_device(&mut h, 3.0);
+    click(&mut h, "Stop trial");
+    wait_until(&mut h, "trial recorded", long, |s| {
+        lock(s.live()).protocol.trials().len() == 1
+    });
+    let (dropped, recorded) = {
+        let l = lock(h.state().live());
+        assert!(
+            l.skeleton.is_some_and(|j| j.iter().all(Option::is_some)),
+            "IK skeleton"
+        );
+        (l.device.dropped, l.frames_recorded)
+    };
+
+    // Stop every thread, so the recorder has written everything.
+    let mut studio = h.into_state();
+    studio.shutdown();
+    let written = lock(studio.live()).recorder.lock().unwrap().frames_written;
+    assert_eq!(
+        written, recorded,
+        "every frame handed to the recorder is on disk"
+    );
+    assert_eq!(dropped, 0, "no frame dropped between device and session");
+
+    let (capture, warnings) = phalanx_session::read_capture(dir.path()).expect("session reads");
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(capture.meta.subject, "K");
+    assert_eq!(capture.landmarks.len(), 4);
+    assert_eq!(capture.reference.len(), 480);
+    assert!(capture.grasp.len() > 18 * 240);
+    assert_eq!(capture.trials.len(), 1);
+    assert_eq!(capture.trials[0].name, "two_receiver");
+    let text = std::fs::read_to_string(dir.path().join("model.json")).unwrap();
+    FingerModel::from_json(&text).expect("model.json reads");
+}
+
+#[test]
+fn a_gate_refusal_is_shown_in_words_and_the_step_stays() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    wait_device(&mut h, 0.5);
+    click(&mut h, "Next");
+    wait_until(&mut h, "pivot step", Duration::from_secs(20), |s| {
+        current(s) == Step::StylusPivot
+    });
+    // Next without recording: refused, with what to do.
+    click(&mut h, "Next");
+    wait_until(&mut h, "refusal", Duration::from_secs(20), |s| {
+        lock(s.live()).message.is_some()
+    });
+    h.step();
+    h.get_by_label_contains("press Start");
+    assert_eq!(current(h.state()), Step::StylusPivot);
+    // The setup step, done, offers nothing to redo; the pivot is current.
+    assert!(h.query_by_label("Redo Setup").is_none());
+}
