@@ -1,17 +1,19 @@
-//! The device thread: frames from the simulated hand (or, later, a Liberty on a
-//! serial port) at the device's rate, with live statistics.
+//! The device thread: frames from the simulated subject (`phalanx_core::synth`;
+//! later a Liberty on a serial port) at the device's rate, with live statistics.
 
-use crate::sim_hand::{Activity, SimHand};
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::sample::{Frame, StationMap};
+use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
 use std::sync::mpsc::{Receiver, Sender, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant};
 
 /// Where frames come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DeviceChoice {
-    /// The simulated hand; `speed` is the multiple of real time (∞: as fast as consumed).
+    /// The simulated subject; `speed` is the multiple of real time (∞: as fast as consumed).
     Simulated {
+        /// The subject: `A`-`E` are the presets, any other name a random subject from `seed`.
+        subject: String,
         /// Noise seed.
         seed: u64,
         /// Multiple of real time.
@@ -79,13 +81,22 @@ pub fn spawn(
     commands: Receiver<DeviceCommand>,
 ) -> anyhow::Result<(DeviceInfo, std::thread::JoinHandle<()>)> {
     match choice {
-        DeviceChoice::Simulated { seed, speed } => {
-            let rate_hz = 240.0;
-            let hand = SimHand::new(*seed, rate_hz);
+        DeviceChoice::Simulated {
+            subject,
+            seed,
+            speed,
+        } => {
+            let config = SimConfig {
+                seed: *seed,
+                ..SimConfig::default()
+            };
+            let rate_hz = config.rate_hz;
+            let stations = config.stations.clone();
+            let hand = LiveSubject::new(Subject::from_id(subject, *seed), config);
             let info = DeviceInfo {
                 name: "simulated".into(),
                 rate_hz,
-                stations: hand.stations().clone(),
+                stations,
                 truth: Some(hand.truth()),
             };
             let speed = *speed;
@@ -101,7 +112,7 @@ pub fn spawn(
 }
 
 fn run_simulated(
-    mut hand: SimHand,
+    mut hand: LiveSubject,
     rate_hz: f64,
     speed: f64,
     events: &SyncSender<DeviceEvent>,

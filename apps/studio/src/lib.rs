@@ -10,7 +10,6 @@ pub mod device;
 pub mod recorder;
 pub mod report;
 pub mod session;
-pub mod sim_hand;
 pub mod view3d;
 
 pub use app::{Studio, StudioConfig};

@@ -16,7 +16,7 @@ struct Args {
     /// The session folder to record into (default: sessions/<subject>-<unix time>).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// The subject identifier.
+    /// The subject identifier (simulated: `A`-`E` are the preset subjects).
     #[arg(long, default_value = "A")]
     subject: String,
     /// The simulated device's noise seed.
@@ -32,6 +32,7 @@ fn main() -> anyhow::Result<()> {
     let device = match args.port {
         Some(path) => DeviceChoice::Port(path),
         None => DeviceChoice::Simulated {
+            subject: args.subject.clone(),
             seed: args.seed,
             speed: args.speed,
         },

@@ -55,9 +55,10 @@ fn mean(values: &[f64]) -> Option<f64> {
 }
 
 impl ModelReport {
-    /// The report of a model, with errors when the truth is known.
-    pub fn new(model: &FingerModel, truth: Option<&Truth>) -> Self {
-        let q = &model.quality;
+    /// The report of a model, with errors when the truth is known; `None` when
+    /// the model carries no quality figures (a model file from elsewhere).
+    pub fn new(model: &FingerModel, truth: Option<&Truth>) -> Option<Self> {
+        let q = &model.quality_report()?;
         let joints = [Joint::Mp, Joint::Pip, Joint::Dip]
             .into_iter()
             .map(|joint| {
@@ -95,7 +96,7 @@ impl ModelReport {
             })
             .collect();
         let l = &model.lengths_mm;
-        Self {
+        Some(Self {
             pivot_rms_mm: q.pivot.rms_mm,
             stylus_tip_error_mm: truth
                 .map(|t| (q.pivot.tip_in_sensor_mm - t.stylus_tip_in_sensor_mm).norm()),
@@ -110,7 +111,7 @@ impl ModelReport {
             tip_error_mm: truth.map(|t| (model.reference.tip - t.reference.tip).norm()),
             joints,
             reference_sway_deg: q.reference_sway_deg,
-        }
+        })
     }
 
     /// Whether every error is within the model issue's tolerances (issue 3):

@@ -5,7 +5,6 @@
 use crate::device::{DeviceCommand, DeviceEvent, DeviceStats};
 use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
-use crate::sim_hand::Activity;
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::kinematics::fk;
 use phalanx_core::kinematics::ik::IkMethod;
@@ -14,6 +13,7 @@ use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
 use phalanx_core::sample::{Frame, Joint, Segment};
+use phalanx_core::synth::Activity;
 use phalanx_session::protocol::{Phase, Protocol, Record, Step};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -220,7 +220,7 @@ pub fn run(
 fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sender<RecorderMsg>) {
     l.building = false;
     if let Ok(model) = &result {
-        l.report = Some(ModelReport::new(model, l.truth.as_ref()));
+        l.report = ModelReport::new(model, l.truth.as_ref());
         l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
             Ok(t) => Some(t),
             Err(e) => {

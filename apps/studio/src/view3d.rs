@@ -48,8 +48,13 @@ impl OrbitCamera {
 
     /// World → clip space for a viewport of `aspect` (width / height).
     pub fn view_projection(&self, aspect: f64) -> DMat4 {
-        let view = DMat4::look_at_rh(self.eye(), self.target, self.up);
-        let proj = DMat4::perspective_rh(self.fov_y_rad, aspect.max(1e-3), 1.0, 1.0e5);
+        let view = glam::dcamera::rh::view::look_at_mat4(self.eye(), self.target, self.up);
+        let proj = glam::dcamera::rh::proj::opengl::perspective(
+            self.fov_y_rad,
+            aspect.max(1e-3),
+            1.0,
+            1.0e5,
+        );
         proj * view
     }
 
@@ -104,8 +109,9 @@ pub struct Scene {
     pub stylus: Option<(Point3, Option<Point3>)>,
     /// Landmarks captured: world position and label.
     pub landmarks: Vec<(Point3, String)>,
-    /// The finger skeleton mp → pip → dip → tip, when known.
-    pub skeleton: Option<[Point3; 4]>,
+    /// The finger skeleton mp → pip → dip → tip, when known (a joint no
+    /// receiver places is absent).
+    pub skeleton: Option<[Option<Point3>; 4]>,
 }
 
 /// Draws the scene with an orbit camera; drag rotates, scroll zooms.
@@ -189,10 +195,12 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
     if let Some(joints) = &scene.skeleton {
         let bone = Stroke::new(5.0, Color32::from_rgb(235, 225, 210));
         for w in joints.windows(2) {
-            line(&w[0], &w[1], bone);
+            if let (Some(a), Some(b)) = (&w[0], &w[1]) {
+                line(a, b, bone);
+            }
         }
         for (j, name) in joints.iter().zip(["mp", "pip", "dip", "tip"]) {
-            if let Some(s) = proj.project(j) {
+            if let Some(s) = j.as_ref().and_then(|j| proj.project(j)) {
                 painter.circle_filled(s, 5.0, Color32::from_rgb(255, 120, 60));
                 painter.text(
                     s + Vec2::new(6.0, 6.0),

@@ -18,11 +18,12 @@ const SPEED: f64 = 25.0;
 fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
     let config = StudioConfig {
         device: DeviceChoice::Simulated {
+            subject: "B".into(),
             seed: 7,
             speed: SPEED,
         },
         dir: dir.to_owned(),
-        subject: "K".into(),
+        subject: "B".into(),
     };
     let studio = Studio::start(&config).expect("studio starts");
     Harness::builder()
@@ -188,7 +189,7 @@ fn a_whole_session_on_the_simulated_device() {
 
     let (capture, warnings) = phalanx_session::read_capture(dir.path()).expect("session reads");
     assert!(warnings.is_empty(), "{warnings:?}");
-    assert_eq!(capture.meta.subject, "K");
+    assert_eq!(capture.meta.subject, "B");
     assert_eq!(capture.landmarks.len(), 4);
     assert_eq!(capture.reference.len(), 480);
     assert!(capture.grasp.len() > 18 * 240);
