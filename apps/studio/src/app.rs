@@ -258,9 +258,9 @@ fn steps_ui(ui: &mut Ui, protocol: &Protocol, commands: &mut Vec<Command>) {
     for step in Step::ALL {
         let status = protocol.status(step);
         let (mark, colour, note) = match &status {
-            StepStatus::Done => ("✔", Color32::from_rgb(110, 200, 110), "done".to_owned()),
-            StepStatus::Current => ("▶", Color32::from_rgb(250, 200, 80), "current".to_owned()),
-            StepStatus::Waiting(reason) => ("○", Color32::GRAY, reason.clone()),
+            StepStatus::Done => ("[x]", Color32::from_rgb(110, 200, 110), "done".to_owned()),
+            StepStatus::Current => (">>", Color32::from_rgb(250, 200, 80), "current".to_owned()),
+            StepStatus::Waiting(reason) => ("[ ]", Color32::GRAY, reason.clone()),
         };
         ui.horizontal(|ui| {
             ui.label(RichText::new(mark).color(colour).strong());
@@ -292,7 +292,11 @@ fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
         } else {
             format!("{:.0} {}", q.value, q.unit)
         };
-        let limit = if q.lower_is_better { "≤" } else { "≥" };
+        let limit = if q.lower_is_better {
+            "at most"
+        } else {
+            "at least"
+        };
         ui.label(
             RichText::new(format!(
                 "{}: {value} (needs {limit} {} {})",
@@ -325,8 +329,8 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
     match step {
         Step::Setup => {
             ui.horizontal(|ui| {
-                ui.label("Subject");
-                let r = ui.text_edit_singleline(subject);
+                let label = ui.label("Subject");
+                let r = ui.text_edit_singleline(subject).labelled_by(label.id);
                 if r.lost_focus() && *subject != p.meta().subject {
                     commands.push(Command::SetSubject(subject.clone()));
                 }
@@ -342,7 +346,7 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
                     ui.label(seg.name());
                     ui.label(st.to_string());
                     let seen = now.and_then(|f| f.pose(st)).is_some();
-                    ui.label(if seen { "✔ seen" } else { "✘ not seen" });
+                    ui.label(if seen { "seen" } else { "NOT SEEN" });
                     ui.end_row();
                 }
             });
@@ -426,12 +430,12 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
             });
             if recording {
                 ui.label(
-                    RichText::new(format!("● recording {}", p.next_trial_name()))
+                    RichText::new(format!("recording {}…", p.next_trial_name()))
                         .color(Color32::RED),
                 );
             }
             for t in p.trials() {
-                ui.label(format!("✔ trials/{t}.csv"));
+                ui.label(format!("recorded trials/{t}.csv"));
             }
         }
     }
@@ -462,7 +466,7 @@ fn start_stop_next_ui(ui: &mut Ui, recording: bool, commands: &mut Vec<Command>)
             commands.push(Command::Next);
         }
         if recording {
-            ui.label(RichText::new("● recording").color(Color32::RED));
+            ui.label(RichText::new("recording…").color(Color32::RED));
         }
     });
 }
@@ -489,7 +493,7 @@ fn landmarks_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
         }
     });
     if let Some(label) = p.capturing_landmark() {
-        ui.label(RichText::new(format!("● capturing {label}")).color(Color32::RED));
+        ui.label(RichText::new(format!("capturing {label}…")).color(Color32::RED));
     } else if let Some(next) = p.next_landmark() {
         ui.label(format!("Space captures {next}."));
     }

@@ -503,9 +503,10 @@ fn grasp_counts_ten_cycles_stops_itself_and_blocks_below_ten() {
     assert_eq!(b.protocol.cycles(), 10);
     assert_eq!(b.protocol.phase(), Phase::Recorded);
     let frames = b.protocol.capture().grasp.len();
-    // A cycle completes when the flexion falls back below 30 % of its range,
-    // late in each 2-s period: the tenth a little before 20 s.
-    assert!(frames > 18 * 240 && frames < 20 * 240, "{frames}");
+    // A cycle completes when the flexion falls back below 30 % of its range
+    // (cos φ > 0.4, 0.18 of a period before its end): the tenth at 19.6 s, and
+    // the recording runs on for the 1-s tail while the finger opens fully.
+    assert!(frames > 20 * 240 && frames < 21 * 240, "{frames}");
     b.accept().unwrap();
     assert_eq!(b.protocol.current(), Step::Model);
 }

@@ -162,6 +162,10 @@ pub struct Gates {
     pub grasp_period_s: f64,
     /// The least flexion for a cycle to count, degrees.
     pub min_cycle_range_deg: f64,
+    /// How long the grasp keeps recording after the last cycle, seconds: the
+    /// live counter completes a cycle before the finger is fully open, and the
+    /// model's cycle extraction needs the whole extension.
+    pub grasp_tail_s: f64,
     /// How recently every mapped station must have been seen for setup, seconds.
     pub station_seen_within_s: f64,
 }
@@ -180,6 +184,7 @@ impl Default for Gates {
             grasp_cycles: 10,
             grasp_period_s: 2.0,
             min_cycle_range_deg: 20.0,
+            grasp_tail_s: 1.0,
             station_seen_within_s: 1.0,
         }
     }
@@ -469,6 +474,7 @@ pub struct Protocol {
     landmarks: Vec<LandmarkRecording>,
     grasp: CycleCounter,
     grasp_frames: Vec<Frame>,
+    grasp_done_t_s: Option<f64>,
     model: Option<Result<FingerModel, String>>,
     trials: Vec<String>,
 }
@@ -497,6 +503,7 @@ impl Protocol {
             landmarks: Vec::new(),
             grasp,
             grasp_frames: Vec::new(),
+            grasp_done_t_s: None,
             model: None,
             trials: Vec::new(),
         }
@@ -921,7 +928,10 @@ impl Protocol {
                 }
                 self.grasp_frames.push(frame.clone());
                 out.push(rebased(file, None, frame, start));
-                stop = self.grasp.cycles() >= self.gates.grasp_cycles;
+                if self.grasp.cycles() >= self.gates.grasp_cycles {
+                    let done_at = *self.grasp_done_t_s.get_or_insert(frame.t_s);
+                    stop = frame.t_s - done_at >= self.gates.grasp_tail_s;
+                }
             }
             RecordingFile::Trial(_) => out.push(rebased(file, None, frame, start)),
         }
@@ -958,6 +968,7 @@ impl Protocol {
             }
             Step::Grasp => {
                 self.grasp_frames.clear();
+                self.grasp_done_t_s = None;
                 self.grasp =
                     CycleCounter::new(self.reference_relative(), self.gates.min_cycle_range_deg);
                 RecordingFile::Grasp
@@ -1290,6 +1301,7 @@ impl Protocol {
             Step::Landmarks => self.landmarks.clear(),
             Step::Grasp => {
                 self.grasp_frames.clear();
+                self.grasp_done_t_s = None;
                 self.grasp = CycleCounter::new(None, self.gates.min_cycle_range_deg);
             }
         }
