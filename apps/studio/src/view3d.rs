@@ -27,7 +27,7 @@ impl Default for OrbitCamera {
             target: DVec3::new(300.0, 0.0, 0.0),
             yaw_rad: -0.9,
             pitch_rad: 0.55,
-            distance_mm: 450.0,
+            distance_mm: 300.0,
             up: DVec3::NEG_Z,
             fov_y_rad: 45f64.to_radians(),
         }

@@ -1,0 +1,145 @@
+//! A snapshot of the main view, and the screenshots in `docs/` (rendered with
+//! wgpu; `PHALANX_SCREENSHOTS=1` rewrites them).
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions};
+use phalanx_session::protocol::{Phase, Step};
+use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::session::lock;
+use phalanx_studio::{Studio, StudioConfig};
+use std::time::{Duration, Instant};
+
+fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
+    let config = StudioConfig {
+        device: DeviceChoice::Simulated {
+            subject: "A".into(),
+            seed: 3,
+            speed: 25.0,
+        },
+        dir: dir.to_owned(),
+        subject: "A".into(),
+    };
+    let studio = Studio::start(&config).expect("studio starts");
+    Harness::builder()
+        .with_size(egui::Vec2::new(1400.0, 860.0))
+        .build_eframe(|_cc| studio)
+}
+
+fn wait_until(h: &mut Harness<'static, Studio>, mut done: impl FnMut(&Studio) -> bool) {
+    let start = Instant::now();
+    while !done(h.state()) {
+        h.step();
+        assert!(start.elapsed() < Duration::from_secs(60), "timed out");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    h.step();
+}
+
+fn device_time(s: &Studio) -> f64 {
+    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
+}
+
+fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
+    let t0 = device_time(h.state());
+    wait_until(h, |s| device_time(s) >= t0 + seconds);
+}
+
+fn current(s: &Studio) -> Step {
+    lock(s.live()).protocol.current()
+}
+
+fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    h.get_by_label(label).click();
+    h.step();
+}
+
+fn save(h: &mut Harness<'static, Studio>, name: &str) {
+    if std::env::var_os("PHALANX_SCREENSHOTS").is_none() {
+        return;
+    }
+    h.run_steps(3);
+    let image = h.render().expect("renders");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs")
+        .join(name);
+    image.save(&path).expect("saves");
+}
+
+#[test]
+fn main_view_snapshot() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    wait_device(&mut h, 1.0);
+    // The layout must hold still; the live 3D view and the plots move with the
+    // simulated subject's sway, hence the allowance of changed pixels (2 %).
+    h.run_steps(3);
+    h.snapshot_options(
+        "main_view",
+        &SnapshotOptions::new()
+            .threshold(2.0)
+            .max_failed_pixels(24_000),
+    );
+    let mut studio = h.into_state();
+    studio.shutdown();
+}
+
+/// Walks a session and renders the screenshots of `docs/` (slow under software
+/// rendering): `PHALANX_SCREENSHOTS=1 cargo test -p phalanx-studio --test screens -- --ignored`.
+#[test]
+#[ignore = "renders screenshots for docs/; run on demand"]
+fn screenshots() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = harness(dir.path());
+    wait_device(&mut h, 1.0);
+
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::StylusPivot);
+    wait_device(&mut h, 1.0);
+    click(&mut h, "Start");
+    wait_device(&mut h, 4.0);
+    save(&mut h, "studio-pivot.png");
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::Reference);
+    wait_device(&mut h, 1.5);
+    wait_until(&mut h, |s| {
+        lock(s.live())
+            .protocol
+            .quality()
+            .is_some_and(|q| q.passes())
+    });
+    click(&mut h, "Start");
+    wait_until(&mut h, |s| {
+        lock(s.live()).protocol.phase() == Phase::Recorded
+    });
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::Landmarks);
+    for label in ["tip", "dip", "pip", "mp"] {
+        wait_device(&mut h, 1.0);
+        click(&mut h, &format!("Capture {label}"));
+        wait_until(&mut h, |s| {
+            lock(s.live()).protocol.capturing_landmark().is_none()
+        });
+    }
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::Grasp);
+    wait_device(&mut h, 1.0);
+    click(&mut h, "Start");
+    wait_until(&mut h, |s| lock(s.live()).protocol.cycles() >= 4);
+    save(&mut h, "studio-grasp.png");
+    wait_until(&mut h, |s| {
+        lock(s.live()).protocol.phase() == Phase::Recorded
+    });
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::Model);
+    click(&mut h, "Build model");
+    wait_until(&mut h, |s| lock(s.live()).protocol.model().is_some());
+    save(&mut h, "studio-model.png");
+    click(&mut h, "Next");
+    wait_until(&mut h, |s| current(s) == Step::Trials);
+    click(&mut h, "Start trial");
+    wait_device(&mut h, 3.0);
+    save(&mut h, "studio-trial.png");
+    click(&mut h, "Stop trial");
+    let mut studio = h.into_state();
+    studio.shutdown();
+}
