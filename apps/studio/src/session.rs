@@ -5,13 +5,15 @@
 use crate::device::{DeviceCommand, DeviceEvent, DeviceStats};
 use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
-use crate::sim_hand::Activity;
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::kinematics::fk;
+use phalanx_core::kinematics::ik::IkMethod;
+use phalanx_core::kinematics::tracker::Tracker;
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
 use phalanx_core::sample::{Frame, Joint, Segment};
+use phalanx_core::synth::Activity;
 use phalanx_session::protocol::{Phase, Protocol, Record, Step};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -88,6 +90,10 @@ pub struct Live {
     pub frames_recorded: u64,
     /// The recorder's figures.
     pub recorder: Arc<Mutex<RecorderStats>>,
+    /// Two-receiver tracking, once a model exists (trials).
+    pub tracker: Option<Tracker>,
+    /// The IK's residual at the latest tracked frame, mm.
+    pub ik_residual_mm: Option<f64>,
 }
 
 impl Live {
@@ -111,6 +117,8 @@ impl Live {
             frames_received: 0,
             frames_recorded: 0,
             recorder: Arc::new(Mutex::new(RecorderStats::default())),
+            tracker: None,
+            ik_residual_mm: None,
         }
     }
 }
@@ -212,7 +220,14 @@ pub fn run(
 fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sender<RecorderMsg>) {
     l.building = false;
     if let Ok(model) = &result {
-        l.report = Some(ModelReport::new(model, l.truth.as_ref()));
+        l.report = ModelReport::new(model, l.truth.as_ref());
+        l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
+            Ok(t) => Some(t),
+            Err(e) => {
+                l.message = Some(format!("two-receiver tracking unavailable: {e}"));
+                None
+            }
+        };
         match model.to_json() {
             Ok(text) => {
                 let _ = recorder.send(RecorderMsg::Model(text));
@@ -239,6 +254,7 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
             if r.is_ok() && step != Step::Trials {
                 l.report = None;
                 l.skeleton = None;
+                l.tracker = None;
             }
             r
         }
@@ -306,23 +322,40 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         (Joint::Dip, Segment::Middle, Segment::Distal),
     ];
     let mut angles = [None; 3];
-    for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
-        let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
-            continue;
-        };
-        angles[k] = match model {
-            // The model's signed flexion angle about its axis.
-            Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
-            // Before the model: the magnitude of the relative rotation since the
-            // reference posture (METHODS §6), unsigned.
-            None => reference_rel
-                .map(|r| angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()),
-        };
+    let trials = l.protocol.current() == Step::Trials;
+    if trials && let Some(tracker) = l.tracker.as_mut() {
+        // Two receivers: the joints and angles come from the IK (chapter 5).
+        let tracked = tracker.feed(frame).tracked().copied();
+        l.ik_residual_mm = tracked.map(|t| t.quality.residual_mm);
+        l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
+        if let Some(t) = tracked {
+            let a = t.solution.angles;
+            angles = [
+                Some(a.mp_flexion_rad.to_degrees()),
+                Some(a.pip_rad.to_degrees()),
+                Some(a.dip_rad.to_degrees()),
+            ];
+        }
+    } else {
+        for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
+            let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
+                continue;
+            };
+            angles[k] = match model {
+                // The model's signed flexion angle about its axis.
+                Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
+                // Before the model: the magnitude of the relative rotation since the
+                // reference posture (METHODS §6), unsigned.
+                None => reference_rel.map(|r| {
+                    angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
+                }),
+            };
+        }
+        l.skeleton = model.map(|m| {
+            let fk = fk::fk_frame(m, frame);
+            Joint::ALL.map(|j| fk.position(j))
+        });
     }
-    l.skeleton = model.map(|m| {
-        let fk = fk::fk_frame(m, frame);
-        Joint::ALL.map(|j| fk.position(j))
-    });
     if frame.frame % HISTORY_EVERY == 0 {
         let t = frame.t_s;
         l.angles.push_back((t, angles));
