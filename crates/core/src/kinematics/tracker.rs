@@ -5,7 +5,7 @@
 //! the counts of frames solved, skipped and suspect. A frame without the dorsum or
 //! the distal receiver is skipped and counted, never guessed.
 
-use super::ik::{IkError, IkMethod, IkSolution, InverseKinematics, solver};
+use super::ik::{ChainAngles, IkError, IkMethod, IkSolution, InverseKinematics, solver};
 use crate::capture::{JointPositions, JointSample};
 use crate::model::FingerModel;
 use crate::sample::{Frame, Joint, Segment, Station};
@@ -181,6 +181,7 @@ pub struct Tracker {
     distal: Station,
     options: QualityOptions,
     previous: Option<(u64, IkSolution)>,
+    before_previous: Option<(u64, IkSolution)>,
     baseline_mm: Option<f64>,
     warmup: Vec<f64>,
     suspect_run: Option<(u64, usize)>,
@@ -229,6 +230,7 @@ impl Tracker {
             distal,
             options,
             previous: None,
+            before_previous: None,
             baseline_mm: None,
             warmup: Vec::new(),
             suspect_run: None,
@@ -257,6 +259,7 @@ impl Tracker {
     /// Forgets the previous frame and the residual's level (a new trial).
     pub fn reset(&mut self) {
         self.previous = None;
+        self.before_previous = None;
         self.baseline_mm = None;
         self.warmup.clear();
         self.suspect_run = None;
@@ -280,12 +283,8 @@ impl Tracker {
                 missing,
             };
         };
-        let previous = self
-            .previous
-            .as_ref()
-            .filter(|(f, _)| frame.frame.saturating_sub(*f) <= self.options.max_gap_frames)
-            .map(|(_, s)| s);
-        let solution = match self.ik.solve(&dorsum.pose, &distal.pose, previous) {
+        let expected = self.expected(frame.frame);
+        let solution = match self.ik.solve(&dorsum.pose, &distal.pose, expected.as_ref()) {
             Ok(s) => s,
             Err(error) => {
                 self.stats.failed += 1;
@@ -328,7 +327,7 @@ impl Tracker {
         if self.alarm_since_frame.is_some() {
             self.stats.under_alarm += 1;
         }
-        self.previous = Some((frame.frame, solution));
+        self.before_previous = self.previous.replace((frame.frame, solution));
         FrameOutcome::Tracked(TrackedFrame {
             frame: frame.frame,
             t_s: frame.t_s,
@@ -342,6 +341,28 @@ impl Tracker {
                 alarm_since_frame: self.alarm_since_frame,
             },
         })
+    }
+
+    /// The solution expected at `frame`: the last one, its angles extrapolated
+    /// linearly from the one before (a joint passing through straight keeps its
+    /// direction), none after a long gap.
+    fn expected(&self, frame: u64) -> Option<IkSolution> {
+        let gap = self.options.max_gap_frames;
+        let (f1, s1) = self
+            .previous
+            .filter(|(f, _)| frame.saturating_sub(*f) <= gap)?;
+        let Some((f0, s0)) = self
+            .before_previous
+            .filter(|(f0, _)| f1 > *f0 && f1 - f0 <= gap)
+        else {
+            return Some(s1);
+        };
+        let k = frame.saturating_sub(f1) as f64 / (f1 - f0) as f64;
+        let (a1, a0) = (s1.angles.to_array(), s0.angles.to_array());
+        let mut predicted = s1;
+        predicted.angles =
+            ChainAngles::from_array([0, 1, 2, 3].map(|i| a1[i] + k * (a1[i] - a0[i])));
+        Some(predicted)
     }
 
     /// Feeds every frame and keeps the tracked ones.

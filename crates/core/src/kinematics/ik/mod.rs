@@ -248,6 +248,11 @@ pub trait InverseKinematics {
     fn method(&self) -> IkMethod;
 
     /// Solves one frame from the dorsum and distal receiver poses (world, mm).
+    ///
+    /// `previous` is the solution expected for this frame: the previous frame's, or
+    /// (as the [`Tracker`](crate::kinematics::tracker::Tracker) passes it) its angles
+    /// extrapolated from the last two frames. It picks between the two roots of the
+    /// triangle where they are both plausible.
     fn solve(
         &self,
         dorsum: &Pose,

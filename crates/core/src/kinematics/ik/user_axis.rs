@@ -29,6 +29,12 @@ pub struct ChainOptions {
     pub damping_mm2: f64,
     /// Pull of the previous frame's angles, mm² per rad²: continuity from frame to frame.
     pub continuity_mm2_per_rad2: f64,
+    /// When the two roots' prior costs (PIP and DIP bent against each other, rad²,
+    /// plus joint-range and continuity terms) differ by less than this, both are
+    /// refined and the better-fitting chain wins.
+    pub ambiguity_rad2: f64,
+    /// Chain residuals closer than this are a tie, decided by the prior, mm.
+    pub tie_mm: f64,
 }
 
 impl Default for ChainOptions {
@@ -43,6 +49,9 @@ impl Default for ChainOptions {
             max_iterations: 8,
             damping_mm2: 1e-6,
             continuity_mm2_per_rad2: 0.0,
+            // PIP and DIP 8° against each other.
+            ambiguity_rad2: 0.02,
+            tie_mm: 1e-3,
         }
     }
 }
@@ -72,14 +81,16 @@ impl Screw {
 /// is kept. Where the circle misses the sphere, the nearest point is taken and the
 /// miss reported. No assumption that the MP lies in a plane normal to any axis.
 ///
-/// *The whole chain.* dorsum → MP (flexion about the MP axis, abduction about the
-/// normal to it and the proximal bone) → PIP → DIP, as a product of rotations about
+/// *The whole chain.* dorsum → MP (flexion about the MP axis, then abduction about
+/// the proximal bone's dorsal-palmar direction at the reference, fixed in the
+/// dorsum) → PIP → DIP, as a product of rotations about
 /// the model's axes through its joint centres at the reference posture. Its four
 /// angles start from the closed form and are refined by damped Gauss-Newton, inside
 /// the joint limits, so that the chain's distal frame matches the fingertip
 /// receiver (DIP position and orientation). The fingertip receiver gives six
 /// constraints for four angles; the misfit is the frame's residual, and it jumps
-/// when a receiver slips.
+/// when a receiver slips. Where the prior leaves the two roots ambiguous (near a
+/// straight PIP), both are refined and the lower residual picks the root.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UserAxisChain {
     options: ChainOptions,
@@ -189,24 +200,15 @@ impl UserAxisChain {
         let a_abd = self.abduction.a;
         let u0 = self.proximal_dir_ref;
         let u = (pip_ref_coords - self.mp.c).normalize();
-        // Abduction tilts the bone out of the flexion plane; flexion keeps that tilt.
-        let w0 = a_abd.cross(&u0);
-        let (ca, cb, cc) = (u0.dot(&a_mp), w0.dot(&a_mp), u.dot(&a_mp));
-        let rho = ca.hypot(cb);
-        let q2 = if rho > 1e-12 {
-            let psi = cb.atan2(ca);
-            let delta = (cc / rho).clamp(-1.0, 1.0).acos();
-            let r1 = wrap_half_open(psi + delta);
-            let r2 = wrap_half_open(psi - delta);
-            if r1.abs() <= r2.abs() { r1 } else { r2 }
-        } else {
-            0.0
-        };
-        let v = rotate(&a_abd, q2, &u0);
-        let perp = |x: &Vector3| x - a_mp * a_mp.dot(x);
-        let q1 = signed_angle(&perp(&v), &perp(&u), &a_mp);
-        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1)
-            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2);
+        // Flexion swings the bone towards `a_abd` (= a_mp × u0, the bone's dorsal-palmar
+        // direction); abduction about `a_abd` leaves that component alone.
+        let s_flex = a_mp.cross(&u0).norm();
+        let q1 = (u.dot(&a_abd) / s_flex).clamp(-1.0, 1.0).asin();
+        let v = rotate(&a_mp, q1, &u0);
+        let perp = |x: &Vector3| x - a_abd * a_abd.dot(x);
+        let q2 = signed_angle(&perp(&v), &perp(&u), &a_abd);
+        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2)
+            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1);
         let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
         let r3 = r12.inverse() * motion.rotation * r4.inverse();
         let m = r3.matrix();
@@ -219,10 +221,11 @@ impl UserAxisChain {
         [q1, q2, q3, dip_rad]
     }
 
-    /// The chain's pose of the distal receiver's motion, and its joint frames' poses.
+    /// The chain's motions since the reference: after the MP abduction, after the
+    /// whole MP, after the PIP, and of the distal (after the DIP).
     fn forward(&self, q: &[f64; 4]) -> [Pose; 4] {
-        let t1 = self.mp.pose(q[0]);
-        let t12 = t1 * self.abduction.pose(q[1]);
+        let t1 = self.abduction.pose(q[1]);
+        let t12 = t1 * self.mp.pose(q[0]);
         let t123 = t12 * self.pip.pose(q[2]);
         let t1234 = t123 * self.dip.pose(q[3]);
         [t1, t12, t123, t1234]
@@ -260,11 +263,8 @@ impl UserAxisChain {
             let x = frames[2].transform_point(&self.dip.c);
             // Each joint's axis and a point on it, moved by the joints before it.
             let axes = [
-                (self.mp.a, self.mp.c),
-                (
-                    frames[0].transform_vector(&self.abduction.a),
-                    self.abduction.c,
-                ),
+                (frames[0].transform_vector(&self.mp.a), self.mp.c),
+                (self.abduction.a, self.abduction.c),
                 (
                     frames[1].transform_vector(&self.pip.a),
                     frames[1].transform_point(&self.pip.c),
@@ -407,10 +407,14 @@ impl InverseKinematics for UserAxisChain {
                 theta,
             );
             let outside: f64 = q.iter().zip(&limits).map(|(x, l)| l.violation(*x)).sum();
-            // PIP and DIP bent opposite ways is the mirror of the triangle (figure 5.2).
-            let against_coupling = (-q[2] * q[3]).max(0.0);
-            let jump = prior.map_or(0.0, |p| (0..4).map(|i| (q[i] - p[i]).powi(2)).sum());
-            let cost = 10.0 * outside + against_coupling + 0.01 * jump;
+            // With an expected solution, the root nearest it in PIP and DIP (continuity);
+            // without, the thesis's decision in joint terms: PIP and DIP bent opposite
+            // ways is the mirror of the triangle (figure 5.2).
+            let prior_cost = prior.map_or_else(
+                || (-q[2] * q[3]).max(0.0),
+                |p| (q[2] - p[2]).powi(2) + (q[3] - p[3]).powi(2),
+            );
+            let cost = 10.0 * outside + prior_cost;
             Candidate {
                 pip_w,
                 q,
@@ -421,14 +425,40 @@ impl InverseKinematics for UserAxisChain {
                 },
             }
         });
-        let chosen = if candidates[1].cost < candidates[0].cost {
-            candidates[1]
+        let (first, second) = if candidates[1].cost < candidates[0].cost {
+            (candidates[1], candidates[0])
         } else {
-            candidates[0]
+            (candidates[0], candidates[1])
         };
+        let (q_first, res_first, it_first) = self.refine(first.q, &motion, prior);
+        // Within the ambiguity margin (PIP near straight, or PIP and DIP bent opposite
+        // ways in both roots) the prior cannot tell the roots apart: refine from both
+        // and keep the better-fitting chain (a planar finger fits both exactly: then the
+        // prior's stays).
+        let ambiguous =
+            ratio.abs() <= 1.0 && second.cost - first.cost < self.options.ambiguity_rad2;
+        let (q, residual_mm, mut iterations) = if ambiguous {
+            let (q_second, res_second, it_second) = self.refine(second.q, &motion, prior);
+            if res_second < res_first - self.options.tie_mm {
+                (q_second, res_second, it_first + it_second)
+            } else {
+                (q_first, res_first, it_first + it_second)
+            }
+        } else {
+            (q_first, res_first, it_first)
+        };
+        // The chain uses the orientation the closed form ignores, so it knows which
+        // side of the MP-DIP line the PIP is on: keep the root nearest its PIP.
+        let chain_pip =
+            dorsum_motion.transform_point(&self.forward(&q)[1].transform_point(&self.pip_ref));
+        let to_chain = |c: &Candidate| (c.pip_w - chain_pip).norm();
+        let chosen = if to_chain(&second) < to_chain(&first) {
+            second
+        } else {
+            first
+        };
+        iterations = iterations.max(1);
         let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
-
-        let (q, residual_mm, iterations) = self.refine(chosen.q, &motion, prior);
         if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
             return Err(IkError::Degenerate {
                 what: "the chain refinement did not converge",
@@ -436,8 +466,7 @@ impl InverseKinematics for UserAxisChain {
             });
         }
         let pip = if self.options.refine_pip {
-            let frames = self.forward(&q);
-            dorsum_motion.transform_point(&frames[1].transform_point(&self.pip_ref))
+            chain_pip
         } else {
             chosen.pip_w
         };
