@@ -143,3 +143,56 @@ fn user_axis_meets_the_issue_targets() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Tables 5.1 and 5.2 on a simulated grasp: the two-receiver joints follow the
+/// four-receiver ones (the thesis: PIP 2.4-5.6 mm mean, r ≥ 0.86 but one subject 0.65).
+#[test]
+fn two_receiver_joints_follow_the_four_receiver_ones() {
+    use phalanx_core::kinematics::evaluation::two_vs_four;
+    let session = simulate_session(&Subject::preset("B").unwrap(), &SimConfig::default());
+    let (user_model, orth_model) = models(&session);
+    for (method, model) in [
+        (IkMethod::Thesis, &orth_model),
+        (IkMethod::UserAxis, &user_model),
+    ] {
+        let t = two_vs_four(model, method, &session.capture.grasp).unwrap();
+        println!(
+            "{method}: PIP {:.2} ({:.2}) mm, MP {:.2} ({:.2}) mm, r {:?}",
+            t.pip.mean_mm, t.pip.sd_mm, t.mp.mean_mm, t.mp.sd_mm, t.pip_pearson
+        );
+        assert_eq!(t.pip.n, session.capture.grasp.len());
+        // 4R carries the proximal and middle receivers' soft-tissue artefact (≤ ~1 mm)
+        // on top of the 2R method's own error.
+        assert!(t.pip.mean_mm < 3.0 && t.mp.mean_mm < 2.0, "{t:?}");
+        for r in t.pip_pearson {
+            assert!(r.unwrap() > 0.9, "{t:?}");
+        }
+    }
+}
+
+/// Over-extension at every opening of the grasp, both hands: both methods stay on
+/// the right side of the triangle (the mirror would cost millimetres on average).
+#[test]
+fn over_extended_grasps_are_solved_for_both_hands() {
+    use phalanx_core::sample::Hand;
+    for hand in [Hand::Right, Hand::Left] {
+        let config = SimConfig {
+            hand,
+            hyperextension: true,
+            two_receiver_s: 2.0,
+            ..SimConfig::default()
+        };
+        let session = simulate_session(&Subject::preset("D").unwrap(), &config);
+        let (user_model, orth_model) = models(&session);
+        let truth = truth_of(&session, "grasp");
+        let grasp = &session.capture.grasp;
+        let thesis = error_against_truth(&orth_model, IkMethod::Thesis, grasp, truth).unwrap();
+        let user = error_against_truth(&user_model, IkMethod::UserAxis, grasp, truth).unwrap();
+        println!(
+            "{hand}: thesis PIP {:.3} user-axis PIP {:.3} (max {:.3})",
+            thesis.pip.mean_mm, user.pip.mean_mm, user.pip.max_mm
+        );
+        assert!(thesis.pip.mean_mm < 3.0 && user.pip.mean_mm < 1.5, "{hand}");
+        assert!(user.pip.mean_mm < thesis.pip.mean_mm, "{hand}");
+    }
+}
