@@ -6,7 +6,11 @@
 
 use phalanx_core::capture::{JointAxes, JointPositions, SegmentLengths};
 use phalanx_core::math::{Point3, Rotation3, Vector3};
-use phalanx_core::model::{AxesKind, FingerModel, JointInReceivers, ModelJoints, PerReceiver};
+use phalanx_core::model::{
+    AxesKind, AxisMethod, FingerModel, JointInReceivers, JointPositionsOf, JointQuality,
+    LandmarkQuality, ModelJoints, ModelQuality, PerJoint, PerReceiver, SagittalPlane,
+};
+use phalanx_core::pivot::{LandmarkFit, PivotFit};
 use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
 use rand::SeedableRng;
@@ -210,7 +214,7 @@ impl Chain {
                 dip: joint(&rm, &rt, &r.dip, &axes.dip),
             },
             tip_in_distal_mm: rt.inverse_transform_point(&r.tip),
-            quality: serde_json::Value::Null,
+            quality: no_quality(),
         }
     }
 }
@@ -272,4 +276,67 @@ pub fn two_receiver_frames(
             frame
         })
         .collect()
+}
+
+/// The quality block of a model that no session was measured for: every figure zero.
+fn no_quality() -> ModelQuality {
+    let landmark = LandmarkQuality {
+        carrier: Segment::Distal,
+        fit: LandmarkFit {
+            in_receiver_mm: Point3::origin(),
+            spread_mm: 0.0,
+            frames: 0,
+        },
+        world: Point3::origin(),
+        plane_distance_mm: 0.0,
+    };
+    let joint = JointQuality {
+        cycles: Vec::new(),
+        range_deg: 0.0,
+        score_residual_rms_mm: 0.0,
+        singular_values: [0.0; 6],
+        sara_axis: Vector3::y(),
+        thesis_axis: None,
+        thesis_axis_error: None,
+        sara_thesis_angle_deg: None,
+        axis_method_used: AxisMethod::Sara,
+        cycle_centre_to_sara_axis_mm: Vec::new(),
+        cycle_centre_to_thesis_axis_mm: None,
+        cycle_residual_rms_mm: Vec::new(),
+        tilt_from_plane_normal_deg: 0.0,
+    };
+    ModelQuality {
+        axis_method: AxisMethod::Sara,
+        pivot: PivotFit {
+            tip_in_sensor_mm: Vector3::zeros(),
+            pivot_world: Point3::origin(),
+            rms_mm: 0.0,
+            mean_mm: 0.0,
+            sd_mm: 0.0,
+            frames_used: 0,
+            frames_rejected: 0,
+            swing_deg: 0.0,
+            sphere: None,
+            sphere_disagreement_mm: None,
+        },
+        landmarks: JointPositionsOf {
+            mp: landmark,
+            pip: landmark,
+            dip: landmark,
+            tip: landmark,
+        },
+        sagittal_plane: SagittalPlane {
+            point: Point3::origin(),
+            normal: Vector3::y(),
+            line_direction: Vector3::x(),
+            line_rms_mm: 0.0,
+        },
+        joints: PerJoint {
+            mp: joint.clone(),
+            pip: joint.clone(),
+            dip: joint,
+        },
+        reference_frames: 0,
+        reference_sway_deg: 0.0,
+    }
 }
