@@ -75,10 +75,12 @@ impl Screw {
 /// *Circle meets sphere* (METHODS §9). In the distal receiver's frame the PIP centre
 /// turns about the model's DIP axis as the DIP flexes by `θ`, so it lies on a circle
 /// `o + e1 cos θ + e2 sin θ`; it also lies on the sphere of radius `l2` (proximal)
-/// around the MP centre. That is `A cos θ + B sin θ = C`: two roots, of which the
-/// one inside the joint ranges, with PIP and DIP bent the same way (the thesis's
-/// flexion / over-extension decision, in joint terms) and nearest the previous frame
-/// is kept. Where the circle misses the sphere, the nearest point is taken and the
+/// around the MP centre. That is `A cos θ + B sin θ = C`: two roots (the PIP on
+/// either side of the MP-DIP line). Each root's chain angles are scored by a prior:
+/// outside the joint ranges, far from the expected angles (continuity), or, with no
+/// expectation, PIP and DIP bent opposite ways (the thesis's flexion /
+/// over-extension decision in joint terms). Where the circle misses the sphere, the
+/// nearest point is taken and the
 /// miss reported. No assumption that the MP lies in a plane normal to any axis.
 ///
 /// *The whole chain.* dorsum → MP (flexion about the MP axis, then abduction about
@@ -89,8 +91,12 @@ impl Screw {
 /// the joint limits, so that the chain's distal frame matches the fingertip
 /// receiver (DIP position and orientation). The fingertip receiver gives six
 /// constraints for four angles; the misfit is the frame's residual, and it jumps
-/// when a receiver slips. Where the prior leaves the two roots ambiguous (near a
-/// straight PIP), both are refined and the lower residual picks the root.
+/// when a receiver slips. The chain uses the orientation that the closed form
+/// ignores, so it knows which side of the MP-DIP line the PIP is on: the root kept
+/// is the one nearest the refined chain's PIP (where the prior leaves the roots
+/// ambiguous, both are refined and the better fit is the chain). The reported PIP
+/// is that root's (exact on an exact model), or the chain's with
+/// [`ChainOptions::refine_pip`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct UserAxisChain {
     options: ChainOptions,
