@@ -29,12 +29,11 @@ pub struct ChainOptions {
     pub damping_mm2: f64,
     /// Pull of the previous frame's angles, mm² per rad²: continuity from frame to frame.
     pub continuity_mm2_per_rad2: f64,
-    /// When the two roots' prior costs (PIP and DIP bent against each other, rad²,
-    /// plus joint-range and continuity terms) differ by less than this, both are
-    /// refined and the better-fitting chain wins.
-    pub ambiguity_rad2: f64,
-    /// Chain residuals closer than this are a tie, decided by the prior, mm.
-    pub tie_mm: f64,
+    /// The expected spread of a root's rigid-proximal inconsistency (the change of the
+    /// cosine between the PIP axis and the proximal bone) under noise: each root is
+    /// scored by its inconsistency over this, squared, plus the prior (joint ranges,
+    /// continuity, PIP and DIP bent alike), and the lower score is kept.
+    pub consistency_sd: f64,
 }
 
 impl Default for ChainOptions {
@@ -49,9 +48,9 @@ impl Default for ChainOptions {
             max_iterations: 8,
             damping_mm2: 1e-6,
             continuity_mm2_per_rad2: 0.0,
-            // PIP and DIP 8° against each other.
-            ambiguity_rad2: 0.02,
-            tie_mm: 1e-3,
+            // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
+            // proximal phalanx, plus the receiver's orientation noise.
+            consistency_sd: 0.03,
         }
     }
 }
@@ -91,12 +90,16 @@ impl Screw {
 /// the joint limits, so that the chain's distal frame matches the fingertip
 /// receiver (DIP position and orientation). The fingertip receiver gives six
 /// constraints for four angles; the misfit is the frame's residual, and it jumps
-/// when a receiver slips. The chain uses the orientation that the closed form
-/// ignores, so it knows which side of the MP-DIP line the PIP is on: the root kept
-/// is the one nearest the refined chain's PIP (where the prior leaves the roots
-/// ambiguous, both are refined and the better fit is the chain). The reported PIP
-/// is that root's (exact on an exact model), or the chain's with
-/// [`ChainOptions::refine_pip`].
+/// when a receiver slips.
+///
+/// *Which root.* The fingertip receiver's orientation, which the circle ignores,
+/// tells the roots apart without any MP model: the PIP axis is fixed in both the
+/// proximal and the middle phalanx, so its angle to the MP → PIP bone is the
+/// reference's. Each root fixes the middle's orientation (hence the PIP axis) and
+/// the bone; the mirror root breaks the angle unless the finger is planar. The root
+/// kept minimises that inconsistency (over its noise, squared) plus the prior, and
+/// the chain is refined from it. The reported PIP is that root's (exact on an
+/// exact model), or the chain's with [`ChainOptions::refine_pip`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct UserAxisChain {
     options: ChainOptions,
@@ -126,6 +129,8 @@ struct Candidate {
     pip_w: Point3,
     q: [f64; 4],
     cost: f64,
+    /// How far the PIP axis's angle to the proximal bone is from the reference's.
+    inconsistency: f64,
 }
 
 impl UserAxisChain {
@@ -225,6 +230,20 @@ impl UserAxisChain {
         );
         let q3 = (0.5 * vee.dot(&self.pip.a)).atan2(0.5 * (m.trace() - 1.0));
         [q1, q2, q3, dip_rad]
+    }
+
+    /// How far a root is from a rigid proximal phalanx, independent of any MP model:
+    /// the PIP axis is fixed in both the proximal and the middle phalanx, so its
+    /// angle to the proximal bone (MP → PIP) stays what it was at the reference. The
+    /// root fixes the middle phalanx's orientation (the distal's, turned back by the
+    /// DIP angle) and so the PIP axis; it also fixes the bone. The true root keeps
+    /// the angle (exactly, on an exact model); the mirror root does not, unless the
+    /// finger is planar (METHODS §9).
+    fn inconsistency(&self, pip_ref_coords: &Point3, motion: &Pose, dip_rad: f64) -> f64 {
+        let u = (pip_ref_coords - self.mp.c).normalize();
+        let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
+        let a_pip = motion.rotation * r4.inverse() * self.pip.a;
+        (u.dot(&a_pip) - self.proximal_dir_ref.dot(&self.pip.a)).abs()
     }
 
     /// The chain's motions since the reference: after the MP abduction, after the
@@ -420,8 +439,14 @@ impl InverseKinematics for UserAxisChain {
                 || (-q[2] * q[3]).max(0.0),
                 |p| (q[2] - p[2]).powi(2) + (q[3] - p[3]).powi(2),
             );
-            let cost = 10.0 * outside + prior_cost;
+            let cost = 1e4 * outside + prior_cost;
+            let inconsistency = self.inconsistency(
+                &dorsum_motion.inverse_transform_point(&pip_w),
+                &motion,
+                theta,
+            );
             Candidate {
+                inconsistency,
                 pip_w,
                 q,
                 cost: if cost.is_finite() {
@@ -431,38 +456,16 @@ impl InverseKinematics for UserAxisChain {
                 },
             }
         });
-        let (first, second) = if candidates[1].cost < candidates[0].cost {
-            (candidates[1], candidates[0])
-        } else {
-            (candidates[0], candidates[1])
-        };
-        let (q_first, res_first, it_first) = self.refine(first.q, &motion, prior);
-        // Within the ambiguity margin (PIP near straight, or PIP and DIP bent opposite
-        // ways in both roots) the prior cannot tell the roots apart: refine from both
-        // and keep the better-fitting chain (a planar finger fits both exactly: then the
-        // prior's stays).
-        let ambiguous =
-            ratio.abs() <= 1.0 && second.cost - first.cost < self.options.ambiguity_rad2;
-        let (q, residual_mm, mut iterations) = if ambiguous {
-            let (q_second, res_second, it_second) = self.refine(second.q, &motion, prior);
-            if res_second < res_first - self.options.tie_mm {
-                (q_second, res_second, it_first + it_second)
-            } else {
-                (q_first, res_first, it_first + it_second)
-            }
-        } else {
-            (q_first, res_first, it_first)
-        };
-        // The chain uses the orientation the closed form ignores, so it knows which
-        // side of the MP-DIP line the PIP is on: keep the root nearest its PIP.
+        // The rigid proximal phalanx decides (the fingertip receiver's orientation
+        // that the circle ignores); where it cannot (a planar finger fits both roots,
+        // or noise hides the difference), the prior does.
+        let sd = self.options.consistency_sd;
+        let score = |c: &Candidate| (c.inconsistency / sd).powi(2) + c.cost;
+        let pick_second = score(&candidates[1]) < score(&candidates[0]);
+        let chosen = candidates[usize::from(pick_second)];
+        let (q, residual_mm, mut iterations) = self.refine(chosen.q, &motion, prior);
         let chain_pip =
             dorsum_motion.transform_point(&self.forward(&q)[1].transform_point(&self.pip_ref));
-        let to_chain = |c: &Candidate| (c.pip_w - chain_pip).norm();
-        let chosen = if to_chain(&second) < to_chain(&first) {
-            second
-        } else {
-            first
-        };
         iterations = iterations.max(1);
         let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
         if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
