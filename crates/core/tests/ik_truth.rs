@@ -119,10 +119,12 @@ fn both_methods_against_truth_on_presets_and_random_subjects() {
     }
 }
 
-/// Issue 4's targets for the user-axis IK. Not met yet on every subject (see the
-/// branch report in the IK notes): run with `--ignored` to see the figures.
+/// Issue 4's accuracy targets for the user-axis IK with default noise and
+/// soft-tissue artefact. Not met yet on every subject (the root choice is no longer
+/// the limit: the closed form's sensitivity to the MP centre's error is): run with
+/// `--ignored` to see the figures.
 #[test]
-#[ignore = "user-axis PIP targets of issue 4 not yet met on every subject"]
+#[ignore = "user-axis PIP targets of issue 4 with noise not yet met on every subject"]
 fn user_axis_meets_the_issue_targets() {
     let mut failures = Vec::new();
     for s in scored(&SimConfig::default()) {
@@ -136,6 +138,14 @@ fn user_axis_meets_the_issue_targets() {
             failures.push(show(&s));
         }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Issue 4: with noise and artefact off, the user-axis IK recovers the PIP to
+/// 1e-6 mm in every frame (the right root every time, on every subject).
+#[test]
+fn user_axis_recovers_the_pip_without_noise() {
+    let mut failures = Vec::new();
     for s in scored(&SimConfig::noiseless()) {
         if s.user.pip.max_mm > 1e-6 {
             failures.push(format!("noise-free: {}", show(&s)));

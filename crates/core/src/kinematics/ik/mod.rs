@@ -236,6 +236,10 @@ pub struct IkSolution {
     pub residual_mm: f64,
     /// Gauss-Newton iterations the chain refinement took (0 for `thesis`).
     pub iterations: usize,
+    /// `user-axis`: the running level (RMS over the last frames) of the kept root's
+    /// rigid-proximal inconsistency, the noise scale the next frame's root choice
+    /// weighs it by; NaN for `thesis`.
+    pub consistency_level: f64,
 }
 
 /// Two-receiver inverse kinematics: the joints from the dorsum and distal receivers.

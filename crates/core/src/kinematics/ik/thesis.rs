@@ -141,6 +141,7 @@ impl InverseKinematics for ThesisTriangulation {
             miss_mm,
             residual_mm: out_of_plane_mm.hypot(miss_mm),
             iterations: 0,
+            consistency_level: f64::NAN,
         })
     }
 }

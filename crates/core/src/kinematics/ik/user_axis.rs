@@ -34,6 +34,13 @@ pub struct ChainOptions {
     /// scored by its inconsistency over this, squared, plus the prior (joint ranges,
     /// continuity, PIP and DIP bent alike), and the lower score is kept.
     pub consistency_sd: f64,
+    /// The weight of each new frame in the running level of the inconsistency
+    /// ([`IkSolution::consistency_level`]), which replaces `consistency_sd` once
+    /// there is a previous frame.
+    pub consistency_memory: f64,
+    /// How far the expected angles (the previous frames extrapolated) are trusted
+    /// in the root choice, rad: the prior's scale.
+    pub continuity_sd_rad: f64,
 }
 
 impl Default for ChainOptions {
@@ -51,6 +58,12 @@ impl Default for ChainOptions {
             // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
             // proximal phalanx, plus the receiver's orientation noise.
             consistency_sd: 0.03,
+            // About 20 frames of memory.
+            consistency_memory: 0.05,
+            // The expected angles are the refined chain's, extrapolated: they differ
+            // from a root's implied angles by the chain's approximate MP model and the
+            // noise, and by the motion's curvature; ~10° keeps them a tie-breaker.
+            continuity_sd_rad: 0.2,
         }
     }
 }
@@ -438,7 +451,7 @@ impl InverseKinematics for UserAxisChain {
             let prior_cost = prior.map_or_else(
                 || (-q[2] * q[3]).max(0.0),
                 |p| (q[2] - p[2]).powi(2) + (q[3] - p[3]).powi(2),
-            );
+            ) / self.options.continuity_sd_rad.powi(2);
             let cost = 1e4 * outside + prior_cost;
             let inconsistency = self.inconsistency(
                 &dorsum_motion.inverse_transform_point(&pip_w),
@@ -459,7 +472,14 @@ impl InverseKinematics for UserAxisChain {
         // The rigid proximal phalanx decides (the fingertip receiver's orientation
         // that the circle ignores); where it cannot (a planar finger fits both roots,
         // or noise hides the difference), the prior does.
-        let sd = self.options.consistency_sd;
+        // The inconsistency's noise scale: measured on the frames before (the kept
+        // roots' running RMS), the configured figure until there are any.
+        let measured_level = previous
+            .map(|p| p.consistency_level)
+            .filter(|x| x.is_finite());
+        let measured = measured_level.is_some();
+        let level = measured_level.unwrap_or(self.options.consistency_sd);
+        let sd = level.max(1e-12);
         let score = |c: &Candidate| (c.inconsistency / sd).powi(2) + c.cost;
         let pick_second = score(&candidates[1]) < score(&candidates[0]);
         let chosen = candidates[usize::from(pick_second)];
@@ -494,6 +514,14 @@ impl InverseKinematics for UserAxisChain {
             miss_mm,
             residual_mm,
             iterations,
+            // A first frame starts the level from its own root (one sample) rather
+            // than the configured figure, which would linger for many frames.
+            consistency_level: if measured {
+                let a = self.options.consistency_memory;
+                ((1.0 - a) * level * level + a * chosen.inconsistency.powi(2)).sqrt()
+            } else {
+                chosen.inconsistency
+            },
         })
     }
 }
