@@ -42,7 +42,7 @@ pub struct Chain {
     pub hand: Hand,
     pub reference: JointPositions,
     pub axes: JointAxes,
-    /// The MP's abduction axis (fixed in the dorsum, not the IK's).
+    /// The MP's abduction axis, fixed in the dorsum.
     pub mp_abd_axis: Vector3,
     pub lengths: SegmentLengths,
     /// Reference receiver poses: dorsum, proximal, middle, distal.
@@ -103,7 +103,9 @@ impl Chain {
                 tip,
             },
             axes,
-            mp_abd_axis: unit(Vector3::new(0.1, 0.0, 1.0)),
+            // The proximal bone's dorsal-palmar direction at the reference, fixed in the
+            // dorsum (as the simulator's MP has it).
+            mp_abd_axis: unit(axes.mp.cross(&x)),
             lengths: SegmentLengths {
                 proximal: lp,
                 middle: lm,

@@ -236,6 +236,10 @@ pub struct IkSolution {
     pub residual_mm: f64,
     /// Gauss-Newton iterations the chain refinement took (0 for `thesis`).
     pub iterations: usize,
+    /// `user-axis`: the running level (RMS over the last frames) of the kept root's
+    /// rigid-proximal inconsistency, the noise scale the next frame's root choice
+    /// weighs it by; NaN for `thesis`.
+    pub consistency_level: f64,
 }
 
 /// Two-receiver inverse kinematics: the joints from the dorsum and distal receivers.
@@ -248,6 +252,11 @@ pub trait InverseKinematics {
     fn method(&self) -> IkMethod;
 
     /// Solves one frame from the dorsum and distal receiver poses (world, mm).
+    ///
+    /// `previous` is the solution expected for this frame: the previous frame's, or
+    /// (as the [`Tracker`](crate::kinematics::tracker::Tracker) passes it) its angles
+    /// extrapolated from the last two frames. It picks between the two roots of the
+    /// triangle where they are both plausible.
     fn solve(
         &self,
         dorsum: &Pose,

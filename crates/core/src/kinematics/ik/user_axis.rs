@@ -29,6 +29,18 @@ pub struct ChainOptions {
     pub damping_mm2: f64,
     /// Pull of the previous frame's angles, mm² per rad²: continuity from frame to frame.
     pub continuity_mm2_per_rad2: f64,
+    /// The expected spread of a root's rigid-proximal inconsistency (the change of the
+    /// cosine between the PIP axis and the proximal bone) under noise: each root is
+    /// scored by its inconsistency over this, squared, plus the prior (joint ranges,
+    /// continuity, PIP and DIP bent alike), and the lower score is kept.
+    pub consistency_sd: f64,
+    /// The weight of each new frame in the running level of the inconsistency
+    /// ([`IkSolution::consistency_level`]), which replaces `consistency_sd` once
+    /// there is a previous frame.
+    pub consistency_memory: f64,
+    /// How far the expected angles (the previous frames extrapolated) are trusted
+    /// in the root choice, rad: the prior's scale.
+    pub continuity_sd_rad: f64,
 }
 
 impl Default for ChainOptions {
@@ -43,6 +55,15 @@ impl Default for ChainOptions {
             max_iterations: 8,
             damping_mm2: 1e-6,
             continuity_mm2_per_rad2: 0.0,
+            // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
+            // proximal phalanx, plus the receiver's orientation noise.
+            consistency_sd: 0.03,
+            // About 20 frames of memory.
+            consistency_memory: 0.05,
+            // The expected angles are the refined chain's, extrapolated: they differ
+            // from a root's implied angles by the chain's approximate MP model and the
+            // noise, and by the motion's curvature; ~10° keeps them a tie-breaker.
+            continuity_sd_rad: 0.2,
         }
     }
 }
@@ -66,20 +87,32 @@ impl Screw {
 /// *Circle meets sphere* (METHODS §9). In the distal receiver's frame the PIP centre
 /// turns about the model's DIP axis as the DIP flexes by `θ`, so it lies on a circle
 /// `o + e1 cos θ + e2 sin θ`; it also lies on the sphere of radius `l2` (proximal)
-/// around the MP centre. That is `A cos θ + B sin θ = C`: two roots, of which the
-/// one inside the joint ranges, with PIP and DIP bent the same way (the thesis's
-/// flexion / over-extension decision, in joint terms) and nearest the previous frame
-/// is kept. Where the circle misses the sphere, the nearest point is taken and the
+/// around the MP centre. That is `A cos θ + B sin θ = C`: two roots (the PIP on
+/// either side of the MP-DIP line). Each root's chain angles are scored by a prior:
+/// outside the joint ranges, far from the expected angles (continuity), or, with no
+/// expectation, PIP and DIP bent opposite ways (the thesis's flexion /
+/// over-extension decision in joint terms). Where the circle misses the sphere, the
+/// nearest point is taken and the
 /// miss reported. No assumption that the MP lies in a plane normal to any axis.
 ///
-/// *The whole chain.* dorsum → MP (flexion about the MP axis, abduction about the
-/// normal to it and the proximal bone) → PIP → DIP, as a product of rotations about
+/// *The whole chain.* dorsum → MP (flexion about the MP axis, then abduction about
+/// the proximal bone's dorsal-palmar direction at the reference, fixed in the
+/// dorsum) → PIP → DIP, as a product of rotations about
 /// the model's axes through its joint centres at the reference posture. Its four
 /// angles start from the closed form and are refined by damped Gauss-Newton, inside
 /// the joint limits, so that the chain's distal frame matches the fingertip
 /// receiver (DIP position and orientation). The fingertip receiver gives six
 /// constraints for four angles; the misfit is the frame's residual, and it jumps
 /// when a receiver slips.
+///
+/// *Which root.* The fingertip receiver's orientation, which the circle ignores,
+/// tells the roots apart without any MP model: the PIP axis is fixed in both the
+/// proximal and the middle phalanx, so its angle to the MP → PIP bone is the
+/// reference's. Each root fixes the middle's orientation (hence the PIP axis) and
+/// the bone; the mirror root breaks the angle unless the finger is planar. The root
+/// kept minimises that inconsistency (over its noise, squared) plus the prior, and
+/// the chain is refined from it. The reported PIP is that root's (exact on an
+/// exact model), or the chain's with [`ChainOptions::refine_pip`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct UserAxisChain {
     options: ChainOptions,
@@ -109,6 +142,8 @@ struct Candidate {
     pip_w: Point3,
     q: [f64; 4],
     cost: f64,
+    /// How far the PIP axis's angle to the proximal bone is from the reference's.
+    inconsistency: f64,
 }
 
 impl UserAxisChain {
@@ -189,24 +224,15 @@ impl UserAxisChain {
         let a_abd = self.abduction.a;
         let u0 = self.proximal_dir_ref;
         let u = (pip_ref_coords - self.mp.c).normalize();
-        // Abduction tilts the bone out of the flexion plane; flexion keeps that tilt.
-        let w0 = a_abd.cross(&u0);
-        let (ca, cb, cc) = (u0.dot(&a_mp), w0.dot(&a_mp), u.dot(&a_mp));
-        let rho = ca.hypot(cb);
-        let q2 = if rho > 1e-12 {
-            let psi = cb.atan2(ca);
-            let delta = (cc / rho).clamp(-1.0, 1.0).acos();
-            let r1 = wrap_half_open(psi + delta);
-            let r2 = wrap_half_open(psi - delta);
-            if r1.abs() <= r2.abs() { r1 } else { r2 }
-        } else {
-            0.0
-        };
-        let v = rotate(&a_abd, q2, &u0);
-        let perp = |x: &Vector3| x - a_mp * a_mp.dot(x);
-        let q1 = signed_angle(&perp(&v), &perp(&u), &a_mp);
-        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1)
-            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2);
+        // Flexion swings the bone towards `a_abd` (= a_mp × u0, the bone's dorsal-palmar
+        // direction); abduction about `a_abd` leaves that component alone.
+        let s_flex = a_mp.cross(&u0).norm();
+        let q1 = (u.dot(&a_abd) / s_flex).clamp(-1.0, 1.0).asin();
+        let v = rotate(&a_mp, q1, &u0);
+        let perp = |x: &Vector3| x - a_abd * a_abd.dot(x);
+        let q2 = signed_angle(&perp(&v), &perp(&u), &a_abd);
+        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2)
+            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1);
         let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
         let r3 = r12.inverse() * motion.rotation * r4.inverse();
         let m = r3.matrix();
@@ -219,10 +245,25 @@ impl UserAxisChain {
         [q1, q2, q3, dip_rad]
     }
 
-    /// The chain's pose of the distal receiver's motion, and its joint frames' poses.
+    /// How far a root is from a rigid proximal phalanx, independent of any MP model:
+    /// the PIP axis is fixed in both the proximal and the middle phalanx, so its
+    /// angle to the proximal bone (MP → PIP) stays what it was at the reference. The
+    /// root fixes the middle phalanx's orientation (the distal's, turned back by the
+    /// DIP angle) and so the PIP axis; it also fixes the bone. The true root keeps
+    /// the angle (exactly, on an exact model); the mirror root does not, unless the
+    /// finger is planar (METHODS §9).
+    fn inconsistency(&self, pip_ref_coords: &Point3, motion: &Pose, dip_rad: f64) -> f64 {
+        let u = (pip_ref_coords - self.mp.c).normalize();
+        let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
+        let a_pip = motion.rotation * r4.inverse() * self.pip.a;
+        (u.dot(&a_pip) - self.proximal_dir_ref.dot(&self.pip.a)).abs()
+    }
+
+    /// The chain's motions since the reference: after the MP abduction, after the
+    /// whole MP, after the PIP, and of the distal (after the DIP).
     fn forward(&self, q: &[f64; 4]) -> [Pose; 4] {
-        let t1 = self.mp.pose(q[0]);
-        let t12 = t1 * self.abduction.pose(q[1]);
+        let t1 = self.abduction.pose(q[1]);
+        let t12 = t1 * self.mp.pose(q[0]);
         let t123 = t12 * self.pip.pose(q[2]);
         let t1234 = t123 * self.dip.pose(q[3]);
         [t1, t12, t123, t1234]
@@ -260,11 +301,8 @@ impl UserAxisChain {
             let x = frames[2].transform_point(&self.dip.c);
             // Each joint's axis and a point on it, moved by the joints before it.
             let axes = [
-                (self.mp.a, self.mp.c),
-                (
-                    frames[0].transform_vector(&self.abduction.a),
-                    self.abduction.c,
-                ),
+                (frames[0].transform_vector(&self.mp.a), self.mp.c),
+                (self.abduction.a, self.abduction.c),
                 (
                     frames[1].transform_vector(&self.pip.a),
                     frames[1].transform_point(&self.pip.c),
@@ -407,11 +445,21 @@ impl InverseKinematics for UserAxisChain {
                 theta,
             );
             let outside: f64 = q.iter().zip(&limits).map(|(x, l)| l.violation(*x)).sum();
-            // PIP and DIP bent opposite ways is the mirror of the triangle (figure 5.2).
-            let against_coupling = (-q[2] * q[3]).max(0.0);
-            let jump = prior.map_or(0.0, |p| (0..4).map(|i| (q[i] - p[i]).powi(2)).sum());
-            let cost = 10.0 * outside + against_coupling + 0.01 * jump;
+            // With an expected solution, the root nearest it in PIP and DIP (continuity);
+            // without, the thesis's decision in joint terms: PIP and DIP bent opposite
+            // ways is the mirror of the triangle (figure 5.2).
+            let prior_cost = prior.map_or_else(
+                || (-q[2] * q[3]).max(0.0),
+                |p| (q[2] - p[2]).powi(2) + (q[3] - p[3]).powi(2),
+            ) / self.options.continuity_sd_rad.powi(2);
+            let cost = 1e4 * outside + prior_cost;
+            let inconsistency = self.inconsistency(
+                &dorsum_motion.inverse_transform_point(&pip_w),
+                &motion,
+                theta,
+            );
             Candidate {
+                inconsistency,
                 pip_w,
                 q,
                 cost: if cost.is_finite() {
@@ -421,14 +469,25 @@ impl InverseKinematics for UserAxisChain {
                 },
             }
         });
-        let chosen = if candidates[1].cost < candidates[0].cost {
-            candidates[1]
-        } else {
-            candidates[0]
-        };
+        // The rigid proximal phalanx decides (the fingertip receiver's orientation
+        // that the circle ignores); where it cannot (a planar finger fits both roots,
+        // or noise hides the difference), the prior does.
+        // The inconsistency's noise scale: measured on the frames before (the kept
+        // roots' running RMS), the configured figure until there are any.
+        let measured_level = previous
+            .map(|p| p.consistency_level)
+            .filter(|x| x.is_finite());
+        let measured = measured_level.is_some();
+        let level = measured_level.unwrap_or(self.options.consistency_sd);
+        let sd = level.max(1e-12);
+        let score = |c: &Candidate| (c.inconsistency / sd).powi(2) + c.cost;
+        let pick_second = score(&candidates[1]) < score(&candidates[0]);
+        let chosen = candidates[usize::from(pick_second)];
+        let (q, residual_mm, mut iterations) = self.refine(chosen.q, &motion, prior);
+        let chain_pip =
+            dorsum_motion.transform_point(&self.forward(&q)[1].transform_point(&self.pip_ref));
+        iterations = iterations.max(1);
         let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
-
-        let (q, residual_mm, iterations) = self.refine(chosen.q, &motion, prior);
         if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
             return Err(IkError::Degenerate {
                 what: "the chain refinement did not converge",
@@ -436,8 +495,7 @@ impl InverseKinematics for UserAxisChain {
             });
         }
         let pip = if self.options.refine_pip {
-            let frames = self.forward(&q);
-            dorsum_motion.transform_point(&frames[1].transform_point(&self.pip_ref))
+            chain_pip
         } else {
             chosen.pip_w
         };
@@ -456,6 +514,14 @@ impl InverseKinematics for UserAxisChain {
             miss_mm,
             residual_mm,
             iterations,
+            // A first frame starts the level from its own root (one sample) rather
+            // than the configured figure, which would linger for many frames.
+            consistency_level: if measured {
+                let a = self.options.consistency_memory;
+                ((1.0 - a) * level * level + a * chosen.inconsistency.powi(2)).sqrt()
+            } else {
+                chosen.inconsistency
+            },
         })
     }
 }
