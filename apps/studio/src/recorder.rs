@@ -105,7 +105,7 @@ fn handle(
                 match w {
                     Writer::Recording(w) => w.write_frame(&frame)?,
                     Writer::Landmarks(w) => {
-                        w.write_frame(label.as_deref().unwrap_or(""), &frame)?
+                        w.write_frame(label.as_deref().unwrap_or(""), &frame)?;
                     }
                 }
                 *frames += 1;

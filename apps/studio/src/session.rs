@@ -356,7 +356,7 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
             Joint::ALL.map(|j| fk.position(j))
         });
     }
-    if frame.frame % HISTORY_EVERY == 0 {
+    if frame.frame.is_multiple_of(HISTORY_EVERY) {
         let t = frame.t_s;
         l.angles.push_back((t, angles));
         while l.angles.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S) {

@@ -29,7 +29,7 @@ fn wait_until(h: &mut Harness<'static, Studio>, mut done: impl FnMut(&Studio) ->
     let start = Instant::now();
     while !done(h.state()) {
         h.step();
-        assert!(start.elapsed() < Duration::from_secs(60), "timed out");
+        assert!(start.elapsed() < Duration::from_mins(1), "timed out");
         std::thread::sleep(Duration::from_millis(5));
     }
     h.step();

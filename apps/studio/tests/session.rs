@@ -78,7 +78,7 @@ fn click(h: &mut Harness<'static, Studio>, label: &str) {
 fn a_whole_session_on_the_simulated_device() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(dir.path());
-    let long = Duration::from_secs(60);
+    let long = Duration::from_mins(1);
 
     // Setup: wait for the receivers, then Next.
     wait_device(&mut h, 1.0);
@@ -144,7 +144,7 @@ fn a_whole_session_on_the_simulated_device() {
     // Model: build it; its errors against the simulated truth must be within
     // the model issue's tolerances.
     click(&mut h, "Build model");
-    wait_until(&mut h, "model built", Duration::from_secs(120), |s| {
+    wait_until(&mut h, "model built", Duration::from_mins(2), |s| {
         lock(s.live()).protocol.model().is_some()
     });
     {
