@@ -496,6 +496,9 @@ fn landmarks_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
         ui.label(RichText::new(format!("capturing {label}…")).color(Color32::RED));
     } else if let Some(next) = p.next_landmark() {
         ui.label(format!("Space captures {next}."));
+    } else {
+        // One line in every case, so that the buttons below never move under the pointer.
+        ui.label("All four landmarks captured.");
     }
     debug_assert!(LANDMARKS.len() == 4);
     if ui.button("Next").clicked() {

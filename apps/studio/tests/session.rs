@@ -70,6 +70,9 @@ fn current(s: &Studio) -> Step {
 }
 
 fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    // Let the layout settle first: a live panel can move a button between the
+    // frame it is found in and the frame the click lands in.
+    h.run_steps(2);
     h.get_by_label(label).click();
     h.step();
 }
