@@ -29,7 +29,7 @@ fn wait_until(h: &mut Harness<'static, Studio>, mut done: impl FnMut(&Studio) ->
     let start = Instant::now();
     while !done(h.state()) {
         h.step();
-        assert!(start.elapsed() < Duration::from_secs(60), "timed out");
+        assert!(start.elapsed() < Duration::from_mins(1), "timed out");
         std::thread::sleep(Duration::from_millis(5));
     }
     h.step();
@@ -49,6 +49,9 @@ fn current(s: &Studio) -> Step {
 }
 
 fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    // Let the layout settle first: a live panel can move a button between the
+    // frame it is found in and the frame the click lands in.
+    h.run_steps(2);
     h.get_by_label(label).click();
     h.step();
 }

@@ -70,6 +70,9 @@ fn current(s: &Studio) -> Step {
 }
 
 fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    // Let the layout settle first: a live panel can move a button between the
+    // frame it is found in and the frame the click lands in.
+    h.run_steps(2);
     h.get_by_label(label).click();
     h.step();
 }
@@ -78,7 +81,7 @@ fn click(h: &mut Harness<'static, Studio>, label: &str) {
 fn a_whole_session_on_the_simulated_device() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(dir.path());
-    let long = Duration::from_secs(60);
+    let long = Duration::from_mins(1);
 
     // Setup: wait for the receivers, then Next.
     wait_device(&mut h, 1.0);
@@ -144,7 +147,7 @@ fn a_whole_session_on_the_simulated_device() {
     // Model: build it; its errors against the simulated truth must be within
     // the model issue's tolerances.
     click(&mut h, "Build model");
-    wait_until(&mut h, "model built", Duration::from_secs(120), |s| {
+    wait_until(&mut h, "model built", Duration::from_mins(2), |s| {
         lock(s.live()).protocol.model().is_some()
     });
     {
