@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
+use phalanx_liberty::driver::Link;
 use phalanx_studio::device::DeviceChoice;
 use phalanx_studio::{Studio, StudioConfig};
 use std::path::PathBuf;
@@ -13,6 +14,12 @@ struct Args {
     /// A Liberty's serial device (e.g. /dev/ttyUSB0); without it, a simulated device.
     #[arg(long)]
     port: Option<String>,
+    /// The Liberty's link: `usb` (also a pseudo-terminal) or `rs232`.
+    #[arg(long, default_value = "usb", value_parser = ["usb", "rs232"])]
+    link: String,
+    /// The serial port's baud rate (what an RS-232 link carries).
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
     /// The session folder to record into (default: sessions/<subject>-<unix time>).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -30,7 +37,15 @@ struct Args {
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
     let device = match args.port {
-        Some(path) => DeviceChoice::Port(path),
+        Some(path) => DeviceChoice::Port {
+            path,
+            link: if args.link == "rs232" {
+                Link::Rs232 { baud: args.baud }
+            } else {
+                Link::Usb
+            },
+            baud: args.baud,
+        },
         None => DeviceChoice::Simulated {
             subject: args.subject.clone(),
             seed: args.seed,
