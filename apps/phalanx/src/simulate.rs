@@ -5,7 +5,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use phalanx_core::sample::{Hand, Segment, StationMap};
 use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use std::path::PathBuf;
-use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Arguments of `phalanx simulate`.
 // Command-line switches are naturally booleans, one per flag.
@@ -86,31 +85,6 @@ fn parse_stations(text: &str) -> anyhow::Result<StationMap> {
     StationMap::new(pairs).context("--stations")
 }
 
-/// Now, as RFC 3339 UTC (seconds).
-fn now_rfc3339() -> String {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let days = i64::try_from(secs / 86_400).unwrap_or(0);
-    let rem = secs % 86_400;
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem / 60 % 60,
-        rem % 60
-    )
-}
-
 /// Runs `phalanx simulate`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let config = SimConfig {
@@ -124,7 +98,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         dropout_prob: args.dropouts,
         hyperextension: args.hyperextension,
         seed: args.seed,
-        created: args.created.clone().unwrap_or_else(now_rfc3339),
+        created: args
+            .created
+            .clone()
+            .unwrap_or_else(phalanx_session::now_rfc3339),
         keep_every: args.keep_every,
         targets: args.targets,
         ..SimConfig::default()
@@ -194,7 +171,7 @@ mod tests {
 
     #[test]
     fn now_is_rfc3339() {
-        let now = now_rfc3339();
+        let now = phalanx_session::now_rfc3339();
         assert_eq!(now.len(), 20);
         assert!(now.starts_with("20") && now.ends_with('Z'), "{now}");
     }

@@ -45,31 +45,6 @@ pub struct Studio {
 /// Device frames buffered between the device and session threads: two seconds.
 const FRAME_BUFFER: usize = 480;
 
-/// The current UTC time in RFC 3339, from the system clock (days to civil date
-/// after Howard Hinnant's algorithm), without a date crate.
-fn rfc3339_now() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let days = i64::try_from(secs / 86_400).unwrap_or(0);
-    let rem = secs % 86_400;
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
-}
-
 impl Studio {
     /// Starts the device, session and recorder threads.
     pub fn start(config: &StudioConfig) -> anyhow::Result<Self> {
@@ -82,7 +57,7 @@ impl Studio {
             finger: "index".into(),
             rate_hz: info.rate_hz,
             stations: info.stations.clone(),
-            created: rfc3339_now(),
+            created: phalanx_session::now_rfc3339(),
             device: info.name.clone(),
         };
         std::fs::create_dir_all(&config.dir)?;

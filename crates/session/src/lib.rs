@@ -16,8 +16,8 @@ pub use landmarks::{
     LANDMARKS_HEADER, LandmarksWriter, read_landmarks, recover_landmarks, write_landmarks,
 };
 pub use meta::{
-    SESSION_FORMAT, TRUTH_FORMAT, read_session_meta, read_truth_json, write_session_meta,
-    write_truth_json,
+    SESSION_FORMAT, TRUTH_FORMAT, now_rfc3339, read_session_meta, read_truth_json,
+    write_session_meta, write_truth_json,
 };
 pub use recording::{
     RECORDING_HEADER, RecordingWriter, read_partial_recording, read_recording, recover_recording,
