@@ -10,7 +10,7 @@ use crate::view3d::{OrbitCamera, Scene, finger_view_ui};
 use egui::{Color32, RichText, Ui};
 use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
 use phalanx_core::capture::SessionMeta;
-use phalanx_core::math::Vector3;
+use phalanx_core::math::Point3;
 use phalanx_core::sample::{Hand, Segment};
 use phalanx_session::protocol::{
     Gates, LANDMARKS, Phase, Protocol, Step, StepStatus, landmark_description,
@@ -39,7 +39,59 @@ pub struct Studio {
     threads: Vec<JoinHandle<()>>,
     camera: OrbitCamera,
     camera_placed: bool,
+    /// The camera frames the hand until the user moves it (double-click: again).
+    camera_follows: bool,
     subject: String,
+    setup: DeviceSetup,
+}
+
+/// The device part of the setup step, as the user is editing it.
+#[derive(Debug, Clone)]
+struct DeviceSetup {
+    /// The device streaming now.
+    current: DeviceChoice,
+    /// `None`: the simulated Liberty; else a serial port's path.
+    port: Option<String>,
+    /// The ports this machine offers (refreshed on demand).
+    ports: Vec<String>,
+    rs232: bool,
+    baud: u32,
+}
+
+impl DeviceSetup {
+    fn new(current: &DeviceChoice) -> Self {
+        let (port, rs232, baud) = match current {
+            DeviceChoice::Simulated { .. } => (None, false, 115_200),
+            DeviceChoice::Port { path, link, baud } => (
+                Some(path.clone()),
+                matches!(link, phalanx_liberty::driver::Link::Rs232 { .. }),
+                *baud,
+            ),
+        };
+        Self {
+            current: current.clone(),
+            port,
+            ports: phalanx_liberty::transport::available_ports(),
+            rs232,
+            baud,
+        }
+    }
+
+    /// The device the fields describe.
+    fn chosen(&self, simulated: &DeviceChoice) -> DeviceChoice {
+        match &self.port {
+            None => simulated.clone(),
+            Some(path) => DeviceChoice::Port {
+                path: path.clone(),
+                link: if self.rs232 {
+                    phalanx_liberty::driver::Link::Rs232 { baud: self.baud }
+                } else {
+                    phalanx_liberty::driver::Link::Usb
+                },
+                baud: self.baud,
+            },
+        }
+    }
 }
 
 /// Device frames buffered between the device and session threads: two seconds.
@@ -90,7 +142,9 @@ impl Studio {
             threads: vec![device_thread, session_thread, recorder_thread],
             camera: OrbitCamera::default(),
             camera_placed: false,
+            camera_follows: true,
             subject: config.subject.clone(),
+            setup: DeviceSetup::new(&config.device),
         })
     }
 
@@ -129,25 +183,35 @@ impl Studio {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
                     step_ui(ui, &l, &mut self.subject, &mut commands);
+                    if l.protocol.current() == Step::Setup {
+                        ui.separator();
+                        if let Some(choice) = device_setup_ui(ui, &mut self.setup, &self.subject) {
+                            device::send(&self.device, DeviceCommand::Switch(choice.clone()));
+                            self.setup.current = choice;
+                            self.camera_placed = false;
+                        }
+                    }
                 });
             });
         egui::CentralPanel::default().show(ui, |ui| {
-            if !self.camera_placed
-                && let Some(frame) = &l.frame
-            {
-                let hand: Vec<Vector3> = [Segment::Dorsum, Segment::Distal]
-                    .into_iter()
-                    .filter_map(|s| frame.pose(l.protocol.meta().stations.station(s)?))
-                    .map(|p| p.translation)
-                    .collect();
-                if !hand.is_empty() {
-                    let c = hand.iter().sum::<Vector3>() / hand.len() as f64;
-                    self.camera.target = glam::DVec3::new(c.x, c.y, c.z);
-                    self.camera_placed = true;
-                }
-            }
             let scene = scene_of(&l);
-            finger_view_ui(ui, &mut self.camera, &scene);
+            if self.camera_follows {
+                let rect = ui.available_rect_before_wrap();
+                let aspect = f64::from(rect.width()) / f64::from(rect.height().max(1.0));
+                // The first view jumps to the hand; after that the camera glides.
+                let step = if self.camera_placed { 0.08 } else { 1.0 };
+                let points = framed_points(&scene, l.protocol.current());
+                self.camera.frame_points(&points, aspect, step);
+                self.camera_placed |= !points.is_empty();
+            }
+            let input = finger_view_ui(ui, &mut self.camera, &scene);
+            if input.moved {
+                self.camera_follows = false;
+            }
+            if input.reframe {
+                self.camera_follows = true;
+                self.camera_placed = false;
+            }
         });
         drop(l);
         // Space captures the next landmark, as a foot pedal or a helper's key would.
@@ -177,6 +241,23 @@ impl eframe::App for Studio {
     fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
         self.studio_ui(ui);
     }
+}
+
+/// What the camera keeps in view: the hand's receivers and skeleton, and the
+/// stylus while it is being used (parked, it would shrink the hand).
+fn framed_points(scene: &Scene, step: Step) -> Vec<Point3> {
+    let mut points: Vec<Point3> = scene.receivers.iter().map(|(p, _, _)| *p).collect();
+    if let Some(joints) = &scene.skeleton {
+        points.extend(joints.iter().flatten());
+    }
+    points.extend(scene.landmarks.iter().map(|(p, _)| *p));
+    if matches!(step, Step::StylusPivot | Step::Landmarks)
+        && let Some((receiver, tip)) = &scene.stylus
+    {
+        points.push(*receiver);
+        points.extend(tip);
+    }
+    points
 }
 
 fn scene_of(l: &Live) -> Scene {
@@ -211,12 +292,16 @@ fn scene_of(l: &Live) -> Scene {
     {
         scene.stylus = Some((p.translation.into(), l.protocol.stylus_tip(frame)));
     }
-    scene.landmarks = l
-        .protocol
-        .landmark_statuses()
-        .into_iter()
-        .filter_map(|s| Some((s.world_mm?, s.label.to_owned())))
-        .collect();
+    // Landmarks are where the stylus touched them, in the world: they mean
+    // something only while the hand holds that posture.
+    if l.protocol.current() == Step::Landmarks {
+        scene.landmarks = l
+            .protocol
+            .landmark_statuses()
+            .into_iter()
+            .filter_map(|s| Some((s.world_mm?, s.label.to_owned())))
+            .collect();
+    }
     scene.skeleton = l.skeleton;
     scene
 }
@@ -310,17 +395,58 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
                     commands.push(Command::SetSubject(subject.clone()));
                 }
             });
-            ui.label(format!("Device: {}", p.meta().device));
+            ui.horizontal(|ui| {
+                ui.label("Hand");
+                for hand in [Hand::Right, Hand::Left] {
+                    if ui
+                        .selectable_label(p.meta().hand == hand, hand.to_string())
+                        .clicked()
+                        && p.meta().hand != hand
+                    {
+                        commands.push(Command::SetHand(hand));
+                    }
+                }
+                ui.label(format!("· finger {}", p.meta().finger));
+            });
+            ui.label(format!(
+                "Device: {} at {:.0} Hz",
+                p.meta().device,
+                p.meta().rate_hz
+            ));
+            let now = l.frame.as_ref();
+            if let Some(f) = now {
+                let streaming: Vec<String> = f.stations().map(|s| s.to_string()).collect();
+                ui.label(format!("Stations streaming: {}", streaming.join(", ")));
+            }
             egui::Grid::new("stations").striped(true).show(ui, |ui| {
                 ui.strong("receiver");
                 ui.strong("station");
                 ui.strong("seen");
                 ui.end_row();
-                let now = l.frame.as_ref();
-                for (seg, st) in p.meta().stations.iter() {
+                for seg in Segment::ALL {
                     ui.label(seg.name());
-                    ui.label(st.to_string());
-                    let seen = now.and_then(|f| f.pose(st)).is_some();
+                    let st = p.meta().stations.station(seg);
+                    let mut n = st.map_or(0, u32::from);
+                    let r = ui.add(
+                        egui::DragValue::new(&mut n)
+                            .range(1..=16)
+                            .speed(0.05)
+                            .custom_formatter(|v, _| {
+                                if v < 1.0 {
+                                    "—".to_owned()
+                                } else {
+                                    format!("{v:.0}")
+                                }
+                            }),
+                    );
+                    r.on_hover_text(format!(
+                        "the station the {} receiver is plugged into",
+                        seg.name()
+                    ));
+                    if n >= 1 && Some(n) != st.map(u32::from) {
+                        commands.push(Command::SetStation(seg, n));
+                    }
+                    let seen = st.and_then(|st| now.and_then(|f| f.pose(st))).is_some();
                     ui.label(if seen { "seen" } else { "NOT SEEN" });
                     ui.end_row();
                 }
@@ -424,6 +550,85 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
     }
     ui.separator();
     plots_ui(ui, l);
+}
+
+/// The device chooser of the setup step: the simulated Liberty or a serial
+/// port, with its link. Returns the device to switch to when the user connects.
+fn device_setup_ui(ui: &mut Ui, setup: &mut DeviceSetup, subject: &str) -> Option<DeviceChoice> {
+    let simulated = match &setup.current {
+        DeviceChoice::Simulated {
+            subject: _,
+            seed,
+            speed,
+        } => DeviceChoice::Simulated {
+            subject: subject.to_owned(),
+            seed: *seed,
+            speed: *speed,
+        },
+        DeviceChoice::Port { .. } => DeviceChoice::Simulated {
+            subject: subject.to_owned(),
+            seed: 1,
+            speed: 1.0,
+        },
+    };
+    ui.strong("Device");
+    let mut switch = None;
+    ui.horizontal(|ui| {
+        let text = setup
+            .port
+            .clone()
+            .unwrap_or_else(|| "simulated Liberty".into());
+        egui::ComboBox::from_id_salt("device")
+            .selected_text(text)
+            .width(220.0)
+            .show_ui(ui, |ui| {
+                ui.selectable_value(&mut setup.port, None, "simulated Liberty");
+                for p in setup.ports.clone() {
+                    ui.selectable_value(&mut setup.port, Some(p.clone()), p);
+                }
+            });
+        if ui
+            .button("Refresh")
+            .on_hover_text("list the serial ports again")
+            .clicked()
+        {
+            setup.ports = phalanx_liberty::transport::available_ports();
+        }
+    });
+    if setup.port.is_some() {
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut setup.rs232, false, "USB");
+            ui.selectable_value(&mut setup.rs232, true, "RS-232");
+            if setup.rs232 {
+                ui.label("baud");
+                egui::ComboBox::from_id_salt("baud")
+                    .selected_text(setup.baud.to_string())
+                    .show_ui(ui, |ui| {
+                        for b in [
+                            9_600, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800, 921_600,
+                        ] {
+                            ui.selectable_value(&mut setup.baud, b, b.to_string());
+                        }
+                    });
+            }
+        });
+    } else if setup.ports.is_empty() {
+        ui.label(
+            RichText::new("no serial port found")
+                .small()
+                .color(Color32::GRAY),
+        );
+    }
+    let chosen = setup.chosen(&simulated);
+    let differs = chosen != setup.current;
+    if ui
+        .add_enabled(differs, egui::Button::new("Connect"))
+        .on_hover_text("stop the current device and stream from this one")
+        .clicked()
+    {
+        switch = Some(chosen);
+    }
+    switch
 }
 
 fn start_stop_next_ui(ui: &mut Ui, recording: bool, commands: &mut Vec<Command>) {

@@ -4,7 +4,7 @@
 
 use anyhow::Context;
 use phalanx_core::capture::{JointPositions, Truth};
-use phalanx_core::sample::{Frame, Sample, Segment, StationMap};
+use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
 use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
 use phalanx_liberty::transport::SerialTransport;
@@ -56,22 +56,38 @@ pub struct DeviceStats {
 pub enum DeviceEvent {
     /// One frame, with the simulator's true joints when simulated.
     Frame(Frame, Option<JointPositions>),
+    /// A device came up after a [`DeviceCommand::Switch`] or a
+    /// [`DeviceCommand::Simulate`]: what the session records from now on.
+    Opened(DeviceInfo),
     /// Updated statistics.
     Stats(DeviceStats),
-    /// The device failed; the thread ends.
+    /// The device failed (a pulled cable, a port that would not open). The thread
+    /// stays, waiting for a [`DeviceCommand::Switch`] or [`DeviceCommand::Stop`].
     Failed(String),
 }
 
 /// Commands to the device thread.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum DeviceCommand {
     /// What the simulated subject should do (ignored by a real tracker).
     Activity(Activity),
+    /// The simulated subject becomes a `hand` hand whose receivers stream as
+    /// `stations` (ignored by a real tracker, whose receivers are where they are plugged).
+    Simulate {
+        /// Right or left.
+        hand: Hand,
+        /// Which station carries which role.
+        stations: StationMap,
+    },
+    /// Close the device and open this one instead; if it cannot be opened, the
+    /// previous device is opened again and the failure reported.
+    Switch(DeviceChoice),
     /// Stop streaming and end the thread.
     Stop,
 }
 
 /// The device as the session sees it before it starts.
+#[derive(Debug, Clone, PartialEq)]
 pub struct DeviceInfo {
     /// Its name for `session.json`.
     pub name: String,
@@ -81,40 +97,71 @@ pub struct DeviceInfo {
     pub stations: StationMap,
     /// The simulator's truth, when simulated.
     pub truth: Option<Truth>,
+    /// The simulated subject's hand (a real tracker does not know).
+    pub hand: Option<Hand>,
 }
 
-/// Starts the device thread (named `device`). Frames go to `events` through a
-/// bounded channel: when paced in real time a full channel counts a dropped frame
-/// (as a real tracker would lose it); unpaced, the simulator waits instead.
-pub fn spawn(
-    choice: &DeviceChoice,
-    events: SyncSender<DeviceEvent>,
-    commands: Receiver<DeviceCommand>,
-) -> anyhow::Result<(DeviceInfo, std::thread::JoinHandle<()>)> {
+/// An opened device, ready to stream.
+enum Opened {
+    Simulated(Box<Simulated>),
+    Liberty {
+        driver: Driver,
+        name: String,
+        link: Link,
+    },
+}
+
+/// The simulated subject and what it was made from, so that it can be remade
+/// for another hand or other stations.
+struct Simulated {
+    hand: LiveSubject,
+    subject: String,
+    seed: u64,
+    speed: f64,
+}
+
+/// The simulated subject's grasp starts on the metronome's first beat: the
+/// studio's metronome starts with the grasp recording (see `Metronome`).
+const SIMULATED_GRASP_LEAD_S: f64 = 0.0;
+
+impl Simulated {
+    fn new(subject: &str, seed: u64, speed: f64, hand: Hand, stations: StationMap) -> Self {
+        let config = SimConfig {
+            seed,
+            hand,
+            stations,
+            ..SimConfig::default()
+        };
+        let live = LiveSubject::new(Subject::from_id(subject, seed), config)
+            .with_grasp_lead(SIMULATED_GRASP_LEAD_S);
+        Self {
+            hand: live,
+            subject: subject.to_owned(),
+            seed,
+            speed,
+        }
+    }
+
+    fn info(&self) -> DeviceInfo {
+        DeviceInfo {
+            name: "simulated".into(),
+            rate_hz: self.hand.config().rate_hz,
+            stations: self.hand.config().stations.clone(),
+            truth: Some(self.hand.truth()),
+            hand: Some(self.hand.config().hand),
+        }
+    }
+}
+
+fn open(choice: &DeviceChoice) -> anyhow::Result<(DeviceInfo, Opened)> {
     match choice {
         DeviceChoice::Simulated {
             subject,
             seed,
             speed,
         } => {
-            let config = SimConfig {
-                seed: *seed,
-                ..SimConfig::default()
-            };
-            let rate_hz = config.rate_hz;
-            let stations = config.stations.clone();
-            let hand = LiveSubject::new(Subject::from_id(subject, *seed), config);
-            let info = DeviceInfo {
-                name: "simulated".into(),
-                rate_hz,
-                stations,
-                truth: Some(hand.truth()),
-            };
-            let speed = *speed;
-            let handle = std::thread::Builder::new()
-                .name("device".into())
-                .spawn(move || run_simulated(hand, rate_hz, speed, &events, &commands))?;
-            Ok((info, handle))
+            let sim = Simulated::new(subject, *seed, *speed, Hand::Right, StationMap::standard());
+            Ok((sim.info(), Opened::Simulated(Box::new(sim))))
         }
         DeviceChoice::Port { path, link, baud } => {
             let transport = SerialTransport::open(path, *baud)
@@ -140,13 +187,151 @@ pub fn spawn(
                 rate_hz: f64::from(driver.config().rate.hz()),
                 stations,
                 truth: None,
+                hand: None,
             };
-            let name = path.clone();
-            let link = *link;
-            let handle = std::thread::Builder::new()
-                .name("device".into())
-                .spawn(move || run_liberty(driver, &name, link, &events, &commands))?;
-            Ok((info, handle))
+            Ok((
+                info,
+                Opened::Liberty {
+                    driver,
+                    name: path.clone(),
+                    link: *link,
+                },
+            ))
+        }
+    }
+}
+
+/// How a device's streaming ended.
+enum Exit {
+    /// Stop, or the session has gone.
+    Stop,
+    /// Open another device.
+    Switch(DeviceChoice),
+    /// The device failed; wait for the user.
+    Failed,
+}
+
+/// Keeps the frame counter and clock of the session moving forward across a
+/// change of device (each starts its own from zero): a later frame is never
+/// numbered or timed before an earlier one.
+#[derive(Debug, Default)]
+struct Clock {
+    /// Frames and seconds added to the current device's.
+    shift_frames: u64,
+    shift_s: f64,
+    /// The next frame number and time the session expects, once a frame was sent.
+    next: Option<(u64, f64)>,
+    /// Whether the current device's shift is fixed (at its first frame).
+    fixed: bool,
+}
+
+impl Clock {
+    fn new_device(&mut self) {
+        self.fixed = false;
+    }
+
+    fn stamp(&mut self, mut frame: Frame, rate_hz: f64) -> Frame {
+        if !self.fixed {
+            self.fixed = true;
+            (self.shift_frames, self.shift_s) = match self.next {
+                Some((n, t)) if frame.frame < n || frame.t_s < t => {
+                    (n.saturating_sub(frame.frame), t - frame.t_s)
+                }
+                _ => (0, 0.0),
+            };
+        }
+        frame.frame += self.shift_frames;
+        frame.t_s += self.shift_s;
+        for s in &mut frame.samples {
+            s.frame = frame.frame;
+            s.t_s = frame.t_s;
+        }
+        self.next = Some((frame.frame + 1, frame.t_s + 1.0 / rate_hz.max(1.0)));
+        frame
+    }
+}
+
+/// Starts the device thread (named `device`). Frames go to `events` through a
+/// bounded channel: when paced in real time a full channel counts a dropped frame
+/// (as a real tracker would lose it); unpaced, the simulator waits instead.
+/// The first device is opened here, so that a port that will not open is an
+/// error before any window appears.
+pub fn spawn(
+    choice: &DeviceChoice,
+    events: SyncSender<DeviceEvent>,
+    commands: Receiver<DeviceCommand>,
+) -> anyhow::Result<(DeviceInfo, std::thread::JoinHandle<()>)> {
+    let (info, opened) = open(choice)?;
+    let choice = choice.clone();
+    let rate_hz = info.rate_hz;
+    let handle = std::thread::Builder::new()
+        .name("device".into())
+        .spawn(move || run(choice, opened, rate_hz, &events, &commands))?;
+    Ok((info, handle))
+}
+
+/// The device thread: streams the open device until told to switch or stop.
+fn run(
+    mut choice: DeviceChoice,
+    mut opened: Opened,
+    mut rate_hz: f64,
+    events: &SyncSender<DeviceEvent>,
+    commands: &Receiver<DeviceCommand>,
+) {
+    let mut clock = Clock::default();
+    loop {
+        clock.new_device();
+        let exit = match opened {
+            Opened::Simulated(sim) => run_simulated(*sim, &mut clock, events, commands),
+            Opened::Liberty { driver, name, link } => {
+                run_liberty(driver, &name, link, rate_hz, &mut clock, events, commands)
+            }
+        };
+        let mut next = match exit {
+            Exit::Stop => return,
+            Exit::Switch(to) => to,
+            Exit::Failed => match wait_for_switch(commands) {
+                Some(to) => to,
+                None => return,
+            },
+        };
+        loop {
+            match open(&next) {
+                Ok((info, device)) => {
+                    rate_hz = info.rate_hz;
+                    choice = next;
+                    opened = device;
+                    if events.send(DeviceEvent::Opened(info)).is_err() {
+                        return;
+                    }
+                    break;
+                }
+                Err(e) => {
+                    if events.send(DeviceEvent::Failed(format!("{e:#}"))).is_err() {
+                        return;
+                    }
+                    if next == choice {
+                        // The device that was running will not open again either.
+                        next = match wait_for_switch(commands) {
+                            Some(to) => to,
+                            None => return,
+                        };
+                    } else {
+                        next = choice.clone();
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// After a failure: the next device the user chooses, `None` to end.
+fn wait_for_switch(commands: &Receiver<DeviceCommand>) -> Option<DeviceChoice> {
+    loop {
+        match commands.recv() {
+            Ok(DeviceCommand::Switch(to)) => return Some(to),
+            Ok(DeviceCommand::Stop) | Err(_) => return None,
+            Ok(_) => {}
         }
     }
 }
@@ -162,9 +347,11 @@ fn run_liberty(
     mut driver: Driver,
     name: &str,
     link: Link,
+    rate_hz: f64,
+    clock: &mut Clock,
     events: &SyncSender<DeviceEvent>,
     commands: &Receiver<DeviceCommand>,
-) {
+) -> Exit {
     let mut stats = DeviceStats {
         name: name.to_owned(),
         link: format!("{link}, streaming"),
@@ -176,11 +363,15 @@ fn run_liberty(
     loop {
         loop {
             match commands.try_recv() {
-                // A real hand does what it likes.
-                Ok(DeviceCommand::Activity(_)) => {}
+                // A real hand does what it likes, and its receivers are where they are.
+                Ok(DeviceCommand::Activity(_) | DeviceCommand::Simulate { .. }) => {}
+                Ok(DeviceCommand::Switch(to)) => {
+                    driver.stop();
+                    return Exit::Switch(to);
+                }
                 Ok(DeviceCommand::Stop) | Err(TryRecvError::Disconnected) => {
                     driver.stop();
-                    return;
+                    return Exit::Stop;
                 }
                 Err(TryRecvError::Empty) => break,
             }
@@ -189,10 +380,15 @@ fn run_liberty(
             Ok(DriverEvent::Sample(s)) => {
                 if current.as_ref().is_some_and(|f| f.frame != s.frame)
                     && let Some(done) = current.take()
-                    && !push(events, done, &mut stats, &mut consumer_dropped)
+                    && !push(
+                        events,
+                        clock.stamp(done, rate_hz),
+                        &mut stats,
+                        &mut consumer_dropped,
+                    )
                 {
                     driver.stop();
-                    return;
+                    return Exit::Stop;
                 }
                 add(&mut current, &s);
             }
@@ -204,28 +400,33 @@ fn run_liberty(
                 // Everything received before the disconnect was delivered: the
                 // last frame is complete as far as it will ever be.
                 if let Some(done) = current.take() {
-                    push(events, done, &mut stats, &mut consumer_dropped);
+                    push(
+                        events,
+                        clock.stamp(done, rate_hz),
+                        &mut stats,
+                        &mut consumer_dropped,
+                    );
                 }
-                update(&mut stats, &driver, consumer_dropped);
-                stats.rate_hz = 0.0;
-                stats.link = format!("{link}, disconnected");
-                let _ = events.send(DeviceEvent::Stats(stats.clone()));
-                let _ = events.send(DeviceEvent::Failed(format!(
-                    "{name}: disconnected ({reason})"
-                )));
-                return;
+                return failed(
+                    events,
+                    &mut stats,
+                    &driver,
+                    consumer_dropped,
+                    link,
+                    format!("{name}: disconnected ({reason})"),
+                );
             }
             Ok(_) | Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => {
                 // The reader thread ended without a word: treat as a disconnect.
-                update(&mut stats, &driver, consumer_dropped);
-                stats.rate_hz = 0.0;
-                stats.link = format!("{link}, disconnected");
-                let _ = events.send(DeviceEvent::Stats(stats.clone()));
-                let _ = events.send(DeviceEvent::Failed(format!(
-                    "{name}: the Liberty driver stopped"
-                )));
-                return;
+                return failed(
+                    events,
+                    &mut stats,
+                    &driver,
+                    consumer_dropped,
+                    link,
+                    format!("{name}: the Liberty driver stopped"),
+                );
             }
         }
         if last_stats.elapsed() >= STATS_EVERY {
@@ -233,10 +434,29 @@ fn run_liberty(
             update(&mut stats, &driver, consumer_dropped);
             if events.send(DeviceEvent::Stats(stats.clone())).is_err() {
                 driver.stop();
-                return;
+                return Exit::Stop;
             }
         }
     }
+}
+
+/// Reports a Liberty that stopped streaming.
+fn failed(
+    events: &SyncSender<DeviceEvent>,
+    stats: &mut DeviceStats,
+    driver: &Driver,
+    consumer_dropped: u64,
+    link: Link,
+    message: String,
+) -> Exit {
+    update(stats, driver, consumer_dropped);
+    stats.rate_hz = 0.0;
+    stats.link = format!("{link}, disconnected");
+    let _ = events.send(DeviceEvent::Stats(stats.clone()));
+    if events.send(DeviceEvent::Failed(message)).is_err() {
+        return Exit::Stop;
+    }
+    Exit::Failed
 }
 
 /// Sends a frame without waiting; `false` when the session has gone.
@@ -273,47 +493,57 @@ fn add(current: &mut Option<Frame>, s: &Sample) {
 }
 
 fn run_simulated(
-    mut hand: LiveSubject,
-    rate_hz: f64,
-    speed: f64,
+    mut sim: Simulated,
+    clock: &mut Clock,
     events: &SyncSender<DeviceEvent>,
     commands: &Receiver<DeviceCommand>,
-) {
+) -> Exit {
+    let speed = sim.speed;
     let paced = speed.is_finite() && speed > 0.0;
-    let period = if paced {
-        Duration::from_secs_f64(1.0 / (rate_hz * speed))
-    } else {
-        Duration::ZERO
-    };
+    let mut rate_hz = sim.hand.config().rate_hz;
     let mut stats = DeviceStats {
         name: "simulated".into(),
         link: "simulated, in process".into(),
         ..DeviceStats::default()
     };
-    let start = Instant::now();
+    // Pacing restarts from `start` whenever the subject is remade.
+    let mut start = Instant::now();
+    let mut paced_frames = 0u64;
     let mut window_start = start;
     let mut window_frames = 0u64;
     loop {
         loop {
             match commands.try_recv() {
-                Ok(DeviceCommand::Activity(a)) => hand.set_activity(a),
-                Ok(DeviceCommand::Stop) | Err(TryRecvError::Disconnected) => return,
+                Ok(DeviceCommand::Activity(a)) => sim.hand.set_activity(a),
+                Ok(DeviceCommand::Simulate { hand, stations }) => {
+                    sim = Simulated::new(&sim.subject, sim.seed, speed, hand, stations);
+                    rate_hz = sim.hand.config().rate_hz;
+                    clock.new_device();
+                    start = Instant::now();
+                    paced_frames = 0;
+                    if events.send(DeviceEvent::Opened(sim.info())).is_err() {
+                        return Exit::Stop;
+                    }
+                }
+                Ok(DeviceCommand::Switch(to)) => return Exit::Switch(to),
+                Ok(DeviceCommand::Stop) | Err(TryRecvError::Disconnected) => return Exit::Stop,
                 Err(TryRecvError::Empty) => break,
             }
         }
-        let frame = hand.next_frame();
-        let truth = hand.true_joints();
+        let frame = clock.stamp(sim.hand.next_frame(), rate_hz);
+        let truth = sim.hand.true_joints();
         stats.frames += 1;
+        paced_frames += 1;
         window_frames += 1;
         let event = DeviceEvent::Frame(frame, Some(truth));
         if paced {
             match events.try_send(event) {
                 Ok(()) => {}
                 Err(TrySendError::Full(_)) => stats.dropped += 1,
-                Err(TrySendError::Disconnected(_)) => return,
+                Err(TrySendError::Disconnected(_)) => return Exit::Stop,
             }
         } else if events.send(event).is_err() {
-            return;
+            return Exit::Stop;
         }
         let now = Instant::now();
         let elapsed = now.duration_since(window_start);
@@ -325,12 +555,13 @@ fn run_simulated(
             window_start = now;
             window_frames = 0;
             if events.send(DeviceEvent::Stats(stats.clone())).is_err() {
-                return;
+                return Exit::Stop;
             }
         }
         if paced {
             // Deadline pacing from the start, so sleep jitter does not accumulate.
-            let due = start + period.mul_f64(stats.frames as f64);
+            let period = Duration::from_secs_f64(1.0 / (rate_hz * speed));
+            let due = start + period.mul_f64(paced_frames as f64);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(wait);
             }

@@ -12,7 +12,7 @@ use phalanx_core::kinematics::tracker::Tracker;
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
-use phalanx_core::sample::{Frame, Joint, Segment};
+use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_core::synth::Activity;
 use phalanx_session::protocol::{Phase, Protocol, Record, Step};
 use std::collections::VecDeque;
@@ -37,6 +37,11 @@ pub enum Command {
     BuildModel,
     /// Change the session's subject (setup only).
     SetSubject(String),
+    /// Change the hand (setup only); a simulated subject becomes that hand.
+    SetHand(Hand),
+    /// Put a role on a station (setup only); a role already on that station
+    /// swaps to this role's old station. A simulated subject streams the new roles.
+    SetStation(Segment, u32),
 }
 
 /// What the UI and the model thread send to the session thread.
@@ -175,10 +180,19 @@ pub fn run(
         let mut records = Vec::new();
         for input in pending {
             match input {
-                Input::Command(cmd) => match apply(&mut l, cmd, inputs_tx) {
+                Input::Command(cmd) => match apply(&mut l, cmd.clone(), inputs_tx) {
                     Ok(r) => {
                         records.extend(r);
                         l.message = None;
+                        if matches!(cmd, Command::SetHand(_) | Command::SetStation(..))
+                            && l.protocol.meta().device == "simulated"
+                        {
+                            let meta = l.protocol.meta();
+                            let _ = device.send(DeviceCommand::Simulate {
+                                hand: meta.hand,
+                                stations: meta.stations.clone(),
+                            });
+                        }
                     }
                     Err(e) => l.message = Some(e),
                 },
@@ -198,6 +212,7 @@ pub fn run(
                 l.true_joints = truth;
                 l.frame = Some(frame);
             }
+            Some(DeviceEvent::Opened(info)) => device_opened(&mut l, info, device),
             Some(DeviceEvent::Stats(stats)) => l.device = stats,
             Some(DeviceEvent::Failed(e)) => l.device_error = Some(e),
             None => {}
@@ -263,6 +278,16 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
             meta.subject = subject;
             p.set_meta(meta).map(|()| Vec::new())
         }
+        Command::SetHand(hand) => {
+            let mut meta = p.meta().clone();
+            meta.hand = hand;
+            p.set_meta(meta).map(|()| Vec::new())
+        }
+        Command::SetStation(segment, station) => {
+            let mut meta = p.meta().clone();
+            meta.stations = with_station(&meta.stations, segment, station)?;
+            p.set_meta(meta).map(|()| Vec::new())
+        }
         Command::BuildModel => {
             if p.current() != Step::Model {
                 return Err("Build model belongs to the Model step".into());
@@ -285,6 +310,53 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
         }
     };
     out.map_err(|e| e.to_string())
+}
+
+/// `stations` with `segment` on `station`; a role already there takes
+/// `segment`'s old station (or is unmapped if `segment` had none).
+pub fn with_station(
+    stations: &StationMap,
+    segment: Segment,
+    station: u32,
+) -> Result<StationMap, String> {
+    let old = stations.station(segment);
+    let pairs = Segment::ALL.into_iter().filter_map(|seg| {
+        if seg == segment {
+            return Some((seg, station));
+        }
+        let st = stations.station(seg)?;
+        if u32::from(st) == station {
+            old.map(|o| (seg, u32::from(o)))
+        } else {
+            Some((seg, u32::from(st)))
+        }
+    });
+    StationMap::new(pairs).map_err(|e| e.to_string())
+}
+
+/// A device came up (another device chosen, or the simulated subject remade):
+/// the session records its name and rate, and keeps the roles the user set.
+fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<DeviceCommand>) {
+    l.device_error = None;
+    let meta = l.protocol.meta();
+    if info.hand.is_some_and(|h| h != meta.hand)
+        || info.truth.is_some() && info.stations != meta.stations
+    {
+        // A simulated subject made afresh: make it the hand and roles the user set.
+        let _ = device.send(DeviceCommand::Simulate {
+            hand: meta.hand,
+            stations: meta.stations.clone(),
+        });
+    }
+    l.truth = info.truth;
+    let mut meta = l.protocol.meta().clone();
+    meta.device = info.name;
+    meta.rate_hz = info.rate_hz;
+    if meta != *l.protocol.meta()
+        && let Err(e) = l.protocol.set_meta(meta)
+    {
+        l.message = Some(format!("the device changed after the setup: {e}"));
+    }
 }
 
 /// The adjacent-receiver relative rotations (dorsum→proximal, proximal→middle,

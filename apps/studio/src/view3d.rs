@@ -58,6 +58,30 @@ impl OrbitCamera {
         proj * view
     }
 
+    /// Moves the camera a `step` (0 to 1) of the way towards framing `points`
+    /// (a view of `aspect`): the target at their bounding box's centre, the
+    /// distance that fits their bounding sphere with a margin. Nothing to frame
+    /// leaves the camera where it is.
+    pub fn frame_points(&mut self, points: &[Point3], aspect: f64, step: f64) {
+        let Some(first) = points.first() else {
+            return;
+        };
+        let (mut lo, mut hi) = (first.coords, first.coords);
+        for p in points {
+            lo = lo.inf(&p.coords);
+            hi = hi.sup(&p.coords);
+        }
+        let centre = (lo + hi) / 2.0;
+        let radius = ((hi - lo).norm() / 2.0).max(40.0);
+        // The narrower of the two fields of view decides.
+        let half = (self.fov_y_rad / 2.0).tan() * aspect.clamp(1e-3, 1.0);
+        let distance = (radius * 1.25 / half.atan().sin()).clamp(50.0, 5000.0);
+        let step = step.clamp(0.0, 1.0);
+        let target = DVec3::new(centre.x, centre.y, centre.z);
+        self.target += (target - self.target) * step;
+        self.distance_mm += (distance - self.distance_mm) * step;
+    }
+
     /// Applies a mouse drag (points) and a scroll (points).
     pub fn orbit(&mut self, drag: Vec2, scroll_y: f32) {
         self.yaw_rad -= f64::from(drag.x) * 0.01;
@@ -114,17 +138,66 @@ pub struct Scene {
     pub skeleton: Option<[Option<Point3>; 4]>,
 }
 
-/// Draws the scene with an orbit camera; drag rotates, scroll zooms.
-pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
+/// Labels placed so far in one drawing, so that a new one moves clear of them.
+struct Labels<'a> {
+    painter: &'a egui::Painter,
+    placed: Vec<Rect>,
+    font: egui::FontId,
+}
+
+impl Labels<'_> {
+    /// Draws `text` on a dark plate with its `anchor` corner at `pos`, moved down
+    /// (or up) as far as needed to stay clear of the labels drawn before it.
+    fn add(&mut self, pos: Pos2, anchor: egui::Align2, text: &str, colour: Color32) {
+        let galley = self
+            .painter
+            .layout_no_wrap(text.to_owned(), self.font.clone(), colour);
+        let size = galley.size() + Vec2::new(6.0, 2.0);
+        let mut rect = anchor.anchor_size(pos, size);
+        let step = size.y + 1.0;
+        for k in 0..8 {
+            if !self.placed.iter().any(|r| r.intersects(rect)) {
+                break;
+            }
+            // Alternate below and above, further each time.
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            #[allow(clippy::cast_precision_loss)]
+            let shift = sign * step * (k / 2 + 1) as f32;
+            rect = anchor.anchor_size(pos + Vec2::new(0.0, shift), size);
+        }
+        self.painter
+            .rect_filled(rect, 3.0, Color32::from_black_alpha(170));
+        self.painter
+            .galley(rect.min + Vec2::new(3.0, 1.0), galley, colour);
+        self.placed.push(rect);
+    }
+}
+
+/// What the user did to the view this frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ViewInput {
+    /// Dragged or scrolled: the camera is the user's until reframed.
+    pub moved: bool,
+    /// Double-clicked: frame the hand again.
+    pub reframe: bool,
+}
+
+/// Draws the scene with an orbit camera; drag rotates, scroll zooms,
+/// double-click asks to frame the hand again.
+pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> ViewInput {
     let size = ui.available_size();
-    let (response, painter) = ui.allocate_painter(size, Sense::drag());
+    let (response, painter) = ui.allocate_painter(size, Sense::click_and_drag());
+    let mut moved = false;
+    let reframe = response.double_clicked();
     if response.dragged() {
         camera.orbit(response.drag_delta(), 0.0);
+        moved = true;
     }
     if response.hovered() {
         let scroll = ui.input(|i| i.smooth_scroll_delta.y);
         if scroll != 0.0 {
             camera.orbit(Vec2::ZERO, scroll);
+            moved = true;
         }
     }
     let rect = response.rect;
@@ -158,6 +231,58 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
     }
 
     let font = egui::FontId::proportional(12.0);
+    let mut labels = Labels {
+        painter: &painter,
+        placed: Vec::new(),
+        font: font.clone(),
+    };
+    // The skeleton first: its labels matter most and take their places first.
+    if let Some(joints) = &scene.skeleton {
+        let bone = Stroke::new(6.0, Color32::from_rgb(235, 225, 210));
+        for w in joints.windows(2) {
+            if let (Some(a), Some(b)) = (&w[0], &w[1]) {
+                line(a, b, bone);
+            }
+        }
+        let on_screen: Vec<Option<Pos2>> = joints
+            .iter()
+            .map(|j| j.as_ref().and_then(|j| proj.project(j)))
+            .collect();
+        let seen: Vec<Pos2> = on_screen.iter().flatten().copied().collect();
+        #[allow(clippy::cast_precision_loss)]
+        let middle =
+            seen.iter().fold(Vec2::ZERO, |a, p| a + p.to_vec2()) / seen.len().max(1) as f32;
+        for (s, name) in on_screen.iter().zip(["mp", "pip", "dip", "tip"]) {
+            if let Some(s) = s {
+                painter.circle_filled(*s, 5.5, Color32::from_rgb(255, 120, 60));
+                // Away from the skeleton's middle, so that labels sit outside the finger.
+                let out = (*s - middle.to_pos2()).normalized();
+                let out = if out.is_finite() {
+                    out
+                } else {
+                    Vec2::new(1.0, 0.0)
+                };
+                let anchor = egui::Align2([
+                    if out.x >= 0.0 {
+                        egui::Align::Min
+                    } else {
+                        egui::Align::Max
+                    },
+                    if out.y >= 0.0 {
+                        egui::Align::Min
+                    } else {
+                        egui::Align::Max
+                    },
+                ]);
+                labels.add(
+                    *s + out * 9.0,
+                    anchor,
+                    name,
+                    Color32::from_rgb(255, 170, 120),
+                );
+            }
+        }
+    }
     for (p, axes, label) in &scene.receivers {
         let colours = [
             Color32::from_rgb(230, 80, 80),
@@ -169,11 +294,10 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
         }
         if let Some(s) = proj.project(p) {
             painter.circle_filled(s, 3.0, Color32::WHITE);
-            painter.text(
+            labels.add(
                 s + Vec2::new(6.0, -6.0),
                 egui::Align2::LEFT_BOTTOM,
                 label,
-                font.clone(),
                 Color32::LIGHT_GRAY,
             );
         }
@@ -192,34 +316,13 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
             painter.circle_stroke(s, 6.0, Stroke::new(2.0, Color32::from_rgb(240, 200, 60)));
         }
     }
-    if let Some(joints) = &scene.skeleton {
-        let bone = Stroke::new(5.0, Color32::from_rgb(235, 225, 210));
-        for w in joints.windows(2) {
-            if let (Some(a), Some(b)) = (&w[0], &w[1]) {
-                line(a, b, bone);
-            }
-        }
-        for (j, name) in joints.iter().zip(["mp", "pip", "dip", "tip"]) {
-            if let Some(s) = j.as_ref().and_then(|j| proj.project(j)) {
-                painter.circle_filled(s, 5.0, Color32::from_rgb(255, 120, 60));
-                painter.text(
-                    s + Vec2::new(6.0, 6.0),
-                    egui::Align2::LEFT_TOP,
-                    name,
-                    font.clone(),
-                    Color32::from_rgb(255, 170, 120),
-                );
-            }
-        }
-    }
     for (p, label) in &scene.landmarks {
         if let Some(s) = proj.project(p) {
             painter.circle_stroke(s, 5.0, Stroke::new(2.0, Color32::from_rgb(120, 220, 255)));
-            painter.text(
+            labels.add(
                 s + Vec2::new(-6.0, -8.0),
                 egui::Align2::RIGHT_BOTTOM,
                 label,
-                font.clone(),
                 Color32::from_rgb(120, 220, 255),
             );
         }
@@ -227,10 +330,11 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) {
     painter.text(
         rect.left_bottom() + Vec2::new(8.0, -8.0),
         egui::Align2::LEFT_BOTTOM,
-        "drag to rotate · scroll to zoom",
+        "drag to rotate · scroll to zoom · double-click to frame the hand",
         font,
         Color32::GRAY,
     );
+    ViewInput { moved, reframe }
 }
 
 #[cfg(test)]

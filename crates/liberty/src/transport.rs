@@ -171,6 +171,22 @@ impl SerialTransport {
     }
 }
 
+/// The serial ports this machine offers, by path, for a user to choose the Liberty from
+/// (USB-serial adapters first). Empty when the system cannot be asked: a port can
+/// still be opened by its path.
+pub fn available_ports() -> Vec<String> {
+    let mut ports: Vec<(bool, String)> = serialport::available_ports()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|p| {
+            let usb = matches!(p.port_type, serialport::SerialPortType::UsbPort(_));
+            (!usb, p.port_name)
+        })
+        .collect();
+    ports.sort();
+    ports.into_iter().map(|(_, name)| name).collect()
+}
+
 impl Transport for SerialTransport {
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> Result<usize, TransportError> {
         self.set_timeout(timeout.max(Duration::from_millis(1)))?;

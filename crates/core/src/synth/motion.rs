@@ -127,6 +127,16 @@ impl GraspProgram {
         }
     }
 
+    /// The same grasp after `lead_s` of holding open instead.
+    pub(crate) fn with_lead(mut self, lead_s: f64) -> Self {
+        self.lead_s = if lead_s.is_finite() {
+            lead_s.max(0.0)
+        } else {
+            0.0
+        };
+        self
+    }
+
     /// Cycle `k`'s peak, and the open posture that starts it: no two grasps are the same.
     fn shape(&self, k: usize) -> CycleShape {
         let mut rng = rng_for(
