@@ -61,7 +61,8 @@ impl Studio {
             device: info.name.clone(),
         };
         std::fs::create_dir_all(&config.dir)?;
-        let protocol = Protocol::new(meta, Gates::default());
+        // A folder that holds a session is reopened where it stopped.
+        let (protocol, resumed) = session::open(&config.dir, meta, Gates::default())?;
         let live = Arc::new(Mutex::new(Live::new(
             protocol,
             config.dir.clone(),
@@ -70,6 +71,9 @@ impl Studio {
         let (rec_tx, rec_rx) = mpsc::channel::<RecorderMsg>();
         let rec_stats = lock(&live).recorder.clone();
         let recorder_thread = recorder::spawn(config.dir.clone(), rec_rx, rec_stats)?;
+        if let Some(resumed) = &resumed {
+            session::restore(&mut lock(&live), resumed, &rec_tx);
+        }
         let (inputs_tx, inputs_rx) = mpsc::channel::<Input>();
         let session_thread = {
             let live = live.clone();
@@ -122,7 +126,13 @@ impl Studio {
         egui::Panel::left("steps")
             .default_size(230.0)
             .resizable(false)
-            .show(ui, |ui| steps_ui(ui, &l.protocol, &mut commands));
+            .show(ui, |ui| {
+                steps_ui(ui, &l.protocol, &mut commands);
+                if let Some(resumed) = &l.resumed {
+                    ui.separator();
+                    ui.label(RichText::new(resumed).small());
+                }
+            });
         egui::Panel::right("step")
             .default_size(430.0)
             .resizable(false)

@@ -3,9 +3,12 @@
 use anyhow::Context;
 use clap::Parser;
 use phalanx_liberty::driver::Link;
+use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::session::{Autopilot, lock};
 use phalanx_studio::{Studio, StudioConfig};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// The guided capture session: runs on a simulated Liberty unless `--port` is given.
 #[derive(Debug, Parser)]
@@ -20,10 +23,13 @@ struct Args {
     /// The serial port's baud rate (what an RS-232 link carries).
     #[arg(long, default_value_t = 115_200)]
     baud: u32,
-    /// The session folder to record into (default: sessions/<subject>-<unix time>).
-    #[arg(long)]
+    /// The session folder (default: a new sessions/<subject>-<unix time>). A
+    /// folder that already holds a session (its session.json) is reopened where
+    /// it stopped: finished steps done, unfinished recordings recovered.
+    #[arg(long, visible_alias = "session")]
     out: Option<PathBuf>,
-    /// The subject identifier (simulated: `A`-`E` are the preset subjects).
+    /// The subject identifier (simulated: `A`-`E` are the preset subjects). A
+    /// reopened session keeps its own.
     #[arg(long, default_value = "A")]
     subject: String,
     /// The simulated device's noise seed.
@@ -32,13 +38,44 @@ struct Args {
     /// The simulated device's speed, a multiple of real time.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
+    /// No window: the same device, session and recorder threads, with an
+    /// autopilot pressing the buttons as the simulated subject follows the
+    /// instructions. Prints a status line every 100 ms; simulated device only.
+    #[arg(long)]
+    headless: bool,
+    /// With --headless: stop once this step is done (`trials`: one trial recorded).
+    #[arg(long, default_value = "trials",
+          value_parser = ["setup", "pivot", "reference", "landmarks", "grasp", "model", "trials"])]
+    until: String,
 }
 
 fn main() -> anyhow::Result<()> {
     let args = Args::parse();
-    let device = match args.port {
+    let dir = args.out.clone().unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        PathBuf::from("sessions").join(format!("{}-{secs}", args.subject))
+    });
+    // A reopened session is of its own subject, whom the simulated device must be.
+    let subject = match saved_subject(&dir)? {
+        Some(saved) => {
+            if saved != args.subject {
+                eprintln!(
+                    "{}: reopening the session of subject {saved}",
+                    dir.display()
+                );
+            }
+            saved
+        }
+        None => args.subject.clone(),
+    };
+    let device = match &args.port {
+        Some(_) if args.headless => {
+            anyhow::bail!("--headless drives the simulated subject; it cannot be used with --port")
+        }
         Some(path) => DeviceChoice::Port {
-            path,
+            path: path.clone(),
             link: if args.link == "rs232" {
                 Link::Rs232 { baud: args.baud }
             } else {
@@ -47,33 +84,127 @@ fn main() -> anyhow::Result<()> {
             baud: args.baud,
         },
         None => DeviceChoice::Simulated {
-            subject: args.subject.clone(),
+            subject: subject.clone(),
             seed: args.seed,
             speed: args.speed,
         },
     };
-    let dir = args.out.unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
-        PathBuf::from("sessions").join(format!("{}-{secs}", args.subject))
-    });
     let config = StudioConfig {
         device,
         dir,
-        subject: args.subject,
+        subject,
     };
+    let studio = Studio::start(&config).context("cannot start the session")?;
+    if args.headless {
+        return headless(studio, until_step(&args.until));
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("phalanx-studio")
             .with_inner_size([1400.0, 860.0]),
         ..Default::default()
     };
-    let studio = Studio::start(&config).context("cannot start the session")?;
     eframe::run_native(
         "phalanx-studio",
         options,
         Box::new(|_cc| Ok(Box::new(studio))),
     )
     .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+fn saved_subject(dir: &Path) -> anyhow::Result<Option<String>> {
+    let path = dir.join(phalanx_session::SESSION_JSON);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    Ok(Some(phalanx_session::read_session_meta(&path)?.subject))
+}
+
+fn until_step(name: &str) -> Step {
+    match name {
+        "setup" => Step::Setup,
+        "pivot" => Step::StylusPivot,
+        "reference" => Step::Reference,
+        "landmarks" => Step::Landmarks,
+        "grasp" => Step::Grasp,
+        "model" => Step::Model,
+        _ => Step::Trials,
+    }
+}
+
+/// How often the headless run reports.
+const REPORT_EVERY: Duration = Duration::from_millis(100);
+
+/// Runs the session without a window until `until` is done, printing on
+/// stdout what it does: `resumed …` once when the folder was reopened, `step
+/// <title>` at each step, and a `status` line every 100 ms with the frames the
+/// session thread received, handed to the recorder and the recorder wrote.
+fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
+    let mut pilot = Autopilot::default();
+    let mut step = None;
+    let mut last_report = Instant::now();
+    if let Some(r) = &lock(studio.live()).resumed {
+        println!("resumed {r}");
+    }
+    let outcome = loop {
+        std::thread::sleep(Duration::from_millis(2));
+        let l = lock(studio.live());
+        let command = pilot.next(&l);
+        let p = &l.protocol;
+        if step != Some(p.current()) {
+            step = Some(p.current());
+            println!("step {}", p.current());
+        }
+        let (written, recorder_error) = l
+            .recorder
+            .lock()
+            .map(|r| (r.frames_written, r.error.clone()))
+            .unwrap_or_default();
+        if last_report.elapsed() >= REPORT_EVERY {
+            last_report = Instant::now();
+            println!(
+                "status step={} phase={:?} step_frames={} cycles={} received={} recorded={} written={} dropped={}",
+                p.current().title().to_lowercase().replace(' ', "_"),
+                p.phase(),
+                p.frames(p.current()),
+                p.cycles(),
+                l.frames_received,
+                l.frames_recorded,
+                written,
+                l.device.dropped,
+            );
+        }
+        let done = if until == Step::Trials {
+            !p.trials().is_empty()
+        } else {
+            p.is_done(until)
+        };
+        if done {
+            break Ok(());
+        }
+        if let Some(e) = recorder_error {
+            break Err(anyhow::anyhow!("recording failed: {e}"));
+        }
+        if let Some(e) = &l.device_error {
+            break Err(anyhow::anyhow!("device failed: {e}"));
+        }
+        if let Some(Err(e)) = p.model() {
+            break Err(anyhow::anyhow!("the model could not be built: {e}"));
+        }
+        drop(l);
+        if let Some(c) = command {
+            studio.command(c);
+        }
+    };
+    studio.shutdown();
+    let l = lock(studio.live());
+    let written = l.recorder.lock().map_or(0, |r| r.frames_written);
+    println!(
+        "finished step={} recorded={} written={written} dropped={} dir={}",
+        l.protocol.current(),
+        l.frames_recorded,
+        l.device.dropped,
+        l.dir.display()
+    );
+    outcome
 }

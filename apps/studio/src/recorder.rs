@@ -1,11 +1,11 @@
 //! The recorder thread: writes the protocol's [`Record`]s into the session
-//! folder as they arrive (each row flushed, each file under its `.partial` name
-//! until finished), so that a crash loses at most the last moments.
+//! folder as they arrive (each frame handed to the operating system before the
+//! next, each file under its `.partial` name until finished), so that a crash
+//! loses at most the frames still in the channel.
 
 use anyhow::Context;
-use phalanx_session::protocol::{Record, RecordingFile};
-use phalanx_session::{LandmarksWriter, RecordingWriter, partial_path};
-use std::collections::BTreeMap;
+use phalanx_session::partial_path;
+use phalanx_session::protocol::{FolderWriter, Record};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::Receiver;
 use std::sync::{Arc, Mutex};
@@ -30,11 +30,6 @@ pub struct RecorderStats {
     pub error: Option<String>,
 }
 
-enum Writer {
-    Recording(RecordingWriter),
-    Landmarks(LandmarksWriter),
-}
-
 /// Starts the recorder thread (named `recorder`) on a session folder.
 pub fn spawn(
     dir: PathBuf,
@@ -44,90 +39,36 @@ pub fn spawn(
     std::thread::Builder::new()
         .name("recorder".into())
         .spawn(move || {
-            let mut open: BTreeMap<RecordingFile, Writer> = BTreeMap::new();
+            let mut folder = FolderWriter::new(&dir);
             for msg in messages {
-                let mut frames = 0;
-                let mut finished = None;
-                let result = handle(&dir, &mut open, msg, &mut frames, &mut finished);
+                let result = handle(&mut folder, msg);
                 if let Ok(mut s) = stats.lock() {
-                    s.frames_written += frames;
-                    if let Some(f) = finished {
-                        s.files_finished.push(f);
-                    }
-                    if let Err(e) = result {
-                        s.error = Some(e.to_string());
+                    match result {
+                        Ok((frames, finished)) => {
+                            s.frames_written += frames;
+                            if let Some(f) = finished {
+                                s.files_finished.push(f);
+                            }
+                        }
+                        Err(e) => s.error = Some(format!("{e:#}")),
                     }
                 }
             }
         })
 }
 
-fn handle(
-    dir: &Path,
-    open: &mut BTreeMap<RecordingFile, Writer>,
-    msg: RecorderMsg,
-    frames: &mut u64,
-    finished: &mut Option<String>,
-) -> anyhow::Result<()> {
-    let record = match msg {
+fn handle(folder: &mut FolderWriter, msg: RecorderMsg) -> anyhow::Result<(u64, Option<String>)> {
+    match msg {
         RecorderMsg::Model(text) => {
-            let path = dir.join("model.json");
+            let path = folder.dir().join("model.json");
             write_atomic(&path, text.as_bytes())?;
-            *finished = Some("model.json".into());
-            return Ok(());
+            Ok((0, Some("model.json".into())))
         }
-        RecorderMsg::Record(r) => r,
-    };
-    match record {
-        Record::Meta(meta) => {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("{}: cannot create", dir.display()))?;
-            phalanx_session::write_session_meta(&dir.join(phalanx_session::SESSION_JSON), &meta)?;
-            *finished = Some(phalanx_session::SESSION_JSON.into());
-        }
-        Record::Begin(file) => {
-            let path = dir.join(file.relative_path());
-            if let Some(parent) = path.parent() {
-                std::fs::create_dir_all(parent)
-                    .with_context(|| format!("{}: cannot create", parent.display()))?;
-            }
-            // A writer already open is dropped: its partial file is replaced.
-            open.remove(&file);
-            let writer = if file == RecordingFile::Landmarks {
-                Writer::Landmarks(LandmarksWriter::create(&path)?)
-            } else {
-                Writer::Recording(RecordingWriter::create(&path)?)
-            };
-            open.insert(file, writer);
-        }
-        Record::Frame { file, label, frame } => {
-            if let Some(w) = open.get_mut(&file) {
-                match w {
-                    Writer::Recording(w) => w.write_frame(&frame)?,
-                    Writer::Landmarks(w) => {
-                        w.write_frame(label.as_deref().unwrap_or(""), &frame)?;
-                    }
-                }
-                *frames += 1;
-            }
-        }
-        Record::Finish(file) => {
-            if let Some(w) = open.remove(&file) {
-                match w {
-                    Writer::Recording(w) => w.finish()?,
-                    Writer::Landmarks(w) => w.finish()?,
-                };
-                *finished = Some(file.relative_path());
-            }
-        }
-        Record::Discard(file) => {
-            if open.remove(&file).is_some() {
-                let partial = partial_path(&dir.join(file.relative_path()));
-                let _ = std::fs::remove_file(partial);
-            }
+        RecorderMsg::Record(r) => {
+            let applied = folder.apply(&r)?;
+            Ok((applied.frames, applied.finished))
         }
     }
-    Ok(())
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {

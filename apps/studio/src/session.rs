@@ -5,6 +5,7 @@
 use crate::device::{DeviceCommand, DeviceEvent, DeviceStats};
 use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
+use phalanx_core::capture::SessionMeta;
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::kinematics::fk;
 use phalanx_core::kinematics::ik::IkMethod;
@@ -14,9 +15,10 @@ use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
 use phalanx_core::sample::{Frame, Joint, Segment};
 use phalanx_core::synth::Activity;
-use phalanx_session::protocol::{Phase, Protocol, Record, Step};
+use phalanx_session::protocol::resume::{Resumed, reopen};
+use phalanx_session::protocol::{Gates, Phase, Protocol, Record, Step};
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -94,6 +96,8 @@ pub struct Live {
     pub tracker: Option<Tracker>,
     /// The IK's residual at the latest tracked frame, mm.
     pub ik_residual_mm: Option<f64>,
+    /// What reopening the session folder found, when it was reopened.
+    pub resumed: Option<String>,
 }
 
 impl Live {
@@ -119,8 +123,56 @@ impl Live {
             recorder: Arc::new(Mutex::new(RecorderStats::default())),
             tracker: None,
             ik_residual_mm: None,
+            resumed: None,
         }
     }
+}
+
+/// Opens the session folder: a folder that holds a `session.json` is reopened
+/// where it stopped (its own description kept, `fresh` ignored); any other
+/// starts a new session described by `fresh`.
+pub fn open(
+    dir: &Path,
+    fresh: SessionMeta,
+    gates: Gates,
+) -> anyhow::Result<(Protocol, Option<Resumed>)> {
+    match reopen(dir, gates.clone())? {
+        Some(resumed) => Ok((resumed.protocol.clone(), Some(resumed))),
+        None => Ok((Protocol::new(fresh, gates), None)),
+    }
+}
+
+/// Brings a reopened session's live state up: the recovered partial
+/// recordings rewritten (through the recorder, before anything else), the
+/// model's report and two-receiver tracking restored.
+pub fn restore(l: &mut Live, resumed: &Resumed, recorder: &Sender<RecorderMsg>) {
+    for r in &resumed.records {
+        if matches!(r, Record::Frame { .. }) {
+            l.frames_recorded += 1;
+        }
+        let _ = recorder.send(RecorderMsg::Record(r.clone()));
+    }
+    if let Some(Ok(model)) = l.protocol.model() {
+        let model = model.clone();
+        restore_model(l, &model);
+    }
+    l.resumed = Some(format!(
+        "Reopened {}: {}",
+        l.dir.display(),
+        resumed.summary()
+    ));
+}
+
+/// The report and the tracker of a model.
+fn restore_model(l: &mut Live, model: &FingerModel) {
+    l.report = ModelReport::new(model, l.truth.as_ref());
+    l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            l.message = Some(format!("two-receiver tracking unavailable: {e}"));
+            None
+        }
+    };
 }
 
 /// Locks the shared state, recovering it if a thread panicked while holding it
@@ -220,14 +272,7 @@ pub fn run(
 fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sender<RecorderMsg>) {
     l.building = false;
     if let Ok(model) = &result {
-        l.report = ModelReport::new(model, l.truth.as_ref());
-        l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
-            Ok(t) => Some(t),
-            Err(e) => {
-                l.message = Some(format!("two-receiver tracking unavailable: {e}"));
-                None
-            }
-        };
+        restore_model(l, model);
         match model.to_json() {
             Ok(text) => {
                 let _ = recorder.send(RecorderMsg::Model(text));
@@ -377,5 +422,89 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         {
             l.quality.pop_front();
         }
+    }
+}
+
+/// Seconds of device time the autopilot lets the simulated subject take to
+/// move into place after each change (the subject's transitions last less).
+const SETTLE_S: f64 = 1.0;
+/// Seconds of stylus swing the autopilot records for the pivot.
+const PIVOT_S: f64 = 4.0;
+/// Seconds of a trial the autopilot records.
+const TRIAL_S: f64 = 3.0;
+/// Frames the session thread takes before a command shows in the state it
+/// shares (it takes commands between frames): the autopilot waits this long
+/// before judging what a command did.
+const COMMAND_FRAMES: u64 = 12;
+
+/// Presses the buttons as a user following the instructions would, for
+/// running the session without a window (`phalanx-studio --headless`): the
+/// simulated subject does what each step asks, the autopilot advances the
+/// protocol when the step is ready, and tries again when a gate refuses.
+#[derive(Debug, Clone, Default)]
+pub struct Autopilot {
+    /// The state the last decision was in: step, phase, next landmark, trials.
+    key: Option<(Step, Phase, Option<&'static str>, usize)>,
+    /// Device time the state was entered.
+    since_t_s: f64,
+    /// The command sent in this state, if any.
+    sent: Option<Command>,
+    /// No decision before the session thread has taken this many frames.
+    hold_until: u64,
+}
+
+impl Autopilot {
+    /// The next command, if one is due now.
+    pub fn next(&mut self, l: &Live) -> Option<Command> {
+        let t = l.frame.as_ref()?.t_s;
+        if l.frames_received < self.hold_until || l.building {
+            return None;
+        }
+        let p = &l.protocol;
+        let key = (p.current(), p.phase(), p.next_landmark(), p.trials().len());
+        if self.key != Some(key) {
+            self.key = Some(key);
+            self.since_t_s = t;
+            self.sent = None;
+        }
+        let elapsed = t - self.since_t_s;
+        let settled = elapsed >= SETTLE_S;
+        // A command sent in this state that left it unchanged was refused by a
+        // gate (the message says why): record the step again.
+        let refused = self.sent.is_some();
+        let command = match (key.0, key.1) {
+            (Step::Setup, _) => settled.then_some(Command::Next),
+            (Step::StylusPivot | Step::Grasp, Phase::Idle)
+            | (Step::Trials, Phase::Idle | Phase::Recorded) => settled.then_some(Command::Start),
+            (Step::StylusPivot, Phase::Recording) => (elapsed >= PIVOT_S).then_some(Command::Next),
+            (Step::Reference, Phase::Idle) => {
+                let still = p.quality().is_some_and(|q| q.passes());
+                (settled && still).then_some(Command::Start)
+            }
+            (Step::StylusPivot | Step::Reference | Step::Grasp, Phase::Recorded) => {
+                Some(if refused {
+                    Command::Start
+                } else {
+                    Command::Next
+                })
+            }
+            (Step::Reference | Step::Grasp | Step::Landmarks, Phase::Recording) => None,
+            (Step::Landmarks, _) => match p.next_landmark() {
+                Some(label) => settled.then_some(Command::Capture(label)),
+                None if refused => Some(Command::Redo(Step::Landmarks)),
+                None => Some(Command::Next),
+            },
+            (Step::Model, _) => match p.model() {
+                None => Some(Command::BuildModel),
+                Some(Ok(_)) => Some(Command::Next),
+                Some(Err(_)) => None,
+            },
+            (Step::Trials, Phase::Recording) => (elapsed >= TRIAL_S).then_some(Command::Stop),
+        };
+        if let Some(c) = &command {
+            self.sent = Some(c.clone());
+            self.hold_until = l.frames_received + COMMAND_FRAMES;
+        }
+        command
     }
 }

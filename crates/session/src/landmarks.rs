@@ -115,6 +115,18 @@ pub fn read_landmarks(
     Ok((landmarks, warnings))
 }
 
+/// Reads the unfinished `landmarks.csv` a [`LandmarksWriter`] left at `partial`
+/// (`<name>.partial`), like [`crate::read_partial_recording`]: every complete
+/// row, a cut last line dropped and reported.
+pub fn read_partial_landmarks(
+    partial: &Path,
+    stations: Option<&StationMap>,
+) -> Result<(Vec<LandmarkRecording>, Vec<Warning>), SessionError> {
+    let data = table::read_bytes(partial)?;
+    let (landmarks, warnings, _) = read_landmarks_bytes(partial, &data, stations, CutLine::Drop)?;
+    Ok((landmarks, warnings))
+}
+
 /// Completes an interrupted `landmarks.csv` from `<path>.partial`, like
 /// [`crate::recover_recording`].
 pub fn recover_landmarks(

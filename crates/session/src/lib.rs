@@ -13,7 +13,8 @@ mod table;
 pub use error::{Problem, SessionError, Warning};
 pub use joints::{JOINTS_HEADER, JointsWriter, read_joints, write_joints};
 pub use landmarks::{
-    LANDMARKS_HEADER, LandmarksWriter, read_landmarks, recover_landmarks, write_landmarks,
+    LANDMARKS_HEADER, LandmarksWriter, read_landmarks, read_partial_landmarks, recover_landmarks,
+    write_landmarks,
 };
 pub use meta::{
     SESSION_FORMAT, TRUTH_FORMAT, now_rfc3339, read_session_meta, read_truth_json,

@@ -139,6 +139,18 @@ impl Bench {
         }
     }
 
+    /// A bench around a protocol already under way (a reopened session),
+    /// its device counter starting at `frame`.
+    fn from_protocol(protocol: Protocol, frame: u64) -> Self {
+        Self {
+            protocol,
+            hand: Hand4::new(0.05),
+            stylus_noise: Noise(6789),
+            frame,
+            records: Vec::new(),
+        }
+    }
+
     fn feed(&mut self, n: usize, mut make: impl FnMut(&mut Hand4, &mut Noise, u64) -> Frame) {
         for _ in 0..n {
             let f = make(&mut self.hand, &mut self.stylus_noise, self.frame);
@@ -581,4 +593,320 @@ fn actions_of_other_steps_are_refused() {
             label: "nail".into()
         }
     );
+}
+
+// ---------------------------------------------------------------------------
+// Reopening a session folder (issue 6: "reopening a session folder resumes
+// where it stopped"): the records written to a real folder, read back with the
+// session readers, the protocol resumed from them.
+
+mod resume {
+    use super::*;
+    use phalanx_session::protocol::resume::{Source, reopen};
+    use phalanx_session::protocol::{FolderWriter, Quality};
+    use phalanx_session::{RecordingWriter, partial_path};
+    use std::path::Path;
+
+    /// Applies records to a session folder; the writer is returned so that a
+    /// test decides whether it ends cleanly or is dropped like a crash.
+    fn write(dir: &Path, records: &[Record]) -> FolderWriter {
+        let mut w = FolderWriter::new(dir);
+        for r in records {
+            w.apply(r).unwrap();
+        }
+        w
+    }
+
+    fn close(a: Option<Quality>, b: Option<Quality>, tol: f64) {
+        let (a, b) = (a.unwrap(), b.unwrap());
+        assert_eq!(a.name, b.name);
+        assert!((a.value - b.value).abs() <= tol, "{a:?} vs {b:?}");
+    }
+
+    fn grasp_bench() -> Bench {
+        let mut b = Bench::new(Gates::default());
+        b.through_setup();
+        b.through_pivot();
+        b.through_reference();
+        b.through_landmarks();
+        b
+    }
+
+    #[test]
+    fn no_session_json_is_a_new_session() {
+        let dir = tempfile::tempdir().unwrap();
+        assert!(reopen(dir.path(), Gates::default()).unwrap().is_none());
+    }
+
+    /// After each accepted step, the folder on disk resumes at the next step,
+    /// with every step before it done and its figure recomputed from the files
+    /// equal to the live one (the files carry 6 decimals: 1e-3 mm covers it).
+    #[test]
+    fn resumes_after_each_step_with_its_figures_recomputed() {
+        let mut b = Bench::new(Gates::default());
+        let mut cuts = Vec::new();
+        b.through_setup();
+        cuts.push((b.records.len(), Step::StylusPivot, b.protocol.clone()));
+        b.through_pivot();
+        cuts.push((b.records.len(), Step::Reference, b.protocol.clone()));
+        b.through_reference();
+        cuts.push((b.records.len(), Step::Landmarks, b.protocol.clone()));
+        b.through_landmarks();
+        cuts.push((b.records.len(), Step::Grasp, b.protocol.clone()));
+        b.start();
+        b.grasp(22.0, 2.0);
+        b.accept().unwrap();
+        cuts.push((b.records.len(), Step::Model, b.protocol.clone()));
+
+        for (n, expected, live) in cuts {
+            let dir = tempfile::tempdir().unwrap();
+            drop(write(dir.path(), &b.records[..n]));
+            let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+            assert!(r.records.is_empty(), "nothing partial to rewrite");
+            let p = &r.protocol;
+            assert_eq!(p.current(), expected, "{}", r.summary());
+            assert_eq!(p.phase(), Phase::Idle);
+            for step in Step::ALL {
+                let before = step < expected;
+                assert_eq!(p.is_done(step), before, "{step} after {expected}");
+                assert_eq!(r.step(step).unwrap().done, before);
+                assert!(r.step(step).unwrap().blocked.is_none());
+            }
+            assert!(r.summary().contains(&format!("resumes at {expected}")));
+            for step in [
+                Step::StylusPivot,
+                Step::Reference,
+                Step::Landmarks,
+                Step::Grasp,
+            ] {
+                if step < expected {
+                    close(r.step(step).unwrap().quality, live.step_quality(step), 1e-3);
+                    assert_eq!(r.step(step).unwrap().source, Source::Finished);
+                }
+            }
+            if expected > Step::StylusPivot {
+                let (a, b) = (p.pivot().unwrap(), live.pivot().unwrap());
+                assert!((a.tip_in_sensor_mm - b.tip_in_sensor_mm).norm() < 1e-3);
+            }
+            if expected == Step::Model {
+                assert_eq!(p.cycles(), 10);
+                assert_eq!(p.capture().grasp.len(), live.capture().grasp.len());
+                // The model step waits for a build, as before the interruption.
+                assert_eq!(p.clone().accept().unwrap_err(), Blocked::NoModel);
+            }
+        }
+    }
+
+    /// Killed mid-grasp: the partial grasp comes back as a recording waiting to
+    /// be accepted, every frame written; a line the kill cut is dropped and the
+    /// file is rewritten cleanly; the gate refuses it (too few cycles) and the
+    /// grasp can be redone and finished into place.
+    #[test]
+    fn a_partial_grasp_is_recovered_and_can_be_redone() {
+        let mut b = grasp_bench();
+        b.start();
+        b.grasp(7.0, 2.0);
+        let live_cycles = b.protocol.cycles();
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        let partial = partial_path(&dir.path().join("grasp.csv"));
+        // The kill cut the last row in the middle.
+        let mut bytes = std::fs::read(&partial).unwrap();
+        bytes.extend_from_slice(b"1681,7.0041,3,251.3");
+        std::fs::write(&partial, bytes).unwrap();
+
+        let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+        let mut p = r.protocol.clone();
+        assert_eq!(p.current(), Step::Grasp, "{}", r.summary());
+        assert_eq!(p.phase(), Phase::Recorded);
+        let g = r.step(Step::Grasp).unwrap();
+        assert_eq!(g.source, Source::Partial { frames: 7 * 240 });
+        assert!(!g.done);
+        assert_eq!(
+            g.blocked,
+            Some(Blocked::TooFewCycles {
+                cycles: live_cycles,
+                needed: 10
+            })
+        );
+        assert!(
+            r.warnings
+                .iter()
+                .any(|w| matches!(w, phalanx_session::Warning::DroppedCutLine { .. }))
+        );
+        assert_eq!(p.cycles(), live_cycles);
+        // The records rewrite the partial without the cut line.
+        assert_eq!(r.records[0], Record::Begin(RecordingFile::Grasp));
+        assert_eq!(r.records.len(), 1 + 7 * 240);
+        let mut w = write(dir.path(), &r.records);
+        let (frames, warnings) = phalanx_session::read_partial_recording(&partial, None).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        let numbers = |fs: &[Frame]| fs.iter().map(|f| f.frame).collect::<Vec<_>>();
+        assert_eq!(numbers(&frames), numbers(&b.protocol.capture().grasp));
+        // Next refuses; Start records again, ten cycles finish it into place.
+        assert!(matches!(
+            p.accept().unwrap_err(),
+            Blocked::TooFewCycles { .. }
+        ));
+        let mut b2 = Bench::from_protocol(p, 50_000);
+        b2.start();
+        b2.grasp(22.0, 2.0);
+        b2.accept().unwrap();
+        for rec in &b2.records {
+            w.apply(rec).unwrap();
+        }
+        assert_eq!(b2.protocol.current(), Step::Model);
+        let (capture, warnings) = phalanx_session::read_capture(dir.path()).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert_eq!(capture.grasp.len(), b2.protocol.capture().grasp.len());
+        assert!(!partial.exists());
+    }
+
+    /// A pivot recorded but not accepted when the session stopped: its data is
+    /// back, its gate passes on Next and the file is finished into place.
+    #[test]
+    fn a_partial_pivot_passes_its_gate_on_next() {
+        let mut b = Bench::new(Gates::default());
+        b.through_setup();
+        b.start();
+        b.pivot(720, 0.2);
+        let live_rms = b.protocol.pivot().unwrap().rms_mm;
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+        let mut p = r.protocol;
+        assert_eq!(p.current(), Step::StylusPivot);
+        assert_eq!(p.phase(), Phase::Recorded);
+        assert!((p.quality().unwrap().value - live_rms).abs() < 1e-3);
+        let mut w = write(dir.path(), &r.records);
+        for rec in p.accept().unwrap() {
+            w.apply(&rec).unwrap();
+        }
+        assert_eq!(p.current(), Step::Reference);
+        assert!(dir.path().join("stylus_pivot.csv").is_file());
+        assert!(!partial_path(&dir.path().join("stylus_pivot.csv")).exists());
+    }
+
+    /// Gates tightened since the recording: the step is not done on reopening,
+    /// with the gate's reason, and can be redone.
+    #[test]
+    fn a_file_that_no_longer_passes_its_gate_blocks_with_the_reason() {
+        let mut b = Bench::new(Gates::default());
+        b.through_setup();
+        b.through_pivot();
+        b.through_reference();
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        let strict = Gates {
+            still_rms_mm: 0.01,
+            ..Gates::default()
+        };
+        let r = reopen(dir.path(), strict).unwrap().unwrap();
+        let mut p = r.protocol.clone();
+        assert_eq!(p.current(), Step::Reference);
+        assert!(p.is_done(Step::StylusPivot));
+        assert_eq!(p.phase(), Phase::Recorded);
+        let reason = r.step(Step::Reference).unwrap().blocked.clone().unwrap();
+        assert!(matches!(reason, Blocked::HandMoving { limit_mm, .. } if limit_mm == 0.01));
+        assert!(matches!(
+            p.accept().unwrap_err(),
+            Blocked::HandMoving { .. }
+        ));
+        assert_eq!(
+            p.start().unwrap(),
+            vec![Record::Begin(RecordingFile::Reference)]
+        );
+    }
+
+    /// Stopped after two landmarks: they are back with their spread; the next
+    /// landmarks come from a device whose counter restarted at 0, and the file
+    /// still runs on (frame numbers and time never go back) and reads back.
+    #[test]
+    fn partial_landmarks_resume_at_the_next_label_and_the_file_runs_on() {
+        let mut b = Bench::new(Gates::default());
+        b.through_setup();
+        b.through_pivot();
+        b.through_reference();
+        b.touch("tip", 0.1);
+        b.touch("dip", 0.1);
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+        assert_eq!(r.protocol.current(), Step::Landmarks);
+        assert_eq!(r.protocol.next_landmark(), Some("pip"));
+        let statuses = r.protocol.landmark_statuses();
+        assert!(statuses[0].repeatability_mm.unwrap() < 0.3);
+        assert!(statuses[1].repeatability_mm.unwrap() < 0.3);
+        let mut w = write(dir.path(), &r.records);
+        let mut b2 = Bench::from_protocol(r.protocol, 0);
+        b2.touch("pip", 0.1);
+        b2.touch("mp", 0.1);
+        b2.accept().unwrap();
+        assert_eq!(b2.protocol.current(), Step::Grasp);
+        for rec in &b2.records {
+            w.apply(rec).unwrap();
+        }
+        let (landmarks, _) =
+            phalanx_session::read_landmarks(&dir.path().join("landmarks.csv"), None).unwrap();
+        let labels: Vec<&str> = landmarks.iter().map(|l| l.label.as_str()).collect();
+        assert_eq!(labels, ["tip", "dip", "pip", "mp"]);
+        assert!(landmarks.iter().all(|l| l.frames.len() == 120));
+        // Resumed again from the finished file, every label is as captured.
+        let r2 = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+        assert_eq!(r2.protocol.current(), Step::Grasp);
+        for s in r2.protocol.landmark_statuses() {
+            let err = (s.world_mm.unwrap() - Bench::landmark_point(s.label)).norm();
+            assert!(err < 0.3, "{} off by {err}", s.label);
+        }
+    }
+
+    /// An unfinished trial is complete up to where it stopped: it is recovered
+    /// into place, and the next trial takes a free name.
+    #[test]
+    fn an_unfinished_trial_is_recovered_and_the_next_name_is_free() {
+        let mut b = grasp_bench();
+        b.start();
+        b.grasp(22.0, 2.0);
+        b.accept().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        std::fs::create_dir_all(dir.path().join("trials")).unwrap();
+        let mut trial =
+            RecordingWriter::create(&dir.path().join("trials/two_receiver.csv")).unwrap();
+        for f in b.protocol.capture().grasp.iter().take(100) {
+            trial.write_frame(f).unwrap();
+        }
+        drop(trial);
+        let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+        assert_eq!(r.protocol.trials(), ["two_receiver"]);
+        assert_eq!(r.protocol.next_trial_name(), "two_receiver_2");
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("trial two_receiver recovered: 100 frames"))
+        );
+        let (capture, warnings) = phalanx_session::read_capture(dir.path()).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert_eq!(capture.trials[0].frames.len(), 100);
+    }
+
+    /// A reopened session's done steps can be redone, as in a live one.
+    #[test]
+    fn a_resumed_step_can_be_redone() {
+        let mut b = grasp_bench();
+        b.start();
+        b.grasp(22.0, 2.0);
+        b.accept().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        drop(write(dir.path(), &b.records));
+        let mut p = reopen(dir.path(), Gates::default())
+            .unwrap()
+            .unwrap()
+            .protocol;
+        assert_eq!(p.current(), Step::Model);
+        p.redo(Step::Reference).unwrap();
+        assert_eq!(p.current(), Step::Reference);
+        assert!(p.is_done(Step::Landmarks) && p.is_done(Step::Grasp));
+        assert_eq!(p.phase(), Phase::Idle);
+    }
 }

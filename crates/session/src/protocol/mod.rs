@@ -29,6 +29,10 @@
 //! ```
 
 pub mod figures;
+mod folder;
+pub mod resume;
+
+pub use folder::{Applied, FolderWriter};
 
 use figures::{CycleCounter, Metronome, PivotAccumulator, PivotSolution, StillnessWindow};
 use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};
@@ -452,6 +456,10 @@ struct Active {
     label: Option<String>,
     start_t_s: Option<f64>,
     frames: usize,
+    /// What is added to a landmark's frame numbers and times so that the file
+    /// runs on from the labels before it when the device's counter restarted
+    /// (a reopened session, a reconnected tracker).
+    shift: Option<(u64, f64)>,
 }
 
 /// The guided session: see the module documentation.
@@ -632,7 +640,13 @@ impl Protocol {
 
     /// The current step's live quality figure, if it has one yet.
     pub fn quality(&self) -> Option<Quality> {
-        match self.current {
+        self.step_quality(self.current)
+    }
+
+    /// A step's quality figure: live while it is current, the recorded one's
+    /// once it is done (or recomputed from the files of a reopened session).
+    pub fn step_quality(&self, step: Step) -> Option<Quality> {
+        match step {
             Step::Setup => {
                 let mapped = self.meta.stations.iter().count();
                 let seen = mapped - self.unseen_stations().len();
@@ -644,7 +658,7 @@ impl Protocol {
                     lower_is_better: false,
                 })
             }
-            Step::StylusPivot => self.pivot.solve().map(|s| Quality {
+            Step::StylusPivot => self.pivot().map(|s| Quality {
                 name: "pivot RMS",
                 value: s.rms_mm,
                 unit: "mm",
@@ -652,7 +666,9 @@ impl Protocol {
                 lower_is_better: true,
             }),
             Step::Reference => {
-                let still = if self.reference_frames.is_empty() || self.active.is_some() {
+                let live = step == self.current
+                    && (self.reference_frames.is_empty() || self.active.is_some());
+                let still = if live {
                     self.stillness.stillness_mm()
                 } else {
                     self.reference_still.stillness_mm()
@@ -705,6 +721,26 @@ impl Protocol {
         self.pivot.swing_deg()
     }
 
+    /// Frames recorded so far for a step (landmarks: every label's; trials: the
+    /// one recording now), without copying them.
+    pub fn frames(&self, step: Step) -> usize {
+        match step {
+            Step::StylusPivot => self.pivot_frames.len(),
+            Step::Reference => self.reference_frames.len(),
+            Step::Landmarks => self.landmarks.iter().map(|r| r.frames.len()).sum(),
+            Step::Grasp => self.grasp_frames.len(),
+            Step::Trials => match &self.active {
+                Some(Active {
+                    file: RecordingFile::Trial(_),
+                    frames,
+                    ..
+                }) => *frames,
+                _ => 0,
+            },
+            Step::Setup | Step::Model => 0,
+        }
+    }
+
     /// The grasp cycles counted so far.
     pub fn cycles(&self) -> usize {
         self.grasp.cycles()
@@ -750,10 +786,15 @@ impl Protocol {
 
     /// The name the next trial will take.
     pub fn next_trial_name(&self) -> String {
-        match self.trials.len() {
-            0 => "two_receiver".to_owned(),
-            n => format!("two_receiver_{}", n + 1),
-        }
+        // The first name not taken: a reopened session may hold any trials.
+        // n names, n + 1 candidates: one is free.
+        (0..=self.trials.len())
+            .map(|n| match n {
+                0 => "two_receiver".to_owned(),
+                n => format!("two_receiver_{}", n + 1),
+            })
+            .find(|name| !self.trials.contains(name))
+            .unwrap_or_default()
     }
 
     /// The model, once built (or its failure).
@@ -911,6 +952,14 @@ impl Protocol {
             }
             RecordingFile::Landmarks => {
                 let label_s = label.clone().unwrap_or_default();
+                let shift = if let Some(shift) = active.shift {
+                    shift
+                } else {
+                    let shift = landmark_shift(&self.landmarks, &label_s, frame, self.meta.rate_hz);
+                    active.shift = Some(shift);
+                    shift
+                };
+                let frame = &shifted(frame, shift);
                 let t0 = self.landmarks_t0().unwrap_or(frame.t_s);
                 if let Some(rec) = self.landmarks.iter_mut().find(|r| r.label == label_s) {
                     rec.frames.push(frame.clone());
@@ -1000,6 +1049,7 @@ impl Protocol {
             label: None,
             start_t_s: None,
             frames: 0,
+            shift: None,
         });
         Ok(vec![Record::Begin(file)])
     }
@@ -1046,6 +1096,7 @@ impl Protocol {
             label: Some(label.to_owned()),
             start_t_s: None,
             frames: 0,
+            shift: None,
         });
         Ok(out)
     }
@@ -1110,96 +1161,27 @@ impl Protocol {
         let mut out = Vec::new();
         match self.current {
             Step::Setup => {
-                for seg in Segment::ALL {
-                    if self.meta.stations.station(seg).is_none() {
-                        return Err(Blocked::RoleUnmapped { segment: seg });
-                    }
-                }
-                if self.last_t_s.is_none() {
-                    return Err(Blocked::NoFrames);
-                }
-                let missing = self.unseen_stations();
-                if !missing.is_empty() {
-                    return Err(Blocked::StationsNotSeen {
-                        missing,
-                        within_s: self.gates.station_seen_within_s,
-                    });
-                }
+                self.check_setup()?;
                 out.push(Record::Meta(self.meta.clone()));
             }
             Step::StylusPivot => {
                 let fit = self.check_pivot()?;
-                self.pivot_tip = Some(PivotSolution {
-                    tip_in_sensor_mm: fit.tip_in_sensor_mm,
-                    pivot_mm: fit.pivot_world,
-                    rms_mm: fit.rms_mm,
-                    frames: fit.frames_used,
-                });
-                self.pivot_fit = Some(fit);
+                self.set_pivot_fit(fit);
                 out.push(Record::Finish(RecordingFile::StylusPivot));
             }
             Step::Reference => {
-                if self.reference_frames.is_empty() {
-                    return Err(Blocked::NothingRecorded {
-                        step: Step::Reference,
-                    });
-                }
-                let stillness_mm = self.reference_still.stillness_mm().unwrap_or(f64::INFINITY);
-                if stillness_mm > self.gates.still_rms_mm {
-                    return Err(Blocked::HandMoving {
-                        stillness_mm,
-                        limit_mm: self.gates.still_rms_mm,
-                    });
-                }
+                self.check_reference()?;
                 out.push(Record::Finish(RecordingFile::Reference));
             }
             Step::Landmarks => {
-                let missing: Vec<String> = LANDMARKS
-                    .into_iter()
-                    .filter(|l| !self.landmarks.iter().any(|r| r.label == *l))
-                    .map(str::to_owned)
-                    .collect();
-                if !missing.is_empty() {
-                    return Err(Blocked::LandmarkMissing { labels: missing });
-                }
-                for status in self.landmark_statuses() {
-                    let Some(spread) = status.repeatability_mm else {
-                        return Err(Blocked::LandmarkUnseen {
-                            label: status.label.to_owned(),
-                            segment: landmark_segment(status.label),
-                        });
-                    };
-                    if spread > self.gates.landmark_repeatability_mm {
-                        return Err(Blocked::LandmarkRepeatability {
-                            label: status.label.to_owned(),
-                            repeatability_mm: spread,
-                            limit_mm: self.gates.landmark_repeatability_mm,
-                        });
-                    }
-                }
+                self.check_landmarks()?;
                 out.push(Record::Finish(RecordingFile::Landmarks));
             }
             Step::Grasp => {
-                if self.grasp_frames.is_empty() {
-                    return Err(Blocked::NothingRecorded { step: Step::Grasp });
-                }
-                if self.grasp.cycles() < self.gates.grasp_cycles {
-                    return Err(Blocked::TooFewCycles {
-                        cycles: self.grasp.cycles(),
-                        needed: self.gates.grasp_cycles,
-                    });
-                }
+                self.check_grasp()?;
                 out.push(Record::Finish(RecordingFile::Grasp));
             }
-            Step::Model => match &self.model {
-                None => return Err(Blocked::NoModel),
-                Some(Err(reason)) => {
-                    return Err(Blocked::ModelFailed {
-                        reason: reason.clone(),
-                    });
-                }
-                Some(Ok(_)) => {}
-            },
+            Step::Model => self.check_model()?,
             // Trials are open-ended: there is nothing after them.
             Step::Trials => return Ok(out),
         }
@@ -1209,6 +1191,111 @@ impl Protocol {
             .find(|&s| !self.is_done(s))
             .unwrap_or(Step::Trials);
         Ok(out)
+    }
+
+    /// The setup gate: every role mapped, frames arriving, every receiver seen.
+    fn check_setup(&self) -> Result<(), Blocked> {
+        self.check_roles()?;
+        if self.last_t_s.is_none() {
+            return Err(Blocked::NoFrames);
+        }
+        let missing = self.unseen_stations();
+        if !missing.is_empty() {
+            return Err(Blocked::StationsNotSeen {
+                missing,
+                within_s: self.gates.station_seen_within_s,
+            });
+        }
+        Ok(())
+    }
+
+    fn check_roles(&self) -> Result<(), Blocked> {
+        for seg in Segment::ALL {
+            if self.meta.stations.station(seg).is_none() {
+                return Err(Blocked::RoleUnmapped { segment: seg });
+            }
+        }
+        Ok(())
+    }
+
+    fn set_pivot_fit(&mut self, fit: PivotFit) {
+        self.pivot_tip = Some(PivotSolution {
+            tip_in_sensor_mm: fit.tip_in_sensor_mm,
+            pivot_mm: fit.pivot_world,
+            rms_mm: fit.rms_mm,
+            frames: fit.frames_used,
+        });
+        self.pivot_fit = Some(fit);
+    }
+
+    /// The reference gate: recorded, and the hand still over the whole recording.
+    fn check_reference(&self) -> Result<(), Blocked> {
+        if self.reference_frames.is_empty() {
+            return Err(Blocked::NothingRecorded {
+                step: Step::Reference,
+            });
+        }
+        let stillness_mm = self.reference_still.stillness_mm().unwrap_or(f64::INFINITY);
+        if stillness_mm > self.gates.still_rms_mm {
+            return Err(Blocked::HandMoving {
+                stillness_mm,
+                limit_mm: self.gates.still_rms_mm,
+            });
+        }
+        Ok(())
+    }
+
+    /// The landmarks gate: all four captured, each seen and repeatable.
+    fn check_landmarks(&self) -> Result<(), Blocked> {
+        let missing: Vec<String> = LANDMARKS
+            .into_iter()
+            .filter(|l| !self.landmarks.iter().any(|r| r.label == *l))
+            .map(str::to_owned)
+            .collect();
+        if !missing.is_empty() {
+            return Err(Blocked::LandmarkMissing { labels: missing });
+        }
+        for status in self.landmark_statuses() {
+            let Some(spread) = status.repeatability_mm else {
+                return Err(Blocked::LandmarkUnseen {
+                    label: status.label.to_owned(),
+                    segment: landmark_segment(status.label),
+                });
+            };
+            if spread > self.gates.landmark_repeatability_mm {
+                return Err(Blocked::LandmarkRepeatability {
+                    label: status.label.to_owned(),
+                    repeatability_mm: spread,
+                    limit_mm: self.gates.landmark_repeatability_mm,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The grasp gate: recorded, with the cycles asked for.
+    fn check_grasp(&self) -> Result<(), Blocked> {
+        if self.grasp_frames.is_empty() {
+            return Err(Blocked::NothingRecorded { step: Step::Grasp });
+        }
+        if self.grasp.cycles() < self.gates.grasp_cycles {
+            return Err(Blocked::TooFewCycles {
+                cycles: self.grasp.cycles(),
+                needed: self.gates.grasp_cycles,
+            });
+        }
+        Ok(())
+    }
+
+    /// The model gate: built, without failure.
+    fn check_model(&self) -> Result<(), Blocked> {
+        match &self.model {
+            None => Err(Blocked::NoModel),
+            Some(Err(reason)) => Err(Blocked::ModelFailed {
+                reason: reason.clone(),
+            }),
+            Some(Ok(_)) => Ok(()),
+        }
     }
 
     fn check_pivot(&self) -> Result<PivotFit, Blocked> {
@@ -1313,6 +1400,45 @@ impl Protocol {
         self.current = step;
         Ok(out)
     }
+}
+
+/// The shift that puts a landmark capture starting at `first` after every
+/// other label's frames (frame numbers and device time never go back within
+/// `landmarks.csv`); none when the device's clock already runs on.
+fn landmark_shift(
+    landmarks: &[LandmarkRecording],
+    label: &str,
+    first: &Frame,
+    rate_hz: f64,
+) -> (u64, f64) {
+    let last = landmarks
+        .iter()
+        .filter(|r| r.label != label)
+        .filter_map(|r| r.frames.last())
+        .max_by_key(|f| f.frame);
+    let Some(last) = last else {
+        return (0, 0.0);
+    };
+    if first.frame > last.frame && first.t_s > last.t_s {
+        return (0, 0.0);
+    }
+    let frames = (last.frame + 1).saturating_sub(first.frame);
+    let t_s = (last.t_s + 1.0 / rate_hz.max(1.0) - first.t_s).max(0.0);
+    (frames, t_s)
+}
+
+fn shifted(frame: &Frame, (frames, t_s): (u64, f64)) -> Frame {
+    let mut frame = frame.clone();
+    if frames == 0 && t_s == 0.0 {
+        return frame;
+    }
+    frame.frame += frames;
+    frame.t_s += t_s;
+    for s in &mut frame.samples {
+        s.frame = frame.frame;
+        s.t_s = frame.t_s;
+    }
+    frame
 }
 
 fn rebased(file: RecordingFile, label: Option<String>, frame: &Frame, t0: f64) -> Record {
