@@ -201,3 +201,27 @@ fn sigkill_mid_grasp_leaves_a_folder_that_reopens_at_the_grasp() {
     assert!(capture.grasp.len() > 18 * 240);
     assert_eq!(capture.stylus_pivot.len(), pivot.len());
 }
+
+/// Without a kill, the headless pipeline walks the whole protocol (the model
+/// built, one trial recorded) and exits; the folder passes the readers and
+/// reopens at the trials with the model restored.
+#[test]
+fn headless_walks_the_whole_session_and_the_folder_reopens_at_the_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut child, lines) = studio(dir.path(), "trials");
+    let ok = child.wait().unwrap();
+    let out: Vec<String> = lines.iter().collect();
+    assert!(ok.success(), "{out:?}");
+    let finished = fields(out.last().unwrap());
+    assert_eq!(finished["recorded"], finished["written"], "{out:?}");
+    assert_eq!(finished["dropped"], "0");
+    let (capture, warnings) = phalanx_session::read_capture(dir.path()).expect("session reads");
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(capture.trials.len(), 1);
+    assert_eq!(capture.trials[0].name, "two_receiver");
+    let r = reopen(dir.path(), Gates::default()).unwrap().unwrap();
+    assert_eq!(r.protocol.current(), Step::Trials, "{}", r.summary());
+    assert!(matches!(r.protocol.model(), Some(Ok(_))));
+    assert!(Step::ALL[..6].iter().all(|&s| r.protocol.is_done(s)));
+    assert_eq!(r.protocol.next_trial_name(), "two_receiver_2");
+}
