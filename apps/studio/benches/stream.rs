@@ -157,8 +157,7 @@ fn main() -> anyhow::Result<()> {
     let written = lock(studio.live())
         .recorder
         .lock()
-        .map(|r| r.frames_written)
-        .unwrap_or(0);
+        .map_or(0, |r| r.frames_written);
     let report = unit.stop()?;
     drop(device_end);
 

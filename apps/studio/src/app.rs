@@ -192,14 +192,18 @@ impl Studio {
             .resizable(false)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
-                    step_ui(ui, &l, &mut self.subject, &mut commands);
-                    if l.protocol.current() == Step::Setup {
-                        ui.separator();
-                        if let Some(choice) = device_setup_ui(ui, &mut self.setup, &self.subject) {
-                            device::send(&self.device, DeviceCommand::Switch(choice.clone()));
-                            self.setup.current = choice;
-                            self.camera_placed = false;
-                        }
+                    let mut switch = None;
+                    step_ui(
+                        ui,
+                        &l,
+                        &mut self.subject,
+                        (&mut self.setup, &mut switch),
+                        &mut commands,
+                    );
+                    if let Some(choice) = switch {
+                        device::send(&self.device, DeviceCommand::Switch(choice.clone()));
+                        self.setup.current = choice;
+                        self.camera_placed = false;
                     }
                 });
             });
@@ -387,7 +391,13 @@ fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
     }
 }
 
-fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Command>) {
+fn step_ui(
+    ui: &mut Ui,
+    l: &Live,
+    subject: &mut String,
+    (setup, switch): (&mut DeviceSetup, &mut Option<DeviceChoice>),
+    commands: &mut Vec<Command>,
+) {
     let p = &l.protocol;
     let step = p.current();
     ui.heading(step.title());
@@ -461,6 +471,9 @@ fn step_ui(ui: &mut Ui, l: &Live, subject: &mut String, commands: &mut Vec<Comma
                     ui.end_row();
                 }
             });
+            ui.add_space(4.0);
+            *switch = device_setup_ui(ui, setup, subject);
+            ui.add_space(4.0);
             if ui.button("Next").clicked() {
                 commands.push(Command::Next);
             }
@@ -581,14 +594,13 @@ fn device_setup_ui(ui: &mut Ui, setup: &mut DeviceSetup, subject: &str) -> Optio
             speed: 1.0,
         },
     };
-    ui.strong("Device");
     let mut switch = None;
     ui.horizontal(|ui| {
         let text = setup
             .port
             .clone()
             .unwrap_or_else(|| "simulated Liberty".into());
-        egui::ComboBox::from_id_salt("device")
+        egui::ComboBox::from_label("device")
             .selected_text(text)
             .width(220.0)
             .show_ui(ui, |ui| {
@@ -610,8 +622,7 @@ fn device_setup_ui(ui: &mut Ui, setup: &mut DeviceSetup, subject: &str) -> Optio
             ui.selectable_value(&mut setup.rs232, false, "USB");
             ui.selectable_value(&mut setup.rs232, true, "RS-232");
             if setup.rs232 {
-                ui.label("baud");
-                egui::ComboBox::from_id_salt("baud")
+                egui::ComboBox::from_label("baud")
                     .selected_text(setup.baud.to_string())
                     .show_ui(ui, |ui| {
                         for b in [

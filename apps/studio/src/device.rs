@@ -102,6 +102,8 @@ pub struct DeviceInfo {
 }
 
 /// An opened device, ready to stream.
+// One lives at a time, on the device thread: its size does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Opened {
     Simulated(Box<Simulated>),
     Liberty {

@@ -80,6 +80,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
             }
             Ok(DeviceEvent::Stats(s)) => stats = Some(s),
             Ok(DeviceEvent::Failed(e)) => panic!("device failed while streaming: {e}"),
+            Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
             Err(e) => panic!("no event for 200 ms: {e}"),
         }
     }
@@ -117,7 +118,8 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
     assert_eq!(stats.link, "USB, streaming");
     assert_eq!(stats.name, path);
 
-    // The cable is pulled: the status bar says so and the thread ends.
+    // The cable is pulled: the status bar says so, and the thread waits for
+    // another device.
     unit.inject(Fault::Disconnect);
     let deadline = Instant::now() + Duration::from_secs(3);
     let mut last_stats = None;
@@ -127,6 +129,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
             Ok(DeviceEvent::Failed(e)) => break e,
             Ok(DeviceEvent::Stats(s)) => last_stats = Some(s),
             Ok(DeviceEvent::Frame(..)) | Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
             Err(mpsc::RecvTimeoutError::Disconnected) => panic!("ended without a word"),
         }
     };
@@ -135,8 +138,54 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
     let last = last_stats.expect("final statistics");
     assert_eq!(last.link, "USB, disconnected");
     assert_eq!(last.dropped, 0);
-    thread.join().unwrap();
+
+    // The user switches to the simulated Liberty: it comes up, and its frames
+    // carry on the session's frame counter and clock instead of restarting.
+    let last_frame = frames.last().expect("frames").clone();
+    cmd_tx
+        .send(DeviceCommand::Switch(DeviceChoice::Simulated {
+            subject: "A".into(),
+            seed: 1,
+            speed: 1.0,
+        }))
+        .unwrap();
+    let opened = loop {
+        assert!(
+            Instant::now() < deadline + Duration::from_secs(3),
+            "no switch"
+        );
+        if let Ok(DeviceEvent::Opened(i)) = rx.recv_timeout(Duration::from_millis(100)) {
+            break i;
+        }
+    };
+    assert_eq!(opened.name, "simulated");
+    assert!(opened.truth.is_some());
+    let first = loop {
+        if let Ok(DeviceEvent::Frame(f, truth)) = rx.recv_timeout(Duration::from_secs(1)) {
+            assert!(truth.is_some());
+            break f;
+        }
+    };
+    assert!(
+        first.frame > last_frame.frame,
+        "{} after {}",
+        first.frame,
+        last_frame.frame
+    );
+    assert!(
+        first.t_s > last_frame.t_s,
+        "{} after {}",
+        first.t_s,
+        last_frame.t_s
+    );
+    assert!(
+        first
+            .samples
+            .iter()
+            .all(|s| s.frame == first.frame && (s.t_s - first.t_s).abs() < 1e-12)
+    );
     drop(cmd_tx);
+    thread.join().unwrap();
     drop(device_end);
 }
 
@@ -177,7 +226,7 @@ fn an_rs232_link_too_slow_for_five_stations_is_refused_with_advice() {
         link: Link::Rs232 { baud: 9600 },
         baud: 9600,
     };
-    let err = device::spawn(&choice, tx, cmd_rx).err().expect("an error");
+    let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     let text = format!("{err:#}");
     assert!(text.contains("RS-232 at 9600 baud"), "{text}");
     assert!(text.contains("5 stations"), "{text}");
@@ -192,7 +241,7 @@ fn a_missing_port_is_an_error_naming_it() {
         link: Link::Usb,
         baud: 115_200,
     };
-    let err = device::spawn(&choice, tx, cmd_rx).err().expect("an error");
+    let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     assert!(
         format!("{err:#}").contains("/nonexistent/ttyLIB0"),
         "{err:#}"

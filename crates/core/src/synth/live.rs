@@ -250,6 +250,7 @@ impl LiveSubject {
     /// The same subject holding open for `lead_s` before the first grasp (the default is one
     /// second, what recorded sessions start with). A subject following a metronome that
     /// starts with the recording flexes on the first beat: a lead of zero.
+    #[must_use]
     pub fn with_grasp_lead(mut self, lead_s: f64) -> Self {
         self.grasp = self.grasp.with_lead(lead_s);
         self
