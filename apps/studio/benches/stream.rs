@@ -107,12 +107,16 @@ fn main() -> anyhow::Result<()> {
     }
     std::thread::sleep(Duration::from_millis(500));
     h.state().command(Command::Next);
-    h.run_steps(3);
-    anyhow::ensure!(
-        lock(h.state().live()).protocol.current() == Step::StylusPivot,
-        "setup was not accepted: {:?}",
-        lock(h.state().live()).message
-    );
+    let asked = Instant::now();
+    while lock(h.state().live()).protocol.current() != Step::StylusPivot {
+        h.step();
+        anyhow::ensure!(
+            asked.elapsed() < Duration::from_secs(10),
+            "setup was not accepted: {:?}",
+            lock(h.state().live()).message
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     h.state().command(Command::Start);
 
     println!("streaming {STATIONS} stations at 240 Hz for {run_s} s, drawing at 60 fps");

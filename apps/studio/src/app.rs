@@ -43,6 +43,9 @@ pub struct Studio {
     camera_follows: bool,
     subject: String,
     setup: DeviceSetup,
+    /// Presses the buttons itself (`--autopilot`): a demonstration, or a
+    /// session filmed for the documentation.
+    autopilot: Option<crate::session::Autopilot>,
 }
 
 /// The device part of the setup step, as the user is editing it.
@@ -149,7 +152,16 @@ impl Studio {
             camera_follows: true,
             subject: config.subject.clone(),
             setup: DeviceSetup::new(&config.device),
+            autopilot: None,
         })
+    }
+
+    /// The studio presses the buttons itself as a user following the
+    /// instructions would, while the window shows what happens.
+    #[must_use]
+    pub fn with_autopilot(mut self) -> Self {
+        self.autopilot = Some(crate::session::Autopilot::default());
+        self
     }
 
     /// The shared live state (for tests and scripts).
@@ -227,6 +239,9 @@ impl Studio {
                 self.camera_placed = false;
             }
         });
+        if let Some(pilot) = self.autopilot.as_mut() {
+            commands.extend(pilot.next(&l));
+        }
         drop(l);
         // Space captures the next landmark, as a foot pedal or a helper's key would.
         if ui.input(|i| i.key_pressed(egui::Key::Space)) {

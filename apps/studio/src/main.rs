@@ -43,6 +43,10 @@ struct Args {
     /// instructions. Prints a status line every 100 ms; simulated device only.
     #[arg(long)]
     headless: bool,
+    /// With a window: the autopilot presses the buttons while you watch (a
+    /// demonstration of the whole session; simulated device only).
+    #[arg(long, conflicts_with = "headless")]
+    autopilot: bool,
     /// With --headless: stop once this step is done (`trials`: one trial recorded).
     #[arg(long, default_value = "trials",
           value_parser = ["setup", "pivot", "reference", "landmarks", "grasp", "model", "trials"])]
@@ -71,8 +75,10 @@ fn main() -> anyhow::Result<()> {
         None => args.subject.clone(),
     };
     let device = match &args.port {
-        Some(_) if args.headless => {
-            anyhow::bail!("--headless drives the simulated subject; it cannot be used with --port")
+        Some(_) if args.headless || args.autopilot => {
+            anyhow::bail!(
+                "--headless and --autopilot drive the simulated subject; they cannot be used with --port"
+            )
         }
         Some(path) => DeviceChoice::Port {
             path: path.clone(),
@@ -103,6 +109,11 @@ fn main() -> anyhow::Result<()> {
             .with_title("phalanx-studio")
             .with_inner_size([1400.0, 860.0]),
         ..Default::default()
+    };
+    let studio = if args.autopilot {
+        studio.with_autopilot()
+    } else {
+        studio
     };
     eframe::run_native(
         "phalanx-studio",
