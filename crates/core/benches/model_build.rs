@@ -25,6 +25,15 @@ fn bench(c: &mut Criterion) {
             b.iter(|| build_model(black_box(&capture), &options));
         });
     }
+    // The thesis's estimator without the artefact model: plain SCoRE centres, a hinge MP.
+    let plain = BuildOptions {
+        artefact_drift: false,
+        mp_reference_axis: false,
+        ..BuildOptions::default()
+    };
+    group.bench_function("sara_plain", |b| {
+        b.iter(|| build_model(black_box(&capture), &plain));
+    });
     group.finish();
 }
 

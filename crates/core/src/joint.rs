@@ -16,6 +16,9 @@ use crate::pose::Pose;
 use nalgebra::{Matrix6, SymmetricEigen, Vector6};
 use serde::{Deserialize, Serialize};
 
+type M12 = nalgebra::SMatrix<f64, 12, 12>;
+type V12 = nalgebra::SVector<f64, 12>;
+
 /// Below this ratio of the smallest to the largest singular value a direction is
 /// numerically null (exact, noise-free data): the minimum-norm solution drops it.
 /// The normal equations put rounding at about √ε ≈ 1.5e-8 of the largest; a
@@ -156,6 +159,261 @@ pub fn score(
         null_vector,
         frames: pairs.len(),
     })
+}
+
+/// A SCoRE solve whose centre may drift in each receiver's frame linearly with the
+/// joint angle: the first-order soft-tissue-artefact model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DriftFit {
+    /// The centre in the parent frame at angle 0 (the reference posture), mm.
+    pub centre_in_parent: Point3,
+    /// The same in the child frame, mm.
+    pub centre_in_child: Point3,
+    /// How far the centre moves in the parent frame per radian of flexion, mm/rad.
+    pub drift_in_parent: Vector3,
+    /// The same in the child frame, mm/rad.
+    pub drift_in_child: Vector3,
+    /// The direction in the parent frame along which `centre_in_parent` is undetermined
+    /// (the hinge axis as the system sees it): the centre belongs anywhere on the line
+    /// through `centre_in_parent` along it, unit.
+    pub undetermined_in_parent: Vector3,
+    /// RMS of the residual with the drift, mm.
+    pub residual_rms_mm: f64,
+    /// Frames used.
+    pub frames: usize,
+}
+
+/// The joint centre at the reference posture when the receivers slide on the skin
+/// (soft-tissue artefact, STA): SCoRE with each receiver's centre offset drifting
+/// linearly with the joint angle, `c(θ) = c₀ + θ d`, solved for `c₀` (the offset at the
+/// reference posture, where the landmarks and the truth are taken) and `d`.
+///
+/// Why this is a method and not a fit to one simulator: the STA of skin markers and
+/// sensors is, to first order, a function of the adjacent joint angles (Cappello et al.
+/// 2005, "double calibration", IEEE TBME 52(6); Dumas et al. 2014, J Biomech 47:476;
+/// Bonci et al. 2014, J Biomech 47:2354, who drive the STA by the proximal and distal
+/// joint kinematics); in the grasp the finger's joints flex together, so the joint's own
+/// angle carries it. A rigid hinge is the special case `d = 0`, so exact data stay exact.
+/// `drifting` says which receivers (parent, child) may slide; a rigid one keeps a fixed
+/// offset. The drift is identifiable because a point fixed in one bone traces a circle
+/// in the other receiver's frame while `c₀ + θd` is a straight line: over the grasp's
+/// 60-90° the two part at second order in the angle. With both sides drifting, a shift
+/// of `c₀` balanced by opposite drifts shows only at third order, so a receiver known
+/// to be rigid should be held so. The components of `c₀` and `d` along the hinge axis
+/// are undetermined (the weakest direction per drifting pair of the 12-column system,
+/// dropped for the minimum-norm solution): the model fixes the centre along the axis by
+/// the sagittal plane (METHODS §7). Thesis 2-2-3 (the centre from two receivers), extended.
+pub fn score_with_drift(
+    joint: &str,
+    pairs: &[(Pose, Pose)],
+    angles: &[f64],
+    drifting: (bool, bool),
+) -> Result<DriftFit, JointError> {
+    let n = pairs.len().min(angles.len());
+    if n < MIN_JOINT_FRAMES {
+        return Err(JointError::TooFewFrames {
+            joint: joint.to_owned(),
+            frames: n,
+            needed: MIN_JOINT_FRAMES,
+        });
+    }
+    // Rows `[R_P  uR_P  −R_C  −uR_C] x = t_C − t_P` with `u = θ − θ̄`: centring the
+    // angle decorrelates the offset and drift columns (the offset at the reference is
+    // `c₀ = c̄ − θ̄ d` afterwards). The Gram blocks reduce to `I`, `uI`, `u²I` and
+    // `M = R_Pᵀ R_C`, so accumulate those 3×3 sums only.
+    let frames = || pairs.iter().zip(angles).take(n);
+    let n_f = n as f64;
+    let mean_angle = frames().map(|(_, &th)| th).sum::<f64>() / n_f;
+    let pinned = |k: usize| (3..6).contains(&k) && !drifting.0 || k >= 9 && !drifting.1;
+    // `Aᵀ r` for the residuals `r = b − A x`; at `x = 0` it is `Aᵀ b`.
+    let gradient = |x: &V12| {
+        let mut g = V12::zeros();
+        let part = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
+        let (cp, dp, cc, dc) = (part(0), part(3), part(6), part(9));
+        for ((p, c), &th) in frames() {
+            let u = th - mean_angle;
+            let r = c.translation + c.rotation * (cc + dc * u)
+                - p.translation
+                - p.rotation * (cp + dp * u);
+            let rp = p.rotation.inverse() * r;
+            let rc = -(c.rotation.inverse() * r);
+            for k in 0..3 {
+                g[k] += rp[k];
+                g[k + 3] += rp[k] * u;
+                g[k + 6] += rc[k];
+                g[k + 9] += rc[k] * u;
+            }
+        }
+        for k in 0..12 {
+            if pinned(k) {
+                g[k] = 0.0;
+            }
+        }
+        g
+    };
+    let (mut s1, mut s2) = (0.0, 0.0);
+    let (mut m0, mut m1, mut m2) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
+    for ((p, c), &th) in frames() {
+        let u = th - mean_angle;
+        let m = p.rotation.matrix().transpose() * c.rotation.matrix();
+        s1 += u;
+        s2 += u * u;
+        m0 += m;
+        m1 += m * u;
+        m2 += m * (u * u);
+    }
+    let id = Matrix3::identity();
+    let mut ata = M12::zeros();
+    let blocks: [[Matrix3; 4]; 4] = [
+        [id * n_f, id * s1, -m0, -m1],
+        [id * s1, id * s2, -m1, -m2],
+        [-m0.transpose(), -m1.transpose(), id * n_f, id * s1],
+        [-m1.transpose(), -m2.transpose(), id * s1, id * s2],
+    ];
+    for (i, row) in blocks.iter().enumerate() {
+        for (j, b) in row.iter().enumerate() {
+            ata.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(b);
+        }
+    }
+    // A receiver held rigid has no drift unknowns: pin them at 0 with a well-scaled row
+    // (its gradient is zeroed, so they stay 0).
+    for k in (0..12).filter(|&k| pinned(k)) {
+        for j in 0..12 {
+            ata[(k, j)] = 0.0;
+            ata[(j, k)] = 0.0;
+        }
+        ata[(k, k)] = n_f;
+    }
+    let dropped = if drifting.0 && drifting.1 { 2 } else { 1 };
+    let eig = SymmetricEigen::new(ata);
+    let mut order: Vec<usize> = (0..12).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+    let largest = eig.eigenvalues[order[0]].max(0.0);
+    // A rigid pair leaves six directions null (three each for c₀ and d).
+    if !(eig.eigenvalues[order[6]] > largest * 1e-12) {
+        let singular_values: [f64; 6] =
+            std::array::from_fn(|k| eig.eigenvalues[order[2 * k]].max(0.0).sqrt());
+        return Err(JointError::NoRelativeMotion {
+            joint: joint.to_owned(),
+            singular_values,
+        });
+    }
+    let solve = |g: &V12| {
+        let mut x = V12::zeros();
+        for &k in &order[..12 - dropped] {
+            let v = eig.eigenvectors.column(k);
+            x += v * (v.dot(g) / eig.eigenvalues[k]);
+        }
+        x
+    };
+    // Two passes of iterative refinement on residuals computed from the rows themselves:
+    // the normal equations square the weak directions' conditioning, the residuals do not.
+    let mut x = solve(&gradient(&V12::zeros()));
+    for _ in 0..2 {
+        x += solve(&gradient(&x));
+    }
+    // The dropped directions' parent-centre blocks all lie along the axis (a hinge);
+    // the largest is the best conditioned.
+    let undetermined_in_parent = order[12 - dropped..]
+        .iter()
+        .map(|&k| {
+            let v = eig.eigenvectors.column(k);
+            Vector3::new(v[0], v[1], v[2])
+        })
+        .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+        .and_then(|v| v.try_normalize(1e-12))
+        .unwrap_or_else(Vector3::x);
+    let part = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
+    let (cbar_p, dp, cbar_c, dc) = (part(0), part(3), part(6), part(9));
+    let sum_sq: f64 = frames()
+        .map(|((p, c), &th)| {
+            let u = th - mean_angle;
+            (p.translation + p.rotation * (cbar_p + dp * u)
+                - c.translation
+                - c.rotation * (cbar_c + dc * u))
+                .norm_squared()
+        })
+        .sum();
+    let (cp, cc) = (cbar_p - dp * mean_angle, cbar_c - dc * mean_angle);
+    Ok(DriftFit {
+        centre_in_parent: Point3::from(cp),
+        centre_in_child: Point3::from(cc),
+        drift_in_parent: dp,
+        drift_in_child: dc,
+        undetermined_in_parent,
+        residual_rms_mm: (sum_sq / n_f).sqrt(),
+        frames: n,
+    })
+}
+
+/// The degree of the flexion-axis expansion: the coupled abduction enters the rotation
+/// vector at every order from the second (Baker-Campbell-Hausdorff), its terms falling
+/// by about an order of magnitude per degree over the grasp's range.
+pub const FLEXION_AXIS_DEGREE: usize = 5;
+
+/// The flexion axis at the reference posture of a joint that is not a pure hinge
+/// (the MP: a condyloid joint whose abduction is coupled to flexion), in the parent frame.
+///
+/// A single hinge fitted over the grasp returns a mean axis, tilted by the abduction
+/// the joint picks up on the way. The rotation vector of the motion since the reference,
+/// `ω(s)`, is expanded about the reference posture in the flexion angle `s`:
+/// `ω = a s + b s² + c s³ + …` (to [`FLEXION_AXIS_DEGREE`]), and the flexion axis is the linear term's direction `a`
+/// (the instantaneous axis at the reference posture, `dω/ds` at `s = 0`); the higher
+/// terms take the coupled abduction, whatever its axis (a universal joint with the
+/// abduction axis in either bone, Brand & Hollister 1999; a two-axis fit like van den
+/// Bogert et al. 1994, J Biomech 27:1477, without fixing the second axis). `s` is the
+/// twist about the current estimate, so two or three passes from the hinge axis
+/// converge. On a pure hinge `ω = s a` exactly and the hinge axis is returned.
+/// Returns `None` when the motions do not determine it.
+pub fn flexion_axis_at_reference(motions: &[Rotation3], start: &Vector3) -> Option<Vector3> {
+    type Basis = nalgebra::SVector<f64, FLEXION_AXIS_DEGREE>;
+    let mut axis = start.try_normalize(1e-12)?;
+    // Once: each motion as a quaternion (for the twist) and as a rotation vector.
+    let prepared: Vec<(UnitQuaternion, Vector3)> = motions
+        .iter()
+        .map(|m| (UnitQuaternion::from_rotation_matrix(m), m.scaled_axis()))
+        .collect();
+    for _ in 0..3 {
+        let twists: Vec<f64> = prepared
+            .iter()
+            .map(|(q, _)| crate::pose::wrap_half_open(2.0 * q.imag().dot(&axis).atan2(q.w)))
+            .collect();
+        // Powers of the angle scaled to [−1, 1] keep the monomials' Gram matrix usable.
+        let scale = twists.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        if !(scale > 1e-9) {
+            return None;
+        }
+        let mut g = nalgebra::SMatrix::<f64, FLEXION_AXIS_DEGREE, FLEXION_AXIS_DEGREE>::zeros();
+        let mut rhs = nalgebra::SMatrix::<f64, FLEXION_AXIS_DEGREE, 3>::zeros();
+        for ((_, w), s) in prepared.iter().zip(&twists) {
+            let mut phi = Basis::zeros();
+            let mut power = s / scale;
+            for k in 0..FLEXION_AXIS_DEGREE {
+                phi[k] = power;
+                power *= s / scale;
+            }
+            g += phi * phi.transpose();
+            rhs += phi * w.transpose();
+        }
+        // Truncated pseudo-inverse: a grasp that dwells at a few angles leaves the higher
+        // powers nearly collinear; their combination is then dropped, not blown up.
+        let eig = SymmetricEigen::new(g);
+        let top = eig.eigenvalues.max();
+        let mut coeffs = nalgebra::SMatrix::<f64, FLEXION_AXIS_DEGREE, 3>::zeros();
+        for k in 0..FLEXION_AXIS_DEGREE {
+            let lambda = eig.eigenvalues[k];
+            if lambda > top * 1e-12 {
+                let v = eig.eigenvectors.column(k);
+                coeffs += v * (v.transpose() * rhs) / lambda;
+            }
+        }
+        let a = Vector3::new(coeffs[(0, 0)], coeffs[(0, 1)], coeffs[(0, 2)]);
+        let next = a
+            .try_normalize(1e-12)
+            .filter(|v| v.iter().all(|x| x.is_finite()))?;
+        axis = if next.dot(&axis) < 0.0 { -next } else { next };
+    }
+    Some(axis)
 }
 
 /// A joint axis as a line in the parent and child frames.

@@ -10,8 +10,9 @@
 use crate::capture::{Capture, JointAxes, JointPositions, SegmentLengths};
 use crate::cycles::{CycleError, CycleOptions, extract_cycles};
 use crate::joint::{
-    JointError, distance_to_line, fit_line, flexion_sign, motion_in_parent, relative_rotation,
-    sara_axis, score, thesis_axis,
+    JointError, distance_to_line, fit_line, flexion_axis_at_reference, flexion_sign,
+    motion_in_parent, relative_rotation, sara_axis, score, score_with_drift, thesis_axis,
+    twist_angle,
 };
 use crate::math::{Matrix3, Point3, Rotation3, Vector3};
 use crate::pivot::{LandmarkError, LandmarkFit, PivotError, PivotFit, fit_pivot, locate_landmark};
@@ -211,6 +212,21 @@ pub struct BuildOptions {
     pub axis_method: AxisMethod,
     /// The grasp cycle extraction.
     pub cycles: CycleOptions,
+    /// Solve each joint centre with the receivers' offsets drifting linearly with the
+    /// joint angle ([`crate::joint::score_with_drift`]), taking the offset at the
+    /// reference posture: the first-order soft-tissue-artefact model. `false` is plain
+    /// SCoRE over the grasp (the thesis's centre).
+    #[serde(default = "yes")]
+    pub artefact_drift: bool,
+    /// Give the MP its flexion axis at the reference posture
+    /// ([`crate::joint::flexion_axis_at_reference`]) rather than the mean hinge axis of
+    /// the grasp: the MP abducts as it flexes, so it is not a hinge.
+    #[serde(default = "yes")]
+    pub mp_reference_axis: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for BuildOptions {
@@ -219,6 +235,8 @@ impl Default for BuildOptions {
             axes: AxesKind::User,
             axis_method: AxisMethod::default(),
             cycles: CycleOptions::default(),
+            artefact_drift: true,
+            mp_reference_axis: true,
         }
     }
 }
@@ -445,9 +463,29 @@ fn poses_of(
     Ok(poses)
 }
 
+/// Which of a joint's two receivers may slide on the skin (parent, child).
+///
+/// The proximal and middle receivers sit on the soft dorsal skin of the phalanges, which
+/// the flexion of the joints at both ends of the bone stretches and folds; the dorsum
+/// receiver sits over the metacarpals, which the finger's flexion does not deform, and
+/// the fingertip receiver on the nail, which is fixed to the distal phalanx. Holding
+/// those two rigid also keeps the drift well determined: with both sides drifting, a
+/// shift of the centre balanced by opposite drifts is only seen at third order in the
+/// angle, with one side at second (`score_with_drift`).
+pub fn drifting_receivers(joint: Joint) -> (bool, bool) {
+    match joint {
+        Joint::Mp => (false, true),
+        Joint::Pip => (true, true),
+        Joint::Dip | Joint::Tip => (true, false),
+    }
+}
+
 /// One joint's estimate in its parent receiver's frame.
 struct JointEstimate {
     point_in_parent: Point3,
+    /// The direction along which `point_in_parent` is undetermined: the centre at the
+    /// reference is where the line along it crosses the sagittal plane.
+    line_in_parent: Vector3,
     axis_in_parent: Vector3,
     sara_axis_in_parent: Vector3,
     thesis_axis_in_parent: Option<Vector3>,
@@ -512,10 +550,28 @@ fn estimate_joint(
         .as_ref()
         .ok()
         .map(|(e, a)| (*e, a * flexion_sign(a, &motions)));
-    let (point, dir, used) = match (options.axis_method, thesis_line) {
+    let (mut point, mut dir, used) = match (options.axis_method, thesis_line) {
         (AxisMethod::Thesis, Some((e, a))) => (e, a, AxisMethod::Thesis),
         _ => (sara.point_in_parent, sara_dir, AxisMethod::Sara),
     };
+    let mut line = dir;
+    if joint == Joint::Mp
+        && options.mp_reference_axis
+        && let Some(a) = flexion_axis_at_reference(&motions, &dir)
+    {
+        dir = a;
+    }
+    if options.artefact_drift {
+        // The signed flexion of each dynamic frame: the twist about the flexion axis.
+        let angles: Vec<f64> = cycles
+            .cycles
+            .iter()
+            .flat_map(|c| c.dynamic.iter().map(|&i| twist_angle(&motions[i], &dir)))
+            .collect();
+        let drift = score_with_drift(name, &all_dynamic, &angles, drifting_receivers(joint))?;
+        point = drift.centre_in_parent;
+        line = drift.undetermined_in_parent;
+    }
     let to_world = |v: &Vector3| reference.0.rotation * v;
     let quality = JointQuality {
         cycles: cycles
@@ -551,6 +607,7 @@ fn estimate_joint(
     };
     Ok(JointEstimate {
         point_in_parent: point,
+        line_in_parent: line,
         axis_in_parent: dir,
         sara_axis_in_parent: sara_dir,
         thesis_axis_in_parent: thesis_line.map(|(_, a)| a),
@@ -737,7 +794,7 @@ pub fn build_model_report(
     // Centres at the reference posture: axis ∩ sagittal plane (4-1-3).
     let centre = |joint: Joint, e: &JointEstimate, parent: &Pose| -> Result<Point3, ModelError> {
         let p0 = parent.transform_point(&e.point_in_parent);
-        let a = parent.rotation * e.axis_in_parent;
+        let a = parent.rotation * e.line_in_parent;
         let cos = a.dot(&plane.normal);
         if cos.abs() < 0.5 {
             return Err(ModelError::AxisInPlane {

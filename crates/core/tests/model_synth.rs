@@ -2,22 +2,28 @@
 //!
 //! Where the tolerances come from. The simulator adds (a) Gaussian noise, 0.05 mm and
 //! 0.05° per receiver reading, and (b) a soft-tissue artefact (STA) on the proximal and
-//! middle receivers that grows with flexion to about 1 mm and 1°.
-//! - Noise averages out over ~4800 grasp frames: with the artefact off, PIP/DIP centres
-//!   and lengths come out within ~0.01 mm and axes within ~0.01°, so the issue's
-//!   tolerances (1.0 mm, 1.0°, 0.8 mm) hold with a wide margin: checked on the 5 presets
-//!   and 20 seeds in `noise_only_meets_the_issue_tolerances`.
-//! - The artefact is a flexion-correlated motion of the receiver on the bone: no
-//!   two-receiver method can tell it from joint motion, so it biases centres by up to its
-//!   shift plus its tilt times the receiver-joint lever (~1 mm + 1°·25 mm ≈ 1.4 mm), axes
-//!   by up to about its tilt, and lengths by the difference of two such centre errors.
-//!   Measured with the artefact alone (no noise) the errors equal those with both, so
-//!   they are the artefact's, not the estimator's. The default-config checks use those
-//!   bounds (1.5 mm, 1.5°, 2.5 mm); the issue's tighter figures are reported, not tuned to.
-//! - MP is not a hinge: the simulator couples an abduction of 2-5° (quadratic in the
-//!   flexion) to it, which tilts the best hinge axis from the pure flexion axis of
-//!   `truth.json` by 2-4° even without noise (the mean slope 5°/70° is atan 0.07 = 4°);
-//!   the MP axis bound is 5° without the artefact and 6° with it.
+//! middle receivers that grows with flexion to 0.3-1 mm of slide and 0.3-1° of turn.
+//! - Noise-free, every centre, length and hinge axis is exact (1e-6), the MP flexion
+//!   axis too (its expansion about the reference posture holds a pure hinge exactly and
+//!   the coupled abduction to third order).
+//! - Noise alone: the plain SCoRE centre averages it out to ~0.01 mm over ~4800 grasp
+//!   frames. The drifting-offset centre (`joint::score_with_drift`) pays for the STA
+//!   model with variance: at the PIP both receivers drift and a centre shift balanced by
+//!   opposite drifts is seen only at third order in the angle, so noise alone moves the
+//!   PIP centre by up to ~0.4 mm (MP and DIP, one receiver rigid, within ~0.1 mm).
+//!   Axes stay at hundredths of a degree. Checked against the issue's figures.
+//! - Noise and STA: the STA's slide is modelled (linear in the joint angle), so centres
+//!   and lengths meet the issue's figures. Its turn is not separable from the joint's
+//!   own rotation: a receiver turning by `w` at full flexion `θ_f` as the joint turns
+//!   about `a` makes the relative rotation turn about `a + w/θ_f` (to first order), a
+//!   hinge as good as the true one. It tilts a hinge axis by up to |w|/θ_f per drifting
+//!   receiver, 1°/(84°…98° PIP, or the DIP's ~55°) ≈ 0.6-1.0° at each of two receivers for
+//!   the PIP, and one for the DIP: the hinge-axis bound with STA is 1.5°, and the
+//!   subjects over the issue's 1.0° are printed.
+//! - MP is not a hinge: the simulator couples 1.5-3.5° of abduction (quadratic in the
+//!   flexion) to it. The MP axis is the flexion axis at the reference posture
+//!   (`joint::flexion_axis_at_reference`), which is what `truth.json` holds (the pure
+//!   flexion axis, the instantaneous axis at zero flexion): the issue's 3° holds.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -107,7 +113,7 @@ fn noise_only_meets_the_issue_tolerances() {
         centre_hinge_mm: 1.0,
         centre_mp_mm: 1.5,
         axis_hinge_deg: 1.0,
-        axis_mp_deg: 5.0,
+        axis_mp_deg: 3.0,
         length_mm: 0.8,
     };
     for (name, subject, seed) in subjects() {
@@ -118,9 +124,13 @@ fn noise_only_meets_the_issue_tolerances() {
         };
         let e = errors(&simulate(&subject, &config), AxisMethod::Sara);
         check(&name, &e, &b);
-        // Far inside: noise alone gives hundredths.
+        // Far inside where one receiver is rigid (MP, DIP: about a tenth) and for the
+        // hinge axes (hundredths).
         assert!(
-            e.centre_mm.pip < 0.1 && e.axis_deg.dip < 0.1,
+            e.centre_mm.mp < 0.2
+                && e.centre_mm.dip < 0.2
+                && e.axis_deg.pip < 0.1
+                && e.axis_deg.dip < 0.1,
             "{}",
             report(&name, &e)
         );
@@ -130,13 +140,12 @@ fn noise_only_meets_the_issue_tolerances() {
 #[test]
 fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
     let b = Bounds {
-        centre_hinge_mm: 1.5,
+        centre_hinge_mm: 1.0,
         centre_mp_mm: 1.5,
+        // The artefact's turn, not separable from the joint's rotation (module docs).
         axis_hinge_deg: 1.5,
-        // Hinge bias from the coupled abduction (~4°) plus the artefact's tilt (~1°).
-        axis_mp_deg: 6.0,
-        // A length is the difference of two centres, each biased by up to ~1.4 mm.
-        length_mm: 2.5,
+        axis_mp_deg: 3.0,
+        length_mm: 0.8,
     };
     let mut over_issue = Vec::new();
     for (name, subject, seed) in subjects() {
@@ -149,18 +158,12 @@ fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
         );
         let e = errors(&s, AxisMethod::Sara);
         check(&name, &e, &b);
-        if e.centre_mm.pip > 1.0
-            || e.centre_mm.dip > 1.0
-            || e.axis_deg.pip > 1.0
-            || e.axis_deg.dip > 1.0
-            || e.axis_deg.mp > 3.0
-            || e.length_mm.iter().any(|l| l.abs() > 0.8)
-        {
+        if e.axis_deg.pip > 1.0 || e.axis_deg.dip > 1.0 {
             over_issue.push(report(&name, &e));
         }
     }
     println!(
-        "over the issue's figures (soft-tissue artefact):\n{}",
+        "hinge axes over the issue's 1.0° (the artefact's turn):\n{}",
         over_issue.join("\n")
     );
 }
@@ -184,6 +187,7 @@ fn noise_free_is_exact() {
         assert!(e.tip_mm < 1e-6, "{line}");
         assert!(e.length_mm.iter().all(|l| l.abs() < 1e-6), "{line}");
         assert!(e.axis_deg.pip < 1e-6 && e.axis_deg.dip < 1e-6, "{line}");
+        assert!(e.axis_deg.mp < 0.05, "{line}");
         assert!(e.stylus_tip_mm < 1e-6, "{line}");
         // The line fit is undefined on exact data: the model says so and uses SARA.
         let (_, q) = build_model_report(
