@@ -17,19 +17,22 @@ pub struct Args {
     /// Axis method of the user model.
     #[arg(long = "axis-method", value_enum, default_value = "sara")]
     pub axis_method: crate::model::AxisMethodArg,
+    /// Centre and MP-axis estimators.
+    #[command(flatten)]
+    pub estimator: crate::model::EstimatorArgs,
 }
 
 /// Runs `phalanx evaluate`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let capture = crate::model::read_capture(&args.session)?;
     let truth = phalanx_session::read_truth(&args.session)?;
-    let options = BuildOptions {
+    let options = args.estimator.apply(BuildOptions {
         axis_method: match args.axis_method {
             crate::model::AxisMethodArg::Sara => AxisMethod::Sara,
             crate::model::AxisMethodArg::Thesis => AxisMethod::Thesis,
         },
         ..BuildOptions::default()
-    };
+    });
     let eval = evaluate(
         &capture,
         truth.as_ref().map(|(t, r)| (t, r.as_slice())),

@@ -30,6 +30,47 @@ pub enum AxisMethodArg {
     Thesis,
 }
 
+/// How the joint centres are solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CentreArg {
+    /// SCoRE with the proximal and middle receivers' offsets drifting linearly with the
+    /// joint angle (the soft-tissue artefact model; the default).
+    Drift,
+    /// Plain SCoRE over the grasp, as in the thesis.
+    Score,
+}
+
+/// Which MP axis the model takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MpAxisArg {
+    /// The flexion axis at the reference posture (the default).
+    Reference,
+    /// The mean hinge axis over the grasp, as for PIP and DIP (the thesis).
+    Hinge,
+}
+
+/// The estimator choices shared by `model build` and `evaluate`.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct EstimatorArgs {
+    /// Joint centre solve.
+    #[arg(long, value_enum, default_value = "drift")]
+    pub centre: CentreArg,
+    /// MP axis.
+    #[arg(long = "mp-axis", value_enum, default_value = "reference")]
+    pub mp_axis: MpAxisArg,
+}
+
+impl EstimatorArgs {
+    /// These choices applied to `options`.
+    pub fn apply(self, options: BuildOptions) -> BuildOptions {
+        BuildOptions {
+            artefact_drift: self.centre == CentreArg::Drift,
+            mp_reference_axis: self.mp_axis == MpAxisArg::Reference,
+            ..options
+        }
+    }
+}
+
 /// Arguments of `phalanx model build`.
 #[derive(Debug, clap::Args)]
 pub struct BuildArgs {
@@ -41,6 +82,9 @@ pub struct BuildArgs {
     /// Axis estimation method.
     #[arg(long = "axis-method", value_enum, default_value = "sara")]
     pub axis_method: AxisMethodArg,
+    /// Centre and MP-axis estimators.
+    #[command(flatten)]
+    pub estimator: EstimatorArgs,
     /// Where to write model.json.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
@@ -49,7 +93,7 @@ pub struct BuildArgs {
 impl BuildArgs {
     /// The library options these arguments ask for.
     pub fn options(&self) -> BuildOptions {
-        BuildOptions {
+        self.estimator.apply(BuildOptions {
             axes: match self.axes {
                 AxesArg::User => AxesKind::User,
                 AxesArg::Orthogonal => AxesKind::Orthogonal,
@@ -59,7 +103,7 @@ impl BuildArgs {
                 AxisMethodArg::Thesis => AxisMethod::Thesis,
             },
             ..BuildOptions::default()
-        }
+        })
     }
 }
 

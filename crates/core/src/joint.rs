@@ -194,8 +194,9 @@ pub struct DriftFit {
 /// Bonci et al. 2014, J Biomech 47:2354, who drive the STA by the proximal and distal
 /// joint kinematics); in the grasp the finger's joints flex together, so the joint's own
 /// angle carries it. A rigid hinge is the special case `d = 0`, so exact data stay exact.
-/// `drifting` says which receivers (parent, child) may slide; a rigid one keeps a fixed
-/// offset. The drift is identifiable because a point fixed in one bone traces a circle
+/// `drifting` says which receivers (parent, child) have their drift solved; the others
+/// keep a fixed offset plus what `known` gives per frame (`(parent, child)` offsets,
+/// mm, e.g. a drift measured by the neighbouring joint; empty for none). The drift is identifiable because a point fixed in one bone traces a circle
 /// in the other receiver's frame while `c₀ + θd` is a straight line: over the grasp's
 /// 60-90° the two part at second order in the angle. With both sides drifting, a shift
 /// of `c₀` balanced by opposite drifts shows only at third order, so a receiver known
@@ -208,8 +209,11 @@ pub fn score_with_drift(
     pairs: &[(Pose, Pose)],
     angles: &[f64],
     drifting: (bool, bool),
+    known: &[(Vector3, Vector3)],
 ) -> Result<DriftFit, JointError> {
     let n = pairs.len().min(angles.len());
+    let zero = (Vector3::zeros(), Vector3::zeros());
+    let known_at = |i: usize| known.get(i).copied().unwrap_or(zero);
     if n < MIN_JOINT_FRAMES {
         return Err(JointError::TooFewFrames {
             joint: joint.to_owned(),
@@ -230,11 +234,12 @@ pub fn score_with_drift(
         let mut g = V12::zeros();
         let part = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
         let (cp, dp, cc, dc) = (part(0), part(3), part(6), part(9));
-        for ((p, c), &th) in frames() {
+        for (i, ((p, c), &th)) in frames().enumerate() {
             let u = th - mean_angle;
-            let r = c.translation + c.rotation * (cc + dc * u)
+            let (kp, kc) = known_at(i);
+            let r = c.translation + c.rotation * (cc + dc * u + kc)
                 - p.translation
-                - p.rotation * (cp + dp * u);
+                - p.rotation * (cp + dp * u + kp);
             let rp = p.rotation.inverse() * r;
             let rc = -(c.rotation.inverse() * r);
             for k in 0..3 {
@@ -326,11 +331,13 @@ pub fn score_with_drift(
     let part = |k: usize| Vector3::new(x[k], x[k + 1], x[k + 2]);
     let (cbar_p, dp, cbar_c, dc) = (part(0), part(3), part(6), part(9));
     let sum_sq: f64 = frames()
-        .map(|((p, c), &th)| {
+        .enumerate()
+        .map(|(i, ((p, c), &th))| {
             let u = th - mean_angle;
-            (p.translation + p.rotation * (cbar_p + dp * u)
+            let (kp, kc) = known_at(i);
+            (p.translation + p.rotation * (cbar_p + dp * u + kp)
                 - c.translation
-                - c.rotation * (cbar_c + dc * u))
+                - c.rotation * (cbar_c + dc * u + kc))
                 .norm_squared()
         })
         .sum();

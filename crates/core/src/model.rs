@@ -463,25 +463,33 @@ fn poses_of(
     Ok(poses)
 }
 
-/// Which of a joint's two receivers may slide on the skin (parent, child).
+/// Which of a joint's two receivers have their drift solved in its centre fit (parent,
+/// child).
 ///
 /// The proximal and middle receivers sit on the soft dorsal skin of the phalanges, which
 /// the flexion of the joints at both ends of the bone stretches and folds; the dorsum
 /// receiver sits over the metacarpals, which the finger's flexion does not deform, and
-/// the fingertip receiver on the nail, which is fixed to the distal phalanx. Holding
-/// those two rigid also keeps the drift well determined: with both sides drifting, a
-/// shift of the centre balanced by opposite drifts is only seen at third order in the
-/// angle, with one side at second (`score_with_drift`).
+/// the fingertip receiver on the nail, which is fixed to the distal phalanx: MP solves the
+/// proximal receiver's drift against the rigid dorsum, DIP the middle receiver's against
+/// the rigid nail. The PIP has a sliding receiver on both sides, and solving both drifts
+/// is ill-conditioned (a shift of the centre balanced by opposite drifts shows only at
+/// third order in the angle, with one side at second: `score_with_drift`), so it takes
+/// the middle receiver's drift from the DIP solve, carried over the short middle phalanx
+/// (~25 mm, so a receiver turn of 1° moves it by < 0.5 mm between the two centres), and
+/// solves the proximal receiver's.
 pub fn drifting_receivers(joint: Joint) -> (bool, bool) {
     match joint {
         Joint::Mp => (false, true),
-        Joint::Pip => (true, true),
-        Joint::Dip | Joint::Tip => (true, false),
+        Joint::Pip | Joint::Dip | Joint::Tip => (true, false),
     }
 }
 
 /// One joint's estimate in its parent receiver's frame.
 struct JointEstimate {
+    /// The drifting-offset solve, when made.
+    drift: Option<crate::joint::DriftFit>,
+    /// The relative rotation at the reference and the axis the drift's angle is taken about.
+    angle_frame: (Rotation3, Vector3),
     point_in_parent: Point3,
     /// The direction along which `point_in_parent` is undetermined: the centre at the
     /// reference is where the line along it crosses the sagittal plane.
@@ -500,11 +508,13 @@ fn estimate_joint(
     segments: (Segment, Segment),
     reference: (&Pose, &Pose),
     options: &BuildOptions,
+    known: &dyn Fn(&Frame) -> Option<(Vector3, Vector3)>,
 ) -> Result<JointEstimate, ModelError> {
     let name = joint.name();
-    let series: Vec<(f64, Pose, Pose)> = grasp
+    let series: Vec<(f64, Pose, Pose, usize)> = grasp
         .iter()
-        .filter_map(|f| Some((f.t_s, *f.pose(stations.0)?, *f.pose(stations.1)?)))
+        .enumerate()
+        .filter_map(|(k, f)| Some((f.t_s, *f.pose(stations.0)?, *f.pose(stations.1)?, k)))
         .collect();
     if series.len() < 20 {
         let (segment, station) = if grasp.iter().all(|f| f.pose(stations.0).is_none()) {
@@ -523,7 +533,7 @@ fn estimate_joint(
     let rel_ref = relative_rotation(reference.0, reference.1);
     let motions: Vec<Rotation3> = series
         .iter()
-        .map(|(_, p, c)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
+        .map(|(_, p, c, _)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
         .collect();
     let t: Vec<f64> = series.iter().map(|s| s.0).collect();
     let angle: Vec<f64> = motions.iter().map(rotation_angle).collect();
@@ -561,16 +571,30 @@ fn estimate_joint(
     {
         dir = a;
     }
+    let mut drift_fit = None;
     if options.artefact_drift {
-        // The signed flexion of each dynamic frame: the twist about the flexion axis.
-        let angles: Vec<f64> = cycles
-            .cycles
-            .iter()
-            .flat_map(|c| c.dynamic.iter().map(|&i| twist_angle(&motions[i], &dir)))
-            .collect();
-        let drift = score_with_drift(name, &all_dynamic, &angles, drifting_receivers(joint))?;
+        // The signed flexion of each dynamic frame (the twist about the flexion axis),
+        // and what the neighbouring joints already know of the receivers' drift.
+        let mut pairs = Vec::with_capacity(all_dynamic.len());
+        let mut angles = Vec::with_capacity(all_dynamic.len());
+        let mut known_offsets = Vec::with_capacity(all_dynamic.len());
+        for &i in cycles.cycles.iter().flat_map(|c| c.dynamic.iter()) {
+            if let Some(k) = known(&grasp[series[i].3]) {
+                pairs.push(pair(i));
+                angles.push(twist_angle(&motions[i], &dir));
+                known_offsets.push(k);
+            }
+        }
+        let drift = score_with_drift(
+            name,
+            &pairs,
+            &angles,
+            drifting_receivers(joint),
+            &known_offsets,
+        )?;
         point = drift.centre_in_parent;
         line = drift.undetermined_in_parent;
+        drift_fit = Some(drift);
     }
     let to_world = |v: &Vector3| reference.0.rotation * v;
     let quality = JointQuality {
@@ -606,6 +630,8 @@ fn estimate_joint(
         tilt_from_plane_normal_deg: 0.0,
     };
     Ok(JointEstimate {
+        drift: drift_fit,
+        angle_frame: (rel_ref, dir),
         point_in_parent: point,
         line_in_parent: line,
         axis_in_parent: dir,
@@ -753,27 +779,62 @@ pub fn build_model_report(
 
     // Joints (4-1-2).
     let refs = &reference_receivers;
-    let estimate =
-        |joint: Joint, segs: (Segment, Segment), sts: (Station, Station), poses: (&Pose, &Pose)| {
-            estimate_joint(joint, &capture.grasp, sts, segs, poses, options)
-        };
+    let none = |_: &Frame| Some((Vector3::zeros(), Vector3::zeros()));
+    let estimate = |joint: Joint,
+                    segs: (Segment, Segment),
+                    sts: (Station, Station),
+                    poses: (&Pose, &Pose),
+                    known: &dyn Fn(&Frame) -> Option<(Vector3, Vector3)>| {
+        estimate_joint(joint, &capture.grasp, sts, segs, poses, options, known)
+    };
     let mp = estimate(
         Joint::Mp,
         (Segment::Dorsum, Segment::Proximal),
         (s_dorsum, s_prox),
         (&refs.dorsum, &refs.proximal),
-    )?;
-    let pip = estimate(
-        Joint::Pip,
-        (Segment::Proximal, Segment::Middle),
-        (s_prox, s_mid),
-        (&refs.proximal, &refs.middle),
+        &none,
     )?;
     let dip = estimate(
         Joint::Dip,
         (Segment::Middle, Segment::Distal),
         (s_mid, s_dist),
         (&refs.middle, &refs.distal),
+        &none,
+    )?;
+    // The PIP's receivers both slide; the DIP solve, against the rigid nail receiver,
+    // has already measured how the middle receiver drifts (`drifting_receivers`).
+    let neighbour_drift = |e: &JointEstimate,
+                           f: &Frame,
+                           sts: (Station, Station),
+                           in_child: bool|
+     -> Option<Vector3> {
+        let Some(d) = &e.drift else {
+            return Some(Vector3::zeros());
+        };
+        let (p, c) = (f.pose(sts.0)?, f.pose(sts.1)?);
+        let motion = motion_in_parent(&relative_rotation(p, c), &e.angle_frame.0);
+        let theta = twist_angle(&motion, &e.angle_frame.1);
+        Some(
+            theta
+                * if in_child {
+                    d.drift_in_child
+                } else {
+                    d.drift_in_parent
+                },
+        )
+    };
+    let pip_known = |f: &Frame| -> Option<(Vector3, Vector3)> {
+        Some((
+            Vector3::zeros(),
+            neighbour_drift(&dip, f, (s_mid, s_dist), false)?,
+        ))
+    };
+    let pip = estimate(
+        Joint::Pip,
+        (Segment::Proximal, Segment::Middle),
+        (s_prox, s_mid),
+        (&refs.proximal, &refs.middle),
+        &pip_known,
     )?;
 
     // The plane's normal, oriented like the flexion axes.

@@ -27,7 +27,26 @@ fn per_subject_errors_plain_versus_artefact_model() {
         ..BuildOptions::default()
     };
     let variants = [("plain", plain), ("default", BuildOptions::default())];
-    for (config_name, soft_tissue) in [("noise + STA", 1.0), ("noise only", 0.0)] {
+    let configs = [
+        ("noise + STA", SimConfig::default()),
+        (
+            "noise only",
+            SimConfig {
+                soft_tissue: 0.0,
+                ..SimConfig::default()
+            },
+        ),
+        (
+            "noise + STA, left hand, hyperextension, 120 Hz",
+            SimConfig {
+                hand: phalanx_core::sample::Hand::Left,
+                hyperextension: true,
+                rate_hz: 120.0,
+                ..SimConfig::default()
+            },
+        ),
+    ];
+    for (config_name, base) in &configs {
         for (label, options) in &variants {
             println!("== {config_name}, {label}");
             println!(
@@ -37,8 +56,7 @@ fn per_subject_errors_plain_versus_artefact_model() {
             for (name, subject, seed) in &subjects {
                 let config = SimConfig {
                     seed: *seed,
-                    soft_tissue,
-                    ..SimConfig::default()
+                    ..base.clone()
                 };
                 let s = simulate_session(subject, &config);
                 let (model, q) = build_model_report(&s.capture, options).unwrap();

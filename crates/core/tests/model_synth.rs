@@ -8,18 +8,21 @@
 //!   the coupled abduction to third order).
 //! - Noise alone: the plain SCoRE centre averages it out to ~0.01 mm over ~4800 grasp
 //!   frames. The drifting-offset centre (`joint::score_with_drift`) pays for the STA
-//!   model with variance: at the PIP both receivers drift and a centre shift balanced by
-//!   opposite drifts is seen only at third order in the angle, so noise alone moves the
-//!   PIP centre by up to ~0.4 mm (MP and DIP, one receiver rigid, within ~0.1 mm).
-//!   Axes stay at hundredths of a degree. Checked against the issue's figures.
-//! - Noise and STA: the STA's slide is modelled (linear in the joint angle), so centres
-//!   and lengths meet the issue's figures. Its turn is not separable from the joint's
+//!   model with variance: a drift is told from a centre offset only by the curvature of
+//!   the centre's path, so noise alone moves the centres by up to ~0.1 mm (measured:
+//!   0.06 MP, 0.08 PIP, 0.10 DIP on these 25). Axes stay at hundredths of a degree.
+//!   Checked against the issue's figures and 0.2 mm.
+//! - Noise and STA: the STA is modelled to first order (each sliding receiver's offset
+//!   linear in the joint angle, `model::drifting_receivers`), so centres and lengths meet
+//!   the issue's figures (measured worst: 0.08 MP, 0.43 PIP, 0.18 DIP, 0.48 mm length). Its turn is not separable from the joint's
 //!   own rotation: a receiver turning by `w` at full flexion `θ_f` as the joint turns
 //!   about `a` makes the relative rotation turn about `a + w/θ_f` (to first order), a
-//!   hinge as good as the true one. It tilts a hinge axis by up to |w|/θ_f per drifting
-//!   receiver, 1°/(84°…98° PIP, or the DIP's ~55°) ≈ 0.6-1.0° at each of two receivers for
-//!   the PIP, and one for the DIP: the hinge-axis bound with STA is 1.5°, and the
-//!   subjects over the issue's 1.0° are printed.
+//!   hinge as good as the true one. It tilts a hinge axis by up to |w|/θ_f per sliding
+//!   receiver, in radians: the PIP has two (the proximal's turn is spread over MP + PIP
+//!   flexion, the middle's over PIP + DIP, so per radian of PIP each is ≤ 1°/84°), up to
+//!   2 × 0.68° = 1.4°; the DIP has one (≤ 1°/49°, the smallest DIP peak), up to 1.2°. The
+//!   hinge-axis bound with STA is therefore 1.5°, and the subjects over the issue's 1.0°
+//!   are printed.
 //! - MP is not a hinge: the simulator couples 1.5-3.5° of abduction (quadratic in the
 //!   flexion) to it. The MP axis is the flexion axis at the reference posture
 //!   (`joint::flexion_axis_at_reference`), which is what `truth.json` holds (the pure
@@ -124,10 +127,11 @@ fn noise_only_meets_the_issue_tolerances() {
         };
         let e = errors(&simulate(&subject, &config), AxisMethod::Sara);
         check(&name, &e, &b);
-        // Far inside where one receiver is rigid (MP, DIP: about a tenth) and for the
-        // hinge axes (hundredths).
+        // Far inside: about a tenth of a millimetre for the centres, hundredths of a
+        // degree for the hinge axes (module docs).
         assert!(
             e.centre_mm.mp < 0.2
+                && e.centre_mm.pip < 0.2
                 && e.centre_mm.dip < 0.2
                 && e.axis_deg.pip < 0.1
                 && e.axis_deg.dip < 0.1,
