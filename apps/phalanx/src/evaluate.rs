@@ -65,3 +65,52 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    // Test code: a failed unwrap is a failed test.
+    #![allow(clippy::unwrap_used)]
+
+    use phalanx_core::metrics::evaluate;
+    use phalanx_core::model::BuildOptions;
+    use std::path::Path;
+
+    /// Issue 3 on the five sessions under `data/` (stored at 30 frames a second, B with
+    /// hyperextension), default estimators, against their truth. The figures are the
+    /// issue's, except the PIP and DIP axes: the receivers' soft-tissue turn is not
+    /// separable from the joint's own rotation and tilts a hinge axis by up to 1.4°
+    /// (PIP) and 1.2° (DIP); see `crates/core/tests/model_synth.rs` for the derivation.
+    #[test]
+    fn data_sessions_meet_the_issue_figures() {
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data");
+        for id in ["A", "B", "C", "D", "E"] {
+            let dir = data.join(id);
+            let capture = crate::model::read_capture(&dir).unwrap();
+            let (truth, recordings) = phalanx_session::read_truth(&dir).unwrap().unwrap();
+            let eval = evaluate(
+                &capture,
+                Some((&truth, recordings.as_slice())),
+                &BuildOptions::default(),
+            )
+            .unwrap();
+            let e = eval.truth.as_ref().unwrap();
+            let line = format!("{id}: {e:?}");
+            println!("{line}");
+            assert!(e.centre_mm.pip <= 1.0 && e.centre_mm.dip <= 1.0, "{line}");
+            assert!(e.centre_mm.mp <= 1.5, "{line}");
+            assert!(e.axis_deg.mp <= 3.0, "{line}");
+            assert!(e.axis_deg.pip <= 1.5 && e.axis_deg.dip <= 1.5, "{line}");
+            assert!(e.length_mm.iter().all(|l| l.abs() <= 0.8), "{line}");
+            assert!(e.stylus_tip_mm <= 0.2, "{line}");
+            assert!(
+                e.axis_sign_right.mp && e.axis_sign_right.pip && e.axis_sign_right.dip,
+                "{line}"
+            );
+            let c = &eval.cycles;
+            assert!(
+                c.mp == 10 && c.pip == 10 && c.dip == 10,
+                "{id}: cycles {c:?}"
+            );
+        }
+    }
+}
