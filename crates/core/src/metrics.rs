@@ -7,13 +7,15 @@
 //! - fingertip error at maximal flexion, orthogonal vs user axes (4-2-3: 5.4 vs 2.7 mm).
 
 use crate::capture::{Capture, Truth, TruthRecording};
-use crate::kinematics::fk::fk_frame;
-use crate::math::Vector3;
+use crate::joint::DriftFit;
+use crate::kinematics::fk::{fk_frame, joint_angle};
+use crate::math::{Rotation3, Vector3};
 use crate::model::{
     AxesKind, AxisMethod, BuildOptions, FingerModel, ModelError, ModelQuality, PerJoint,
-    build_model_report,
+    build_model_report, build_model_with_drifts,
 };
 use crate::pivot::mean_sd;
+use crate::sample::Segment;
 use crate::sample::{Frame, Hand, Joint};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -125,6 +127,13 @@ pub struct Evaluation {
     pub fingertip_user_mm: MeanSd,
     /// Fingertip error at maximal flexion, orthogonal-axis model.
     pub fingertip_orthogonal_mm: MeanSd,
+    /// [`Evaluation::fingertip_user_mm`] with the middle receiver's drift taken out
+    /// ([`fingertip_at_max_flexion_drift`]); `None` without the artefact model.
+    #[serde(default)]
+    pub fingertip_user_drift_mm: Option<MeanSd>,
+    /// The same for the orthogonal-axis model.
+    #[serde(default)]
+    pub fingertip_orthogonal_drift_mm: Option<MeanSd>,
     /// fk: disagreement between the two receivers' placements of each joint over the grasp, mm.
     pub fk_disagreement_mm: PerJoint<MeanSd>,
     /// SARA against the thesis line fit.
@@ -157,6 +166,47 @@ pub fn fingertip_at_max_flexion(
         .filter_map(|c| {
             let f = fk_frame(model, frame_near(grasp, c.peak_s)?);
             Some((f.model_tip? - f.tip?).norm())
+        })
+        .collect()
+}
+
+/// [`fingertip_at_max_flexion`] with the middle receiver's soft-tissue drift taken out:
+/// the DIP centre in the middle receiver's frame moves with the DIP angle as the DIP
+/// solve measured it (`c₀ + θ d`, [`crate::joint::score_with_drift`]), and the distal
+/// bone turns about it. The model is the same; only the sliding receiver's offset is
+/// corrected at each frame, so the user-versus-orthogonal comparison measures the axes
+/// rather than the middle receiver's slide at full flexion (angle-dependent receiver
+/// calibration, after Cappello et al. 2005's double calibration).
+pub fn fingertip_at_max_flexion_drift(
+    model: &FingerModel,
+    quality: &ModelQuality,
+    dip_drift: &DriftFit,
+    grasp: &[Frame],
+) -> Vec<f64> {
+    let dip = &model.joints.dip;
+    let tip_in_middle = model
+        .reference_receivers
+        .middle
+        .inverse_transform_point(&model.reference.tip);
+    let Some(axis) = nalgebra::Unit::try_new(dip.axis_in_parent, 1e-12) else {
+        return Vec::new();
+    };
+    quality
+        .joints
+        .dip
+        .cycles
+        .iter()
+        .filter_map(|c| {
+            let f = frame_near(grasp, c.peak_s)?;
+            let pose = |s| f.pose(model.stations.station(s)?).copied();
+            let (middle, distal) = (pose(Segment::Middle)?, pose(Segment::Distal)?);
+            let theta = joint_angle(model, Joint::Dip, &middle, &distal)?;
+            let centre = dip.centre_in_parent_mm + dip_drift.drift_in_parent * theta;
+            let bone = Rotation3::from_axis_angle(&axis, theta)
+                * (tip_in_middle - dip.centre_in_parent_mm);
+            let model_tip = middle.transform_point(&(centre + bone));
+            let tip = distal.transform_point(&model.tip_in_distal_mm);
+            Some((model_tip - tip).norm())
         })
         .collect()
 }
@@ -301,14 +351,14 @@ pub fn evaluate(
     truth: Option<(&Truth, &[TruthRecording])>,
     options: &BuildOptions,
 ) -> Result<Evaluation, ModelError> {
-    let (user, uq) = build_model_report(
+    let (user, uq, user_drifts) = build_model_with_drifts(
         capture,
         &BuildOptions {
             axes: AxesKind::User,
             ..*options
         },
     )?;
-    let (ortho, oq) = build_model_report(
+    let (ortho, oq, ortho_drifts) = build_model_with_drifts(
         capture,
         &BuildOptions {
             axes: AxesKind::Orthogonal,
@@ -388,6 +438,12 @@ pub fn evaluate(
         lengths: length_table(&user, q, grasp),
         fingertip_user_mm: MeanSd::of(&fingertip_at_max_flexion(&user, q, grasp)),
         fingertip_orthogonal_mm: MeanSd::of(&fingertip_at_max_flexion(&ortho, &oq, grasp)),
+        fingertip_user_drift_mm: user_drifts
+            .dip
+            .map(|d| MeanSd::of(&fingertip_at_max_flexion_drift(&user, q, &d, grasp))),
+        fingertip_orthogonal_drift_mm: ortho_drifts
+            .dip
+            .map(|d| MeanSd::of(&fingertip_at_max_flexion_drift(&ortho, &oq, &d, grasp))),
         fk_disagreement_mm: PerJoint {
             mp: MeanSd::of(&dis[0]),
             pip: MeanSd::of(&dis[1]),
@@ -480,6 +536,15 @@ impl Evaluation {
             "  orthogonal axis model  {} mm\n  user axis model        {} mm",
             self.fingertip_orthogonal_mm, self.fingertip_user_mm
         );
+        if let (Some(o), Some(u)) = (
+            self.fingertip_orthogonal_drift_mm,
+            self.fingertip_user_drift_mm,
+        ) {
+            let _ = writeln!(
+                w,
+                "  with the middle receiver's soft-tissue drift taken out: orthogonal {o} mm, user {u} mm"
+            );
+        }
         let _ = writeln!(
             w,
             "\nfk: the two receivers' placements of each joint over the grasp"

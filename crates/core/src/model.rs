@@ -10,7 +10,7 @@
 use crate::capture::{Capture, JointAxes, JointPositions, SegmentLengths};
 use crate::cycles::{CycleError, CycleOptions, extract_cycles};
 use crate::joint::{
-    JointError, distance_to_line, fit_line, flexion_axis_at_reference, flexion_sign,
+    DriftFit, JointError, distance_to_line, fit_line, flexion_axis_at_reference, flexion_sign,
     motion_in_parent, relative_rotation, sara_axis, score, score_with_drift, thesis_axis,
     twist_angle,
 };
@@ -487,7 +487,7 @@ pub fn drifting_receivers(joint: Joint) -> (bool, bool) {
 /// One joint's estimate in its parent receiver's frame.
 struct JointEstimate {
     /// The drifting-offset solve, when made.
-    drift: Option<crate::joint::DriftFit>,
+    drift: Option<DriftFit>,
     /// The relative rotation at the reference and the axis the drift's angle is taken about.
     angle_frame: (Rotation3, Vector3),
     point_in_parent: Point3,
@@ -698,6 +698,16 @@ pub fn build_model_report(
     capture: &Capture,
     options: &BuildOptions,
 ) -> Result<(FingerModel, ModelQuality), ModelError> {
+    build_model_with_drifts(capture, options).map(|(model, quality, _)| (model, quality))
+}
+
+/// [`build_model_report`], with each joint's drifting-offset centre solve alongside
+/// (`None` without [`BuildOptions::artefact_drift`]): how the sliding receivers' offsets
+/// move with the joint angles, for figures that compensate it.
+pub fn build_model_with_drifts(
+    capture: &Capture,
+    options: &BuildOptions,
+) -> Result<(FingerModel, ModelQuality, PerJoint<Option<DriftFit>>), ModelError> {
     let map = &capture.meta.stations;
     let st = |s| station_of(map, s);
     let (s_dorsum, s_prox, s_mid, s_dist, s_stylus) = (
@@ -950,6 +960,11 @@ pub fn build_model_report(
         reference_frames,
         reference_sway_deg: sway,
     };
+    let drifts = PerJoint {
+        mp: mp.drift,
+        pip: pip.drift,
+        dip: dip.drift,
+    };
     let stations = StationMap::new([
         (Segment::Dorsum, u32::from(s_dorsum)),
         (Segment::Proximal, u32::from(s_prox)),
@@ -972,5 +987,5 @@ pub fn build_model_report(
         tip_in_distal_mm,
         quality: quality.clone(),
     };
-    Ok((model, quality))
+    Ok((model, quality, drifts))
 }

@@ -237,12 +237,13 @@ fn left_hands_get_flexion_axes_too() {
 #[test]
 fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
     println!(
-        "subject   tilt pip/dip [deg]  tip user / ortho [mm]   axis err pip/dip sara | thesis [deg]   centre-to-axis dip sara | thesis [mm]"
+        "subject   tilt pip/dip [deg]  tip user / ortho [mm] (middle receiver's drift taken out, no STA)   axis err pip/dip sara | thesis [deg]   centre-to-axis dip sara | thesis [mm]"
     );
     let mut sara_total = 0.0;
     let mut thesis_total = 0.0;
     let mut tilted = 0;
     let mut not_halved = Vec::new();
+    let mut below_floor = Vec::new();
     for (name, subject, seed) in subjects() {
         let s = simulate(
             &subject,
@@ -278,22 +279,37 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
             },
         );
         let clean_eval = evaluate(&clean.capture, None, &BuildOptions::default()).unwrap();
-        // The comparison is only meaningful where the orthogonal model's error stands
-        // clear of the noise floor of the fingertip check itself (~0.1 mm measured here):
-        // a tilt about the bone's own direction barely moves the fingertip.
-        if (tilt_pip >= 5.0 || tilt_dip >= 5.0) && clean_eval.fingertip_orthogonal_mm.mean >= 0.5 {
-            tilted += 1;
-            // With the artefact the user model's error has a floor of the middle receiver's
-            // slip (up to ~1 mm, which the orthogonal model's tilt error may even cancel), so
-            // the thesis's halving is checked without it; with it, it is only reported.
-            assert!(
-                clean_eval.fingertip_user_mm.mean <= 0.5 * clean_eval.fingertip_orthogonal_mm.mean,
-                "{name} (no artefact): user {} vs orthogonal {}",
-                clean_eval.fingertip_user_mm,
-                clean_eval.fingertip_orthogonal_mm
-            );
-            if eval.fingertip_user_mm.mean > 0.5 * eval.fingertip_orthogonal_mm.mean {
-                not_halved.push(name.clone());
+        let (user_drift, ortho_drift) = (
+            eval.fingertip_user_drift_mm.unwrap(),
+            eval.fingertip_orthogonal_drift_mm.unwrap(),
+        );
+        if tilt_pip >= 5.0 || tilt_dip >= 5.0 {
+            // The comparison is only meaningful where the orthogonal model's error stands
+            // clear of the user model's own floor (0.09-0.15 mm measured here, noise
+            // through the DIP twist): halving needs 0.3 mm or more. A tilt about the
+            // bone's own direction barely moves the fingertip.
+            if clean_eval.fingertip_orthogonal_mm.mean < 0.3 {
+                below_floor.push(name.clone());
+            } else {
+                tilted += 1;
+                assert!(
+                    clean_eval.fingertip_user_mm.mean
+                        <= 0.5 * clean_eval.fingertip_orthogonal_mm.mean,
+                    "{name} (no artefact): user {} vs orthogonal {}",
+                    clean_eval.fingertip_user_mm,
+                    clean_eval.fingertip_orthogonal_mm
+                );
+                // With the artefact, the thesis's figure carries the middle receiver's
+                // slide at full flexion (up to ~1 mm, which the orthogonal model's tilt
+                // error may even cancel): only reported. With that slide taken out as the
+                // DIP solve measured it, the halving holds with the artefact too.
+                assert!(
+                    user_drift.mean <= 0.5 * ortho_drift.mean,
+                    "{name} (artefact, drift taken out): user {user_drift} vs orthogonal {ortho_drift}"
+                );
+                if eval.fingertip_user_mm.mean > 0.5 * eval.fingertip_orthogonal_mm.mean {
+                    not_halved.push(name.clone());
+                }
             }
         }
         let [sara, thesis] = [&eval.methods[0], &eval.methods[1]];
@@ -302,9 +318,11 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
         sara_total += st.axis_deg.pip + st.axis_deg.dip;
         thesis_total += tt.axis_deg.pip + tt.axis_deg.dip;
         println!(
-            "{name:<8}  {tilt_pip:>5.1} / {tilt_dip:>5.1}      {:>5.2} / {:>5.2} (no STA {:.2} / {:.2})   {:.2}/{:.2} | {:.2}/{:.2}                {:.3} | {:.3}",
+            "{name:<8}  {tilt_pip:>5.1} / {tilt_dip:>5.1}      {:>5.2} / {:>5.2} (drift out {:.2} / {:.2}, no STA {:.2} / {:.2})   {:.2}/{:.2} | {:.2}/{:.2}                {:.3} | {:.3}",
             eval.fingertip_user_mm.mean,
             eval.fingertip_orthogonal_mm.mean,
+            user_drift.mean,
+            ortho_drift.mean,
             clean_eval.fingertip_user_mm.mean,
             clean_eval.fingertip_orthogonal_mm.mean,
             st.axis_deg.pip,
@@ -321,7 +339,9 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
         sara_total / n,
         thesis_total / n
     );
-    println!("tilted subjects {tilted}; with the artefact not halved: {not_halved:?}");
+    println!(
+        "tilted subjects {tilted} (and {below_floor:?} whose orthogonal error is below 0.3 mm); thesis figure with the artefact not halved: {not_halved:?}"
+    );
     assert!(tilted >= 5);
 }
 
