@@ -111,6 +111,18 @@ mod tests {
                 c.mp == 10 && c.pip == 10 && c.dip == 10,
                 "{id}: cycles {c:?}"
             );
+            // Thesis 4-2-3 on the tilted subjects (B, D, E: 6-12°), the middle receiver's
+            // drift taken out (the thesis's own figure carries its slide at full flexion).
+            if ["B", "D", "E"].contains(&id) {
+                let (u, o) = (
+                    eval.fingertip_user_drift_mm.unwrap(),
+                    eval.fingertip_orthogonal_drift_mm.unwrap(),
+                );
+                assert!(
+                    u.mean <= 0.5 * o.mean,
+                    "{id}: fingertip user {u} vs orthogonal {o}"
+                );
+            }
         }
     }
 }
