@@ -622,6 +622,87 @@ mod tests {
         assert!(distance_to_line(&Point3::from(c_p), &e, &a) < 1.0);
     }
 
+    /// A hinge whose child receiver slides on the skin linearly with the angle: plain
+    /// SCoRE is biased, the drifting-offset solve recovers the centre at angle 0 and the
+    /// drift exactly (up to the along-axis component).
+    #[test]
+    fn drifting_offset_recovers_a_sliding_receivers_centre() {
+        let c_p = Vector3::new(12.0, -3.0, -8.0);
+        let a_p = Vector3::new(0.1, 1.0, 0.15).normalize();
+        let c_c = Vector3::new(-10.0, 2.0, -7.0);
+        let slide = Vector3::new(0.6, -0.3, 0.5); // mm per radian, child frame
+        let r0 = Rotation3::new(Vector3::new(0.05, -0.1, 0.2));
+        let mut pairs = Vec::new();
+        let mut angles = Vec::new();
+        for i in 0..2000 {
+            let s = f64::from(i) / 2000.0;
+            let theta = 1.4 * (0.5 - 0.5 * (s * 20.0 * std::f64::consts::PI).cos());
+            let rp = Rotation3::new(Vector3::new(0.3 * s, -0.2 + 0.1 * s, 1.0 + s));
+            let tp = Vector3::new(200.0 + 10.0 * s, 30.0, -20.0 * s);
+            let rc =
+                rp * Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a_p), theta) * r0;
+            // The receiver has slid by `theta * slide` in its own frame: the centre sits at
+            // `c_c − theta·slide` in it.
+            let tc = tp + rp * c_p - rc * (c_c - slide * theta);
+            pairs.push((Pose::new(rp, tp), Pose::new(rc, tc)));
+            angles.push(theta);
+        }
+        let plain = score("pip", &pairs, true).unwrap();
+        let fit = score_with_drift("pip", &pairs, &angles, (false, true), &[]).unwrap();
+        let off_axis = |p: &Point3| distance_to_line(&Point3::from(c_p), p, &a_p);
+        assert!(off_axis(&plain.centre_in_parent) > 0.05, "{plain:?}");
+        assert!(off_axis(&fit.centre_in_parent) < 1e-6, "{fit:?}");
+        assert!(fit.residual_rms_mm < 1e-6, "{fit:?}");
+        assert!(fit.undetermined_in_parent.cross(&a_p).norm() < 1e-6);
+        let a_c = r0.inverse() * a_p;
+        assert!(
+            (fit.drift_in_child + slide).cross(&a_c).norm() < 1e-6,
+            "{fit:?}"
+        );
+        assert!(fit.drift_in_parent.norm() < 1e-12);
+        // A known drift given instead of solved gives the same centre.
+        let known: Vec<(Vector3, Vector3)> = angles
+            .iter()
+            .map(|&t| (Vector3::zeros(), -slide * t))
+            .collect();
+        let given = score_with_drift("pip", &pairs, &angles, (false, false), &known).unwrap();
+        assert!(off_axis(&given.centre_in_parent) < 1e-6, "{given:?}");
+    }
+
+    /// A universal joint (abduction about a parent-fixed axis growing with flexion²):
+    /// the expansion about the reference gives the flexion axis, the mean hinge does not.
+    #[test]
+    fn flexion_axis_at_reference_of_a_coupled_joint() {
+        let a = Vector3::new(0.05, 1.0, -0.1).normalize();
+        let b = Vector3::new(0.0, 0.1, 1.0).normalize();
+        let c = 3f64.to_radians() / 1.2f64.powi(2);
+        let motions: Vec<Rotation3> = (0..1500)
+            .map(|i| {
+                let theta = 1.2 * (0.5 - 0.5 * (f64::from(i) * 0.02).cos());
+                Rotation3::new(b * c * theta * theta) * Rotation3::new(a * theta)
+            })
+            .collect();
+        let hinge: Vector3 = motions
+            .iter()
+            .map(Rotation3::scaled_axis)
+            .sum::<Vector3>()
+            .normalize();
+        assert!(hinge.angle(&a).to_degrees() > 0.5);
+        let est = flexion_axis_at_reference(&motions, &hinge).unwrap();
+        assert!(
+            est.angle(&a).to_degrees() < 0.01,
+            "{}",
+            est.angle(&a).to_degrees()
+        );
+        // A pure hinge returns its axis exactly.
+        let pure: Vec<Rotation3> = (0..300)
+            .map(|i| Rotation3::new(a * (f64::from(i) * 0.004)))
+            .collect();
+        let est = flexion_axis_at_reference(&pure, &Vector3::y()).unwrap();
+        assert!(est.angle(&a) < 1e-9);
+        assert!(flexion_axis_at_reference(&[Rotation3::identity(); 5], &a).is_none());
+    }
+
     #[test]
     fn rigid_pair_is_an_error() {
         let pairs: Vec<(Pose, Pose)> = (0..50)

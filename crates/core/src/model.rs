@@ -689,6 +689,16 @@ fn segment_frame(towards_proximal: &Vector3, y: &Vector3) -> Rotation3 {
 /// SARA / line-fit axis (4-1-2), centres as axis ∩ plane, bone lengths, advanced
 /// calibration (2-2-3-2) and the user- or orthogonal-axis model (4-1-4).
 /// Never reads the truth.
+///
+/// Two departures from the thesis, both on by default ([`BuildOptions`]) and both exact
+/// on noise-free data: the centres come from SCoRE with the skin receivers' offsets
+/// drifting linearly with the joint angle, evaluated at the reference posture
+/// ([`crate::joint::score_with_drift`], [`drifting_receivers`]: MP and DIP against the
+/// rigid dorsum and nail receivers, then the PIP with the middle receiver's drift from
+/// the DIP), because the proximal and middle receivers slide on the skin as the finger
+/// flexes and plain SCoRE averages that slide into the centre; and the MP, which
+/// abducts as it flexes, gets its flexion axis at the reference posture
+/// ([`crate::joint::flexion_axis_at_reference`]) rather than the grasp's mean hinge.
 pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerModel, ModelError> {
     build_model_report(capture, options).map(|(model, _)| model)
 }
