@@ -311,12 +311,10 @@ pub fn score_with_drift(
         }
         x
     };
-    // Two passes of iterative refinement on residuals computed from the rows themselves:
+    // One pass of iterative refinement on residuals computed from the rows themselves:
     // the normal equations square the weak directions' conditioning, the residuals do not.
     let mut x = solve(&gradient(&V12::zeros()));
-    for _ in 0..2 {
-        x += solve(&gradient(&x));
-    }
+    x += solve(&gradient(&x));
     // The dropped directions' parent-centre blocks all lie along the axis (a hinge);
     // the largest is the best conditioned.
     let undetermined_in_parent = order[12 - dropped..]
