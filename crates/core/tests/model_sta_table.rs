@@ -50,7 +50,7 @@ fn per_subject_errors_plain_versus_artefact_model() {
         for (label, options) in &variants {
             println!("== {config_name}, {label}");
             println!(
-                "subject   centre mp   pip   dip | axis mp  pip  dip | length prox   mid  dist | tip user / ortho [mm]"
+                "subject   centre mp   pip   dip | axis mp  pip  dip | length prox   mid  dist | tip user / ortho [mm] (drift out)"
             );
             let mut worst = [0.0f64; 7];
             for (name, subject, seed) in &subjects {
@@ -76,7 +76,7 @@ fn per_subject_errors_plain_versus_artefact_model() {
                     *w = w.max(x);
                 }
                 println!(
-                    "{name:<8}  {:>9.2} {:>5.2} {:>5.2} | {:>7.2} {:>4.2} {:>4.2} | {:>+11.2} {:>+5.2} {:>+5.2} | {:.2} / {:.2}",
+                    "{name:<8}  {:>9.2} {:>5.2} {:>5.2} | {:>7.2} {:>4.2} {:>4.2} | {:>+11.2} {:>+5.2} {:>+5.2} | {:.2} / {:.2}{}",
                     e.centre_mm.mp,
                     e.centre_mm.pip,
                     e.centre_mm.dip,
@@ -87,7 +87,13 @@ fn per_subject_errors_plain_versus_artefact_model() {
                     e.length_mm[1],
                     e.length_mm[2],
                     ev.fingertip_user_mm.mean,
-                    ev.fingertip_orthogonal_mm.mean
+                    ev.fingertip_orthogonal_mm.mean,
+                    ev.fingertip_user_drift_mm
+                        .zip(ev.fingertip_orthogonal_drift_mm)
+                        .map_or_else(String::new, |(u, o)| format!(
+                            " ({:.2} / {:.2})",
+                            u.mean, o.mean
+                        ))
                 );
             }
             println!(
