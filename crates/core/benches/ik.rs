@@ -34,9 +34,10 @@ fn pose30(p: &Pose) -> na30::Isometry3<f64> {
     )
 }
 
-/// The same four-angle chain as `UserAxisChain`'s, as a `k` serial chain in the
-/// dorsum's reference coordinates: MP flexion, MP abduction, PIP, DIP, ending in a
-/// frame at the DIP centre.
+/// The same five-angle chain as `UserAxisChain`'s, as a `k` serial chain in the
+/// dorsum's reference coordinates: MP abduction (about the proximal segment frame's
+/// `z`, fixed in the dorsum), MP flexion, MP twist (about the proximal bone), PIP,
+/// DIP, ending in a frame at the DIP centre.
 fn k_chain(model: &FingerModel) -> (k::SerialChain<f64>, Point3) {
     let r = &model.reference;
     let c_mp = model
@@ -51,7 +52,9 @@ fn k_chain(model: &FingerModel) -> (k::SerialChain<f64>, Point3) {
         .reference_receivers
         .dorsum
         .transform_vector(&model.joints.mp.axis_in_parent);
-    let a_abd = a_mp.cross(&(r.pip - c_mp)).normalize();
+    let a_abd = model.reference_receivers.proximal.rotation
+        * (model.segment_in_receiver.proximal * Vector3::z());
+    let a_twist = (r.pip - c_mp).normalize();
     let a_dip = model
         .reference_receivers
         .distal
@@ -69,10 +72,11 @@ fn k_chain(model: &FingerModel) -> (k::SerialChain<f64>, Point3) {
             )))
             .into_node()
     };
-    let j1 = revolute("mp_flexion", c_mp.coords, &a_mp, (-50.0, 110.0));
-    let j2 = revolute("mp_abduction", Vector3::zeros(), &a_abd, (-40.0, 40.0));
-    let j3 = revolute("pip", r.pip - c_mp, &model.axes.pip, (-40.0, 130.0));
-    let j4 = revolute("dip", c_dip - r.pip, &a_dip, (-45.0, 110.0));
+    let j1 = revolute("mp_abduction", c_mp.coords, &a_abd, (-40.0, 40.0));
+    let j2 = revolute("mp_flexion", Vector3::zeros(), &a_mp, (-50.0, 110.0));
+    let j3 = revolute("mp_twist", Vector3::zeros(), &a_twist, (-30.0, 30.0));
+    let j4 = revolute("pip", r.pip - c_mp, &model.axes.pip, (-40.0, 130.0));
+    let j5 = revolute("dip", c_dip - r.pip, &a_dip, (-45.0, 110.0));
     let end = k::NodeBuilder::new()
         .name("dip_frame")
         .joint_type(k::JointType::Fixed)
@@ -80,7 +84,8 @@ fn k_chain(model: &FingerModel) -> (k::SerialChain<f64>, Point3) {
     j2.set_parent(&j1);
     j3.set_parent(&j2);
     j4.set_parent(&j3);
-    end.set_parent(&j4);
+    j5.set_parent(&j4);
+    end.set_parent(&j5);
     (k::SerialChain::from_end(&end), c_dip)
 }
 
@@ -129,10 +134,10 @@ fn bench_ik(c: &mut Criterion) {
     // coordinates, applied to the DIP frame; computed per frame as in `UserAxisChain`.
     let (arm, c_dip) = k_chain(&user_model);
     let solver = k::JacobianIkSolver::new(0.001, 0.001, 0.5, 100);
-    // Four joints, six constraints: k wants as many constraints as joints; keep the
-    // DIP position and the turn about the flexion direction (world y here).
+    // Five joints, six constraints: k wants as many constraints as joints; keep the
+    // DIP position and the turns about the bone (world x here) and the flexion
+    // direction (world y).
     let constraints = k::Constraints {
-        rotation_x: false,
         rotation_z: false,
         ..k::Constraints::default()
     };
@@ -146,11 +151,12 @@ fn bench_ik(c: &mut Criterion) {
     // Undamped Jacobian steps diverge from the straight finger, where the chain is
     // singular; start k where a live system would: at the first frame's solution
     // (here the user-axis one), then warm from frame to frame.
-    let start = user
+    let [flex, abd, pip, dip, twist] = user
         .solve(&poses[0].0, &poses[0].1, None)
         .unwrap()
         .angles
         .to_array();
+    let start = [abd, flex, twist, pip, dip];
     arm.set_joint_positions_clamped(&start);
     // Accuracy of each on these noisy frames, outside the timing: PIP against truth.
     let mut err_k = 0.0;
@@ -174,7 +180,7 @@ fn bench_ik(c: &mut Criterion) {
         arm.update_transforms();
         let pip_ref = arm
             .iter()
-            .nth(2)
+            .nth(3)
             .unwrap()
             .world_transform()
             .unwrap()

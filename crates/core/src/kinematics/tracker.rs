@@ -112,6 +112,9 @@ impl TrackedFrame {
 }
 
 /// What became of one fed frame.
+// Handed back by value once per frame and matched at once: boxing the solved frame
+// would cost an allocation per frame for the rarer variants' sake.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum FrameOutcome {
     /// Solved.
@@ -361,7 +364,7 @@ impl Tracker {
         let (a1, a0) = (s1.angles.to_array(), s0.angles.to_array());
         let mut predicted = s1;
         predicted.angles =
-            ChainAngles::from_array([0, 1, 2, 3].map(|i| a1[i] + k * (a1[i] - a0[i])));
+            ChainAngles::from_array([0, 1, 2, 3, 4].map(|i| a1[i] + k * (a1[i] - a0[i])));
         Some(predicted)
     }
 

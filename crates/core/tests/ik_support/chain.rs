@@ -105,7 +105,7 @@ impl Chain {
             axes,
             // The proximal bone's dorsal-palmar direction at the reference, fixed in the
             // dorsum (as the simulator's MP has it).
-            mp_abd_axis: unit(axes.mp.cross(&x)),
+            mp_abd_axis: unit(x.cross(&Vector3::y())),
             lengths: SegmentLengths {
                 proximal: lp,
                 middle: lm,

@@ -126,26 +126,32 @@ pub struct ChainAngles {
     pub pip_rad: f64,
     /// DIP flexion about the model's DIP axis.
     pub dip_rad: f64,
+    /// The proximal phalanx's turn about its own bone at the MP (after flexion and
+    /// abduction): small, it absorbs the difference between the model's estimated MP
+    /// axis and the joint's true motion.
+    pub mp_twist_rad: f64,
 }
 
 impl ChainAngles {
-    /// `[mp_flexion, mp_abduction, pip, dip]`.
-    pub fn to_array(self) -> [f64; 4] {
+    /// `[mp_flexion, mp_abduction, pip, dip, mp_twist]`.
+    pub fn to_array(self) -> [f64; 5] {
         [
             self.mp_flexion_rad,
             self.mp_abduction_rad,
             self.pip_rad,
             self.dip_rad,
+            self.mp_twist_rad,
         ]
     }
 
-    /// From `[mp_flexion, mp_abduction, pip, dip]`.
-    pub fn from_array(q: [f64; 4]) -> Self {
+    /// From `[mp_flexion, mp_abduction, pip, dip, mp_twist]`.
+    pub fn from_array(q: [f64; 5]) -> Self {
         Self {
             mp_flexion_rad: q[0],
             mp_abduction_rad: q[1],
             pip_rad: q[2],
             dip_rad: q[3],
+            mp_twist_rad: q[4],
         }
     }
 }
@@ -195,6 +201,8 @@ pub struct JointLimits {
     pub pip: AngleRange,
     /// DIP flexion.
     pub dip: AngleRange,
+    /// MP twist about the proximal bone (either side).
+    pub mp_twist: AngleRange,
 }
 
 impl Default for JointLimits {
@@ -204,14 +212,23 @@ impl Default for JointLimits {
             mp_abduction: AngleRange::from_deg(-40.0, 40.0),
             pip: AngleRange::from_deg(-40.0, 130.0),
             dip: AngleRange::from_deg(-45.0, 110.0),
+            // The index MP barely rotates axially; what the chain needs here is the
+            // few degrees by which an estimated axis misses a coupled joint.
+            mp_twist: AngleRange::from_deg(-30.0, 30.0),
         }
     }
 }
 
 impl JointLimits {
-    /// The ranges as `[mp_flexion, mp_abduction, pip, dip]`.
-    pub fn to_array(&self) -> [AngleRange; 4] {
-        [self.mp_flexion, self.mp_abduction, self.pip, self.dip]
+    /// The ranges as `[mp_flexion, mp_abduction, pip, dip, mp_twist]`.
+    pub fn to_array(&self) -> [AngleRange; 5] {
+        [
+            self.mp_flexion,
+            self.mp_abduction,
+            self.pip,
+            self.dip,
+            self.mp_twist,
+        ]
     }
 }
 
@@ -240,6 +257,11 @@ pub struct IkSolution {
     /// rigid-proximal inconsistency, the noise scale the next frame's root choice
     /// weighs it by; NaN for `thesis`.
     pub consistency_level: f64,
+    /// `user-axis`: the running level (RMS over the last frames) of the chain's
+    /// residual, mm: the misfit the data carry (noise and model error), which sets
+    /// how much the next frame's priors weigh against them (none on exact data);
+    /// NaN for `thesis`.
+    pub residual_level_mm: f64,
 }
 
 /// Two-receiver inverse kinematics: the joints from the dorsum and distal receivers.

@@ -136,12 +136,14 @@ impl InverseKinematics for ThesisTriangulation {
                 mp_abduction_rad: 0.0,
                 pip_rad,
                 dip_rad,
+                mp_twist_rad: 0.0,
             },
             posture,
             miss_mm,
             residual_mm: out_of_plane_mm.hypot(miss_mm),
             iterations: 0,
             consistency_level: f64::NAN,
+            residual_level_mm: f64::NAN,
         })
     }
 }

@@ -9,7 +9,10 @@ use crate::capture::JointPositions;
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::model::FingerModel;
 use crate::pose::{Pose, rotation_angle, wrap_half_open};
-use nalgebra::{Matrix4, Unit, Vector4};
+use nalgebra::{SMatrix, SVector, Unit};
+
+/// The chain's angles: MP flexion, MP abduction, PIP, DIP, MP twist.
+type Q = [f64; 5];
 
 /// Settings of [`UserAxisChain`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,10 +28,26 @@ pub struct ChainOptions {
     pub orientation_weight_mm_per_rad: f64,
     /// Gauss-Newton iterations at most per frame.
     pub max_iterations: usize,
-    /// Levenberg-Marquardt damping added to the normal equations, mm².
+    /// Levenberg-Marquardt damping added to the normal equations (relative to
+    /// their trace), at least.
     pub damping_mm2: f64,
-    /// Pull of the previous frame's angles, mm² per rad²: continuity from frame to frame.
-    pub continuity_mm2_per_rad2: f64,
+    /// How far the MP twist is expected to move from the expected solution's (the
+    /// previous frames extrapolated), rad. The twist is the small, smooth
+    /// difference between the model's MP axis and the joint's motion; near the
+    /// straight finger, where the PIP and DIP are hard to tell apart, it keeps the
+    /// mirror of the triangle from fitting as well as the right one. In the chain's
+    /// least squares the prior weighs `(residual level / twist_sd)²`: on exact data
+    /// (a zero residual level) the data alone decide.
+    pub twist_sd_rad: f64,
+    /// The same for the other four angles (continuity), rad.
+    pub angle_sd_rad: f64,
+    /// How far a root's MP twist may be from the expected one in the root choice,
+    /// rad (looser than [`ChainOptions::twist_sd_rad`]: a root's twist carries the
+    /// closed form's noise).
+    pub root_twist_sd_rad: f64,
+    /// The weight of each new frame in the running residual level
+    /// ([`IkSolution::residual_level_mm`]).
+    pub residual_memory: f64,
     /// The expected spread of a root's rigid-proximal inconsistency (the change of the
     /// cosine between the PIP axis and the proximal bone) under noise: each root is
     /// scored by its inconsistency over this, squared, plus the prior (joint ranges,
@@ -47,14 +66,19 @@ impl Default for ChainOptions {
     fn default() -> Self {
         Self {
             limits: JointLimits::default(),
-            refine_pip: false,
+            refine_pip: true,
             // One degree of orientation misfit counts as much as ~0.35 mm at the DIP:
             // the middle phalanx's lever arm (~25 mm) over a radian, about the ratio of
             // the Liberty's orientation to position noise.
             orientation_weight_mm_per_rad: 20.0,
-            max_iterations: 8,
+            max_iterations: 12,
             damping_mm2: 1e-6,
-            continuity_mm2_per_rad2: 0.0,
+            // The twist moves with the MP flexion by a fraction of the model's MP axis
+            // error (a degree or two): from frame to frame, hundredths of a degree.
+            twist_sd_rad: 2.0f64.to_radians(),
+            angle_sd_rad: f64::INFINITY,
+            root_twist_sd_rad: 3.0f64.to_radians(),
+            residual_memory: 0.05,
             // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
             // proximal phalanx, plus the receiver's orientation noise.
             consistency_sd: 0.03,
@@ -129,6 +153,10 @@ pub struct UserAxisChain {
     distal_ref_inv: Pose,
     mp: Screw,
     abduction: Screw,
+    /// The proximal phalanx's turn about its own bone: the MP is not a universal
+    /// joint of the model's flexion axis (an estimated axis of a joint that abducts
+    /// as it flexes is a compromise), so the chain leaves it free.
+    twist: Screw,
     pip: Screw,
     dip: Screw,
     pip_ref: Point3,
@@ -140,7 +168,7 @@ pub struct UserAxisChain {
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     pip_w: Point3,
-    q: [f64; 4],
+    q: Q,
     cost: f64,
     /// How far the PIP axis's angle to the proximal bone is from the reference's.
     inconsistency: f64,
@@ -183,10 +211,23 @@ impl UserAxisChain {
         let a_pip = check_unit("the PIP axis", &model.axes.pip)?;
         let a_dip = distal_ref.transform_vector(&dip_axis_in_distal);
         let proximal_dir_ref = check_unit("the proximal bone", &(pip_ref - c_mp))?;
+        // Abduction turns the proximal phalanx about its own dorsal-palmar direction at
+        // the reference, fixed in the dorsum: the `z` axis of the proximal segment frame
+        // (METHODS §2: `x` along the bone, `y` the sagittal normal). Not `a_mp × bone`:
+        // with a tilted MP axis that would twist the phalanx about the bone, which
+        // the fingertip receiver's orientation sees.
+        let z_seg = model.reference_receivers.proximal.rotation
+            * (model.segment_in_receiver.proximal * Vector3::z());
         let a_abd = check_unit(
-            "the MP abduction axis (MP axis along the bone?)",
-            &a_mp.cross(&proximal_dir_ref),
+            "the MP abduction axis (the proximal segment frame's z)",
+            &z_seg,
         )?;
+        if a_abd.cross(&a_mp).norm() < 0.1 {
+            return Err(IkError::InvalidModel {
+                what: "the angle between the MP flexion and abduction axes (sin)",
+                value: a_abd.cross(&a_mp).norm(),
+            });
+        }
         Ok(Self {
             options,
             mp_in_dorsum,
@@ -200,6 +241,10 @@ impl UserAxisChain {
             distal_ref_inv: distal_ref.inverse(),
             mp: Screw { a: a_mp, c: c_mp },
             abduction: Screw { a: a_abd, c: c_mp },
+            twist: Screw {
+                a: proximal_dir_ref,
+                c: c_mp,
+            },
             pip: Screw {
                 a: a_pip,
                 c: pip_ref,
@@ -215,26 +260,45 @@ impl UserAxisChain {
         &self.options
     }
 
-    /// The chain's four angles implied by a closed-form root: MP flexion and
-    /// abduction from the proximal bone's direction, DIP from the root, PIP from what
-    /// rotation is left (`motion` is the distal's motion since the reference, in the
-    /// dorsum's reference coordinates).
-    fn implied_angles(&self, pip_ref_coords: &Point3, motion: &Pose, dip_rad: f64) -> [f64; 4] {
+    /// The chain's angles implied by a closed-form root: MP flexion and abduction
+    /// from the proximal bone's direction, DIP from the root, MP twist and PIP from
+    /// what rotation is left (`motion` is the distal's motion since the reference,
+    /// in the dorsum's reference coordinates).
+    fn implied_angles(&self, pip_ref_coords: &Point3, motion: &Pose, dip_rad: f64) -> Q {
         let a_mp = self.mp.a;
         let a_abd = self.abduction.a;
         let u0 = self.proximal_dir_ref;
         let u = (pip_ref_coords - self.mp.c).normalize();
-        // Flexion swings the bone towards `a_abd` (= a_mp × u0, the bone's dorsal-palmar
-        // direction); abduction about `a_abd` leaves that component alone.
-        let s_flex = a_mp.cross(&u0).norm();
-        let q1 = (u.dot(&a_abd) / s_flex).clamp(-1.0, 1.0).asin();
+        // Abduction about `a_abd` leaves the bone's component along `a_abd` alone, so
+        // flexion alone must bring it there: `A + B cos q1 + C sin q1 = u · a_abd`,
+        // with the root nearer the reference kept.
+        let along = a_mp * a_mp.dot(&u0);
+        let (ca, cb, cc) = (
+            along.dot(&a_abd),
+            (u0 - along).dot(&a_abd),
+            a_mp.cross(&u0).dot(&a_abd),
+        );
+        let (phase, amplitude) = (cc.atan2(cb), cb.hypot(cc));
+        let spread = ((u.dot(&a_abd) - ca) / amplitude.max(1e-12))
+            .clamp(-1.0, 1.0)
+            .acos();
+        let (r1, r2) = (
+            wrap_half_open(phase + spread),
+            wrap_half_open(phase - spread),
+        );
+        let q1 = if r1.abs() <= r2.abs() { r1 } else { r2 };
         let v = rotate(&a_mp, q1, &u0);
         let perp = |x: &Vector3| x - a_abd * a_abd.dot(x);
         let q2 = signed_angle(&perp(&v), &perp(&u), &a_abd);
         let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2)
             * Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1);
         let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
-        let r3 = r12.inverse() * motion.rotation * r4.inverse();
+        // What is left is the twist about the bone, then the PIP: the twist is what
+        // carries the PIP axis to where the middle phalanx has it.
+        let left = r12.inverse() * motion.rotation * r4.inverse();
+        let u0_perp = |x: &Vector3| x - u0 * u0.dot(x);
+        let twist = signed_angle(&u0_perp(&self.pip.a), &u0_perp(&(left * self.pip.a)), &u0);
+        let r3 = Rotation3::from_axis_angle(&Unit::new_unchecked(u0), -twist) * left;
         let m = r3.matrix();
         let vee = Vector3::new(
             m[(2, 1)] - m[(1, 2)],
@@ -242,7 +306,7 @@ impl UserAxisChain {
             m[(1, 0)] - m[(0, 1)],
         );
         let q3 = (0.5 * vee.dot(&self.pip.a)).atan2(0.5 * (m.trace() - 1.0));
-        [q1, q2, q3, dip_rad]
+        [q1, q2, q3, dip_rad, twist]
     }
 
     /// How far a root is from a rigid proximal phalanx, independent of any MP model:
@@ -260,10 +324,11 @@ impl UserAxisChain {
     }
 
     /// The chain's motions since the reference: after the MP abduction, after the
-    /// whole MP, after the PIP, and of the distal (after the DIP).
-    fn forward(&self, q: &[f64; 4]) -> [Pose; 4] {
+    /// whole MP (abduction, flexion, twist), after the PIP, and of the distal (after
+    /// the DIP).
+    fn forward(&self, q: &Q) -> [Pose; 4] {
         let t1 = self.abduction.pose(q[1]);
-        let t12 = t1 * self.mp.pose(q[0]);
+        let t12 = t1 * self.mp.pose(q[0]) * self.twist.pose(q[4]);
         let t123 = t12 * self.pip.pose(q[2]);
         let t1234 = t123 * self.dip.pose(q[3]);
         [t1, t12, t123, t1234]
@@ -280,15 +345,62 @@ impl UserAxisChain {
         [dp.x, dp.y, dp.z, dr.x, dr.y, dr.z]
     }
 
-    /// Damped Gauss-Newton over the four angles, inside the limits (METHODS §9).
+    /// `JᵀJ` and `Jᵀr` of the chain's misfit at `frames` (each joint's axis and a
+    /// point on it, moved by the joints before it).
+    fn normal_equations(
+        &self,
+        frames: &[Pose; 4],
+        r: &[f64; 6],
+    ) -> (SMatrix<f64, 5, 5>, SVector<f64, 5>) {
+        let w = self.options.orientation_weight_mm_per_rad;
+        let x = frames[2].transform_point(&self.dip.c);
+        let axes = [
+            (frames[0].transform_vector(&self.mp.a), self.mp.c),
+            (self.abduction.a, self.abduction.c),
+            (
+                frames[1].transform_vector(&self.pip.a),
+                frames[1].transform_point(&self.pip.c),
+            ),
+            (
+                frames[2].transform_vector(&self.dip.a),
+                frames[2].transform_point(&self.dip.c),
+            ),
+            (frames[1].transform_vector(&self.twist.a), self.twist.c),
+        ];
+        let mut jt = [[0.0; 6]; 5];
+        for (col, (a, p)) in jt.iter_mut().zip(&axes) {
+            let v = a.cross(&(x - p));
+            *col = [v.x, v.y, v.z, w * a.x, w * a.y, w * a.z];
+        }
+        let mut h = SMatrix::<f64, 5, 5>::zeros();
+        let mut g = SVector::<f64, 5>::zeros();
+        for i in 0..5 {
+            for k in 0..5 {
+                h[(i, k)] = (0..6).map(|n| jt[i][n] * jt[k][n]).sum();
+            }
+            g[i] = (0..6).map(|n| jt[i][n] * r[n]).sum();
+        }
+        (h, g)
+    }
+
+    /// Damped Gauss-Newton over the chain's angles, inside the limits (METHODS §9).
     fn refine(
         &self,
-        q0: [f64; 4],
+        q0: Q,
         motion: &Pose,
-        prior: Option<[f64; 4]>,
-    ) -> ([f64; 4], f64, usize) {
+        expected: Option<Q>,
+        level: Option<f64>,
+    ) -> (Q, f64, usize) {
+        // The twist's prior is absolute (about none); the others' the expected angles.
+        let prior = level.map(|_| {
+            let mut p = expected.unwrap_or(q0);
+            if expected.is_none() {
+                p[..4].copy_from_slice(&q0[..4]);
+            }
+            p[4] = 0.0;
+            p
+        });
         let limits = self.options.limits.to_array();
-        let w = self.options.orientation_weight_mm_per_rad;
         let mut q = q0;
         for (qi, lim) in q.iter_mut().zip(&limits) {
             *qi = lim.clamp(*qi);
@@ -296,64 +408,59 @@ impl UserAxisChain {
         let mut frames = self.forward(&q);
         let mut r = self.residual(&frames, motion);
         let mut iterations = 0;
+        let mut damping = self.options.damping_mm2;
+        // The priors' weights, mm² per rad²: the data's misfit level over each sd.
+        let mu: [f64; 5] = level.map_or([0.0; 5], |level| {
+            let (a, t) = (
+                (level / self.options.angle_sd_rad).powi(2),
+                (level / self.options.twist_sd_rad).powi(2),
+            );
+            [a, a, a, a, t]
+        });
+        let mut normal = self.normal_equations(&frames, &r);
         for _ in 0..self.options.max_iterations {
             iterations += 1;
-            let x = frames[2].transform_point(&self.dip.c);
-            // Each joint's axis and a point on it, moved by the joints before it.
-            let axes = [
-                (frames[0].transform_vector(&self.mp.a), self.mp.c),
-                (self.abduction.a, self.abduction.c),
-                (
-                    frames[1].transform_vector(&self.pip.a),
-                    frames[1].transform_point(&self.pip.c),
-                ),
-                (
-                    frames[2].transform_vector(&self.dip.a),
-                    frames[2].transform_point(&self.dip.c),
-                ),
-            ];
-            let mut jt = [[0.0; 6]; 4];
-            for (col, (a, p)) in jt.iter_mut().zip(&axes) {
-                let v = a.cross(&(x - p));
-                *col = [v.x, v.y, v.z, w * a.x, w * a.y, w * a.z];
-            }
-            let mut h = Matrix4::<f64>::zeros();
-            let mut g = Vector4::<f64>::zeros();
-            for i in 0..4 {
-                for k in 0..4 {
-                    h[(i, k)] = (0..6).map(|n| jt[i][n] * jt[k][n]).sum();
-                }
-                g[i] = (0..6).map(|n| jt[i][n] * r[n]).sum();
-            }
-            let mu = self.options.continuity_mm2_per_rad2;
-            let lambda = self.options.damping_mm2 * (1.0 + h.trace());
-            for i in 0..4 {
-                h[(i, i)] += lambda + mu;
+            let (mut h, mut g) = normal;
+            let lambda = damping * (1.0 + h.trace());
+            for i in 0..5 {
+                h[(i, i)] += lambda + mu[i];
                 if let Some(p) = prior {
-                    g[i] += mu * (q[i] - p[i]);
+                    g[i] += mu[i] * (q[i] - p[i]);
                 }
             }
             let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
                 break;
             };
             let mut next = q;
-            for i in 0..4 {
+            for i in 0..5 {
                 next[i] = limits[i].clamp(q[i] + step[i]);
             }
             let next_frames = self.forward(&next);
             let next_r = self.residual(&next_frames, motion);
-            if norm6(&next_r) > norm6(&r) * (1.0 + 1e-12) {
-                break;
+            let objective = |q: &Q, r: &[f64; 6]| {
+                let pull = prior.map_or(0.0, |p| {
+                    (0..5).map(|i| mu[i] * (q[i] - p[i]).powi(2)).sum::<f64>()
+                });
+                r.iter().map(|x| x * x).sum::<f64>() + pull
+            };
+            if objective(&next, &next_r) > objective(&q, &r) * (1.0 + 1e-12) {
+                // Levenberg-Marquardt: a step that does not pay is retried shorter
+                // and turned towards the gradient (near the straight finger the chain
+                // is singular and the Gauss-Newton step overshoots).
+                damping *= 10.0;
+                continue;
             }
-            let moved = (0..4).map(|i| (next[i] - q[i]).abs()).fold(0.0, f64::max);
+            let moved = (0..5).map(|i| (next[i] - q[i]).abs()).fold(0.0, f64::max);
             q = next;
             frames = next_frames;
             r = next_r;
+            damping = (damping * 0.1).max(self.options.damping_mm2);
             // A microradian moves the chain by well under a micrometre: far below any
             // figure reported.
             if moved < 1e-6 {
                 break;
             }
+            normal = self.normal_equations(&frames, &r);
         }
         (q, norm6(&r), iterations)
     }
@@ -448,10 +555,13 @@ impl InverseKinematics for UserAxisChain {
             // With an expected solution, the root nearest it in PIP and DIP (continuity);
             // without, the thesis's decision in joint terms: PIP and DIP bent opposite
             // ways is the mirror of the triangle (figure 5.2).
+            // The MP twist is smooth: a root whose twist jumps is the mirror, made to fit
+            // by turning the proximal phalanx about itself.
             let prior_cost = prior.map_or_else(
                 || (-q[2] * q[3]).max(0.0),
                 |p| (q[2] - p[2]).powi(2) + (q[3] - p[3]).powi(2),
-            ) / self.options.continuity_sd_rad.powi(2);
+            ) / self.options.continuity_sd_rad.powi(2)
+                + (q[4] / self.options.root_twist_sd_rad).powi(2);
             let cost = 1e4 * outside + prior_cost;
             let inconsistency = self.inconsistency(
                 &dorsum_motion.inverse_transform_point(&pip_w),
@@ -483,7 +593,11 @@ impl InverseKinematics for UserAxisChain {
         let score = |c: &Candidate| (c.inconsistency / sd).powi(2) + c.cost;
         let pick_second = score(&candidates[1]) < score(&candidates[0]);
         let chosen = candidates[usize::from(pick_second)];
-        let (q, residual_mm, mut iterations) = self.refine(chosen.q, &motion, prior);
+        let residual_level = previous
+            .map(|p| p.residual_level_mm)
+            .filter(|x| x.is_finite());
+        let (q, residual_mm, mut iterations) =
+            self.refine(chosen.q, &motion, prior, residual_level);
         let chain_pip =
             dorsum_motion.transform_point(&self.forward(&q)[1].transform_point(&self.pip_ref));
         iterations = iterations.max(1);
@@ -522,6 +636,10 @@ impl InverseKinematics for UserAxisChain {
             } else {
                 chosen.inconsistency
             },
+            residual_level_mm: residual_level.map_or(residual_mm, |level| {
+                let a = self.options.residual_memory;
+                ((1.0 - a) * level * level + a * residual_mm * residual_mm).sqrt()
+            }),
         })
     }
 }
