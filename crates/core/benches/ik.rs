@@ -130,6 +130,32 @@ fn bench_ik(c: &mut Criterion) {
         });
     });
 
+    // The closed form and root choice alone: what the refinement costs on top.
+    let closed = UserAxisChain::new(
+        &user_model,
+        ChainOptions {
+            max_iterations: 0,
+            ..ChainOptions::default()
+        },
+    )
+    .unwrap();
+    group.bench_function("user-axis without refinement", |b| {
+        let mut i = 0;
+        let mut prev: Option<IkSolution> = None;
+        b.iter(|| {
+            i = (i + 1) % n;
+            if i == 0 {
+                prev = None;
+            }
+            let (d, t) = &poses[i];
+            let s = closed
+                .solve(black_box(d), black_box(t), prev.as_ref())
+                .unwrap();
+            prev = Some(s);
+            black_box(s)
+        });
+    });
+
     // k: the target is the distal receiver's motion in the dorsum's reference
     // coordinates, applied to the DIP frame; computed per frame as in `UserAxisChain`.
     let (arm, c_dip) = k_chain(&user_model);

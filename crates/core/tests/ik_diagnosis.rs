@@ -4,7 +4,10 @@
     clippy::unwrap_used,
     clippy::struct_excessive_bools,
     clippy::format_push_string,
-    clippy::cast_possible_truncation
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss,
+    clippy::cast_precision_loss,
+    clippy::too_many_lines
 )]
 
 use phalanx_core::capture::{JointSample, Truth};
@@ -219,5 +222,247 @@ fn worst_frames() {
                 t.solution.posture
             );
         }
+    }
+}
+
+/// The user-axis options' effect on the targets: `IK_W` (orientation
+/// weight, mm/rad), `IK_TWIST_DEG` (twist prior sd), `IK_SEED0` (first random seed).
+#[test]
+#[ignore = "diagnostic: the targets under other chain options"]
+fn options_sweep() {
+    use phalanx_core::kinematics::evaluation::errors_of;
+    use phalanx_core::kinematics::ik::{ChainOptions, UserAxisChain};
+    use phalanx_core::kinematics::tracker::{QualityOptions, Tracker};
+    use phalanx_core::sample::Segment;
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(d)
+    };
+    let defaults = ChainOptions::default();
+    let options = ChainOptions {
+        orientation_weight_mm_per_rad: env("IK_W", defaults.orientation_weight_mm_per_rad),
+        twist_sd_rad: env("IK_TWIST_DEG", defaults.twist_sd_rad.to_degrees()).to_radians(),
+        angle_sd_rad: env("IK_ANGLE_DEG", defaults.angle_sd_rad.to_degrees()).to_radians(),
+        max_iterations: env("IK_ITER", defaults.max_iterations as f64) as usize,
+        root_twist_sd_rad: env("IK_ROOT_TWIST_DEG", defaults.root_twist_sd_rad.to_degrees())
+            .to_radians(),
+        ..defaults
+    };
+    let seed0 = env("IK_SEED0", 1000.0) as u64;
+    let mut subjects: Vec<Subject> = ["A", "B", "C", "D", "E"]
+        .iter()
+        .map(|id| Subject::preset(id).unwrap())
+        .collect();
+    subjects.extend((0..20).map(|seed| Subject::random(seed0 + seed)));
+    let (mut fails, mut sum_ratio) = (0, 0.0);
+    for (i, s) in subjects.iter().enumerate() {
+        let config = SimConfig {
+            seed: i as u64,
+            two_receiver_s: 8.0,
+            ..SimConfig::default()
+        };
+        let session = simulate_session(s, &config);
+        let build = |axes| {
+            build_model(
+                &session.capture,
+                &BuildOptions {
+                    axes,
+                    ..BuildOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (user, orth) = (build(AxesKind::User), build(AxesKind::Orthogonal));
+        let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
+        let truth: &[JointSample] = &session
+            .truth_joints
+            .iter()
+            .find(|r| r.name == TWO_RECEIVER_TRIAL)
+            .unwrap()
+            .joints;
+        let th = error_against_truth(&orth, IkMethod::Thesis, &trial.frames, truth).unwrap();
+        let ik = UserAxisChain::new(&user, options).unwrap();
+        let st = |seg| user.stations.station(seg).unwrap();
+        let mut tracker = Tracker::with_solver(
+            Box::new(ik),
+            st(Segment::Dorsum),
+            st(Segment::Distal),
+            QualityOptions::default(),
+        );
+        let tracked = tracker.track(&trial.frames);
+        let u = errors_of(IkMethod::UserAxis, &tracked, truth, tracker.stats()).unwrap();
+        let tilt = s.axis_tilt[1].angle_deg.max(s.axis_tilt[2].angle_deg);
+        let ok = u.pip.mean_mm <= 1.0
+            && if tilt >= 5.0 {
+                u.pip.mean_mm <= 0.7 * th.pip.mean_mm
+            } else {
+                u.pip.mean_mm <= th.pip.mean_mm + 0.1
+            };
+        sum_ratio += u.pip.mean_mm / th.pip.mean_mm;
+        if !ok {
+            fails += 1;
+            println!(
+                "  miss {} tilt {tilt:.1}: user {:.3} thesis {:.3}",
+                s.id, u.pip.mean_mm, th.pip.mean_mm
+            );
+        }
+    }
+    println!(
+        "{options:?}\n  seeds {seed0}+: {fails} misses, mean ratio {:.3}",
+        sum_ratio / subjects.len() as f64
+    );
+}
+
+/// Moves the model's joint centres at the reference by `d` (mp, pip, dip; world, mm).
+fn shifted(model: &FingerModel, d: &[f64]) -> FingerModel {
+    use phalanx_core::math::Vector3;
+    let mut t = Truth {
+        reference: model.reference,
+        axes: model.axes,
+        lengths_mm: model.lengths_mm,
+        stylus_tip_in_sensor_mm: Vector3::zeros(),
+    };
+    t.reference.mp += Vector3::new(d[0], d[1], d[2]);
+    t.reference.pip += Vector3::new(d[3], d[4], d[5]);
+    t.reference.dip += Vector3::new(d[6], d[7], d[8]);
+    with_truth(
+        model,
+        &t,
+        Parts {
+            mp: true,
+            pip: true,
+            dip: true,
+            axes: false,
+        },
+    )
+}
+
+/// Self-calibration of the centres from the two-receiver trial (feasibility): the
+/// chain's misfit over a quarter of the trial's frames minimised over shifts of the
+/// MP, PIP and DIP centres (`IK_FREE=3`: the MP's only), each frame's angles
+/// re-solved (variable projection). Measured: the MP centre's error mostly halves
+/// when all nine are free, but the PIP and DIP centres wander by as much, and the
+/// PIP error grows on 15 of 25 subjects; with the MP alone it trades millimetres of
+/// MP error for the others' compensation. Not adopted: the two receivers do not
+/// pin the centres down better than the grasp does.
+#[test]
+#[ignore = "diagnostic: calibrating the chain's centres from the trial"]
+fn centres_from_the_trial() {
+    use nalgebra::{DMatrix, DVector};
+    use phalanx_core::kinematics::evaluation::errors_of;
+    use phalanx_core::kinematics::ik::{ChainOptions, UserAxisChain};
+    use phalanx_core::kinematics::tracker::Tracker;
+    let mut subjects: Vec<Subject> = ["A", "B", "C", "D", "E"]
+        .iter()
+        .map(|id| Subject::preset(id).unwrap())
+        .collect();
+    subjects.extend((0..20).map(|seed| Subject::random(1000 + seed)));
+    for (i, s) in subjects.iter().enumerate() {
+        let config = SimConfig {
+            seed: i as u64,
+            two_receiver_s: 8.0,
+            ..SimConfig::default()
+        };
+        let session = simulate_session(s, &config);
+        let user = build_model(
+            &session.capture,
+            &BuildOptions {
+                axes: AxesKind::User,
+                ..BuildOptions::default()
+            },
+        )
+        .unwrap();
+        let orth = build_model(
+            &session.capture,
+            &BuildOptions {
+                axes: AxesKind::Orthogonal,
+                ..BuildOptions::default()
+            },
+        )
+        .unwrap();
+        let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
+        let truth: &[JointSample] = &session
+            .truth_joints
+            .iter()
+            .find(|r| r.name == TWO_RECEIVER_TRIAL)
+            .unwrap()
+            .joints;
+        let th = error_against_truth(&orth, IkMethod::Thesis, &trial.frames, truth).unwrap();
+        let before = error_against_truth(&user, IkMethod::UserAxis, &trial.frames, truth).unwrap();
+        let mut tracker = Tracker::new(&user, IkMethod::UserAxis).unwrap();
+        let tracked = tracker.track(&trial.frames);
+        let step = 4;
+        let mut data: Vec<_> = tracked
+            .iter()
+            .step_by(step)
+            .map(|t| {
+                let f = trial.frames.iter().find(|f| f.frame == t.frame).unwrap();
+                (*f.pose(1).unwrap(), *f.pose(4).unwrap(), t.solution.angles)
+            })
+            .collect();
+        let n = data.len();
+        let stack = |p: &[f64],
+                     data: &mut Vec<(
+            phalanx_core::pose::Pose,
+            phalanx_core::pose::Pose,
+            phalanx_core::kinematics::ik::ChainAngles,
+        )>,
+                     update: bool| {
+            let ik = UserAxisChain::new(&shifted(&user, p), ChainOptions::default()).unwrap();
+            let mut r = DVector::zeros(6 * data.len() + 9);
+            for (k, (d, t, q)) in data.iter_mut().enumerate() {
+                let (q2, rr) = ik.misfit(d, t, q);
+                if update {
+                    *q = q2;
+                }
+                for m in 0..6 {
+                    r[6 * k + m] = rr[m];
+                }
+            }
+            for m in 0..9 {
+                r[6 * data.len() + m] = p[m];
+            }
+            r
+        };
+        let mut p = vec![0.0; 9];
+        for _ in 0..4 {
+            let r0 = stack(&p, &mut data, true);
+            let mut jac = DMatrix::zeros(6 * n + 9, 9);
+            let free: usize = std::env::var("IK_FREE")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(9);
+            for c in 0..free {
+                let mut pc = p.clone();
+                pc[c] += 1e-3;
+                let rc = stack(&pc, &mut data.clone(), false);
+                jac.set_column(c, &((rc - &r0) / 1e-3));
+            }
+            let h = jac.transpose() * &jac + DMatrix::identity(9, 9) * 1e-3;
+            let g = jac.transpose() * &r0;
+            let dp = h.cholesky().unwrap().solve(&(-g));
+            for c in 0..9 {
+                p[c] += dp[c];
+            }
+        }
+        let cal = shifted(&user, &p);
+        let after = error_against_truth(&cal, IkMethod::UserAxis, &trial.frames, truth).unwrap();
+        let t = &session.truth;
+        println!(
+            "{:>12}: thesis {:.3} user {:.3} -> calibrated {:.3} | centre err before {:.2} {:.2} {:.2} after {:.2} {:.2} {:.2}",
+            s.id,
+            th.pip.mean_mm,
+            before.pip.mean_mm,
+            after.pip.mean_mm,
+            (user.reference.mp - t.reference.mp).norm(),
+            (user.reference.pip - t.reference.pip).norm(),
+            (user.reference.dip - t.reference.dip).norm(),
+            (cal.reference.mp - t.reference.mp).norm(),
+            (cal.reference.pip - t.reference.pip).norm(),
+            (cal.reference.dip - t.reference.dip).norm(),
+        );
+        let _ = errors_of;
     }
 }

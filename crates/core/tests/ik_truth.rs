@@ -55,13 +55,23 @@ fn score(subject: &Subject, config: &SimConfig) -> Scored {
     }
 }
 
+/// The five presets, the 20 random subjects 1000-1019 (on which the chain's
+/// orientation weight was chosen, tests/ik_diagnosis.rs) and 20 fresh ones,
+/// 2000-2019, that chose nothing.
 fn subjects() -> Vec<Subject> {
     let mut all: Vec<Subject> = ["A", "B", "C", "D", "E"]
         .iter()
         .map(|id| Subject::preset(id).unwrap())
         .collect();
     all.extend((0..20).map(|seed| Subject::random(1000 + seed)));
+    all.extend((0..20).map(|seed| Subject::random(2000 + seed)));
     all
+}
+
+/// The subjects scored with default noise and artefact, once for all tests.
+fn noisy() -> &'static [Scored] {
+    static SCORED: std::sync::OnceLock<Vec<Scored>> = std::sync::OnceLock::new();
+    SCORED.get_or_init(|| scored(&SimConfig::default()))
 }
 
 fn scored(config: &SimConfig) -> Vec<Scored> {
@@ -98,46 +108,75 @@ fn show(s: &Scored) -> String {
     )
 }
 
-/// What holds today on the five presets and 20 random subjects, default noise and
-/// soft-tissue artefact, against the true joints of the two-receiver trial.
+/// Both methods on the five presets and 40 random subjects, default noise and
+/// soft-tissue artefact, against the true joints of the two-receiver trial: the
+/// issue's bounds for the thesis method and for MP, DIP and tip.
 #[test]
 fn both_methods_against_truth_on_presets_and_random_subjects() {
-    for s in scored(&SimConfig::default()) {
-        println!("{}", show(&s));
+    for s in noisy() {
+        println!("{}", show(s));
         // MP, DIP and tip come straight from the receivers through the model: their
         // error is the model's (centres within a millimetre), whatever the IK.
         for e in [&s.thesis, &s.user] {
             assert!(
                 e.mp.mean_mm <= 1.5 && e.dip.mean_mm <= 1.5 && e.tip.mean_mm <= 1.5,
                 "{}",
-                show(&s)
+                show(s)
             );
-            assert_eq!(e.tracker.failed, 0, "{}", show(&s));
+            assert_eq!(e.tracker.failed, 0, "{}", show(s));
         }
-        assert!(s.thesis.pip.mean_mm <= 3.0, "{}", show(&s));
-        assert!(s.user.pip.mean_mm <= 1.5, "{}", show(&s));
+        assert!(s.thesis.pip.mean_mm <= 3.0, "{}", show(s));
     }
 }
 
-/// Issue 4's accuracy targets for the user-axis IK with default noise and
-/// soft-tissue artefact. Not met yet on every subject (the root choice is no longer
-/// the limit: the closed form's sensitivity to the MP centre's error is): run with
-/// `--ignored` to see the figures.
+/// Whether a subject meets issue 4's user-axis PIP target: ≤ 1.0 mm, and ≤ 0.7 ×
+/// the thesis method's where the PIP or DIP axis is tilted 5° or more, else ≤ the
+/// thesis method's + 0.1 mm.
+fn meets_target(s: &Scored) -> bool {
+    s.user.pip.mean_mm <= 1.0
+        && if s.tilt_deg >= 5.0 {
+            s.user.pip.mean_mm <= 0.7 * s.thesis.pip.mean_mm
+        } else {
+            s.user.pip.mean_mm <= s.thesis.pip.mean_mm + 0.1
+        }
+}
+
+/// What of issue 4's user-axis PIP target holds today, default noise and
+/// soft-tissue artefact: every subject ≤ 1.0 mm and ≤ the thesis method's + 0.1
+/// mm; on the tilted ones ≤ 0.7 × the thesis method's on all but two of 45 (preset
+/// E at ~0.75 ×, random-2000, tilted 5.8°, at ~0.81 ×), which stay ≤ 0.85 ×. The
+/// remaining error is the model's (tests/ik_diagnosis.rs `error_budget`: with the
+/// true centres and axes the same IK is at 0.1-0.2 mm), which the thesis method
+/// shares; the full target is `user_axis_meets_the_issue_targets`.
 #[test]
-#[ignore = "user-axis PIP targets of issue 4 with noise not yet met on every subject"]
-fn user_axis_meets_the_issue_targets() {
-    let mut failures = Vec::new();
-    for s in scored(&SimConfig::default()) {
-        let ok = s.user.pip.mean_mm <= 1.0
-            && if s.tilt_deg >= 5.0 {
-                s.user.pip.mean_mm <= 0.7 * s.thesis.pip.mean_mm
-            } else {
-                s.user.pip.mean_mm <= s.thesis.pip.mean_mm + 0.1
-            };
-        if !ok {
-            failures.push(show(&s));
+fn user_axis_targets_as_met() {
+    let mut misses = Vec::new();
+    for s in noisy() {
+        let u = s.user.pip.mean_mm;
+        assert!(u <= 1.0, "{}", show(s));
+        assert!(u <= s.thesis.pip.mean_mm + 0.1, "{}", show(s));
+        if !meets_target(s) {
+            assert!(s.tilt_deg >= 5.0, "{}", show(s));
+            assert!(u <= 0.85 * s.thesis.pip.mean_mm, "{}", show(s));
+            misses.push(show(s));
         }
     }
+    println!("below 0.7 × thesis: {} of {}", misses.len(), noisy().len());
+    assert!(misses.len() <= 2, "{}", misses.join("\n"));
+}
+
+/// Issue 4's accuracy targets for the user-axis IK with default noise and
+/// soft-tissue artefact, in full. Not met on every subject (preset E and
+/// random-2000 miss the 0.7 × thesis bound, see `user_axis_targets_as_met`): run
+/// with `--ignored` to see the figures.
+#[test]
+#[ignore = "user-axis PIP within 0.7 × thesis not met on 2 of 45 tilted subjects (model error)"]
+fn user_axis_meets_the_issue_targets() {
+    let failures: Vec<String> = noisy()
+        .iter()
+        .filter(|s| !meets_target(s))
+        .map(show)
+        .collect();
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 

@@ -67,16 +67,26 @@ impl Default for ChainOptions {
         Self {
             limits: JointLimits::default(),
             refine_pip: true,
-            // One degree of orientation misfit counts as much as ~0.35 mm at the DIP:
-            // the middle phalanx's lever arm (~25 mm) over a radian, about the ratio of
-            // the Liberty's orientation to position noise.
-            orientation_weight_mm_per_rad: 20.0,
-            max_iterations: 12,
+            // One degree of orientation misfit counts as much as ~2.8 mm at the DIP.
+            // The dorsum and fingertip receivers carry no soft-tissue artefact, so
+            // their relative orientation is known to the Liberty's 0.05°, and the
+            // chain's orientation depends only on the model's axis directions; the
+            // DIP position the chain must reach depends on the model's centres, which
+            // the artefact of the grasp moves by tenths of a millimetre. Measured on
+            // simulated subjects (tests/ik_diagnosis.rs `options_sweep`, fresh
+            // seeds): PIP error falls from 20 to ~80 mm/rad and is flat beyond.
+            orientation_weight_mm_per_rad: 160.0,
+            // Three to four steps from the closed form on noisy frames; more change
+            // nothing measurable (tests/ik_diagnosis.rs `options_sweep`, `IK_ITER`).
+            max_iterations: 6,
             damping_mm2: 1e-6,
             // The twist moves with the MP flexion by a fraction of the model's MP axis
             // error (a degree or two): from frame to frame, hundredths of a degree.
             twist_sd_rad: 2.0f64.to_radians(),
-            angle_sd_rad: f64::INFINITY,
+            // Continuity: only where the data leave the chain free (near the straight
+            // finger, the split between PIP and DIP) does a weight of
+            // (0.1 mm / 5°)² count.
+            angle_sd_rad: 5.0f64.to_radians(),
             root_twist_sd_rad: 3.0f64.to_radians(),
             residual_memory: 0.05,
             // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
@@ -260,6 +270,22 @@ impl UserAxisChain {
         &self.options
     }
 
+    /// The chain refined from `start` to one frame's receivers without any prior:
+    /// the angles and the weighted misfit `[DIP position (3); weight · rotation
+    /// vector (3)]`, mm (what a calibration of the chain from a recording minimises).
+    pub fn misfit(
+        &self,
+        dorsum: &Pose,
+        distal: &Pose,
+        start: &ChainAngles,
+    ) -> (ChainAngles, [f64; 6]) {
+        let dorsum_motion = *dorsum * self.dorsum_ref.inverse();
+        let motion = dorsum_motion.inverse() * *distal * self.distal_ref_inv;
+        let (q, _, _) = self.refine(start.to_array(), &motion, None, None);
+        let r = self.residual(&self.forward(&q), &motion);
+        (ChainAngles::from_array(q), r)
+    }
+
     /// The chain's angles implied by a closed-form root: MP flexion and abduction
     /// from the proximal bone's direction, DIP from the root, MP twist and PIP from
     /// what rotation is left (`motion` is the distal's motion since the reference,
@@ -428,7 +454,7 @@ impl UserAxisChain {
                     g[i] += mu[i] * (q[i] - p[i]);
                 }
             }
-            let Some(step) = h.cholesky().map(|c| c.solve(&(-g))) else {
+            let Some(step) = solve_spd(&h, &g) else {
                 break;
             };
             let mut next = q;
@@ -455,15 +481,59 @@ impl UserAxisChain {
             frames = next_frames;
             r = next_r;
             damping = (damping * 0.1).max(self.options.damping_mm2);
-            // A microradian moves the chain by well under a micrometre: far below any
-            // figure reported.
-            if moved < 1e-6 {
+            // Gauss-Newton converges quadratically: after a step of 10 µrad (under half
+            // a micrometre at the fingertip) what is left is far below any figure
+            // reported.
+            if moved < 1e-5 {
                 break;
             }
             normal = self.normal_equations(&frames, &r);
         }
         (q, norm6(&r), iterations)
     }
+}
+
+/// `x` with `h x = −g` for a symmetric positive definite `h`, by Cholesky; `None`
+/// when `h` is not positive definite. Written out for 5×5: the generic
+/// decomposition costs a sixth of a frame.
+// Index loops are the triangular solves as written in every textbook.
+#[allow(clippy::needless_range_loop)]
+fn solve_spd(h: &SMatrix<f64, 5, 5>, g: &SVector<f64, 5>) -> Option<[f64; 5]> {
+    let mut l = [[0.0f64; 5]; 5];
+    for i in 0..5 {
+        for j in 0..=i {
+            let mut sum = h[(i, j)];
+            for k in 0..j {
+                sum -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                // NaN is not positive either.
+                if sum.is_nan() || sum <= 0.0 {
+                    return None;
+                }
+                l[i][i] = sum.sqrt();
+            } else {
+                l[i][j] = sum / l[j][j];
+            }
+        }
+    }
+    let mut y = [0.0f64; 5];
+    for i in 0..5 {
+        let mut sum = -g[i];
+        for k in 0..i {
+            sum -= l[i][k] * y[k];
+        }
+        y[i] = sum / l[i][i];
+    }
+    let mut x = [0.0f64; 5];
+    for i in (0..5).rev() {
+        let mut sum = y[i];
+        for k in i + 1..5 {
+            sum -= l[k][i] * x[k];
+        }
+        x[i] = sum / l[i][i];
+    }
+    Some(x)
 }
 
 /// The rotation vector (axis × angle) of a rotation, stable near the identity where
