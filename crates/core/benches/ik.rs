@@ -52,8 +52,8 @@ fn k_chain(model: &FingerModel) -> (k::SerialChain<f64>, Point3) {
         .reference_receivers
         .dorsum
         .transform_vector(&model.joints.mp.axis_in_parent);
-    let a_abd = model.reference_receivers.proximal.rotation
-        * (model.segment_in_receiver.proximal * Vector3::z());
+    let a_abd = -(model.reference_receivers.proximal.rotation
+        * (model.segment_in_receiver.proximal * Vector3::z()));
     let a_twist = (r.pip - c_mp).normalize();
     let a_dip = model
         .reference_receivers

@@ -169,33 +169,45 @@ fn over_extension_is_solved_on_the_right_side_for_both_hands() {
 }
 
 #[test]
-fn refined_chain_pip_is_exact_when_the_mp_is_the_ik_s_universal_joint() {
-    // With the MP's abduction about the IK's own axis, the chain fits exactly.
-    let mut chain = Chain::new(Hand::Right, 9.0, 9.0);
-    let u0 = (chain.reference.pip - chain.reference.mp).normalize();
-    chain.mp_abd_axis = chain.axes.mp.cross(&u0).normalize();
-    let model = chain.model(AxesKind::User);
-    let ik = UserAxisChain::new(
-        &model,
-        ChainOptions {
-            refine_pip: true,
-            ..ChainOptions::default()
-        },
-    )
-    .unwrap();
-    // Flexion-only and abduction-free postures: there the dorsum-fixed and the
-    // proximal-fixed abduction axes coincide.
-    for q in [
-        Posture::deg(40.0, 0.0, 60.0, 40.0),
-        Posture::deg(-10.0, 0.0, -15.0, -10.0),
-    ] {
-        let poses = chain.receiver_poses(&q, &Pose::identity());
-        let s = ik.solve(&poses[0], &poses[3], None).unwrap();
-        let truth = chain.joints(&q, &Pose::identity());
-        assert!((s.joints.pip - truth.pip).norm() < 1e-6, "{q:?} {s:?}");
-        assert!(s.residual_mm < 1e-6, "{q:?}: residual {}", s.residual_mm);
-        assert!((s.angles.pip_rad - q.pip).abs() < 1e-6);
-        assert!((s.angles.dip_rad - q.dip).abs() < 1e-6);
+fn refined_chain_is_exact_whatever_the_model_s_mp_axis() {
+    // The chain's MP has a twist about the bone: a ball joint, so neither the
+    // MP's abduction nor a model MP axis off the true one breaks the fit.
+    use phalanx_core::math::{Rotation3, Vector3};
+    let chain = Chain::new(Hand::Right, 9.0, 9.0);
+    for off_deg in [0.0, 4.0] {
+        let mut model = chain.model(AxesKind::User);
+        let turn = Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(1.0, 0.0, 1.0)),
+            f64::to_radians(off_deg),
+        );
+        model.joints.mp.axis_in_parent = turn * model.joints.mp.axis_in_parent;
+        model.axes.mp = turn * model.axes.mp;
+        let ik = UserAxisChain::new(&model, ChainOptions::default()).unwrap();
+        for q in [
+            Posture::deg(40.0, 0.0, 60.0, 40.0),
+            Posture::deg(55.0, 6.0, 80.0, 50.0),
+            Posture::deg(-10.0, -3.0, -15.0, -10.0),
+        ] {
+            let poses = chain.receiver_poses(&q, &Pose::identity());
+            let s = ik.solve(&poses[0], &poses[3], None).unwrap();
+            let truth = chain.joints(&q, &Pose::identity());
+            assert!(
+                (s.joints.pip - truth.pip).norm() < 1e-6,
+                "{off_deg}° {q:?} {s:?}"
+            );
+            assert!(
+                s.residual_mm < 1e-6,
+                "{off_deg}° {q:?}: residual {}",
+                s.residual_mm
+            );
+            assert!((s.angles.pip_rad - q.pip).abs() < 1e-6);
+            assert!((s.angles.dip_rad - q.dip).abs() < 1e-6);
+            if off_deg == 0.0 {
+                // The model's own MP: the twist stays at none, abduction is the true one.
+                assert!(s.angles.mp_twist_rad.abs() < 1e-6, "{q:?} {s:?}");
+                assert!((s.angles.mp_abduction_rad - q.mp_abd).abs() < 1e-6);
+            }
+        }
     }
 }
 

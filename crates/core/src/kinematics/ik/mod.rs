@@ -9,8 +9,8 @@
 //! - [`ThesisTriangulation`]: algorithm 5.1 (with the corrected law of cosines), on
 //!   axes orthogonal to the bones.
 //! - [`UserAxisChain`]: the estimated axes; a closed-form circle-meets-sphere
-//!   solution, refined over the whole chain (MP flexion and abduction, PIP, DIP) by
-//!   damped least squares, with joint limits and a per-frame residual.
+//!   solution, refined over the whole chain (MP abduction, flexion and twist, PIP,
+//!   DIP) by damped least squares, with joint limits and a per-frame residual.
 //!
 //! ```
 //! use phalanx_core::kinematics::ik::IkMethod;
@@ -120,7 +120,8 @@ pub enum Posture {
 pub struct ChainAngles {
     /// MP flexion about the model's MP axis.
     pub mp_flexion_rad: f64,
-    /// MP abduction, about the axis normal to the MP axis and the proximal bone.
+    /// MP abduction, about the proximal bone's dorsal-palmar direction at the
+    /// reference (the proximal segment frame's `−z`, dorsal), fixed in the dorsum.
     pub mp_abduction_rad: f64,
     /// PIP flexion about the model's PIP axis.
     pub pip_rad: f64,

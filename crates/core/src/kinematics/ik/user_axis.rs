@@ -8,7 +8,7 @@ use super::{
 use crate::capture::JointPositions;
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::model::FingerModel;
-use crate::pose::{Pose, rotation_angle, wrap_half_open};
+use crate::pose::{Pose, wrap_half_open};
 use nalgebra::{SMatrix, SVector, Unit};
 
 /// The chain's angles: MP flexion, MP abduction, PIP, DIP, MP twist.
@@ -20,29 +20,31 @@ pub struct ChainOptions {
     /// The joint ranges: a root of the closed form outside them is rejected, and the
     /// chain refinement stays inside them.
     pub limits: JointLimits,
-    /// Report the PIP of the refined chain (`true`) or of the closed form (`false`).
-    /// The refinement runs either way: its misfit is the frame's residual.
+    /// Report the PIP of the refined chain (`true`, the default: it uses the fingertip
+    /// receiver's orientation too, and is exact on exact data) or of the closed form
+    /// (`false`). The refinement runs either way: its misfit is the frame's residual.
     pub refine_pip: bool,
     /// How many millimetres of DIP position one radian of fingertip orientation
     /// misfit is worth in the chain's least squares (and its residual).
     pub orientation_weight_mm_per_rad: f64,
-    /// Gauss-Newton iterations at most per frame.
+    /// Levenberg-Marquardt steps (tried or taken) at most per frame.
     pub max_iterations: usize,
     /// Levenberg-Marquardt damping added to the normal equations (relative to
     /// their trace), at least.
     pub damping_mm2: f64,
-    /// How far the MP twist is expected to move from the expected solution's (the
-    /// previous frames extrapolated), rad. The twist is the small, smooth
-    /// difference between the model's MP axis and the joint's motion; near the
-    /// straight finger, where the PIP and DIP are hard to tell apart, it keeps the
-    /// mirror of the triangle from fitting as well as the right one. In the chain's
-    /// least squares the prior weighs `(residual level / twist_sd)²`: on exact data
-    /// (a zero residual level) the data alone decide.
+    /// The spread of the MP twist about none, rad. The twist is the small, smooth
+    /// difference between the model's MP axis and the joint's motion; a prior on
+    /// it keeps the chain from trading it against the PIP and DIP where the data
+    /// hardly tell them apart. In the chain's least squares the prior weighs
+    /// `(residual level / twist_sd)²`: on exact data (a zero residual level) the
+    /// data alone decide. Absolute rather than from frame to frame, so that a
+    /// wrong frame does not carry its twist on.
     pub twist_sd_rad: f64,
-    /// The same for the other four angles (continuity), rad.
+    /// The spread of the other four angles about the expected ones (the previous
+    /// frames extrapolated: continuity), rad, weighed like the twist's.
     pub angle_sd_rad: f64,
-    /// How far a root's MP twist may be from the expected one in the root choice,
-    /// rad (looser than [`ChainOptions::twist_sd_rad`]: a root's twist carries the
+    /// The spread of a root's implied MP twist about none in the root choice, rad
+    /// (looser than [`ChainOptions::twist_sd_rad`]: a root's twist carries the
     /// closed form's noise).
     pub root_twist_sd_rad: f64,
     /// The weight of each new frame in the running residual level
@@ -80,14 +82,16 @@ impl Default for ChainOptions {
             // nothing measurable (tests/ik_diagnosis.rs `options_sweep`, `IK_ITER`).
             max_iterations: 6,
             damping_mm2: 1e-6,
-            // The twist moves with the MP flexion by a fraction of the model's MP axis
-            // error (a degree or two): from frame to frame, hundredths of a degree.
+            // The twist grows with the MP flexion by a fraction of the model's MP axis
+            // error (1-3° in the simulated sessions): a degree or two at most.
             twist_sd_rad: 2.0f64.to_radians(),
             // Continuity: only where the data leave the chain free (near the straight
             // finger, the split between PIP and DIP) does a weight of
             // (0.1 mm / 5°)² count.
             angle_sd_rad: 5.0f64.to_radians(),
+            // The mirror root's implied twist runs to 5-12° on tilted fingers.
             root_twist_sd_rad: 3.0f64.to_radians(),
+            // About 20 frames of memory.
             residual_memory: 0.05,
             // ~1 mm of MP/PIP error (model and soft-tissue artefact) across a ~45 mm
             // proximal phalanx, plus the receiver's orientation noise.
@@ -95,8 +99,8 @@ impl Default for ChainOptions {
             // About 20 frames of memory.
             consistency_memory: 0.05,
             // The expected angles are the refined chain's, extrapolated: they differ
-            // from a root's implied angles by the chain's approximate MP model and the
-            // noise, and by the motion's curvature; ~10° keeps them a tie-breaker.
+            // from a root's implied angles by the noise and the model's error, and by
+            // the motion's curvature; ~10° keeps them a tie-breaker.
             continuity_sd_rad: 0.2,
         }
     }
@@ -129,24 +133,33 @@ impl Screw {
 /// nearest point is taken and the
 /// miss reported. No assumption that the MP lies in a plane normal to any axis.
 ///
-/// *The whole chain.* dorsum → MP (flexion about the MP axis, then abduction about
-/// the proximal bone's dorsal-palmar direction at the reference, fixed in the
-/// dorsum) → PIP → DIP, as a product of rotations about
-/// the model's axes through its joint centres at the reference posture. Its four
-/// angles start from the closed form and are refined by damped Gauss-Newton, inside
-/// the joint limits, so that the chain's distal frame matches the fingertip
-/// receiver (DIP position and orientation). The fingertip receiver gives six
-/// constraints for four angles; the misfit is the frame's residual, and it jumps
-/// when a receiver slips.
+/// *The whole chain.* dorsum → MP → PIP → DIP, as a product of rotations about the
+/// model's axes through its joint centres at the reference posture. The MP is
+/// abduction about the proximal segment frame's `z` (the bone's dorsal-palmar
+/// direction at the reference, fixed in the dorsum), then flexion about the
+/// model's MP axis, then a twist about the proximal bone: with the twist the MP is
+/// a ball joint, so the chain holds the true motion whatever the estimated MP axis
+/// (an estimated axis of a joint that abducts as it flexes is a compromise). Its
+/// five angles start from the closed form and are refined by Levenberg-Marquardt,
+/// inside the joint limits, so that the chain's distal frame matches the fingertip
+/// receiver (DIP position and orientation, the orientation weighted by
+/// [`ChainOptions::orientation_weight_mm_per_rad`]). Six constraints for five
+/// angles; the misfit is the frame's residual, and it jumps when a receiver slips.
+/// With an expected solution, priors hold the twist near none and the other angles
+/// near the expected ones, weighted by the running level of the residual over
+/// their spreads: they matter only where the data leave the chain free (near the
+/// straight finger) and not at all on exact data, where the chain is exact.
 ///
 /// *Which root.* The fingertip receiver's orientation, which the circle ignores,
 /// tells the roots apart without any MP model: the PIP axis is fixed in both the
 /// proximal and the middle phalanx, so its angle to the MP → PIP bone is the
 /// reference's. Each root fixes the middle's orientation (hence the PIP axis) and
 /// the bone; the mirror root breaks the angle unless the finger is planar. The root
-/// kept minimises that inconsistency (over its noise, squared) plus the prior, and
-/// the chain is refined from it. The reported PIP is that root's (exact on an
-/// exact model), or the chain's with [`ChainOptions::refine_pip`].
+/// kept minimises that inconsistency (over its noise, squared) plus the prior,
+/// which also charges a root whose implied MP twist is large (the mirror, made to
+/// fit by turning the proximal phalanx about itself), and the chain is refined from
+/// it. The reported PIP is the refined chain's ([`ChainOptions::refine_pip`], the
+/// default) or that root's.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UserAxisChain {
     options: ChainOptions,
@@ -222,12 +235,13 @@ impl UserAxisChain {
         let a_dip = distal_ref.transform_vector(&dip_axis_in_distal);
         let proximal_dir_ref = check_unit("the proximal bone", &(pip_ref - c_mp))?;
         // Abduction turns the proximal phalanx about its own dorsal-palmar direction at
-        // the reference, fixed in the dorsum: the `z` axis of the proximal segment frame
-        // (METHODS §2: `x` along the bone, `y` the sagittal normal). Not `a_mp × bone`:
-        // with a tilted MP axis that would twist the phalanx about the bone, which
-        // the fingertip receiver's orientation sees.
-        let z_seg = model.reference_receivers.proximal.rotation
-            * (model.segment_in_receiver.proximal * Vector3::z());
+        // the reference, fixed in the dorsum: the proximal segment frame's `−z`
+        // (METHODS §2: `x` along the bone towards the MP, `y` the sagittal normal
+        // oriented like the flexion axes, `z = x × y`; so `−z` = distal bone × `y`, the
+        // dorsal side, as the simulator's abduction axis). Not `a_mp × bone`: with a
+        // tilted MP axis that would twist the phalanx about the bone.
+        let z_seg = -(model.reference_receivers.proximal.rotation
+            * (model.segment_in_receiver.proximal * Vector3::z()));
         let a_abd = check_unit(
             "the MP abduction axis (the proximal segment frame's z)",
             &z_seg,
@@ -398,13 +412,18 @@ impl UserAxisChain {
             let v = a.cross(&(x - p));
             *col = [v.x, v.y, v.z, w * a.x, w * a.y, w * a.z];
         }
+        let dot = |a: &[f64; 6], b: &[f64; 6]| {
+            a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+        };
         let mut h = SMatrix::<f64, 5, 5>::zeros();
         let mut g = SVector::<f64, 5>::zeros();
         for i in 0..5 {
-            for k in 0..5 {
-                h[(i, k)] = (0..6).map(|n| jt[i][n] * jt[k][n]).sum();
+            for k in 0..=i {
+                let v = dot(&jt[i], &jt[k]);
+                h[(i, k)] = v;
+                h[(k, i)] = v;
             }
-            g[i] = (0..6).map(|n| jt[i][n] * r[n]).sum();
+            g[i] = dot(&jt[i], r);
         }
         (h, g)
     }
@@ -546,7 +565,7 @@ fn log_rotation(r: &Rotation3) -> Vector3 {
         m[(1, 0)] - m[(0, 1)],
     );
     let sin = 0.5 * vee.norm();
-    let angle = rotation_angle(r);
+    let angle = sin.atan2(0.5 * (m.trace() - 1.0));
     if sin < 1e-12 {
         vee * 0.5
     } else {
