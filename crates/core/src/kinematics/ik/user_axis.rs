@@ -3,7 +3,7 @@
 use super::thesis::signed_angle;
 use super::{
     ChainAngles, IkError, IkMethod, IkSolution, InverseKinematics, JointLimits, Posture,
-    check_length, check_point, check_pose, check_unit, rotate,
+    check_length, check_point, check_pose, check_unit,
 };
 use crate::capture::JointPositions;
 use crate::math::{Point3, Rotation3, Vector3};
@@ -295,8 +295,8 @@ impl UserAxisChain {
     ) -> (ChainAngles, [f64; 6]) {
         let dorsum_motion = *dorsum * self.dorsum_ref.inverse();
         let motion = dorsum_motion.inverse() * *distal * self.distal_ref_inv;
-        let (q, _, _) = self.refine(start.to_array(), &motion, None, None);
-        let r = self.residual(&self.forward(&q), &motion);
+        let (q, _, _, frames) = self.refine(start.to_array(), &motion, None, None);
+        let r = self.residual(&frames, &motion);
         (ChainAngles::from_array(q), r)
     }
 
@@ -327,11 +327,11 @@ impl UserAxisChain {
             wrap_half_open(phase - spread),
         );
         let q1 = if r1.abs() <= r2.abs() { r1 } else { r2 };
-        let v = rotate(&a_mp, q1, &u0);
+        let r_flex = Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1);
+        let v = r_flex * u0;
         let perp = |x: &Vector3| x - a_abd * a_abd.dot(x);
         let q2 = signed_angle(&perp(&v), &perp(&u), &a_abd);
-        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2)
-            * Rotation3::from_axis_angle(&Unit::new_unchecked(a_mp), q1);
+        let r12 = Rotation3::from_axis_angle(&Unit::new_unchecked(a_abd), q2) * r_flex;
         let r4 = Rotation3::from_axis_angle(&Unit::new_unchecked(self.dip.a), dip_rad);
         // What is left is the twist about the bone, then the PIP: the twist is what
         // carries the PIP axis to where the middle phalanx has it.
@@ -435,7 +435,7 @@ impl UserAxisChain {
         motion: &Pose,
         expected: Option<Q>,
         level: Option<f64>,
-    ) -> (Q, f64, usize) {
+    ) -> (Q, f64, usize, [Pose; 4]) {
         // The twist's prior is absolute (about none); the others' the expected angles.
         let prior = level.map(|_| {
             let mut p = expected.unwrap_or(q0);
@@ -508,7 +508,7 @@ impl UserAxisChain {
             }
             normal = self.normal_equations(&frames, &r);
         }
-        (q, norm6(&r), iterations)
+        (q, norm6(&r), iterations, frames)
     }
 }
 
@@ -685,10 +685,9 @@ impl InverseKinematics for UserAxisChain {
         let residual_level = previous
             .map(|p| p.residual_level_mm)
             .filter(|x| x.is_finite());
-        let (q, residual_mm, mut iterations) =
+        let (q, residual_mm, mut iterations, chain) =
             self.refine(chosen.q, &motion, prior, residual_level);
-        let chain_pip =
-            dorsum_motion.transform_point(&self.forward(&q)[1].transform_point(&self.pip_ref));
+        let chain_pip = dorsum_motion.transform_point(&chain[1].transform_point(&self.pip_ref));
         iterations = iterations.max(1);
         let miss_mm = ((chosen.pip_w - mp).norm() - l2).abs();
         if !(residual_mm.is_finite() && q.iter().all(|x| x.is_finite())) {
