@@ -202,11 +202,19 @@ fn worst_frames() {
         .map(|s| (s.frame, s.position))
         .collect();
     let mut tracker = Tracker::new(&user, IkMethod::UserAxis).unwrap();
+    let (mut sum_vec, mut sum_norm, mut count) = (phalanx_core::math::Vector3::zeros(), 0.0, 0.0);
     for (i, f) in trial.frames.iter().enumerate() {
         let Some(t) = tracker.feed(f).tracked().copied() else {
             continue;
         };
         let e = (t.solution.joints.pip - truth_pip[&t.frame]).norm();
+        let ev = f
+            .pose(1)
+            .unwrap()
+            .inverse_transform_vector(&(t.solution.joints.pip - truth_pip[&t.frame]));
+        sum_vec += ev;
+        sum_norm += e;
+        count += 1.0;
         if e > 1.5 || i % 100 == 0 {
             let q = t.solution.angles.to_array().map(f64::to_degrees);
             println!(
@@ -223,6 +231,11 @@ fn worst_frames() {
             );
         }
     }
+    println!(
+        "mean error {:.3} mm; mean error vector in the dorsum receiver's frame {:.3} mm",
+        sum_norm / count,
+        (sum_vec / count).norm()
+    );
 }
 
 /// The user-axis options' effect on the targets: `IK_W` (orientation
