@@ -61,6 +61,17 @@ fn with_truth(model: &FingerModel, truth: &Truth, parts: Parts) -> FingerModel {
     m
 }
 
+/// Both IKs' PIP error on the presets and random subjects 1000-1019 with the
+/// estimated model and with parts of it replaced by the truth (`all`, `mp`,
+/// `pip`, `dip`: that centre; `axes`; `centres`: all three centres):
+/// `cargo test -p phalanx-core --release --test ik_diagnosis error_budget --
+/// --ignored --nocapture`. Measured (orientation weight 160 mm/rad): the user-axis
+/// IK is at 0.10-0.22 mm with the true model (the device noise near the straight
+/// finger), 0.13-0.35 mm with the true centres and the estimated axes, 0.20-0.80
+/// mm with the estimated model; so the centres' error (0.1-1 mm from the grasp's
+/// soft-tissue artefact) is the user-axis method's error, and no single centre
+/// dominates. The thesis method with the true model is still at 0.3-2.9 mm: its
+/// own assumption (the MP in the plane normal to the orthogonal axis).
 #[test]
 #[ignore = "diagnostic: prints where the error comes from"]
 fn error_budget() {
@@ -160,7 +171,8 @@ fn error_budget() {
 }
 
 /// The frames of one subject where the user-axis PIP is far off, with the chain's
-/// state: `IK_SUBJECT=random-1010 IK_INDEX=15`.
+/// state, and how much of the error is a fixed offset in the dorsum receiver's
+/// frame (the model's): `IK_INDEX=15` (0-4 the presets, then random 1000+).
 #[test]
 #[ignore = "diagnostic: prints the worst frames of one subject"]
 fn worst_frames() {
@@ -239,7 +251,10 @@ fn worst_frames() {
 }
 
 /// The user-axis options' effect on the targets: `IK_W` (orientation
-/// weight, mm/rad), `IK_TWIST_DEG` (twist prior sd), `IK_SEED0` (first random seed).
+/// weight, mm/rad), `IK_TWIST_DEG`, `IK_ROOT_TWIST_DEG`, `IK_ANGLE_DEG` (the priors'
+/// spreads), `IK_ITER` (steps), `IK_SEED0` (first random seed). Measured, misses
+/// of 25 (seeds 1000+ / 2000+): weight 10: 6, 20: 3 / 4, 40: 2, 80: 2 / 2, 160: 1 /
+/// 2, 400: 1; the twist prior and step count change the means by under 0.01 mm.
 #[test]
 #[ignore = "diagnostic: the targets under other chain options"]
 fn options_sweep() {
