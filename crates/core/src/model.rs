@@ -10,8 +10,9 @@
 use crate::capture::{Capture, JointAxes, JointPositions, SegmentLengths};
 use crate::cycles::{CycleError, CycleOptions, extract_cycles};
 use crate::joint::{
-    JointError, distance_to_line, fit_line, flexion_sign, motion_in_parent, relative_rotation,
-    sara_axis, score, thesis_axis,
+    DriftFit, JointError, distance_to_line, fit_line, flexion_axis_at_reference, flexion_sign,
+    motion_in_parent, relative_rotation, sara_axis, score, score_with_drift, thesis_axis,
+    twist_angle,
 };
 use crate::math::{Matrix3, Point3, Rotation3, Vector3};
 use crate::pivot::{LandmarkError, LandmarkFit, PivotError, PivotFit, fit_pivot, locate_landmark};
@@ -211,6 +212,21 @@ pub struct BuildOptions {
     pub axis_method: AxisMethod,
     /// The grasp cycle extraction.
     pub cycles: CycleOptions,
+    /// Solve each joint centre with the receivers' offsets drifting linearly with the
+    /// joint angle ([`crate::joint::score_with_drift`]), taking the offset at the
+    /// reference posture: the first-order soft-tissue-artefact model. `false` is plain
+    /// SCoRE over the grasp (the thesis's centre).
+    #[serde(default = "yes")]
+    pub artefact_drift: bool,
+    /// Give the MP its flexion axis at the reference posture
+    /// ([`crate::joint::flexion_axis_at_reference`]) rather than the mean hinge axis of
+    /// the grasp: the MP abducts as it flexes, so it is not a hinge.
+    #[serde(default = "yes")]
+    pub mp_reference_axis: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for BuildOptions {
@@ -219,6 +235,8 @@ impl Default for BuildOptions {
             axes: AxesKind::User,
             axis_method: AxisMethod::default(),
             cycles: CycleOptions::default(),
+            artefact_drift: true,
+            mp_reference_axis: true,
         }
     }
 }
@@ -445,9 +463,37 @@ fn poses_of(
     Ok(poses)
 }
 
+/// Which of a joint's two receivers have their drift solved in its centre fit (parent,
+/// child).
+///
+/// The proximal and middle receivers sit on the soft dorsal skin of the phalanges, which
+/// the flexion of the joints at both ends of the bone stretches and folds; the dorsum
+/// receiver sits over the metacarpals, which the finger's flexion does not deform, and
+/// the fingertip receiver on the nail, which is fixed to the distal phalanx: MP solves the
+/// proximal receiver's drift against the rigid dorsum, DIP the middle receiver's against
+/// the rigid nail. The PIP has a sliding receiver on both sides, and solving both drifts
+/// is ill-conditioned (a shift of the centre balanced by opposite drifts shows only at
+/// third order in the angle, with one side at second: `score_with_drift`), so it takes
+/// the middle receiver's drift from the DIP solve, carried over the short middle phalanx
+/// (~25 mm, so a receiver turn of 1° moves it by < 0.5 mm between the two centres), and
+/// solves the proximal receiver's.
+pub fn drifting_receivers(joint: Joint) -> (bool, bool) {
+    match joint {
+        Joint::Mp => (false, true),
+        Joint::Pip | Joint::Dip | Joint::Tip => (true, false),
+    }
+}
+
 /// One joint's estimate in its parent receiver's frame.
 struct JointEstimate {
+    /// The drifting-offset solve, when made.
+    drift: Option<DriftFit>,
+    /// The relative rotation at the reference and the axis the drift's angle is taken about.
+    angle_frame: (Rotation3, Vector3),
     point_in_parent: Point3,
+    /// The direction along which `point_in_parent` is undetermined: the centre at the
+    /// reference is where the line along it crosses the sagittal plane.
+    line_in_parent: Vector3,
     axis_in_parent: Vector3,
     sara_axis_in_parent: Vector3,
     thesis_axis_in_parent: Option<Vector3>,
@@ -462,11 +508,13 @@ fn estimate_joint(
     segments: (Segment, Segment),
     reference: (&Pose, &Pose),
     options: &BuildOptions,
+    known: &dyn Fn(&Frame) -> Option<(Vector3, Vector3)>,
 ) -> Result<JointEstimate, ModelError> {
     let name = joint.name();
-    let series: Vec<(f64, Pose, Pose)> = grasp
+    let series: Vec<(f64, Pose, Pose, usize)> = grasp
         .iter()
-        .filter_map(|f| Some((f.t_s, *f.pose(stations.0)?, *f.pose(stations.1)?)))
+        .enumerate()
+        .filter_map(|(k, f)| Some((f.t_s, *f.pose(stations.0)?, *f.pose(stations.1)?, k)))
         .collect();
     if series.len() < 20 {
         let (segment, station) = if grasp.iter().all(|f| f.pose(stations.0).is_none()) {
@@ -485,7 +533,7 @@ fn estimate_joint(
     let rel_ref = relative_rotation(reference.0, reference.1);
     let motions: Vec<Rotation3> = series
         .iter()
-        .map(|(_, p, c)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
+        .map(|(_, p, c, _)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
         .collect();
     let t: Vec<f64> = series.iter().map(|s| s.0).collect();
     let angle: Vec<f64> = motions.iter().map(rotation_angle).collect();
@@ -512,10 +560,42 @@ fn estimate_joint(
         .as_ref()
         .ok()
         .map(|(e, a)| (*e, a * flexion_sign(a, &motions)));
-    let (point, dir, used) = match (options.axis_method, thesis_line) {
+    let (mut point, mut dir, used) = match (options.axis_method, thesis_line) {
         (AxisMethod::Thesis, Some((e, a))) => (e, a, AxisMethod::Thesis),
         _ => (sara.point_in_parent, sara_dir, AxisMethod::Sara),
     };
+    let mut line = dir;
+    if joint == Joint::Mp
+        && options.mp_reference_axis
+        && let Some(a) = flexion_axis_at_reference(&motions, &dir)
+    {
+        dir = a;
+    }
+    let mut drift_fit = None;
+    if options.artefact_drift {
+        // The signed flexion of each dynamic frame (the twist about the flexion axis),
+        // and what the neighbouring joints already know of the receivers' drift.
+        let mut pairs = Vec::with_capacity(all_dynamic.len());
+        let mut angles = Vec::with_capacity(all_dynamic.len());
+        let mut known_offsets = Vec::with_capacity(all_dynamic.len());
+        for &i in cycles.cycles.iter().flat_map(|c| c.dynamic.iter()) {
+            if let Some(k) = known(&grasp[series[i].3]) {
+                pairs.push(pair(i));
+                angles.push(twist_angle(&motions[i], &dir));
+                known_offsets.push(k);
+            }
+        }
+        let drift = score_with_drift(
+            name,
+            &pairs,
+            &angles,
+            drifting_receivers(joint),
+            &known_offsets,
+        )?;
+        point = drift.centre_in_parent;
+        line = drift.undetermined_in_parent;
+        drift_fit = Some(drift);
+    }
     let to_world = |v: &Vector3| reference.0.rotation * v;
     let quality = JointQuality {
         cycles: cycles
@@ -550,7 +630,10 @@ fn estimate_joint(
         tilt_from_plane_normal_deg: 0.0,
     };
     Ok(JointEstimate {
+        drift: drift_fit,
+        angle_frame: (rel_ref, dir),
         point_in_parent: point,
+        line_in_parent: line,
         axis_in_parent: dir,
         sara_axis_in_parent: sara_dir,
         thesis_axis_in_parent: thesis_line.map(|(_, a)| a),
@@ -606,6 +689,16 @@ fn segment_frame(towards_proximal: &Vector3, y: &Vector3) -> Rotation3 {
 /// SARA / line-fit axis (4-1-2), centres as axis ∩ plane, bone lengths, advanced
 /// calibration (2-2-3-2) and the user- or orthogonal-axis model (4-1-4).
 /// Never reads the truth.
+///
+/// Two departures from the thesis, both on by default ([`BuildOptions`]) and both exact
+/// on noise-free data: the centres come from SCoRE with the skin receivers' offsets
+/// drifting linearly with the joint angle, evaluated at the reference posture
+/// ([`crate::joint::score_with_drift`], [`drifting_receivers`]: MP and DIP against the
+/// rigid dorsum and nail receivers, then the PIP with the middle receiver's drift from
+/// the DIP), because the proximal and middle receivers slide on the skin as the finger
+/// flexes and plain SCoRE averages that slide into the centre; and the MP, which
+/// abducts as it flexes, gets its flexion axis at the reference posture
+/// ([`crate::joint::flexion_axis_at_reference`]) rather than the grasp's mean hinge.
 pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerModel, ModelError> {
     build_model_report(capture, options).map(|(model, _)| model)
 }
@@ -615,6 +708,16 @@ pub fn build_model_report(
     capture: &Capture,
     options: &BuildOptions,
 ) -> Result<(FingerModel, ModelQuality), ModelError> {
+    build_model_with_drifts(capture, options).map(|(model, quality, _)| (model, quality))
+}
+
+/// [`build_model_report`], with each joint's drifting-offset centre solve alongside
+/// (`None` without [`BuildOptions::artefact_drift`]): how the sliding receivers' offsets
+/// move with the joint angles, for figures that compensate it.
+pub fn build_model_with_drifts(
+    capture: &Capture,
+    options: &BuildOptions,
+) -> Result<(FingerModel, ModelQuality, PerJoint<Option<DriftFit>>), ModelError> {
     let map = &capture.meta.stations;
     let st = |s| station_of(map, s);
     let (s_dorsum, s_prox, s_mid, s_dist, s_stylus) = (
@@ -696,27 +799,62 @@ pub fn build_model_report(
 
     // Joints (4-1-2).
     let refs = &reference_receivers;
-    let estimate =
-        |joint: Joint, segs: (Segment, Segment), sts: (Station, Station), poses: (&Pose, &Pose)| {
-            estimate_joint(joint, &capture.grasp, sts, segs, poses, options)
-        };
+    let none = |_: &Frame| Some((Vector3::zeros(), Vector3::zeros()));
+    let estimate = |joint: Joint,
+                    segs: (Segment, Segment),
+                    sts: (Station, Station),
+                    poses: (&Pose, &Pose),
+                    known: &dyn Fn(&Frame) -> Option<(Vector3, Vector3)>| {
+        estimate_joint(joint, &capture.grasp, sts, segs, poses, options, known)
+    };
     let mp = estimate(
         Joint::Mp,
         (Segment::Dorsum, Segment::Proximal),
         (s_dorsum, s_prox),
         (&refs.dorsum, &refs.proximal),
-    )?;
-    let pip = estimate(
-        Joint::Pip,
-        (Segment::Proximal, Segment::Middle),
-        (s_prox, s_mid),
-        (&refs.proximal, &refs.middle),
+        &none,
     )?;
     let dip = estimate(
         Joint::Dip,
         (Segment::Middle, Segment::Distal),
         (s_mid, s_dist),
         (&refs.middle, &refs.distal),
+        &none,
+    )?;
+    // The PIP's receivers both slide; the DIP solve, against the rigid nail receiver,
+    // has already measured how the middle receiver drifts (`drifting_receivers`).
+    let neighbour_drift = |e: &JointEstimate,
+                           f: &Frame,
+                           sts: (Station, Station),
+                           in_child: bool|
+     -> Option<Vector3> {
+        let Some(d) = &e.drift else {
+            return Some(Vector3::zeros());
+        };
+        let (p, c) = (f.pose(sts.0)?, f.pose(sts.1)?);
+        let motion = motion_in_parent(&relative_rotation(p, c), &e.angle_frame.0);
+        let theta = twist_angle(&motion, &e.angle_frame.1);
+        Some(
+            theta
+                * if in_child {
+                    d.drift_in_child
+                } else {
+                    d.drift_in_parent
+                },
+        )
+    };
+    let pip_known = |f: &Frame| -> Option<(Vector3, Vector3)> {
+        Some((
+            Vector3::zeros(),
+            neighbour_drift(&dip, f, (s_mid, s_dist), false)?,
+        ))
+    };
+    let pip = estimate(
+        Joint::Pip,
+        (Segment::Proximal, Segment::Middle),
+        (s_prox, s_mid),
+        (&refs.proximal, &refs.middle),
+        &pip_known,
     )?;
 
     // The plane's normal, oriented like the flexion axes.
@@ -737,7 +875,7 @@ pub fn build_model_report(
     // Centres at the reference posture: axis ∩ sagittal plane (4-1-3).
     let centre = |joint: Joint, e: &JointEstimate, parent: &Pose| -> Result<Point3, ModelError> {
         let p0 = parent.transform_point(&e.point_in_parent);
-        let a = parent.rotation * e.axis_in_parent;
+        let a = parent.rotation * e.line_in_parent;
         let cos = a.dot(&plane.normal);
         if cos.abs() < 0.5 {
             return Err(ModelError::AxisInPlane {
@@ -832,6 +970,11 @@ pub fn build_model_report(
         reference_frames,
         reference_sway_deg: sway,
     };
+    let drifts = PerJoint {
+        mp: mp.drift,
+        pip: pip.drift,
+        dip: dip.drift,
+    };
     let stations = StationMap::new([
         (Segment::Dorsum, u32::from(s_dorsum)),
         (Segment::Proximal, u32::from(s_prox)),
@@ -854,5 +997,5 @@ pub fn build_model_report(
         tip_in_distal_mm,
         quality: quality.clone(),
     };
-    Ok((model, quality))
+    Ok((model, quality, drifts))
 }

@@ -2,22 +2,31 @@
 //!
 //! Where the tolerances come from. The simulator adds (a) Gaussian noise, 0.05 mm and
 //! 0.05° per receiver reading, and (b) a soft-tissue artefact (STA) on the proximal and
-//! middle receivers that grows with flexion to about 1 mm and 1°.
-//! - Noise averages out over ~4800 grasp frames: with the artefact off, PIP/DIP centres
-//!   and lengths come out within ~0.01 mm and axes within ~0.01°, so the issue's
-//!   tolerances (1.0 mm, 1.0°, 0.8 mm) hold with a wide margin: checked on the 5 presets
-//!   and 20 seeds in `noise_only_meets_the_issue_tolerances`.
-//! - The artefact is a flexion-correlated motion of the receiver on the bone: no
-//!   two-receiver method can tell it from joint motion, so it biases centres by up to its
-//!   shift plus its tilt times the receiver-joint lever (~1 mm + 1°·25 mm ≈ 1.4 mm), axes
-//!   by up to about its tilt, and lengths by the difference of two such centre errors.
-//!   Measured with the artefact alone (no noise) the errors equal those with both, so
-//!   they are the artefact's, not the estimator's. The default-config checks use those
-//!   bounds (1.5 mm, 1.5°, 2.5 mm); the issue's tighter figures are reported, not tuned to.
-//! - MP is not a hinge: the simulator couples an abduction of 2-5° (quadratic in the
-//!   flexion) to it, which tilts the best hinge axis from the pure flexion axis of
-//!   `truth.json` by 2-4° even without noise (the mean slope 5°/70° is atan 0.07 = 4°);
-//!   the MP axis bound is 5° without the artefact and 6° with it.
+//! middle receivers that grows with flexion to 0.3-1 mm of slide and 0.3-1° of turn.
+//! - Noise-free, every centre, length and hinge axis is exact (1e-6), the MP flexion
+//!   axis too (its expansion about the reference posture holds a pure hinge exactly and
+//!   the coupled abduction to third order).
+//! - Noise alone: the plain SCoRE centre averages it out to ~0.01 mm over ~4800 grasp
+//!   frames. The drifting-offset centre (`joint::score_with_drift`) pays for the STA
+//!   model with variance: a drift is told from a centre offset only by the curvature of
+//!   the centre's path, so noise alone moves the centres by up to ~0.1 mm (measured:
+//!   0.06 MP, 0.08 PIP, 0.10 DIP on these 25). Axes stay at hundredths of a degree.
+//!   Checked against the issue's figures and 0.2 mm.
+//! - Noise and STA: the STA is modelled to first order (each sliding receiver's offset
+//!   linear in the joint angle, `model::drifting_receivers`), so centres and lengths meet
+//!   the issue's figures (measured worst: 0.08 MP, 0.43 PIP, 0.18 DIP, 0.48 mm length). Its turn is not separable from the joint's
+//!   own rotation: a receiver turning by `w` at full flexion `θ_f` as the joint turns
+//!   about `a` makes the relative rotation turn about `a + w/θ_f` (to first order), a
+//!   hinge as good as the true one. It tilts a hinge axis by up to |w|/θ_f per sliding
+//!   receiver, in radians: the PIP has two (the proximal's turn is spread over MP + PIP
+//!   flexion, the middle's over PIP + DIP, so per radian of PIP each is ≤ 1°/84°), up to
+//!   2 × 0.68° = 1.4°; the DIP has one (≤ 1°/49°, the smallest DIP peak), up to 1.2°. The
+//!   hinge-axis bound with STA is therefore 1.5°, and the subjects over the issue's 1.0°
+//!   are printed.
+//! - MP is not a hinge: the simulator couples 1.5-3.5° of abduction (quadratic in the
+//!   flexion) to it. The MP axis is the flexion axis at the reference posture
+//!   (`joint::flexion_axis_at_reference`), which is what `truth.json` holds (the pure
+//!   flexion axis, the instantaneous axis at zero flexion): the issue's 3° holds.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -107,7 +116,7 @@ fn noise_only_meets_the_issue_tolerances() {
         centre_hinge_mm: 1.0,
         centre_mp_mm: 1.5,
         axis_hinge_deg: 1.0,
-        axis_mp_deg: 5.0,
+        axis_mp_deg: 3.0,
         length_mm: 0.8,
     };
     for (name, subject, seed) in subjects() {
@@ -118,9 +127,14 @@ fn noise_only_meets_the_issue_tolerances() {
         };
         let e = errors(&simulate(&subject, &config), AxisMethod::Sara);
         check(&name, &e, &b);
-        // Far inside: noise alone gives hundredths.
+        // Far inside: about a tenth of a millimetre for the centres, hundredths of a
+        // degree for the hinge axes (module docs).
         assert!(
-            e.centre_mm.pip < 0.1 && e.axis_deg.dip < 0.1,
+            e.centre_mm.mp < 0.2
+                && e.centre_mm.pip < 0.2
+                && e.centre_mm.dip < 0.2
+                && e.axis_deg.pip < 0.1
+                && e.axis_deg.dip < 0.1,
             "{}",
             report(&name, &e)
         );
@@ -130,13 +144,12 @@ fn noise_only_meets_the_issue_tolerances() {
 #[test]
 fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
     let b = Bounds {
-        centre_hinge_mm: 1.5,
+        centre_hinge_mm: 1.0,
         centre_mp_mm: 1.5,
+        // The artefact's turn, not separable from the joint's rotation (module docs).
         axis_hinge_deg: 1.5,
-        // Hinge bias from the coupled abduction (~4°) plus the artefact's tilt (~1°).
-        axis_mp_deg: 6.0,
-        // A length is the difference of two centres, each biased by up to ~1.4 mm.
-        length_mm: 2.5,
+        axis_mp_deg: 3.0,
+        length_mm: 0.8,
     };
     let mut over_issue = Vec::new();
     for (name, subject, seed) in subjects() {
@@ -149,18 +162,12 @@ fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
         );
         let e = errors(&s, AxisMethod::Sara);
         check(&name, &e, &b);
-        if e.centre_mm.pip > 1.0
-            || e.centre_mm.dip > 1.0
-            || e.axis_deg.pip > 1.0
-            || e.axis_deg.dip > 1.0
-            || e.axis_deg.mp > 3.0
-            || e.length_mm.iter().any(|l| l.abs() > 0.8)
-        {
+        if e.axis_deg.pip > 1.0 || e.axis_deg.dip > 1.0 {
             over_issue.push(report(&name, &e));
         }
     }
     println!(
-        "over the issue's figures (soft-tissue artefact):\n{}",
+        "hinge axes over the issue's 1.0° (the artefact's turn):\n{}",
         over_issue.join("\n")
     );
 }
@@ -184,6 +191,7 @@ fn noise_free_is_exact() {
         assert!(e.tip_mm < 1e-6, "{line}");
         assert!(e.length_mm.iter().all(|l| l.abs() < 1e-6), "{line}");
         assert!(e.axis_deg.pip < 1e-6 && e.axis_deg.dip < 1e-6, "{line}");
+        assert!(e.axis_deg.mp < 0.05, "{line}");
         assert!(e.stylus_tip_mm < 1e-6, "{line}");
         // The line fit is undefined on exact data: the model says so and uses SARA.
         let (_, q) = build_model_report(
@@ -229,12 +237,13 @@ fn left_hands_get_flexion_axes_too() {
 #[test]
 fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
     println!(
-        "subject   tilt pip/dip [deg]  tip user / ortho [mm]   axis err pip/dip sara | thesis [deg]   centre-to-axis dip sara | thesis [mm]"
+        "subject   tilt pip/dip [deg]  tip user / ortho [mm] (middle receiver's drift taken out, no STA)   axis err pip/dip sara | thesis [deg]   centre-to-axis dip sara | thesis [mm]"
     );
     let mut sara_total = 0.0;
     let mut thesis_total = 0.0;
     let mut tilted = 0;
     let mut not_halved = Vec::new();
+    let mut below_floor = Vec::new();
     for (name, subject, seed) in subjects() {
         let s = simulate(
             &subject,
@@ -270,22 +279,37 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
             },
         );
         let clean_eval = evaluate(&clean.capture, None, &BuildOptions::default()).unwrap();
-        // The comparison is only meaningful where the orthogonal model's error stands
-        // clear of the noise floor of the fingertip check itself (~0.1 mm measured here):
-        // a tilt about the bone's own direction barely moves the fingertip.
-        if (tilt_pip >= 5.0 || tilt_dip >= 5.0) && clean_eval.fingertip_orthogonal_mm.mean >= 0.5 {
-            tilted += 1;
-            // With the artefact the user model's error has a floor of the middle receiver's
-            // slip (up to ~1 mm, which the orthogonal model's tilt error may even cancel), so
-            // the thesis's halving is checked without it; with it, it is only reported.
-            assert!(
-                clean_eval.fingertip_user_mm.mean <= 0.5 * clean_eval.fingertip_orthogonal_mm.mean,
-                "{name} (no artefact): user {} vs orthogonal {}",
-                clean_eval.fingertip_user_mm,
-                clean_eval.fingertip_orthogonal_mm
-            );
-            if eval.fingertip_user_mm.mean > 0.5 * eval.fingertip_orthogonal_mm.mean {
-                not_halved.push(name.clone());
+        let (user_drift, ortho_drift) = (
+            eval.fingertip_user_drift_mm.unwrap(),
+            eval.fingertip_orthogonal_drift_mm.unwrap(),
+        );
+        if tilt_pip >= 5.0 || tilt_dip >= 5.0 {
+            // The comparison is only meaningful where the orthogonal model's error stands
+            // clear of the user model's own floor (0.09-0.15 mm measured here, noise
+            // through the DIP twist): halving needs 0.3 mm or more. A tilt about the
+            // bone's own direction barely moves the fingertip.
+            if clean_eval.fingertip_orthogonal_mm.mean < 0.3 {
+                below_floor.push(name.clone());
+            } else {
+                tilted += 1;
+                assert!(
+                    clean_eval.fingertip_user_mm.mean
+                        <= 0.5 * clean_eval.fingertip_orthogonal_mm.mean,
+                    "{name} (no artefact): user {} vs orthogonal {}",
+                    clean_eval.fingertip_user_mm,
+                    clean_eval.fingertip_orthogonal_mm
+                );
+                // With the artefact, the thesis's figure carries the middle receiver's
+                // slide at full flexion (up to ~1 mm, which the orthogonal model's tilt
+                // error may even cancel): only reported. With that slide taken out as the
+                // DIP solve measured it, the halving holds with the artefact too.
+                assert!(
+                    user_drift.mean <= 0.5 * ortho_drift.mean,
+                    "{name} (artefact, drift taken out): user {user_drift} vs orthogonal {ortho_drift}"
+                );
+                if eval.fingertip_user_mm.mean > 0.5 * eval.fingertip_orthogonal_mm.mean {
+                    not_halved.push(name.clone());
+                }
             }
         }
         let [sara, thesis] = [&eval.methods[0], &eval.methods[1]];
@@ -294,9 +318,11 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
         sara_total += st.axis_deg.pip + st.axis_deg.dip;
         thesis_total += tt.axis_deg.pip + tt.axis_deg.dip;
         println!(
-            "{name:<8}  {tilt_pip:>5.1} / {tilt_dip:>5.1}      {:>5.2} / {:>5.2} (no STA {:.2} / {:.2})   {:.2}/{:.2} | {:.2}/{:.2}                {:.3} | {:.3}",
+            "{name:<8}  {tilt_pip:>5.1} / {tilt_dip:>5.1}      {:>5.2} / {:>5.2} (drift out {:.2} / {:.2}, no STA {:.2} / {:.2})   {:.2}/{:.2} | {:.2}/{:.2}                {:.3} | {:.3}",
             eval.fingertip_user_mm.mean,
             eval.fingertip_orthogonal_mm.mean,
+            user_drift.mean,
+            ortho_drift.mean,
             clean_eval.fingertip_user_mm.mean,
             clean_eval.fingertip_orthogonal_mm.mean,
             st.axis_deg.pip,
@@ -313,7 +339,9 @@ fn user_axes_beat_orthogonal_axes_and_sara_versus_line_fit() {
         sara_total / n,
         thesis_total / n
     );
-    println!("tilted subjects {tilted}; with the artefact not halved: {not_halved:?}");
+    println!(
+        "tilted subjects {tilted} (and {below_floor:?} whose orthogonal error is below 0.3 mm); thesis figure with the artefact not halved: {not_halved:?}"
+    );
     assert!(tilted >= 5);
 }
 
