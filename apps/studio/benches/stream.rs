@@ -152,6 +152,16 @@ fn main() -> anyhow::Result<()> {
     let wall = start.elapsed();
     h.state().command(Command::Stop);
     h.run_steps(3);
+    // Accepting the pivot finishes its file into place (a refused gate leaves
+    // it as `.partial`, which is read the same).
+    h.state().command(Command::Next);
+    let asked = Instant::now();
+    while lock(h.state().live()).protocol.current() == Step::StylusPivot
+        && asked.elapsed() < Duration::from_secs(10)
+    {
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let (device, received, recorded) = {
         let l = lock(h.state().live());
         (l.device.clone(), l.frames_received, l.frames_recorded)
@@ -166,7 +176,11 @@ fn main() -> anyhow::Result<()> {
     drop(device_end);
 
     // What reached the disk: the rows of the recording, whole frames of 16.
-    let path = dir.path().join("stylus_pivot.csv");
+    let mut path = dir.path().join("stylus_pivot.csv");
+    if !path.exists() {
+        path = phalanx_session::partial_path(&path);
+    }
+    println!("recording: {}", path.display());
     let text = std::fs::read_to_string(&path)?;
     let rows = text.lines().count().saturating_sub(1) as u64;
     let mut frames_on_disk = std::collections::BTreeSet::new();
@@ -189,6 +203,8 @@ fn main() -> anyhow::Result<()> {
         "driver → device thread: {} frames, {} dropped (unit counter gaps + a full channel), {:.1} Hz",
         device.frames, device.dropped, device.rate_hz
     );
+    // The device's figures are its last report (every 500 ms): the session may
+    // have received a few frames more.
     println!("device thread → session: {received} frames received");
     println!("session → recorder: {recorded} frames recorded, {written} written");
     println!(
@@ -205,6 +221,7 @@ fn main() -> anyhow::Result<()> {
         frame_times.last().map_or(0.0, |t| t.as_secs_f64() * 1e3),
     );
     anyhow::ensure!(device.dropped == 0, "{} frames dropped", device.dropped);
+
     anyhow::ensure!(
         recorded == written && written == frames_on_disk.len() as u64,
         "recorded {recorded}, written {written}, on disk {}",
