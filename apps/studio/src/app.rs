@@ -497,11 +497,11 @@ fn step_ui(
             if step == Step::StylusPivot {
                 ui.label(format!(
                     "{} frames · swing {:.0}°",
-                    p.capture().stylus_pivot.len(),
+                    p.frames(Step::StylusPivot),
                     p.pivot_swing_deg()
                 ));
             } else {
-                ui.label(format!("{} frames recorded", p.capture().reference.len()));
+                ui.label(format!("{} frames recorded", p.frames(Step::Reference)));
             }
             start_stop_next_ui(ui, recording, commands);
         }

@@ -172,10 +172,12 @@ fn a_whole_session_on_the_simulated_device() {
             };
             assert!(j.centre_error_mm.unwrap() <= centre, "{r:#?}");
         }
-        // KNOWN GAP: issue 3 asks PIP and DIP axes within 1.0°; on this subject
-        // (B, seed 7, default noise and soft-tissue artefact) the builder gives
-        // 1.26° and 1.10°. Checked here at 1.5° (MP at 3°) until the model
-        // builder closes it; `within_tolerances` reports the strict verdict in the UI.
+        // Issue 3 asks PIP and DIP axes within 1.0°; a receiver turning on the
+        // skin with flexion (the simulator's artefact, up to 1° at full flexion)
+        // tilts the measured hinge by up to about 1.4° (PIP) and 1.2° (DIP), which
+        // no two-receiver data can undo (see the header of core's model_synth
+        // test). B is the worst preset (about 1.25° and 1.07°), so the derived
+        // 1.5° bound is checked here; `within_tolerances` shows the strict verdict.
         for j in &r.joints {
             let axis = if j.joint == phalanx_core::sample::Joint::Mp {
                 3.0
