@@ -61,8 +61,13 @@ impl FolderWriter {
                 if let Some(parent) = path.parent() {
                     create_dir(parent)?;
                 }
-                // A writer already open is dropped: its partial file is replaced.
-                self.open.remove(file);
+                if self.open.remove(file).is_some() {
+                    // A redo: the recording it replaces is abandoned, and with it
+                    // the copy kept of an earlier run's partial.
+                    remove_kept(&path);
+                } else {
+                    keep_partial(&path)?;
+                }
                 let writer = if *file == RecordingFile::Landmarks {
                     Writer::Landmarks(LandmarksWriter::create(&path)?)
                 } else {
@@ -87,19 +92,54 @@ impl FolderWriter {
                         Writer::Recording(w) => w.finish()?,
                         Writer::Landmarks(w) => w.finish()?,
                     };
+                    remove_kept(&self.dir.join(file.relative_path()));
                     applied.finished = Some(file.relative_path());
                 }
             }
             Record::Discard(file) => {
                 if self.open.remove(file).is_some() {
-                    let partial = partial_path(&self.dir.join(file.relative_path()));
+                    let path = self.dir.join(file.relative_path());
                     // Gone already is as good as removed.
-                    let _ = std::fs::remove_file(partial);
+                    let _ = std::fs::remove_file(partial_path(&path));
+                    remove_kept(&path);
                 }
             }
         }
         Ok(applied)
     }
+}
+
+/// Where the `.partial` an earlier run left of `path` is kept while it is
+/// written again (`<name>.partial.kept`): reopening a folder rewrites each
+/// recovered partial through a fresh writer, and a crash during that rewrite
+/// must not leave a shorter copy as the only one. Reopening reads the kept copy
+/// in preference to the partial; it goes when the recording is finished,
+/// discarded or recorded again.
+pub fn kept_path(path: &Path) -> PathBuf {
+    let mut kept = partial_path(path).into_os_string();
+    kept.push(KEPT_SUFFIX);
+    PathBuf::from(kept)
+}
+
+/// The suffix [`kept_path`] adds to a partial file's name.
+pub const KEPT_SUFFIX: &str = ".kept";
+
+/// Moves an earlier run's `.partial` of `path` aside before a writer replaces
+/// it, unless a kept copy is there already (the partial is then a rewrite of
+/// it, cut short by a crash).
+fn keep_partial(path: &Path) -> Result<(), SessionError> {
+    let partial = partial_path(path);
+    let kept = kept_path(path);
+    if partial.is_file() && !kept.exists() {
+        std::fs::rename(&partial, &kept)
+            .map_err(|e| SessionError::io(&partial, "cannot keep a copy", e))?;
+    }
+    Ok(())
+}
+
+fn remove_kept(path: &Path) {
+    // Best effort: a kept copy left over is ignored once the file is finished.
+    let _ = std::fs::remove_file(kept_path(path));
 }
 
 fn create_dir(dir: &Path) -> Result<(), SessionError> {

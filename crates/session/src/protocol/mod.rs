@@ -32,7 +32,7 @@ pub mod figures;
 mod folder;
 pub mod resume;
 
-pub use folder::{Applied, FolderWriter};
+pub use folder::{Applied, FolderWriter, KEPT_SUFFIX, kept_path};
 
 use figures::{CycleCounter, Metronome, PivotAccumulator, PivotSolution, StillnessWindow};
 use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};

@@ -261,6 +261,9 @@ fn saved_file<T: Frames>(
             partial: false,
         }));
     }
+    // A kept copy is the whole of a partial whose rewrite a crash cut short.
+    let kept = super::folder::kept_path(&path);
+    let partial = if kept.is_file() { kept } else { partial };
     if partial.is_file() {
         let (data, w) = read(&partial, true)?;
         warnings.extend(w);
