@@ -30,7 +30,7 @@ use crate::{
     read_session_meta, recover_recording,
 };
 use phalanx_core::capture::{LandmarkRecording, SessionMeta};
-use phalanx_core::model::FingerModel;
+use phalanx_core::model::{FingerModel, ModelFileError};
 use phalanx_core::sample::{Frame, Segment};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -264,6 +264,13 @@ fn saved_file<T: Frames>(
     // A kept copy is the whole of a partial whose rewrite a crash cut short.
     let kept = super::folder::kept_path(&path);
     let partial = if kept.is_file() { kept } else { partial };
+    if is_empty_file(&partial) {
+        notes.push(format!(
+            "{} is empty (stopped before its header was written): {name} is recorded again",
+            partial.display()
+        ));
+        return Ok(None);
+    }
     if partial.is_file() {
         let (data, w) = read(&partial, true)?;
         warnings.extend(w);
@@ -275,6 +282,12 @@ fn saved_file<T: Frames>(
         }
     }
     Ok(None)
+}
+
+/// A file of no bytes: a writer killed between creating it and writing its
+/// header leaves one, and it holds no row to recover.
+fn is_empty_file(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.len() == 0)
 }
 
 /// `model.json`, if it reads and is no older than the four recordings it is
@@ -299,16 +312,35 @@ fn read_model(dir: &Path, notes: &mut Vec<String>) -> Option<FingerModel> {
             }
         }
     }
-    let text = match std::fs::read_to_string(&path) {
-        Ok(text) => text,
+    let bytes = match std::fs::read(&path) {
+        Ok(bytes) => bytes,
         Err(e) => {
             notes.push(format!("{}: cannot read ({e})", path.display()));
             return None;
         }
     };
+    // The session's own JSON reader first, so that broken JSON is reported
+    // as every session file is: file, line and field.
+    if let Err(e) = crate::json::parse(&path, &bytes) {
+        notes.push(format!("{e}; build the model again"));
+        return None;
+    }
+    let text = String::from_utf8_lossy(&bytes);
     match FingerModel::from_json(&text) {
         Ok(model) => Some(model),
+        // A field missing or mistyped is found on the parsed value: serde_json
+        // then knows no line (0), and its message names the field.
+        Err(ModelFileError::Json(e)) if e.line() > 0 => {
+            notes.push(format!(
+                "{}:{}: {e}; build the model again",
+                path.display(),
+                e.line()
+            ));
+            None
+        }
         Err(e) => {
+            let e = e.to_string();
+            let e = e.strip_prefix("model.json: ").unwrap_or(&e);
             notes.push(format!("{}: {e}; build the model again", path.display()));
             None
         }
@@ -333,10 +365,14 @@ fn read_trials(
             continue;
         };
         let path = trials_dir.join(&name);
-        if path.exists() {
+        if path.exists() || !partial.is_file() {
             continue;
         }
-        let (frames, w) = read_partial_recording(&partial, None)?;
+        let (frames, w) = if is_empty_file(&partial) {
+            (Vec::new(), Vec::new())
+        } else {
+            read_partial_recording(&partial, None)?
+        };
         if frames.is_empty() {
             // Best effort: a header alone is no trial.
             let _ = std::fs::remove_file(&partial);

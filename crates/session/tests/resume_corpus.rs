@@ -1,0 +1,203 @@
+//! The damage a session folder most likely meets, and exactly what reopening
+//! it says: a recording cut mid-row by a kill, a partial killed before its
+//! header, an empty session.json, a model.json that does not parse, a rewrite
+//! of a recovered partial cut short by a second crash.
+
+// Test helpers, like the tests, fail by panicking.
+#![allow(clippy::unwrap_used)]
+
+use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use phalanx_session::protocol::resume::{Source, reopen};
+use phalanx_session::protocol::{FolderWriter, Gates, Step, kept_path};
+use phalanx_session::{GRASP_CSV, partial_path, write_capture};
+use std::path::Path;
+
+/// A short simulated session written with the session writers.
+fn folder() -> tempfile::TempDir {
+    let subject = Subject::preset("C").unwrap();
+    let config = SimConfig {
+        rate_hz: 120.0,
+        grasp_cycles: 2,
+        pivot_s: 1.0,
+        reference_s: 0.5,
+        landmark_s: 0.1,
+        two_receiver_s: 0.3,
+        keep_every: 4,
+        ..SimConfig::default()
+    };
+    let sim = simulate_session(&subject, &config);
+    let dir = tempfile::tempdir().unwrap();
+    write_capture(dir.path(), &sim.capture).unwrap();
+    dir
+}
+
+/// Gates the short session passes.
+fn gates() -> Gates {
+    Gates {
+        pivot_min_frames: 20,
+        stillness_window_s: 0.3,
+        reference_duration_s: 0.3,
+        landmark_duration_s: 0.05,
+        grasp_cycles: 2,
+        ..Gates::default()
+    }
+}
+
+// Files of a few kilobytes: no crate for counting their lines.
+#[allow(clippy::naive_bytecount)]
+fn lines(bytes: &[u8]) -> usize {
+    bytes.iter().filter(|&&b| b == b'\n').count()
+}
+
+fn shown(dir: &Path, name: &str) -> String {
+    dir.join(name).display().to_string()
+}
+
+/// `grasp.csv` turned back into the partial a kill leaves: not accepted, its
+/// last row cut `cut` bytes short of its newline.
+fn kill_mid_row(dir: &Path, cut: usize) -> (usize, usize) {
+    let path = dir.join(GRASP_CSV);
+    let mut bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    bytes.truncate(bytes.len() - cut);
+    let lines = lines(&bytes);
+    std::fs::write(partial_path(&path), &bytes).unwrap();
+    (lines, bytes.len())
+}
+
+#[test]
+fn a_recording_cut_mid_row_by_a_kill_resumes_without_its_cut_line() {
+    let dir = folder();
+    let (lines, _) = kill_mid_row(dir.path(), 10);
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    let warnings: Vec<String> = r.warnings.iter().map(ToString::to_string).collect();
+    assert_eq!(
+        warnings,
+        [format!(
+            "{}:{}: the last line was cut short by the interruption and is dropped",
+            shown(dir.path(), "grasp.csv.partial"),
+            lines + 1
+        )]
+    );
+    let grasp = r.step(Step::Grasp).unwrap();
+    assert!(matches!(grasp.source, Source::Partial { frames } if frames > 0));
+    assert!(!grasp.done);
+    assert_eq!(r.protocol.current(), Step::Grasp);
+}
+
+#[test]
+fn an_accepted_recording_cut_mid_row_is_refused_naming_its_line() {
+    let dir = folder();
+    let path = dir.path().join(GRASP_CSV);
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.truncate(bytes.len() - 10);
+    let lines = lines(&bytes);
+    std::fs::write(&path, &bytes).unwrap();
+    let err = reopen(dir.path(), gates()).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        format!(
+            "{}:{}: field flags: the last line is cut short (no newline at the end of the file; 9 of 10 fields)",
+            shown(dir.path(), "grasp.csv"),
+            lines + 1
+        )
+    );
+}
+
+#[test]
+fn a_partial_killed_before_its_header_is_no_recording() {
+    let dir = folder();
+    let path = dir.path().join(GRASP_CSV);
+    std::fs::remove_file(&path).unwrap();
+    std::fs::write(partial_path(&path), b"").unwrap();
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(r.step(Step::Grasp).unwrap().source, Source::Missing);
+    assert_eq!(r.protocol.current(), Step::Grasp);
+    assert_eq!(
+        r.notes,
+        [format!(
+            "{} is empty (stopped before its header was written): grasp.csv is recorded again",
+            shown(dir.path(), "grasp.csv.partial")
+        )]
+    );
+}
+
+#[test]
+fn a_model_json_of_another_shape_is_built_again() {
+    let dir = folder();
+    std::fs::write(
+        dir.path().join("model.json"),
+        b"{\n  \"format\": \"phalanx-model/1\"\n}\n",
+    )
+    .unwrap();
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(
+        r.notes,
+        [format!(
+            "{}: missing field `subject`; build the model again",
+            shown(dir.path(), "model.json")
+        )]
+    );
+    assert_eq!(r.protocol.current(), Step::Model);
+}
+
+#[test]
+fn an_empty_session_json_is_refused() {
+    let dir = folder();
+    std::fs::write(dir.path().join("session.json"), b"").unwrap();
+    let err = reopen(dir.path(), gates()).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        format!(
+            "{}:1: field (top level): expected a value, found the end of the file",
+            shown(dir.path(), "session.json")
+        )
+    );
+}
+
+#[test]
+fn a_model_json_that_does_not_parse_is_built_again() {
+    let dir = folder();
+    std::fs::write(dir.path().join("model.json"), b"{\"version\": 1,").unwrap();
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(
+        r.notes,
+        [format!(
+            "{}:1: field (top level): expected a key, found the end of the file; build the model again",
+            shown(dir.path(), "model.json")
+        )]
+    );
+    assert_eq!(r.protocol.current(), Step::Model);
+}
+
+/// A second crash while the recovered partial is being written again leaves
+/// the earlier run's copy whole: the next reopening recovers every frame.
+#[test]
+fn a_crash_during_the_rewrite_keeps_every_row() {
+    let dir = folder();
+    kill_mid_row(dir.path(), 10);
+    let first = reopen(dir.path(), gates()).unwrap().unwrap();
+    let frames = first.step(Step::Grasp).unwrap().source;
+    let mut w = FolderWriter::new(dir.path());
+    for r in &first.records[..first.records.len() / 2] {
+        w.apply(r).unwrap();
+    }
+    drop(w);
+    let kept = kept_path(&dir.path().join(GRASP_CSV));
+    assert!(kept.is_file());
+    let second = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(second.step(Step::Grasp).unwrap().source, frames);
+
+    // Rewritten in full, then accepted: the kept copy goes.
+    let mut w = FolderWriter::new(dir.path());
+    for r in &second.records {
+        w.apply(r).unwrap();
+    }
+    w.apply(&phalanx_session::protocol::Record::Finish(
+        phalanx_session::protocol::RecordingFile::Grasp,
+    ))
+    .unwrap();
+    assert!(!kept.exists());
+    let third = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(third.step(Step::Grasp).unwrap().source, Source::Finished);
+}
