@@ -106,17 +106,23 @@ fn an_accepted_recording_cut_mid_row_is_refused_naming_its_line() {
 
 #[test]
 fn a_partial_killed_before_its_header_is_no_recording() {
+    for left in [&b""[..], b"frame,t_s,sta"] {
+        killed_before_header(left);
+    }
+}
+
+fn killed_before_header(left: &[u8]) {
     let dir = folder();
     let path = dir.path().join(GRASP_CSV);
     std::fs::remove_file(&path).unwrap();
-    std::fs::write(partial_path(&path), b"").unwrap();
+    std::fs::write(partial_path(&path), left).unwrap();
     let r = reopen(dir.path(), gates()).unwrap().unwrap();
     assert_eq!(r.step(Step::Grasp).unwrap().source, Source::Missing);
     assert_eq!(r.protocol.current(), Step::Grasp);
     assert_eq!(
         r.notes,
         [format!(
-            "{} is empty (stopped before its header was written): grasp.csv is recorded again",
+            "{} holds no complete line (stopped before its header was written): grasp.csv is recorded again",
             shown(dir.path(), "grasp.csv.partial")
         )]
     );

@@ -15,7 +15,11 @@
 //!   recording waiting to be accepted (its gate decides on Next, Start redoes
 //!   it); the protocol answers with the [`Record`]s that rewrite the partial file
 //!   cleanly (a line cut by the interruption dropped), so that Next finishes it
-//!   into place like any recording;
+//!   into place like any recording (the [`super::FolderWriter`] keeps the
+//!   earlier partial as `<name>.partial.kept` until then, and reopening reads a
+//!   kept copy first, so a crash during the rewrite loses no row);
+//! - a partial without one complete line (killed before its header) is no
+//!   recording;
 //! - `model.json` counts only when it is no older than every input file;
 //! - an unfinished trial (`trials/*.csv.partial`) is complete up to where it
 //!   stopped (trials have no gate): it is recovered into place.
@@ -264,9 +268,9 @@ fn saved_file<T: Frames>(
     // A kept copy is the whole of a partial whose rewrite a crash cut short.
     let kept = super::folder::kept_path(&path);
     let partial = if kept.is_file() { kept } else { partial };
-    if is_empty_file(&partial) {
+    if holds_no_line(&partial) {
         notes.push(format!(
-            "{} is empty (stopped before its header was written): {name} is recorded again",
+            "{} holds no complete line (stopped before its header was written): {name} is recorded again",
             partial.display()
         ));
         return Ok(None);
@@ -284,10 +288,17 @@ fn saved_file<T: Frames>(
     Ok(None)
 }
 
-/// A file of no bytes: a writer killed between creating it and writing its
-/// header leaves one, and it holds no row to recover.
-fn is_empty_file(path: &Path) -> bool {
-    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.len() == 0)
+/// A short file without one complete line: a writer killed between creating
+/// it and writing its header leaves one (empty, or the header cut), and it
+/// holds no row to recover.
+fn holds_no_line(path: &Path) -> bool {
+    // Longer than any header: a reader's error says what is wrong with it.
+    const SHORT: u64 = 1024;
+    let head = std::fs::metadata(path)
+        .ok()
+        .filter(|m| m.is_file() && m.len() < SHORT)
+        .and_then(|_| std::fs::read(path).ok());
+    head.is_some_and(|bytes| !bytes.contains(&b'\n'))
 }
 
 /// `model.json`, if it reads and is no older than the four recordings it is
@@ -368,7 +379,7 @@ fn read_trials(
         if path.exists() || !partial.is_file() {
             continue;
         }
-        let (frames, w) = if is_empty_file(&partial) {
+        let (frames, w) = if holds_no_line(&partial) {
             (Vec::new(), Vec::new())
         } else {
             read_partial_recording(&partial, None)?
