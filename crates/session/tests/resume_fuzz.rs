@@ -14,7 +14,7 @@
 use phalanx_core::sample::{Segment, StationMap};
 use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::resume::{Resumed, Source, reopen};
-use phalanx_session::protocol::{FolderWriter, Gates};
+use phalanx_session::protocol::{FolderWriter, Gates, kept_path};
 use phalanx_session::{read_session_meta, write_capture, write_session_meta};
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
@@ -69,15 +69,24 @@ fn gates() -> Gates {
     }
 }
 
-/// Newline-terminated lines after the header of every file in the folder.
+/// Newline-terminated lines after the header, per recording the most that
+/// one of its copies holds (final, `.partial`, `.partial.kept`): a copy of
+/// the same rows is no more rows.
 fn complete_rows(dir: &Path) -> usize {
     let mut files = Vec::new();
     collect(dir, dir, &mut files);
-    files
-        .iter()
-        .filter(|(p, _)| !p.to_string_lossy().contains(".json"))
-        .map(|(_, bytes)| bytecount(bytes).saturating_sub(1))
-        .sum()
+    let mut most = std::collections::BTreeMap::<String, usize>::new();
+    for (p, bytes) in &files {
+        let name = p.to_string_lossy();
+        if name.contains(".json") {
+            continue;
+        }
+        let base = name.trim_end_matches(".kept").trim_end_matches(".partial");
+        let rows = bytecount(bytes).saturating_sub(1);
+        let m = most.entry(base.to_owned()).or_default();
+        *m = (*m).max(rows);
+    }
+    most.values().sum()
 }
 
 // Files of a few kilobytes: no crate for counting their lines.
@@ -104,6 +113,8 @@ enum Damage {
     TogglePartial(usize),
     /// A copy beside it as `x.partial`.
     CopyToPartial(usize),
+    /// A copy as the kept copy of its partial (`x.partial.kept`).
+    CopyToKept(usize),
     /// session.json maps the roles to other stations than the recordings carry.
     OtherStations,
     /// A model.json that is not one.
@@ -123,6 +134,7 @@ fn damage() -> impl Strategy<Value = Damage> {
         any::<usize>().prop_map(Damage::TogglePartial),
         any::<usize>().prop_map(Damage::TogglePartial),
         any::<usize>().prop_map(Damage::CopyToPartial),
+        any::<usize>().prop_map(Damage::CopyToKept),
         Just(Damage::OtherStations),
         Just(Damage::BadModel),
     ]
@@ -226,6 +238,13 @@ fn apply(dir: &Path, d: &Damage) {
                 let _ = std::fs::copy(&p, name);
             }
         }
+        Damage::CopyToKept(f) => {
+            if let Some(p) = pick(f) {
+                let name = p.to_string_lossy().into_owned();
+                let name = name.strip_suffix(".partial").unwrap_or(&name);
+                let _ = std::fs::copy(&p, kept_path(Path::new(name)));
+            }
+        }
         Damage::OtherStations => {
             let path = dir.join("session.json");
             if let Ok(mut meta) = read_session_meta(&path) {
@@ -267,7 +286,7 @@ fn check_error(dir: &Path, e: &phalanx_session::SessionError) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(ProptestConfig::with_cases(128))]
 
     #[test]
     fn damaged_folders_resume_or_say_which_file(

@@ -124,13 +124,32 @@ pub fn kept_path(path: &Path) -> PathBuf {
 /// The suffix [`kept_path`] adds to a partial file's name.
 pub const KEPT_SUFFIX: &str = ".kept";
 
-/// Moves an earlier run's `.partial` of `path` aside before a writer replaces
-/// it, unless a kept copy is there already (the partial is then a rewrite of
-/// it, cut short by a crash).
-fn keep_partial(path: &Path) -> Result<(), SessionError> {
+/// Which of `<name>.partial.kept` and `<name>.partial` holds the unfinished
+/// recording of `path`: the partial is a rewrite of the kept copy, as long as
+/// it or cut short by a crash, so the kept copy unless the partial is longer.
+pub(crate) fn unfinished_copy(path: &Path) -> PathBuf {
     let partial = partial_path(path);
     let kept = kept_path(path);
-    if partial.is_file() && !kept.exists() {
+    let len = |p: &Path| {
+        std::fs::metadata(p)
+            .ok()
+            .filter(std::fs::Metadata::is_file)
+            .map(|m| m.len())
+    };
+    match (len(&kept), len(&partial)) {
+        (Some(k), Some(p)) if p > k => partial,
+        (Some(_), _) => kept,
+        _ => partial,
+    }
+}
+
+/// Moves an earlier run's `.partial` of `path` aside before a writer replaces
+/// it, unless the kept copy already holds the recording (the partial is then
+/// a rewrite of it, cut short by a crash).
+fn keep_partial(path: &Path) -> Result<(), SessionError> {
+    let partial = partial_path(path);
+    if partial.is_file() && unfinished_copy(path) == partial {
+        let kept = kept_path(path);
         std::fs::rename(&partial, &kept)
             .map_err(|e| SessionError::io(&partial, "cannot keep a copy", e))?;
     }

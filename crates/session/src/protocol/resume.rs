@@ -266,8 +266,7 @@ fn saved_file<T: Frames>(
         }));
     }
     // A kept copy is the whole of a partial whose rewrite a crash cut short.
-    let kept = super::folder::kept_path(&path);
-    let partial = if kept.is_file() { kept } else { partial };
+    let partial = super::folder::unfinished_copy(&path);
     if holds_no_line(&partial) {
         notes.push(format!(
             "{} holds no complete line (stopped before its header was written): {name} is recorded again",
