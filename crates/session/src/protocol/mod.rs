@@ -1422,7 +1422,8 @@ fn landmark_shift(
     if first.frame > last.frame && first.t_s > last.t_s {
         return (0, 0.0);
     }
-    let frames = (last.frame + 1).saturating_sub(first.frame);
+    // Saturating: a landmarks.csv reopened from disk may end at any counter.
+    let frames = last.frame.saturating_add(1).saturating_sub(first.frame);
     let t_s = (last.t_s + 1.0 / rate_hz.max(1.0) - first.t_s).max(0.0);
     (frames, t_s)
 }
@@ -1432,7 +1433,9 @@ fn shifted(frame: &Frame, (frames, t_s): (u64, f64)) -> Frame {
     if frames == 0 && t_s == 0.0 {
         return frame;
     }
-    frame.frame += frames;
+    // At the counter's end the frame repeats the last one's number, which the
+    // writer refuses with the file and line rather than wrapping around.
+    frame.frame = frame.frame.saturating_add(frames);
     frame.t_s += t_s;
     for s in &mut frame.samples {
         s.frame = frame.frame;
@@ -1454,4 +1457,32 @@ fn rebased(file: RecordingFile, label: Option<String>, frame: &Frame, t0: f64) -
 /// The receiver pose of a role in a frame, if mapped and present.
 pub fn role_pose<'a>(meta: &SessionMeta, frame: &'a Frame, segment: Segment) -> Option<&'a Pose> {
     frame.pose(meta.stations.station(segment)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(frame: u64, t_s: f64) -> Frame {
+        Frame {
+            frame,
+            t_s,
+            samples: Vec::new(),
+        }
+    }
+
+    /// A landmarks.csv reopened from disk whose counter is at its end: the
+    /// next capture is shifted as far as the counter goes, without overflow.
+    #[test]
+    fn a_landmark_after_the_counters_end_saturates() {
+        let landmarks = [LandmarkRecording {
+            label: "tip".into(),
+            frames: vec![frame(u64::MAX, 10.0)],
+        }];
+        let shift = landmark_shift(&landmarks, "dip", &frame(5, 0.5), 240.0);
+        assert_eq!(shift.0, u64::MAX - 5);
+        let shifted = shifted(&frame(5, 0.5), shift);
+        assert_eq!(shifted.frame, u64::MAX);
+        assert!(shifted.t_s > 10.0);
+    }
 }
