@@ -207,3 +207,28 @@ fn a_crash_during_the_rewrite_keeps_every_row() {
     let third = reopen(dir.path(), gates()).unwrap().unwrap();
     assert_eq!(third.step(Step::Grasp).unwrap().source, Source::Finished);
 }
+
+#[test]
+fn recordings_without_their_session_json_are_refused_not_overwritten() {
+    let dir = folder();
+    std::fs::remove_file(dir.path().join("session.json")).unwrap();
+    let err = reopen(dir.path(), gates()).unwrap_err().to_string();
+    assert_eq!(
+        err,
+        format!(
+            "{}: required file is missing",
+            shown(dir.path(), "session.json")
+        )
+    );
+}
+
+#[test]
+fn a_session_json_that_is_a_directory_is_refused() {
+    let dir = folder();
+    std::fs::remove_file(dir.path().join("session.json")).unwrap();
+    std::fs::create_dir(dir.path().join("session.json")).unwrap();
+    let err = reopen(dir.path(), gates()).unwrap_err().to_string();
+    // The operating system's words follow.
+    let expected = format!("{}: cannot read: ", shown(dir.path(), "session.json"));
+    assert!(err.starts_with(&expected), "{err}");
+}

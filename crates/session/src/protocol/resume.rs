@@ -156,7 +156,8 @@ impl Resumed {
 }
 
 /// Reads a session folder and resumes it: `None` when the folder holds no
-/// `session.json` (a new session).
+/// `session.json` (a new session), an error naming it when recordings are
+/// there without it.
 pub fn reopen(dir: &Path, gates: Gates) -> Result<Option<Resumed>, SessionError> {
     Ok(read_saved(dir)?.map(|saved| Protocol::resume(saved, gates)))
 }
@@ -169,10 +170,25 @@ fn modified(path: &Path) -> Option<SystemTime> {
 /// else from its `.partial` (every complete row; a line the interruption cut is
 /// dropped). A `.partial` beside a final file is an abandoned redo and is left
 /// alone. Unfinished trials are recovered into place. `None` without
-/// `session.json`. Errors name the file, line and field, as the readers do.
+/// `session.json` (a new session), an error when recordings are there without
+/// it. Errors name the file, line and field, as the readers do.
 pub fn read_saved(dir: &Path) -> Result<Option<SavedSession>, SessionError> {
     let meta_path = dir.join(SESSION_JSON);
-    if !meta_path.is_file() {
+    if !meta_path.exists() {
+        // Recordings without their session.json are not a new session: one
+        // started there would overwrite them step by step.
+        let recorded = [STYLUS_PIVOT_CSV, REFERENCE_CSV, LANDMARKS_CSV, GRASP_CSV]
+            .into_iter()
+            .any(|name| {
+                let path = dir.join(name);
+                path.exists() || partial_path(&path).exists()
+            });
+        if recorded {
+            return Err(SessionError::MissingFile {
+                path: meta_path,
+                partial: None,
+            });
+        }
         return Ok(None);
     }
     let meta = read_session_meta(&meta_path)?;
