@@ -232,3 +232,24 @@ fn a_session_json_that_is_a_directory_is_refused() {
     let expected = format!("{}: cannot read: ", shown(dir.path(), "session.json"));
     assert!(err.starts_with(&expected), "{err}");
 }
+
+/// A trial's partial whose name is not UTF-8 (a file system that allows
+/// it) is left as it is, with a note, not recovered under another name.
+#[cfg(unix)]
+#[test]
+fn an_unfinished_trial_named_in_other_bytes_is_left_alone() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = folder();
+    let trials = dir.path().join("trials");
+    let name = std::ffi::OsStr::from_bytes(b"t\xff.csv.partial");
+    std::fs::copy(trials.join("two_receiver.csv"), trials.join(name)).unwrap();
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    assert_eq!(
+        r.notes,
+        [format!(
+            "{}: the name is not UTF-8, so it is not recovered",
+            trials.join(name).display()
+        )]
+    );
+    assert!(trials.join(name).is_file());
+}

@@ -386,6 +386,18 @@ fn read_trials(
     }
     let (_, partials) = crate::list_dir(&trials_dir, ".csv")?;
     for partial in partials {
+        if partial
+            .file_name()
+            .and_then(std::ffi::OsStr::to_str)
+            .is_none()
+        {
+            // Its name read lossily would be another file's: left as it is.
+            notes.push(format!(
+                "{}: the name is not UTF-8, so it is not recovered",
+                partial.display()
+            ));
+            continue;
+        }
         let name = crate::stem_before(&partial, crate::PARTIAL_SUFFIX);
         let Some(stem) = name.strip_suffix(".csv") else {
             continue;
