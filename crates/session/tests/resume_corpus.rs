@@ -253,3 +253,38 @@ fn an_unfinished_trial_named_in_other_bytes_is_left_alone() {
     );
     assert!(trials.join(name).is_file());
 }
+
+/// An unfinished landmarks.csv holding a label the protocol does not
+/// capture (a target's notch): its rows are written again with the others.
+#[test]
+fn an_unfinished_landmarks_file_is_rewritten_with_every_label() {
+    let dir = folder();
+    let path = dir.path().join("landmarks.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mp_rows = text.lines().filter(|l| l.starts_with("mp,")).count();
+    assert!(mp_rows > 0);
+    let text: String = text
+        .lines()
+        .map(|l| match l.strip_prefix("mp,") {
+            Some(rest) => format!("target_20,{rest}\n"),
+            None => format!("{l}\n"),
+        })
+        .collect();
+    std::fs::remove_file(&path).unwrap();
+    std::fs::write(partial_path(&path), text).unwrap();
+    let r = reopen(dir.path(), gates()).unwrap().unwrap();
+    let rows: usize = r
+        .records
+        .iter()
+        .filter_map(|rec| match rec {
+            phalanx_session::protocol::Record::Frame {
+                label: Some(l),
+                frame,
+                ..
+            } if l == "target_20" => Some(frame.samples.len()),
+            _ => None,
+        })
+        .sum();
+    assert_eq!(rows, mp_rows);
+    assert!(!r.step(Step::Landmarks).unwrap().done);
+}

@@ -498,17 +498,25 @@ impl Protocol {
             // Only the protocol's labels: a file may carry others (targets).
             p.landmarks = saved
                 .data
-                .into_iter()
+                .iter()
                 .filter(|r| super::LANDMARKS.contains(&r.label.as_str()) && !r.frames.is_empty())
+                .cloned()
                 .collect();
             match p.check_landmarks() {
                 Ok(()) => p.done[i] = !saved.partial,
                 Err(e) => blocked[i] = Some(e),
             }
             if saved.partial {
+                // Every row the partial holds is written again, the other
+                // labels' too, in file order and rebased from its first frame.
                 records.push(Record::Begin(RecordingFile::Landmarks));
-                let t0 = p.landmarks_t0();
-                for rec in &p.landmarks {
+                let t0 = saved
+                    .data
+                    .iter()
+                    .filter_map(|r| r.frames.first())
+                    .map(|f| f.t_s)
+                    .reduce(f64::min);
+                for rec in &saved.data {
                     for f in &rec.frames {
                         records.push(rebased(
                             RecordingFile::Landmarks,
