@@ -5,8 +5,8 @@
 //! recordings), then reopened. Reopening either resumes or refuses with a
 //! message naming the file; the records it answers with, applied to the
 //! folder and cut off at any point like a crash, never leave fewer complete
-//! rows than there were, and a second reopening recovers every frame the first
-//! did.
+//! rows than there were, a second reopening recovers every frame the first
+//! did, and accepting the recovered recordings keeps every row.
 
 // Test helpers, like the tests, fail by panicking.
 #![allow(clippy::unwrap_used)]
@@ -14,7 +14,7 @@
 use phalanx_core::sample::{Segment, StationMap};
 use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::resume::{Resumed, Source, reopen};
-use phalanx_session::protocol::{FolderWriter, Gates, kept_path};
+use phalanx_session::protocol::{FolderWriter, Gates, Record, kept_path};
 use phalanx_session::{read_session_meta, write_capture, write_session_meta};
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
@@ -328,6 +328,21 @@ proptest! {
         prop_assert!(complete_rows(dir) >= rows, "rewriting lost rows");
         let second = reopen(dir, gates()).unwrap().unwrap();
         prop_assert_eq!(recovered(&second), recovered(&first));
+        // Rewritten in full and every recovered recording accepted as it is.
+        let mut w = FolderWriter::new(dir);
+        let finish = second.records.iter().filter_map(|r| match r {
+            Record::Begin(file) => Some(Record::Finish(file.clone())),
+            _ => None,
+        });
+        let all: Vec<Record> = second.records.iter().cloned().chain(finish).collect();
+        for r in &all {
+            // A directory where the file goes, say: refused, naming it.
+            if let Err(e) = w.apply(r) {
+                check_error(dir, &e);
+                break;
+            }
+        }
+        prop_assert!(complete_rows(dir) >= rows, "accepting lost rows");
     }
 }
 
