@@ -15,7 +15,11 @@
 //!   recording waiting to be accepted (its gate decides on Next, Start redoes
 //!   it); the protocol answers with the [`Record`]s that rewrite the partial file
 //!   cleanly (a line cut by the interruption dropped), so that Next finishes it
-//!   into place like any recording;
+//!   into place like any recording (the [`super::FolderWriter`] keeps the
+//!   earlier partial as `<name>.partial.kept` until then, and reopening reads a
+//!   kept copy first, so a crash during the rewrite loses no row);
+//! - a partial without one complete line (killed before its header) is no
+//!   recording;
 //! - `model.json` counts only when it is no older than every input file;
 //! - an unfinished trial (`trials/*.csv.partial`) is complete up to where it
 //!   stopped (trials have no gate): it is recovered into place.
@@ -30,7 +34,7 @@ use crate::{
     read_session_meta, recover_recording,
 };
 use phalanx_core::capture::{LandmarkRecording, SessionMeta};
-use phalanx_core::model::FingerModel;
+use phalanx_core::model::{FingerModel, ModelFileError};
 use phalanx_core::sample::{Frame, Segment};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -152,7 +156,8 @@ impl Resumed {
 }
 
 /// Reads a session folder and resumes it: `None` when the folder holds no
-/// `session.json` (a new session).
+/// `session.json` (a new session), an error naming it when recordings are
+/// there without it.
 pub fn reopen(dir: &Path, gates: Gates) -> Result<Option<Resumed>, SessionError> {
     Ok(read_saved(dir)?.map(|saved| Protocol::resume(saved, gates)))
 }
@@ -165,10 +170,25 @@ fn modified(path: &Path) -> Option<SystemTime> {
 /// else from its `.partial` (every complete row; a line the interruption cut is
 /// dropped). A `.partial` beside a final file is an abandoned redo and is left
 /// alone. Unfinished trials are recovered into place. `None` without
-/// `session.json`. Errors name the file, line and field, as the readers do.
+/// `session.json` (a new session), an error when recordings are there without
+/// it. Errors name the file, line and field, as the readers do.
 pub fn read_saved(dir: &Path) -> Result<Option<SavedSession>, SessionError> {
     let meta_path = dir.join(SESSION_JSON);
-    if !meta_path.is_file() {
+    if !meta_path.exists() {
+        // Recordings without their session.json are not a new session: one
+        // started there would overwrite them step by step.
+        let recorded = [STYLUS_PIVOT_CSV, REFERENCE_CSV, LANDMARKS_CSV, GRASP_CSV]
+            .into_iter()
+            .any(|name| {
+                let path = dir.join(name);
+                path.exists() || partial_path(&path).exists()
+            });
+        if recorded {
+            return Err(SessionError::MissingFile {
+                path: meta_path,
+                partial: None,
+            });
+        }
         return Ok(None);
     }
     let meta = read_session_meta(&meta_path)?;
@@ -261,6 +281,15 @@ fn saved_file<T: Frames>(
             partial: false,
         }));
     }
+    // A kept copy is the whole of a partial whose rewrite a crash cut short.
+    let partial = super::folder::unfinished_copy(&path);
+    if holds_no_line(&partial) {
+        notes.push(format!(
+            "{} holds no complete line (stopped before its header was written): {name} is recorded again",
+            partial.display()
+        ));
+        return Ok(None);
+    }
     if partial.is_file() {
         let (data, w) = read(&partial, true)?;
         warnings.extend(w);
@@ -272,6 +301,19 @@ fn saved_file<T: Frames>(
         }
     }
     Ok(None)
+}
+
+/// A short file without one complete line: a writer killed between creating
+/// it and writing its header leaves one (empty, or the header cut), and it
+/// holds no row to recover.
+fn holds_no_line(path: &Path) -> bool {
+    // Longer than any header: a reader's error says what is wrong with it.
+    const SHORT: u64 = 1024;
+    let head = std::fs::metadata(path)
+        .ok()
+        .filter(|m| m.is_file() && m.len() < SHORT)
+        .and_then(|_| std::fs::read(path).ok());
+    head.is_some_and(|bytes| !bytes.contains(&b'\n'))
 }
 
 /// `model.json`, if it reads and is no older than the four recordings it is
@@ -296,16 +338,35 @@ fn read_model(dir: &Path, notes: &mut Vec<String>) -> Option<FingerModel> {
             }
         }
     }
-    let text = match std::fs::read_to_string(&path) {
-        Ok(text) => text,
+    let bytes = match std::fs::read(&path) {
+        Ok(bytes) => bytes,
         Err(e) => {
             notes.push(format!("{}: cannot read ({e})", path.display()));
             return None;
         }
     };
+    // The session's own JSON reader first, so that broken JSON is reported
+    // as every session file is: file, line and field.
+    if let Err(e) = crate::json::parse(&path, &bytes) {
+        notes.push(format!("{e}; build the model again"));
+        return None;
+    }
+    let text = String::from_utf8_lossy(&bytes);
     match FingerModel::from_json(&text) {
         Ok(model) => Some(model),
+        // A field missing or mistyped is found on the parsed value: serde_json
+        // then knows no line (0), and its message names the field.
+        Err(ModelFileError::Json(e)) if e.line() > 0 => {
+            notes.push(format!(
+                "{}:{}: {e}; build the model again",
+                path.display(),
+                e.line()
+            ));
+            None
+        }
         Err(e) => {
+            let e = e.to_string();
+            let e = e.strip_prefix("model.json: ").unwrap_or(&e);
             notes.push(format!("{}: {e}; build the model again", path.display()));
             None
         }
@@ -325,15 +386,31 @@ fn read_trials(
     }
     let (_, partials) = crate::list_dir(&trials_dir, ".csv")?;
     for partial in partials {
+        if partial
+            .file_name()
+            .and_then(std::ffi::OsStr::to_str)
+            .is_none()
+        {
+            // Its name read lossily would be another file's: left as it is.
+            notes.push(format!(
+                "{}: the name is not UTF-8, so it is not recovered",
+                partial.display()
+            ));
+            continue;
+        }
         let name = crate::stem_before(&partial, crate::PARTIAL_SUFFIX);
         let Some(stem) = name.strip_suffix(".csv") else {
             continue;
         };
         let path = trials_dir.join(&name);
-        if path.exists() {
+        if path.exists() || !partial.is_file() {
             continue;
         }
-        let (frames, w) = read_partial_recording(&partial, None)?;
+        let (frames, w) = if holds_no_line(&partial) {
+            (Vec::new(), Vec::new())
+        } else {
+            read_partial_recording(&partial, None)?
+        };
         if frames.is_empty() {
             // Best effort: a header alone is no trial.
             let _ = std::fs::remove_file(&partial);
@@ -421,17 +498,25 @@ impl Protocol {
             // Only the protocol's labels: a file may carry others (targets).
             p.landmarks = saved
                 .data
-                .into_iter()
+                .iter()
                 .filter(|r| super::LANDMARKS.contains(&r.label.as_str()) && !r.frames.is_empty())
+                .cloned()
                 .collect();
             match p.check_landmarks() {
                 Ok(()) => p.done[i] = !saved.partial,
                 Err(e) => blocked[i] = Some(e),
             }
             if saved.partial {
+                // Every row the partial holds is written again, the other
+                // labels' too, in file order and rebased from its first frame.
                 records.push(Record::Begin(RecordingFile::Landmarks));
-                let t0 = p.landmarks_t0();
-                for rec in &p.landmarks {
+                let t0 = saved
+                    .data
+                    .iter()
+                    .filter_map(|r| r.frames.first())
+                    .map(|f| f.t_s)
+                    .reduce(f64::min);
+                for rec in &saved.data {
                     for f in &rec.frames {
                         records.push(rebased(
                             RecordingFile::Landmarks,
