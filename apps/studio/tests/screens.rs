@@ -62,9 +62,11 @@ fn save(h: &mut Harness<'static, Studio>, name: &str) {
     }
     h.run_steps(3);
     let image = h.render().expect("renders");
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../docs")
-        .join(name);
+    // docs/ is filmed from the real window (docs/film.sh); these renders of
+    // the same steps go beside the build, to compare.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/screenshots");
+    std::fs::create_dir_all(&dir).expect("creates target/screenshots");
+    let path = dir.join(name);
     image.save(&path).expect("saves");
 }
 
@@ -86,10 +88,10 @@ fn main_view_snapshot() {
     studio.shutdown();
 }
 
-/// Walks a session and renders the screenshots of `docs/` (slow under software
-/// rendering): `PHALANX_SCREENSHOTS=1 cargo test -p phalanx-studio --test screens -- --ignored`.
+/// Walks a session and renders each step into `target/screenshots/` (slow under
+/// software rendering): `PHALANX_SCREENSHOTS=1 cargo test -p phalanx-studio --test screens -- --ignored`.
 #[test]
-#[ignore = "renders screenshots for docs/; run on demand"]
+#[ignore = "renders screenshots into target/screenshots; run on demand"]
 fn screenshots() {
     let dir = tempfile::tempdir().unwrap();
     let mut h = harness(dir.path());

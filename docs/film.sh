@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Films docs/studio-*.png from the real window under Xvfb: the studio runs its
+# autopilot on the simulated subject B and a screenshot is taken as each step's
+# file appears in the session folder. Needs Xvfb, xwd and ImageMagick's convert
+# (apt-get install xvfb x11-apps imagemagick).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -p phalanx-studio
+BIN=target/release/phalanx-studio
+OUT=$(mktemp -d)/session
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
+Xvfb :99 -screen 0 1400x860x24 >/dev/null 2>&1 &
+XVFB=$!
+trap 'kill $XVFB 2>/dev/null || true' EXIT
+sleep 1
+shot() { DISPLAY=:99 xwd -root -silent | convert xwd:- "docs/studio-$1.png"; echo "docs/studio-$1.png"; }
+waitfor() { for _ in $(seq 1 600); do [ -e "$1" ] && return 0; sleep 0.2; done; echo "timed out: $1" >&2; return 1; }
+
+# The setup step, as a user first sees it.
+DISPLAY=:99 timeout 8 $BIN --out "$OUT-setup" --subject A >/dev/null 2>&1 &
+sleep 5; shot setup; wait || true
+
+DISPLAY=:99 $BIN --autopilot --subject B --seed 7 --out "$OUT" >/dev/null 2>&1 &
+PID=$!
+waitfor "$OUT/stylus_pivot.csv.partial"; sleep 1; shot pivot
+waitfor "$OUT/landmarks.csv.partial"; sleep 4; shot landmarks
+waitfor "$OUT/grasp.csv.partial"; sleep 9; shot grasp
+waitfor "$OUT/model.json"
+for _ in $(seq 1 300); do ls "$OUT"/trials/*.partial >/dev/null 2>&1 && break; sleep 0.2; done
+sleep 3; shot trial
+kill $PID
