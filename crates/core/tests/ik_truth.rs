@@ -166,9 +166,9 @@ fn user_axis_targets_as_met() {
 }
 
 /// Issue 4's accuracy targets for the user-axis IK with default noise and
-/// soft-tissue artefact, in full. Not met on every subject (preset E and
-/// random-2000 miss the 0.7 × thesis bound, see `user_axis_targets_as_met`): run
-/// with `--ignored` to see the figures.
+/// soft-tissue artefact, in full. Not met on every subject (preset E at 0.72 ×
+/// and random-2012 at 0.77 × miss the 0.7 × thesis bound, see
+/// `user_axis_targets_as_met`): run with `--ignored` to see the figures.
 #[test]
 #[ignore = "user-axis PIP within 0.7 × thesis not met on 2 of 45 tilted subjects (model error)"]
 fn user_axis_meets_the_issue_targets() {
