@@ -56,7 +56,7 @@ fn score(subject: &Subject, config: &SimConfig) -> Scored {
 }
 
 /// The five presets, the 20 random subjects 1000-1019 (on which the chain's
-/// orientation weight was chosen, tests/ik_diagnosis.rs) and 20 fresh ones,
+/// orientation weight was chosen, examples/ik_diagnosis.rs) and 20 fresh ones,
 /// 2000-2019, that chose nothing.
 fn subjects() -> Vec<Subject> {
     let mut all: Vec<Subject> = ["A", "B", "C", "D", "E"]
@@ -145,7 +145,7 @@ fn meets_target(s: &Scored) -> bool {
 /// soft-tissue artefact: every subject ≤ 1.0 mm and ≤ the thesis method's + 0.1
 /// mm; on the tilted ones ≤ 0.7 × the thesis method's on all but two of 45 (preset
 /// E at ~0.75 ×, random-2000, tilted 5.8°, at ~0.81 ×), which stay ≤ 0.85 ×. The
-/// remaining error is the model's (tests/ik_diagnosis.rs `error_budget`: with the
+/// remaining error is the model's (examples/ik_diagnosis.rs `error_budget`: with the
 /// true centres and axes the same IK is at 0.1-0.2 mm), which the thesis method
 /// shares; the full target is `user_axis_meets_the_issue_targets`.
 #[test]

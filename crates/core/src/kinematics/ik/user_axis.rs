@@ -75,11 +75,11 @@ impl Default for ChainOptions {
             // chain's orientation depends only on the model's axis directions; the
             // DIP position the chain must reach depends on the model's centres, which
             // the artefact of the grasp moves by tenths of a millimetre. Measured on
-            // simulated subjects (tests/ik_diagnosis.rs `options_sweep`, fresh
+            // simulated subjects (examples/ik_diagnosis.rs `options_sweep`, fresh
             // seeds): PIP error falls from 20 to ~80 mm/rad and is flat beyond.
             orientation_weight_mm_per_rad: 160.0,
             // Three to four steps from the closed form on noisy frames; more change
-            // nothing measurable (tests/ik_diagnosis.rs `options_sweep`, `IK_ITER`).
+            // nothing measurable (examples/ik_diagnosis.rs `options_sweep`, `IK_ITER`).
             max_iterations: 6,
             damping_mm2: 1e-6,
             // The twist grows with the MP flexion by a fraction of the model's MP axis

@@ -2,18 +2,16 @@
 //! estimator (plain SCoRE centres, a hinge MP) and the default one (drifting-offset
 //! centres, the MP's flexion axis at the reference posture), with the default noise and
 //! soft-tissue artefact and with noise only. A report, not a check (`model_synth` holds
-//! the checks): `cargo test -p phalanx-core --release --test model_sta_table -- --ignored --nocapture`.
+//! the checks): `cargo run -p phalanx-core --release --example model_sta_table`.
 
-// Test code: a failed unwrap is a failed test.
+// A report on the presets and fixed seeds: a failed unwrap is a bug in the simulator.
 #![allow(clippy::unwrap_used)]
 
 use phalanx_core::metrics::{evaluate, truth_errors};
 use phalanx_core::model::{BuildOptions, build_model_report};
 use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 
-#[test]
-#[ignore = "a report, not a check: run with --ignored --nocapture"]
-fn per_subject_errors_plain_versus_artefact_model() {
+fn main() {
     let mut subjects: Vec<(String, Subject, u64)> = ["A", "B", "C", "D", "E"]
         .iter()
         .map(|id| ((*id).to_owned(), Subject::preset(id).unwrap(), 0))

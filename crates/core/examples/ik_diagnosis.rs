@@ -14,7 +14,87 @@ use phalanx_core::capture::{JointSample, Truth};
 use phalanx_core::kinematics::evaluation::error_against_truth;
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::model::{AxesKind, BuildOptions, FingerModel, JointInReceivers, build_model};
-use phalanx_core::synth::{SimConfig, Subject, TWO_RECEIVER_TRIAL, simulate_session};
+use phalanx_core::sample::Frame;
+use phalanx_core::synth::{
+    SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session,
+};
+
+/// One simulated subject: its session (default noise and artefact, an 8-s
+/// two-receiver trial) and both models built from it.
+struct Case {
+    subject: Subject,
+    session: SimulatedSession,
+    user: FingerModel,
+    orth: FingerModel,
+}
+
+impl Case {
+    /// Subject `index` of [`subject`]'s list, simulated with `index` as the noise seed.
+    fn new(subject: Subject, index: u64) -> Self {
+        let config = SimConfig {
+            seed: index,
+            two_receiver_s: 8.0,
+            ..SimConfig::default()
+        };
+        let session = simulate_session(&subject, &config);
+        let build = |axes| {
+            build_model(
+                &session.capture,
+                &BuildOptions {
+                    axes,
+                    ..BuildOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (user, orth) = (build(AxesKind::User), build(AxesKind::Orthogonal));
+        Self {
+            subject,
+            session,
+            user,
+            orth,
+        }
+    }
+
+    /// The two-receiver trial's frames.
+    fn trial(&self) -> &[Frame] {
+        &self
+            .session
+            .capture
+            .trial(TWO_RECEIVER_TRIAL)
+            .unwrap()
+            .frames
+    }
+
+    /// The trial's true joint positions.
+    fn truth(&self) -> &[JointSample] {
+        &self
+            .session
+            .truth_joints
+            .iter()
+            .find(|r| r.name == TWO_RECEIVER_TRIAL)
+            .unwrap()
+            .joints
+    }
+
+    /// The thesis method's errors on the trial.
+    fn thesis_errors(&self) -> phalanx_core::kinematics::evaluation::TruthErrors {
+        error_against_truth(&self.orth, IkMethod::Thesis, self.trial(), self.truth()).unwrap()
+    }
+}
+
+/// Subject `index`: 0-4 the presets A-E, then random subjects from `seed0`.
+fn subject(index: u64, seed0: u64) -> Subject {
+    match index {
+        0..5 => Subject::preset(["A", "B", "C", "D", "E"][index as usize]).unwrap(),
+        _ => Subject::random(seed0 + index - 5),
+    }
+}
+
+/// The presets and 20 random subjects from `seed0`, each simulated as it is needed.
+fn cases(seed0: u64) -> impl Iterator<Item = Case> {
+    (0..25).map(move |i| Case::new(subject(i, seed0), i))
+}
 
 #[derive(Clone, Copy)]
 struct Parts {
@@ -64,22 +144,14 @@ fn with_truth(model: &FingerModel, truth: &Truth, parts: Parts) -> FingerModel {
 /// Both IKs' PIP error on the presets and random subjects 1000-1019 with the
 /// estimated model and with parts of it replaced by the truth (`all`, `mp`,
 /// `pip`, `dip`: that centre; `axes`; `centres`: all three centres):
-/// `cargo test -p phalanx-core --release --test ik_diagnosis error_budget --
-/// --ignored --nocapture`. Measured (orientation weight 160 mm/rad): the user-axis
+/// `cargo run -p phalanx-core --release --example ik_diagnosis -- error_budget`. Measured (orientation weight 160 mm/rad): the user-axis
 /// IK is at 0.10-0.22 mm with the true model (the device noise near the straight
 /// finger), 0.13-0.35 mm with the true centres and the estimated axes, 0.20-0.80
 /// mm with the estimated model; so the centres' error (0.1-1 mm from the grasp's
 /// soft-tissue artefact) is the user-axis method's error, and no single centre
 /// dominates. The thesis method with the true model is still at 0.3-2.9 mm: its
 /// own assumption (the MP in the plane normal to the orthogonal axis).
-#[test]
-#[ignore = "diagnostic: prints where the error comes from"]
 fn error_budget() {
-    let mut subjects: Vec<Subject> = ["A", "B", "C", "D", "E"]
-        .iter()
-        .map(|id| Subject::preset(id).unwrap())
-        .collect();
-    subjects.extend((0..20).map(|seed| Subject::random(1000 + seed)));
     let none = Parts {
         mp: false,
         pip: false,
@@ -114,35 +186,12 @@ fn error_budget() {
     println!(
         "subject: centre errors mp pip dip | axis err deg pip dip | PIP mean user [thesis] per variant"
     );
-    for (i, s) in subjects.iter().enumerate() {
-        let config = SimConfig {
-            seed: i as u64,
-            two_receiver_s: 8.0,
-            ..SimConfig::default()
-        };
-        let session = simulate_session(s, &config);
-        let build = |axes| {
-            build_model(
-                &session.capture,
-                &BuildOptions {
-                    axes,
-                    ..BuildOptions::default()
-                },
-            )
-            .unwrap()
-        };
-        let (user, orth) = (build(AxesKind::User), build(AxesKind::Orthogonal));
-        let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
-        let truth: &[JointSample] = &session
-            .truth_joints
-            .iter()
-            .find(|r| r.name == TWO_RECEIVER_TRIAL)
-            .unwrap()
-            .joints;
-        let t = &session.truth;
+    for case in cases(1000) {
+        let (user, orth) = (&case.user, &case.orth);
+        let t = &case.session.truth;
         let mut line = format!(
             "{:>12}: {:.2} {:.2} {:.2} | {:.1} {:.1} |",
-            s.id,
+            case.subject.id,
             (user.reference.mp - t.reference.mp).norm(),
             (user.reference.pip - t.reference.pip).norm(),
             (user.reference.dip - t.reference.dip).norm(),
@@ -150,20 +199,17 @@ fn error_budget() {
             user.axes.dip.angle(&t.axes.dip).to_degrees(),
         );
         for (name, parts) in variants {
-            let u = error_against_truth(
-                &with_truth(&user, t, parts),
-                IkMethod::UserAxis,
-                &trial.frames,
-                truth,
-            )
-            .unwrap();
-            let th = error_against_truth(
-                &with_truth(&orth, t, parts),
-                IkMethod::Thesis,
-                &trial.frames,
-                truth,
-            )
-            .unwrap();
+            let errors = |model, method| {
+                error_against_truth(
+                    &with_truth(model, t, parts),
+                    method,
+                    case.trial(),
+                    case.truth(),
+                )
+                .unwrap()
+            };
+            let u = errors(user, IkMethod::UserAxis);
+            let th = errors(orth, IkMethod::Thesis);
             line += &format!(" {name} {:.3} [{:.3}]", u.pip.mean_mm, th.pip.mean_mm);
         }
         println!("{line}");
@@ -173,8 +219,6 @@ fn error_budget() {
 /// The frames of one subject where the user-axis PIP is far off, with the chain's
 /// state, and how much of the error is a fixed offset in the dorsum receiver's
 /// frame (the model's): `IK_INDEX=15` (0-4 the presets, then random 1000+).
-#[test]
-#[ignore = "diagnostic: prints the worst frames of one subject"]
 fn worst_frames() {
     use phalanx_core::kinematics::tracker::Tracker;
     use phalanx_core::sample::Joint;
@@ -182,40 +226,16 @@ fn worst_frames() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(15);
-    let subject = if index < 5 {
-        Subject::preset(["A", "B", "C", "D", "E"][index as usize]).unwrap()
-    } else {
-        Subject::random(1000 + index - 5)
-    };
-    let config = SimConfig {
-        seed: index,
-        two_receiver_s: 8.0,
-        ..SimConfig::default()
-    };
-    let session = simulate_session(&subject, &config);
-    let user = build_model(
-        &session.capture,
-        &BuildOptions {
-            axes: AxesKind::User,
-            ..BuildOptions::default()
-        },
-    )
-    .unwrap();
-    let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
-    let truth: &[JointSample] = &session
-        .truth_joints
-        .iter()
-        .find(|r| r.name == TWO_RECEIVER_TRIAL)
-        .unwrap()
-        .joints;
+    let case = Case::new(subject(index, 1000), index);
+    let (user, trial, truth) = (&case.user, case.trial(), case.truth());
     let truth_pip: std::collections::HashMap<u64, phalanx_core::math::Point3> = truth
         .iter()
         .filter(|s| s.joint == Joint::Pip)
         .map(|s| (s.frame, s.position))
         .collect();
-    let mut tracker = Tracker::new(&user, IkMethod::UserAxis).unwrap();
+    let mut tracker = Tracker::new(user, IkMethod::UserAxis).unwrap();
     let (mut sum_vec, mut sum_norm, mut count) = (phalanx_core::math::Vector3::zeros(), 0.0, 0.0);
-    for (i, f) in trial.frames.iter().enumerate() {
+    for (i, f) in trial.iter().enumerate() {
         let Some(t) = tracker.feed(f).tracked().copied() else {
             continue;
         };
@@ -255,8 +275,6 @@ fn worst_frames() {
 /// spreads), `IK_ITER` (steps), `IK_SEED0` (first random seed). Measured, misses
 /// of 25 (seeds 1000+ / 2000+): weight 10: 6, 20: 3 / 4, 40: 2, 80: 2 / 2, 160: 1 /
 /// 2, 400: 1; the twist prior and step count change the means by under 0.01 mm.
-#[test]
-#[ignore = "diagnostic: the targets under other chain options"]
 fn options_sweep() {
     use phalanx_core::kinematics::evaluation::errors_of;
     use phalanx_core::kinematics::ik::{ChainOptions, UserAxisChain};
@@ -279,39 +297,11 @@ fn options_sweep() {
         ..defaults
     };
     let seed0 = env("IK_SEED0", 1000.0) as u64;
-    let mut subjects: Vec<Subject> = ["A", "B", "C", "D", "E"]
-        .iter()
-        .map(|id| Subject::preset(id).unwrap())
-        .collect();
-    subjects.extend((0..20).map(|seed| Subject::random(seed0 + seed)));
-    let (mut fails, mut sum_ratio) = (0, 0.0);
-    for (i, s) in subjects.iter().enumerate() {
-        let config = SimConfig {
-            seed: i as u64,
-            two_receiver_s: 8.0,
-            ..SimConfig::default()
-        };
-        let session = simulate_session(s, &config);
-        let build = |axes| {
-            build_model(
-                &session.capture,
-                &BuildOptions {
-                    axes,
-                    ..BuildOptions::default()
-                },
-            )
-            .unwrap()
-        };
-        let (user, orth) = (build(AxesKind::User), build(AxesKind::Orthogonal));
-        let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
-        let truth: &[JointSample] = &session
-            .truth_joints
-            .iter()
-            .find(|r| r.name == TWO_RECEIVER_TRIAL)
-            .unwrap()
-            .joints;
-        let th = error_against_truth(&orth, IkMethod::Thesis, &trial.frames, truth).unwrap();
-        let ik = UserAxisChain::new(&user, options).unwrap();
+    let (mut fails, mut sum_ratio, mut n) = (0, 0.0, 0.0);
+    for case in cases(seed0) {
+        let (s, user) = (&case.subject, &case.user);
+        let th = case.thesis_errors();
+        let ik = UserAxisChain::new(user, options).unwrap();
         let st = |seg| user.stations.station(seg).unwrap();
         let mut tracker = Tracker::with_solver(
             Box::new(ik),
@@ -319,8 +309,8 @@ fn options_sweep() {
             st(Segment::Distal),
             QualityOptions::default(),
         );
-        let tracked = tracker.track(&trial.frames);
-        let u = errors_of(IkMethod::UserAxis, &tracked, truth, tracker.stats()).unwrap();
+        let tracked = tracker.track(case.trial());
+        let u = errors_of(IkMethod::UserAxis, &tracked, case.truth(), tracker.stats()).unwrap();
         let tilt = s.axis_tilt[1].angle_deg.max(s.axis_tilt[2].angle_deg);
         let ok = u.pip.mean_mm <= 1.0
             && if tilt >= 5.0 {
@@ -329,6 +319,7 @@ fn options_sweep() {
                 u.pip.mean_mm <= th.pip.mean_mm + 0.1
             };
         sum_ratio += u.pip.mean_mm / th.pip.mean_mm;
+        n += 1.0;
         if !ok {
             fails += 1;
             println!(
@@ -339,7 +330,7 @@ fn options_sweep() {
     }
     println!(
         "{options:?}\n  seeds {seed0}+: {fails} misses, mean ratio {:.3}",
-        sum_ratio / subjects.len() as f64
+        sum_ratio / n
     );
 }
 
@@ -375,58 +366,23 @@ fn shifted(model: &FingerModel, d: &[f64]) -> FingerModel {
 /// PIP error grows on 15 of 25 subjects; with the MP alone it trades millimetres of
 /// MP error for the others' compensation. Not adopted: the two receivers do not
 /// pin the centres down better than the grasp does.
-#[test]
-#[ignore = "diagnostic: calibrating the chain's centres from the trial"]
 fn centres_from_the_trial() {
     use nalgebra::{DMatrix, DVector};
-    use phalanx_core::kinematics::evaluation::errors_of;
     use phalanx_core::kinematics::ik::{ChainOptions, UserAxisChain};
     use phalanx_core::kinematics::tracker::Tracker;
-    let mut subjects: Vec<Subject> = ["A", "B", "C", "D", "E"]
-        .iter()
-        .map(|id| Subject::preset(id).unwrap())
-        .collect();
-    subjects.extend((0..20).map(|seed| Subject::random(1000 + seed)));
-    for (i, s) in subjects.iter().enumerate() {
-        let config = SimConfig {
-            seed: i as u64,
-            two_receiver_s: 8.0,
-            ..SimConfig::default()
-        };
-        let session = simulate_session(s, &config);
-        let user = build_model(
-            &session.capture,
-            &BuildOptions {
-                axes: AxesKind::User,
-                ..BuildOptions::default()
-            },
-        )
-        .unwrap();
-        let orth = build_model(
-            &session.capture,
-            &BuildOptions {
-                axes: AxesKind::Orthogonal,
-                ..BuildOptions::default()
-            },
-        )
-        .unwrap();
-        let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
-        let truth: &[JointSample] = &session
-            .truth_joints
-            .iter()
-            .find(|r| r.name == TWO_RECEIVER_TRIAL)
-            .unwrap()
-            .joints;
-        let th = error_against_truth(&orth, IkMethod::Thesis, &trial.frames, truth).unwrap();
-        let before = error_against_truth(&user, IkMethod::UserAxis, &trial.frames, truth).unwrap();
-        let mut tracker = Tracker::new(&user, IkMethod::UserAxis).unwrap();
-        let tracked = tracker.track(&trial.frames);
+    for case in cases(1000) {
+        let (s, user) = (&case.subject, &case.user);
+        let (trial, truth) = (case.trial(), case.truth());
+        let th = case.thesis_errors();
+        let before = error_against_truth(user, IkMethod::UserAxis, trial, truth).unwrap();
+        let mut tracker = Tracker::new(user, IkMethod::UserAxis).unwrap();
+        let tracked = tracker.track(trial);
         let step = 4;
         let mut data: Vec<_> = tracked
             .iter()
             .step_by(step)
             .map(|t| {
-                let f = trial.frames.iter().find(|f| f.frame == t.frame).unwrap();
+                let f = trial.iter().find(|f| f.frame == t.frame).unwrap();
                 (*f.pose(1).unwrap(), *f.pose(4).unwrap(), t.solution.angles)
             })
             .collect();
@@ -438,7 +394,7 @@ fn centres_from_the_trial() {
             phalanx_core::kinematics::ik::ChainAngles,
         )>,
                      update: bool| {
-            let ik = UserAxisChain::new(&shifted(&user, p), ChainOptions::default()).unwrap();
+            let ik = UserAxisChain::new(&shifted(user, p), ChainOptions::default()).unwrap();
             let mut r = DVector::zeros(6 * data.len() + 9);
             for (k, (d, t, q)) in data.iter_mut().enumerate() {
                 let (q2, rr) = ik.misfit(d, t, q);
@@ -475,9 +431,9 @@ fn centres_from_the_trial() {
                 p[c] += dp[c];
             }
         }
-        let cal = shifted(&user, &p);
-        let after = error_against_truth(&cal, IkMethod::UserAxis, &trial.frames, truth).unwrap();
-        let t = &session.truth;
+        let cal = shifted(user, &p);
+        let after = error_against_truth(&cal, IkMethod::UserAxis, trial, truth).unwrap();
+        let t = &case.session.truth;
         println!(
             "{:>12}: thesis {:.3} user {:.3} -> calibrated {:.3} | centre err before {:.2} {:.2} {:.2} after {:.2} {:.2} {:.2}",
             s.id,
@@ -491,6 +447,34 @@ fn centres_from_the_trial() {
             (cal.reference.pip - t.reference.pip).norm(),
             (cal.reference.dip - t.reference.dip).norm(),
         );
-        let _ = errors_of;
     }
+}
+
+/// The reports by name, in the order they run when none is named.
+const REPORTS: [(&str, fn()); 4] = [
+    ("error_budget", error_budget),
+    ("worst_frames", worst_frames),
+    ("options_sweep", options_sweep),
+    ("centres_from_the_trial", centres_from_the_trial),
+];
+
+fn main() -> std::process::ExitCode {
+    let names: Vec<String> = std::env::args().skip(1).collect();
+    for name in &names {
+        if !REPORTS.iter().any(|(n, _)| n == name) {
+            let known: Vec<&str> = REPORTS.iter().map(|(n, _)| *n).collect();
+            eprintln!(
+                "ik_diagnosis: no report `{name}`; the reports: {}",
+                known.join(", ")
+            );
+            return std::process::ExitCode::from(2);
+        }
+    }
+    for (name, report) in REPORTS {
+        if names.is_empty() || names.iter().any(|n| n == name) {
+            println!("== {name}");
+            report();
+        }
+    }
+    std::process::ExitCode::SUCCESS
 }
