@@ -6,42 +6,13 @@
 // Test helpers, like the tests, fail by panicking.
 #![allow(clippy::unwrap_used)]
 
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::resume::{Source, reopen};
-use phalanx_session::protocol::{FolderWriter, Gates, Step, kept_path};
-use phalanx_session::{GRASP_CSV, partial_path, write_capture};
+use phalanx_session::protocol::{FolderWriter, Step, kept_path};
+use phalanx_session::{GRASP_CSV, partial_path};
 use std::path::Path;
 
-/// A short simulated session written with the session writers.
-fn folder() -> tempfile::TempDir {
-    let subject = Subject::preset("C").unwrap();
-    let config = SimConfig {
-        rate_hz: 120.0,
-        grasp_cycles: 2,
-        pivot_s: 1.0,
-        reference_s: 0.5,
-        landmark_s: 0.1,
-        two_receiver_s: 0.3,
-        keep_every: 4,
-        ..SimConfig::default()
-    };
-    let sim = simulate_session(&subject, &config);
-    let dir = tempfile::tempdir().unwrap();
-    write_capture(dir.path(), &sim.capture).unwrap();
-    dir
-}
-
-/// Gates the short session passes.
-fn gates() -> Gates {
-    Gates {
-        pivot_min_frames: 20,
-        stillness_window_s: 0.3,
-        reference_duration_s: 0.3,
-        landmark_duration_s: 0.05,
-        grasp_cycles: 2,
-        ..Gates::default()
-    }
-}
+mod short_session;
+use short_session::gates;
 
 // Files of a few kilobytes: no crate for counting their lines.
 #[allow(clippy::naive_bytecount)]
@@ -67,7 +38,7 @@ fn kill_mid_row(dir: &Path, cut: usize) -> (usize, usize) {
 
 #[test]
 fn a_recording_cut_mid_row_by_a_kill_resumes_without_its_cut_line() {
-    let dir = folder();
+    let dir = short_session::write();
     let (lines, _) = kill_mid_row(dir.path(), 10);
     let r = reopen(dir.path(), gates()).unwrap().unwrap();
     let warnings: Vec<String> = r.warnings.iter().map(ToString::to_string).collect();
@@ -87,7 +58,7 @@ fn a_recording_cut_mid_row_by_a_kill_resumes_without_its_cut_line() {
 
 #[test]
 fn an_accepted_recording_cut_mid_row_is_refused_naming_its_line() {
-    let dir = folder();
+    let dir = short_session::write();
     let path = dir.path().join(GRASP_CSV);
     let mut bytes = std::fs::read(&path).unwrap();
     bytes.truncate(bytes.len() - 10);
@@ -112,7 +83,7 @@ fn a_partial_killed_before_its_header_is_no_recording() {
 }
 
 fn killed_before_header(left: &[u8]) {
-    let dir = folder();
+    let dir = short_session::write();
     let path = dir.path().join(GRASP_CSV);
     std::fs::remove_file(&path).unwrap();
     std::fs::write(partial_path(&path), left).unwrap();
@@ -130,7 +101,7 @@ fn killed_before_header(left: &[u8]) {
 
 #[test]
 fn a_model_json_of_another_shape_is_built_again() {
-    let dir = folder();
+    let dir = short_session::write();
     std::fs::write(
         dir.path().join("model.json"),
         b"{\n  \"format\": \"phalanx-model/1\"\n}\n",
@@ -149,7 +120,7 @@ fn a_model_json_of_another_shape_is_built_again() {
 
 #[test]
 fn an_empty_session_json_is_refused() {
-    let dir = folder();
+    let dir = short_session::write();
     std::fs::write(dir.path().join("session.json"), b"").unwrap();
     let err = reopen(dir.path(), gates()).unwrap_err().to_string();
     assert_eq!(
@@ -163,7 +134,7 @@ fn an_empty_session_json_is_refused() {
 
 #[test]
 fn a_model_json_that_does_not_parse_is_built_again() {
-    let dir = folder();
+    let dir = short_session::write();
     std::fs::write(dir.path().join("model.json"), b"{\"version\": 1,").unwrap();
     let r = reopen(dir.path(), gates()).unwrap().unwrap();
     assert_eq!(
@@ -180,7 +151,7 @@ fn a_model_json_that_does_not_parse_is_built_again() {
 /// the earlier run's copy whole: the next reopening recovers every frame.
 #[test]
 fn a_crash_during_the_rewrite_keeps_every_row() {
-    let dir = folder();
+    let dir = short_session::write();
     kill_mid_row(dir.path(), 10);
     let first = reopen(dir.path(), gates()).unwrap().unwrap();
     let frames = first.step(Step::Grasp).unwrap().source;
@@ -210,7 +181,7 @@ fn a_crash_during_the_rewrite_keeps_every_row() {
 
 #[test]
 fn recordings_without_their_session_json_are_refused_not_overwritten() {
-    let dir = folder();
+    let dir = short_session::write();
     std::fs::remove_file(dir.path().join("session.json")).unwrap();
     let err = reopen(dir.path(), gates()).unwrap_err().to_string();
     assert_eq!(
@@ -224,7 +195,7 @@ fn recordings_without_their_session_json_are_refused_not_overwritten() {
 
 #[test]
 fn a_session_json_that_is_a_directory_is_refused() {
-    let dir = folder();
+    let dir = short_session::write();
     std::fs::remove_file(dir.path().join("session.json")).unwrap();
     std::fs::create_dir(dir.path().join("session.json")).unwrap();
     let err = reopen(dir.path(), gates()).unwrap_err().to_string();
@@ -239,7 +210,7 @@ fn a_session_json_that_is_a_directory_is_refused() {
 #[test]
 fn an_unfinished_trial_named_in_other_bytes_is_left_alone() {
     use std::os::unix::ffi::OsStrExt;
-    let dir = folder();
+    let dir = short_session::write();
     let trials = dir.path().join("trials");
     let name = std::ffi::OsStr::from_bytes(b"t\xff.csv.partial");
     std::fs::copy(trials.join("two_receiver.csv"), trials.join(name)).unwrap();
@@ -258,7 +229,7 @@ fn an_unfinished_trial_named_in_other_bytes_is_left_alone() {
 /// capture (a target's notch): its rows are written again with the others.
 #[test]
 fn an_unfinished_landmarks_file_is_rewritten_with_every_label() {
-    let dir = folder();
+    let dir = short_session::write();
     let path = dir.path().join("landmarks.csv");
     let text = std::fs::read_to_string(&path).unwrap();
     let mp_rows = text.lines().filter(|l| l.starts_with("mp,")).count();

@@ -12,32 +12,21 @@
 #![allow(clippy::unwrap_used)]
 
 use phalanx_core::sample::{Segment, StationMap};
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::resume::{Resumed, Source, reopen};
-use phalanx_session::protocol::{FolderWriter, Gates, Record, kept_path};
-use phalanx_session::{read_session_meta, write_capture, write_session_meta};
+use phalanx_session::protocol::{FolderWriter, Record, kept_path};
+use phalanx_session::{read_session_meta, write_session_meta};
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+
+mod short_session;
+use short_session::gates;
 
 /// The files of a short valid session, relative to its folder.
 fn valid_folder() -> &'static [(PathBuf, Vec<u8>)] {
     static FILES: OnceLock<Vec<(PathBuf, Vec<u8>)>> = OnceLock::new();
     FILES.get_or_init(|| {
-        let subject = Subject::preset("C").unwrap();
-        let config = SimConfig {
-            rate_hz: 120.0,
-            grasp_cycles: 2,
-            pivot_s: 1.0,
-            reference_s: 0.5,
-            landmark_s: 0.1,
-            two_receiver_s: 0.3,
-            keep_every: 4,
-            ..SimConfig::default()
-        };
-        let sim = simulate_session(&subject, &config);
-        let dir = tempfile::tempdir().unwrap();
-        write_capture(dir.path(), &sim.capture).unwrap();
+        let dir = short_session::write();
         let mut files = Vec::new();
         collect(dir.path(), dir.path(), &mut files);
         files.sort();
@@ -54,18 +43,6 @@ fn collect(root: &Path, dir: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {
             let rel = path.strip_prefix(root).unwrap().to_owned();
             out.push((rel, std::fs::read(&path).unwrap()));
         }
-    }
-}
-
-/// Gates the short session passes, so that resuming goes through every step.
-fn gates() -> Gates {
-    Gates {
-        pivot_min_frames: 20,
-        stillness_window_s: 0.3,
-        reference_duration_s: 0.3,
-        landmark_duration_s: 0.05,
-        grasp_cycles: 2,
-        ..Gates::default()
     }
 }
 
