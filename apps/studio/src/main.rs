@@ -32,9 +32,10 @@ struct Args {
     /// reopened session keeps its own.
     #[arg(long, default_value = "A")]
     subject: String,
-    /// The simulated device's noise seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// The simulated device's seed (default 1). A reopened simulated session
+    /// keeps its own (the folder's simulator.json).
+    #[arg(long)]
+    seed: Option<u64>,
     /// The simulated device's speed, a multiple of real time.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
@@ -74,6 +75,18 @@ fn main() -> anyhow::Result<()> {
         }
         None => args.subject.clone(),
     };
+    // ... and of its own simulated subject: a random subject is made from its seed.
+    let seed = match (saved_seed(&dir)?, args.seed) {
+        (Some(saved), Some(asked)) if saved != asked => {
+            eprintln!(
+                "{}: reopening the session simulated with seed {saved}, not {asked}",
+                dir.display()
+            );
+            saved
+        }
+        (Some(saved), _) => saved,
+        (None, asked) => asked.unwrap_or(1),
+    };
     let device = match &args.port {
         Some(_) if args.headless || args.autopilot => {
             anyhow::bail!(
@@ -91,7 +104,7 @@ fn main() -> anyhow::Result<()> {
         },
         None => DeviceChoice::Simulated {
             subject: subject.clone(),
-            seed: args.seed,
+            seed,
             speed: args.speed,
         },
     };
@@ -101,6 +114,9 @@ fn main() -> anyhow::Result<()> {
         subject,
     };
     let studio = Studio::start(&config).context("cannot start the session")?;
+    if matches!(config.device, DeviceChoice::Simulated { .. }) {
+        save_seed(&config.dir, seed)?;
+    }
     if args.headless {
         return headless(studio, until_step(&args.until));
     }
@@ -129,6 +145,46 @@ fn saved_subject(dir: &Path) -> anyhow::Result<Option<String>> {
         return Ok(None);
     }
     Ok(Some(phalanx_session::read_session_meta(&path)?.subject))
+}
+
+/// The file of a session folder that names the simulated device's seed. Not
+/// part of FORMATS.md: only the studio reads it, and a folder without it (a
+/// real tracker's, another tool's) is opened as before.
+const SIMULATOR_JSON: &str = "simulator.json";
+
+fn saved_seed(dir: &Path) -> anyhow::Result<Option<u64>> {
+    let path = dir.join(SIMULATOR_JSON);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read it", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}:{}: not JSON: {e}", path.display(), e.line()))?;
+    let seed = value
+        .get("seed")
+        .and_then(serde_json::Value::as_u64)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: field seed: missing or not a whole number",
+                path.display()
+            )
+        })?;
+    Ok(Some(seed))
+}
+
+/// Writes simulator.json (under a temporary name, then renamed) unless the
+/// folder already has it.
+fn save_seed(dir: &Path, seed: u64) -> anyhow::Result<()> {
+    let path = dir.join(SIMULATOR_JSON);
+    if path.is_file() {
+        return Ok(());
+    }
+    let tmp = dir.join(format!("{SIMULATOR_JSON}.partial"));
+    let text = format!("{}\n", serde_json::json!({ "seed": seed }));
+    std::fs::write(&tmp, text)
+        .and_then(|()| std::fs::rename(&tmp, &path))
+        .with_context(|| format!("{}: cannot write it", path.display()))
 }
 
 fn until_step(name: &str) -> Step {

@@ -225,3 +225,32 @@ fn headless_walks_the_whole_session_and_the_folder_reopens_at_the_trials() {
     assert!(Step::ALL[..6].iter().all(|&s| r.protocol.is_done(s)));
     assert_eq!(r.protocol.next_trial_name(), "two_receiver_2");
 }
+
+/// A simulated session keeps its seed in the folder (`simulator.json`): reopened
+/// with another `--seed`, the studio says so and goes on with the session's own,
+/// so that a random subject stays the same subject.
+#[test]
+fn a_reopened_simulated_session_keeps_its_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |seed: &str| {
+        Command::new(env!("CARGO_BIN_EXE_phalanx-studio"))
+            .args(["--headless", "--speed", "10", "--subject", "random-s"])
+            .args(["--seed", seed, "--until", "setup", "--out"])
+            .arg(dir.path())
+            .output()
+            .expect("phalanx-studio runs")
+    };
+    let first = run("9");
+    assert!(first.status.success(), "{first:?}");
+    let saved = std::fs::read_to_string(dir.path().join("simulator.json")).unwrap();
+    assert_eq!(saved.trim(), r#"{"seed":9}"#);
+    let second = run("3");
+    assert!(second.status.success(), "{second:?}");
+    let said = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        said.contains("reopening the session simulated with seed 9, not 3"),
+        "{said}"
+    );
+    let kept = std::fs::read_to_string(dir.path().join("simulator.json")).unwrap();
+    assert_eq!(kept, saved);
+}

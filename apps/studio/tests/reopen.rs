@@ -7,63 +7,19 @@
 // stop the test where it happened.
 #![allow(clippy::unwrap_used)]
 
-use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use phalanx_core::sample::Frame;
 use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::{Phase, Step};
 use phalanx_session::{RecordingWriter, partial_path};
-use phalanx_studio::device::DeviceChoice;
 use phalanx_studio::session::lock;
-use phalanx_studio::{Studio, StudioConfig};
 use std::path::Path;
-use std::time::{Duration, Instant};
+
+mod support;
+use support::{SIZE, click, current, wait};
 
 const SUBJECT: &str = "B";
 const SEED: u64 = 7;
-
-fn harness(dir: &Path) -> Harness<'static, Studio> {
-    let config = StudioConfig {
-        device: DeviceChoice::Simulated {
-            subject: SUBJECT.into(),
-            seed: SEED,
-            speed: 25.0,
-        },
-        dir: dir.to_owned(),
-        subject: SUBJECT.into(),
-    };
-    let studio = Studio::start(&config).expect("studio starts");
-    Harness::builder()
-        .with_size(egui::Vec2::new(1400.0, 900.0))
-        .build_eframe(|_cc| studio)
-}
-
-fn wait_until(h: &mut Harness<'static, Studio>, what: &str, mut done: impl FnMut(&Studio) -> bool) {
-    let start = Instant::now();
-    loop {
-        h.step();
-        if done(h.state()) {
-            h.run_steps(2);
-            return;
-        }
-        let message = lock(h.state().live()).message.clone();
-        assert!(
-            start.elapsed() < Duration::from_mins(1),
-            "timed out waiting for {what} (last message: {message:?})"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn click(h: &mut Harness<'static, Studio>, label: &str) {
-    h.run_steps(2);
-    h.get_by_label(label).click();
-    h.step();
-}
-
-fn current(s: &Studio) -> Step {
-    lock(s.live()).protocol.current()
-}
 
 /// A simulated session folder, as `phalanx simulate` writes it (no trials).
 fn simulated_folder(dir: &Path) -> Vec<Frame> {
@@ -84,7 +40,7 @@ fn simulated_folder(dir: &Path) -> Vec<Frame> {
 fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
     let dir = tempfile::tempdir().unwrap();
     simulated_folder(dir.path());
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), SUBJECT, SEED, 25.0, SIZE);
     h.run_steps(3);
     // The current step's heading and instructions, and the summary.
     h.get_by_label_contains("Press Build model");
@@ -92,7 +48,7 @@ fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
     h.get_by_label("Redo Grasp");
     assert_eq!(current(h.state()), Step::Model);
     click(&mut h, "Build model");
-    wait_until(&mut h, "model built", |s| {
+    wait(&mut h, "model built", |s| {
         lock(s.live()).protocol.model().is_some()
     });
     assert!(
@@ -103,7 +59,7 @@ fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
     studio.shutdown();
     drop(studio);
 
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), SUBJECT, SEED, 25.0, SIZE);
     h.run_steps(3);
     h.get_by_label("Start trial");
     h.get_by_label_contains("resumes at Trials");
@@ -133,7 +89,7 @@ fn a_folder_stopped_mid_grasp_reopens_at_the_grasp_which_can_be_redone() {
     bytes.extend_from_slice(b"99999,7.01,1,25");
     std::fs::write(&partial, bytes).unwrap();
 
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), SUBJECT, SEED, 25.0, SIZE);
     h.run_steps(3);
     let (cycles, frames) = {
         let l = lock(h.state().live());
@@ -146,17 +102,17 @@ fn a_folder_stopped_mid_grasp_reopens_at_the_grasp_which_can_be_redone() {
     h.get_by_label(&format!("Cycles: {cycles} of 10"));
     h.get_by_label_contains("Grasp: 1680 frames recovered");
     click(&mut h, "Next");
-    wait_until(&mut h, "refusal", |s| lock(s.live()).message.is_some());
+    wait(&mut h, "refusal", |s| lock(s.live()).message.is_some());
     h.get_by_label_contains(&format!("only {cycles} of 10 grasp cycles"));
     assert_eq!(current(h.state()), Step::Grasp);
 
     click(&mut h, "Start");
-    wait_until(&mut h, "ten cycles", |s| {
+    wait(&mut h, "ten cycles", |s| {
         let l = lock(s.live());
         l.protocol.cycles() >= 10 && l.protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
-    wait_until(&mut h, "model step", |s| current(s) == Step::Model);
+    wait(&mut h, "model step", |s| current(s) == Step::Model);
     let mut studio = h.into_state();
     studio.shutdown();
     let (capture, warnings) = phalanx_session::read_capture(dir.path()).expect("session reads");

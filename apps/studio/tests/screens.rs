@@ -1,60 +1,13 @@
 //! A snapshot of the main view, and the screenshots in `docs/` (rendered with
 //! wgpu; `PHALANX_SCREENSHOTS=1` rewrites them).
 
-use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions};
 use phalanx_session::protocol::{Phase, Step};
-use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::Studio;
 use phalanx_studio::session::lock;
-use phalanx_studio::{Studio, StudioConfig};
-use std::time::{Duration, Instant};
 
-fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
-    let config = StudioConfig {
-        device: DeviceChoice::Simulated {
-            subject: "A".into(),
-            seed: 3,
-            speed: 25.0,
-        },
-        dir: dir.to_owned(),
-        subject: "A".into(),
-    };
-    let studio = Studio::start(&config).expect("studio starts");
-    Harness::builder()
-        .with_size(egui::Vec2::new(1400.0, 860.0))
-        .build_eframe(|_cc| studio)
-}
-
-fn wait_until(h: &mut Harness<'static, Studio>, mut done: impl FnMut(&Studio) -> bool) {
-    let start = Instant::now();
-    while !done(h.state()) {
-        h.step();
-        assert!(start.elapsed() < Duration::from_mins(1), "timed out");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    h.step();
-}
-
-fn device_time(s: &Studio) -> f64 {
-    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
-}
-
-fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
-    let t0 = device_time(h.state());
-    wait_until(h, |s| device_time(s) >= t0 + seconds);
-}
-
-fn current(s: &Studio) -> Step {
-    lock(s.live()).protocol.current()
-}
-
-fn click(h: &mut Harness<'static, Studio>, label: &str) {
-    // Let the layout settle first: a live panel can move a button between the
-    // frame it is found in and the frame the click lands in.
-    h.run_steps(2);
-    h.get_by_label(label).click();
-    h.step();
-}
+mod support;
+use support::{click, current, wait, wait_device};
 
 fn save(h: &mut Harness<'static, Studio>, name: &str) {
     if std::env::var_os("PHALANX_SCREENSHOTS").is_none() {
@@ -73,7 +26,7 @@ fn save(h: &mut Harness<'static, Studio>, name: &str) {
 #[test]
 fn main_view_snapshot() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
     wait_device(&mut h, 1.0);
     // The layout must hold still; the live 3D view and the plots move with the
     // simulated subject's sway, hence the allowance of changed pixels (2 %).
@@ -94,53 +47,59 @@ fn main_view_snapshot() {
 #[ignore = "renders screenshots into target/screenshots; run on demand"]
 fn screenshots() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
     wait_device(&mut h, 1.0);
 
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::StylusPivot);
+    wait(&mut h, "the next screen", |s| {
+        current(s) == Step::StylusPivot
+    });
     wait_device(&mut h, 1.0);
     click(&mut h, "Start");
     wait_device(&mut h, 4.0);
     save(&mut h, "studio-pivot.png");
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::Reference);
+    wait(&mut h, "the next screen", |s| current(s) == Step::Reference);
     wait_device(&mut h, 1.5);
-    wait_until(&mut h, |s| {
+    wait(&mut h, "the next screen", |s| {
         lock(s.live())
             .protocol
             .quality()
             .is_some_and(|q| q.passes())
     });
     click(&mut h, "Start");
-    wait_until(&mut h, |s| {
+    wait(&mut h, "the next screen", |s| {
         lock(s.live()).protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::Landmarks);
+    wait(&mut h, "the next screen", |s| current(s) == Step::Landmarks);
     for label in ["tip", "dip", "pip", "mp"] {
         wait_device(&mut h, 1.0);
         click(&mut h, &format!("Capture {label}"));
-        wait_until(&mut h, |s| {
+        wait(&mut h, "the next screen", |s| {
             lock(s.live()).protocol.capturing_landmark().is_none()
         });
     }
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::Grasp);
+    wait(&mut h, "the next screen", |s| current(s) == Step::Grasp);
     wait_device(&mut h, 1.0);
     click(&mut h, "Start");
-    wait_until(&mut h, |s| lock(s.live()).protocol.cycles() >= 4);
+    wait(&mut h, "the next screen", |s| {
+        lock(s.live()).protocol.cycles() >= 4
+    });
     save(&mut h, "studio-grasp.png");
-    wait_until(&mut h, |s| {
+    wait(&mut h, "the next screen", |s| {
         lock(s.live()).protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::Model);
+    wait(&mut h, "the next screen", |s| current(s) == Step::Model);
     click(&mut h, "Build model");
-    wait_until(&mut h, |s| lock(s.live()).protocol.model().is_some());
+    wait(&mut h, "the next screen", |s| {
+        lock(s.live()).protocol.model().is_some()
+    });
     save(&mut h, "studio-model.png");
     click(&mut h, "Next");
-    wait_until(&mut h, |s| current(s) == Step::Trials);
+    wait(&mut h, "the next screen", |s| current(s) == Step::Trials);
     click(&mut h, "Start trial");
     wait_device(&mut h, 3.0);
     save(&mut h, "studio-trial.png");

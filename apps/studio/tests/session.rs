@@ -3,84 +3,22 @@
 //! grasps → model (scored against the simulated truth) → one two-receiver
 //! trial; then the session folder on disk must pass the session readers.
 
-use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use phalanx_core::model::FingerModel;
 use phalanx_session::protocol::{Phase, Step};
-use phalanx_studio::device::DeviceChoice;
 use phalanx_studio::session::lock;
-use phalanx_studio::{Studio, StudioConfig};
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+mod support;
+use support::{SIZE, click, current, wait_device, wait_until};
 
 /// The simulated device runs this many times faster than real time.
 const SPEED: f64 = 25.0;
 
-fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
-    let config = StudioConfig {
-        device: DeviceChoice::Simulated {
-            subject: "B".into(),
-            seed: 7,
-            speed: SPEED,
-        },
-        dir: dir.to_owned(),
-        subject: "B".into(),
-    };
-    let studio = Studio::start(&config).expect("studio starts");
-    Harness::builder()
-        .with_size(egui::Vec2::new(1400.0, 900.0))
-        .build_eframe(|_cc| studio)
-}
-
-/// Steps the UI until `done` holds, failing after `timeout` of wall time.
-fn wait_until(
-    h: &mut Harness<'static, Studio>,
-    what: &str,
-    timeout: Duration,
-    mut done: impl FnMut(&Studio) -> bool,
-) {
-    let start = Instant::now();
-    loop {
-        h.step();
-        if done(h.state()) {
-            return;
-        }
-        let message = lock(h.state().live()).message.clone();
-        assert!(
-            start.elapsed() < timeout,
-            "timed out waiting for {what} (last message: {message:?})"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn device_time(s: &Studio) -> f64 {
-    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
-}
-
-/// Lets `seconds` of device time pass (the simulated subject moves into place).
-fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
-    let t0 = device_time(h.state());
-    wait_until(h, "device time", Duration::from_secs(20), |s| {
-        device_time(s) >= t0 + seconds
-    });
-}
-
-fn current(s: &Studio) -> Step {
-    lock(s.live()).protocol.current()
-}
-
-fn click(h: &mut Harness<'static, Studio>, label: &str) {
-    // Let the layout settle first: a live panel can move a button between the
-    // frame it is found in and the frame the click lands in.
-    h.run_steps(2);
-    h.get_by_label(label).click();
-    h.step();
-}
-
 #[test]
 fn a_whole_session_on_the_simulated_device() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), "B", 7, SPEED, SIZE);
     let long = Duration::from_mins(1);
 
     // Setup: wait for the receivers, then Next.
@@ -234,7 +172,7 @@ fn a_whole_session_on_the_simulated_device() {
 #[test]
 fn a_gate_refusal_is_shown_in_words_and_the_step_stays() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(dir.path());
+    let mut h = support::harness(dir.path(), "B", 7, SPEED, SIZE);
     wait_device(&mut h, 0.5);
     click(&mut h, "Next");
     wait_until(&mut h, "pivot step", Duration::from_secs(20), |s| {

@@ -2,46 +2,15 @@
 //! simulated subject becomes that hand), the station of each receiver (a taken
 //! station swaps), and the device; `session.json` then says what was chosen.
 
-use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use phalanx_core::sample::{Hand, Segment};
 use phalanx_session::protocol::Step;
-use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::Studio;
 use phalanx_studio::session::{Command, lock};
-use phalanx_studio::{Studio, StudioConfig};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-fn harness(dir: &std::path::Path) -> Harness<'static, Studio> {
-    let config = StudioConfig {
-        device: DeviceChoice::Simulated {
-            subject: "C".into(),
-            seed: 4,
-            speed: 10.0,
-        },
-        dir: dir.to_owned(),
-        subject: "C".into(),
-    };
-    let studio = Studio::start(&config).expect("studio starts");
-    Harness::builder()
-        .with_size(egui::Vec2::new(1400.0, 900.0))
-        .build_eframe(|_cc| studio)
-}
-
-fn wait_until(h: &mut Harness<'static, Studio>, what: &str, mut done: impl FnMut(&Studio) -> bool) {
-    let start = Instant::now();
-    loop {
-        h.step();
-        if done(h.state()) {
-            return;
-        }
-        let message = lock(h.state().live()).message.clone();
-        assert!(
-            start.elapsed() < Duration::from_secs(20),
-            "timed out waiting for {what} (last message: {message:?})"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
+mod support;
+use support::{SIZE, wait};
 
 /// The stations of the latest frame.
 fn streaming(s: &Studio) -> Vec<u8> {
@@ -59,8 +28,8 @@ fn frame_number(s: &Studio) -> u64 {
 #[test]
 fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = harness(dir.path());
-    wait_until(&mut h, "five receivers", |s| {
+    let mut h = support::harness(dir.path(), "C", 4, 10.0, SIZE);
+    wait(&mut h, "five receivers", |s| {
         streaming(s) == vec![1, 2, 3, 4, 5]
     });
     let right_truth = lock(h.state().live())
@@ -72,25 +41,25 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     h.run_steps(2);
     h.get_by_label("left").click();
     let before = frame_number(h.state());
-    wait_until(&mut h, "a left hand", |s| {
+    wait(&mut h, "a left hand", |s| {
         let l = lock(s.live());
         l.protocol.meta().hand == Hand::Left
             && l.truth.as_ref().is_some_and(|t| t.axes != right_truth.axes)
     });
     // The subject is remade as a left hand: a mirror image, its axes still
     // positive in flexion, so the true MP axis changes; the frame counter runs on.
-    wait_until(&mut h, "frames after the switch", |s| {
+    wait(&mut h, "frames after the switch", |s| {
         frame_number(s) > before + 10
     });
 
     // Proximal onto a free station: the simulated receiver moves there.
     h.state().command(Command::SetStation(Segment::Proximal, 9));
-    wait_until(&mut h, "proximal on 9", |s| {
+    wait(&mut h, "proximal on 9", |s| {
         streaming(s) == vec![1, 3, 4, 5, 9]
     });
     // Middle onto the dorsum's station: the two swap.
     h.state().command(Command::SetStation(Segment::Middle, 1));
-    wait_until(&mut h, "middle and dorsum swapped", |s| {
+    wait(&mut h, "middle and dorsum swapped", |s| {
         let l = lock(s.live());
         let st = &l.protocol.meta().stations;
         st.station(Segment::Middle) == Some(1) && st.station(Segment::Dorsum) == Some(3)
@@ -102,12 +71,12 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     std::thread::sleep(Duration::from_millis(300));
     h.run_steps(2);
     h.get_by_label("Next").click();
-    wait_until(&mut h, "the pivot step", |s| {
+    wait(&mut h, "the pivot step", |s| {
         lock(s.live()).protocol.current() == Step::StylusPivot
     });
     // Setup is over: the hand can no longer change, and says why.
     h.state().command(Command::SetHand(Hand::Right));
-    wait_until(&mut h, "a refusal", |s| lock(s.live()).message.is_some());
+    wait(&mut h, "a refusal", |s| lock(s.live()).message.is_some());
     assert_eq!(lock(h.state().live()).protocol.meta().hand, Hand::Left);
 
     let mut studio = h.into_state();

@@ -1,0 +1,98 @@
+//! What the studio's window tests share: a studio on the simulated Liberty in an
+//! egui_kittest harness, and the waits and clicks a user's session is made of.
+
+// Each test binary uses its own subset of these helpers.
+#![allow(dead_code)]
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use phalanx_session::protocol::Step;
+use phalanx_studio::device::DeviceChoice;
+use phalanx_studio::session::lock;
+use phalanx_studio::{Studio, StudioConfig};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// The window size of the tests (the README's screenshots are 1400 × 860).
+pub const SIZE: [f32; 2] = [1400.0, 900.0];
+
+/// A studio writing to `dir`, on a simulated Liberty whose subject (`A`-`E` a
+/// preset, any other name a random subject from `seed`) moves `speed` times
+/// faster than real time.
+pub fn harness(
+    dir: &Path,
+    subject: &str,
+    seed: u64,
+    speed: f64,
+    size: [f32; 2],
+) -> Harness<'static, Studio> {
+    let config = StudioConfig {
+        device: DeviceChoice::Simulated {
+            subject: subject.into(),
+            seed,
+            speed,
+        },
+        dir: dir.to_owned(),
+        subject: subject.into(),
+    };
+    let studio = Studio::start(&config).expect("studio starts");
+    Harness::builder()
+        .with_size(egui::Vec2::from(size))
+        .build_eframe(|_cc| studio)
+}
+
+/// Steps the UI until `done` holds, then once more so that the window shows
+/// what `done` saw; fails after `timeout` of wall time, with the studio's last
+/// message.
+pub fn wait_until(
+    h: &mut Harness<'static, Studio>,
+    what: &str,
+    timeout: Duration,
+    mut done: impl FnMut(&Studio) -> bool,
+) {
+    let start = Instant::now();
+    loop {
+        h.step();
+        if done(h.state()) {
+            h.step();
+            return;
+        }
+        let message = lock(h.state().live()).message.clone();
+        assert!(
+            start.elapsed() < timeout,
+            "timed out waiting for {what} (last message: {message:?})"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// [`wait_until`] with a minute's timeout: ample for any step at the tests'
+/// speeds, so that only a studio that never gets there fails.
+pub fn wait(h: &mut Harness<'static, Studio>, what: &str, done: impl FnMut(&Studio) -> bool) {
+    wait_until(h, what, Duration::from_mins(1), done);
+}
+
+/// The device time of the latest frame, seconds.
+pub fn device_time(s: &Studio) -> f64 {
+    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
+}
+
+/// Lets `seconds` of device time pass (the simulated subject moves into place).
+pub fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
+    let t0 = device_time(h.state());
+    wait(h, "device time", |s| device_time(s) >= t0 + seconds);
+}
+
+/// The protocol's current step.
+pub fn current(s: &Studio) -> Step {
+    lock(s.live()).protocol.current()
+}
+
+/// Clicks the widget a user reads as `label`.
+pub fn click(h: &mut Harness<'static, Studio>, label: &str) {
+    // Let the layout settle first: a live panel can move a button between the
+    // frame it is found in and the frame the click lands in.
+    h.run_steps(2);
+    h.get_by_label(label).click();
+    h.step();
+}
