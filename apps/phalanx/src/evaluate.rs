@@ -1,8 +1,12 @@
 //! `phalanx evaluate`: both models and the thesis-style tables (METHODS §10); with
-//! `truth.json`, the errors against the truth too.
+//! `truth.json`, the errors against the truth too. A session with the target task
+//! (`target_N` landmarks and `trials/targets.csv`) also gets the fingertip-versus-notch
+//! table of thesis 4-2-4 (`phalanx_core::metrics::targets`) and a `targets` object in
+//! the JSON.
 
 use crate::evaluate_ik::evaluate_ik;
 use phalanx_core::metrics::evaluate;
+use phalanx_core::metrics::targets::{TargetOptions, evaluate_targets};
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model};
 use std::path::PathBuf;
 
@@ -52,16 +56,39 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &orthogonal,
         truth.as_ref().map(|(_, r)| r.as_slice()),
     )?;
+    // Thesis 4-2-4. A session without the task has none; a broken one loses only this
+    // table, not the figures above.
+    let targets = evaluate_targets(
+        &capture,
+        &user,
+        &orthogonal,
+        truth.as_ref().map(|(_, r)| r.as_slice()),
+        &TargetOptions::default(),
+    )
+    .unwrap_or_else(|e| {
+        eprintln!(
+            "phalanx: warning: {}: no target evaluation: {e}",
+            args.session.display()
+        );
+        None
+    });
     if args.json {
         let mut value = serde_json::to_value(&eval)?;
         if let Some(obj) = value.as_object_mut() {
             obj.insert("ik".to_owned(), ik.to_json());
+            if let Some(t) = &targets {
+                obj.insert("targets".to_owned(), serde_json::to_value(t)?);
+            }
         }
         println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         print!("{}", eval.to_table());
         println!();
         print!("{}", ik.to_table());
+        if let Some(t) = &targets {
+            println!();
+            print!("{}", t.to_table());
+        }
     }
     Ok(())
 }

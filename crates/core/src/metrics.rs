@@ -6,6 +6,8 @@
 //! - segment length mean and SD over the ten grasps (4-2-2, Table 4.1: SD < 0.2 mm);
 //! - fingertip error at maximal flexion, orthogonal vs user axes (4-2-3: 5.4 vs 2.7 mm).
 
+pub mod targets;
+
 use crate::capture::{Capture, Truth, TruthRecording};
 use crate::joint::DriftFit;
 use crate::kinematics::fk::{fk_frame, joint_angle};
