@@ -5,8 +5,9 @@
 //! the JSON.
 
 use crate::evaluate_ik::evaluate_ik;
+use phalanx_core::capture::{Capture, Truth, TruthRecording};
 use phalanx_core::metrics::evaluate;
-use phalanx_core::metrics::targets::{TargetOptions, evaluate_targets};
+use phalanx_core::metrics::targets::{TargetEvaluation, TargetOptions, evaluate_targets};
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model};
 use std::path::PathBuf;
 
@@ -26,6 +27,77 @@ pub struct Args {
     pub estimator: crate::model::EstimatorArgs,
 }
 
+/// Everything `phalanx evaluate` prints, for one session.
+pub struct Report {
+    /// Chapter 4's figures (both models).
+    pub eval: phalanx_core::metrics::Evaluation,
+    /// Chapter 5's (both IK methods).
+    pub ik: crate::evaluate_ik::IkEvaluation,
+    /// Thesis 4-2-4 (fingertip against the target notches), when the session has the task.
+    pub targets: Option<TargetEvaluation>,
+}
+
+impl Report {
+    /// The `--json` document: chapter 4's figures, with `ik` and, for a session with
+    /// the target task, `targets` added.
+    pub fn to_json(&self) -> anyhow::Result<serde_json::Value> {
+        let mut value = serde_json::to_value(&self.eval)?;
+        if let Some(obj) = value.as_object_mut() {
+            obj.insert("ik".to_owned(), self.ik.to_json());
+            if let Some(t) = &self.targets {
+                obj.insert("targets".to_owned(), serde_json::to_value(t)?);
+            }
+        }
+        Ok(value)
+    }
+
+    /// The tables, in the thesis's order.
+    pub fn to_table(&self) -> String {
+        let mut s = self.eval.to_table();
+        s.push('\n');
+        s.push_str(&self.ik.to_table());
+        if let Some(t) = &self.targets {
+            s.push('\n');
+            s.push_str(&t.to_table());
+        }
+        s
+    }
+}
+
+/// Computes the report of a read session (`name` labels the errors).
+pub fn report(
+    name: &str,
+    capture: &Capture,
+    truth: Option<&(Truth, Vec<TruthRecording>)>,
+    options: &BuildOptions,
+) -> anyhow::Result<Report> {
+    let eval = evaluate(capture, truth.map(|(t, r)| (t, r.as_slice())), options)
+        .map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+    // Chapter 5: the thesis IK runs on the orthogonal-axis model, user-axis on the user model.
+    let build = |axes| {
+        build_model(capture, &BuildOptions { axes, ..*options })
+            .map_err(|e| anyhow::anyhow!("{name}: {e}"))
+    };
+    let user = build(AxesKind::User)?;
+    let orthogonal = build(AxesKind::Orthogonal)?;
+    let recordings = truth.map(|(_, r)| r.as_slice());
+    let ik = evaluate_ik(capture, &user, &orthogonal, recordings)?;
+    // Thesis 4-2-4. A session without the task has none; a broken one loses only this
+    // table, not the figures above.
+    let targets = evaluate_targets(
+        capture,
+        &user,
+        &orthogonal,
+        recordings,
+        &TargetOptions::default(),
+    )
+    .unwrap_or_else(|e| {
+        eprintln!("phalanx: warning: {name}: no target evaluation: {e}");
+        None
+    });
+    Ok(Report { eval, ik, targets })
+}
+
 /// Runs `phalanx evaluate`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let capture = crate::model::read_capture(&args.session)?;
@@ -37,58 +109,12 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         },
         ..BuildOptions::default()
     });
-    let eval = evaluate(
-        &capture,
-        truth.as_ref().map(|(t, r)| (t, r.as_slice())),
-        &options,
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", args.session.display()))?;
-    // Chapter 5: the thesis IK runs on the orthogonal-axis model, user-axis on the user model.
-    let build = |axes| {
-        build_model(&capture, &BuildOptions { axes, ..options })
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.session.display()))
-    };
-    let user = build(AxesKind::User)?;
-    let orthogonal = build(AxesKind::Orthogonal)?;
-    let ik = evaluate_ik(
-        &capture,
-        &user,
-        &orthogonal,
-        truth.as_ref().map(|(_, r)| r.as_slice()),
-    )?;
-    // Thesis 4-2-4. A session without the task has none; a broken one loses only this
-    // table, not the figures above.
-    let targets = evaluate_targets(
-        &capture,
-        &user,
-        &orthogonal,
-        truth.as_ref().map(|(_, r)| r.as_slice()),
-        &TargetOptions::default(),
-    )
-    .unwrap_or_else(|e| {
-        eprintln!(
-            "phalanx: warning: {}: no target evaluation: {e}",
-            args.session.display()
-        );
-        None
-    });
+    let name = args.session.display().to_string();
+    let report = report(&name, &capture, truth.as_ref(), &options)?;
     if args.json {
-        let mut value = serde_json::to_value(&eval)?;
-        if let Some(obj) = value.as_object_mut() {
-            obj.insert("ik".to_owned(), ik.to_json());
-            if let Some(t) = &targets {
-                obj.insert("targets".to_owned(), serde_json::to_value(t)?);
-            }
-        }
-        println!("{}", serde_json::to_string_pretty(&value)?);
+        println!("{}", serde_json::to_string_pretty(&report.to_json()?)?);
     } else {
-        print!("{}", eval.to_table());
-        println!();
-        print!("{}", ik.to_table());
-        if let Some(t) = &targets {
-            println!();
-            print!("{}", t.to_table());
-        }
+        print!("{}", report.to_table());
     }
     Ok(())
 }
@@ -151,5 +177,88 @@ mod tests {
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod target_tests {
+    // Test code: a failed unwrap is a failed test.
+    #![allow(clippy::unwrap_used)]
+
+    use super::report;
+    use phalanx_core::model::BuildOptions;
+    use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+    use std::path::Path;
+
+    /// Thesis 4-2-4 on the five sessions under `data/` (30 frames a second, no dropouts),
+    /// through what `phalanx evaluate` prints, against `truth/targets.joints.csv`. The
+    /// bounds are those of `crates/core/tests/targets.rs` (derived there from the
+    /// simulated noise and artefact): every notch held for 80-100 % of its 1.5 s; the
+    /// true tip within the stylus calibration error `e_q` (+ 0.05 mm of averaged noise)
+    /// of the notch; the distal receiver's fingertip within 0.1 + 2 e_q + 0.05 mm; the
+    /// user model's within 2.5 mm; the IK's the distal receiver's; user-axis better than
+    /// orthogonal on D and E.
+    #[test]
+    fn data_sessions_score_the_target_task() {
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data");
+        for id in ["A", "B", "C", "D", "E"] {
+            let dir = data.join(id);
+            let capture = crate::model::read_capture(&dir).unwrap();
+            let truth = phalanx_session::read_truth(&dir).unwrap().unwrap();
+            let r = report(id, &capture, Some(&truth), &BuildOptions::default()).unwrap();
+            let table = r.to_table();
+            assert!(
+                table.contains("Fingertip vs target positions (thesis 4-2-4"),
+                "{table}"
+            );
+            let json = r.to_json().unwrap();
+            assert!(json["ik"].is_object() && json["subject"] == id);
+            let t = r.targets.as_ref().unwrap();
+            assert_eq!(json["targets"]["notches"].as_array().unwrap().len(), 6);
+            println!("{id}\n{}", t.to_table());
+            let e_q = r.eval.truth.as_ref().unwrap().stylus_tip_mm;
+            assert_eq!(t.notches.len(), 6);
+            for n in &t.notches {
+                let d = &n.distance_mm;
+                let line = format!("{id} {}: {d:?}, truth {:?}", n.label, n.truth_mm);
+                assert!(
+                    n.frames_held >= 36 && n.frames_held <= 47,
+                    "{line}: {} frames",
+                    n.frames_held
+                );
+                assert_eq!(n.frames_used, n.frames_held, "{line}");
+                assert!(n.truth_mm.unwrap().mean <= e_q + 0.05, "{line}");
+                let distal = d.distal_receiver.unwrap().mean;
+                assert!(distal <= 0.1 + 2.0 * e_q + 0.05, "{line}");
+                assert!(d.user_model.unwrap().mean <= 2.5, "{line}");
+                for ik in [d.ik_user_axis, d.ik_thesis] {
+                    assert!((ik.unwrap().mean - distal).abs() < 1e-9, "{line}");
+                }
+            }
+            if ["D", "E"].contains(&id) {
+                let (u, o) = (
+                    t.all.user_model.of_notch_means,
+                    t.all.orthogonal_model.of_notch_means,
+                );
+                assert!(u.mean < o.mean, "{id}: user {u} vs orthogonal {o}");
+            }
+        }
+    }
+
+    /// A session without the target task prints nothing new and has no `targets` key.
+    #[test]
+    fn no_task_no_table() {
+        let s = simulate_session(
+            &Subject::preset("A").unwrap(),
+            &SimConfig {
+                keep_every: 8,
+                two_receiver_s: 2.0,
+                ..SimConfig::default()
+            },
+        );
+        let r = report("A", &s.capture, None, &BuildOptions::default()).unwrap();
+        assert!(r.targets.is_none());
+        assert!(!r.to_table().contains("thesis 4-2-4"));
+        assert!(r.to_json().unwrap().get("targets").is_none());
     }
 }
