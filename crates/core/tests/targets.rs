@@ -190,10 +190,14 @@ fn default_noise_and_artefact_stay_within_their_bounds() {
             e.all.user_model.of_notch_means,
             e.all.orthogonal_model.of_notch_means,
         );
-        // Where the orthogonal DIP axis moves the fingertip by more than the middle
-        // receiver's artefact (D, E), the user axes win. B's 10° DIP tilt turns the
-        // axis mostly towards the bone, which the notches' 10-45° of DIP barely show
-        // (0.07-0.22 mm noise-free, test above), below the artefact both models carry.
+        // The model fingertip turns the distal bone about the DIP axis from the middle
+        // receiver, so it carries that receiver's artefact (0.1-0.75 mm here) whichever
+        // the axes, and the two models differ by the DIP axis alone. Where the
+        // orthogonal DIP axis moves the fingertip by more than the artefact (D, E:
+        // 0.2-1.4 and 0.2-1.65 mm at the notches noise-free) the user axes win; B's
+        // moves it by only 0.07-0.22 mm (0.44 mm even at maximal flexion, noise-free),
+        // less than the artefact it adds to, and the orthogonal model can come out
+        // ahead (it does on data/B and on these seeds): no claim there.
         if ["D", "E"].contains(&id) {
             assert!(u.mean < o.mean, "{id}: user {u} vs orthogonal {o}");
         }

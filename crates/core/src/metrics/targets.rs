@@ -37,7 +37,14 @@
 //!    notch the mean and SD over the frames; over all notches the mean and SD of the
 //!    per-notch means (each target counts once, as in Figure 4.18) and the pooled
 //!    frames. With the simulator's truth, the true fingertip over the same frames checks
-//!    the segmentation: in a hold it sits on the notch.
+//!    the segmentation: in a hold it sits on the notch, so what is left is the notch's
+//!    own digitisation error.
+//!
+//! The model fingertip is 4-2-3's: the distal bone turned about the model's DIP axis
+//! from the middle receiver. The two models differ there by their DIP axis alone (the
+//! PIP and MP axes do not enter), and both carry the middle receiver's soft-tissue
+//! artefact; where the orthogonal DIP axis is close to the true one the artefact can
+//! outweigh it (simulated subject B).
 //!
 //! The two-receiver IK takes the fingertip, like the DIP centre, from the fingertip
 //! receiver (thesis chapter 5: only the PIP is solved), so its fingertip equals the
