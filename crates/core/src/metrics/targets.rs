@@ -402,14 +402,15 @@ pub fn evaluate_targets(
 
     // Step 2: the distal receiver's fingertip, still and near a notch.
     let frames = &trial.frames;
-    let with_distal: Vec<&Frame> = frames.iter().filter(|f| f.pose(distal).is_some()).collect();
-    let tips: Vec<(f64, Point3)> = with_distal
+    let with_distal: Vec<(&Frame, Point3)> = frames
         .iter()
-        .filter_map(|f| Some((f.t_s, fk_frame(user, f).tip?)))
+        .filter(|f| f.pose(distal).is_some())
+        .filter_map(|f| Some((f, fk_frame(user, f).tip?)))
         .collect();
+    let tips: Vec<(f64, Point3)> = with_distal.iter().map(|(f, p)| (f.t_s, *p)).collect();
     let is_still = still(&tips, options);
     let mut held: Vec<Vec<&Frame>> = vec![Vec::new(); notches.len()];
-    for ((f, (_, tip)), s) in with_distal.iter().zip(&tips).zip(is_still) {
+    for ((f, tip), s) in with_distal.iter().zip(is_still) {
         if !s {
             continue;
         }
@@ -422,7 +423,7 @@ pub fn evaluate_targets(
             && d <= options.radius_mm
             && let Some(h) = held.get_mut(k)
         {
-            h.push(f);
+            h.push(*f);
         }
     }
 
