@@ -631,3 +631,77 @@ impl TargetEvaluation {
         self.all.as_array().map(|o| *o)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{TargetOptions, still};
+    use crate::math::Point3;
+    use proptest::prelude::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    const HOLD_S: f64 = 1.5;
+    const MOVE_S: f64 = 1.0;
+    const STEP_MM: f64 = 20.0;
+
+    /// The simulator's task on a line: hold 1.5 s, then a one-second raised cosine of
+    /// 20 mm to the next notch, five times over: the fingertip along x at `t`.
+    fn x_at(t: f64) -> f64 {
+        let period = HOLD_S + MOVE_S;
+        let k = (t / period).floor();
+        let within = t - k * period;
+        let u = ((within - HOLD_S) / MOVE_S).clamp(0.0, 1.0);
+        STEP_MM * (k + 0.5 - 0.5 * (std::f64::consts::PI * u).cos())
+    }
+
+    fn in_move(t: f64, margin: f64) -> bool {
+        let within = t % (HOLD_S + MOVE_S);
+        within > HOLD_S + margin && within < HOLD_S + MOVE_S - margin
+    }
+
+    fn in_hold(t: f64, margin: f64) -> bool {
+        let within = t % (HOLD_S + MOVE_S);
+        within > margin && within < HOLD_S - margin
+    }
+
+    proptest! {
+        /// Whatever the rate, the subsampling and the dropouts: a sample with neighbours
+        /// inside its hold is still, one in the middle of a move is not.
+        #[test]
+        fn holds_are_still_and_moves_are_not(
+            rate_hz in 60.0f64..480.0,
+            keep in 1usize..8,
+            drop_p in 0.0f64..0.2,
+            seed in any::<u64>(),
+        ) {
+            let o = TargetOptions::default();
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let n = (5.0 * (HOLD_S + MOVE_S) * rate_hz) as usize;
+            let tips: Vec<(f64, Point3)> = (0..n)
+                .step_by(keep)
+                .filter(|_| rng.random::<f64>() >= drop_p)
+                .map(|i| {
+                    let t = i as f64 / rate_hz;
+                    (t, Point3::new(x_at(t), 0.0, 0.0))
+                })
+                .collect();
+            let gap = tips
+                .windows(2)
+                .map(|w| w[1].0 - w[0].0)
+                .fold(0.0f64, f64::max);
+            prop_assume!(o.window_s + gap < o.max_neighbour_s);
+            let flags = still(&tips, &o);
+            for ((t, _), s) in tips.iter().zip(flags) {
+                let has_both = tips.first().is_some_and(|f| t - f.0 >= o.window_s + gap)
+                    && tips.last().is_some_and(|l| l.0 - t >= o.window_s + gap);
+                if in_hold(*t, o.window_s + gap) && has_both {
+                    prop_assert!(s, "t {t}: a hold sample not still");
+                }
+                if in_move(*t, 0.3) {
+                    prop_assert!(!s, "t {t}: a moving sample still");
+                }
+            }
+        }
+    }
+}
