@@ -201,6 +201,19 @@ fn default_noise_and_artefact_stay_within_their_bounds() {
         if ["D", "E"].contains(&id) {
             assert!(u.mean < o.mean, "{id}: user {u} vs orthogonal {o}");
         }
+        // The orthogonal axis's error is systematic (Figure 4.17's shifted cloud): on
+        // E, where it dominates, the mean error vector is nearly the mean distance.
+        if id == "E" {
+            for n in &e.notches {
+                let bias = n.bias_mm.orthogonal_model.unwrap().norm();
+                let dist = n.distance_mm.orthogonal_model.unwrap().mean;
+                assert!(
+                    bias >= 0.9 * dist,
+                    "{id} {}: bias {bias} of {dist}",
+                    n.label
+                );
+            }
+        }
     }
 }
 

@@ -72,7 +72,7 @@ use crate::capture::{Capture, TruthRecording};
 use crate::kinematics::fk::fk_frame;
 use crate::kinematics::ik::IkMethod;
 use crate::kinematics::tracker::{Tracker, TrackerError};
-use crate::math::Point3;
+use crate::math::{Point3, Vector3};
 use crate::metrics::MeanSd;
 use crate::model::FingerModel;
 use crate::sample::{Frame, Joint, Segment, Station};
@@ -207,6 +207,9 @@ pub struct NotchFigures {
     pub hold_s: Option<[f64; 2]>,
     /// Distance to the notch per source, mm; `None` without a frame.
     pub distance_mm: Sources<Option<MeanSd>>,
+    /// Mean error vector (fingertip − notch) per source, world, mm: Figure 4.17's
+    /// distribution reduced to its centre (which way each fingertip is off).
+    pub bias_mm: Sources<Option<Vector3>>,
     /// The true fingertip's distance to the notch over the same frames, when known.
     pub truth_mm: Option<MeanSd>,
 }
@@ -264,7 +267,7 @@ pub fn notch_labels(capture: &Capture) -> Vec<(u32, String)> {
 fn locate_notch(
     frames: &[Frame],
     stylus: Station,
-    tip_in_stylus: &crate::math::Vector3,
+    tip_in_stylus: &Vector3,
 ) -> Option<(Point3, usize, f64)> {
     let tips: Vec<Point3> = frames
         .iter()
@@ -278,9 +281,7 @@ fn locate_notch(
     if tips.is_empty() {
         return None;
     }
-    let mean = Point3::from(
-        tips.iter().map(|p| p.coords).sum::<crate::math::Vector3>() / tips.len() as f64,
-    );
+    let mean = Point3::from(tips.iter().map(|p| p.coords).sum::<Vector3>() / tips.len() as f64);
     let ms = tips.iter().map(|p| (p - mean).norm_squared()).sum::<f64>() / tips.len() as f64;
     Some((mean, tips.len(), ms.sqrt()))
 }
@@ -451,7 +452,7 @@ pub fn evaluate_targets(
     for ((n, label, position, stylus_frames, stylus_spread_mm), frames_held) in
         notches.into_iter().zip(held)
     {
-        let mut d: Sources<Vec<f64>> = Sources {
+        let mut e: Sources<Vec<Vector3>> = Sources {
             distal_receiver: Vec::new(),
             user_model: Vec::new(),
             orthogonal_model: Vec::new(),
@@ -470,15 +471,18 @@ pub fn evaluate_targets(
             ) else {
                 continue;
             };
-            d.distal_receiver.push((tip - position).norm());
-            d.user_model.push((mu - position).norm());
-            d.orthogonal_model.push((mo - position).norm());
-            d.ik_user_axis.push((iu - position).norm());
-            d.ik_thesis.push((it - position).norm());
+            e.distal_receiver.push(tip - position);
+            e.user_model.push(mu - position);
+            e.orthogonal_model.push(mo - position);
+            e.ik_user_axis.push(iu - position);
+            e.ik_thesis.push(it - position);
             if let Some(t) = true_tips.as_ref().and_then(|m| m.get(&f.frame)) {
                 truth_d.push((t - position).norm());
             }
         }
+        let d = e.map(|v| v.iter().map(Vector3::norm).collect::<Vec<f64>>());
+        let bias_mm =
+            e.map(|v| (!v.is_empty()).then(|| v.iter().sum::<Vector3>() / v.len() as f64));
         let frames_used = d.distal_receiver.len();
         let stat = |v: &Vec<f64>| (!v.is_empty()).then(|| MeanSd::of(v));
         let distance_mm = d.map(stat);
@@ -501,6 +505,7 @@ pub fn evaluate_targets(
                 .zip(frames_held.last())
                 .map(|(a, b)| [a.t_s, b.t_s]),
             distance_mm,
+            bias_mm,
             truth_mm: true_tips.as_ref().and_then(|_| stat(&truth_d)),
         });
     }
