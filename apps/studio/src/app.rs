@@ -100,6 +100,11 @@ impl DeviceSetup {
 /// Device frames buffered between the device and session threads: two seconds.
 const FRAME_BUFFER: usize = 480;
 
+/// A figure that passes its gate.
+const GOOD: Color32 = Color32::from_rgb(110, 210, 110);
+/// A figure that fails it, and messages that need the user.
+const BAD: Color32 = Color32::from_rgb(235, 110, 90);
+
 impl Studio {
     /// Starts the device, session and recorder threads.
     pub fn start(config: &StudioConfig) -> anyhow::Result<Self> {
@@ -371,11 +376,7 @@ fn steps_ui(ui: &mut Ui, protocol: &Protocol, commands: &mut Vec<Command>) {
 
 fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
     if let Some(q) = protocol.quality() {
-        let colour = if q.passes() {
-            Color32::from_rgb(110, 210, 110)
-        } else {
-            Color32::from_rgb(235, 110, 90)
-        };
+        let colour = if q.passes() { GOOD } else { BAD };
         let value = if q.unit == "mm" {
             format!("{:.2} {}", q.value, q.unit)
         } else {
@@ -406,6 +407,70 @@ fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
     }
 }
 
+/// What the model and trials steps show where the others show their gate's
+/// figure: whether a model exists, and the live IK's residual.
+fn live_figure_ui(ui: &mut Ui, l: &Live) {
+    let p = &l.protocol;
+    let (text, colour) = match p.current() {
+        Step::Model => match p.model() {
+            Some(Ok(_)) => ("model built: its report is below".to_owned(), GOOD),
+            Some(Err(_)) => ("the model could not be built".to_owned(), BAD),
+            None if l.building => ("building the model…".to_owned(), Color32::GRAY),
+            None => ("no model yet: press Build model".to_owned(), Color32::GRAY),
+        },
+        Step::Trials => match (&l.tracker, &l.ik_quality) {
+            (None, _) => (
+                "no two-receiver tracking: build the model first".to_owned(),
+                BAD,
+            ),
+            (Some(_), None) => (
+                "IK: waiting for the dorsum and fingertip receivers".to_owned(),
+                Color32::GRAY,
+            ),
+            (Some(_), Some(q)) => (
+                format!(
+                    "IK residual: {:.2} mm (its level {:.2} mm)",
+                    q.residual_mm, q.baseline_mm
+                ),
+                if q.suspect || q.alarm_since_frame.is_some() {
+                    BAD
+                } else {
+                    GOOD
+                },
+            ),
+        },
+        _ => return quality_ui(ui, p),
+    };
+    ui.label(RichText::new(text).color(colour).strong().size(16.0));
+}
+
+/// The two-receiver IK over the trial being recorded (or the last one), and a
+/// slipped receiver in words.
+fn trial_ik_ui(ui: &mut Ui, l: &Live) {
+    let t = &l.ik_trial;
+    if t.frames == 0 {
+        return;
+    }
+    let mean = t.mean_residual_mm().map_or_else(
+        || "none solved".to_owned(),
+        |m| format!("mean residual {m:.2} mm"),
+    );
+    ui.label(format!(
+        "this trial: {} of {} frames tracked, {} suspect, {mean}",
+        t.tracked, t.frames, t.suspect
+    ));
+    if let Some(frame) = t.alarm_since_frame {
+        ui.colored_label(
+            BAD,
+            format!(
+                "The IK's residual has stayed high since frame {frame}: the fingertip or \
+                 dorsum receiver may have slipped, or metal is near the field. Check the \
+                 tape, then start the trial again."
+            ),
+        );
+    }
+}
+
 fn step_ui(
     ui: &mut Ui,
     l: &Live,
@@ -418,7 +483,7 @@ fn step_ui(
     ui.heading(step.title());
     ui.label(RichText::new(p.instructions()).size(15.0));
     ui.add_space(6.0);
-    quality_ui(ui, p);
+    live_figure_ui(ui, l);
     ui.separator();
     let recording = p.phase() == Phase::Recording;
     match step {
@@ -555,7 +620,7 @@ fn step_ui(
                 }
             });
             if let Some(Err(e)) = p.model() {
-                ui.colored_label(Color32::from_rgb(235, 110, 90), e);
+                ui.colored_label(BAD, e);
             }
         }
         Step::Trials => {
@@ -573,6 +638,7 @@ fn step_ui(
                         .color(Color32::RED),
                 );
             }
+            trial_ik_ui(ui, l);
             for t in p.trials() {
                 ui.label(format!("recorded trials/{t}.csv"));
             }
@@ -580,7 +646,7 @@ fn step_ui(
     }
     if let Some(message) = &l.message {
         ui.add_space(4.0);
-        ui.colored_label(Color32::from_rgb(235, 110, 90), message);
+        ui.colored_label(BAD, message);
     }
     if let Some(report) = &l.report {
         ui.separator();
@@ -782,12 +848,12 @@ fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
         let (text, colour) = if ok {
             (
                 "within the model tolerances against the simulated truth",
-                Color32::from_rgb(110, 210, 110),
+                GOOD,
             )
         } else {
             (
                 "outside the model tolerances against the simulated truth",
-                Color32::from_rgb(235, 110, 90),
+                BAD,
             )
         };
         ui.colored_label(colour, text);
@@ -812,7 +878,7 @@ fn plots_ui(ui: &mut Ui, l: &Live) {
             .x_axis_label("s")
             .show(ui, |plot| {
                 plot.line(Line::new(q.name, points));
-                plot.hline(HLine::new("limit", q.limit).color(Color32::from_rgb(235, 110, 90)));
+                plot.hline(HLine::new("limit", q.limit).color(BAD));
             });
     }
     let signed = matches!(p.model(), Some(Ok(_)));

@@ -9,7 +9,7 @@ use phalanx_core::capture::SessionMeta;
 use phalanx_core::capture::{JointPositions, Truth};
 use phalanx_core::kinematics::fk;
 use phalanx_core::kinematics::ik::IkMethod;
-use phalanx_core::kinematics::tracker::Tracker;
+use phalanx_core::kinematics::tracker::{Quality as IkQuality, Tracker};
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
@@ -99,8 +99,10 @@ pub struct Live {
     pub recorder: Arc<Mutex<RecorderStats>>,
     /// Two-receiver tracking, once a model exists (trials).
     pub tracker: Option<Tracker>,
-    /// The IK's residual at the latest tracked frame, mm.
-    pub ik_residual_mm: Option<f64>,
+    /// The IK's quality at the latest tracked frame (residual, its level, alarm).
+    pub ik_quality: Option<IkQuality>,
+    /// The live IK over the trial being recorded, or the last one.
+    pub ik_trial: TrialIk,
     /// What reopening the session folder found, when it was reopened.
     pub resumed: Option<String>,
 }
@@ -127,7 +129,8 @@ impl Live {
             frames_recorded: 0,
             recorder: Arc::new(Mutex::new(RecorderStats::default())),
             tracker: None,
-            ik_residual_mm: None,
+            ik_quality: None,
+            ik_trial: TrialIk::default(),
             resumed: None,
         }
     }
@@ -166,6 +169,29 @@ pub fn restore(l: &mut Live, resumed: &Resumed, recorder: &Sender<RecorderMsg>) 
         l.dir.display(),
         resumed.summary()
     ));
+}
+
+/// How the two-receiver IK did over a trial's recorded frames (chapter 5's
+/// residual; the tracker's suspect flags and alarm).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrialIk {
+    /// Frames recorded.
+    pub frames: usize,
+    /// Of them, frames the IK solved.
+    pub tracked: usize,
+    /// Of the solved, frames whose residual jumped above its level.
+    pub suspect: usize,
+    /// The sum of the solved frames' residuals, mm.
+    pub residual_sum_mm: f64,
+    /// The frame from which the residual stayed high (a slipped receiver).
+    pub alarm_since_frame: Option<u64>,
+}
+
+impl TrialIk {
+    /// The mean residual over the solved frames, mm.
+    pub fn mean_residual_mm(&self) -> Option<f64> {
+        (self.tracked > 0).then(|| self.residual_sum_mm / self.tracked as f64)
+    }
 }
 
 /// The report and the tracker of a model.
@@ -303,6 +329,15 @@ fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sen
 }
 
 fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Record>, String> {
+    if cmd == Command::Start && l.protocol.current() == Step::Trials {
+        // A new trial: its own figures, and the alarm of a slip in the last one
+        // (latched in the tracker) released once the receiver has been re-taped.
+        l.ik_trial = TrialIk::default();
+        l.ik_quality = None;
+        if let Some(tracker) = l.tracker.as_mut() {
+            tracker.reset();
+        }
+    }
     let p = &mut l.protocol;
     let out = match cmd {
         Command::Start => p.start(),
@@ -443,7 +478,17 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
     if trials && let Some(tracker) = l.tracker.as_mut() {
         // Two receivers: the joints and angles come from the IK (chapter 5).
         let tracked = tracker.feed(frame).tracked().copied();
-        l.ik_residual_mm = tracked.map(|t| t.quality.residual_mm);
+        l.ik_quality = tracked.map(|t| t.quality);
+        if l.protocol.phase() == Phase::Recording {
+            let trial = &mut l.ik_trial;
+            trial.frames += 1;
+            if let Some(t) = &tracked {
+                trial.tracked += 1;
+                trial.suspect += usize::from(t.quality.suspect);
+                trial.residual_sum_mm += t.quality.residual_mm;
+                trial.alarm_since_frame = trial.alarm_since_frame.or(t.quality.alarm_since_frame);
+            }
+        }
         l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
         if let Some(t) = tracked {
             let a = t.solution.angles;

@@ -138,14 +138,25 @@ fn a_whole_session_on_the_simulated_device() {
     wait_until(&mut h, "trial recorded", long, |s| {
         lock(s.live()).protocol.trials().len() == 1
     });
-    let (dropped, recorded) = {
+    let (dropped, recorded, trial_ik) = {
         let l = lock(h.state().live());
         assert!(
             l.skeleton.is_some_and(|j| j.iter().all(Option::is_some)),
             "IK skeleton"
         );
-        (l.device.dropped, l.frames_recorded)
+        (l.device.dropped, l.frames_recorded, l.ik_trial)
     };
+    // The live IK over the trial, in the window: every frame solved (nothing
+    // drops out in the simulation), no slip. The residual's bound: device noise of
+    // 0.05 mm and 0.05° per axis on each of the two receivers is 0.07 mm and
+    // 0.07° (× 160 mm/rad = 0.2 mm) per axis between them, at most 0.37 mm over
+    // the six; the model's error (< 0.5 mm at the joints) moves the fit by less.
+    h.step();
+    h.get_by_label_contains("this trial:");
+    assert!(trial_ik.frames > 0);
+    assert_eq!(trial_ik.tracked, trial_ik.frames, "{trial_ik:?}");
+    assert_eq!(trial_ik.alarm_since_frame, None, "{trial_ik:?}");
+    assert!(trial_ik.mean_residual_mm().unwrap() < 0.5, "{trial_ik:?}");
 
     // Stop every thread, so the recorder has written everything.
     let mut studio = h.into_state();
@@ -165,6 +176,8 @@ fn a_whole_session_on_the_simulated_device() {
     assert!(capture.grasp.len() > 18 * 240);
     assert_eq!(capture.trials.len(), 1);
     assert_eq!(capture.trials[0].name, "two_receiver");
+    // The IK counted the frames the recorder wrote.
+    assert_eq!(trial_ik.frames, capture.trials[0].frames.len());
     let text = std::fs::read_to_string(dir.path().join("model.json")).unwrap();
     FingerModel::from_json(&text).expect("model.json reads");
 }
