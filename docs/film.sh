@@ -18,7 +18,8 @@ waitfor() { for _ in $(seq 1 600); do [ -e "$1" ] && return 0; sleep 0.2; done; 
 
 # The setup step, as a user first sees it.
 DISPLAY=:99 timeout 8 $BIN --out "$OUT-setup" --subject A >/dev/null 2>&1 &
-sleep 5; shot setup; wait || true
+SETUP=$!
+sleep 5; shot setup; wait $SETUP || true
 
 DISPLAY=:99 $BIN --autopilot --subject B --seed 7 --out "$OUT" >/dev/null 2>&1 &
 PID=$!
