@@ -285,3 +285,45 @@ fn a_unit_left_streaming_binary_by_another_program_is_brought_up() {
     );
     drop(sim);
 }
+
+#[test]
+fn a_unit_going_silent_is_reported_and_its_return_noticed() {
+    let stations = [1, 2];
+    let src = FnSource::new(move |i| {
+        let mut f = Frame::new(i, 0.0);
+        for s in stations {
+            f.insert(s, pose(i, s), None);
+        }
+        Some(f)
+    });
+    let (sim, device) = sim_on_pty(SimConfig::new(stations), src);
+    let mut driver = start(device);
+    let (first, _) = collect(&driver, 2 * 24, Duration::from_secs(5));
+    assert_eq!(first.len(), 48);
+    sim.inject(Fault::Silent(Duration::from_millis(400)));
+    let t0 = Instant::now();
+    let mut silent_after = None;
+    let mut resumed_after = None;
+    let mut after = 0;
+    while t0.elapsed() < Duration::from_secs(3) && after < 2 * 24 {
+        match driver.events().recv_timeout(Duration::from_millis(50)) {
+            Ok(DriverEvent::Silent { since_last_byte }) => {
+                assert!(since_last_byte >= Duration::from_millis(100));
+                silent_after.get_or_insert(t0.elapsed());
+            }
+            Ok(DriverEvent::Resumed) => {
+                resumed_after.get_or_insert(t0.elapsed());
+            }
+            Ok(DriverEvent::Sample(_)) if resumed_after.is_some() => after += 1,
+            _ => {}
+        }
+    }
+    driver.stop();
+    let silent = silent_after.expect("silence reported");
+    let resumed = resumed_after.expect("return noticed");
+    // Silence shows 100 ms after the last byte; the unit is back after 400 ms.
+    assert!(silent < Duration::from_millis(250), "{silent:?}");
+    assert!(resumed > Duration::from_millis(350), "{resumed:?}");
+    assert_eq!(after, 48);
+    drop(sim);
+}
