@@ -113,7 +113,8 @@ fn bench_ik(c: &mut Criterion) {
             black_box(thesis.solve(black_box(d), black_box(t), None).unwrap())
         });
     });
-    group.bench_function("user-axis", |b| {
+    // Frame after frame, each solve continuing the last (as the tracker feeds it).
+    let chained = |b: &mut criterion::Bencher, chain: &UserAxisChain| {
         let mut i = 0;
         let mut prev: Option<IkSolution> = None;
         b.iter(|| {
@@ -122,13 +123,14 @@ fn bench_ik(c: &mut Criterion) {
                 prev = None;
             }
             let (d, t) = &poses[i];
-            let s = user
+            let s = chain
                 .solve(black_box(d), black_box(t), prev.as_ref())
                 .unwrap();
             prev = Some(s);
             black_box(s)
         });
-    });
+    };
+    group.bench_function("user-axis", |b| chained(b, &user));
 
     // The closed form and root choice alone: what the refinement costs on top.
     let closed = UserAxisChain::new(
@@ -139,22 +141,7 @@ fn bench_ik(c: &mut Criterion) {
         },
     )
     .unwrap();
-    group.bench_function("user-axis without refinement", |b| {
-        let mut i = 0;
-        let mut prev: Option<IkSolution> = None;
-        b.iter(|| {
-            i = (i + 1) % n;
-            if i == 0 {
-                prev = None;
-            }
-            let (d, t) = &poses[i];
-            let s = closed
-                .solve(black_box(d), black_box(t), prev.as_ref())
-                .unwrap();
-            prev = Some(s);
-            black_box(s)
-        });
-    });
+    group.bench_function("user-axis without refinement", |b| chained(b, &closed));
 
     // k: the target is the distal receiver's motion in the dorsum's reference
     // coordinates, applied to the DIP frame; computed per frame as in `UserAxisChain`.

@@ -160,15 +160,24 @@ pub fn fingertip_at_max_flexion(
     quality: &ModelQuality,
     grasp: &[Frame],
 ) -> Vec<f64> {
+    at_dip_peaks(quality, grasp, |f| {
+        let f = fk_frame(model, f);
+        Some((f.model_tip? - f.tip?).norm())
+    })
+}
+
+/// `figure` at the grasp frame nearest each DIP cycle's peak flexion, where it is defined.
+fn at_dip_peaks(
+    quality: &ModelQuality,
+    grasp: &[Frame],
+    figure: impl Fn(&Frame) -> Option<f64>,
+) -> Vec<f64> {
     quality
         .joints
         .dip
         .cycles
         .iter()
-        .filter_map(|c| {
-            let f = fk_frame(model, frame_near(grasp, c.peak_s)?);
-            Some((f.model_tip? - f.tip?).norm())
-        })
+        .filter_map(|c| figure(frame_near(grasp, c.peak_s)?))
         .collect()
 }
 
@@ -193,24 +202,17 @@ pub fn fingertip_at_max_flexion_drift(
     let Some(axis) = nalgebra::Unit::try_new(dip.axis_in_parent, 1e-12) else {
         return Vec::new();
     };
-    quality
-        .joints
-        .dip
-        .cycles
-        .iter()
-        .filter_map(|c| {
-            let f = frame_near(grasp, c.peak_s)?;
-            let pose = |s| f.pose(model.stations.station(s)?).copied();
-            let (middle, distal) = (pose(Segment::Middle)?, pose(Segment::Distal)?);
-            let theta = joint_angle(model, Joint::Dip, &middle, &distal)?;
-            let centre = dip.centre_in_parent_mm + dip_drift.drift_in_parent * theta;
-            let bone = Rotation3::from_axis_angle(&axis, theta)
-                * (tip_in_middle - dip.centre_in_parent_mm);
-            let model_tip = middle.transform_point(&(centre + bone));
-            let tip = distal.transform_point(&model.tip_in_distal_mm);
-            Some((model_tip - tip).norm())
-        })
-        .collect()
+    at_dip_peaks(quality, grasp, |f| {
+        let pose = |s| f.pose(model.stations.station(s)?).copied();
+        let (middle, distal) = (pose(Segment::Middle)?, pose(Segment::Distal)?);
+        let theta = joint_angle(model, Joint::Dip, &middle, &distal)?;
+        let centre = dip.centre_in_parent_mm + dip_drift.drift_in_parent * theta;
+        let bone =
+            Rotation3::from_axis_angle(&axis, theta) * (tip_in_middle - dip.centre_in_parent_mm);
+        let model_tip = middle.transform_point(&(centre + bone));
+        let tip = distal.transform_point(&model.tip_in_distal_mm);
+        Some((model_tip - tip).norm())
+    })
 }
 
 /// Segment lengths per grasp cycle (thesis 4-2-2, Table 4.1), from the fk joint

@@ -10,8 +10,19 @@ use phalanx_liberty::driver::{
 };
 use phalanx_liberty::protocol::{Command, ErrorCode};
 use phalanx_liberty::sim::{Fault, Pacing, SimConfig};
-use phalanx_liberty::source::FnSource;
+use phalanx_liberty::source::{FnSource, FrameSource};
 use std::time::{Duration, Instant};
+
+/// Every station moving along `common::pose`, frame after frame, without end.
+fn moving<const N: usize>(stations: [u8; N]) -> impl FrameSource + 'static {
+    FnSource::new(move |i| {
+        let mut f = Frame::new(i, 0.0);
+        for s in stations {
+            f.insert(s, pose(i, s), None);
+        }
+        Some(f)
+    })
+}
 
 fn fast(stations: &[u8]) -> SimConfig {
     SimConfig::new(stations.iter().copied()).with_pacing(Pacing::AsFastAsLinkAllows)
@@ -59,13 +70,7 @@ fn a_minute_at_240_hz_from_5_stations_as_fast_as_the_link_allows() {
 #[test]
 fn real_time_pacing_delivers_240_hz() {
     let stations = [1, 2, 3, 4, 5];
-    let src = FnSource::new(move |i| {
-        let mut f = Frame::new(i, 0.0);
-        for s in stations {
-            f.insert(s, pose(i, s), None);
-        }
-        Some(f)
-    });
+    let src = moving(stations);
     let (sim, device) = sim_on_pty(SimConfig::new(stations), src);
     let mut driver = start(device);
     let t0 = Instant::now();
@@ -120,13 +125,7 @@ fn a_replayed_session_is_recorded_back_equal_within_f32() {
 #[test]
 fn cable_pull_is_reported_within_100_ms_with_everything_before_it_delivered() {
     let stations = [1, 2, 3, 4, 5];
-    let src = FnSource::new(move |i| {
-        let mut f = Frame::new(i, 0.0);
-        for s in stations {
-            f.insert(s, pose(i, s), None);
-        }
-        Some(f)
-    });
+    let src = moving(stations);
     let (mut sim, device) = sim_on_pty(SimConfig::new(stations), src);
     let mut driver = start(device);
     let (before, _) = collect(&driver, 5 * 100, Duration::from_secs(5));
@@ -256,13 +255,7 @@ fn faults_show_as_events_and_figures() {
 fn a_unit_left_streaming_binary_by_another_program_is_brought_up() {
     use phalanx_liberty::transport::Transport;
     let stations = [1, 2];
-    let src = FnSource::new(move |i| {
-        let mut f = Frame::new(i, 0.0);
-        for s in stations {
-            f.insert(s, pose(i, s), None);
-        }
-        Some(f)
-    });
+    let src = moving(stations);
     let (sim, mut device) = sim_on_pty(SimConfig::new(stations), src);
     // Another program left the unit streaming binary at 120 Hz in inches.
     device.write_all(b"F1\rR3\rO*,2,4\rC\r").unwrap();
@@ -289,13 +282,7 @@ fn a_unit_left_streaming_binary_by_another_program_is_brought_up() {
 #[test]
 fn a_unit_going_silent_is_reported_and_its_return_noticed() {
     let stations = [1, 2];
-    let src = FnSource::new(move |i| {
-        let mut f = Frame::new(i, 0.0);
-        for s in stations {
-            f.insert(s, pose(i, s), None);
-        }
-        Some(f)
-    });
+    let src = moving(stations);
     let (sim, device) = sim_on_pty(SimConfig::new(stations), src);
     let mut driver = start(device);
     let (first, _) = collect(&driver, 2 * 24, Duration::from_secs(5));
