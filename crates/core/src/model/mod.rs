@@ -1,0 +1,32 @@
+//! `FingerModel`: the skeletal finger model of one subject (thesis 4-1-4, METHODS §7),
+//! serialised as `model.json` (FORMATS.md). The file alone drives `fk` and `ik`.
+//!
+//! One concern per file, every item re-exported here (`phalanx_core::model::…`):
+//!
+//! - `types`: the data contract between model building and kinematics (the model, its
+//!   options and quality figures);
+//! - `file`: `model.json`, written with its `format` tag and read with it checked;
+//! - `build`: the builder, step by step (thesis 4-1), using
+//!   - `sagittal`: the sagittal plane and the centres on it (4-1-3),
+//!   - `joint_fit`: one joint from the grasp (4-1-2),
+//!   - `segment_frames`: the segment frames of the advanced calibration (2-2-3-2),
+//!   - `choose`: which estimators the data support.
+
+mod build;
+mod choose;
+mod file;
+mod joint_fit;
+mod sagittal;
+mod segment_frames;
+mod types;
+
+pub use build::{
+    ModelError, build_model, build_model_report, build_model_with_drifts, joint_segments,
+    landmark_carrier,
+};
+pub use choose::{
+    EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,
+};
+pub use file::{MODEL_FORMAT, ModelFileError};
+pub use joint_fit::{drifting_receivers, residual_noise_floor_mm};
+pub use types::*;
