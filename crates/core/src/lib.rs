@@ -14,4 +14,5 @@ pub mod pivot;
 pub mod plausibility;
 pub mod pose;
 pub mod sample;
+pub mod stats;
 pub mod synth;

@@ -16,40 +16,12 @@ use crate::model::{
     AxesKind, AxisMethod, BuildOptions, FingerModel, ModelError, ModelQuality, PerJoint,
     build_model_report, build_model_with_drifts,
 };
-use crate::pivot::mean_sd;
 use crate::sample::Segment;
 use crate::sample::{Frame, Hand, Joint};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
-/// A mean and a (population) standard deviation, with the count.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-pub struct MeanSd {
-    /// Mean.
-    pub mean: f64,
-    /// Standard deviation.
-    pub sd: f64,
-    /// Number of values.
-    pub n: usize,
-}
-
-impl MeanSd {
-    /// Of a set of values.
-    pub fn of(values: &[f64]) -> Self {
-        let (mean, sd) = mean_sd(values);
-        Self {
-            mean,
-            sd,
-            n: values.len(),
-        }
-    }
-}
-
-impl std::fmt::Display for MeanSd {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:.2} ({:.2})", self.mean, self.sd)
-    }
-}
+pub use crate::stats::MeanSd;
 
 /// Segment lengths over the grasp cycles (thesis Table 4.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -64,7 +36,9 @@ pub struct LengthTable {
     pub per_cycle: Vec<[f64; 3]>,
 }
 
-/// Errors of one model against the truth.
+/// Errors of one *model* against the truth: its centres, axes, lengths and stylus tip.
+/// (Not [`crate::kinematics::evaluation::TruthErrors`], which holds one IK method's
+/// per-frame joint errors; the two share a name, not their data.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TruthErrors {
     /// Joint centre errors at the reference posture, mm.

@@ -11,6 +11,7 @@
 
 use crate::math::{Point3, Vector3};
 use crate::pose::{Pose, mean_rotation, rotation_angle};
+use crate::stats::{self, rms};
 use nalgebra::{DMatrix, Matrix5, Matrix6, SymmetricEigen, Vector5, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -151,24 +152,6 @@ fn residuals(poses: &[&Pose], q: &Vector3, p: &Vector3) -> Vec<f64> {
         .collect()
 }
 
-fn rms(values: &[f64]) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt()
-}
-
-/// Mean and (population) standard deviation.
-pub(crate) fn mean_sd(values: &[f64]) -> (f64, f64) {
-    if values.is_empty() {
-        return (0.0, 0.0);
-    }
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    (mean, var.sqrt())
-}
-
 /// Pivot calibration of the stylus from its poses while the tip rests on one point
 /// (thesis 3-1-1, METHODS §3): least squares, rejection beyond 3 RMS, solve again.
 ///
@@ -224,7 +207,7 @@ pub fn fit_pivot(poses: &[Pose]) -> Result<PivotFit, PivotError> {
         (q0, p0, all)
     };
     let res = residuals(&kept, &q, &p);
-    let (mean_mm, sd_mm) = mean_sd(&res);
+    let (mean_mm, sd_mm) = (stats::mean(&res), stats::sd_population(&res));
     let positions: Vec<Point3> = poses.iter().map(|p| Point3::from(p.translation)).collect();
     let sphere = pratt_sphere_fit(&positions);
     let sphere_disagreement_mm = sphere.map(|s| {

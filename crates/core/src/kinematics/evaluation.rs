@@ -36,40 +36,7 @@ pub enum EvaluationError {
     },
 }
 
-/// Mean and standard deviation of a set of distances.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct DistanceStats {
-    /// Mean, mm.
-    pub mean_mm: f64,
-    /// Sample standard deviation, mm (0 for a single value).
-    pub sd_mm: f64,
-    /// The largest, mm.
-    pub max_mm: f64,
-    /// How many.
-    pub n: usize,
-}
-
-impl DistanceStats {
-    /// The statistics of `values` (all zero for none).
-    pub fn of(values: &[f64]) -> Self {
-        let n = values.len();
-        if n == 0 {
-            return Self::default();
-        }
-        let mean = values.iter().sum::<f64>() / n as f64;
-        let sd = if n > 1 {
-            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-        } else {
-            0.0
-        };
-        Self {
-            mean_mm: mean,
-            sd_mm: sd,
-            max_mm: values.iter().copied().fold(0.0, f64::max),
-            n,
-        }
-    }
-}
+pub use crate::stats::DistanceStats;
 
 /// Pearson's correlation coefficient of paired values; `None` for fewer than two
 /// pairs or a constant series.
@@ -226,7 +193,9 @@ pub fn two_vs_four(
     })
 }
 
-/// One method's error against the true joints, per joint.
+/// One IK method's per-frame error against the true joints, per joint ([`DistanceStats`]).
+/// (Not [`crate::metrics::TruthErrors`], which holds a model's centre, axis and length
+/// errors; the two share a name, not their data.)
 #[derive(Debug, Clone, PartialEq)]
 pub struct TruthErrors {
     /// The IK method.
