@@ -134,6 +134,22 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// Extracts the grasp cycles of a joint from its angle per frame (thesis 4-1-2).
 ///
 /// `t_s` and `angle_rad` are parallel (frames holding both receivers).
+///
+/// ```
+/// use phalanx_core::cycles::{CycleOptions, extract_cycles};
+/// // Ten grasps at a two-second tempo, 0 to 70°, at 100 frames a second.
+/// let t: Vec<f64> = (0..2000).map(|i| f64::from(i) / 100.0).collect();
+/// let angle: Vec<f64> = t
+///     .iter()
+///     .map(|t| 35f64.to_radians() * (1.0 - (std::f64::consts::PI * t).cos()))
+///     .collect();
+/// let cycles = extract_cycles("pip", &t, &angle, &CycleOptions::default())?;
+/// assert_eq!(cycles.cycles.len(), 10);
+/// assert!((cycles.range_deg - 70.0).abs() < 1.0);
+/// // The peak of the first cycle is at one second, 70° of flexion.
+/// assert!((t[cycles.cycles[0].peak] - 1.0).abs() < 0.05);
+/// # Ok::<(), phalanx_core::cycles::CycleError>(())
+/// ```
 pub fn extract_cycles(
     joint: &str,
     t_s: &[f64],

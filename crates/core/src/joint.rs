@@ -91,6 +91,35 @@ pub struct ScoreFit {
 /// `drop_weakest` solves with the weakest direction removed (the minimum-norm
 /// point of the best hinge line); otherwise it is removed only when numerically
 /// null, so noise decides the slide along the axis, as in the thesis's per-cycle solve.
+///
+/// ```
+/// use phalanx_core::joint::{distance_to_line, sara_axis, score};
+/// use phalanx_core::math::{Point3, Rotation3, Vector3};
+/// use phalanx_core::pose::Pose;
+/// // A hinge: the child turns by up to 80° about `axis` through `c` (the same point in
+/// // both receivers' frames here) while the parent moves about the room.
+/// let c = Vector3::new(10.0, -5.0, 20.0);
+/// let axis = Vector3::new(0.1, 1.0, 0.2).normalize();
+/// let pairs: Vec<(Pose, Pose)> = (0..300)
+///     .map(|i| {
+///         let t = f64::from(i) / 300.0;
+///         let parent = Pose::new(
+///             Rotation3::new(Vector3::new(0.3 * t, -0.2 * t, 0.5 * t)),
+///             Vector3::new(100.0 * t, 5.0, -30.0 * t),
+///         );
+///         let flex = Rotation3::new(axis * 1.4 * (6.0 * t).sin().abs());
+///         (parent, parent * Pose::new(flex, c - flex * c))
+///     })
+///     .collect();
+/// let fit = score("pip", &pairs, true)?;
+/// // Exact data: the centre lies on the hinge's axis, the residual vanishes...
+/// assert!(distance_to_line(&fit.centre_in_parent, &Point3::from(c), &axis) < 1e-6);
+/// assert!(fit.residual_rms_mm < 1e-6);
+/// // ...and SARA's axis is the hinge's (up to its sign).
+/// let line = sara_axis(&fit);
+/// assert!(line.dir_in_parent.cross(&axis).norm() < 1e-6);
+/// # Ok::<(), phalanx_core::joint::JointError>(())
+/// ```
 pub fn score(
     joint: &str,
     pairs: &[(Pose, Pose)],
@@ -436,6 +465,8 @@ pub struct AxisLine {
 
 /// The axis by SARA (Ehrig et al. 2007): the weakest right singular vector of the
 /// SCoRE system, its halves the axis in the parent and child frames (METHODS §5).
+///
+/// See [`score`] for an example: on an exact hinge the line is the hinge's axis.
 pub fn sara_axis(fit: &ScoreFit) -> AxisLine {
     let v = fit.null_vector;
     let dp = Vector3::new(v[0], v[1], v[2]);
@@ -448,10 +479,23 @@ pub fn sara_axis(fit: &ScoreFit) -> AxisLine {
     }
 }
 
+/// A least-squares line through points ([`fit_line`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineFit {
+    /// The points' mean `e`, a point of the line, mm.
+    pub point: Point3,
+    /// The unit direction `a`: the principal eigenvector of the scatter (its sign arbitrary).
+    pub direction: Vector3,
+    /// RMS spread of the points along the line, mm.
+    pub along_rms_mm: f64,
+    /// RMS spread of the points across it, mm.
+    pub across_rms_mm: f64,
+}
+
 /// Shakarji's least-squares line through points (thesis eq. 4.1): `e` the mean,
-/// `a` the principal eigenvector of the scatter. Returns `(e, a, along, across)` with
-/// the RMS spreads along and across the line.
-pub fn fit_line(points: &[Point3]) -> Option<(Point3, Vector3, f64, f64)> {
+/// `a` the principal eigenvector of the scatter, with the RMS spreads along and across
+/// the line. `None` for fewer than two points.
+pub fn fit_line(points: &[Point3]) -> Option<LineFit> {
     if points.len() < 2 {
         return None;
     }
@@ -468,28 +512,46 @@ pub fn fit_line(points: &[Point3]) -> Option<(Point3, Vector3, f64, f64)> {
     let across = (eig.eigenvalues.sum() - eig.eigenvalues[imax])
         .max(0.0)
         .sqrt();
-    Some((Point3::from(e), a, along, across))
+    Some(LineFit {
+        point: Point3::from(e),
+        direction: a,
+        along_rms_mm: along,
+        across_rms_mm: across,
+    })
+}
+
+/// The thesis's axis of one joint ([`thesis_axis`]), in the parent receiver's frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThesisAxis {
+    /// A point of the axis (the per-cycle centres' mean), mm.
+    pub point_in_parent: Point3,
+    /// The unit direction (its sign arbitrary: [`flexion_sign`] orients it).
+    pub dir_in_parent: Vector3,
 }
 
 /// The thesis's axis (eq. 4.1): the line through the per-cycle centres in the parent
 /// frame. Undefined (an error, no division by zero) when the centres do not spread
 /// along a line clearly more than across it, as on noise-free data.
-pub fn thesis_axis(joint: &str, cycle_centres: &[Point3]) -> Result<(Point3, Vector3), JointError> {
+pub fn thesis_axis(joint: &str, cycle_centres: &[Point3]) -> Result<ThesisAxis, JointError> {
     let undefined = |along: f64, across: f64| JointError::LineFitUndefined {
         joint: joint.to_owned(),
         cycles: cycle_centres.len(),
         spread_mm: along,
         across_mm: across,
     };
-    let Some((e, a, along, across)) = fit_line(cycle_centres) else {
+    let Some(line) = fit_line(cycle_centres) else {
         return Err(undefined(0.0, 0.0));
     };
+    let (along, across) = (line.along_rms_mm, line.across_rms_mm);
     // The direction is meaningful only if the spread is well above rounding and
     // dominates the spread across: otherwise the eigenvector is arbitrary.
     if cycle_centres.len() < 3 || !(along > 1e-6) || !(along > 2.0 * across) {
         return Err(undefined(along, across));
     }
-    Ok((e, a))
+    Ok(ThesisAxis {
+        point_in_parent: line.point,
+        dir_in_parent: line.direction,
+    })
 }
 
 /// Distance from a point to a line through `e` along unit `a`.
@@ -614,7 +676,10 @@ mod tests {
             .chunks(200)
             .map(|c| score("dip", c, false).unwrap().centre_in_parent)
             .collect();
-        let (e, a) = thesis_axis("dip", &centres).unwrap();
+        let ThesisAxis {
+            point_in_parent: e,
+            dir_in_parent: a,
+        } = thesis_axis("dip", &centres).unwrap();
         let err = a.cross(&a_p).norm().asin().to_degrees();
         assert!(err < 3.0, "{err}");
         assert!(distance_to_line(&Point3::from(c_p), &e, &a) < 1.0);

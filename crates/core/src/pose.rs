@@ -135,18 +135,12 @@ impl Euler {
         ]
     }
 
-    /// `Rz(az) · Ry(el) · Rx(roll)`, the matrix of LIBERTY.md.
+    /// `Rz(az) · Ry(el) · Rx(roll)`, the matrix of LIBERTY.md: nalgebra's
+    /// `from_euler_angles(roll, pitch, yaw)` is exactly this product (yaw about Z,
+    /// pitch about Y, roll about X), entry for entry the same arithmetic. The inverse,
+    /// [`Euler::from_rotation`], is ours: it follows the Liberty's rule at gimbal lock.
     pub fn to_rotation(&self) -> Rotation3 {
-        let (sa, ca) = self.azimuth_rad.sin_cos();
-        let (se, ce) = self.elevation_rad.sin_cos();
-        let (sr, cr) = self.roll_rad.sin_cos();
-        #[rustfmt::skip]
-        let m = Matrix3::new(
-            ca * ce, ca * se * sr - sa * cr, ca * se * cr + sa * sr,
-            sa * ce, sa * se * sr + ca * cr, sa * se * cr - ca * sr,
-            -se,     ce * sr,                ce * cr,
-        );
-        Rotation3::from_matrix_unchecked(m)
+        Rotation3::from_euler_angles(self.roll_rad, self.elevation_rad, self.azimuth_rad)
     }
 
     /// The angles of a rotation: azimuth and roll in (−π, π], elevation in [−π/2, π/2].
@@ -223,20 +217,64 @@ pub fn angle_between(a: &Rotation3, b: &Rotation3) -> f64 {
 /// The angle of a rotation, radians in [0, π], robust where `acos` is not
 /// (near 0 and π, and for matrices a rounding away from orthonormal).
 pub fn rotation_angle(r: &Rotation3) -> f64 {
+    axis_sine_angle(r).2
+}
+
+/// The rotation vector (axis × angle, radians) of a rotation: the logarithm map, stable
+/// near the identity where `acos` of the trace is not. Its norm is [`rotation_angle`].
+///
+/// ```
+/// use phalanx_core::math::{Rotation3, Vector3};
+/// use phalanx_core::pose::rotation_vector;
+/// let v = Vector3::new(0.1, -0.2, 0.3);
+/// assert!((rotation_vector(&Rotation3::new(v)) - v).norm() < 1e-12);
+/// ```
+pub fn rotation_vector(r: &Rotation3) -> Vector3 {
+    let (vee, sin, angle) = axis_sine_angle(r);
+    if sin < 1e-12 {
+        vee * 0.5
+    } else {
+        vee * (0.5 * angle / sin)
+    }
+}
+
+/// Of a rotation `R`: the vector `vee(R − Rᵀ) = 2 sin θ · axis`, `sin θ` and
+/// `θ = atan2(sin θ, (tr R − 1) / 2)`.
+fn axis_sine_angle(r: &Rotation3) -> (Vector3, f64, f64) {
     let m = r.matrix();
-    let sin_half_vec = Vector3::new(
+    let vee = Vector3::new(
         m[(2, 1)] - m[(1, 2)],
         m[(0, 2)] - m[(2, 0)],
         m[(1, 0)] - m[(0, 1)],
     );
-    let sin = 0.5 * sin_half_vec.norm();
+    let sin = 0.5 * vee.norm();
     let cos = 0.5 * (m.trace() - 1.0);
-    sin.atan2(cos)
+    (vee, sin, sin.atan2(cos))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Liberty's matrix as LIBERTY.md writes it, entry by entry: nalgebra's Euler
+    /// constructor must give it bit for bit (recordings are read through it).
+    #[test]
+    #[allow(clippy::float_cmp)]
+    fn nalgebras_euler_constructor_is_the_liberty_matrix_bit_for_bit() {
+        for (az, el, roll) in [(30.0, -20.0, 50.0), (-170.0, 89.0, 3.0), (0.1, 0.2, -179.9)] {
+            let e = Euler::from_deg(az, el, roll);
+            let (sa, ca) = e.azimuth_rad.sin_cos();
+            let (se, ce) = e.elevation_rad.sin_cos();
+            let (sr, cr) = e.roll_rad.sin_cos();
+            #[rustfmt::skip]
+            let m = Matrix3::new(
+                ca * ce, ca * se * sr - sa * cr, ca * se * cr + sa * sr,
+                sa * ce, sa * se * sr + ca * cr, sa * se * cr - ca * sr,
+                -se,     ce * sr,                ce * cr,
+            );
+            assert_eq!(*e.to_rotation().matrix(), m);
+        }
+    }
     use approx::assert_relative_eq;
     use proptest::prelude::*;
 

@@ -120,6 +120,28 @@ pub fn model_fingertip(model: &FingerModel, middle: &Pose, distal: &Pose) -> Opt
 }
 
 /// Forward kinematics of one frame from every receiver present.
+///
+/// ```
+/// use phalanx_core::kinematics::fk::fk_frame;
+/// use phalanx_core::model::{BuildOptions, build_model};
+/// use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+/// let session = simulate_session(&Subject::preset("A").unwrap(), &SimConfig::default());
+/// let model = build_model(&session.capture, &BuildOptions::default()).unwrap();
+/// // Every grasp frame's PIP against the truth: the model's centre error (tenths of a
+/// // millimetre on `basic` data) plus the receivers' noise and skin slide.
+/// let truth = &session.truth_joints.iter().find(|r| r.name == "grasp").unwrap().joints;
+/// let mut worst = 0.0f64;
+/// for frame in &session.capture.grasp {
+///     let pip = fk_frame(&model, frame).pip.position().unwrap();
+///     let true_pip = truth
+///         .iter()
+///         .find(|s| s.frame == frame.frame && s.joint == phalanx_core::sample::Joint::Pip)
+///         .unwrap()
+///         .position;
+///     worst = worst.max((pip - true_pip).norm());
+/// }
+/// assert!(worst < 3.0, "{worst}");
+/// ```
 pub fn fk_frame(model: &FingerModel, frame: &Frame) -> FkFrame {
     let pose = |s| receiver_pose(model, frame, s);
     let (dorsum, proximal, middle, distal) = (

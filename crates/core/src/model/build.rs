@@ -164,6 +164,29 @@ fn poses_of(
 /// flexes and plain SCoRE averages that slide into the centre; and the MP, which
 /// abducts as it flexes, gets its flexion axis at the reference posture
 /// ([`crate::joint::flexion_axis_at_reference`]) rather than the grasp's mean hinge.
+///
+/// ```
+/// use phalanx_core::model::{BuildOptions, build_model};
+/// use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+/// // A simulated session of the thesis's subject A, on the easy (`basic`) simulator.
+/// let session = simulate_session(&Subject::preset("A").unwrap(), &SimConfig::default());
+/// let model = build_model(&session.capture, &BuildOptions::default())?;
+/// // On `basic` data the centres are within a few tenths of a millimetre of the truth
+/// // (README: 0.43 mm at worst over 20 sessions, the PIP).
+/// for (est, truth) in [
+///     (model.reference.mp, session.truth.reference.mp),
+///     (model.reference.pip, session.truth.reference.pip),
+///     (model.reference.dip, session.truth.reference.dip),
+/// ] {
+///     assert!((est - truth).norm() < 1.0, "{}", (est - truth).norm());
+/// }
+/// // The file `fk` and `ik` read (its numbers to the last digit or so: serde_json
+/// // parses floats to within an ulp, not always exactly):
+/// let json = model.to_json().unwrap();
+/// let back = phalanx_core::model::FingerModel::from_json(&json).unwrap();
+/// assert!((back.reference.pip - model.reference.pip).norm() < 1e-9);
+/// # Ok::<(), phalanx_core::model::ModelError>(())
+/// ```
 pub fn build_model(capture: &Capture, options: &BuildOptions) -> Result<FingerModel, ModelError> {
     build_model_report(capture, options).map(|(model, _)| model)
 }

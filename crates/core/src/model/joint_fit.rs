@@ -135,10 +135,10 @@ pub(super) fn estimate_joint(
         cycle_residual_rms_mm.push(f.residual_rms_mm);
     }
     let thesis = thesis_axis(name, &cycle_centres);
-    let thesis_line = thesis
-        .as_ref()
-        .ok()
-        .map(|(e, a)| (*e, a * flexion_sign(a, &motions)));
+    let thesis_line = thesis.as_ref().ok().map(|axis| {
+        let a = axis.dir_in_parent;
+        (axis.point_in_parent, a * flexion_sign(&a, &motions))
+    });
     let (mut point, mut dir, used) = match (options.axis_method, thesis_line) {
         (AxisMethod::Thesis, Some((e, a))) => (e, a, AxisMethod::Thesis),
         _ => (sara.point_in_parent, sara_dir, AxisMethod::Sara),

@@ -8,14 +8,20 @@
 use super::joint_fit::JointEstimate;
 use super::{ModelError, SagittalPlane};
 use crate::capture::JointAxes;
-use crate::joint::fit_line;
+use crate::joint::{LineFit, fit_line};
 use crate::math::{Point3, Vector3};
 use crate::pose::Pose;
 use crate::sample::Joint;
 
 /// The sagittal plane through the landmarks and the world vertical (METHODS §7).
 pub(super) fn sagittal_plane(landmarks: &[Point3; 4]) -> Result<SagittalPlane, ModelError> {
-    let Some((point, dir, along, across)) = fit_line(landmarks) else {
+    let Some(LineFit {
+        point,
+        direction: dir,
+        along_rms_mm: along,
+        across_rms_mm: across,
+    }) = fit_line(landmarks)
+    else {
         return Err(ModelError::PlaneUndefined {
             angle_from_vertical_deg: 0.0,
             spread_mm: 0.0,

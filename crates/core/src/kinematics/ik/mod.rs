@@ -289,6 +289,45 @@ pub trait InverseKinematics {
 }
 
 /// The IK of `method` for `model`, boxed behind the trait.
+///
+/// ```
+/// use phalanx_core::kinematics::ik::{IkMethod, solver};
+/// use phalanx_core::model::{AxesKind, BuildOptions, build_model};
+/// use phalanx_core::sample::{Joint, Segment};
+/// use phalanx_core::synth::{SimConfig, Subject, TWO_RECEIVER_TRIAL, simulate_session};
+/// let session = simulate_session(&Subject::preset("B").unwrap(), &SimConfig::default());
+/// let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
+/// let truth = &session.truth_joints.iter().find(|r| r.name == TWO_RECEIVER_TRIAL).unwrap().joints;
+/// // The user-axis chain on the estimated axes, the thesis's triangle on orthogonal ones
+/// // (thesis 5-1, algorithm 5.1), each frame solved from the dorsum and distal receivers.
+/// for (method, axes, bound_mm) in [
+///     (IkMethod::UserAxis, AxesKind::User, 1.0),
+///     (IkMethod::Thesis, AxesKind::Orthogonal, 3.0),
+/// ] {
+///     let options = BuildOptions { axes, ..BuildOptions::default() };
+///     let model = build_model(&session.capture, &options).unwrap();
+///     let ik = solver(method, &model)?;
+///     let station = |s| model.stations.station(s).unwrap();
+///     let (mut sum, mut n) = (0.0, 0);
+///     let mut previous = None;
+///     for frame in &trial.frames {
+///         let dorsum = frame.pose(station(Segment::Dorsum)).unwrap();
+///         let distal = frame.pose(station(Segment::Distal)).unwrap();
+///         let solution = ik.solve(dorsum, distal, previous.as_ref())?;
+///         let true_pip = truth
+///             .iter()
+///             .find(|s| s.frame == frame.frame && s.joint == Joint::Pip)
+///             .unwrap()
+///             .position;
+///         sum += (solution.joints.pip - true_pip).norm();
+///         n += 1;
+///         previous = Some(solution);
+///     }
+///     // The bounds of tests/ik_truth.rs: user-axis PIP ≤ 1.0 mm mean, thesis ≤ 3.0 mm.
+///     assert!(sum / f64::from(n) < bound_mm, "{method}: {}", sum / f64::from(n));
+/// }
+/// # Ok::<(), phalanx_core::kinematics::ik::IkError>(())
+/// ```
 pub fn solver(
     method: IkMethod,
     model: &FingerModel,

@@ -45,6 +45,8 @@ pub struct ThesisTriangulation {
 impl ThesisTriangulation {
     /// Prepares the method for a model (its centres, tip, lengths and the distal
     /// segment frame).
+    ///
+    /// [`solver`](super::solver) has an example that runs both methods against the truth.
     pub fn new(model: &FingerModel) -> Result<Self, IkError> {
         let y_seg = model.segment_in_receiver.distal * Vector3::y();
         let mut y_in_distal = check_unit("the distal segment frame's y axis", &y_seg)?;

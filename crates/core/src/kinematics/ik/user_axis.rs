@@ -8,7 +8,7 @@ use super::{
 use crate::capture::JointPositions;
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::model::FingerModel;
-use crate::pose::{Pose, wrap_half_open};
+use crate::pose::{Pose, rotation_vector, wrap_half_open};
 use nalgebra::{SMatrix, SVector, Unit};
 
 /// The chain's angles: MP flexion, MP abduction, PIP, DIP, MP twist.
@@ -200,6 +200,8 @@ struct Candidate {
 impl UserAxisChain {
     /// Prepares the IK for a model: its joint centres and axes in the receiver frames,
     /// the reference receiver poses and the proximal length.
+    ///
+    /// [`solver`](super::solver) has an example that runs both methods against the truth.
     pub fn new(model: &FingerModel, options: ChainOptions) -> Result<Self, IkError> {
         let j = &model.joints;
         let distal_ref = model.reference_receivers.distal;
@@ -380,7 +382,7 @@ impl UserAxisChain {
         let x_chain = frames[2].transform_point(&self.dip.c);
         let x_meas = motion.transform_point(&self.dip.c);
         let dp = x_chain - x_meas;
-        let dr = log_rotation(&(frames[3].rotation * motion.rotation.inverse()))
+        let dr = rotation_vector(&(frames[3].rotation * motion.rotation.inverse()))
             * self.options.orientation_weight_mm_per_rad;
         [dp.x, dp.y, dp.z, dr.x, dr.y, dr.z]
     }
@@ -553,24 +555,6 @@ fn solve_spd(h: &SMatrix<f64, 5, 5>, g: &SVector<f64, 5>) -> Option<[f64; 5]> {
         x[i] = sum / l[i][i];
     }
     Some(x)
-}
-
-/// The rotation vector (axis × angle) of a rotation, stable near the identity where
-/// `acos` of the trace is not.
-fn log_rotation(r: &Rotation3) -> Vector3 {
-    let m = r.matrix();
-    let vee = Vector3::new(
-        m[(2, 1)] - m[(1, 2)],
-        m[(0, 2)] - m[(2, 0)],
-        m[(1, 0)] - m[(0, 1)],
-    );
-    let sin = 0.5 * vee.norm();
-    let angle = sin.atan2(0.5 * (m.trace() - 1.0));
-    if sin < 1e-12 {
-        vee * 0.5
-    } else {
-        vee * (0.5 * angle / sin)
-    }
 }
 
 fn norm6(r: &[f64; 6]) -> f64 {
