@@ -1,0 +1,8 @@
+#![doc = include_str!("../README.md")]
+
+pub mod crc64;
+pub mod finger;
+pub mod message;
+pub mod server;
+
+pub use server::{FrameMessages, Server, ServerConfig, ServerStats};
