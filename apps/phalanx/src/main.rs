@@ -1,12 +1,16 @@
 //! The `phalanx` command line (FORMATS.md): every step of the method as a command on files.
 
+mod angles;
+mod batch;
 mod device;
 mod evaluate;
 mod evaluate_ik;
 mod fk;
+mod export;
 mod ik;
 mod model;
 mod simulate;
+mod stream;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -35,6 +39,15 @@ enum Command {
     /// Talk to a Liberty, or serve a simulated one.
     #[command(subcommand)]
     Device(device::Command),
+    /// Joint angles (flexion, abduction, rotation; ISB JCS for the hand) of a recording.
+    #[command(long_about = angles::LONG_ABOUT)]
+    Angles(angles::Args),
+    /// Write a joints.csv as C3D or TRC, or an angles.csv as MOT, for the lab's tools.
+    Export(export::Args),
+    /// Stream the live finger over OpenIGTLink from a real or simulated Liberty.
+    Stream(stream::Args),
+    /// Model, evaluation, angles and exports of every session folder under a root.
+    Batch(batch::Args),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +59,10 @@ fn main() -> ExitCode {
         Command::Ik(args) => ik::run(&args),
         Command::Evaluate(args) => evaluate::run(&args),
         Command::Device(cmd) => device::run(&cmd),
+        Command::Angles(args) => angles::run(&args),
+        Command::Export(args) => export::run(&args),
+        Command::Stream(args) => stream::run(&args),
+        Command::Batch(args) => batch::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

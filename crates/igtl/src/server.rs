@@ -8,6 +8,9 @@
 //! is read and discarded, and its end of the connection noticed). A client whose queue
 //! is full (it fell [`ServerConfig::queue_frames`] frames behind) or whose socket stays
 //! full for [`ServerConfig::write_timeout`] is dropped; one that closes is forgotten.
+//! The kernel's send buffer per client is kept small
+//! ([`ServerConfig::send_buffer_bytes`]), so that a client that stopped reading is
+//! found out within seconds instead of having megabytes of stale poses queued for it.
 //! Either way the capture goes on, untouched.
 
 use std::io::{Read, Write};
@@ -29,15 +32,22 @@ pub struct ServerConfig {
     pub queue_frames: usize,
     /// How long one write to a client may block before it is dropped.
     pub write_timeout: Duration,
+    /// The kernel's send buffer per client, bytes (`SO_SNDBUF`; Linux doubles it).
+    /// Left to the kernel, loopback buffers grow to megabytes: a client that stopped
+    /// reading would get tens of seconds of stale poses queued before its writes
+    /// blocked. `None` leaves it to the kernel.
+    pub send_buffer_bytes: Option<usize>,
 }
 
 impl Default for ServerConfig {
     /// Half a second of a 240 Hz tracker queued per client; a write blocked for half a
-    /// second drops the client.
+    /// second drops the client; 128 kB of kernel buffer (about a second of a
+    /// two-receiver stream, a quarter of a second of sixteen receivers).
     fn default() -> Self {
         Self {
             queue_frames: 120,
             write_timeout: Duration::from_millis(500),
+            send_buffer_bytes: Some(128 * 1024),
         }
     }
 }
@@ -399,6 +409,9 @@ fn start_client(
     stream.set_nonblocking(false)?;
     stream.set_nodelay(true)?;
     stream.set_write_timeout(Some(config.write_timeout))?;
+    if let Some(bytes) = config.send_buffer_bytes {
+        socket2::SockRef::from(&stream).set_send_buffer_size(bytes)?;
+    }
     let (tx, rx) = mpsc::sync_channel::<Arc<FrameMessages>>(config.queue_frames.max(1));
     let state = Arc::new(AtomicU8::new(ALIVE));
     let writer = {

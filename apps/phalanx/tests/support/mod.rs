@@ -1,0 +1,61 @@
+//! What the command-line tests share: the binary, the repository's data, and the
+//! Python readers' virtual environment.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `phalanx` binary under test.
+pub fn phalanx() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_phalanx"))
+}
+
+/// Runs `phalanx ARGS`, asserting success; returns its output.
+pub fn run_ok(args: &[&str]) -> Output {
+    let out = phalanx().args(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "phalanx {}: {}\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// A folder of the repository's `data/`.
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
+}
+
+/// A path as the string a command line takes.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The venv's Python (`.ci/python-env`), or `None` with a loud message outside CI
+/// when it is absent; in CI (`CI=true`) its absence fails the test.
+pub fn python() -> Option<PathBuf> {
+    let path = std::env::var_os("PHALANX_PYTHON").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/python-venv/bin/python"),
+        PathBuf::from,
+    );
+    if path.exists() {
+        return Some(path);
+    }
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "CI: {} is missing: .ci/run must run .ci/python-env before the tests",
+        path.display()
+    );
+    eprintln!(
+        "\n\n!!!!!!!! SKIPPED: no Python readers at {} — run .ci/python-env to check with ezc3d, OpenSim and pyigtl !!!!!!!!\n",
+        path.display()
+    );
+    None
+}
+
+/// A script of `tests/python/`.
+pub fn script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(name)
+}
