@@ -154,10 +154,11 @@ fn session(root: &Path, dir: &Path, out_root: &Path) -> Summary {
 }
 
 fn session_steps(dir: &Path, out: &Path, s: &mut Summary) -> anyhow::Result<()> {
+    let meta = phalanx_session::read_session_meta(&dir.join(phalanx_session::SESSION_JSON))?;
+    s.subject.clone_from(&meta.subject);
+    s.hand = meta.hand.to_string();
     let (capture, warnings): (Capture, _) = phalanx_session::read_capture(dir)?;
     s.warnings.extend(warnings.iter().map(ToString::to_string));
-    s.subject.clone_from(&capture.meta.subject);
-    s.hand = capture.meta.hand.to_string();
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let options = BuildOptions::default();
     let (model, quality) = build_model_report(&capture, &options).context("model build")?;

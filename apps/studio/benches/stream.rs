@@ -8,6 +8,10 @@
 //! times, and exits with an error if a frame was lost between the driver and
 //! the file on disk, or if the drawing fell below 60 frames per second.
 //!
+//! The studio's OpenIGTLink stream is on, with two clients on loopback reading
+//! every message (`--no-igtl` runs without it, `--igtl-clients N` with N); it
+//! prints what each client received and the device-frame-to-socket latency.
+//!
 //! The UI is stepped through `egui_kittest` (layout and tessellation, what the
 //! UI thread does each frame; the GPU's rasterisation is not timed).
 
@@ -22,8 +26,10 @@ use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, lock};
+use phalanx_studio::session::{Command, IgtlRequest, lock};
 use phalanx_studio::{Studio, StudioConfig};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// The UI's frame budget at 60 frames per second.
@@ -32,12 +38,46 @@ const FRAME: Duration = Duration::from_nanos(16_666_667);
 const STATIONS: Station = 16;
 
 fn seconds() -> u64 {
+    option("--seconds").unwrap_or(60)
+}
+
+fn option(name: &str) -> Option<u64> {
     let args: Vec<String> = std::env::args().collect();
     args.iter()
-        .position(|a| a == "--seconds")
+        .position(|a| a == name)
         .and_then(|i| args.get(i + 1))
         .and_then(|s| s.parse().ok())
-        .unwrap_or(60)
+}
+
+/// An OpenIGTLink client on loopback that reads and checks every message until
+/// told to stop; returns the messages and bytes it received.
+fn igtl_client(port: u16, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<(u64, u64)> {
+    std::thread::spawn(move || {
+        let Ok(mut s) = std::net::TcpStream::connect(("127.0.0.1", port)) else {
+            return (0, 0);
+        };
+        let _ = s.set_read_timeout(Some(Duration::from_millis(100)));
+        let (mut messages, mut bytes) = (0u64, 0u64);
+        let mut buf = Vec::new();
+        let mut chunk = vec![0u8; 1 << 16];
+        while !stop.load(Ordering::Relaxed) {
+            match std::io::Read::read(&mut s, &mut chunk) {
+                Ok(0) => break,
+                Ok(n) => {
+                    bytes += n as u64;
+                    buf.extend_from_slice(&chunk[..n]);
+                }
+                Err(_) => continue,
+            }
+            let mut at = 0;
+            while let Ok(Some((_, used))) = phalanx_igtl::message::decode(&buf[at..]) {
+                at += used;
+                messages += 1;
+            }
+            buf.drain(..at);
+        }
+        (messages, bytes)
+    })
 }
 
 /// The subject's frames with stations 6 to 16 added: receivers lying on the
@@ -105,6 +145,40 @@ fn main() -> anyhow::Result<()> {
         anyhow::ensure!(ready.elapsed() < Duration::from_secs(20), "no frames");
         std::thread::sleep(Duration::from_millis(10));
     }
+    let n_clients = if std::env::args().any(|a| a == "--no-igtl") {
+        0
+    } else {
+        option("--igtl-clients").unwrap_or(2)
+    };
+    let stop_clients = Arc::new(AtomicBool::new(false));
+    let mut clients = Vec::new();
+    if n_clients > 0 {
+        h.state().command(Command::Igtl(Some(IgtlRequest {
+            port: 0,
+            all_interfaces: false,
+        })));
+        let asked = Instant::now();
+        let port = loop {
+            h.step();
+            if let Some(i) = lock(h.state().live()).igtl {
+                break i.address.port();
+            }
+            anyhow::ensure!(asked.elapsed() < Duration::from_secs(10), "no OpenIGTLink server");
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        for _ in 0..n_clients {
+            clients.push(igtl_client(port, stop_clients.clone()));
+        }
+        while lock(h.state().live())
+            .igtl
+            .is_none_or(|i| i.stats.clients < usize::try_from(n_clients).unwrap_or(0))
+        {
+            h.step();
+            anyhow::ensure!(asked.elapsed() < Duration::from_secs(10), "the clients did not connect");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        println!("OpenIGTLink on 127.0.0.1:{port}, {n_clients} clients reading");
+    }
     std::thread::sleep(Duration::from_millis(500));
     h.state().command(Command::Next);
     let asked = Instant::now();
@@ -162,10 +236,12 @@ fn main() -> anyhow::Result<()> {
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
-    let (device, received, recorded) = {
+    let (device, received, recorded, igtl) = {
         let l = lock(h.state().live());
-        (l.device.clone(), l.frames_received, l.frames_recorded)
+        (l.device.clone(), l.frames_received, l.frames_recorded, l.igtl)
     };
+    stop_clients.store(true, Ordering::Relaxed);
+    let got: Vec<(u64, u64)> = clients.into_iter().map(|c| c.join().unwrap_or((0, 0))).collect();
     let mut studio = h.into_state();
     studio.shutdown();
     let written = lock(studio.live())
@@ -220,6 +296,22 @@ fn main() -> anyhow::Result<()> {
         percentile(&frame_times, 0.99).as_secs_f64() * 1e3,
         frame_times.last().map_or(0.0, |t| t.as_secs_f64() * 1e3),
     );
+    if let Some(i) = igtl {
+        let st = i.stats;
+        let latency = st.latency.unwrap_or_default();
+        for (k, (m, b)) in got.iter().enumerate() {
+            println!(
+                "igtl client {k}: {m} messages ({:.0}/s), {:.1} MB",
+                *m as f64 / wall.as_secs_f64(),
+                *b as f64 / 1e6
+            );
+        }
+        println!(
+            "igtl: {} frames published, {} messages sent, {} clients dropped as slow; device frame to socket p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} writes)",
+            st.frames, st.messages_sent, st.dropped_slow, latency.p50_us, latency.p99_us, latency.max_us, latency.samples
+        );
+        anyhow::ensure!(st.dropped_slow == 0, "an OpenIGTLink client was dropped");
+    }
     anyhow::ensure!(device.dropped == 0, "{} frames dropped", device.dropped);
 
     anyhow::ensure!(

@@ -5,7 +5,7 @@
 
 use crate::device::{self, DeviceChoice, DeviceCommand, DeviceEvent};
 use crate::recorder::{self, RecorderMsg};
-use crate::session::{self, Command, HISTORY_S, Input, Live, lock};
+use crate::session::{self, Command, HISTORY_S, IgtlRequest, Input, Live, lock};
 use crate::view3d::{OrbitCamera, Scene, finger_view_ui};
 use egui::{Color32, RichText, Ui};
 use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
@@ -46,6 +46,27 @@ pub struct Studio {
     /// Presses the buttons itself (`--autopilot`): a demonstration, or a
     /// session filmed for the documentation.
     autopilot: Option<crate::session::Autopilot>,
+    /// The OpenIGTLink switch, as the user is editing it.
+    igtl: IgtlForm,
+}
+
+/// The OpenIGTLink switch's fields.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct IgtlForm {
+    /// The port, as typed.
+    port: String,
+    /// Listen on every interface, not only this computer.
+    all_interfaces: bool,
+}
+
+impl Default for IgtlForm {
+    fn default() -> Self {
+        // The protocol's port, as 3D Slicer's OpenIGTLinkIF expects by default.
+        Self {
+            port: "18944".into(),
+            all_interfaces: false,
+        }
+    }
 }
 
 /// The device part of the setup step, as the user is editing it.
@@ -158,6 +179,7 @@ impl Studio {
             subject: config.subject.clone(),
             setup: DeviceSetup::new(&config.device),
             autopilot: None,
+            igtl: IgtlForm::default(),
         })
     }
 
@@ -215,6 +237,7 @@ impl Studio {
                         &l,
                         &mut self.subject,
                         (&mut self.setup, &mut switch),
+                        &mut self.igtl,
                         &mut commands,
                     );
                     if let Some(choice) = switch {
@@ -476,6 +499,7 @@ fn step_ui(
     l: &Live,
     subject: &mut String,
     (setup, switch): (&mut DeviceSetup, &mut Option<DeviceChoice>),
+    igtl: &mut IgtlForm,
     commands: &mut Vec<Command>,
 ) {
     let p = &l.protocol;
@@ -643,6 +667,9 @@ fn step_ui(
                 ui.label(format!("recorded trials/{t}.csv"));
             }
         }
+    }
+    if matches!(step, Step::Setup | Step::Trials) {
+        igtl_ui(ui, l, igtl, commands);
     }
     if let Some(message) = &l.message {
         ui.add_space(4.0);
@@ -860,6 +887,61 @@ fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
     }
 }
 
+/// The OpenIGTLink switch: a port and on/off. The stream goes on while the session
+/// records (the session thread hands each frame to the server, which never waits for
+/// a client), whatever the step.
+fn igtl_ui(ui: &mut Ui, l: &Live, form: &mut IgtlForm, commands: &mut Vec<Command>) {
+    ui.separator();
+    ui.label(RichText::new("OpenIGTLink (3D Slicer and other clients)").strong());
+    ui.horizontal(|ui| {
+        let label = ui.label("Port");
+        ui.add_enabled(
+            l.igtl.is_none(),
+            egui::TextEdit::singleline(&mut form.port).desired_width(60.0),
+        )
+        .labelled_by(label.id);
+        ui.add_enabled(
+            l.igtl.is_none(),
+            egui::Checkbox::new(&mut form.all_interfaces, "all interfaces"),
+        );
+        if l.igtl.is_some() {
+            if ui.button("Stream off").clicked() {
+                commands.push(Command::Igtl(None));
+            }
+        } else if ui.button("Stream on").clicked() {
+            match form.port.trim().parse::<u16>() {
+                Ok(port) => commands.push(Command::Igtl(Some(IgtlRequest {
+                    port,
+                    all_interfaces: form.all_interfaces,
+                }))),
+                Err(_) => form.port = "18944".into(),
+            }
+        }
+    });
+    match &l.igtl {
+        Some(st) => {
+            let s = &st.stats;
+            ui.label(format!(
+                "streaming on {}: {} client{} · {} messages sent · {} dropped as slow",
+                st.address,
+                s.clients,
+                if s.clients == 1 { "" } else { "s" },
+                s.messages_sent,
+                s.dropped_slow
+            ));
+            ui.label(
+                RichText::new(
+                    "a TRANSFORM per segment (dorsum, proximal, middle, distal: origin at its proximal joint, mm) and per receiver (station_N), every frame",
+                )
+                .small(),
+            );
+        }
+        None => {
+            ui.label(RichText::new("off").small());
+        }
+    }
+}
+
 fn plots_ui(ui: &mut Ui, l: &Live) {
     let now = l.frame.as_ref().map_or(0.0, |f| f.t_s);
     let p = &l.protocol;
@@ -884,7 +966,7 @@ fn plots_ui(ui: &mut Ui, l: &Live) {
     let signed = matches!(p.model(), Some(Ok(_)));
     ui.label(
         RichText::new(if signed {
-            "Joint angles (model flexion, °)"
+            "Joint flexion (ISB joint coordinate system, as phalanx angles; °)"
         } else {
             "Joint angles (rotation since the reference posture, °)"
         })
@@ -939,6 +1021,11 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
         ));
         ui.separator();
         ui.label(format!("session {}", l.dir.display()));
+        ui.separator();
+        match &l.igtl {
+            Some(st) => ui.label(format!("igtl {} ({} clients)", st.address, st.stats.clients)),
+            None => ui.label("igtl off"),
+        };
         if let Some(e) = &l.device_error {
             ui.colored_label(Color32::RED, e);
         }

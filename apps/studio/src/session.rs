@@ -7,20 +7,25 @@ use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::capture::{JointPositions, Truth};
+use phalanx_core::kinematics::angles::{JointCoordinateSystems, fk_angles, ik_angles};
 use phalanx_core::kinematics::fk;
 use phalanx_core::kinematics::ik::IkMethod;
+use phalanx_core::kinematics::segments::{SegmentFrames, segments_fk};
 use phalanx_core::kinematics::tracker::{Quality as IkQuality, Tracker};
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::pose::{angle_between, mean_rotation};
 use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_core::synth::Activity;
+use phalanx_igtl::finger::{DeviceClock, frame_messages};
+use phalanx_igtl::{Server, ServerConfig, ServerStats};
 use phalanx_session::protocol::resume::{Resumed, reopen};
 use phalanx_session::protocol::{Gates, Phase, Protocol, Record, Step};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 /// A user action, as the buttons name it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -44,6 +49,28 @@ pub enum Command {
     /// Put a role on a station (setup only); a role already on that station
     /// swaps to this role's old station. A simulated subject streams the new roles.
     SetStation(Segment, u32),
+    /// Start (`Some`) or stop (`None`) streaming the live finger over OpenIGTLink, at
+    /// any step, recording or not.
+    Igtl(Option<IgtlRequest>),
+}
+
+/// Where the OpenIGTLink server listens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct IgtlRequest {
+    /// The TCP port (18944 is the protocol's; 0 takes any free port).
+    pub port: u16,
+    /// Listen on every interface (other computers, a 3D Slicer elsewhere), not only
+    /// this computer's loopback.
+    pub all_interfaces: bool,
+}
+
+/// The OpenIGTLink server's state, for the UI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IgtlStatus {
+    /// Where it listens.
+    pub address: std::net::SocketAddr,
+    /// Its figures (clients, messages, latency).
+    pub stats: ServerStats,
 }
 
 /// What the UI and the model thread send to the session thread.
@@ -105,6 +132,10 @@ pub struct Live {
     pub ik_trial: TrialIk,
     /// What reopening the session folder found, when it was reopened.
     pub resumed: Option<String>,
+    /// The joint coordinate systems of the model, once built (the angles' plot).
+    pub jcs: Option<JointCoordinateSystems>,
+    /// The OpenIGTLink stream, while on.
+    pub igtl: Option<IgtlStatus>,
 }
 
 impl Live {
@@ -132,6 +163,8 @@ impl Live {
             ik_quality: None,
             ik_trial: TrialIk::default(),
             resumed: None,
+            jcs: None,
+            igtl: None,
         }
     }
 }
@@ -197,6 +230,13 @@ impl TrialIk {
 /// The report and the tracker of a model.
 fn restore_model(l: &mut Live, model: &FingerModel) {
     l.report = ModelReport::new(model, l.truth.as_ref());
+    l.jcs = match JointCoordinateSystems::new(model) {
+        Ok(j) => Some(j),
+        Err(e) => {
+            l.message = Some(format!("joint angles unavailable: {e}"));
+            None
+        }
+    };
     l.tracker = match Tracker::new(model, IkMethod::UserAxis) {
         Ok(t) => Some(t),
         Err(e) => {
@@ -246,6 +286,8 @@ pub fn run(
 ) {
     let mut activity = None;
     let mut reference_rel: Option<[Rotation3; 3]> = None;
+    let mut igtl: Option<(Server, DeviceClock)> = None;
+    let mut igtl_shown = Instant::now();
     loop {
         let mut pending: Vec<Input> = inputs.try_iter().collect();
         let event = match frames.recv_timeout(std::time::Duration::from_millis(20)) {
@@ -258,6 +300,9 @@ pub fn run(
         let mut records = Vec::new();
         for input in pending {
             match input {
+                Input::Command(Command::Igtl(request)) => {
+                    igtl = switch_igtl(&mut l, igtl.take(), request);
+                }
                 Input::Command(cmd) => match apply(&mut l, cmd.clone(), inputs_tx) {
                     Ok(r) => {
                         records.extend(r);
@@ -279,6 +324,7 @@ pub fn run(
         }
         match event {
             Some(DeviceEvent::Frame(frame, truth)) => {
+                let born = Instant::now();
                 l.frames_received += 1;
                 records.extend(l.protocol.push(&frame));
                 if !l.protocol.is_done(Step::Reference) {
@@ -286,7 +332,19 @@ pub fn run(
                 } else if reference_rel.is_none() {
                     reference_rel = reference_relatives(&l.protocol);
                 }
-                update_live(&mut l, &frame, reference_rel.as_ref());
+                let segments = update_live(&mut l, &frame, reference_rel.as_ref());
+                if let Some((server, clock)) = igtl.as_mut() {
+                    // Hands the frame to the server's client queues and returns: a
+                    // slow client is dropped, never waited for.
+                    server.publish(frame_messages(clock, born, &frame, &segments));
+                    if igtl_shown.elapsed() >= IGTL_STATUS_EVERY {
+                        igtl_shown = Instant::now();
+                        l.igtl = Some(IgtlStatus {
+                            address: server.local_addr(),
+                            stats: server.stats(),
+                        });
+                    }
+                }
                 l.true_joints = truth;
                 l.frame = Some(frame);
             }
@@ -350,6 +408,7 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
                 l.report = None;
                 l.skeleton = None;
                 l.tracker = None;
+                l.jcs = None;
             }
             r
         }
@@ -368,6 +427,7 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
             meta.stations = with_station(&meta.stations, segment, station)?;
             p.set_meta(meta).map(|()| Vec::new())
         }
+        Command::Igtl(_) => return Ok(Vec::new()),
         Command::BuildModel => {
             if p.current() != Step::Model {
                 return Err("Build model belongs to the Model step".into());
@@ -461,7 +521,14 @@ fn reference_relatives(protocol: &Protocol) -> Option<[Rotation3; 3]> {
     Some(out)
 }
 
-fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3]>) {
+/// Updates the live figures from one frame; returns the frame's segment frames (FK
+/// with a model outside the trials, the IK in them; none before a model), which the
+/// OpenIGTLink stream sends.
+fn update_live(
+    l: &mut Live,
+    frame: &Frame,
+    reference_rel: Option<&[Rotation3; 3]>,
+) -> SegmentFrames {
     let meta = l.protocol.meta().clone();
     let pose = |s| frame.pose(meta.stations.station(s)?);
     let model = match l.protocol.model() {
@@ -469,11 +536,12 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
         _ => None,
     };
     let pairs = [
-        (Joint::Mp, Segment::Dorsum, Segment::Proximal),
-        (Joint::Pip, Segment::Proximal, Segment::Middle),
-        (Joint::Dip, Segment::Middle, Segment::Distal),
+        (Segment::Dorsum, Segment::Proximal),
+        (Segment::Proximal, Segment::Middle),
+        (Segment::Middle, Segment::Distal),
     ];
     let mut angles = [None; 3];
+    let mut segments = SegmentFrames::default();
     let trials = l.protocol.current() == Step::Trials;
     if trials && let Some(tracker) = l.tracker.as_mut() {
         // Two receivers: the joints and angles come from the IK (chapter 5).
@@ -490,29 +558,33 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
             }
         }
         l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
-        if let Some(t) = tracked {
-            let a = t.solution.angles;
-            angles = [
-                Some(a.mp_flexion_rad.to_degrees()),
-                Some(a.pip_rad.to_degrees()),
-                Some(a.dip_rad.to_degrees()),
-            ];
+        if let (Some(t), Some(m), Some(jcs)) = (tracked, model, l.jcs.as_ref()) {
+            // The same angles as `phalanx angles --method ik`.
+            if let Some(a) = ik_angles(jcs, m, frame, &t) {
+                angles = a.flexion_deg();
+            }
+            let (d, p) = (pose(Segment::Dorsum), pose(Segment::Distal));
+            if let (Some(d), Some(p)) = (d, p) {
+                segments = phalanx_core::kinematics::segments::segments_ik(m, d, p, &t.solution);
+            }
         }
-    } else {
-        for (k, (joint, a, b)) in pairs.into_iter().enumerate() {
+    } else if let (Some(m), Some(jcs)) = (model, l.jcs.as_ref()) {
+        // The same angles as `phalanx angles --method fk`: the ISB JCS's flexion.
+        angles = fk_angles(jcs, m, frame).flexion_deg();
+        segments = segments_fk(m, frame);
+    } else if model.is_none() {
+        for (k, (a, b)) in pairs.into_iter().enumerate() {
             let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
                 continue;
             };
-            angles[k] = match model {
-                // The model's signed flexion angle about its axis.
-                Some(m) => fk::joint_angle(m, joint, pa, pb).map(f64::to_degrees),
-                // Before the model: the magnitude of the relative rotation since the
-                // reference posture (METHODS §6), unsigned.
-                None => reference_rel.map(|r| {
-                    angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
-                }),
-            };
+            // Before the model: the magnitude of the relative rotation since the
+            // reference posture (METHODS §6), unsigned.
+            angles[k] = reference_rel.map(|r| {
+                angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
+            });
         }
+    }
+    if !trials {
         l.skeleton = model.map(|m| {
             let fk = fk::fk_frame(m, frame);
             Joint::ALL.map(|j| fk.position(j))
@@ -538,6 +610,43 @@ fn update_live(l: &mut Live, frame: &Frame, reference_rel: Option<&[Rotation3; 3
             .is_some_and(|(t0, _)| t - t0 > HISTORY_S * 2.0)
         {
             l.quality.pop_front();
+        }
+    }
+    segments
+}
+
+/// How often the UI's OpenIGTLink figures are refreshed.
+const IGTL_STATUS_EVERY: Duration = Duration::from_millis(250);
+
+/// Starts, restarts or stops the OpenIGTLink server; its failure to listen is the
+/// message the UI shows.
+fn switch_igtl(
+    l: &mut Live,
+    running: Option<(Server, DeviceClock)>,
+    request: Option<IgtlRequest>,
+) -> Option<(Server, DeviceClock)> {
+    if let Some((server, _)) = running {
+        server.shutdown();
+    }
+    l.igtl = None;
+    let request = request?;
+    let host = if request.all_interfaces {
+        "0.0.0.0"
+    } else {
+        "127.0.0.1"
+    };
+    match Server::bind((host, request.port), ServerConfig::default()) {
+        Ok(server) => {
+            l.igtl = Some(IgtlStatus {
+                address: server.local_addr(),
+                stats: server.stats(),
+            });
+            l.message = None;
+            Some((server, DeviceClock::default()))
+        }
+        Err(e) => {
+            l.message = Some(format!("OpenIGTLink: cannot listen on {host}:{}: {e}", request.port));
+            None
         }
     }
 }

@@ -50,7 +50,8 @@ impl FrameGrid {
     /// The grid of these frames (`(frame counter, t_s)`, increasing). The step is the
     /// greatest common divisor of the counter's increments (frames lost in between
     /// become empty grid frames); the device rate is the counter over the time from the
-    /// first frame to the last, unless `rate_hz` (the device's) is given. One frame
+    /// first frame to the last (a whole number of hertz when within 0.01 % of one),
+    /// unless `rate_hz` (the device's) is given. One frame
     /// alone needs `rate_hz`. Times off the grid by more than a quarter of a device
     /// period are an error (the file's clock is not the frame counter's).
     pub fn of(
@@ -75,7 +76,13 @@ impl FrameGrid {
                     format!("rate {r} Hz is not a positive number"),
                 ));
             }
-            None if last > first && t_last > t0 => (last - first) as f64 / (t_last - t0),
+            None if last > first && t_last > t0 => {
+                // Times carry six decimals: a rate within 0.01 % of a whole number of
+                // hertz (the Liberty's 240 or 120) is that number.
+                let raw = (last - first) as f64 / (t_last - t0);
+                let whole = raw.round();
+                if (raw - whole).abs() < 1e-4 * raw { whole } else { raw }
+            }
             None => {
                 return Err(ExportError::unusable(
                     path,
