@@ -167,12 +167,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         eprintln!("phalanx: warning: {w}");
     }
     let method = resolve(args.method, &model, &frames);
-    let rows = angles_of(&model, &frames, method)
-        .with_context(|| format!("{}", args.model.display()))?;
+    let rows =
+        angles_of(&model, &frames, method).with_context(|| format!("{}", args.model.display()))?;
     write_angles(&args.output, &rows)?;
-    let with_angles = rows
-        .chunk_by(|a, b| a.frame == b.frame)
-        .count();
+    let with_angles = rows.chunk_by(|a, b| a.frame == b.frame).count();
     eprintln!(
         "angles ({method}): {with_angles} of {} frames; flexion {}",
         frames.len(),

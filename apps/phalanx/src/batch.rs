@@ -15,7 +15,6 @@ use phalanx_core::model::{BuildOptions, FingerModel, build_model_report};
 use phalanx_core::sample::Frame;
 use phalanx_export::angles_csv::write_angles;
 use rayon::prelude::*;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `phalanx batch`.
@@ -70,15 +69,18 @@ pub fn find_sessions(root: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut found = Vec::new();
     let mut stack = vec![root.to_owned()];
     while let Some(dir) = stack.pop() {
-        if out.as_ref().is_some_and(|o| dir.canonicalize().ok().as_ref() == Some(o)) {
+        if out
+            .as_ref()
+            .is_some_and(|o| dir.canonicalize().ok().as_ref() == Some(o))
+        {
             continue;
         }
         if dir.join(phalanx_session::SESSION_JSON).is_file() {
             found.push(dir);
             continue;
         }
-        let entries = std::fs::read_dir(&dir)
-            .with_context(|| format!("{}: cannot list", dir.display()))?;
+        let entries =
+            std::fs::read_dir(&dir).with_context(|| format!("{}: cannot list", dir.display()))?;
         for e in entries.flatten() {
             if e.file_type().is_ok_and(|t| t.is_dir()) {
                 stack.push(e.path());
@@ -100,7 +102,7 @@ fn joints_of(
         AngleMethod::Ik => Tracker::new(model, IkMethod::UserAxis)?
             .track(frames)
             .iter()
-            .flat_map(|t| t.joint_samples())
+            .flat_map(phalanx_core::kinematics::tracker::TrackedFrame::joint_samples)
             .collect(),
     })
 }
@@ -173,7 +175,12 @@ fn session_steps(dir: &Path, out: &Path, s: &mut Summary) -> anyhow::Result<()> 
         q.dip.tilt_from_plane_normal_deg,
     ]);
     s.pivot_rms_mm = Some(quality.pivot.rms_mm);
-    s.cycles = Some(q.mp.cycles.len().min(q.pip.cycles.len()).min(q.dip.cycles.len()));
+    s.cycles = Some(
+        q.mp.cycles
+            .len()
+            .min(q.pip.cycles.len())
+            .min(q.dip.cycles.len()),
+    );
 
     let truth = phalanx_session::read_truth(dir)?;
     let report = crate::evaluate::report(&s.session, &capture, truth.as_ref(), &options)
@@ -256,23 +263,44 @@ pub fn summary_csv(rows: &[Summary]) -> String {
     out
 }
 
-/// The summary as an aligned text table, failures listed after it.
+/// One aligned line of the text table.
+fn text_row(f: &[String; 16]) -> String {
+    format!(
+        "{:<24} {:<8} {:<5} {:>6} {:>6} {:>6}  {:>5} {:>5} {:>5}  {:>6} {:>6} {:>6} {:>6} {:>4} {:>4}  {}\n",
+        f[0],
+        f[1],
+        f[2],
+        f[3],
+        f[4],
+        f[5],
+        f[6],
+        f[7],
+        f[8],
+        f[9],
+        f[10],
+        f[11],
+        f[12],
+        f[13],
+        f[14],
+        f[15]
+    )
+}
+
+/// The summary as an aligned text table.
 pub fn summary_text(rows: &[Summary]) -> String {
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "{:<24} {:<8} {:<5} {:>6} {:>6} {:>6}  {:>5} {:>5} {:>5}  {:>6} {:>6} {:>6} {:>8} {:>4} {:>5}  {}",
-        "session", "subject", "hand", "prox", "mid", "dist", "mp°", "pip°", "dip°", "pivot", "tip", "PIPtr", "cycles", "recs", "warn", "status"
-    );
+    let header = [
+        "session", "subject", "hand", "prox", "mid", "dist", "mp°", "pip°", "dip°", "pivot", "tip",
+        "PIPtr", "cycles", "recs", "warn", "status",
+    ]
+    .map(str::to_owned);
+    let mut out = text_row(&header);
     for r in rows {
         let l = r.lengths_mm.map_or([None; 3], |l| l.map(Some));
         let t = r.tilt_deg.map_or([None; 3], |t| t.map(Some));
-        let _ = writeln!(
-            out,
-            "{:<24} {:<8} {:<5} {:>6} {:>6} {:>6}  {:>5} {:>5} {:>5}  {:>6} {:>6} {:>6} {:>8} {:>4} {:>5}  {}",
-            r.session,
-            r.subject,
-            r.hand,
+        out.push_str(&text_row(&[
+            r.session.clone(),
+            r.subject.clone(),
+            r.hand.clone(),
             opt(l[0], 1),
             opt(l[1], 1),
             opt(l[2], 1),
@@ -283,14 +311,13 @@ pub fn summary_text(rows: &[Summary]) -> String {
             opt(r.fingertip_mm, 2),
             opt(r.truth_pip_mm, 2),
             r.cycles.map(|c| c.to_string()).unwrap_or_default(),
-            r.recordings,
-            r.warnings.len(),
-            if r.error.is_some() { "FAILED" } else { "ok" },
-        );
+            r.recordings.to_string(),
+            r.warnings.len().to_string(),
+            if r.error.is_some() { "FAILED" } else { "ok" }.to_owned(),
+        ]));
     }
-    let _ = writeln!(
-        out,
-        "(lengths and pivot RMS, fingertip error at maximal flexion and the PIP centre's error against the truth in mm; axes' tilt from the sagittal normal in degrees)"
+    out.push_str(
+        "(prox, mid, dist: bone lengths; pivot: stylus pivot RMS; tip: fingertip error at maximal flexion; PIPtr: the PIP centre's error against the truth; all mm. mp°, pip°, dip°: each axis's tilt from the sagittal normal)\n",
     );
     out
 }

@@ -66,7 +66,12 @@ pub fn input_kind(path: &Path) -> anyhow::Result<Input> {
 }
 
 /// Writes one export; returns its summary line.
-pub fn export(input: &Path, to: Format, output: &Path, rate: Option<f64>) -> anyhow::Result<String> {
+pub fn export(
+    input: &Path,
+    to: Format,
+    output: &Path,
+    rate: Option<f64>,
+) -> anyhow::Result<String> {
     let kind = input_kind(input)?;
     match (to, kind) {
         (Format::C3d | Format::Trc, Input::Joints) => {

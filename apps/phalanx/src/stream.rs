@@ -26,8 +26,8 @@ use phalanx_session::{JointsWriter, RecordingWriter};
 use std::collections::VecDeque;
 use std::io::Write as _;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// What the simulated subject does.
@@ -295,7 +295,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     {
         bail!("--seconds {s}: expected a positive number");
     }
-    let mut kinematics = Kinematics::new(&model).with_context(|| args.model.display().to_string())?;
+    let mut kinematics =
+        Kinematics::new(&model).with_context(|| args.model.display().to_string())?;
     let server = Server::bind((args.bind.as_str(), args.igtl), ServerConfig::default())
         .with_context(|| format!("cannot listen on {}:{}", args.bind, args.igtl))?;
     let mut stdout = std::io::stdout();
@@ -308,7 +309,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         .as_deref()
         .map(RecordingWriter::create)
         .transpose()?;
-    let mut joints_out = args.joints.as_deref().map(JointsWriter::create).transpose()?;
+    let mut joints_out = args
+        .joints
+        .as_deref()
+        .map(JointsWriter::create)
+        .transpose()?;
     let stop = stop_on_enter();
     let mut clock = DeviceClock::default();
     let started = Instant::now();
@@ -415,7 +420,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if let Some(reason) = ended {
-        bail!("{}: disconnected ({reason}) after {frames} frames", device.name);
+        bail!(
+            "{}: disconnected ({reason}) after {frames} frames",
+            device.name
+        );
     }
     Ok(())
 }

@@ -1,5 +1,7 @@
 //! `phalanx angles`, `export` and `batch` on the repository's sessions and on a
 //! simulated one, the exports read back by ezc3d and OpenSim (`.ci/python-env`).
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
 
 mod support;
 
@@ -9,9 +11,19 @@ use std::process::Command;
 use support::{data, phalanx, python, run_ok, s};
 
 fn read_back(python: &Path, kind: &str, file: &Path) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../crates/export/tests/python/read_back.py");
-    let out = Command::new(python).arg(script).arg(kind).arg(file).output().unwrap();
-    assert!(out.status.success(), "{kind}: {}", String::from_utf8_lossy(&out.stderr));
+    let script =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../crates/export/tests/python/read_back.py");
+    let out = Command::new(python)
+        .arg(script)
+        .arg(kind)
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{kind}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -19,7 +31,10 @@ fn read_back(python: &Path, kind: &str, file: &Path) -> serde_json::Value {
 fn joints(path: &Path) -> BTreeMap<u64, [Option<[f64; 3]>; 4]> {
     let mut out: BTreeMap<u64, [Option<[f64; 3]>; 4]> = BTreeMap::new();
     for j in phalanx_session::read_joints(path).unwrap() {
-        let k = ["mp", "pip", "dip", "tip"].iter().position(|n| *n == j.joint.name()).unwrap();
+        let k = ["mp", "pip", "dip", "tip"]
+            .iter()
+            .position(|n| *n == j.joint.name())
+            .unwrap();
         out.entry(j.frame).or_default()[k] = Some([j.position.x, j.position.y, j.position.z]);
     }
     out
@@ -27,7 +42,12 @@ fn joints(path: &Path) -> BTreeMap<u64, [Option<[f64; 3]>; 4]> {
 
 /// The points an export reader returned, against the joints (on the grid of every
 /// `step`-th frame from the first), to `tolerance_mm`.
-fn same_points(got: &serde_json::Value, joints: &BTreeMap<u64, [Option<[f64; 3]>; 4]>, step: u64, tolerance_mm: f64) -> usize {
+fn same_points(
+    got: &serde_json::Value,
+    joints: &BTreeMap<u64, [Option<[f64; 3]>; 4]>,
+    step: u64,
+    tolerance_mm: f64,
+) -> usize {
     let first = *joints.keys().next().unwrap();
     let mut missing = 0;
     for (k, row) in got.as_array().unwrap().iter().enumerate() {
@@ -36,13 +56,24 @@ fn same_points(got: &serde_json::Value, joints: &BTreeMap<u64, [Option<[f64; 3]>
         for (j, g) in row.as_array().unwrap().iter().enumerate() {
             match want[j] {
                 None => {
-                    assert!(g.is_null(), "frame {frame} point {j}: {g} for a missing point");
+                    assert!(
+                        g.is_null(),
+                        "frame {frame} point {j}: {g} for a missing point"
+                    );
                     missing += 1;
                 }
                 Some(p) => {
-                    let g: Vec<f64> = g.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+                    let g: Vec<f64> = g
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|v| v.as_f64().unwrap())
+                        .collect();
                     for i in 0..3 {
-                        assert!((g[i] - p[i]).abs() < tolerance_mm, "frame {frame} point {j}: {g:?} vs {p:?}");
+                        assert!(
+                            (g[i] - p[i]).abs() < tolerance_mm,
+                            "frame {frame} point {j}: {g:?} vs {p:?}"
+                        );
                     }
                 }
             }
@@ -59,16 +90,48 @@ fn data_b_angles_and_exports_are_read_back_by_ezc3d_and_opensim() {
     run_ok(&["model", "build", s(&data("B")), "-o", s(&model)]);
     let grasp = data("B").join("grasp.csv");
     let trial = data("B").join("trials/two_receiver.csv");
-    run_ok(&["fk", "--model", s(&model), s(&grasp), "-o", s(&t("grasp.joints.csv"))]);
-    run_ok(&["ik", "--model", s(&model), s(&trial), "-o", s(&t("trial.joints.csv"))]);
-    run_ok(&["angles", "--model", s(&model), s(&grasp), "-o", s(&t("grasp.angles.csv"))]);
-    let out = run_ok(&["angles", "--model", s(&model), s(&trial), "-o", s(&t("trial.angles.csv"))]);
+    run_ok(&[
+        "fk",
+        "--model",
+        s(&model),
+        s(&grasp),
+        "-o",
+        s(&t("grasp.joints.csv")),
+    ]);
+    run_ok(&[
+        "ik",
+        "--model",
+        s(&model),
+        s(&trial),
+        "-o",
+        s(&t("trial.joints.csv")),
+    ]);
+    run_ok(&[
+        "angles",
+        "--model",
+        s(&model),
+        s(&grasp),
+        "-o",
+        s(&t("grasp.angles.csv")),
+    ]);
+    let out = run_ok(&[
+        "angles",
+        "--model",
+        s(&model),
+        s(&trial),
+        "-o",
+        s(&t("trial.angles.csv")),
+    ]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("angles (ik)"));
 
     // angles.csv: fk fills every field; ik leaves the hinges' abduction and rotation empty.
     let fk_rows = phalanx_export::angles_csv::read_angles(&t("grasp.angles.csv")).unwrap();
     let ik_rows = phalanx_export::angles_csv::read_angles(&t("trial.angles.csv")).unwrap();
-    assert!(fk_rows.iter().all(|r| r.angles_deg.iter().all(Option::is_some)));
+    assert!(
+        fk_rows
+            .iter()
+            .all(|r| r.angles_deg.iter().all(Option::is_some))
+    );
     for r in &ik_rows {
         let hinge = r.joint.name() != "mp";
         assert_eq!(r.angles_deg[1].is_none(), hinge, "{r:?}");
@@ -76,19 +139,54 @@ fn data_b_angles_and_exports_are_read_back_by_ezc3d_and_opensim() {
         assert!(r.angles_deg[0].is_some());
     }
     // B over-extends at the open end of each grasp (data/README.md).
-    let pip_min = fk_rows.iter().filter(|r| r.joint.name() == "pip").filter_map(|r| r.angles_deg[0]).fold(f64::INFINITY, f64::min);
+    let pip_min = fk_rows
+        .iter()
+        .filter(|r| r.joint.name() == "pip")
+        .filter_map(|r| r.angles_deg[0])
+        .fold(f64::INFINITY, f64::min);
     assert!(pip_min < -2.0, "PIP from {pip_min}°");
     let text = std::fs::read_to_string(t("trial.angles.csv")).unwrap();
     assert!(text.lines().nth(2).unwrap().ends_with(",,"), "{text:.200}");
 
     for name in ["grasp", "trial"] {
         let joints_csv = t(&format!("{name}.joints.csv"));
-        run_ok(&["export", s(&joints_csv), "--to", "c3d", "-o", s(&t(&format!("{name}.c3d")))]);
-        run_ok(&["export", s(&joints_csv), "--to", "trc", "-o", s(&t(&format!("{name}.trc")))]);
-        run_ok(&["export", s(&t(&format!("{name}.angles.csv"))), "--to", "mot", "-o", s(&t(&format!("{name}.mot")))]);
+        run_ok(&[
+            "export",
+            s(&joints_csv),
+            "--to",
+            "c3d",
+            "-o",
+            s(&t(&format!("{name}.c3d"))),
+        ]);
+        run_ok(&[
+            "export",
+            s(&joints_csv),
+            "--to",
+            "trc",
+            "-o",
+            s(&t(&format!("{name}.trc"))),
+        ]);
+        run_ok(&[
+            "export",
+            s(&t(&format!("{name}.angles.csv"))),
+            "--to",
+            "mot",
+            "-o",
+            s(&t(&format!("{name}.mot"))),
+        ]);
     }
     // The wrong input for a format is refused, naming what it takes.
-    let wrong = phalanx().args(["export", s(&t("grasp.angles.csv")), "--to", "c3d", "-o", s(&t("x.c3d"))]).output().unwrap();
+    let wrong = phalanx()
+        .args([
+            "export",
+            s(&t("grasp.angles.csv")),
+            "--to",
+            "c3d",
+            "-o",
+            s(&t("x.c3d")),
+        ])
+        .output()
+        .unwrap();
     assert!(!wrong.status.success());
     assert!(String::from_utf8_lossy(&wrong.stderr).contains("goes to --to mot"));
     assert!(!t("x.c3d").exists());
@@ -97,7 +195,10 @@ fn data_b_angles_and_exports_are_read_back_by_ezc3d_and_opensim() {
     for name in ["grasp", "trial"] {
         let j = joints(&t(&format!("{name}.joints.csv")));
         let c3d = read_back(&python, "c3d", &t(&format!("{name}.c3d")));
-        assert_eq!(c3d["labels"], serde_json::json!(["mp", "pip", "dip", "tip"]));
+        assert_eq!(
+            c3d["labels"],
+            serde_json::json!(["mp", "pip", "dip", "tip"])
+        );
         assert_eq!(c3d["units"], "mm");
         // data/B keeps every 8th frame of 240 Hz.
         assert_eq!(c3d["rate"], 30.0);
@@ -105,12 +206,22 @@ fn data_b_angles_and_exports_are_read_back_by_ezc3d_and_opensim() {
         let trc = read_back(&python, "trc", &t(&format!("{name}.trc")));
         assert_eq!(trc["rate"], 30.0);
         same_points(&trc["points"], &j, 8, 1e-6);
-        let rows = phalanx_export::angles_csv::read_angles(&t(&format!("{name}.angles.csv"))).unwrap();
+        let rows =
+            phalanx_export::angles_csv::read_angles(&t(&format!("{name}.angles.csv"))).unwrap();
         let mot = read_back(&python, "mot", &t(&format!("{name}.mot")));
         let values = mot["values"].as_array().unwrap();
         for r in &rows {
-            let frame = rows.iter().map(|x| x.frame).collect::<std::collections::BTreeSet<_>>().into_iter().position(|f| f == r.frame).unwrap();
-            let j = ["mp", "pip", "dip"].iter().position(|n| *n == r.joint.name()).unwrap();
+            let frame = rows
+                .iter()
+                .map(|x| x.frame)
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .position(|f| f == r.frame)
+                .unwrap();
+            let j = ["mp", "pip", "dip"]
+                .iter()
+                .position(|n| *n == r.joint.name())
+                .unwrap();
             for (i, want) in r.angles_deg.iter().enumerate() {
                 let g = &values[frame][3 * j + i];
                 match want {
@@ -122,7 +233,10 @@ fn data_b_angles_and_exports_are_read_back_by_ezc3d_and_opensim() {
     }
     // fk angles of a grasp with every receiver are complete: the legacy Storage reads them.
     let storage = read_back(&python, "storage", &t("grasp.mot"));
-    assert_eq!(storage["values"].as_array().unwrap().len(), fk_rows.len() / 3);
+    assert_eq!(
+        storage["values"].as_array().unwrap().len(),
+        fk_rows.len() / 3
+    );
 }
 
 #[test]
@@ -130,14 +244,40 @@ fn a_simulated_left_hand_with_dropouts_exports_its_gaps_as_no_data() {
     let dir = tempfile::tempdir().unwrap();
     let session = dir.path().join("left");
     run_ok(&[
-        "simulate", "--subject", "C", "--seed", "3", "--out", s(&session), "--hand", "left",
-        "--dropouts", "0.01", "--keep-every", "4", "--hyperextension",
+        "simulate",
+        "--subject",
+        "C",
+        "--seed",
+        "3",
+        "--out",
+        s(&session),
+        "--hand",
+        "left",
+        "--dropouts",
+        "0.01",
+        "--keep-every",
+        "4",
+        "--hyperextension",
     ]);
     let model = dir.path().join("model.json");
     run_ok(&["model", "build", s(&session), "-o", s(&model)]);
     let joints_csv = dir.path().join("grasp.joints.csv");
-    run_ok(&["fk", "--model", s(&model), s(&session.join("grasp.csv")), "-o", s(&joints_csv)]);
-    run_ok(&["angles", "--model", s(&model), s(&session.join("grasp.csv")), "-o", s(&dir.path().join("a.csv"))]);
+    run_ok(&[
+        "fk",
+        "--model",
+        s(&model),
+        s(&session.join("grasp.csv")),
+        "-o",
+        s(&joints_csv),
+    ]);
+    run_ok(&[
+        "angles",
+        "--model",
+        s(&model),
+        s(&session.join("grasp.csv")),
+        "-o",
+        s(&dir.path().join("a.csv")),
+    ]);
     let c3d = dir.path().join("grasp.c3d");
     let out = run_ok(&["export", s(&joints_csv), "--to", "c3d", "-o", s(&c3d)]);
     let line = String::from_utf8_lossy(&out.stderr).to_string();
@@ -151,9 +291,18 @@ fn a_simulated_left_hand_with_dropouts_exports_its_gaps_as_no_data() {
     // receivers, so only the tip (the distal receiver alone) goes missing.
     assert!(missing > 0, "no gap exported");
     let residuals = read_back(&python, "c3d", &c3d)["residuals"].clone();
-    let negative = residuals.as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().clone()).filter(|v| v.as_f64().unwrap() < 0.0).count();
+    let negative = residuals
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().clone())
+        .filter(|v| v.as_f64().unwrap() < 0.0)
+        .count();
     assert_eq!(negative, missing);
-    assert_eq!(same_points(&read_back(&python, "trc", &trc)["points"], &j, 4, 1e-6), missing);
+    assert_eq!(
+        same_points(&read_back(&python, "trc", &trc)["points"], &j, 4, 1e-6),
+        missing
+    );
 }
 
 #[test]
@@ -162,14 +311,34 @@ fn angles_refuses_a_joints_csv_saying_why() {
     let model = dir.path().join("model.json");
     run_ok(&["model", "build", s(&data("A")), "-o", s(&model)]);
     let joints = data("A").join("truth/grasp.joints.csv");
-    let out = phalanx().args(["angles", "--model", s(&model), s(&joints), "-o", s(&dir.path().join("a.csv"))]).output().unwrap();
+    let out = phalanx()
+        .args([
+            "angles",
+            "--model",
+            s(&model),
+            s(&joints),
+            "-o",
+            s(&dir.path().join("a.csv")),
+        ])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("grasp.joints.csv:1: field joint") && err.contains("flexion from hyperextension"), "{err}");
+    assert!(
+        err.contains("grasp.joints.csv:1: field joint")
+            && err.contains("flexion from hyperextension"),
+        "{err}"
+    );
     assert!(!dir.path().join("a.csv").exists());
     let help = run_ok(&["angles", "--help"]);
     let help = String::from_utf8_lossy(&help.stdout);
-    for needle in ["Wu et al. 2005", "towards the thumb", "pronation", "Z-X-Y", "left empty"] {
+    for needle in [
+        "Wu et al. 2005",
+        "towards the thumb",
+        "pronation",
+        "Z-X-Y",
+        "left empty",
+    ] {
         assert!(help.contains(needle), "help lacks {needle:?}");
     }
 }
@@ -201,22 +370,45 @@ fn batch_does_every_session_and_lists_the_one_that_failed() {
     lines[9] = lines[9].replacen(',', ",x", 3);
     std::fs::write(&grasp, lines.join("\n")).unwrap();
     let out_dir = dir.path().join("out");
-    let out = phalanx().args(["batch", s(&root), "-o", s(&out_dir), "--jobs", "2"]).output().unwrap();
+    let out = phalanx()
+        .args(["batch", s(&root), "-o", s(&out_dir), "--jobs", "2"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     let failed: Vec<&str> = err.lines().filter(|l| l.starts_with("FAILED")).collect();
     assert_eq!(failed.len(), 1, "{err}");
-    assert!(failed[0].starts_with("FAILED lab2/broken: ") && failed[0].contains("grasp.csv:10"), "{}", failed[0]);
+    assert!(
+        failed[0].starts_with("FAILED lab2/broken: ") && failed[0].contains("grasp.csv:10"),
+        "{}",
+        failed[0]
+    );
     assert!(err.contains("1 of 3 sessions failed"));
     let summary = std::fs::read_to_string(out_dir.join("summary.csv")).unwrap();
     let rows: Vec<&str> = summary.lines().collect();
     assert_eq!(rows.len(), 4, "{summary}");
     assert!(rows[1].starts_with("lab1/A,A,right,ok,38."), "{}", rows[1]);
     assert!(rows[2].starts_with("lab2/D,D,right,ok,"), "{}", rows[2]);
-    assert!(rows[3].starts_with("lab2/broken,E,right,failed,"), "{}", rows[3]);
-    for f in ["model.json", "evaluate.txt", "grasp.angles.csv", "grasp.c3d", "grasp.trc", "grasp.mot", "trials/two_receiver.mot", "trials/targets.c3d"] {
+    assert!(
+        rows[3].starts_with("lab2/broken,E,right,failed,"),
+        "{}",
+        rows[3]
+    );
+    for f in [
+        "model.json",
+        "evaluate.txt",
+        "grasp.angles.csv",
+        "grasp.c3d",
+        "grasp.trc",
+        "grasp.mot",
+        "trials/two_receiver.mot",
+        "trials/targets.c3d",
+    ] {
         assert!(out_dir.join("lab1/A").join(f).is_file(), "{f}");
     }
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("FAILED") && stdout.contains("lab1/A"), "{stdout}");
+    assert!(
+        stdout.contains("FAILED") && stdout.contains("lab1/A"),
+        "{stdout}"
+    );
 }

@@ -3,6 +3,8 @@
 //! loopback receiving every frame at 240 Hz for over 10 s with the poses of the run's
 //! own joints.csv and recording, while a second client connects, stalls and
 //! disconnects, and others come and go. Every wait is bounded.
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
 
 mod support;
 
@@ -103,9 +105,23 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
     let seconds = SECONDS.to_string();
     let mut stream = support::phalanx()
         .args([
-            "stream", "--sim", "B", "--seed", "2", "--model", s(&model), "--igtl", "0",
-            "--seconds", &seconds, "--record", s(&rec), "--joints", s(&joints),
-            "--stats-json", s(&stats),
+            "stream",
+            "--sim",
+            "B",
+            "--seed",
+            "2",
+            "--model",
+            s(&model),
+            "--igtl",
+            "0",
+            "--seconds",
+            &seconds,
+            "--record",
+            s(&rec),
+            "--joints",
+            s(&joints),
+            "--stats-json",
+            s(&stats),
         ])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -113,20 +129,30 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
         .spawn()
         .unwrap();
     let stream_err = stream.stderr.take().unwrap();
-    let err_text = std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
+    let err_text =
+        std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
     let out = lines(&mut stream);
     let first = out.recv_timeout(Duration::from_secs(20)).unwrap();
     let port = first.rsplit(':').next().unwrap().trim().to_owned();
-    assert!(first.starts_with("igtl: listening on 127.0.0.1:"), "{first}");
+    assert!(
+        first.starts_with("igtl: listening on 127.0.0.1:"),
+        "{first}"
+    );
 
     let received = dir.path().join("received.json");
     let (mut receiver, ready) = python_client(&python, &["receive", &port, "40", s(&received)]);
-    assert_eq!(ready.recv_timeout(Duration::from_secs(30)).unwrap(), "connected");
+    assert_eq!(
+        ready.recv_timeout(Duration::from_secs(30)).unwrap(),
+        "connected"
+    );
     // A second client connects, stalls 4 s (a small receive buffer, never reading)
     // and disconnects; more come and go.
     let stalled = dir.path().join("stalled.json");
     let (mut staller, ready) = python_client(&python, &["stall", &port, "4", s(&stalled)]);
-    assert_eq!(ready.recv_timeout(Duration::from_secs(30)).unwrap(), "connected");
+    assert_eq!(
+        ready.recv_timeout(Duration::from_secs(30)).unwrap(),
+        "connected"
+    );
     let (mut blinker, _) = python_client(&python, &["blink", &port, "10"]);
 
     let epoch_line = out.recv_timeout(Duration::from_secs(30)).unwrap();
@@ -137,19 +163,30 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
     let status = wait(&mut stream, Duration::from_secs(90), "phalanx stream");
     let err_text = err_text.join().unwrap();
     assert!(status.success(), "{err_text}");
-    for (child, what) in [(&mut receiver, "receiver"), (&mut staller, "staller"), (&mut blinker, "blinker")] {
-        assert!(wait(child, Duration::from_secs(60), what).success(), "{what}");
+    for (child, what) in [
+        (&mut receiver, "receiver"),
+        (&mut staller, "staller"),
+        (&mut blinker, "blinker"),
+    ] {
+        assert!(
+            wait(child, Duration::from_mins(1), what).success(),
+            "{what}"
+        );
     }
 
     // The capture lost nothing: every device frame recorded, every one tracked.
     let (frames, _) = phalanx_session::read_recording(&rec, None).unwrap();
     let n = frames.len();
     assert!(n as f64 >= (SECONDS - 0.1) * 240.0, "{n} frames recorded");
-    assert!(frames.windows(2).all(|w| w[1].frame == w[0].frame + 1), "a device frame lost");
+    assert!(
+        frames.windows(2).all(|w| w[1].frame == w[0].frame + 1),
+        "a device frame lost"
+    );
     let joints = read_joints(&joints);
     assert_eq!(joints.len(), n, "every frame tracked");
     let by_time: Vec<(f64, u64)> = joints.iter().map(|(f, (t, _))| (*t, *f)).collect();
-    let recorded: BTreeMap<u64, &phalanx_core::sample::Frame> = frames.iter().map(|f| (f.frame, f)).collect();
+    let recorded: BTreeMap<u64, &phalanx_core::sample::Frame> =
+        frames.iter().map(|f| (f.frame, f)).collect();
 
     // What pyigtl received, grouped by frame (the time stamp is the device's clock).
     let rows: Vec<(String, f64, Vec<f64>)> =
@@ -159,24 +196,72 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
         let t = ts - epoch;
         let k = by_time.partition_point(|(tt, _)| *tt < t - 5e-5);
         let (tt, frame) = by_time[k.min(by_time.len() - 1)];
-        assert!((tt - t).abs() < 5e-5, "{device}: time stamp {t:.6} s is no device frame's");
-        assert!(got.entry(frame).or_default().insert(device, values).is_none(), "a message twice");
+        assert!(
+            (tt - t).abs() < 5e-5,
+            "{device}: time stamp {t:.6} s is no device frame's"
+        );
+        assert!(
+            got.entry(frame)
+                .or_default()
+                .insert(device, values)
+                .is_none(),
+            "a message twice"
+        );
     }
     let first_frame = *got.keys().next().unwrap();
-    let expected: Vec<u64> = joints.keys().copied().filter(|&f| f >= first_frame).collect();
+    let expected: Vec<u64> = joints
+        .keys()
+        .copied()
+        .filter(|&f| f >= first_frame)
+        .collect();
     let received_frames: Vec<u64> = got.keys().copied().collect();
     assert_eq!(received_frames, expected, "pyigtl missed frames");
-    assert!(expected.len() >= 2400, "{} frames received: under 10 s", expected.len());
-    let devices = ["dorsum", "distal", "distal", "middle", "proximal", "station_1", "station_4"];
+    assert!(
+        expected.len() >= 2400,
+        "{} frames received: under 10 s",
+        expected.len()
+    );
+    let devices = [
+        "dorsum",
+        "distal",
+        "distal",
+        "middle",
+        "proximal",
+        "station_1",
+        "station_4",
+    ];
     for (frame, messages) in &got {
         let names: Vec<&str> = messages.keys().map(String::as_str).collect();
-        assert_eq!(names, ["distal", "dorsum", "middle", "proximal", "station_1", "station_4"], "frame {frame}");
+        assert_eq!(
+            names,
+            [
+                "distal",
+                "dorsum",
+                "middle",
+                "proximal",
+                "station_1",
+                "station_4"
+            ],
+            "frame {frame}"
+        );
         let (_, j) = joints[frame];
         let near = |v: &[f64], p: [f64; 3]| (0..3).all(|i| (v[9 + i] - p[i]).abs() < 1e-3);
-        assert!(near(&messages["dorsum"], j.mp), "frame {frame}: dorsum origin");
-        assert!(near(&messages["proximal"], j.mp), "frame {frame}: proximal origin");
-        assert!(near(&messages["middle"], j.pip), "frame {frame}: middle origin");
-        assert!(near(&messages["distal"], j.dip), "frame {frame}: distal origin");
+        assert!(
+            near(&messages["dorsum"], j.mp),
+            "frame {frame}: dorsum origin"
+        );
+        assert!(
+            near(&messages["proximal"], j.mp),
+            "frame {frame}: proximal origin"
+        );
+        assert!(
+            near(&messages["middle"], j.pip),
+            "frame {frame}: middle origin"
+        );
+        assert!(
+            near(&messages["distal"], j.dip),
+            "frame {frame}: distal origin"
+        );
         for (name, station) in [("station_1", 1u8), ("station_4", 4)] {
             let v = &messages[name];
             let pose = recorded[frame].pose(station).unwrap();
@@ -185,26 +270,41 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
             let m = pose.rotation.matrix();
             for c in 0..3 {
                 for r in 0..3 {
-                    assert!((v[3 * c + r] - m[(r, c)]).abs() < 1e-5, "frame {frame}: {name} rotation");
+                    assert!(
+                        (v[3 * c + r] - m[(r, c)]).abs() < 1e-5,
+                        "frame {frame}: {name} rotation"
+                    );
                 }
             }
         }
         for name in &devices[..5] {
             let v = &messages[*name];
-            let m = phalanx_core::math::Matrix3::new(v[0], v[3], v[6], v[1], v[4], v[7], v[2], v[5], v[8]);
+            let m = phalanx_core::math::Matrix3::new(
+                v[0], v[3], v[6], v[1], v[4], v[7], v[2], v[5], v[8],
+            );
             let r = Rotation3::from_matrix_unchecked(m);
-            assert!((r.matrix().transpose() * r.matrix() - phalanx_core::math::Matrix3::identity()).norm() < 1e-5);
+            assert!(
+                (r.matrix().transpose() * r.matrix() - phalanx_core::math::Matrix3::identity())
+                    .norm()
+                    < 1e-5
+            );
         }
     }
 
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
-    let stalled: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stalled).unwrap()).unwrap();
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let stalled: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&stalled).unwrap()).unwrap();
     let igtl = &stats["igtl"];
     eprintln!(
         "stream: {n} frames; pyigtl received {} frames ({} messages); the staller was {}; igtl: {} clients accepted, {} dropped as slow, {} left; {:.0} messages/s sent; device frame to socket p50 {} µs, p99 {} µs, max {} µs",
         expected.len(),
         expected.len() * 6,
-        if stalled["dropped"] == true { "dropped by the server" } else { "kept" },
+        if stalled["dropped"] == true {
+            "dropped by the server"
+        } else {
+            "kept"
+        },
         igtl["clients_accepted"],
         igtl["clients_dropped_slow"],
         igtl["clients_left"],

@@ -163,7 +163,10 @@ fn main() -> anyhow::Result<()> {
             if let Some(i) = lock(h.state().live()).igtl {
                 break i.address.port();
             }
-            anyhow::ensure!(asked.elapsed() < Duration::from_secs(10), "no OpenIGTLink server");
+            anyhow::ensure!(
+                asked.elapsed() < Duration::from_secs(10),
+                "no OpenIGTLink server"
+            );
             std::thread::sleep(Duration::from_millis(10));
         };
         for _ in 0..n_clients {
@@ -174,7 +177,10 @@ fn main() -> anyhow::Result<()> {
             .is_none_or(|i| i.stats.clients < usize::try_from(n_clients).unwrap_or(0))
         {
             h.step();
-            anyhow::ensure!(asked.elapsed() < Duration::from_secs(10), "the clients did not connect");
+            anyhow::ensure!(
+                asked.elapsed() < Duration::from_secs(10),
+                "the clients did not connect"
+            );
             std::thread::sleep(Duration::from_millis(10));
         }
         println!("OpenIGTLink on 127.0.0.1:{port}, {n_clients} clients reading");
@@ -238,10 +244,18 @@ fn main() -> anyhow::Result<()> {
     }
     let (device, received, recorded, igtl) = {
         let l = lock(h.state().live());
-        (l.device.clone(), l.frames_received, l.frames_recorded, l.igtl)
+        (
+            l.device.clone(),
+            l.frames_received,
+            l.frames_recorded,
+            l.igtl,
+        )
     };
     stop_clients.store(true, Ordering::Relaxed);
-    let got: Vec<(u64, u64)> = clients.into_iter().map(|c| c.join().unwrap_or((0, 0))).collect();
+    let got: Vec<(u64, u64)> = clients
+        .into_iter()
+        .map(|c| c.join().unwrap_or((0, 0)))
+        .collect();
     let mut studio = h.into_state();
     studio.shutdown();
     let written = lock(studio.live())
@@ -308,7 +322,13 @@ fn main() -> anyhow::Result<()> {
         }
         println!(
             "igtl: {} frames published, {} messages sent, {} clients dropped as slow; device frame to socket p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs ({} writes)",
-            st.frames, st.messages_sent, st.dropped_slow, latency.p50_us, latency.p99_us, latency.max_us, latency.samples
+            st.frames,
+            st.messages_sent,
+            st.dropped_slow,
+            latency.p50_us,
+            latency.p99_us,
+            latency.max_us,
+            latency.samples
         );
         anyhow::ensure!(st.dropped_slow == 0, "an OpenIGTLink client was dropped");
     }

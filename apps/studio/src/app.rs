@@ -1023,7 +1023,10 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
         ui.label(format!("session {}", l.dir.display()));
         ui.separator();
         match &l.igtl {
-            Some(st) => ui.label(format!("igtl {} ({} clients)", st.address, st.stats.clients)),
+            Some(st) => ui.label(format!(
+                "igtl {} ({} clients)",
+                st.address, st.stats.clients
+            )),
             None => ui.label("igtl off"),
         };
         if let Some(e) = &l.device_error {

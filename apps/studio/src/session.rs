@@ -579,9 +579,8 @@ fn update_live(
             };
             // Before the model: the magnitude of the relative rotation since the
             // reference posture (METHODS §6), unsigned.
-            angles[k] = reference_rel.map(|r| {
-                angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees()
-            });
+            angles[k] = reference_rel
+                .map(|r| angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees());
         }
     }
     if !trials {
@@ -645,7 +644,10 @@ fn switch_igtl(
             Some((server, DeviceClock::default()))
         }
         Err(e) => {
-            l.message = Some(format!("OpenIGTLink: cannot listen on {host}:{}: {e}", request.port));
+            l.message = Some(format!(
+                "OpenIGTLink: cannot listen on {host}:{}: {e}",
+                request.port
+            ));
             None
         }
     }

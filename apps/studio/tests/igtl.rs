@@ -1,6 +1,8 @@
 //! The studio's OpenIGTLink switch, used as a user would: a port typed in the setup
 //! step, "Stream on", a client connecting; the stream goes on while the stylus pivot
 //! records, and the recording loses nothing.
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
 
 use egui_kittest::kittest::Queryable;
 use phalanx_igtl::message::decode;
@@ -24,9 +26,10 @@ fn client(
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
         let mut buf = Vec::new();
-        let mut chunk = [0u8; 65536];
+        let mut chunk = vec![0u8; 65536];
         while !stop.load(Ordering::Relaxed) {
             match s.read(&mut chunk) {
                 Ok(0) => break,
@@ -78,7 +81,9 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     wait_device(&mut h, 0.5);
     let before = seen.lock().unwrap().1;
     click(&mut h, "Start");
-    wait(&mut h, "recording", |s| lock(s.live()).protocol.phase() == Phase::Recording);
+    wait(&mut h, "recording", |s| {
+        lock(s.live()).protocol.phase() == Phase::Recording
+    });
     wait_device(&mut h, 2.0);
     click(&mut h, "Next");
     wait(&mut h, "reference step", |s| current(s) == Step::Reference);
@@ -100,5 +105,8 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     studio.shutdown();
     let l = lock(studio.live());
     let written = l.recorder.lock().unwrap().frames_written;
-    assert_eq!(written, l.frames_recorded, "the recorder wrote every frame handed to it");
+    assert_eq!(
+        written, l.frames_recorded,
+        "the recorder wrote every frame handed to it"
+    );
 }

@@ -49,11 +49,12 @@ fn true_jcs(live: &LiveSubject) -> JointCoordinateSystems {
 fn true_angles(live: &LiveSubject, jcs: &JointCoordinateSystems) -> FingerAngles {
     let g = live.geometry();
     let d = g.bone_directions;
-    let m = live
-        .subject()
-        .segment_motions(g, &live.true_state().angles);
+    let m = live.subject().segment_motions(g, &live.true_state().angles);
     let at = |motion: &Pose, bone: &Vector3| {
-        Some(Pose::new(motion.rotation * segment_frame(bone), Vector3::zeros()))
+        Some(Pose::new(
+            motion.rotation * segment_frame(bone),
+            Vector3::zeros(),
+        ))
     };
     jcs.angles(&SegmentFrames {
         dorsum: Some(Pose::new(segment_frame(&Vector3::x()), Vector3::zeros())),
@@ -114,7 +115,11 @@ impl Err3 {
             self.max[i] = self.max[i].max(e);
             self.sum_sq[i] += e * e;
             let r = &mut self.range[i];
-            *r = if self.n == 1 { (t, t) } else { (r.0.min(t), r.1.max(t)) };
+            *r = if self.n == 1 {
+                (t, t)
+            } else {
+                (r.0.min(t), r.1.max(t))
+            };
         }
     }
 
@@ -153,7 +158,10 @@ fn score(
             let (g, t) = (got.get(joint).unwrap(), truth.get(joint).unwrap());
             // What the method does not estimate is empty, never a zero.
             let estimated = method.estimates(joint);
-            for (i, v) in [g.flexion_rad, g.abduction_rad, g.rotation_rad].iter().enumerate() {
+            for (i, v) in [g.flexion_rad, g.abduction_rad, g.rotation_rad]
+                .iter()
+                .enumerate()
+            {
                 assert_eq!(v.is_some(), estimated[i], "{joint} dof {i}");
             }
             out[k].add(g, t);
@@ -225,10 +233,21 @@ fn noise_free_fk_angles_are_the_true_angles_for_either_hand_into_hyperextension(
     for hand in [Hand::Right, Hand::Left] {
         let config = config(hand, true);
         let model = model(&subject, &config);
-        let err = score(&subject, &config, &model, Activity::Grasp, AngleMethod::Fk, 2400);
+        let err = score(
+            &subject,
+            &config,
+            &model,
+            Activity::Grasp,
+            AngleMethod::Fk,
+            2400,
+        );
         for (joint, e) in ["mp", "pip", "dip"].iter().zip(&err) {
             // The grasp flexes and hyperextends every joint.
-            assert!(e.range[0].0 < -2.0 && e.range[0].1 > 50.0, "{hand} {joint}: {:?}", e.range[0]);
+            assert!(
+                e.range[0].0 < -2.0 && e.range[0].1 > 50.0,
+                "{hand} {joint}: {:?}",
+                e.range[0]
+            );
             for i in 0..3 {
                 assert!(e.max[i] < 1e-4, "{hand} {joint} dof {i}: {:.2e}°", e.max[i]);
             }
@@ -249,16 +268,33 @@ fn fk_angles_follow_the_truth_within_the_simulated_artefact_for_either_hand() {
     for hand in [Hand::Right, Hand::Left] {
         let config = config(hand, false);
         let (model, axis_errors) = model_and_axis_errors(&subject, &config);
-        let err = score(&subject, &config, &model, Activity::Grasp, AngleMethod::Fk, 2400);
+        let err = score(
+            &subject,
+            &config,
+            &model,
+            Activity::Grasp,
+            AngleMethod::Fk,
+            2400,
+        );
         for ((joint, e), delta) in ["mp", "pip", "dip"].iter().zip(&err).zip(axis_errors) {
             let theta = e.range[0].0.abs().max(e.range[0].1).to_radians();
             let off_axis_deg = 2.3 + (theta * delta.sin()).to_degrees();
             eprintln!(
                 "{hand} {joint}: flexion {:.2}° max {:.2}° rms, abduction {:.2} / {:.2}, rotation {:.2} / {:.2} (axis error {:.2}°, bound {off_axis_deg:.2}°)",
-                e.max[0], e.rms(0), e.max[1], e.rms(1), e.max[2], e.rms(2), delta.to_degrees()
+                e.max[0],
+                e.rms(0),
+                e.max[1],
+                e.rms(1),
+                e.max[2],
+                e.rms(2),
+                delta.to_degrees()
             );
             assert!(e.max[0] < 2.3, "{hand} {joint} flexion {:.2}°", e.max[0]);
-            assert!(e.rms(0) < 1.0, "{hand} {joint} flexion rms {:.2}°", e.rms(0));
+            assert!(
+                e.rms(0) < 1.0,
+                "{hand} {joint} flexion rms {:.2}°",
+                e.rms(0)
+            );
             assert!(
                 e.max[1] < off_axis_deg && e.max[2] < off_axis_deg,
                 "{hand} {joint} {:?} over {off_axis_deg:.2}°",
@@ -268,8 +304,7 @@ fn fk_angles_follow_the_truth_within_the_simulated_artefact_for_either_hand() {
         right_left.push(err);
     }
     // The same subject's mirror image: the same angles, the same errors' size.
-    for k in 0..3 {
-        let (r, l) = (&right_left[0][k], &right_left[1][k]);
+    for (k, (r, l)) in right_left[0].iter().zip(&right_left[1]).enumerate() {
         for i in 0..3 {
             assert!((r.range[i].0 - l.range[i].0).abs() < 1e-9);
             assert!((r.rms(i) - l.rms(i)).abs() < 1.0, "joint {k} dof {i}");
@@ -299,14 +334,29 @@ fn ik_angles_follow_the_truth_in_the_two_receiver_trial_for_either_hand() {
         for (joint, e) in ["mp", "pip", "dip"].iter().zip(&err) {
             eprintln!(
                 "ik {hand} {joint}: flexion {:.2}° max {:.2}° rms; range {:.1}..{:.1}°; abduction {:.2}/{:.2}, rotation {:.2}/{:.2}",
-                e.max[0], e.rms(0), e.range[0].0, e.range[0].1, e.max[1], e.rms(1), e.max[2], e.rms(2)
+                e.max[0],
+                e.rms(0),
+                e.range[0].0,
+                e.range[0].1,
+                e.max[1],
+                e.rms(1),
+                e.max[2],
+                e.rms(2)
             );
-            assert!(e.rms(0) < 2.4, "{hand} {joint} flexion rms {:.2}°", e.rms(0));
+            assert!(
+                e.rms(0) < 2.4,
+                "{hand} {joint} flexion rms {:.2}°",
+                e.rms(0)
+            );
             assert!(e.max[0] < 7.2, "{hand} {joint} flexion {:.2}°", e.max[0]);
         }
         // The MP's abduction and rotation, from the chain's proximal phalanx: 1 mm of
         // PIP error over the 40 mm proximal phalanx is 1.4°, three times at worst.
-        assert!(err[0].max[1] < 4.3 && err[0].max[2] < 4.3, "{hand} mp {:?}", err[0].max);
+        assert!(
+            err[0].max[1] < 4.3 && err[0].max[2] < 4.3,
+            "{hand} mp {:?}",
+            err[0].max
+        );
         assert!(err[1].range[0].0 < -3.0, "the trial hyperextends the PIP");
     }
 }

@@ -99,11 +99,17 @@ fn check_rows(path: &Path, rows: &[AnglesRow], first_line: u64) -> Result<(), Ex
                 return Err(bad(
                     i,
                     "frame",
-                    format!("{} after frame {}: frames must increase", r.frame, prev.frame),
+                    format!(
+                        "{} after frame {}: frames must increase",
+                        r.frame, prev.frame
+                    ),
                 ));
             }
             if r.frame == prev.frame {
-                if r.t_s != prev.t_s {
+                // The rows of one frame carry its one time, as written: exactly equal.
+                #[allow(clippy::float_cmp)]
+                let other_time = r.t_s != prev.t_s;
+                if other_time {
                     return Err(bad(
                         i,
                         "t_s",
@@ -151,7 +157,13 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
         headers
             .iter()
             .position(|h| h.trim() == name)
-            .ok_or_else(|| invalid(1, name, format!("missing column (expected {ANGLES_HEADER})")))
+            .ok_or_else(|| {
+                invalid(
+                    1,
+                    name,
+                    format!("missing column (expected {ANGLES_HEADER})"),
+                )
+            })
     };
     let (c_frame, c_t, c_joint) = (column("frame")?, column("t_s")?, column("joint")?);
     let c_angles = [
@@ -173,9 +185,13 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
         }
         let line = record.position().map_or(line, csv::Position::line);
         let text = |c: usize| record.get(c).unwrap_or("").trim();
-        let frame = text(c_frame)
-            .parse::<u64>()
-            .map_err(|_| invalid(line, "frame", format!("{:?} is not a frame number", text(c_frame))))?;
+        let frame = text(c_frame).parse::<u64>().map_err(|_| {
+            invalid(
+                line,
+                "frame",
+                format!("{:?} is not a frame number", text(c_frame)),
+            )
+        })?;
         let number = |c: usize, name: &str| -> Result<f64, ExportError> {
             let s = text(c);
             let v: f64 = s

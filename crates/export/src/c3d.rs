@@ -26,8 +26,8 @@
 
 use crate::error::{ExportError, write_atomic};
 use crate::markers::MarkerTable;
-use c3dio::prelude::{C3d, MarkerPoint, Parameter};
 use c3dio::DataFormat;
+use c3dio::prelude::{C3d, MarkerPoint, Parameter};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -127,8 +127,14 @@ struct Record {
 fn records(b: &[u8], start: usize, end: usize, layout: Layout) -> Result<Vec<Record>, String> {
     let mut out = Vec::new();
     let mut at = start + 4;
-    let b = b.get(..end).ok_or("the parameter section runs past the file")?;
-    let byte = |at: usize| b.get(at).copied().ok_or("the parameter section ends inside a record");
+    let b = b
+        .get(..end)
+        .ok_or("the parameter section runs past the file")?;
+    let byte = |at: usize| {
+        b.get(at)
+            .copied()
+            .ok_or("the parameter section ends inside a record")
+    };
     let slice = |from: usize, len: usize| {
         b.get(from..from + len)
             .map(<[u8]>::to_vec)
@@ -173,7 +179,11 @@ fn records(b: &[u8], start: usize, end: usize, layout: Layout) -> Result<Vec<Rec
             let data = slice(data_at, count * size)?;
             let desc_at = data_at + count * size;
             let d = usize::from(byte(desc_at)?);
-            (slice(desc_at + 1, d)?, Some((kind, dims, data)), desc_at + 1 + d)
+            (
+                slice(desc_at + 1, d)?,
+                Some((kind, dims, data)),
+                desc_at + 1 + d,
+            )
         };
         if layout == Layout::C3dio && name == b"FRAMES" {
             // 6: POINT:FRAMES as the format's integer (c3dio writes a float; ezc3d
@@ -228,7 +238,10 @@ fn param_data(kind: i8, dims: &[u8], data: &[u8]) -> ParamData {
 /// Intel byte order, floating-point points (the only kind this module writes).
 pub fn inspect(b: &[u8]) -> Result<C3dContents, String> {
     if b.len() < 2 * BLOCK {
-        return Err(format!("{} bytes: shorter than a header and one parameter block", b.len()));
+        return Err(format!(
+            "{} bytes: shorter than a header and one parameter block",
+            b.len()
+        ));
     }
     let param_block = usize::from(b[0]);
     if param_block != 2 || b[1] != 0x50 {
@@ -246,15 +259,22 @@ pub fn inspect(b: &[u8]) -> Result<C3dContents, String> {
     let data_start_block = word(9)?;
     let rate_hz = f32_at(b, 20).ok_or("header too short")?;
     if analog != 0 {
-        return Err(format!("{analog} analog samples per frame: only points are written"));
+        return Err(format!(
+            "{analog} analog samples per frame: only points are written"
+        ));
     }
     let p0 = (param_block - 1) * BLOCK;
     if b[p0 + 3] != INTEL {
-        return Err(format!("processor type {} (expected {INTEL}, Intel)", b[p0 + 3]));
+        return Err(format!(
+            "processor type {} (expected {INTEL}, Intel)",
+            b[p0 + 3]
+        ));
     }
     let data_at = (usize::from(data_start_block).max(1) - 1) * BLOCK;
     if data_at <= p0 || data_at > b.len() {
-        return Err(format!("data start block {data_start_block} is not after the parameters and inside the file"));
+        return Err(format!(
+            "data start block {data_start_block} is not after the parameters and inside the file"
+        ));
     }
     let recs = records(b, p0, data_at, Layout::Format)?;
     for (i, r) in recs.iter().enumerate() {
@@ -279,15 +299,19 @@ pub fn inspect(b: &[u8]) -> Result<C3dContents, String> {
     let mut parameters = BTreeMap::new();
     for r in recs.iter().filter(|r| r.id > 0) {
         let name = String::from_utf8_lossy(&r.name).to_string();
-        let group = groups
-            .get(&r.id)
-            .ok_or_else(|| format!("parameter {name} belongs to group {}, which is not defined", r.id))?;
+        let group = groups.get(&r.id).ok_or_else(|| {
+            format!(
+                "parameter {name} belongs to group {}, which is not defined",
+                r.id
+            )
+        })?;
         if let Some((kind, dims, data)) = &r.body {
             parameters.insert((group.clone(), name), param_data(*kind, dims, data));
         }
     }
     match parameters.get(&("POINT".to_owned(), "USED".to_owned())) {
-        Some(ParamData::Integers(u)) if u.first().map(|&u| usize::from(u.unsigned_abs())) == Some(points_per_frame) => {}
+        Some(ParamData::Integers(u))
+            if u.first().map(|&u| usize::from(u.unsigned_abs())) == Some(points_per_frame) => {}
         other => {
             return Err(format!(
                 "POINT:USED is {other:?}, the header has {points_per_frame} points"
@@ -303,7 +327,10 @@ pub fn inspect(b: &[u8]) -> Result<C3dContents, String> {
     let frames = usize::from(last - first) + 1;
     let needed = data_at + frames * points_per_frame * 16;
     if b.len() < needed {
-        return Err(format!("{} bytes, the header's {frames} frames need {needed}", b.len()));
+        return Err(format!(
+            "{} bytes, the header's {frames} frames need {needed}",
+            b.len()
+        ));
     }
     let points = (0..frames)
         .map(|k| {
@@ -349,7 +376,11 @@ fn repair(b: &[u8], table: &MarkerTable) -> Result<Vec<u8>, String> {
             .unwrap_or(usize::MAX)
     };
     let mut groups: Vec<&Record> = recs.iter().filter(|r| r.id < 0).collect();
-    groups.sort_by(|a, c| order(&a.name).cmp(&order(&c.name)).then(a.name.cmp(&c.name)));
+    groups.sort_by(|a, c| {
+        order(&a.name)
+            .cmp(&order(&c.name))
+            .then(a.name.cmp(&c.name))
+    });
     let new_id = |old: i8| {
         groups
             .iter()
@@ -359,7 +390,11 @@ fn repair(b: &[u8], table: &MarkerTable) -> Result<Vec<u8>, String> {
     let mut params: Vec<(i8, &Record)> = recs
         .iter()
         .filter(|r| r.id > 0)
-        .map(|r| new_id(r.id).map(|id| (id, r)).ok_or("a parameter of an undefined group"))
+        .map(|r| {
+            new_id(r.id)
+                .map(|id| (id, r))
+                .ok_or("a parameter of an undefined group")
+        })
         .collect::<Result<_, _>>()?;
     params.sort_by(|(a, ra), (c, rc)| a.cmp(c).then(ra.name.cmp(&rc.name)));
 
@@ -367,10 +402,7 @@ fn repair(b: &[u8], table: &MarkerTable) -> Result<Vec<u8>, String> {
     let mut section = vec![1u8, 0x50, 0, INTEL];
     let mut offsets = Vec::new();
     let mut data_start_at = None;
-    let point_id = groups
-        .first()
-        .filter(|g| g.name == b"POINT")
-        .map(|_| 1i8);
+    let point_id = groups.first().filter(|g| g.name == b"POINT").map(|_| 1i8);
     let emit = |section: &mut Vec<u8>, r: &Record, id: i8| -> Result<(usize, usize), String> {
         let start = section.len();
         let n = i8::try_from(r.name.len()).map_err(|_| "a name over 127 characters")?;
@@ -385,7 +417,8 @@ fn repair(b: &[u8], table: &MarkerTable) -> Result<Vec<u8>, String> {
             section.extend_from_slice(dims);
             section.extend_from_slice(data);
         }
-        section.push(u8::try_from(r.description.len()).map_err(|_| "a description over 255 bytes")?);
+        section
+            .push(u8::try_from(r.description.len()).map_err(|_| "a description over 255 bytes")?);
         section.extend_from_slice(&r.description);
         Ok((start, offset_at))
     };
@@ -402,11 +435,7 @@ fn repair(b: &[u8], table: &MarkerTable) -> Result<Vec<u8>, String> {
         offsets.push((start, at));
     }
     // Each offset: from its own field to the next record's first byte; the last is 0.
-    let ends: Vec<usize> = offsets
-        .iter()
-        .skip(1)
-        .map(|&(start, _)| start)
-        .collect();
+    let ends: Vec<usize> = offsets.iter().skip(1).map(|&(start, _)| start).collect();
     for (k, &(_, at)) in offsets.iter().enumerate() {
         let value = match ends.get(k) {
             Some(&next) => u16::try_from(next - at).map_err(|_| "a record over 64 KiB")?,
@@ -475,7 +504,7 @@ fn build(table: &MarkerTable) -> Result<C3d, String> {
     let rate = table.grid.rate_hz();
     #[allow(clippy::cast_possible_truncation)]
     let rate_f32 = rate as f32;
-    c3d.points.labels = table.labels.clone();
+    c3d.points.labels.clone_from(&table.labels);
     c3d.points.descriptions = table
         .labels
         .iter()
@@ -489,7 +518,8 @@ fn build(table: &MarkerTable) -> Result<C3d, String> {
     c3d.points.last_frame = u16::try_from(frames).map_err(|_| "too many frames")?;
     c3d.parameters
         .insert("POINT", "RATE", Parameter::float(rate_f32));
-    c3d.parameters.insert("POINT", "SCALE", Parameter::float(-1.0));
+    c3d.parameters
+        .insert("POINT", "SCALE", Parameter::float(-1.0));
     // Set to the header's data block once the layout is known (`repair`).
     c3d.parameters
         .insert("POINT", "DATA_START", Parameter::integer(0));
@@ -541,13 +571,18 @@ pub fn write_c3d(path: &Path, table: &MarkerTable) -> Result<C3dWritten, ExportE
     }
     let c3d = build(table).map_err(fail)?;
     // c3dio writes only to a path ending in `.c3d`.
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     let stem = path.file_name().unwrap_or_default().to_string_lossy();
     let scratch = dir.join(format!(".{stem}.c3dio.c3d"));
     let written = c3d.write_path(scratch.clone());
     let bytes = written
         .map_err(|e| fail(format!("c3dio: {e}")))
-        .and_then(|_| std::fs::read(&scratch).map_err(|e| ExportError::io(&scratch, "cannot read back", e)));
+        .and_then(|_| {
+            std::fs::read(&scratch).map_err(|e| ExportError::io(&scratch, "cannot read back", e))
+        });
     let _ = std::fs::remove_file(&scratch);
     let bytes = repair(&bytes?, table).map_err(|e| fail(format!("c3dio's output: {e}")))?;
     let contents = inspect(&bytes).map_err(|e| fail(format!("after repair: {e}")))?;
@@ -562,11 +597,17 @@ pub fn write_c3d(path: &Path, table: &MarkerTable) -> Result<C3dWritten, ExportE
     })
 }
 
-/// Checks that the file holds the table; returns the number of missing points.
+/// Checks that the file holds the table; returns the number of missing points. The
+/// comparisons are exact: the file must hold the very 32-bit floats meant.
+#[allow(clippy::float_cmp)]
 fn verify(c: &C3dContents, table: &MarkerTable) -> Result<usize, String> {
     let n = table.labels.len();
     if c.points_per_frame != n || c.labels() != table.labels {
-        return Err(format!("labels {:?}, expected {:?}", c.labels(), table.labels));
+        return Err(format!(
+            "labels {:?}, expected {:?}",
+            c.labels(),
+            table.labels
+        ));
     }
     match c.parameter("POINT", "USED") {
         Some(ParamData::Integers(v)) if v.first() == Some(&i16::try_from(n).unwrap_or(-1)) => {}
@@ -580,15 +621,26 @@ fn verify(c: &C3dContents, table: &MarkerTable) -> Result<usize, String> {
     let rate = table.grid.rate_hz() as f32;
     match c.parameter("POINT", "RATE") {
         Some(ParamData::Floats(r)) if r.first() == Some(&rate) && c.rate_hz == rate => {}
-        other => return Err(format!("POINT:RATE is {other:?}, header {} Hz, expected {rate}", c.rate_hz)),
+        other => {
+            return Err(format!(
+                "POINT:RATE is {other:?}, header {} Hz, expected {rate}",
+                c.rate_hz
+            ));
+        }
     }
     match c.parameter("POINT", "SCALE") {
         Some(ParamData::Floats(s)) if s.first() == Some(&c.scale) && c.scale < 0.0 => {}
         other => return Err(format!("POINT:SCALE is {other:?}, header {}", c.scale)),
     }
     match c.parameter("POINT", "DATA_START") {
-        Some(ParamData::Integers(d)) if d.first().copied() == i16::try_from(c.data_start_block).ok() => {}
-        other => return Err(format!("POINT:DATA_START is {other:?}, header {}", c.data_start_block)),
+        Some(ParamData::Integers(d))
+            if d.first().copied() == i16::try_from(c.data_start_block).ok() => {}
+        other => {
+            return Err(format!(
+                "POINT:DATA_START is {other:?}, header {}",
+                c.data_start_block
+            ));
+        }
     }
     if usize::from(c.parameter_blocks) + 2 != usize::from(c.data_start_block) {
         return Err(format!(
@@ -597,14 +649,24 @@ fn verify(c: &C3dContents, table: &MarkerTable) -> Result<usize, String> {
         ));
     }
     if c.points.len() != table.points.len() {
-        return Err(format!("{} frames, expected {}", c.points.len(), table.points.len()));
+        return Err(format!(
+            "{} frames, expected {}",
+            c.points.len(),
+            table.points.len()
+        ));
     }
     let mut missing = 0;
     for (k, (got, want)) in c.points.iter().zip(&table.points).enumerate() {
         for (j, ((xyz, word), p)) in got.iter().zip(want).enumerate() {
             match p {
                 None if *word < 0.0 => missing += 1,
-                None => return Err(format!("frame {}, {}: missing, but its residual word is {word}", k + 1, table.labels[j])),
+                None => {
+                    return Err(format!(
+                        "frame {}, {}: missing, but its residual word is {word}",
+                        k + 1,
+                        table.labels[j]
+                    ));
+                }
                 Some(p) => {
                     #[allow(clippy::cast_possible_truncation)]
                     let expected = [p.x as f32, p.y as f32, p.z as f32];

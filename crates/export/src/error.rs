@@ -85,5 +85,6 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExportError>
         .and_then(|()| file.sync_all())
         .map_err(|e| ExportError::io(&partial, "cannot write", e))?;
     drop(file);
-    std::fs::rename(&partial, path).map_err(|e| ExportError::io(path, "cannot rename into place", e))
+    std::fs::rename(&partial, path)
+        .map_err(|e| ExportError::io(path, "cannot rename into place", e))
 }

@@ -81,7 +81,11 @@ impl FrameGrid {
                 // hertz (the Liberty's 240 or 120) is that number.
                 let raw = (last - first) as f64 / (t_last - t0);
                 let whole = raw.round();
-                if (raw - whole).abs() < 1e-4 * raw { whole } else { raw }
+                if (raw - whole).abs() < 1e-4 * raw {
+                    whole
+                } else {
+                    raw
+                }
             }
             None => {
                 return Err(ExportError::unusable(

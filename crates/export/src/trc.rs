@@ -38,7 +38,10 @@ pub fn render_trc(name: &str, table: &MarkerTable) -> String {
     out.push_str(
         "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n",
     );
-    let _ = writeln!(out, "{rate}\t{rate}\t{frames}\t{n}\tmm\t{rate}\t1\t{frames}");
+    let _ = writeln!(
+        out,
+        "{rate}\t{rate}\t{frames}\t{n}\tmm\t{rate}\t1\t{frames}"
+    );
     let mut labels = vec!["Frame#".to_owned(), "Time".to_owned()];
     for l in &table.labels {
         labels.extend([l.clone(), String::new(), String::new()]);

@@ -3,6 +3,10 @@
 //! from the virtual environment `.ci/python-env` makes. Values must come back equal:
 //! points to 1e-3 mm (the files hold 32-bit floats in C3D, 6 decimals in TRC/MOT),
 //! missing values as the format's "no data".
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
+// The files must hold the very values written: exact comparisons are the point.
+#![allow(clippy::float_cmp)]
 
 use phalanx_core::capture::JointSample;
 use phalanx_core::math::Point3;
@@ -98,7 +102,10 @@ fn assert_points(got: &serde_json::Value, table: &MarkerTable, tolerance_mm: f64
     for (k, (g, want)) in frames.iter().zip(&table.points).enumerate() {
         for (j, (g, w)) in g.as_array().unwrap().iter().zip(want).enumerate() {
             match w {
-                None => assert!(g.is_null(), "{what}: frame {k} point {j}: {g} for a missing point"),
+                None => assert!(
+                    g.is_null(),
+                    "{what}: frame {k} point {j}: {g} for a missing point"
+                ),
                 Some(p) => {
                     let xyz: Vec<f64> = g
                         .as_array()
@@ -107,7 +114,10 @@ fn assert_points(got: &serde_json::Value, table: &MarkerTable, tolerance_mm: f64
                         .map(|v| v.as_f64().unwrap())
                         .collect();
                     for (a, b) in xyz.iter().zip([p.x, p.y, p.z]) {
-                        assert!((a - b).abs() < tolerance_mm, "{what}: frame {k} point {j}: {a} vs {b}");
+                        assert!(
+                            (a - b).abs() < tolerance_mm,
+                            "{what}: frame {k} point {j}: {a} vs {b}"
+                        );
                     }
                 }
             }
@@ -126,7 +136,10 @@ fn c3d_passes_the_format_checks_and_ezc3d_reads_it_back() {
     // tip 3 frames, pip 1, mp 1, and the lost frame's 4.
     assert_eq!((w.frames, w.missing), (50, 9));
     // Nothing else is left in the folder: the scratch and partial files are gone.
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names, vec![std::ffi::OsString::from("trial.c3d")]);
 
     // Our reader of the format: header, parameters, and the repaired points.
@@ -139,11 +152,17 @@ fn c3d_passes_the_format_checks_and_ezc3d_reads_it_back() {
 
     let Some(python) = python() else { return };
     let got = read_back(&python, "c3d", &path);
-    assert_eq!(got["labels"], serde_json::json!(["mp", "pip", "dip", "tip"]));
+    assert_eq!(
+        got["labels"],
+        serde_json::json!(["mp", "pip", "dip", "tip"])
+    );
     assert_eq!(got["units"], "mm");
     assert_eq!(got["rate"], 120.0);
     assert_eq!(got["header_rate"], 120.0);
-    assert_eq!((got["first_frame"].as_u64(), got["last_frame"].as_u64()), (Some(0), Some(49)));
+    assert_eq!(
+        (got["first_frame"].as_u64(), got["last_frame"].as_u64()),
+        (Some(0), Some(49))
+    );
     assert_points(&got["points"], &table, 1e-3, "ezc3d");
     assert_eq!(got["residuals"][20][1], -1.0);
 }
@@ -156,7 +175,8 @@ fn c3dio_alone_writes_a_file_ezc3d_refuses() {
     for g in ["POINT", "ANALOG", "FORCE_PLATFORM", "EVENT"] {
         c3d.parameters.insert_group(g, "group".to_owned());
     }
-    c3d.points.push_row(vec![c3dio::prelude::MarkerPoint::new(1.0, 2.0, 3.0)]);
+    c3d.points
+        .push_row(vec![c3dio::prelude::MarkerPoint::new(1.0, 2.0, 3.0)]);
     c3d.points.labels = vec!["mp".to_owned()];
     c3d.points.units = ['m', 'm', ' ', ' '];
     c3d.points.frame_rate = 240.0;
@@ -171,7 +191,12 @@ fn c3dio_alone_writes_a_file_ezc3d_refuses() {
     assert!(err.contains("offset to the next"), "{err}");
     let Some(python) = python() else { return };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_back.py");
-    let out = Command::new(python).arg(script).arg("c3d").arg(&path).output().unwrap();
+    let out = Command::new(python)
+        .arg(script)
+        .arg("c3d")
+        .arg(&path)
+        .output()
+        .unwrap();
     assert!(!out.status.success(), "ezc3d read c3dio's raw output");
 }
 
@@ -187,10 +212,18 @@ fn trc_is_read_by_opensim_with_missing_points_as_nan() {
     assert!(row.ends_with("\t\t\t\t"), "{row:?}");
     let Some(python) = python() else { return };
     let got = read_back(&python, "trc", &path);
-    assert_eq!(got["labels"], serde_json::json!(["mp", "pip", "dip", "tip"]));
+    assert_eq!(
+        got["labels"],
+        serde_json::json!(["mp", "pip", "dip", "tip"])
+    );
     assert_eq!(got["rate"], 120.0);
     assert_eq!(got["units"], "mm");
-    let times: Vec<f64> = got["times"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    let times: Vec<f64> = got["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_f64().unwrap())
+        .collect();
     for (k, t) in times.iter().enumerate() {
         assert!((t - table.grid.time_s(k)).abs() < 1e-6, "time {k}: {t}");
     }
@@ -239,12 +272,19 @@ fn mot_is_read_by_opensim_with_angles_not_estimated_as_nan() {
     for (k, row) in values.iter().enumerate() {
         let row = row.as_array().unwrap();
         for r in rows.iter().filter(|r| r.frame == k as u64) {
-            let j = [Joint::Mp, Joint::Pip, Joint::Dip].iter().position(|&j| j == r.joint).unwrap();
+            let j = [Joint::Mp, Joint::Pip, Joint::Dip]
+                .iter()
+                .position(|&j| j == r.joint)
+                .unwrap();
             for (i, want) in r.angles_deg.iter().enumerate() {
                 let g = &row[3 * j + i];
                 match want {
                     None => assert!(g.is_null(), "frame {k} {}: {g}", labels[3 * j + i]),
-                    Some(w) => assert!((g.as_f64().unwrap() - w).abs() < 1e-6, "frame {k} {}", labels[3 * j + i]),
+                    Some(w) => assert!(
+                        (g.as_f64().unwrap() - w).abs() < 1e-6,
+                        "frame {k} {}",
+                        labels[3 * j + i]
+                    ),
                 }
             }
         }
@@ -279,7 +319,10 @@ fn a_complete_mot_is_read_by_opensim_storage_too() {
     for (row, &k) in values.iter().zip(&frames) {
         let row = row.as_array().unwrap();
         for r in rows.iter().filter(|r| r.frame == k) {
-            let j = [Joint::Mp, Joint::Pip, Joint::Dip].iter().position(|&j| j == r.joint).unwrap();
+            let j = [Joint::Mp, Joint::Pip, Joint::Dip]
+                .iter()
+                .position(|&j| j == r.joint)
+                .unwrap();
             for (i, want) in r.angles_deg.iter().enumerate() {
                 assert!((row[3 * j + i].as_f64().unwrap() - want.unwrap()).abs() < 1e-6);
             }

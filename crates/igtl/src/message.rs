@@ -90,7 +90,13 @@ fn name_field<const N: usize>(name: &str) -> [u8; N] {
 }
 
 /// Appends a whole message (header and body) to `out`.
-pub fn encode(out: &mut Vec<u8>, type_name: &str, device_name: &str, timestamp: Timestamp, body: &[u8]) {
+pub fn encode(
+    out: &mut Vec<u8>,
+    type_name: &str,
+    device_name: &str,
+    timestamp: Timestamp,
+    body: &[u8],
+) {
     out.reserve(HEADER_SIZE + body.len());
     out.extend_from_slice(&HEADER_VERSION.to_be_bytes());
     out.extend_from_slice(&name_field::<TYPE_SIZE>(type_name));

@@ -79,7 +79,13 @@ impl FrameMessages {
         rotation: &Rotation3,
         translation_mm: &Vector3,
     ) {
-        encode_transform(&mut self.bytes, device_name, timestamp, rotation, translation_mm);
+        encode_transform(
+            &mut self.bytes,
+            device_name,
+            timestamp,
+            rotation,
+            translation_mm,
+        );
         self.messages += 1;
     }
 
@@ -215,7 +221,6 @@ impl Client {
         }
         let _ = stream.shutdown(Shutdown::Both);
     }
-
 }
 
 /// The OpenIGTLink server: accepts clients on its own thread, sends each published
@@ -292,19 +297,19 @@ impl Server {
         let mut ended = Vec::new();
         clients.retain_mut(|c| {
             if c.state.load(Ordering::Acquire) != ALIVE {
-                ended.push(std::mem::replace(&mut c.threads, [None, None]));
+                ended.push(std::mem::take(&mut c.threads));
                 return false;
             }
             match c.queue.try_send(frame.clone()) {
                 Ok(()) => true,
                 Err(TrySendError::Full(_)) => {
                     Client::end(&c.state, &c.stream, shared, DROPPED);
-                    ended.push(std::mem::replace(&mut c.threads, [None, None]));
+                    ended.push(std::mem::take(&mut c.threads));
                     false
                 }
                 Err(TrySendError::Disconnected(_)) => {
                     Client::end(&c.state, &c.stream, shared, LEFT);
-                    ended.push(std::mem::replace(&mut c.threads, [None, None]));
+                    ended.push(std::mem::take(&mut c.threads));
                     false
                 }
             }

@@ -1,5 +1,9 @@
 //! The messages against the reference implementation's test vectors, and the server
 //! against clients that read, stall and leave (loopback only, every loop bounded).
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
+// The reference message's values must come back as the very floats: exact comparisons.
+#![allow(clippy::float_cmp)]
 
 use phalanx_core::math::{Rotation3, Vector3};
 use phalanx_igtl::crc64::{TABLE, crc64};
@@ -15,21 +19,30 @@ use std::time::{Duration, Instant};
 const REFERENCE_TRANSFORM: [u8; 106] = [
     0x00, 0x01, // version
     0x54, 0x52, 0x41, 0x4e, 0x53, 0x46, 0x4f, 0x52, 0x4d, 0x00, 0x00, 0x00, // TRANSFORM
-    0x44, 0x65, 0x76, 0x69, 0x63, 0x65, 0x4e, 0x61, 0x6d, 0x65, 0x00, 0x00, 0x00, 0x00, 0x00,
-    0x00, 0x00, 0x00, 0x00, 0x00, // DeviceName
+    0x44, 0x65, 0x76, 0x69, 0x63, 0x65, 0x4e, 0x61, 0x6d, 0x65, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+    0x00, 0x00, 0x00, 0x00, // DeviceName
     0x00, 0x00, 0x00, 0x00, 0x49, 0x96, 0x02, 0xd4, // time stamp
     0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x30, // body size
     0xf6, 0xdd, 0x2b, 0x8e, 0xb4, 0xdf, 0x6d, 0xd2, // CRC
-    0xBF, 0x74, 0x73, 0xCD, 0x3E, 0x49, 0x59, 0xE6, 0xBE, 0x63, 0xDD, 0x98, 0xBE, 0x49, 0x59,
-    0xE6, 0x3E, 0x12, 0x49, 0x1B, 0x3F, 0x78, 0x52, 0xD6, 0x3E, 0x63, 0xDD, 0x98, 0x3F, 0x78,
-    0x52, 0xD6, 0xBD, 0xC8, 0x30, 0xAE, 0x42, 0x38, 0x36, 0x60, 0x41, 0x9B, 0xC4, 0x67, 0x42,
-    0x38, 0x36, 0x60,
+    0xBF, 0x74, 0x73, 0xCD, 0x3E, 0x49, 0x59, 0xE6, 0xBE, 0x63, 0xDD, 0x98, 0xBE, 0x49, 0x59, 0xE6,
+    0x3E, 0x12, 0x49, 0x1B, 0x3F, 0x78, 0x52, 0xD6, 0x3E, 0x63, 0xDD, 0x98, 0x3F, 0x78, 0x52, 0xD6,
+    0xBD, 0xC8, 0x30, 0xAE, 0x42, 0x38, 0x36, 0x60, 0x41, 0x9B, 0xC4, 0x67, 0x42, 0x38, 0x36, 0x60,
 ];
 
 /// The values `igtl_transform_test.c` puts in the body (already in wire order).
 const REFERENCE_VALUES: [f32; 12] = [
-    -0.954_892, 0.196_632, -0.222_525, -0.196_632, 0.142_857, 0.970_014, 0.222_525, 0.970_014,
-    -0.097_749_1, 46.0531, 19.4709, 46.0531,
+    -0.954_892,
+    0.196_632,
+    -0.222_525,
+    -0.196_632,
+    0.142_857,
+    0.970_014,
+    0.222_525,
+    0.970_014,
+    -0.097_749_1,
+    46.0531,
+    19.4709,
+    46.0531,
 ];
 
 #[test]
@@ -40,7 +53,13 @@ fn the_reference_librarys_transform_message_byte_for_byte() {
     }
     let mut bytes = Vec::new();
     // The test's time stamp is the raw 64-bit value 1234567892.
-    encode(&mut bytes, "TRANSFORM", "DeviceName", Timestamp(1_234_567_892), &body);
+    encode(
+        &mut bytes,
+        "TRANSFORM",
+        "DeviceName",
+        Timestamp(1_234_567_892),
+        &body,
+    );
     assert_eq!(bytes, REFERENCE_TRANSFORM);
     assert_eq!(crc64(&body), 0xf6dd_2b8e_b4df_6dd2);
     // The same message from a rotation and a translation (the body's column order).
@@ -65,7 +84,12 @@ fn crc64_is_ecma_182_as_the_reference_table_and_catalogue_say() {
     // igtl_util.c's table starts 0, 0x42F0E1EBA9EA3693, 0x85E1C3D753D46D26, 0xC711223CFA3E5BB5.
     assert_eq!(
         &TABLE[..4],
-        &[0, 0x42F0_E1EB_A9EA_3693, 0x85E1_C3D7_53D4_6D26, 0xC711_223C_FA3E_5BB5]
+        &[
+            0,
+            0x42F0_E1EB_A9EA_3693,
+            0x85E1_C3D7_53D4_6D26,
+            0xC711_223C_FA3E_5BB5
+        ]
     );
     assert_eq!(TABLE[255], 0x9AFC_E626_CE85_B507);
     assert_eq!(crc64(b"123456789"), 0x6C40_DF5F_0B49_7347);
@@ -101,10 +125,11 @@ fn frame(messages: usize, k: u64) -> FrameMessages {
 /// Reads messages until `frames` frames of `per_frame` messages have come, or the
 /// deadline; returns the frame numbers seen (the first station's x).
 fn read_frames(mut s: TcpStream, per_frame: usize, frames: usize, deadline: Duration) -> Vec<u64> {
-    s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    s.set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
     let end = Instant::now() + deadline;
     let mut buf = Vec::new();
-    let mut chunk = [0u8; 65536];
+    let mut chunk = vec![0u8; 65536];
     let mut seen = Vec::new();
     let mut in_frame = 0;
     while seen.len() < frames && Instant::now() < end {
@@ -137,7 +162,8 @@ fn a_stuck_client_is_dropped_and_neither_the_publisher_nor_a_reader_waits_for_it
     let stuck = TcpStream::connect(addr).unwrap();
     let per_frame = 400;
     let n = 720u64;
-    let reading = std::thread::spawn(move || read_frames(reader, per_frame, n as usize, Duration::from_secs(30)));
+    let reading =
+        std::thread::spawn(move || read_frames(reader, per_frame, 720, Duration::from_secs(30)));
     // Both clients accepted before the first frame.
     let wait = Instant::now();
     while server.stats().clients < 2 && wait.elapsed() < Duration::from_secs(5) {
@@ -162,7 +188,10 @@ fn a_stuck_client_is_dropped_and_neither_the_publisher_nor_a_reader_waits_for_it
     assert_eq!(stats.dropped_slow, 1, "{stats:?}");
     assert_eq!(stats.clients, 1, "{stats:?}");
     // Handing a frame over is a queue push per client, never a write.
-    assert!(slowest < Duration::from_millis(20), "publish took {slowest:?}");
+    assert!(
+        slowest < Duration::from_millis(20),
+        "publish took {slowest:?}"
+    );
     let latency = stats.latency.unwrap();
     eprintln!("{stats:?}");
     assert!(latency.p50_us < 10_000.0, "{latency:?}");

@@ -1,5 +1,7 @@
 //! What the command-line tests share: the binary, the repository's data, and the
 //! Python readers' virtual environment.
+// Test helpers outside #[test] fns: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -25,7 +27,9 @@ pub fn run_ok(args: &[&str]) -> Output {
 
 /// A folder of the repository's `data/`.
 pub fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data")
+        .join(name)
 }
 
 /// A path as the string a command line takes.
@@ -57,5 +61,7 @@ pub fn python() -> Option<PathBuf> {
 
 /// A script of `tests/python/`.
 pub fn script(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/python")
+        .join(name)
 }

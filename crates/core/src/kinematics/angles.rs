@@ -116,11 +116,7 @@ impl FingerAngles {
 
     /// The flexion of each joint, degrees, `[mp, pip, dip]` (the studio's plot).
     pub fn flexion_deg(&self) -> [Option<f64>; 3] {
-        ANGLE_JOINTS.map(|j| {
-            self.get(j)
-                .and_then(|a| a.flexion_rad)
-                .map(f64::to_degrees)
-        })
+        ANGLE_JOINTS.map(|j| self.get(j).and_then(|a| a.flexion_rad).map(f64::to_degrees))
     }
 }
 
@@ -168,7 +164,9 @@ impl FromStr for AngleMethod {
         match s {
             "fk" => Ok(AngleMethod::Fk),
             "ik" => Ok(AngleMethod::Ik),
-            other => Err(format!("unknown angle method {other:?} (expected fk or ik)")),
+            other => Err(format!(
+                "unknown angle method {other:?} (expected fk or ik)"
+            )),
         }
     }
 }
@@ -264,11 +262,7 @@ pub struct JointCoordinateSystems {
 impl JointCoordinateSystems {
     /// The JCS of a model: its axes and its segment frames at the reference posture.
     pub fn new(model: &FingerModel) -> Result<Self, AnglesError> {
-        Self::from_reference(
-            model.hand,
-            &model.axes,
-            &reference_segment_rotations(model),
-        )
+        Self::from_reference(model.hand, &model.axes, &reference_segment_rotations(model))
     }
 
     /// The JCS of any finger given its hand, its flexion axes at the reference posture
@@ -319,9 +313,7 @@ impl JointCoordinateSystems {
             rot(&segments.middle),
             rot(&segments.distal),
         );
-        let pair = |joint, a: Option<Rotation3>, b: Option<Rotation3>| {
-            self.joint(joint, &a?, &b?)
-        };
+        let pair = |joint, a: Option<Rotation3>, b: Option<Rotation3>| self.joint(joint, &a?, &b?);
         FingerAngles {
             mp: pair(Joint::Mp, d, p),
             pip: pair(Joint::Pip, p, m),
@@ -333,7 +325,8 @@ impl JointCoordinateSystems {
     /// degrees of freedom it does not estimate left empty.
     pub fn method_angles(&self, method: AngleMethod, segments: &SegmentFrames) -> FingerAngles {
         let all = self.angles(segments);
-        let mask = |joint: Joint, a: Option<JcsAngles>| a.map(|a| a.masked(method.estimates(joint)));
+        let mask =
+            |joint: Joint, a: Option<JcsAngles>| a.map(|a| a.masked(method.estimates(joint)));
         FingerAngles {
             mp: mask(Joint::Mp, all.mp),
             pip: mask(Joint::Pip, all.pip),

@@ -144,14 +144,12 @@ pub fn segments_ik(
     let reference = reference_segment_rotations(model);
     let joints = &solution.joints;
     let distal_motion = distal.rotation * model.reference_receivers.distal.rotation.inverse();
-    let middle_motion =
-        turn(&model.axes.dip, -solution.angles.dip_rad).map(|r| distal_motion * r);
-    let proximal_motion = middle_motion
-        .and_then(|m| turn(&model.axes.pip, -solution.angles.pip_rad).map(|r| m * r));
+    let middle_motion = turn(&model.axes.dip, -solution.angles.dip_rad).map(|r| distal_motion * r);
+    let proximal_motion =
+        middle_motion.and_then(|m| turn(&model.axes.pip, -solution.angles.pip_rad).map(|r| m * r));
     SegmentFrames {
         dorsum: Some(segment_pose(model, Segment::Dorsum, dorsum, joints.mp)),
-        proximal: proximal_motion
-            .map(|m| Pose::new(m * reference.proximal, joints.mp.coords)),
+        proximal: proximal_motion.map(|m| Pose::new(m * reference.proximal, joints.mp.coords)),
         middle: middle_motion.map(|m| Pose::new(m * reference.middle, joints.pip.coords)),
         distal: Some(segment_pose(model, Segment::Distal, distal, joints.dip)),
     }
