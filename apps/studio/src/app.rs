@@ -891,6 +891,10 @@ fn report_ui(ui: &mut Ui, r: &crate::report::ModelReport) {
 /// records (the session thread hands each frame to the server, which never waits for
 /// a client), whatever the step.
 fn igtl_ui(ui: &mut Ui, l: &Live, form: &mut IgtlForm, commands: &mut Vec<Command>) {
+    if let Some(st) = &l.igtl {
+        // Streaming (perhaps started with --igtl): the field shows the port in use.
+        form.port = st.address.port().to_string();
+    }
     ui.separator();
     ui.label(RichText::new("OpenIGTLink (3D Slicer and other clients)").strong());
     ui.horizontal(|ui| {

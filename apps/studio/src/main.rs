@@ -5,7 +5,7 @@ use clap::Parser;
 use phalanx_liberty::driver::Link;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Autopilot, lock};
+use phalanx_studio::session::{Autopilot, Command, IgtlRequest, lock};
 use phalanx_studio::{Studio, StudioConfig};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -52,6 +52,10 @@ struct Args {
     #[arg(long, default_value = "trials",
           value_parser = ["setup", "pivot", "reference", "landmarks", "grasp", "model", "trials"])]
     until: String,
+    /// Stream the live finger over OpenIGTLink on this port (on this computer's
+    /// loopback) from the start, as the setup and trial steps' switch does.
+    #[arg(long)]
+    igtl: Option<u16>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -114,6 +118,12 @@ fn main() -> anyhow::Result<()> {
         subject,
     };
     let studio = Studio::start(&config).context("cannot start the session")?;
+    if let Some(port) = args.igtl {
+        studio.command(Command::Igtl(Some(IgtlRequest {
+            port,
+            all_interfaces: false,
+        })));
+    }
     if matches!(config.device, DeviceChoice::Simulated { .. }) {
         save_seed(&config.dir, seed)?;
     }
