@@ -8,7 +8,10 @@ mod evaluate_ik;
 mod export;
 mod fk;
 mod ik;
+mod import;
+mod joint;
 mod model;
+mod repair;
 mod simulate;
 mod stream;
 
@@ -48,6 +51,12 @@ enum Command {
     Stream(stream::Args),
     /// Model, evaluation, angles and exports of every session folder under a root.
     Batch(batch::Args),
+    /// Turn another tool's export (a layout, PiMgr's CSV) into a recording CSV.
+    Import(import::Args),
+    /// One functional joint between any two receivers: SCoRE centre, SARA axis, range.
+    Joint(joint::Args),
+    /// Find and undo hemisphere mirrors in a recording CSV.
+    RepairHemisphere(repair::Args),
 }
 
 fn main() -> ExitCode {
@@ -63,9 +72,17 @@ fn main() -> ExitCode {
         Command::Export(args) => export::run(&args),
         Command::Stream(args) => stream::run(&args),
         Command::Batch(args) => batch::run(&args),
+        Command::Import(args) => import::run(&args),
+        Command::Joint(args) => joint::run(&args),
+        Command::RepairHemisphere(args) => repair::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // A result that cannot be right (FORMATS.md): its own status, 3.
+        Err(err) if err.downcast_ref::<fk::CannotBeRight>().is_some() => {
+            eprintln!("phalanx: {err}");
+            ExitCode::from(3)
+        }
         Err(err) => {
             eprintln!("phalanx: {err:#}");
             ExitCode::FAILURE
