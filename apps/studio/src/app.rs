@@ -1084,8 +1084,10 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
         ui.separator();
         match &l.igtl {
             Some(st) => ui.label(format!(
-                "igtl {} ({} clients)",
-                st.address, st.stats.clients
+                "igtl {} ({} client{})",
+                st.address,
+                st.stats.clients,
+                if st.stats.clients == 1 { "" } else { "s" }
             )),
             None => ui.label("igtl off"),
         };

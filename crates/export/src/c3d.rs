@@ -2,7 +2,7 @@
 //! checked against the format before anything is left on disk.
 //!
 //! `c3dio` 0.8 builds the header, the parameter section and the frames; read
-//! against the C3D User Guide its output has five defects, which this module
+//! against the C3D User Guide its output has six defects, which this module
 //! repairs in the bytes and then verifies with its own reader of the format
 //! ([`inspect`]), independent of `c3dio`'s:
 //!
