@@ -7,10 +7,10 @@ use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::capture::{JointPositions, Truth};
-use phalanx_core::kinematics::angles::{JointCoordinateSystems, fk_angles, ik_angles};
+use phalanx_core::kinematics::angles::{AngleMethod, JointCoordinateSystems, ik_angles};
 use phalanx_core::kinematics::fk;
 use phalanx_core::kinematics::ik::IkMethod;
-use phalanx_core::kinematics::segments::{SegmentFrames, segments_fk};
+use phalanx_core::kinematics::segments::{SegmentFrames, segments_ik, segments_of_fk};
 use phalanx_core::kinematics::tracker::{Quality as IkQuality, Tracker};
 use phalanx_core::math::{Point3, Rotation3};
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
@@ -332,7 +332,7 @@ pub fn run(
                 } else if reference_rel.is_none() {
                     reference_rel = reference_relatives(&l.protocol);
                 }
-                let segments = update_live(&mut l, &frame, reference_rel.as_ref());
+                let segments = update_live(&mut l, &frame, reference_rel.as_ref(), igtl.is_some());
                 if let Some((server, clock)) = igtl.as_mut() {
                     // Hands the frame to the server's client queues and returns: a
                     // slow client is dropped, never waited for.
@@ -523,11 +523,16 @@ fn reference_relatives(protocol: &Protocol) -> Option<[Rotation3; 3]> {
 
 /// Updates the live figures from one frame; returns the frame's segment frames (FK
 /// with a model outside the trials, the IK in them; none before a model), which the
-/// OpenIGTLink stream sends.
+/// OpenIGTLink stream sends, when `streaming`.
+///
+/// This runs on every device frame, up to 25 times faster than real time in the
+/// tests, so it does only what is used: the angles only on the frames the plot's
+/// history keeps, the segment frames only while streaming, the FK once.
 fn update_live(
     l: &mut Live,
     frame: &Frame,
     reference_rel: Option<&[Rotation3; 3]>,
+    streaming: bool,
 ) -> SegmentFrames {
     let meta = l.protocol.meta().clone();
     let pose = |s| frame.pose(meta.stations.station(s)?);
@@ -542,6 +547,7 @@ fn update_live(
     ];
     let mut angles = [None; 3];
     let mut segments = SegmentFrames::default();
+    let history = frame.frame.is_multiple_of(HISTORY_EVERY);
     let trials = l.protocol.current() == Step::Trials;
     if trials && let Some(tracker) = l.tracker.as_mut() {
         // Two receivers: the joints and angles come from the IK (chapter 5).
@@ -558,21 +564,34 @@ fn update_live(
             }
         }
         l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
-        if let (Some(t), Some(m), Some(jcs)) = (tracked, model, l.jcs.as_ref()) {
+        if let (Some(t), Some(m), Some(jcs)) = (tracked, model, l.jcs.as_ref())
+            && history
+        {
             // The same angles as `phalanx angles --method ik`.
             if let Some(a) = ik_angles(jcs, m, frame, &t) {
                 angles = a.flexion_deg();
             }
+        }
+        if let (Some(t), Some(m), true) = (tracked, model, streaming) {
             let (d, p) = (pose(Segment::Dorsum), pose(Segment::Distal));
             if let (Some(d), Some(p)) = (d, p) {
-                segments = phalanx_core::kinematics::segments::segments_ik(m, d, p, &t.solution);
+                segments = segments_ik(m, d, p, &t.solution);
             }
         }
-    } else if let (Some(m), Some(jcs)) = (model, l.jcs.as_ref()) {
-        // The same angles as `phalanx angles --method fk`: the ISB JCS's flexion.
-        angles = fk_angles(jcs, m, frame).flexion_deg();
-        segments = segments_fk(m, frame);
-    } else if model.is_none() {
+    } else if let Some(m) = model {
+        let fk = fk::fk_frame(m, frame);
+        if !trials {
+            l.skeleton = Some(Joint::ALL.map(|j| fk.position(j)));
+        }
+        if streaming || history {
+            segments = segments_of_fk(m, frame, &fk);
+        }
+        if let (Some(jcs), true) = (l.jcs.as_ref(), history) {
+            // The same angles as `phalanx angles --method fk` (its `fk_angles`): the
+            // ISB JCS's flexion.
+            angles = jcs.method_angles(AngleMethod::Fk, &segments).flexion_deg();
+        }
+    } else if history {
         for (k, (a, b)) in pairs.into_iter().enumerate() {
             let (Some(pa), Some(pb)) = (pose(a), pose(b)) else {
                 continue;
@@ -583,13 +602,10 @@ fn update_live(
                 .map(|r| angle_between(&r[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees());
         }
     }
-    if !trials {
-        l.skeleton = model.map(|m| {
-            let fk = fk::fk_frame(m, frame);
-            Joint::ALL.map(|j| fk.position(j))
-        });
+    if !trials && model.is_none() {
+        l.skeleton = None;
     }
-    if frame.frame.is_multiple_of(HISTORY_EVERY) {
+    if history {
         let t = frame.t_s;
         l.angles.push_back((t, angles));
         while l.angles.front().is_some_and(|(t0, _)| t - t0 > HISTORY_S) {

@@ -16,7 +16,7 @@
 //! Joint angles ([`crate::kinematics::angles`]) and the live stream out of the
 //! application (OpenIGTLink) are both computed from these frames.
 
-use crate::kinematics::fk::fk_frame;
+use crate::kinematics::fk::{FkFrame, fk_frame};
 use crate::kinematics::ik::IkSolution;
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::model::{FingerModel, PerReceiver};
@@ -105,7 +105,12 @@ fn segment_pose(model: &FingerModel, segment: Segment, receiver: &Pose, origin: 
 /// placements from the two receivers that carry the joint), so the origins are the
 /// joints of `joints.csv`.
 pub fn segments_fk(model: &FingerModel, frame: &Frame) -> SegmentFrames {
-    let fk = fk_frame(model, frame);
+    segments_of_fk(model, frame, &fk_frame(model, frame))
+}
+
+/// [`segments_fk`] from the frame's forward kinematics already computed (the studio
+/// needs both every frame and computes them once).
+pub fn segments_of_fk(model: &FingerModel, frame: &Frame, fk: &FkFrame) -> SegmentFrames {
     let mp = fk.mp.position();
     let pip = fk.pip.position();
     let dip = fk.dip.position();
