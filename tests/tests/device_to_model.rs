@@ -15,6 +15,7 @@ use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
 use phalanx_core::synth::{SimConfig, SimulatedSession, Subject, simulate_session};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
 use phalanx_liberty::protocol::Rate;
+use phalanx_liberty::settings::Settings;
 use phalanx_liberty::sim::{self, Pacing, SimulatedLiberty};
 use phalanx_liberty::source::{self, ReplaySource};
 use phalanx_liberty::transport::SerialTransport;
@@ -37,7 +38,10 @@ fn serve_and_record(
     let unit = SimulatedLiberty::new(config, source::shared(ReplaySource::new(frames.to_vec())));
     let handle = unit.spawn(controller).unwrap();
     let driver_config = DriverConfig {
-        rate,
+        settings: Settings {
+            rate,
+            ..Settings::default()
+        },
         plausibility: if plausibility {
             DriverConfig::default().plausibility
         } else {

@@ -1,10 +1,13 @@
 //! `phalanx device …`: serve a simulated Liberty, identify a unit, record from it.
 
 use anyhow::{Context, bail};
-use phalanx_core::sample::{Frame, Station};
+use phalanx_core::capture::DeviceSettings;
+use phalanx_core::sample::{Frame, MAX_STATION, Station};
+use phalanx_liberty::bringup::Progress;
 use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link};
-use phalanx_liberty::protocol::Rate;
-use phalanx_liberty::sim::{Pacing, SimConfig};
+use phalanx_liberty::protocol::{Format, Rate, Units};
+use phalanx_liberty::settings::{Hemisphere, Settings};
+use phalanx_liberty::sim::{LeftState, Pacing, SavedStart, SimConfig};
 use phalanx_liberty::source::{self, ReplaySource, SharedSource};
 use phalanx_liberty::transport::{SerialTransport, Transport};
 use phalanx_session::RecordingWriter;
@@ -17,7 +20,7 @@ use std::time::{Duration, Instant};
 pub enum Command {
     /// Serve a simulated Liberty; the first line on stdout is the device path.
     Sim(SimArgs),
-    /// Identify the unit and print its WhoAmI and station map.
+    /// Identify the unit and print its WhoAmI, station map and settings.
     Probe(ProbeArgs),
     /// Bring the unit up and record N seconds of continuous output to a recording CSV.
     Record(RecordArgs),
@@ -44,6 +47,88 @@ impl LinkArgs {
     }
 }
 
+fn on_off(text: &str) -> Result<bool, String> {
+    match text {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        other => Err(format!("{other:?}: expected on or off")),
+    }
+}
+
+fn rate_hz(text: &str) -> Result<Rate, String> {
+    text.parse()
+        .ok()
+        .and_then(Rate::from_hz)
+        .ok_or_else(|| format!("{text:?}: a Liberty samples at 240 (R4) or 120 (R3) Hz"))
+}
+
+/// What a lab chooses of the unit: every command that brings one up takes these
+/// (`device record`, `stream`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct SettingsArgs {
+    /// Sampling rate, Hz: 240 (`R4`) or 120 (`R3`).
+    #[arg(long, default_value = "240", value_parser = rate_hz)]
+    rate: Rate,
+    /// The hemisphere of operation (p. 33): a zenith `+x` (forward, the unit's
+    /// default), `-x`, `+y`, `-y`, `+z` (below the transmitter), `-z`, or `x,y,z`;
+    /// or `tracking` (the unit follows each receiver from the hemisphere it starts in).
+    #[arg(long, default_value = "+x", value_parser = Hemisphere::parse, allow_hyphen_values = true)]
+    hemisphere: Hemisphere,
+    /// The unit's adaptive position and attitude filters: `on` (its default,
+    /// F 0.2, FLow 0.2, FHigh 0.8, FACTOR 0.95) or `off` (raw poses).
+    #[arg(long, default_value = "on", value_parser = on_off)]
+    filters: bool,
+    /// USB output buffering: `on` (the unit's default: no frame lost when the
+    /// host is late, frames may come late) or `off` (real-time frames).
+    #[arg(long, default_value = "on", value_parser = on_off)]
+    usb_buffering: bool,
+    /// The unit's distortion level (output item 11) in a `distortion` column: `on` or `off`.
+    #[arg(long, default_value = "on", value_parser = on_off)]
+    distortion: bool,
+}
+
+impl Default for SettingsArgs {
+    fn default() -> Self {
+        let s = Settings::default();
+        Self {
+            rate: s.rate,
+            hemisphere: s.hemisphere,
+            filters: s.filters,
+            usb_buffering: s.usb_buffering,
+            distortion: s.distortion,
+        }
+    }
+}
+
+impl SettingsArgs {
+    /// The settings.
+    pub fn settings(&self) -> Settings {
+        Settings {
+            rate: self.rate,
+            hemisphere: self.hemisphere,
+            filters: self.filters,
+            usb_buffering: self.usb_buffering,
+            distortion: self.distortion,
+        }
+    }
+}
+
+fn format_name(text: &str) -> Result<Format, String> {
+    match text {
+        "ascii" => Ok(Format::Ascii),
+        "binary" => Ok(Format::Binary),
+        other => Err(format!("{other:?}: expected ascii or binary")),
+    }
+}
+
+fn units_name(text: &str) -> Result<Units, String> {
+    match text {
+        "in" | "inches" => Ok(Units::Inches),
+        "cm" => Ok(Units::Centimetres),
+        other => Err(format!("{other:?}: expected in or cm")),
+    }
+}
+
 /// Arguments of `phalanx device sim`.
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
@@ -62,6 +147,31 @@ pub struct SimArgs {
     /// Output as fast as the link takes it instead of at 240/120 Hz.
     #[arg(long)]
     fast: bool,
+    /// The unit powers on as the simulator starts and self-tests this long,
+    /// silent (5-10 s on hardware, p. 86), then says `LIBERTY Ready!`.
+    #[arg(long, default_value_t = 0.0)]
+    boot_s: f64,
+    /// No `LIBERTY Ready!` after the self-test (a unit on USB says nothing, p. 86).
+    #[arg(long)]
+    quiet_boot: bool,
+    /// Another program left the unit streaming (continuous output, `C`).
+    #[arg(long)]
+    left_streaming: bool,
+    /// Another program left the unit in this output format: `ascii` or `binary`.
+    #[arg(long, value_parser = format_name)]
+    left_format: Option<Format>,
+    /// Another program left the unit in echo mode (`^E1`).
+    #[arg(long)]
+    left_echo: bool,
+    /// The unit starts up in a saved configuration (slot 1, `^W1`) in these units: `in` or `cm`.
+    #[arg(long, value_parser = units_name)]
+    saved_units: Option<Units>,
+    /// The saved start-up configuration's rate, Hz: 120 or 240.
+    #[arg(long, value_parser = rate_hz)]
+    saved_rate: Option<Rate>,
+    /// The distortion level every receiver reports (output item 11): 0, 1 or 2.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=2))]
+    distortion: u8,
 }
 
 /// Arguments of `phalanx device probe`.
@@ -81,12 +191,13 @@ pub struct RecordArgs {
     /// Seconds of device time to record.
     #[arg(long)]
     seconds: f64,
-    /// The recording CSV to write.
+    /// The recording CSV to write. In a session folder (its own or, for
+    /// `trials/`, its parent holds `session.json`), the session's
+    /// `device_settings` is updated too.
     #[arg(short = 'o', long = "out")]
     out: PathBuf,
-    /// Sampling rate, Hz: 240 (`R4`) or 120 (`R3`).
-    #[arg(long, default_value_t = 240)]
-    rate: u32,
+    #[command(flatten)]
+    settings: SettingsArgs,
     #[command(flatten)]
     link: LinkArgs,
 }
@@ -184,6 +295,36 @@ fn live_source(id: &str, seed: u64) -> (SharedSource, Vec<Station>) {
     (source::shared(live), stations)
 }
 
+/// The simulated unit `device sim`'s options describe.
+fn sim_config(args: &SimArgs, stations: Vec<Station>) -> anyhow::Result<SimConfig> {
+    if !(args.boot_s.is_finite() && (0.0..=600.0).contains(&args.boot_s)) {
+        bail!("--boot-s {}: expected seconds from 0 to 600", args.boot_s);
+    }
+    let pacing = if args.fast {
+        Pacing::AsFastAsLinkAllows
+    } else {
+        Pacing::RealTime
+    };
+    let mut config = SimConfig::new(stations).with_pacing(pacing);
+    if args.boot_s > 0.0 {
+        config = config.with_boot(Duration::from_secs_f64(args.boot_s));
+        config.ready_message = !args.quiet_boot;
+    }
+    config = config.left(LeftState {
+        format: args.left_format,
+        streaming: args.left_streaming,
+        echo: args.left_echo,
+    });
+    if args.saved_units.is_some() || args.saved_rate.is_some() {
+        config = config.with_saved(SavedStart::new(
+            args.saved_units.unwrap_or_default(),
+            args.saved_rate.unwrap_or_default(),
+        ));
+    }
+    config.distortion = args.distortion;
+    Ok(config)
+}
+
 fn sim(args: &SimArgs) -> anyhow::Result<()> {
     if !args.pty {
         bail!("phalanx device sim: say --pty (a pseudo-terminal is the only link served)");
@@ -193,12 +334,7 @@ fn sim(args: &SimArgs) -> anyhow::Result<()> {
         (None, Some(id)) => live_source(id, args.seed),
         (None, None) => live_source("A", args.seed),
     };
-    let pacing = if args.fast {
-        Pacing::AsFastAsLinkAllows
-    } else {
-        Pacing::RealTime
-    };
-    let config = SimConfig::new(stations).with_pacing(pacing);
+    let config = sim_config(args, stations)?;
     let (mut handle, device) = phalanx_liberty::sim::serve_on_pty(config, src)?;
     let path = device.name();
     let mut stdout = std::io::stdout();
@@ -211,51 +347,102 @@ fn sim(args: &SimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Prints a bring-up step on stderr.
+fn show_progress(p: &Progress) {
+    eprintln!("bring-up: {p}");
+}
+
 fn probe(args: &ProbeArgs) -> anyhow::Result<()> {
     let mut t = open(&args.port, &args.link)?;
     let config = DriverConfig {
         link: args.link.link(),
         ..DriverConfig::default()
     };
-    let info = driver::probe(&mut t, &config).with_context(|| args.port.clone())?;
-    println!("{}", info.who_am_i.text);
+    let info =
+        driver::probe(&mut t, &config, &mut show_progress).with_context(|| args.port.clone())?;
+    println!("{}", info.who_am_i().text);
     let stations: Vec<String> = info.stations().iter().map(ToString::to_string).collect();
     println!("stations: {}", stations.join(","));
+    for line in info.settings.lines() {
+        println!("{line}");
+    }
+    println!(
+        "device_settings: {}",
+        serde_json::to_string(&info.device_settings())?
+    );
     Ok(())
 }
 
 /// Silence after which `record` gives up on a unit that was streaming.
 const GIVE_UP: Duration = Duration::from_secs(2);
 
+/// The session folder a recording is written into: the CSV's folder, or for
+/// `trials/` its parent, when it holds `session.json`.
+fn session_json_of(out: &Path) -> Option<PathBuf> {
+    let dir = out.parent()?;
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let here = dir.join(phalanx_session::SESSION_JSON);
+    if here.is_file() {
+        return Some(here);
+    }
+    if dir.file_name().is_some_and(|n| n == "trials") {
+        let up = dir.parent()?.join(phalanx_session::SESSION_JSON);
+        return up.is_file().then_some(up);
+    }
+    None
+}
+
+/// Records what the unit was left at in the session's `session.json`.
+fn update_session(out: &Path, settings: &DeviceSettings) -> anyhow::Result<()> {
+    let Some(path) = session_json_of(out) else {
+        return Ok(());
+    };
+    let mut meta = phalanx_session::read_session_meta(&path)?;
+    meta.device_settings = Some(settings.clone());
+    phalanx_session::write_session_meta(&path, &meta)?;
+    eprintln!("device_settings recorded in {}", path.display());
+    Ok(())
+}
+
 fn record(args: &RecordArgs) -> anyhow::Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         bail!("--seconds {}: expected a positive number", args.seconds);
     }
-    let rate = match args.rate {
-        240 => Rate::Hz240,
-        120 => Rate::Hz120,
-        other => bail!("--rate {other}: a Liberty samples at 240 or 120 Hz"),
-    };
+    let settings = args.settings.settings();
     let t = open(&args.port, &args.link)?;
     let config = DriverConfig {
         link: args.link.link(),
-        rate,
+        settings,
         ..DriverConfig::default()
     };
-    let mut driver = Driver::start(Box::new(t), config).with_context(|| args.port.clone())?;
-    let stations: Vec<String> = driver
-        .info()
-        .stations()
-        .iter()
-        .map(ToString::to_string)
-        .collect();
+    let mut driver = Driver::start_with_progress(Box::new(t), config, &mut show_progress)
+        .with_context(|| args.port.clone())?;
+    let info = driver.info().clone();
+    let stations: Vec<String> = info.stations().iter().map(ToString::to_string).collect();
     eprintln!(
         "{}: {}, stations {}",
         args.port,
-        driver.info().who_am_i.model,
+        info.who_am_i().model,
         stations.join(",")
     );
-    let mut writer = RecordingWriter::create(&args.out)?;
+    for line in info.settings.lines() {
+        eprintln!("  {line}");
+    }
+    let device_settings = info.device_settings();
+    eprintln!(
+        "device_settings: {}",
+        serde_json::to_string(&device_settings)?
+    );
+    let mut writer = if settings.distortion {
+        RecordingWriter::create_with_distortion(&args.out)?
+    } else {
+        RecordingWriter::create(&args.out)?
+    };
+    let mut distortion: [Option<u8>; MAX_STATION as usize + 1] = [None; MAX_STATION as usize + 1];
     let started = Instant::now();
     let wall_limit = Duration::from_secs_f64(args.seconds * 2.0 + 10.0);
     let mut last_status = Instant::now();
@@ -274,9 +461,22 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
                     break 'outer;
                 }
                 device_s = s.t_s;
-                writer.write_sample(&s)?;
+                if settings.distortion {
+                    let level = distortion.get(usize::from(s.station)).copied().flatten();
+                    writer.write_sample_with_distortion(&s, level)?;
+                } else {
+                    writer.write_sample(&s)?;
+                }
                 written += 1;
                 last_sample = Instant::now();
+            }
+            Ok(DriverEvent::Distortion { station, level, .. }) => {
+                if let Some(slot) = distortion.get_mut(usize::from(station)) {
+                    if level > 0 && *slot != Some(level) {
+                        eprintln!("\nwarning: station {station} reports distortion level {level}");
+                    }
+                    *slot = Some(level);
+                }
             }
             Ok(DriverEvent::HemisphereFlip { station, frame }) => {
                 eprintln!("\nwarning: station {station} flipped hemisphere at frame {frame}");
@@ -285,10 +485,11 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
                 command,
                 station,
                 code,
+                text,
             }) => {
                 eprintln!(
-                    "\nwarning: the unit answered {:?} (station {station}) with {code}",
-                    char::from(command)
+                    "\nwarning: the unit answered {} (station {station}) with {code} ({text})",
+                    phalanx_liberty::protocol::printable(&[command])
                 );
             }
             Ok(DriverEvent::Silent { since_last_byte }) => {
@@ -304,14 +505,15 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
         if last_status.elapsed() > Duration::from_millis(500) {
             let s = driver.stats();
             eprint!(
-                "\r{device_s:6.1}/{:.1} s  {} frames  {:5.1} Hz  dropped {}  resyncs {}  skipped {} B  rejected {}   ",
+                "\r{device_s:6.1}/{:.1} s  {} frames  {:5.1} Hz  dropped {}  resyncs {}  skipped {} B  rejected {}  distortion {}   ",
                 args.seconds,
                 s.frames,
                 s.rate_hz,
                 s.dropped_frames,
                 s.resyncs,
                 s.skipped_bytes,
-                s.rejected_records
+                s.rejected_records,
+                s.distortion.map_or("-".to_owned(), |d| d.to_string()),
             );
             last_status = Instant::now();
         }
@@ -329,6 +531,7 @@ fn record(args: &RecordArgs) -> anyhow::Result<()> {
         stats.skipped_bytes,
         stats.rejected_records
     );
+    update_session(&args.out, &device_settings)?;
     if let Some(reason) = disconnected {
         bail!(
             "{}: disconnected after {device_s:.2} s of data ({reason}); the {written} samples received are in {}",
@@ -369,7 +572,7 @@ mod tests {
             port: port.to_owned(),
             seconds,
             out: out.to_owned(),
-            rate: 240,
+            settings: SettingsArgs::default(),
             link: LinkArgs {
                 link: "usb".to_owned(),
                 baud: 115_200,

@@ -89,6 +89,7 @@ fn main() -> anyhow::Result<()> {
             path: device_end.name(),
             link: Link::Usb,
             baud: 115_200,
+            settings: phalanx_liberty::settings::Settings::default(),
         },
         dir: dir.path().to_owned(),
         subject: "A".into(),

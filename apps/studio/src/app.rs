@@ -12,6 +12,8 @@ use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::math::Point3;
 use phalanx_core::sample::{Hand, Segment};
+use phalanx_liberty::protocol::Rate;
+use phalanx_liberty::settings::{Hemisphere, Settings};
 use phalanx_session::protocol::{
     Gates, LANDMARKS, Phase, Protocol, Step, StepStatus, landmark_description,
 };
@@ -59,16 +61,25 @@ struct DeviceSetup {
     ports: Vec<String>,
     rs232: bool,
     baud: u32,
+    /// The unit's settings the lab chooses (rate, hemisphere, filters, buffering,
+    /// the distortion item).
+    settings: Settings,
 }
 
 impl DeviceSetup {
     fn new(current: &DeviceChoice) -> Self {
-        let (port, rs232, baud) = match current {
-            DeviceChoice::Simulated { .. } => (None, false, 115_200),
-            DeviceChoice::Port { path, link, baud } => (
+        let (port, rs232, baud, settings) = match current {
+            DeviceChoice::Simulated { .. } => (None, false, 115_200, Settings::default()),
+            DeviceChoice::Port {
+                path,
+                link,
+                baud,
+                settings,
+            } => (
                 Some(path.clone()),
                 matches!(link, phalanx_liberty::driver::Link::Rs232 { .. }),
                 *baud,
+                *settings,
             ),
         };
         Self {
@@ -77,6 +88,7 @@ impl DeviceSetup {
             ports: phalanx_liberty::transport::available_ports(),
             rs232,
             baud,
+            settings,
         }
     }
 
@@ -92,6 +104,7 @@ impl DeviceSetup {
                     phalanx_liberty::driver::Link::Usb
                 },
                 baud: self.baud,
+                settings: self.settings,
             },
         }
     }
@@ -119,6 +132,7 @@ impl Studio {
             stations: info.stations.clone(),
             created: phalanx_session::now_rfc3339(),
             device: info.name.clone(),
+            device_settings: info.settings.clone(),
         };
         std::fs::create_dir_all(&config.dir)?;
         // A folder that holds a session is reopened where it stopped.
@@ -513,6 +527,12 @@ fn step_ui(
                 p.meta().device,
                 p.meta().rate_hz
             ));
+            if let Some(step) = &l.bring_up {
+                ui.horizontal(|ui| {
+                    ui.spinner();
+                    ui.label(format!("bringing the Liberty up: {step}"));
+                });
+            }
             let now = l.frame.as_ref();
             if let Some(f) = now {
                 let streaming: Vec<String> = f.stations().map(|s| s.to_string()).collect();
@@ -714,6 +734,7 @@ fn device_setup_ui(ui: &mut Ui, setup: &mut DeviceSetup, subject: &str) -> Optio
                     });
             }
         });
+        unit_settings_ui(ui, &mut setup.settings);
     } else if setup.ports.is_empty() {
         ui.label(
             RichText::new("no serial port found")
@@ -731,6 +752,73 @@ fn device_setup_ui(ui: &mut Ui, setup: &mut DeviceSetup, subject: &str) -> Optio
         switch = Some(chosen);
     }
     switch
+}
+
+/// The hemispheres of the manual's table (p. 34), and tracking.
+const HEMISPHERES: [(&str, Hemisphere); 7] = [
+    ("+X forward", Hemisphere::Zenith([1.0, 0.0, 0.0])),
+    ("−X back", Hemisphere::Zenith([-1.0, 0.0, 0.0])),
+    ("+Y right", Hemisphere::Zenith([0.0, 1.0, 0.0])),
+    ("−Y left", Hemisphere::Zenith([0.0, -1.0, 0.0])),
+    ("+Z lower", Hemisphere::Zenith([0.0, 0.0, 1.0])),
+    ("−Z upper", Hemisphere::Zenith([0.0, 0.0, -1.0])),
+    ("tracking", Hemisphere::Tracking),
+];
+
+/// The Liberty's settings a lab chooses, applied and read back at Connect.
+fn unit_settings_ui(ui: &mut Ui, settings: &mut Settings) {
+    egui::Grid::new("unit settings").show(ui, |ui| {
+        ui.label("rate");
+        ui.horizontal(|ui| {
+            ui.selectable_value(&mut settings.rate, Rate::Hz240, "240 Hz");
+            ui.selectable_value(&mut settings.rate, Rate::Hz120, "120 Hz");
+        });
+        ui.end_row();
+        ui.label("hemisphere");
+        let current = HEMISPHERES
+            .iter()
+            .find(|(_, h)| *h == settings.hemisphere)
+            .map_or_else(|| settings.hemisphere.to_string(), |(n, _)| (*n).to_owned());
+        egui::ComboBox::from_id_salt("hemisphere")
+            .selected_text(current)
+            .show_ui(ui, |ui| {
+                for (name, h) in HEMISPHERES {
+                    ui.selectable_value(&mut settings.hemisphere, h, name);
+                }
+            })
+            .response
+            .on_hover_text("the side of the transmitter the receivers stay on (p. 33)");
+        ui.end_row();
+        let on_off = |ui: &mut Ui, value: &mut bool, hover: &str| {
+            ui.horizontal(|ui| {
+                ui.selectable_value(value, true, "on");
+                ui.selectable_value(value, false, "off");
+            })
+            .response
+            .on_hover_text(hover);
+        };
+        ui.label("adaptive filters");
+        on_off(
+            ui,
+            &mut settings.filters,
+            "the unit's own smoothing of positions and angles (on by default)",
+        );
+        ui.end_row();
+        ui.label("USB buffering");
+        on_off(
+            ui,
+            &mut settings.usb_buffering,
+            "on: no frame lost when the computer is late; off: real-time frames",
+        );
+        ui.end_row();
+        ui.label("distortion level");
+        on_off(
+            ui,
+            &mut settings.distortion,
+            "the unit's own distortion warning in every record (output item 11)",
+        );
+        ui.end_row();
+    });
 }
 
 fn start_stop_next_ui(ui: &mut Ui, recording: bool, commands: &mut Vec<Command>) {
@@ -932,6 +1020,19 @@ fn status_bar_ui(ui: &mut Ui, l: &Live) {
             "link: {}",
             if d.link.is_empty() { "—" } else { &d.link }
         ));
+        if let Some((station, level)) = d.worst_distortion() {
+            ui.separator();
+            let (text, colour) = match level {
+                0 => ("distortion: none".to_owned(), GOOD),
+                1 => (
+                    format!("distortion: minor (station {station})"),
+                    Color32::YELLOW,
+                ),
+                _ => (format!("distortion: significant (station {station})"), BAD),
+            };
+            ui.colored_label(colour, text)
+                .on_hover_text("the Liberty's own warning of a distorted field (output item 11)");
+        }
         ui.separator();
         ui.label(format!(
             "recorded {} of {} frames",

@@ -3,10 +3,12 @@
 //! device's rate, with live statistics.
 
 use anyhow::Context;
-use phalanx_core::capture::{JointPositions, Truth};
-use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
+use phalanx_core::capture::{DeviceSettings, JointPositions, Truth};
+use phalanx_core::sample::{Frame, Hand, Sample, Segment, Station, StationMap};
 use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
+use phalanx_liberty::bringup::Progress;
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
+use phalanx_liberty::settings::Settings;
 use phalanx_liberty::transport::SerialTransport;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant};
@@ -31,6 +33,9 @@ pub enum DeviceChoice {
         link: Link,
         /// The baud rate the port is opened at (ignored by USB and pseudo-terminals).
         baud: u32,
+        /// What the lab chose of the unit (rate, hemisphere, filters, buffering,
+        /// the distortion item).
+        settings: Settings,
     },
 }
 
@@ -49,6 +54,21 @@ pub struct DeviceStats {
     pub resyncs: u64,
     /// Link state in words.
     pub link: String,
+    /// The unit's distortion level per station (output item 11), as last reported.
+    pub distortion: Vec<(Station, u8)>,
+}
+
+impl DeviceStats {
+    /// The worst distortion level reported, and its first station.
+    pub fn worst_distortion(&self) -> Option<(Station, u8)> {
+        self.distortion
+            .iter()
+            .copied()
+            .fold(None, |w: Option<(Station, u8)>, (s, l)| match w {
+                Some((_, wl)) if wl >= l => w,
+                _ => Some((s, l)),
+            })
+    }
 }
 
 /// What the device thread sends.
@@ -64,6 +84,9 @@ pub enum DeviceEvent {
     /// The device failed (a pulled cable, a port that would not open). The thread
     /// stays, waiting for a [`DeviceCommand::Switch`] or [`DeviceCommand::Stop`].
     Failed(String),
+    /// A step of a Liberty's bring-up after a [`DeviceCommand::Switch`] (the
+    /// self-test countdown, each setting confirmed).
+    Progress(String),
 }
 
 /// Commands to the device thread.
@@ -99,6 +122,8 @@ pub struct DeviceInfo {
     pub truth: Option<Truth>,
     /// The simulated subject's hand (a real tracker does not know).
     pub hand: Option<Hand>,
+    /// What the unit was found and left at (`session.json` `device_settings`).
+    pub settings: Option<DeviceSettings>,
 }
 
 /// An opened device, ready to stream.
@@ -151,11 +176,19 @@ impl Simulated {
             stations: self.hand.config().stations.clone(),
             truth: Some(self.hand.truth()),
             hand: Some(self.hand.config().hand),
+            settings: Some(DeviceSettings {
+                link: "simulated".to_owned(),
+                rate_hz: Some(self.hand.config().rate_hz),
+                ..DeviceSettings::default()
+            }),
         }
     }
 }
 
-fn open(choice: &DeviceChoice) -> anyhow::Result<(DeviceInfo, Opened)> {
+fn open(
+    choice: &DeviceChoice,
+    progress: &mut dyn FnMut(&Progress),
+) -> anyhow::Result<(DeviceInfo, Opened)> {
     match choice {
         DeviceChoice::Simulated {
             subject,
@@ -165,14 +198,20 @@ fn open(choice: &DeviceChoice) -> anyhow::Result<(DeviceInfo, Opened)> {
             let sim = Simulated::new(subject, *seed, *speed, Hand::Right, StationMap::standard());
             Ok((sim.info(), Opened::Simulated(Box::new(sim))))
         }
-        DeviceChoice::Port { path, link, baud } => {
+        DeviceChoice::Port {
+            path,
+            link,
+            baud,
+            settings,
+        } => {
             let transport = SerialTransport::open(path, *baud)
                 .with_context(|| format!("{path}: cannot open the Liberty's port"))?;
             let config = DriverConfig {
                 link: *link,
+                settings: *settings,
                 ..DriverConfig::default()
             };
-            let driver = Driver::start(Box::new(transport), config)
+            let driver = Driver::start_with_progress(Box::new(transport), config, progress)
                 .with_context(|| format!("{path}: the Liberty did not come up"))?;
             let streaming = driver.info().stations();
             // The standard role numbering, kept for the stations that stream:
@@ -185,11 +224,12 @@ fn open(choice: &DeviceChoice) -> anyhow::Result<(DeviceInfo, Opened)> {
                     .map(|st| (seg, u32::from(st)))
             }))?;
             let info = DeviceInfo {
-                name: format!("{path} ({})", driver.info().who_am_i.model),
-                rate_hz: f64::from(driver.config().rate.hz()),
+                name: format!("{path} ({})", driver.info().who_am_i().model),
+                rate_hz: f64::from(driver.info().settings.rate.hz()),
                 stations,
                 truth: None,
                 hand: None,
+                settings: Some(driver.info().device_settings()),
             };
             Ok((
                 info,
@@ -257,13 +297,13 @@ impl Clock {
 /// bounded channel: when paced in real time a full channel counts a dropped frame
 /// (as a real tracker would lose it); unpaced, the simulator waits instead.
 /// The first device is opened here, so that a port that will not open is an
-/// error before any window appears.
+/// error before any window appears (its bring-up steps go to stderr).
 pub fn spawn(
     choice: &DeviceChoice,
     events: SyncSender<DeviceEvent>,
     commands: Receiver<DeviceCommand>,
 ) -> anyhow::Result<(DeviceInfo, std::thread::JoinHandle<()>)> {
-    let (info, opened) = open(choice)?;
+    let (info, opened) = open(choice, &mut |p| eprintln!("bring-up: {p}"))?;
     let choice = choice.clone();
     let rate_hz = info.rate_hz;
     let handle = std::thread::Builder::new()
@@ -298,7 +338,10 @@ fn run(
             },
         };
         loop {
-            match open(&next) {
+            let mut progress = |p: &Progress| {
+                let _ = events.try_send(DeviceEvent::Progress(p.to_string()));
+            };
+            match open(&next, &mut progress) {
                 Ok((info, device)) => {
                     rate_hz = info.rate_hz;
                     choice = next;
@@ -393,6 +436,15 @@ fn run_liberty(
                     return Exit::Stop;
                 }
                 add(&mut current, &s);
+            }
+            Ok(DriverEvent::Distortion { station, level, .. }) => {
+                match stats.distortion.iter_mut().find(|(s, _)| *s == station) {
+                    Some(slot) => slot.1 = level,
+                    None => {
+                        stats.distortion.push((station, level));
+                        stats.distortion.sort_unstable();
+                    }
+                }
             }
             Ok(DriverEvent::Silent { since_last_byte }) => {
                 stats.link = format!("{link}, silent for {} ms", since_last_byte.as_millis());

@@ -101,6 +101,7 @@ fn main() -> anyhow::Result<()> {
                 Link::Usb
             },
             baud: args.baud,
+            settings: phalanx_liberty::settings::Settings::default(),
         },
         None => DeviceChoice::Simulated {
             subject: subject.clone(),

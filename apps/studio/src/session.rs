@@ -79,6 +79,8 @@ pub struct Live {
     pub device: DeviceStats,
     /// The device's failure, if it failed.
     pub device_error: Option<String>,
+    /// The last step of a Liberty's bring-up while one is coming up.
+    pub bring_up: Option<String>,
     /// The last refusal of a gate or an action, in words.
     pub message: Option<String>,
     /// A model build is running.
@@ -119,6 +121,7 @@ impl Live {
             quality_step: Step::Setup,
             device: DeviceStats::default(),
             device_error: None,
+            bring_up: None,
             message: None,
             building: false,
             report: None,
@@ -292,7 +295,11 @@ pub fn run(
             }
             Some(DeviceEvent::Opened(info)) => device_opened(&mut l, info, device),
             Some(DeviceEvent::Stats(stats)) => l.device = stats,
-            Some(DeviceEvent::Failed(e)) => l.device_error = Some(e),
+            Some(DeviceEvent::Failed(e)) => {
+                l.bring_up = None;
+                l.device_error = Some(e);
+            }
+            Some(DeviceEvent::Progress(p)) => l.bring_up = Some(p),
             None => {}
         }
         for r in records {
@@ -418,6 +425,7 @@ pub fn with_station(
 /// the session records its name and rate, and keeps the roles the user set.
 fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<DeviceCommand>) {
     l.device_error = None;
+    l.bring_up = None;
     let meta = l.protocol.meta();
     if info.hand.is_some_and(|h| h != meta.hand)
         || info.truth.is_some() && info.stations != meta.stations
@@ -432,6 +440,7 @@ fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<
     let mut meta = l.protocol.meta().clone();
     meta.device = info.name;
     meta.rate_hz = info.rate_hz;
+    meta.device_settings = info.settings;
     if meta != *l.protocol.meta()
         && let Err(e) = l.protocol.set_meta(meta)
     {

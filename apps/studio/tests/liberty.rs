@@ -61,6 +61,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
         path: path.clone(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let (info, thread) = device::spawn(&choice, tx, cmd_rx).unwrap();
     assert_eq!(thread.thread().name(), Some("device"));
@@ -202,6 +203,7 @@ fn stop_ends_the_device_thread() {
         path: device_end.name(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let (_info, thread) = device::spawn(&choice, tx, cmd_rx).unwrap();
     let first = rx.recv_timeout(Duration::from_secs(2)).unwrap();
@@ -225,6 +227,7 @@ fn an_rs232_link_too_slow_for_five_stations_is_refused_with_advice() {
         path: device_end.name(),
         link: Link::Rs232 { baud: 9600 },
         baud: 9600,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     let text = format!("{err:#}");
@@ -240,6 +243,7 @@ fn a_missing_port_is_an_error_naming_it() {
         path: "/nonexistent/ttyLIB0".into(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     assert!(

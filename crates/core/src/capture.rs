@@ -22,6 +22,119 @@ pub struct SessionMeta {
     pub created: String,
     /// `simulated`, or the device's name.
     pub device: String,
+    /// What the unit was found and left at (FORMATS.md `device_settings`);
+    /// `None` in files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub device_settings: Option<DeviceSettings>,
+}
+
+/// How a recording's device was set up (FORMATS.md `device_settings`): the
+/// values the driver read back from the unit, so that a recording says how it
+/// was made. Every field but `link` is optional: an import knows only its source.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DeviceSettings {
+    /// `usb`, `rs232`, `pty`, `simulated` or `import`.
+    pub link: String,
+    /// The unit's WhoAmI text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub whoami: Option<String>,
+    /// `in` or `cm` (the unit's), `mm` or `m` (an import's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub units: Option<String>,
+    /// The sampling rate, Hz.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f64>,
+    /// The output list's item codes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output_list: Option<Vec<i64>>,
+    /// The hemisphere.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hemisphere: Option<HemisphereSetting>,
+    /// The position filter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_filter: Option<FilterSetting>,
+    /// The attitude filter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attitude_filter: Option<FilterSetting>,
+    /// USB buffering on or off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub usb_buffering: Option<bool>,
+    /// The path of an imported file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+}
+
+/// The hemisphere of operation: a zenith vector, or hemisphere tracking.
+/// In JSON a 3-array or the string `"tracking"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum HemisphereSetting {
+    /// The zenith of the hemisphere, in the transmitter frame.
+    Zenith([f64; 3]),
+    /// The unit follows the receiver across the hemisphere boundary.
+    Tracking,
+}
+
+/// An adaptive filter: its parameters F, FLow, FHigh, FACTOR, or off.
+/// In JSON a 4-array or the string `"off"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FilterSetting {
+    /// On with these parameters.
+    On([f64; 4]),
+    /// Off.
+    Off,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum VectorOrWord {
+    Vector(Vec<f64>),
+    Word(String),
+}
+
+impl Serialize for HemisphereSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            HemisphereSetting::Zenith(v) => v.serialize(s),
+            HemisphereSetting::Tracking => s.serialize_str("tracking"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for HemisphereSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match VectorOrWord::deserialize(d)? {
+            VectorOrWord::Vector(v) => <[f64; 3]>::try_from(v)
+                .map(HemisphereSetting::Zenith)
+                .map_err(|v| serde::de::Error::invalid_length(v.len(), &"3 numbers")),
+            VectorOrWord::Word(w) if w == "tracking" => Ok(HemisphereSetting::Tracking),
+            VectorOrWord::Word(w) => Err(serde::de::Error::custom(format!(
+                "hemisphere {w:?}: expected [x, y, z] or \"tracking\""
+            ))),
+        }
+    }
+}
+
+impl Serialize for FilterSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            FilterSetting::On(v) => v.serialize(s),
+            FilterSetting::Off => s.serialize_str("off"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for FilterSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match VectorOrWord::deserialize(d)? {
+            VectorOrWord::Vector(v) => <[f64; 4]>::try_from(v)
+                .map(FilterSetting::On)
+                .map_err(|v| serde::de::Error::invalid_length(v.len(), &"4 numbers")),
+            VectorOrWord::Word(w) if w == "off" => Ok(FilterSetting::Off),
+            VectorOrWord::Word(w) => Err(serde::de::Error::custom(format!(
+                "filter {w:?}: expected [F, FLow, FHigh, FACTOR] or \"off\""
+            ))),
+        }
+    }
 }
 
 /// The frames captured while the stylus tip rested on one landmark.

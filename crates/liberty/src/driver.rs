@@ -1,16 +1,19 @@
 //! [`Driver`]: brings a Liberty from any state to continuous binary output
-//! (LIBERTY.md, "Pitfalls"), then decodes its records on a named background
-//! thread and sends [`Sample`]s in millimetres over a channel, with live figures.
+//! ([`crate::bringup`]: self-test, stop, binary, identify, every setting read
+//! back), then decodes its records on a named background thread and sends
+//! [`Sample`]s in millimetres over a channel, with live figures.
 
-use crate::frames::{Assembler, MotionCheck, Plausibility, Verdict};
-use crate::protocol::{
-    Command, ErrorCode, Format, OutputList, Rate, STATION_ENABLE, Target, Units, WHO_AM_I,
-};
-use crate::record::{self, Decoder, Event, RecordError, StationMaps, WhoAmI};
+use crate::bringup::{self, BringUpError, Patience, Progress, Talk};
+use crate::frames::{Assembler, CheckedFrame, MotionCheck, Plausibility, Verdict};
+use crate::protocol::{ClockReset, Command, ErrorCode, OutputList, Rate, Units};
+use crate::record::{Decoder, Event};
+use crate::reply::{StationMaps, WhoAmI};
+use crate::settings::{Settings, UnitSettings};
 use crate::transport::{Transport, TransportError};
+use phalanx_core::capture::DeviceSettings;
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose};
-use phalanx_core::sample::{Frame, Sample, Station};
+use phalanx_core::sample::{Frame, MAX_STATION, Sample, Station};
 use std::collections::VecDeque;
 use std::fmt;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -121,7 +124,11 @@ pub fn check_bandwidth(
         ])
         .record_len()
     {
-        advice.push("or fewer output items".to_owned());
+        advice.push(if list.contains(crate::protocol::Item::Distortion) {
+            "or fewer output items (--distortion off drops 4 bytes a record)".to_owned()
+        } else {
+            "or fewer output items".to_owned()
+        });
     }
     let needed_baud = demand * 10.0 / USABLE_SHARE;
     advice.push(format!(
@@ -147,45 +154,18 @@ pub enum DriverError {
     /// The link failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// The unit did not answer.
-    #[error(
-        "no answer to {what} after {attempts} attempts (is the unit on, and re-initialising after ^Y takes about 10 s?)"
-    )]
-    NoReply {
-        /// The command asked.
-        what: &'static str,
-        /// Attempts made.
-        attempts: u32,
-    },
-    /// The unit answered something unreadable.
-    #[error("unreadable reply: {0}")]
-    BadReply(#[from] RecordError),
-    /// The unit refused a configuration command.
-    #[error("the unit refused {command:?} (station {station}): {code}")]
-    Rejected {
-        /// The command, as sent.
-        command: String,
-        /// The station of the error record.
-        station: Station,
-        /// The error.
-        code: ErrorCode,
-    },
-    /// The link cannot carry the configuration.
+    /// The bring-up failed: the message names the setting and the fix.
     #[error(transparent)]
-    Bandwidth(#[from] BandwidthError),
-    /// No station is both detected and active.
-    #[error(
-        "no receiver is plugged in and enabled (station maps: detected {detected:#010x}, active {active:#010x})"
-    )]
-    NoStations {
-        /// Detected map.
-        detected: u32,
-        /// Active map.
-        active: u32,
-    },
+    BringUp(#[from] BringUpError),
     /// The reader thread could not be started.
     #[error("cannot start the reader thread: {0}")]
     Spawn(std::io::Error),
+}
+
+impl From<crate::driver::BandwidthError> for DriverError {
+    fn from(e: crate::driver::BandwidthError) -> Self {
+        DriverError::BringUp(BringUpError::Bandwidth(e))
+    }
 }
 
 /// How to bring the unit up.
@@ -193,16 +173,10 @@ pub enum DriverError {
 pub struct DriverConfig {
     /// The link, for the bandwidth check.
     pub link: Link,
-    /// Sampling rate.
-    pub rate: Rate,
-    /// Hemisphere zenith for every station; `[0, 0, 0]` turns on hemisphere tracking.
-    pub hemisphere: [f64; 3],
-    /// Identification attempts.
-    pub identify_attempts: u32,
-    /// How long to wait for a reply.
-    pub reply_timeout: Duration,
-    /// The pause after the configuration, before `C` (LIBERTY.md: at least 50 ms).
-    pub settle: Duration,
+    /// What the lab chose of the unit.
+    pub settings: Settings,
+    /// How patient the bring-up is.
+    pub patience: Patience,
     /// Silence after which a streaming unit is reported silent (the disconnect of
     /// an RS-232 cable shows only as silence).
     pub silence_limit: Duration,
@@ -214,30 +188,51 @@ impl Default for DriverConfig {
     fn default() -> Self {
         Self {
             link: Link::Usb,
-            rate: Rate::Hz240,
-            hemisphere: [1.0, 0.0, 0.0],
-            identify_attempts: 3,
-            reply_timeout: Duration::from_millis(300),
-            settle: Duration::from_millis(100),
+            settings: Settings::default(),
+            patience: Patience::default(),
             silence_limit: Duration::from_millis(100),
             plausibility: Some(Plausibility::default()),
         }
     }
 }
 
-/// What the bring-up learned of the unit.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// What the bring-up learned of the unit and left it at.
+#[derive(Debug, Clone, PartialEq)]
 pub struct UnitInfo {
-    /// The `WhoAmI` text.
-    pub who_am_i: WhoAmI,
-    /// The station maps.
-    pub maps: StationMaps,
+    /// The settings read back.
+    pub settings: UnitSettings,
+    /// The link as `session.json` names it: `usb`, `rs232` or `pty`.
+    pub link: String,
 }
 
 impl UnitInfo {
     /// Stations detected and active: the ones that stream.
     pub fn stations(&self) -> Vec<Station> {
-        self.maps.streaming_stations()
+        self.settings.stations()
+    }
+
+    /// The unit's identification.
+    pub fn who_am_i(&self) -> &WhoAmI {
+        &self.settings.who_am_i
+    }
+
+    /// The station maps.
+    pub fn maps(&self) -> StationMaps {
+        self.settings.maps
+    }
+
+    /// `session.json`'s `device_settings`.
+    pub fn device_settings(&self) -> DeviceSettings {
+        self.settings.to_record(&self.link)
+    }
+}
+
+/// The link's name in `session.json`: `rs232`, `pty` for a pseudo-terminal, else `usb`.
+pub fn link_name(link: Link, transport: &str) -> &'static str {
+    match link {
+        Link::Rs232 { .. } => "rs232",
+        Link::Usb if transport.starts_with("/dev/pts/") || transport.contains("pty") => "pty",
+        Link::Usb => "usb",
     }
 }
 
@@ -247,6 +242,17 @@ impl UnitInfo {
 pub enum DriverEvent {
     /// A receiver's pose, millimetres, transmitter frame.
     Sample(Sample),
+    /// A station's distortion level (output item 11, 0 none, 1 minor, 2
+    /// significant): sent before the first sample and whenever it changes; it
+    /// holds for the station's samples until the next.
+    Distortion {
+        /// The station.
+        station: Station,
+        /// The frame from which it holds.
+        frame: u64,
+        /// 0, 1 or 2.
+        level: u8,
+    },
     /// A station's position jumped to its mirror image: a hemisphere flip.
     HemisphereFlip {
         /// The station.
@@ -254,20 +260,22 @@ pub enum DriverEvent {
         /// The frame of the jump.
         frame: u64,
     },
-    /// The unit sent an error record (a command refused while streaming).
+    /// The unit sent an error response (a command refused while streaming).
     DeviceError {
         /// The initiating command byte.
         command: u8,
-        /// The station.
+        /// The station (0: not applicable).
         station: Station,
         /// The error.
         code: ErrorCode,
+        /// The unit's text.
+        text: String,
     },
     /// A reply to a command sent while streaming.
     Reply {
         /// The initiating command byte.
         command: u8,
-        /// The payload.
+        /// The body.
         payload: Vec<u8>,
     },
     /// Nothing arrived for [`DriverConfig::silence_limit`] while streaming.
@@ -313,6 +321,8 @@ pub struct Stats {
     pub suspect: u64,
     /// Error records received while streaming.
     pub device_errors: u64,
+    /// The highest distortion level of the last frame (output item 11), if reported.
+    pub distortion: Option<u8>,
     /// Frames per second over the last second of wall time.
     pub rate_hz: f64,
     /// Seconds since streaming started.
@@ -326,7 +336,7 @@ pub struct Driver {
     events: Receiver<DriverEvent>,
     stats: Arc<Mutex<Stats>>,
     stop: Arc<AtomicBool>,
-    commands: Sender<Vec<u8>>,
+    commands: Sender<Command>,
     thread: Option<JoinHandle<Box<dyn Transport>>>,
 }
 
@@ -338,201 +348,56 @@ impl fmt::Debug for Driver {
     }
 }
 
-fn send(t: &mut dyn Transport, c: &Command) -> Result<(), TransportError> {
-    t.write_all(&c.to_bytes())
-}
-
-/// Reads for `window`, or until `done` says the bytes so far are enough.
-fn read_for(
+/// Reads what the unit is at without changing it (beyond binary output and echo
+/// off, which the driver needs to talk): what `device probe` shows.
+pub fn probe(
     t: &mut dyn Transport,
-    window: Duration,
-    mut done: impl FnMut(&[u8]) -> bool,
-) -> Result<Vec<u8>, TransportError> {
-    let deadline = Instant::now() + window;
-    let mut got = Vec::new();
-    let mut buf = [0u8; 1024];
-    loop {
-        let now = Instant::now();
-        if now >= deadline {
-            return Ok(got);
-        }
-        let n = t.read(&mut buf, (deadline - now).min(Duration::from_millis(20)))?;
-        got.extend_from_slice(&buf[..n]);
-        if n == 0 && !got.is_empty() && done(&got) {
-            return Ok(got);
-        }
-    }
-}
-
-/// Stops any stream, discards what is in flight (LIBERTY.md: `P`, `\r`, flush).
-fn quiesce(t: &mut dyn Transport) -> Result<(), TransportError> {
-    t.write_all(b"P\r")?;
-    // Let the one last frame and anything in flight arrive, then drop it.
-    let _ = read_for(t, Duration::from_millis(60), |_| false)?;
-    t.clear_input()
-}
-
-fn binary_reply(bytes: &[u8], command: u8) -> Option<Result<Vec<u8>, (u8, Station, ErrorCode)>> {
-    let mut d = Decoder::new();
-    d.push(bytes);
-    while let Some(e) = d.next_event().or_else(|| d.next_event_at_pause()) {
-        match e {
-            Event::Reply {
-                command: c,
-                payload,
-                ..
-            } if c == command => return Some(Ok(payload)),
-            Event::Error {
-                command: c,
-                station,
-                code,
-            } if c == command => return Some(Err((c, station, code))),
-            _ => {}
-        }
-    }
-    None
-}
-
-/// Identifies the unit, accepting a binary or a text reply, with retries.
-pub fn identify(
-    t: &mut dyn Transport,
-    attempts: u32,
-    timeout: Duration,
-) -> Result<WhoAmI, DriverError> {
-    for _ in 0..attempts.max(1) {
-        send(t, &Command::WhoAmI)?;
-        let bytes = read_for(t, timeout, |b| {
-            binary_reply(b, WHO_AM_I).is_some() || b.ends_with(b"\r\n")
-        })?;
-        if bytes.is_empty() {
-            continue;
-        }
-        match binary_reply(&bytes, WHO_AM_I) {
-            Some(Ok(payload)) => return Ok(record::parse_who_am_i(&payload)?),
-            Some(Err(_)) => {}
-            None => {
-                if let Ok(w) = record::parse_who_am_i(&bytes) {
-                    return Ok(w);
-                }
-            }
-        }
-        t.clear_input()?;
-    }
-    Err(DriverError::NoReply {
-        what: "WhoAmI (^V)",
-        attempts,
+    config: &DriverConfig,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<UnitInfo, DriverError> {
+    let link = link_name(config.link, &t.name());
+    let settings = bringup::probe(t, config.patience, progress)?;
+    Ok(UnitInfo {
+        settings,
+        link: link.to_owned(),
     })
-}
-
-/// Asks for the station maps in binary mode (sets `F1` first).
-pub fn station_maps(
-    t: &mut dyn Transport,
-    attempts: u32,
-    timeout: Duration,
-) -> Result<StationMaps, DriverError> {
-    send(t, &Command::SetFormat(Format::Binary))?;
-    for _ in 0..attempts.max(1) {
-        send(t, &Command::QueryStations)?;
-        let bytes = read_for(t, timeout, |b| binary_reply(b, STATION_ENABLE).is_some())?;
-        match binary_reply(&bytes, STATION_ENABLE) {
-            Some(Ok(payload)) => return Ok(StationMaps::from_payload(&payload)?),
-            Some(Err((_, station, code))) => {
-                return Err(DriverError::Rejected {
-                    command: "^U0".to_owned(),
-                    station,
-                    code,
-                });
-            }
-            None => t.clear_input()?,
-        }
-    }
-    Err(DriverError::NoReply {
-        what: "station map (^U0)",
-        attempts,
-    })
-}
-
-/// Identifies the unit and reads its station maps, leaving it quiet in binary mode.
-pub fn probe(t: &mut dyn Transport, config: &DriverConfig) -> Result<UnitInfo, DriverError> {
-    quiesce(t)?;
-    let who_am_i = identify(t, config.identify_attempts, config.reply_timeout)?;
-    let maps = station_maps(t, config.identify_attempts, config.reply_timeout)?;
-    Ok(UnitInfo { who_am_i, maps })
-}
-
-fn printable(bytes: &[u8]) -> String {
-    bytes
-        .iter()
-        .map(|&b| {
-            if b.is_ascii_graphic() {
-                char::from(b).to_string()
-            } else {
-                format!("^{}", char::from(b | 0x40))
-            }
-        })
-        .collect::<String>()
-        .replace("^M", "")
 }
 
 impl Driver {
-    /// Brings the unit up (LIBERTY.md bring-up: stop, flush, identify, binary,
-    /// station map, bandwidth check, units cm, output list, hemisphere, rate,
-    /// pause, continuous) and starts the reader thread `liberty-reader`.
-    pub fn start(
+    /// Brings the unit up ([`crate::bringup`]) and starts the reader thread
+    /// `liberty-reader`.
+    pub fn start(transport: Box<dyn Transport>, config: DriverConfig) -> Result<Self, DriverError> {
+        Self::start_with_progress(transport, config, &mut |_| {})
+    }
+
+    /// [`Driver::start`], reporting each step of the bring-up as it happens.
+    pub fn start_with_progress(
         mut transport: Box<dyn Transport>,
         config: DriverConfig,
+        progress: &mut dyn FnMut(&Progress),
     ) -> Result<Self, DriverError> {
-        let info = probe(transport.as_mut(), &config)?;
-        let stations = info.stations();
-        if stations.is_empty() {
-            return Err(DriverError::NoStations {
-                detected: info.maps.detected,
-                active: info.maps.active,
-            });
-        }
-        let list = OutputList::capture();
-        check_bandwidth(config.link, stations.len(), config.rate, &list)?;
-        let setup = [
-            Command::SetUnits(Units::Centimetres),
-            Command::SetOutputList(Target::All, list.clone()),
-            Command::SetHemisphere(Target::All, config.hemisphere),
-            Command::SetRate(config.rate),
-        ];
-        for c in &setup {
-            send(transport.as_mut(), c)?;
-        }
-        // Setters are silent unless refused: collect refusals during the pause.
-        let bytes = read_for(transport.as_mut(), config.settle, |_| false)?;
-        let mut d = Decoder::new();
-        d.push(&bytes);
-        while let Some(e) = d.next_event().or_else(|| d.next_event_at_pause()) {
-            if let Event::Error {
-                command,
-                station,
-                code,
-            } = e
-            {
-                let sent = setup
-                    .iter()
-                    .map(Command::to_bytes)
-                    .find(|b| b.first() == Some(&command))
-                    .unwrap_or_else(|| vec![command]);
-                return Err(DriverError::Rejected {
-                    command: printable(&sent),
-                    station,
-                    code,
-                });
-            }
-        }
-        send(transport.as_mut(), &Command::Continuous)?;
+        let link = link_name(config.link, &transport.name());
+        let settings = {
+            let mut talk = Talk::new(transport.as_mut(), config.patience, progress);
+            let found = bringup::contact(&mut talk)?;
+            bringup::configure(&mut talk, found, &config.settings, config.link)?
+        };
+        transport.write_all(&Command::ResetClock(ClockReset::Both).to_bytes())?;
+        transport.write_all(&Command::Continuous.to_bytes())?;
+        progress(&Progress::Streaming);
+        let info = UnitInfo {
+            settings,
+            link: link.to_owned(),
+        };
 
         let (tx, events) = mpsc::channel();
         let (commands, command_rx) = mpsc::channel();
         let stats = Arc::new(Mutex::new(Stats::default()));
         let stop = Arc::new(AtomicBool::new(false));
+        let list = config.settings.output_list();
         let mut reader = Reader::new(
             &config,
-            &stations,
+            &info.stations(),
             &list,
             tx,
             command_rx,
@@ -557,7 +422,7 @@ impl Driver {
         })
     }
 
-    /// What the bring-up learned.
+    /// What the bring-up learned and left the unit at.
     pub fn info(&self) -> &UnitInfo {
         &self.info
     }
@@ -567,7 +432,7 @@ impl Driver {
         &self.config
     }
 
-    /// The events: samples, flips, errors, silence, the disconnect.
+    /// The events: samples, distortion levels, flips, errors, silence, the disconnect.
     pub fn events(&self) -> &Receiver<DriverEvent> {
         &self.events
     }
@@ -579,7 +444,7 @@ impl Driver {
 
     /// Sends a command while streaming (its reply or error arrives as an event).
     pub fn send(&self, command: &Command) {
-        let _ = self.commands.send(command.to_bytes());
+        let _ = self.commands.send(command.clone());
     }
 
     /// Collects the next `n` frames of samples (other events are dropped), or fewer
@@ -633,8 +498,9 @@ impl Drop for Driver {
 }
 
 /// The decoding half of the driver, without a thread or a link: bytes in,
-/// [`DriverEvent`]s out (samples in mm, flips, device errors, replies). The
-/// driver's reader thread runs one; tests and tools can run one on any bytes.
+/// [`DriverEvent`]s out (samples in mm, distortion levels, flips, device errors,
+/// replies). The driver's reader thread runs one; tests and tools can run one on
+/// any bytes.
 #[derive(Debug, Clone)]
 pub struct SamplePipeline {
     units: Units,
@@ -643,13 +509,16 @@ pub struct SamplePipeline {
     assembler: Assembler,
     motion: Option<MotionCheck>,
     first_frame: Option<u64>,
+    distortion: [Option<u8>; MAX_STATION as usize],
+    held: Option<Vec<Delivery>>,
     counts: Stats,
     window: VecDeque<Instant>,
 }
 
 impl SamplePipeline {
     /// A pipeline for these stations, all with one output list (it must hold the
-    /// frame count, position and Euler angles), in these units, at this rate.
+    /// frame count, timestamp, position and Euler angles), in these units, at this
+    /// rate. No reply is expected until [`SamplePipeline::expect_reply`].
     pub fn new(
         stations: &[Station],
         list: &OutputList,
@@ -661,6 +530,7 @@ impl SamplePipeline {
         for &s in stations {
             decoder.set_output_list(s, Some(list.clone()));
         }
+        decoder.expect_replies(&[]);
         Self {
             units,
             rate_hz: rate.hz(),
@@ -668,9 +538,16 @@ impl SamplePipeline {
             assembler: Assembler::new(rate.hz()),
             motion: plausibility.map(|p| MotionCheck::new(p, rate.hz())),
             first_frame: None,
+            distortion: [None; MAX_STATION as usize],
+            held: None,
             counts: Stats::default(),
             window: VecDeque::new(),
         }
+    }
+
+    /// Accepts replies to this command from now on (a query sent while streaming).
+    pub fn expect_reply(&mut self, command: &Command) {
+        self.decoder.expect_reply(command.reply_byte());
     }
 
     /// Decodes received bytes; events for every frame completed by them.
@@ -715,29 +592,28 @@ impl SamplePipeline {
     fn handle(&mut self, event: Event, out: &mut Vec<DriverEvent>) {
         match event {
             Event::Data(r) => {
-                if let Some(frame) = self.assembler.push(r) {
+                for frame in self.assembler.push(r) {
                     self.deliver(&frame, out);
                 }
             }
-            Event::Error {
-                command,
-                station,
-                code,
-            } => {
+            Event::Error(e) => {
                 self.counts.device_errors += 1;
                 out.push(DriverEvent::DeviceError {
-                    command,
-                    station,
-                    code,
+                    command: e.command.unwrap_or(0),
+                    station: e.station,
+                    code: e.code,
+                    text: e.text,
                 });
             }
-            Event::Reply {
-                command, payload, ..
-            } => out.push(DriverEvent::Reply { command, payload }),
+            Event::Reply(r) => out.push(DriverEvent::Reply {
+                command: r.command,
+                payload: r.body,
+            }),
+            Event::Text(_) => {}
         }
     }
 
-    fn deliver(&mut self, frame: &crate::frames::CheckedFrame, out: &mut Vec<DriverEvent>) {
+    fn deliver(&mut self, frame: &CheckedFrame, out: &mut Vec<DriverEvent>) {
         let first = *self.first_frame.get_or_insert(frame.frame);
         let t_s = frame.frame.saturating_sub(first) as f64 / f64::from(self.rate_hz);
         let mm = self.units.mm_per_unit();
@@ -750,6 +626,8 @@ impl SamplePipeline {
         {
             self.window.pop_front();
         }
+        let mut held = self.held.take();
+        let mut current = Vec::with_capacity(frame.records.len());
         for r in &frame.records {
             let (Some(p), Some(e)) = (r.values.position, r.values.euler_deg) else {
                 continue;
@@ -758,40 +636,126 @@ impl SamplePipeline {
                 Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])) * mm,
                 Euler::from_deg(f64::from(e[0]), f64::from(e[1]), f64::from(e[2])),
             );
-            if let Some(m) = &mut self.motion {
-                match m.check(r.station, frame.frame, &pose) {
-                    Verdict::Implausible => {
-                        self.counts.implausible += 1;
-                        continue;
-                    }
-                    Verdict::HemisphereFlip => {
-                        self.counts.hemisphere_flips += 1;
-                        out.push(DriverEvent::HemisphereFlip {
-                            station: r.station,
-                            frame: frame.frame,
-                        });
-                    }
-                    Verdict::Plausible => {}
-                }
+            let verdict = self.motion.as_mut().map_or(Verdict::Plausible, |m| {
+                m.check(r.station, frame.frame, &pose)
+            });
+            // A tentative pose of the frame held back is confirmed by a plausible
+            // one now, refuted by anything else.
+            if let Some(h) = held.as_mut()
+                && let Some(t) = h
+                    .iter_mut()
+                    .find(|o| o.tentative && o.sample.station == r.station)
+            {
+                t.tentative = false;
+                t.refuted = !matches!(verdict, Verdict::Plausible | Verdict::HemisphereFlip);
             }
-            self.counts.suspect += u64::from(r.flag.is_some());
-            self.counts.samples += 1;
-            out.push(DriverEvent::Sample(Sample {
-                frame: frame.frame,
-                t_s,
-                station: r.station,
-                pose,
-                flag: r.flag,
-            }));
+            if verdict == Verdict::Implausible {
+                self.counts.implausible += 1;
+                continue;
+            }
+            current.push(Delivery {
+                sample: Sample {
+                    frame: frame.frame,
+                    t_s,
+                    station: r.station,
+                    pose,
+                    flag: r.flag,
+                },
+                distortion: r.values.distortion.and_then(|d| u8::try_from(d).ok()),
+                flip: verdict == Verdict::HemisphereFlip,
+                tentative: verdict == Verdict::Tentative,
+                refuted: false,
+            });
+        }
+        if let Some(h) = held {
+            self.emit_held(h, out);
+        }
+        if current.iter().any(|d| d.tentative) {
+            // Held back until the next frame says whether its tentative poses stand.
+            self.held = Some(current);
+        } else {
+            self.emit(current, out);
         }
     }
+
+    /// Emits a held frame: its confirmed poses, without the refuted or the
+    /// unconfirmed ones (a station missing from the next frame is forgotten).
+    fn emit_held(&mut self, held: Vec<Delivery>, out: &mut Vec<DriverEvent>) {
+        let mut kept = Vec::with_capacity(held.len());
+        for d in held {
+            if d.tentative || d.refuted {
+                self.counts.implausible += 1;
+                if d.tentative
+                    && let Some(m) = &mut self.motion
+                {
+                    m.forget(d.sample.station);
+                }
+            } else {
+                kept.push(d);
+            }
+        }
+        self.emit(kept, out);
+    }
+
+    fn emit(&mut self, frame: Vec<Delivery>, out: &mut Vec<DriverEvent>) {
+        let mut worst: Option<u8> = None;
+        for d in frame {
+            let station = d.sample.station;
+            if d.flip {
+                self.counts.hemisphere_flips += 1;
+                out.push(DriverEvent::HemisphereFlip {
+                    station,
+                    frame: d.sample.frame,
+                });
+            }
+            if let Some(level) = d.distortion {
+                worst = worst.max(Some(level));
+                let slot = &mut self.distortion[usize::from(station - 1)];
+                if *slot != Some(level) {
+                    *slot = Some(level);
+                    out.push(DriverEvent::Distortion {
+                        station,
+                        frame: d.sample.frame,
+                        level,
+                    });
+                }
+            }
+            self.counts.suspect += u64::from(d.sample.flag.is_some());
+            self.counts.samples += 1;
+            out.push(DriverEvent::Sample(d.sample));
+        }
+        if worst.is_some() {
+            self.counts.distortion = worst;
+        }
+    }
+
+    /// The stream has ended: passes on the frame held back, without its
+    /// unconfirmed poses.
+    pub fn finish(&mut self, out: &mut Vec<DriverEvent>) {
+        self.pause(out);
+        if let Some(h) = self.held.take() {
+            self.emit_held(h, out);
+        }
+    }
+}
+
+/// A sample on its way out, with what it carries.
+#[derive(Debug, Clone)]
+struct Delivery {
+    sample: Sample,
+    distortion: Option<u8>,
+    flip: bool,
+    /// Waiting for the next frame to confirm it.
+    tentative: bool,
+    /// The next frame contradicted it.
+    refuted: bool,
 }
 
 struct Reader {
     pipeline: SamplePipeline,
     silence_limit: Duration,
     tx: Sender<DriverEvent>,
-    commands: Receiver<Vec<u8>>,
+    commands: Receiver<Command>,
     shared: Arc<Mutex<Stats>>,
     stop: Arc<AtomicBool>,
     started: Instant,
@@ -804,7 +768,7 @@ impl Reader {
         stations: &[Station],
         list: &OutputList,
         tx: Sender<DriverEvent>,
-        commands: Receiver<Vec<u8>>,
+        commands: Receiver<Command>,
         shared: Arc<Mutex<Stats>>,
         stop: Arc<AtomicBool>,
     ) -> Self {
@@ -813,7 +777,7 @@ impl Reader {
                 stations,
                 list,
                 Units::Centimetres,
-                config.rate,
+                config.settings.rate,
                 config.plausibility,
             ),
             silence_limit: config.silence_limit,
@@ -846,6 +810,11 @@ impl Reader {
         self.flush_out();
     }
 
+    fn finish(&mut self) {
+        self.pipeline.finish(&mut self.out);
+        self.flush_out();
+    }
+
     fn publish(&mut self) {
         let mut stats = self.pipeline.stats();
         stats.elapsed_s = self.started.elapsed().as_secs_f64();
@@ -869,12 +838,13 @@ impl Reader {
                         }
                     }
                 }
-                self.pause();
+                self.finish();
                 self.publish();
                 return;
             }
             while let Ok(c) = self.commands.try_recv() {
-                if let Err(e) = t.write_all(&c) {
+                self.pipeline.expect_reply(&c);
+                if let Err(e) = t.write_all(&c.to_bytes()) {
                     self.disconnected(&e, last_byte);
                     return;
                 }
@@ -911,7 +881,7 @@ impl Reader {
     }
 
     fn disconnected(&mut self, e: &TransportError, last_byte: Instant) {
-        self.pause();
+        self.finish();
         self.publish();
         self.emit(DriverEvent::Disconnected {
             reason: e.to_string(),

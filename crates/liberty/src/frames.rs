@@ -7,6 +7,10 @@
 //! ascending order once each (a damaged station byte duplicates or disorders
 //! one), frame counters only increase, and a receiver on a hand cannot move
 //! metres or spin half a turn between two frames.
+//!
+//! Nothing is believed on its own word: the clock is adopted only once two
+//! records agree on it (the first records wait for that), and a station's first
+//! pose (or the first after a jump) only once the next one is plausible from it.
 
 use crate::record::DataRecord;
 use phalanx_core::math::Vector3;
@@ -34,7 +38,12 @@ pub struct AssemblerStats {
     /// Records refused: no frame count, clock disagreement, duplicate or disordered
     /// station, or a frame counter going backwards.
     pub rejected_records: u64,
+    /// Records waiting for a second record to confirm the clock.
+    pub unconfirmed: u64,
 }
+
+/// The most records held while the clock is not yet confirmed.
+const MAX_UNCONFIRMED: usize = 64;
 
 /// How far a record's timestamp may sit from the frame counter's clock, ms.
 const CLOCK_TOLERANCE_MS: i64 = 2;
@@ -52,6 +61,8 @@ pub struct Assembler {
     last_frame: Option<u64>,
     offset: Option<i64>,
     candidate: Option<(i64, u32)>,
+    /// Records (and their clock offsets) before any two agreed on the clock.
+    unconfirmed: Vec<(DataRecord, i64)>,
     stats: AssemblerStats,
 }
 
@@ -66,20 +77,29 @@ impl Assembler {
             last_frame: None,
             offset: None,
             candidate: None,
+            unconfirmed: Vec::new(),
             stats: AssemblerStats::default(),
         }
     }
 
     /// The counters so far.
     pub fn stats(&self) -> AssemblerStats {
-        self.stats
+        AssemblerStats {
+            unconfirmed: self.unconfirmed.len() as u64,
+            ..self.stats
+        }
+    }
+
+    fn offset_of(&self, frame: u32, ts: u32) -> i64 {
+        let expected = u64::from(frame) * 1000 / u64::from(self.rate_hz);
+        #[allow(clippy::cast_possible_truncation)]
+        let offset = i64::from(ts.wrapping_sub(expected as u32).cast_signed());
+        offset
     }
 
     /// `Some(relearned)` when the timestamp agrees with the frame counter's clock.
     fn clock_agrees(&mut self, frame: u32, ts: u32) -> Option<bool> {
-        let expected = u64::from(frame) * 1000 / u64::from(self.rate_hz);
-        #[allow(clippy::cast_possible_truncation)]
-        let offset = i64::from(ts.wrapping_sub(expected as u32).cast_signed());
+        let offset = self.offset_of(frame, ts);
         match self.offset {
             None => {
                 self.offset = Some(offset);
@@ -106,8 +126,40 @@ impl Assembler {
         }
     }
 
-    /// Adds a record; returns the previous frame when this record starts a new one.
-    pub fn push(&mut self, record: DataRecord) -> Option<CheckedFrame> {
+    /// Adds a record; the frames it completes (the previous frame when this
+    /// record starts a new one; more when it confirms the clock of records held).
+    pub fn push(&mut self, record: DataRecord) -> Vec<CheckedFrame> {
+        let (Some(raw), Some(ts)) = (record.values.frame_count, record.values.timestamp_ms) else {
+            return self.push_checked(record).into_iter().collect();
+        };
+        if self.offset.is_some() {
+            return self.push_checked(record).into_iter().collect();
+        }
+        // No clock yet: it is the one two records agree on.
+        let offset = self.offset_of(raw, ts);
+        let Some(agreed) = self
+            .unconfirmed
+            .iter()
+            .map(|(_, o)| *o)
+            .find(|o| (offset - o).abs() <= CLOCK_TOLERANCE_MS)
+        else {
+            if self.unconfirmed.len() >= MAX_UNCONFIRMED {
+                self.unconfirmed.remove(0);
+                self.stats.rejected_records += 1;
+            }
+            self.unconfirmed.push((record, offset));
+            return Vec::new();
+        };
+        self.offset = Some(agreed);
+        let mut done = Vec::new();
+        for (r, _) in std::mem::take(&mut self.unconfirmed) {
+            done.extend(self.push_checked(r));
+        }
+        done.extend(self.push_checked(record));
+        done
+    }
+
+    fn push_checked(&mut self, record: DataRecord) -> Option<CheckedFrame> {
         let Some(raw) = record.values.frame_count else {
             self.stats.rejected_records += 1;
             return None;
@@ -221,26 +273,37 @@ impl Default for Plausibility {
 /// What [`MotionCheck::check`] says of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
-    /// Believable.
+    /// Believable from the last believed pose.
     Plausible,
     /// The position jumped to (near) its mirror image: a hemisphere flip. The
     /// sample is real (the unit reports it so), and is kept.
     HemisphereFlip,
     /// Beyond the bounds: a damaged record.
     Implausible,
+    /// Nothing believed to judge it by (the station's first pose, one after a
+    /// jump the check gave up refusing, or one after a tentative pose it
+    /// contradicts): believed once the next pose is plausible from it. A
+    /// tentative pose before it is refuted.
+    Tentative,
 }
 
 /// Consecutive implausible samples of a station after which its motion is
-/// believed again (a receiver that really moved, e.g. while out of range).
+/// judged afresh (a receiver that really moved, e.g. while out of range).
 const RELEARN_AFTER: u32 = 3;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Track {
+    last: Option<(u64, Pose)>,
+    confirmed: bool,
+    refused: u32,
+}
 
 /// Per-station motion check.
 #[derive(Debug, Clone)]
 pub struct MotionCheck {
     bounds: Plausibility,
     rate_hz: f64,
-    last: Vec<Option<(u64, Pose)>>,
-    refused: Vec<u32>,
+    tracks: Vec<Track>,
 }
 
 impl MotionCheck {
@@ -249,23 +312,41 @@ impl MotionCheck {
         Self {
             bounds,
             rate_hz: f64::from(rate_hz.max(1)),
-            last: vec![None; usize::from(MAX_STATION)],
-            refused: vec![0; usize::from(MAX_STATION)],
+            tracks: vec![Track::default(); usize::from(MAX_STATION)],
         }
     }
 
-    /// Checks a station's pose (mm) at a frame against its last believed one.
-    pub fn check(&mut self, station: Station, frame: u64, pose: &Pose) -> Verdict {
-        let Some(i) = station
+    /// Forgets a station (its tentative pose was dropped unconfirmed).
+    pub fn forget(&mut self, station: Station) {
+        if let Some(t) = station
             .checked_sub(1)
-            .map(usize::from)
-            .filter(|i| *i < self.last.len())
+            .and_then(|i| self.tracks.get_mut(usize::from(i)))
+        {
+            *t = Track::default();
+        }
+    }
+
+    /// Checks a station's pose (mm) at a frame against its last believed (or
+    /// tentative) one.
+    pub fn check(&mut self, station: Station, frame: u64, pose: &Pose) -> Verdict {
+        let Some(track) = station
+            .checked_sub(1)
+            .and_then(|i| self.tracks.get_mut(usize::from(i)))
         else {
             return Verdict::Implausible;
         };
-        let Some((last_frame, last)) = self.last[i] else {
-            self.last[i] = Some((frame, *pose));
-            return Verdict::Plausible;
+        let finite = pose.translation.iter().all(|x| x.is_finite())
+            && pose.rotation.matrix().iter().all(|x| x.is_finite());
+        if !finite {
+            return Verdict::Implausible;
+        }
+        let Some((last_frame, last)) = track.last else {
+            *track = Track {
+                last: Some((frame, *pose)),
+                confirmed: false,
+                refused: 0,
+            };
+            return Verdict::Tentative;
         };
         let dt = frame.saturating_sub(last_frame).max(1) as f64 / self.rate_hz;
         let reach = self.bounds.max_speed_mm_s * dt + self.bounds.position_margin_mm;
@@ -274,27 +355,30 @@ impl MotionCheck {
         let moved = (p - last.translation).norm();
         let mirrored = (p + last.translation).norm();
         let turned = angle_between(&last.rotation, &pose.rotation).to_degrees();
-        let finite = p.iter().all(|x| x.is_finite()) && turned.is_finite();
-        let verdict = if !finite {
-            Verdict::Implausible
-        } else if moved > reach && mirrored <= reach && turned <= turn {
+        let verdict = if moved > reach && mirrored <= reach && turned <= turn {
             Verdict::HemisphereFlip
         } else if moved <= reach && turned <= turn {
             Verdict::Plausible
         } else {
             Verdict::Implausible
         };
-        if verdict == Verdict::Implausible && finite {
-            self.refused[i] += 1;
-            if self.refused[i] > RELEARN_AFTER {
-                self.refused[i] = 0;
-                self.last[i] = Some((frame, *pose));
-                return Verdict::Plausible;
+        if verdict == Verdict::Implausible {
+            track.refused += 1;
+            if !track.confirmed || track.refused > RELEARN_AFTER {
+                *track = Track {
+                    last: Some((frame, *pose)),
+                    confirmed: false,
+                    refused: 0,
+                };
+                return Verdict::Tentative;
             }
-        } else if verdict != Verdict::Implausible {
-            self.refused[i] = 0;
-            self.last[i] = Some((frame, *pose));
+            return Verdict::Implausible;
         }
+        *track = Track {
+            last: Some((frame, *pose)),
+            confirmed: true,
+            refused: 0,
+        };
         verdict
     }
 }
@@ -320,7 +404,7 @@ mod tests {
 
     fn run(records: Vec<DataRecord>) -> (Vec<CheckedFrame>, AssemblerStats) {
         let mut a = Assembler::new(240);
-        let mut out: Vec<CheckedFrame> = records.into_iter().filter_map(|r| a.push(r)).collect();
+        let mut out: Vec<CheckedFrame> = records.into_iter().flat_map(|r| a.push(r)).collect();
         out.extend(a.flush());
         (out, a.stats())
     }
@@ -372,16 +456,21 @@ mod tests {
         let pose = |x: f64, az: f64| {
             Pose::from_liberty(Vector3::new(x, 20.0, 30.0), Euler::from_deg(az, 0.0, 0.0))
         };
-        assert_eq!(m.check(1, 0, &pose(300.0, 0.0)), Verdict::Plausible);
+        assert_eq!(m.check(1, 0, &pose(300.0, 0.0)), Verdict::Tentative);
         assert_eq!(m.check(1, 1, &pose(301.0, 1.0)), Verdict::Plausible);
         let mirror = Pose::from_liberty(
             Vector3::new(-301.0, -20.0, -30.0),
             Euler::from_deg(1.0, 0.0, 0.0),
         );
         assert_eq!(m.check(1, 2, &mirror), Verdict::HemisphereFlip);
-        assert_eq!(m.check(2, 0, &pose(300.0, 0.0)), Verdict::Plausible);
-        assert_eq!(m.check(2, 1, &pose(300.0 * 1.5, 0.0)), Verdict::Implausible);
-        assert_eq!(m.check(2, 2, &pose(300.0, 90.0)), Verdict::Implausible);
-        assert_eq!(m.check(2, 3, &pose(302.0, 0.5)), Verdict::Plausible);
+        assert_eq!(m.check(2, 0, &pose(300.0, 0.0)), Verdict::Tentative);
+        assert_eq!(m.check(2, 1, &pose(301.0, 0.0)), Verdict::Plausible);
+        assert_eq!(m.check(2, 2, &pose(300.0 * 1.5, 0.0)), Verdict::Implausible);
+        assert_eq!(m.check(2, 3, &pose(300.0, 90.0)), Verdict::Implausible);
+        assert_eq!(m.check(2, 4, &pose(302.0, 0.5)), Verdict::Plausible);
+        // A first pose the next one contradicts is refuted, the next is tentative.
+        assert_eq!(m.check(3, 0, &pose(900.0, 0.0)), Verdict::Tentative);
+        assert_eq!(m.check(3, 1, &pose(300.0, 0.0)), Verdict::Tentative);
+        assert_eq!(m.check(3, 2, &pose(301.0, 0.0)), Verdict::Plausible);
     }
 }

@@ -2,18 +2,28 @@
 //!
 //! phalanx-liberty: the Polhemus Liberty host protocol, transports and a simulated Liberty.
 //!
-//! - [`protocol`]: the host commands and their bytes.
-//! - [`record`]: binary and ASCII records, the resynchronising decoder, `WhoAmI` and station maps.
+//! - [`protocol`]: the host commands and their bytes, error codes, output items.
+//! - [`record`]: the resynchronising decoder of binary frames and ASCII output.
+//! - [`ascii`]: ASCII records and numbers.
+//! - [`reply`]: query replies read into values (station maps, WhoAmI, lists).
 //! - [`frames`]: records grouped into checked frames (frame counter, station order, plausibility).
-//! - [`transport`]: byte streams: a serial port (RS-232 or USB), an in-memory pipe.
+//! - [`settings`]: what a lab chooses of the unit, and what was read back.
+//! - [`bringup`]: from power-on to a unit set up and confirmed, with progress.
+//! - [`transport`]: byte streams: a serial port, a pseudo-terminal, an in-memory pipe.
 //! - [`source`]: where a simulated Liberty's frames come from (a recording, a live subject).
-//! - [`sim`]: [`sim::SimulatedLiberty`], a Liberty a driver cannot tell from hardware.
+//! - [`sim`]: [`sim::SimulatedLiberty`], a Liberty as its manual describes it.
 //! - [`driver`]: [`driver::Driver`], from power-on to a channel of [`phalanx_core::sample::Sample`]s.
+//! - [`fuzz`]: structure-aware fuzzing of the decoder and the sample pipeline.
 
+pub mod ascii;
+pub mod bringup;
 pub mod driver;
 pub mod frames;
+pub mod fuzz;
 pub mod protocol;
 pub mod record;
+pub mod reply;
+pub mod settings;
 pub mod sim;
 pub mod source;
 pub mod transport;

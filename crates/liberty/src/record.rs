@@ -1,125 +1,186 @@
-//! Liberty output records: the binary decoder that resynchronises after garbage,
-//! the matching encoder, ASCII records, and the `WhoAmI` and `^U0` replies
-//! (LIBERTY.md, "Replies", "Binary records", "ASCII records").
+//! What a Liberty sends: binary frames (an 8-byte header and a body, table 2-2,
+//! p. 20) and ASCII responses (table 2-1, p. 19), read by one resynchronising
+//! decoder; and the binary encoder the simulated Liberty writes with.
 //!
 //! The decoder is incremental: bytes are pushed as they arrive (a pseudo-terminal
-//! or a USB link fragments them anywhere) and events are pulled out. A record is
-//! accepted only when its header is valid for its kind (station 1-16, a known
-//! command byte, a valid error byte, and for data records a length equal to the
-//! payload of that station's configured output list) *and* the byte after it
-//! starts the next header, or the stream has paused there. The second condition
-//! is what catches a byte inserted into or dropped from a record: its declared
-//! end no longer meets a header.
+//! or a USB link fragments them anywhere, a host may get several records in one
+//! read) and events are pulled out. A binary frame is accepted only when its
+//! header is valid for its kind and the byte after it starts the next header, or
+//! the stream has paused there:
+//!
+//! - a P&O record (`C`, `P`): station 1-16, an error byte of 0 or a runtime
+//!   letter, a size equal to the payload of that station's output list, and
+//!   values a unit can send (finite floats, a distortion level 0-2, flags 0/1);
+//! - a reply: a known initiating command (whose replies the decoder is told to
+//!   expect), station 0-16 (0 where the manual says "not applicable"), a size
+//!   within what that command answers;
+//! - an error response: an error code 1-31 in byte 4, station 0-16, and the
+//!   ASCII error text as its body (p. 20).
+//!
+//! The second condition is what catches a byte inserted into or dropped from a
+//! record: its declared end no longer meets a header. In [`Mode::Auto`] the
+//! decoder also reads ASCII output at line starts: P&O records laid out by the
+//! station's output list, query replies (with the multi-line ones gathered), an
+//! error response (ASCII errors carry no header, only the text: matched against
+//! the manual's texts), and any other line as [`Event::Text`] (`LIBERTY Ready!`).
 
+use crate::ascii;
 use crate::protocol::{
-    self, BIT_ERRORS, ErrorCode, Item, OutputList, STATION_ENABLE, WHO_AM_I, is_runtime_letter,
+    self, CONFIG_ID, ErrorCode, Format, Item, OutputList, READ_CONFIG, USB_BUFFERING, WHO_AM_I,
+    is_runtime_letter,
 };
 use phalanx_core::sample::{MAX_STATION, Station};
-use std::fmt::Write as _;
 
-/// Bytes of a binary record's header.
+/// Bytes of a binary frame's header.
 pub const HEADER_LEN: usize = 8;
-/// The header magic of a Liberty (`"LY"`; a Patriot says `"PA"`, a Latus `"LU"`).
+/// The frame tag of a Liberty (`"LY"`, table 2-2).
 pub const LIBERTY_MAGIC: [u8; 2] = *b"LY";
-/// The longest reply payload the decoder accepts (a `WhoAmI` is about 250 bytes).
-pub const MAX_REPLY_PAYLOAD: usize = 1024;
+/// The frame tag of a LIBERTY HST, 0x5041 (table 2-2): read as the US it is,
+/// little-endian like every field (`"AP"` on the wire), and as written (`"PA"`),
+/// since the manual does not say which.
+pub const HST_MAGICS: [[u8; 2]; 2] = [*b"AP", *b"PA"];
+/// The longest reply body the decoder accepts: `^Z` is the longest the manual
+/// defines (2376 bytes, table 2-58).
+pub const MAX_REPLY_PAYLOAD: usize = 4096;
+/// The longest error text the decoder accepts.
+pub const MAX_ERROR_TEXT: usize = 256;
+/// The longest ASCII line; a longer run without a line end is not ASCII output.
+pub const MAX_LINE: usize = 4096;
+/// The most bytes a multi-line ASCII reply (`^Z`, `^V`, `^T`) may take.
+pub const MAX_ASCII_REPLY: usize = 16 * 1024;
 
 /// Why a reply could not be read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum RecordError {
+    /// A reply body of the wrong shape for its command.
+    #[error("reply to {command}: {reason} (got {got:?})")]
+    BadReply {
+        /// The command, as a person reads it.
+        command: String,
+        /// What is wrong.
+        reason: String,
+        /// The body, as text.
+        got: String,
+    },
     /// A `WhoAmI` reply without readable text.
     #[error("WhoAmI reply holds no text ({len} bytes)")]
     NotWhoAmI {
         /// Bytes received.
         len: usize,
     },
-    /// A `^U0` reply of the wrong shape.
-    #[error("station map reply: {reason} (got {got:?})")]
-    BadStationMap {
-        /// What is wrong.
-        reason: &'static str,
-        /// The reply, as text.
-        got: String,
-    },
-    /// An ASCII record that does not match the output list.
-    #[error("ASCII record {line:?}: {reason}")]
-    BadAscii {
-        /// The record.
-        line: String,
-        /// What is wrong.
-        reason: String,
-    },
 }
 
-/// The values of one data record, by output item (items absent from the list are `None`).
+/// The largest position coordinate a record may hold, in the unit's units.
+pub const MAX_POSITION: f32 = 1000.0;
+/// Rounding allowed beyond an angle's range, degrees.
+const ANGLE_SLACK: f32 = 0.01;
+/// Rounding allowed beyond ±1 of a unit quantity's component.
+const UNIT_SLACK: f32 = 0.001;
+
+/// The values of one P&O record, by output item (items absent from the list are `None`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Values {
     /// Position in the unit's current units (items 2 and 3).
     pub position: Option<[f32; 3]>,
     /// Euler angles az, el, roll in degrees (items 4 and 5).
     pub euler_deg: Option<[f32; 3]>,
-    /// Direction cosines (item 6), the rows of `R`.
+    /// Direction cosines (item 6): the sensor's x, y and z axes in turn.
     pub direction_cosines: Option<[f32; 9]>,
-    /// Quaternion w, x, y, z (item 7).
+    /// Quaternion q0 (scalar), q1, q2, q3 (item 7).
     pub quaternion: Option<[f32; 4]>,
     /// Timestamp in milliseconds (item 8).
     pub timestamp_ms: Option<u32>,
     /// Frame count (item 9).
     pub frame_count: Option<u32>,
-    /// Stylus switch flag (item 10).
-    pub stylus: Option<u32>,
-    /// Distortion level (item 11).
-    pub distortion: Option<u32>,
-    /// External sync (item 12).
-    pub external_sync: Option<u32>,
-    /// Digital I/O (item 14).
-    pub digital_io: Option<u32>,
+    /// Stylus switch flag 0/1 (item 10).
+    pub stylus: Option<i32>,
+    /// The unit's distortion level 0, 1 or 2 (item 11).
+    pub distortion: Option<i32>,
+    /// External sync detected 0/1 (item 12).
+    pub external_sync: Option<i32>,
 }
 
-/// One station's data record (command `C` or `P`).
+impl Values {
+    /// Whether a unit can have sent these values: finite floats, a distortion
+    /// level of 0-2 and flags of 0 or 1. Anything else is a damaged record.
+    pub fn plausible(&self) -> bool {
+        let within = |v: &[f32], limit: f32| v.iter().all(|x| x.is_finite() && x.abs() <= limit);
+        // Angles within their ranges (elevation ±90°), unit-length entries within
+        // ±1, positions within 1000 units (25 m in inches): no source reaches that.
+        self.position.is_none_or(|v| within(&v, MAX_POSITION))
+            && self.euler_deg.is_none_or(|[az, el, roll]| {
+                within(&[az, roll], 180.0 + ANGLE_SLACK) && within(&[el], 90.0 + ANGLE_SLACK)
+            })
+            && self
+                .direction_cosines
+                .is_none_or(|v| within(&v, 1.0 + UNIT_SLACK))
+            && self.quaternion.is_none_or(|v| within(&v, 1.0 + UNIT_SLACK))
+            && self.stylus.is_none_or(|v| (0..=1).contains(&v))
+            && self.distortion.is_none_or(|v| (0..=2).contains(&v))
+            && self.external_sync.is_none_or(|v| (0..=1).contains(&v))
+    }
+}
+
+/// One station's P&O record (command `C` or `P`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DataRecord {
     /// The station, 1 to 16.
     pub station: Station,
     /// `b'C'` or `b'P'`.
     pub command: u8,
-    /// A runtime error letter: the record is suspect, not lost.
+    /// A runtime letter (table p. 22): the record is suspect, not lost.
     pub flag: Option<char>,
     /// The values.
     pub values: Values,
+}
+
+/// A reply to a query (or an echo of a setter, `^E1`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Reply {
+    /// The initiating command: an upper-case letter, a control code, or `'@'`.
+    pub command: u8,
+    /// The station, 0 where not applicable.
+    pub station: Station,
+    /// Binary or ASCII.
+    pub format: Format,
+    /// The body: binary after the header, or ASCII after the 5-character header
+    /// (lines after the first kept with their CR LF).
+    pub body: Vec<u8>,
+}
+
+/// A refused command: the code, the unit's text, and the command when the
+/// response names it (a binary one does; an ASCII one is only its text).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceError {
+    /// The initiating command byte, when known.
+    pub command: Option<u8>,
+    /// The station, 0 where not applicable or not said.
+    pub station: Station,
+    /// The code.
+    pub code: ErrorCode,
+    /// The unit's text (the manual's text when the unit sent none).
+    pub text: String,
 }
 
 /// What the decoder yields.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Event {
-    /// A data record.
+    /// A P&O record.
     Data(DataRecord),
-    /// A reply to a command (`^V`, `^U0`, `^T`, `F`): its command byte and payload.
-    Reply {
-        /// The initiating command byte.
-        command: u8,
-        /// The station asked (1 when none).
-        station: Station,
-        /// The payload.
-        payload: Vec<u8>,
-    },
-    /// An error record: the unit refused a command.
-    Error {
-        /// The initiating command byte.
-        command: u8,
-        /// The station asked (1 when none).
-        station: Station,
-        /// The error.
-        code: ErrorCode,
-    },
+    /// A reply to a query.
+    Reply(Reply),
+    /// An error response.
+    Error(DeviceError),
+    /// A line of ASCII text that is no response (`LIBERTY Ready!`, an echo).
+    Text(String),
 }
 
 /// Counters of a decoder.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DecoderStats {
-    /// Records accepted (data, replies and errors).
+    /// Events yielded (records, replies, errors, text lines).
     pub records: u64,
     /// Bytes pushed.
     pub bytes: u64,
@@ -129,10 +190,10 @@ pub struct DecoderStats {
     pub skipped_bytes: u64,
 }
 
-/// A binary record header.
+/// A binary frame header (table 2-2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Header {
-    /// Station, 1-based.
+    /// Station.
     pub station: u8,
     /// Initiating command byte.
     pub command: u8,
@@ -140,24 +201,56 @@ pub struct Header {
     pub error: u8,
     /// Reserved byte.
     pub reserved: u8,
-    /// Payload length.
-    pub len: u16,
+    /// Response size (SH, little-endian).
+    pub len: i16,
 }
 
-enum Kind {
-    Data,
-    Reply,
-    Error(ErrorCode),
+/// What the decoder reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Binary frames only (a streaming unit).
+    #[default]
+    Binary,
+    /// Binary frames and ASCII output (bring-up, when the format is not known).
+    Auto,
 }
 
-/// The incremental binary record decoder.
+enum Step {
+    Event(Event, usize),
+    NeedMore,
+    Skip,
+}
+
+/// The initiating command of a reply header, normalised: upper-case letters,
+/// control codes, `'@'`; a lower-case letter is read as its control command
+/// (the ASCII replies of control commands carry the letter in lower case).
+pub fn normalise_command(byte: u8) -> Option<u8> {
+    match byte {
+        b'A'..=b'Z' | USB_BUFFERING | 0x01..=0x1A => Some(byte),
+        b'a'..=b'z' => Some(protocol::control(byte)),
+        _ => None,
+    }
+}
+
+/// The longest reply body a command's reply may have.
+fn reply_cap(command: u8) -> usize {
+    match command {
+        READ_CONFIG => MAX_REPLY_PAYLOAD,
+        WHO_AM_I => 1024,
+        _ => 512,
+    }
+}
+
+/// The incremental decoder.
 #[derive(Debug, Clone)]
 pub struct Decoder {
-    magic: [u8; 2],
+    mode: Mode,
     lists: Vec<Option<OutputList>>,
+    replies: [u64; 4],
     buf: Vec<u8>,
     start: usize,
     in_sync: bool,
+    line_start: bool,
     stats: DecoderStats,
 }
 
@@ -167,29 +260,48 @@ impl Default for Decoder {
     }
 }
 
-fn valid_error_command(command: u8) -> bool {
-    command.is_ascii_alphabetic() || (0x01..=0x1A).contains(&command)
+fn is_magic(pair: [u8; 2]) -> bool {
+    pair == LIBERTY_MAGIC || HST_MAGICS.contains(&pair)
+}
+
+fn is_magic_start(byte: u8) -> bool {
+    byte == LIBERTY_MAGIC[0] || HST_MAGICS.iter().any(|m| m[0] == byte)
 }
 
 impl Decoder {
-    /// A Liberty decoder with no output list configured (only replies and errors pass).
+    /// A binary decoder with no output list configured and every reply expected.
     pub fn new() -> Self {
-        Self::with_magic(LIBERTY_MAGIC)
-    }
-
-    /// A decoder for another header magic (`*b"PA"` for a Patriot).
-    pub fn with_magic(magic: [u8; 2]) -> Self {
         Self {
-            magic,
+            mode: Mode::Binary,
             lists: vec![None; usize::from(MAX_STATION)],
+            replies: [u64::MAX; 4],
             buf: Vec::new(),
             start: 0,
             in_sync: true,
+            line_start: true,
             stats: DecoderStats::default(),
         }
     }
 
-    /// Sets the output list of a station (`None`: data records of it are rejected).
+    /// A decoder of binary frames and ASCII output.
+    pub fn auto() -> Self {
+        Self {
+            mode: Mode::Auto,
+            ..Self::new()
+        }
+    }
+
+    /// What the decoder reads.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Changes what the decoder reads.
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    /// Sets the output list of a station (`None`: P&O records of it are refused).
     pub fn set_output_list(&mut self, station: Station, list: Option<OutputList>) {
         if let Some(slot) = station
             .checked_sub(1)
@@ -204,6 +316,32 @@ impl Decoder {
         for slot in &mut self.lists {
             *slot = Some(list.clone());
         }
+    }
+
+    /// Replies are accepted only for these initiating commands (a streaming
+    /// driver expects none but those of the queries it sent; any other "reply"
+    /// is a damaged record).
+    pub fn expect_replies(&mut self, commands: &[u8]) {
+        self.replies = [0; 4];
+        for &c in commands {
+            self.expect_reply(c);
+        }
+    }
+
+    /// Adds a command whose reply is accepted.
+    pub fn expect_reply(&mut self, command: u8) {
+        if let Some(c) = normalise_command(command) {
+            self.replies[usize::from(c / 64)] |= 1 << (c % 64);
+        }
+    }
+
+    /// Every reply is accepted again.
+    pub fn expect_all_replies(&mut self) {
+        self.replies = [u64::MAX; 4];
+    }
+
+    fn reply_expected(&self, command: u8) -> bool {
+        self.replies[usize::from(command / 64)] & (1 << (command % 64)) != 0
     }
 
     /// The counters so far.
@@ -230,44 +368,7 @@ impl Decoder {
     pub fn clear(&mut self) {
         self.buf.clear();
         self.start = 0;
-    }
-
-    fn classify(&self, h: Header) -> Option<(Kind, usize)> {
-        if !protocol::station_in_range(u32::from(h.station)) {
-            return None;
-        }
-        let len = usize::from(h.len);
-        let error_code = match h.error {
-            0x00 | 0x20 => None,
-            e if is_runtime_letter(e) => None,
-            e @ 0x01..=0x1F => Some(ErrorCode::from_byte(e)),
-            _ => return None,
-        };
-        let runtime_letter = is_runtime_letter(h.error);
-        if let Some(code) = error_code {
-            return (len == 0 && valid_error_command(h.command)).then_some((Kind::Error(code), 0));
-        }
-        match h.command {
-            b'C' | b'P' => {
-                let list = self.lists[usize::from(h.station - 1)].as_ref()?;
-                (list.payload_len() == len).then_some((Kind::Data, len))
-            }
-            _ if runtime_letter => None,
-            WHO_AM_I | BIT_ERRORS => (1..=MAX_REPLY_PAYLOAD)
-                .contains(&len)
-                .then_some((Kind::Reply, len)),
-            STATION_ENABLE => (len == 8).then_some((Kind::Reply, len)),
-            b'F' => (len == 1).then_some((Kind::Reply, len)),
-            _ => None,
-        }
-    }
-
-    fn skip(&mut self, n: usize) {
-        if self.in_sync {
-            self.in_sync = false;
-        }
-        self.start += n;
-        self.stats.skipped_bytes += n as u64;
+        self.line_start = true;
     }
 
     /// The next event, waiting for the first bytes of the following record before
@@ -276,109 +377,408 @@ impl Decoder {
         self.decode(false)
     }
 
-    /// The next event, accepting a complete record at the end of the received bytes
-    /// without looking ahead: call when the link has been quiet for a while.
+    /// The next event, accepting a complete record at the end of the received
+    /// bytes without looking ahead: call when the link has been quiet for a while.
     pub fn next_event_at_pause(&mut self) -> Option<Event> {
         self.decode(true)
+    }
+
+    fn skip(&mut self, n: usize) {
+        self.in_sync = false;
+        let skipped = &self.buf[self.start..self.start + n];
+        self.line_start = skipped.last().is_some_and(|b| *b == b'\n');
+        self.start += n;
+        self.stats.skipped_bytes += n as u64;
+    }
+
+    fn accept(&mut self, event: Event, n: usize) -> Event {
+        self.start += n;
+        self.stats.records += 1;
+        self.line_start = true;
+        if !self.in_sync {
+            self.in_sync = true;
+            self.stats.resyncs += 1;
+        }
+        event
     }
 
     fn decode(&mut self, at_pause: bool) -> Option<Event> {
         loop {
             let avail = &self.buf[self.start..];
-            if avail.is_empty() {
-                return None;
-            }
-            if avail[0] != self.magic[0] {
-                // Skip to the next candidate first byte in one step.
-                let n = avail
-                    .iter()
-                    .position(|&b| b == self.magic[0])
-                    .unwrap_or(avail.len());
-                self.skip(n);
-                continue;
-            }
-            if avail.len() < 2 {
-                return None;
-            }
-            if avail[1] != self.magic[1] {
-                self.skip(1);
-                continue;
-            }
-            if avail.len() < HEADER_LEN {
-                return None;
-            }
-            let header = Header {
-                station: avail[2],
-                command: avail[3],
-                error: avail[4],
-                reserved: avail[5],
-                len: u16::from_le_bytes([avail[6], avail[7]]),
-            };
-            let Some((kind, payload_len)) = self.classify(header) else {
-                self.skip(1);
-                continue;
-            };
-            let total = HEADER_LEN + payload_len;
-            if avail.len() < total {
-                return None;
-            }
-            let after = &avail[total..];
-            let meets_header = match after.len() {
-                0 => {
-                    if !at_pause {
-                        return None;
-                    }
-                    true
+            let first = *avail.first()?;
+            let mut tried = false;
+            if is_magic_start(first) {
+                tried = true;
+                match self.binary(avail, at_pause) {
+                    Step::Event(e, n) => return Some(self.accept(e, n)),
+                    Step::NeedMore => return None,
+                    Step::Skip => {}
                 }
+            }
+            if self.mode == Mode::Auto && self.line_start {
+                match self.ascii(avail, at_pause) {
+                    Step::Event(e, n) => return Some(self.accept(e, n)),
+                    Step::NeedMore => return None,
+                    Step::Skip => {}
+                }
+            }
+            // Skip to the next byte that may start a frame (or a line) in one step.
+            let n = if tried {
+                1
+            } else {
+                avail
+                    .iter()
+                    .position(|&b| is_magic_start(b) || (self.mode == Mode::Auto && b == b'\n'))
+                    .map_or(avail.len(), |i| {
+                        if avail[i] == b'\n' { i + 1 } else { i.max(1) }
+                    })
+            };
+            self.skip(n);
+        }
+    }
+
+    fn classify(&self, h: Header) -> Option<(Kind, usize)> {
+        let len = usize::try_from(h.len).ok()?;
+        let station_or_none = u32::from(h.station) <= u32::from(MAX_STATION);
+        match h.error {
+            0x00 | 0x20 => {}
+            e if is_runtime_letter(e) => {
+                return self.data_len(h, len).map(|n| (Kind::Data, n));
+            }
+            e @ 0x01..=0x1F => {
+                let command_ok = (0x01..=0x7E).contains(&h.command);
+                return (station_or_none && command_ok && len <= MAX_ERROR_TEXT)
+                    .then_some((Kind::Error(ErrorCode::from_byte(e)), len));
+            }
+            _ => return None,
+        }
+        if matches!(h.command, b'C' | b'P') {
+            return self.data_len(h, len).map(|n| (Kind::Data, n));
+        }
+        let command = normalise_command(h.command)?;
+        (station_or_none && self.reply_expected(command) && len <= reply_cap(command))
+            .then_some((Kind::Reply(command), len))
+    }
+
+    fn data_len(&self, h: Header, len: usize) -> Option<usize> {
+        if !matches!(h.command, b'C' | b'P') || !protocol::station_in_range(u32::from(h.station)) {
+            return None;
+        }
+        let list = self.lists[usize::from(h.station - 1)].as_ref()?;
+        (list.payload_len() == len).then_some(len)
+    }
+
+    fn binary(&self, avail: &[u8], at_pause: bool) -> Step {
+        let incomplete = if at_pause { Step::Skip } else { Step::NeedMore };
+        if avail.len() < 2 {
+            return incomplete;
+        }
+        if !is_magic([avail[0], avail[1]]) {
+            return Step::Skip;
+        }
+        if avail.len() < HEADER_LEN {
+            return incomplete;
+        }
+        let header = Header {
+            station: avail[2],
+            command: avail[3],
+            error: avail[4],
+            reserved: avail[5],
+            len: i16::from_le_bytes([avail[6], avail[7]]),
+        };
+        let Some((kind, payload_len)) = self.classify(header) else {
+            return Step::Skip;
+        };
+        let total = HEADER_LEN + payload_len;
+        if avail.len() < total {
+            return incomplete;
+        }
+        let after = &avail[total..];
+        // In auto mode ASCII output may follow a frame (a reply after `F0`,
+        // `LIBERTY Ready!`): the start of a text line meets it too.
+        let meets_text = self.mode == Mode::Auto && after.first().is_some_and(|b| is_text(*b));
+        let meets_header = meets_text
+            || match after.len() {
+                0 => at_pause,
                 1 => {
-                    if after[0] != self.magic[0] {
+                    if !is_magic_start(after[0]) {
                         false
                     } else if at_pause {
                         true
                     } else {
-                        return None;
+                        return Step::NeedMore;
                     }
                 }
-                _ => after[..2] == self.magic,
+                _ => is_magic([after[0], after[1]]),
             };
-            if !meets_header {
-                self.skip(1);
-                continue;
-            }
-            let payload = &avail[HEADER_LEN..total];
-            let event = match kind {
-                Kind::Data => {
-                    let Some(list) = self.lists[usize::from(header.station - 1)].as_ref() else {
-                        // Unreachable (classify checked the list), but never stall on it.
-                        self.skip(1);
-                        continue;
-                    };
-                    Event::Data(DataRecord {
-                        station: header.station,
-                        command: header.command,
-                        flag: is_runtime_letter(header.error).then(|| char::from(header.error)),
-                        values: read_values(list, payload),
-                    })
+        if !meets_header {
+            return if after.is_empty() {
+                Step::NeedMore
+            } else {
+                Step::Skip
+            };
+        }
+        let payload = &avail[HEADER_LEN..total];
+        let event = match kind {
+            Kind::Data => {
+                let Some(list) = self.lists[usize::from(header.station - 1)].as_ref() else {
+                    return Step::Skip;
+                };
+                let values = read_values(list, payload);
+                if !values.plausible() {
+                    return Step::Skip;
                 }
-                Kind::Reply => Event::Reply {
-                    command: header.command,
+                Event::Data(DataRecord {
                     station: header.station,
-                    payload: payload.to_vec(),
-                },
-                Kind::Error(code) => Event::Error {
                     command: header.command,
+                    flag: is_runtime_letter(header.error).then(|| char::from(header.error)),
+                    values,
+                })
+            }
+            Kind::Reply(command) => Event::Reply(Reply {
+                command,
+                station: header.station,
+                format: Format::Binary,
+                body: payload.to_vec(),
+            }),
+            Kind::Error(code) => {
+                if !payload
+                    .iter()
+                    .all(|b| matches!(b, 0x20..=0x7E | b'\r' | b'\n' | b'\t' | 0))
+                {
+                    return Step::Skip;
+                }
+                Event::Error(DeviceError {
+                    command: normalise_command(header.command).or(Some(header.command)),
                     station: header.station,
                     code,
-                },
-            };
-            self.start += total;
-            self.stats.records += 1;
-            if !self.in_sync {
-                self.in_sync = true;
-                self.stats.resyncs += 1;
+                    text: error_text(payload, code),
+                })
             }
-            return Some(event);
+        };
+        Step::Event(event, total)
+    }
+
+    fn ascii(&self, avail: &[u8], at_pause: bool) -> Step {
+        let Some((line, next)) = line_at(avail, 0, at_pause) else {
+            return if avail.len() >= MAX_LINE || avail.iter().any(|b| !is_text(*b)) {
+                Step::Skip
+            } else {
+                Step::NeedMore
+            };
+        };
+        if !line.iter().all(|b| is_text(*b)) {
+            return Step::Skip;
         }
+        if let Some((_, station, ..)) = ascii::record_header(line)
+            && let Some(list) = self.lists[usize::from(station - 1)].as_ref()
+        {
+            match ascii::parse_record(avail, list, at_pause) {
+                ascii::Parsed::Record(r, n) if r.values.plausible() => {
+                    return Step::Event(Event::Data(r), n);
+                }
+                ascii::Parsed::NeedMore if !at_pause && avail.len() < MAX_ASCII_REPLY => {
+                    return Step::NeedMore;
+                }
+                _ => {}
+            }
+        }
+        if let Some((station, command, body_at)) = reply_header(line) {
+            if !self.reply_expected(command) {
+                return Step::Event(Event::Text(text_of(line)), next);
+            }
+            return match gather(avail, command, body_at, line, next, at_pause) {
+                Some(end) => {
+                    let mut body = avail[body_at.min(end)..end].to_vec();
+                    while body.last().is_some_and(|b| matches!(b, b'\r' | b'\n')) {
+                        body.pop();
+                    }
+                    Step::Event(
+                        Event::Reply(Reply {
+                            command,
+                            station,
+                            format: Format::Ascii,
+                            body,
+                        }),
+                        end,
+                    )
+                }
+                None => Step::NeedMore,
+            };
+        }
+        let text = text_of(line);
+        if let Some(code) = ErrorCode::from_text(&text) {
+            return Step::Event(
+                Event::Error(DeviceError {
+                    command: None,
+                    station: 0,
+                    code,
+                    text,
+                }),
+                next,
+            );
+        }
+        Step::Event(Event::Text(text), next)
+    }
+}
+
+enum Kind {
+    Data,
+    Reply(u8),
+    Error(ErrorCode),
+}
+
+fn is_text(b: u8) -> bool {
+    matches!(b, 0x20..=0x7E | b'\r' | b'\n' | b'\t')
+}
+
+fn text_of(line: &[u8]) -> String {
+    String::from_utf8_lossy(line)
+        .trim_matches(|c: char| c.is_whitespace() || c == '\0')
+        .to_owned()
+}
+
+fn error_text(payload: &[u8], code: ErrorCode) -> String {
+    let text = text_of(payload);
+    if text.is_empty() {
+        code.text().to_owned()
+    } else {
+        text
+    }
+}
+
+/// The line starting at `from` (without its CR LF) and where the next begins;
+/// at a pause the unterminated rest is a line.
+fn line_at(avail: &[u8], from: usize, at_pause: bool) -> Option<(&[u8], usize)> {
+    let rest = avail.get(from..)?;
+    match rest.iter().take(MAX_LINE).position(|b| *b == b'\n') {
+        Some(lf) => {
+            let mut line = &rest[..lf];
+            if line.last() == Some(&b'\r') {
+                line = &line[..line.len() - 1];
+            }
+            Some((line, from + lf + 1))
+        }
+        None if at_pause && !rest.is_empty() && rest.len() < MAX_LINE => Some((rest, avail.len())),
+        None => None,
+    }
+}
+
+/// The station, normalised command and body offset of an ASCII reply header
+/// (`00F  0`, `01H  1.000  0.000  0.000`, `00u 001F001F`, `00vAB` and so on).
+fn reply_header(line: &[u8]) -> Option<(Station, u8, usize)> {
+    let [d0, d1, letter, rest @ ..] = line else {
+        return None;
+    };
+    if !(d0.is_ascii_digit() && d1.is_ascii_digit()) {
+        return None;
+    }
+    let station = (d0 - b'0') * 10 + (d1 - b'0');
+    if station > MAX_STATION {
+        return None;
+    }
+    let replies: &[u8] = b"ABDFGHLNORUXYZ@deotuvxz";
+    if !replies.contains(letter) {
+        return None;
+    }
+    let command = normalise_command(*letter)?;
+    // `^Z` has a 3-character header (table 2-56); the others 5 (the letter, the
+    // error indicator, a blank). A unit that leaves out the blank is read too.
+    let body_at = if command == READ_CONFIG {
+        3
+    } else if rest.len() >= 2 && rest[1] == b' ' {
+        5
+    } else {
+        4.min(line.len())
+    };
+    Some((station, command, body_at))
+}
+
+/// Where a reply whose first line ends at `first_end` ends: the multi-line
+/// replies run on until their last line (or a pause); `None`: more bytes needed.
+fn gather(
+    avail: &[u8],
+    command: u8,
+    body_at: usize,
+    first: &[u8],
+    first_end: usize,
+    at_pause: bool,
+) -> Option<usize> {
+    let first_body = String::from_utf8_lossy(first.get(body_at..).unwrap_or_default()).into_owned();
+    let multi = match command {
+        b'A' => true,
+        WHO_AM_I | protocol::BIT_ERRORS | READ_CONFIG => true,
+        protocol::MAP_INFO => first_body.trim().is_empty(),
+        _ => false,
+    };
+    if !multi {
+        return Some(first_end);
+    }
+    let mut lines = vec![first_body];
+    let mut end = first_end;
+    loop {
+        if complete(command, &lines) {
+            return Some(end);
+        }
+        if end - body_at > MAX_ASCII_REPLY {
+            return Some(end);
+        }
+        match line_at(avail, end, at_pause) {
+            Some((line, next)) => {
+                if !line.iter().all(|b| is_text(*b)) || reply_header(line).is_some() {
+                    return Some(end);
+                }
+                if ascii::record_header(line).is_some() {
+                    return Some(end);
+                }
+                lines.push(String::from_utf8_lossy(line).into_owned());
+                end = next;
+            }
+            None => return at_pause.then_some(end),
+        }
+    }
+}
+
+/// Whether the lines gathered make a whole multi-line reply.
+fn complete(command: u8, lines: &[String]) -> bool {
+    let has = |key: &str| {
+        lines
+            .iter()
+            .any(|l| l.to_ascii_lowercase().contains(&key.to_ascii_lowercase()))
+    };
+    match command {
+        b'A' => {
+            lines
+                .iter()
+                .flat_map(|l| l.split_whitespace())
+                .filter(|t| t.parse::<f32>().is_ok())
+                .count()
+                >= 9
+        }
+        WHO_AM_I => {
+            if lines.first().is_some_and(|l| l.contains("ID:")) {
+                has("serial number")
+            } else {
+                has("packet load")
+            }
+        }
+        protocol::BIT_ERRORS => {
+            lines
+                .iter()
+                .flat_map(|l| l.split_whitespace())
+                .filter(|t| t.starts_with("0x"))
+                .count()
+                >= 18
+        }
+        READ_CONFIG => {
+            lines
+                .iter()
+                .filter(|l| l.trim_start().starts_with("Pos Y-Axis"))
+                .count()
+                >= 16
+        }
+        protocol::MAP_INFO => lines.iter().any(|l| l.trim_start().starts_with("3.")),
+        _ => true,
     }
 }
 
@@ -402,12 +802,15 @@ impl Reader<'_> {
     fn u32(&mut self) -> u32 {
         u32::from_le_bytes(self.take())
     }
+    fn i32(&mut self) -> i32 {
+        i32::from_le_bytes(self.take())
+    }
     fn floats<const N: usize>(&mut self) -> [f32; N] {
         std::array::from_fn(|_| self.f32())
     }
 }
 
-/// The values of a payload laid out by an output list (short payloads read as zeros).
+/// The values of a binary payload laid out by an output list (short payloads read as zeros).
 pub fn read_values(list: &OutputList, payload: &[u8]) -> Values {
     let mut r = Reader {
         bytes: payload,
@@ -424,28 +827,29 @@ pub fn read_values(list: &OutputList, payload: &[u8]) -> Values {
             Item::Quaternion => v.quaternion = Some(r.floats()),
             Item::Timestamp => v.timestamp_ms = Some(r.u32()),
             Item::FrameCount => v.frame_count = Some(r.u32()),
-            Item::StylusFlag => v.stylus = Some(r.u32()),
-            Item::Distortion => v.distortion = Some(r.u32()),
-            Item::ExternalSync => v.external_sync = Some(r.u32()),
-            Item::DigitalIo => v.digital_io = Some(r.u32()),
+            Item::StylusFlag => v.stylus = Some(r.i32()),
+            Item::Distortion => v.distortion = Some(r.i32()),
+            Item::ExternalSync => v.external_sync = Some(r.i32()),
         }
     }
     v
 }
 
-/// A whole binary record: header and payload.
-///
-/// # Panics
-/// Never for payloads up to 65535 bytes; longer payloads are truncated to that.
+/// A whole binary frame: the header (table 2-2) and the body.
 pub fn encode_record(station: Station, command: u8, error: u8, payload: &[u8]) -> Vec<u8> {
-    let payload = &payload[..payload.len().min(usize::from(u16::MAX))];
-    let len = u16::try_from(payload.len()).unwrap_or(u16::MAX);
+    let payload = &payload[..payload.len().min(i16::MAX as usize)];
+    let len = i16::try_from(payload.len()).unwrap_or(i16::MAX);
     let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
     out.extend_from_slice(&LIBERTY_MAGIC);
     out.extend_from_slice(&[station, command, error, 0]);
     out.extend_from_slice(&len.to_le_bytes());
     out.extend_from_slice(payload);
     out
+}
+
+/// A binary error response: the header with the code, then the manual's text (p. 20).
+pub fn encode_error(station: Station, command: u8, code: ErrorCode) -> Vec<u8> {
+    encode_record(station, command, code.byte(), code.text().as_bytes())
 }
 
 /// The payload of values laid out by an output list (missing values as zeros).
@@ -478,12 +882,11 @@ pub fn write_values(list: &OutputList, values: &Values, out: &mut Vec<u8>) {
             Item::ExternalSync => {
                 out.extend_from_slice(&values.external_sync.unwrap_or(0).to_le_bytes());
             }
-            Item::DigitalIo => out.extend_from_slice(&values.digital_io.unwrap_or(0).to_le_bytes()),
         }
     }
 }
 
-/// A binary data record: the inverse of what the decoder reads.
+/// A binary P&O record: the inverse of what the decoder reads.
 pub fn encode_data(record: &DataRecord, list: &OutputList) -> Vec<u8> {
     let mut payload = Vec::with_capacity(list.payload_len());
     write_values(list, &record.values, &mut payload);
@@ -491,252 +894,24 @@ pub fn encode_data(record: &DataRecord, list: &OutputList) -> Vec<u8> {
     encode_record(record.station, record.command, error, &payload)
 }
 
-/// An ASCII data record (inferred layout, see LIBERTY.md): station in 2 columns,
-/// the command character, the error character (space when none), then each item
-/// as fixed-width fields; the list's CR LF item ends the line.
-pub fn encode_ascii(record: &DataRecord, list: &OutputList) -> String {
-    let mut s = format!(
-        "{:2}{}{}",
-        record.station,
-        char::from(record.command),
-        record.flag.unwrap_or(' ')
-    );
-    let floats = |s: &mut String, v: &[f32]| {
-        for x in v {
-            let _ = write!(s, " {x:10.4}");
-        }
-    };
-    let v = &record.values;
-    for item in list.items() {
-        match item {
-            Item::Space => s.push(' '),
-            Item::CrLf => s.push_str("\r\n"),
-            Item::Position | Item::PositionExtended => {
-                floats(&mut s, &v.position.unwrap_or_default());
-            }
-            Item::Euler | Item::EulerExtended => floats(&mut s, &v.euler_deg.unwrap_or_default()),
-            Item::DirectionCosines => floats(&mut s, &v.direction_cosines.unwrap_or_default()),
-            Item::Quaternion => floats(&mut s, &v.quaternion.unwrap_or_default()),
-            Item::Timestamp => {
-                let _ = write!(s, " {:10}", v.timestamp_ms.unwrap_or(0));
-            }
-            Item::FrameCount => {
-                let _ = write!(s, " {:10}", v.frame_count.unwrap_or(0));
-            }
-            Item::StylusFlag | Item::Distortion | Item::ExternalSync | Item::DigitalIo => {
-                let _ = write!(s, " {:10}", 0);
-            }
-        }
+/// The byte a reply's initiating command is shown as in ASCII: the letter, in
+/// lower case for a control command (`^U` → `u`), `@` for `@B`.
+pub fn ascii_letter(command: u8) -> u8 {
+    match command {
+        0x01..=0x1A => command | 0x60,
+        other => other,
     }
-    s
 }
 
-/// Reads an ASCII data record written as [`encode_ascii`] describes.
-pub fn parse_ascii(line: &str, list: &OutputList) -> Result<DataRecord, RecordError> {
-    let bad = |reason: String| RecordError::BadAscii {
-        line: line.to_owned(),
-        reason,
-    };
-    let head: Vec<char> = line.chars().take(4).collect();
-    if head.len() < 4 {
-        return Err(bad("shorter than the 4-character prefix".into()));
-    }
-    let station: Station = head[..2]
-        .iter()
-        .collect::<String>()
-        .trim()
-        .parse()
-        .map_err(|_| bad("station is not a number".into()))?;
-    if !protocol::station_in_range(u32::from(station)) {
-        return Err(bad(format!("station {station} outside 1-16")));
-    }
-    let command = u8::try_from(head[2]).map_err(|_| bad("command is not ASCII".into()))?;
-    let flag = match head[3] {
-        ' ' => None,
-        c if u8::try_from(c).is_ok_and(is_runtime_letter) => Some(c),
-        c => return Err(bad(format!("error character {c:?}"))),
-    };
-    let rest: String = line.chars().skip(4).collect();
-    let mut tokens = rest.split_whitespace();
-    let mut floats = |n: usize| -> Result<Vec<f32>, RecordError> {
-        (0..n)
-            .map(|_| {
-                tokens
-                    .next()
-                    .ok_or_else(|| bad("too few fields".into()))?
-                    .parse::<f32>()
-                    .map_err(|e| bad(format!("field: {e}")))
-            })
-            .collect()
-    };
-    let mut v = Values::default();
-    let arr3 = |x: Vec<f32>| [x[0], x[1], x[2]];
-    for item in list.items() {
-        match item {
-            Item::Space | Item::CrLf => {}
-            Item::Position | Item::PositionExtended => v.position = Some(arr3(floats(3)?)),
-            Item::Euler | Item::EulerExtended => v.euler_deg = Some(arr3(floats(3)?)),
-            Item::DirectionCosines => {
-                let x = floats(9)?;
-                v.direction_cosines = Some(std::array::from_fn(|i| x[i]));
-            }
-            Item::Quaternion => {
-                let x = floats(4)?;
-                v.quaternion = Some([x[0], x[1], x[2], x[3]]);
-            }
-            Item::Timestamp
-            | Item::FrameCount
-            | Item::StylusFlag
-            | Item::Distortion
-            | Item::ExternalSync
-            | Item::DigitalIo => {
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                let n = floats(1)?[0] as u32;
-                match item {
-                    Item::Timestamp => v.timestamp_ms = Some(n),
-                    Item::FrameCount => v.frame_count = Some(n),
-                    Item::StylusFlag => v.stylus = Some(n),
-                    Item::Distortion => v.distortion = Some(n),
-                    Item::ExternalSync => v.external_sync = Some(n),
-                    _ => v.digital_io = Some(n),
-                }
-            }
-        }
-    }
-    Ok(DataRecord {
-        station,
-        command,
-        flag,
-        values: v,
-    })
-}
-
-/// The unit's `WhoAmI` text, and what could be read out of it.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct WhoAmI {
-    /// The whole text, lines joined with `\n`.
-    pub text: String,
-    /// The first line (naming the unit).
-    pub model: String,
-    /// The firmware or version line's value, if present.
-    pub firmware: Option<String>,
-    /// The serial number line's value, if present.
-    pub serial: Option<String>,
-}
-
-/// Parses a `WhoAmI` reply (a binary payload, or ASCII text).
-pub fn parse_who_am_i(bytes: &[u8]) -> Result<WhoAmI, RecordError> {
-    let raw = String::from_utf8_lossy(bytes);
-    let lines: Vec<&str> = raw
-        .split(['\r', '\n'])
-        .map(|l| l.trim_matches(|c: char| c.is_whitespace() || c == '\0'))
-        .filter(|l| !l.is_empty())
-        .collect();
-    let text = lines.join("\n");
-    let printable = text.chars().filter(char::is_ascii_graphic).count();
-    if printable < 8 {
-        return Err(RecordError::NotWhoAmI { len: bytes.len() });
-    }
-    let value_of = |key: &str| {
-        lines
-            .iter()
-            .find(|l| l.to_ascii_lowercase().contains(key))
-            .map(|l| l.split_once(':').map_or(*l, |(_, v)| v).trim().to_owned())
-    };
-    Ok(WhoAmI {
-        model: lines.first().map(|s| (*s).to_owned()).unwrap_or_default(),
-        firmware: value_of("firmware").or_else(|| value_of("version")),
-        serial: value_of("serial"),
-        text,
-    })
-}
-
-/// The detected and active station maps of a `^U0` reply (bit `n−1` for station `n`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct StationMaps {
-    /// Stations with a receiver plugged in.
-    pub detected: u32,
-    /// Stations that output records.
-    pub active: u32,
-}
-
-fn bits(map: u32) -> Vec<Station> {
-    (1..=MAX_STATION)
-        .filter(|s| map & (1 << (s - 1)) != 0)
-        .collect()
-}
-
-impl StationMaps {
-    /// Detected stations, ascending.
-    pub fn detected_stations(&self) -> Vec<Station> {
-        bits(self.detected)
-    }
-
-    /// Active stations, ascending.
-    pub fn active_stations(&self) -> Vec<Station> {
-        bits(self.active)
-    }
-
-    /// Stations both detected and active, ascending: the ones that will stream.
-    pub fn streaming_stations(&self) -> Vec<Station> {
-        bits(self.detected & self.active)
-    }
-
-    /// The binary payload: two u32 little-endian, detected then active.
-    pub fn to_payload(&self) -> [u8; 8] {
-        let mut out = [0u8; 8];
-        out[..4].copy_from_slice(&self.detected.to_le_bytes());
-        out[4..].copy_from_slice(&self.active.to_le_bytes());
-        out
-    }
-
-    /// The ASCII reply (inferred layout): both maps as 8 hex digits, comma-separated.
-    pub fn to_ascii(&self) -> String {
-        format!("{:08X},{:08X}\r\n", self.detected, self.active)
-    }
-
-    /// Reads a binary `^U0` payload.
-    pub fn from_payload(payload: &[u8]) -> Result<Self, RecordError> {
-        let bad = |reason| RecordError::BadStationMap {
-            reason,
-            got: format!("{payload:02X?}"),
-        };
-        let (Some(d), Some(a)) = (payload.get(..4), payload.get(4..8)) else {
-            return Err(bad("shorter than 8 bytes"));
-        };
-        let word = |b: &[u8]| u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-        Ok(Self {
-            detected: word(d),
-            active: word(a),
-        })
-    }
-
-    /// Reads an ASCII `^U0` reply: its last two hexadecimal words.
-    pub fn from_ascii(text: &str) -> Result<Self, RecordError> {
-        let words: Vec<&str> = text
-            .split(|c: char| !c.is_ascii_hexdigit())
-            .filter(|w| !w.is_empty())
-            .collect();
-        let bad = |reason| RecordError::BadStationMap {
-            reason,
-            got: text.to_owned(),
-        };
-        let [.., d, a] = words.as_slice() else {
-            return Err(bad("fewer than two hexadecimal maps"));
-        };
-        let parse = |w: &str| {
-            u32::from_str_radix(w, 16).map_err(|_| bad("map is not a 32-bit hexadecimal number"))
-        };
-        Ok(Self {
-            detected: parse(d)?,
-            active: parse(a)?,
-        })
-    }
+/// Whether a command byte names `^X` (its replies are plain text in both formats).
+pub fn is_config_id(command: u8) -> bool {
+    command == CONFIG_ID
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::{STATION_ENABLE, WHO_AM_I};
     use proptest::prelude::*;
 
     fn record(station: Station, frame: u32) -> DataRecord {
@@ -836,81 +1011,108 @@ mod tests {
     }
 
     #[test]
-    fn replies_and_errors_are_typed_events() {
-        let mut bytes = encode_record(1, WHO_AM_I, 0, b"Polhemus Liberty\r\n");
-        let maps = StationMaps {
-            detected: 0b1111,
-            active: 0b0111,
-        };
-        bytes.extend(encode_record(1, STATION_ENABLE, 0, &maps.to_payload()));
-        bytes.extend(encode_record(1, b'Z', 1, &[]));
+    fn replies_and_errors_with_their_text_are_typed_events() {
+        let mut bytes = encode_record(0, WHO_AM_I, 0, b"\x10\x00\x00Polhemus LIBERTY\r\n");
+        bytes.extend(encode_record(
+            0,
+            STATION_ENABLE,
+            0,
+            &0x001F_000Fu32.to_le_bytes(),
+        ));
+        bytes.extend(encode_error(0, b'Z', ErrorCode::InvalidCommand));
+        bytes.extend(encode_record(2, b'O', 3, b""));
         let mut d = Decoder::new();
         d.push(&bytes);
         let events = drain(&mut d);
-        assert_eq!(events.len(), 3);
-        let Event::Reply { payload, .. } = &events[1] else {
-            panic!("{events:?}")
-        };
-        let got = StationMaps::from_payload(payload).unwrap();
-        assert_eq!(got.streaming_stations(), vec![1, 2, 3]);
+        assert_eq!(events.len(), 4, "{events:?}");
+        assert!(
+            matches!(&events[1], Event::Reply(r) if r.command == STATION_ENABLE && r.station == 0)
+        );
         assert_eq!(
             events[2],
-            Event::Error {
-                command: b'Z',
-                station: 1,
-                code: ErrorCode::InvalidCommand
-            }
+            Event::Error(DeviceError {
+                command: Some(b'Z'),
+                station: 0,
+                code: ErrorCode::InvalidCommand,
+                text: "Invalid Command".into(),
+            })
         );
+        assert!(matches!(&events[3], Event::Error(e) if e.text == "Invalid Parameter"));
     }
 
     #[test]
-    fn runtime_letters_flag_records() {
-        let list = OutputList::capture();
+    fn unexpected_replies_are_refused() {
+        let mut d = decoder();
+        d.expect_replies(&[b'U']);
+        let mut bytes = encode_record(0, b'R', 0, &4i32.to_le_bytes());
+        bytes.extend(encode_record(0, b'U', 0, &1i32.to_le_bytes()));
+        d.push(&bytes);
+        let events = drain(&mut d);
+        assert_eq!(events.len(), 1);
+        assert!(matches!(&events[0], Event::Reply(r) if r.command == b'U'));
+    }
+
+    #[test]
+    fn runtime_letters_flag_records_and_impossible_values_are_refused() {
+        let list = OutputList::capture_with_distortion();
         let mut r = record(2, 9);
         r.flag = Some('u');
-        let mut d = decoder();
+        r.values.distortion = Some(1);
+        let mut d = Decoder::new();
+        d.set_all_output_lists(&list);
         d.push(&encode_data(&r, &list));
         assert_eq!(d.next_event_at_pause(), Some(Event::Data(r)));
+        r.values.distortion = Some(3);
+        d.push(&encode_data(&r, &list));
+        assert_eq!(d.next_event_at_pause(), None);
     }
 
     #[test]
-    fn ascii_records_round_trip() {
-        let list = OutputList::new([Item::FrameCount, Item::Position, Item::Euler, Item::CrLf]);
-        let r = record(12, 77);
-        let line = encode_ascii(&r, &list);
-        assert!(line.starts_with("12C "));
-        assert!(line.ends_with("\r\n"));
-        let back = parse_ascii(&line, &list).unwrap();
-        assert_eq!(back.station, 12);
-        assert_eq!(back.values.frame_count, Some(77));
-        assert_eq!(back.values.position, r.values.position);
-    }
-
-    #[test]
-    fn who_am_i_and_ascii_station_maps_parse() {
-        let w = parse_who_am_i(
-            b"\r\nPolhemus LIBERTY 16\r\nFirmware version: 3.1.0\r\nSerial number: L16-123\r\n\0",
-        )
-        .unwrap();
-        assert_eq!(w.model, "Polhemus LIBERTY 16");
-        assert_eq!(w.firmware.as_deref(), Some("3.1.0"));
-        assert_eq!(w.serial.as_deref(), Some("L16-123"));
-        assert!(parse_who_am_i(b"\r\n\0").is_err());
-        let m = StationMaps::from_ascii("0000001F,0000000F\r\n").unwrap();
-        assert_eq!(m.active_stations(), vec![1, 2, 3, 4]);
-        assert!(StationMaps::from_ascii("zz").is_err());
+    fn auto_mode_reads_ascii_replies_errors_text_and_records_between_binary_frames() {
+        let mut d = Decoder::auto();
+        d.set_all_output_lists(&OutputList::power_on());
+        let mut bytes = b"LIBERTY Ready!\r\n00F  0\r\nInvalid Parameter\r\n".to_vec();
+        bytes.extend(b"01P    16.082   -0.387    0.713    3.051    1.126   -0.674 \r\n");
+        bytes.extend(encode_record(0, b'F', 0, &1i32.to_le_bytes()));
+        bytes.extend(b"00v  \r\nPolhemus LIBERTY 16 Stations\r\n\r\nFirmware Packet Load: X1\r\n");
+        bytes.extend(b"00u 001F000F\r\n");
+        d.push(&bytes);
+        let events = drain(&mut d);
+        assert_eq!(events.len(), 7, "{events:#?}");
+        assert_eq!(events[0], Event::Text("LIBERTY Ready!".into()));
+        assert!(
+            matches!(&events[1], Event::Reply(r) if r.command == b'F' && r.body == b"0" && r.format == Format::Ascii)
+        );
+        assert!(
+            matches!(&events[2], Event::Error(e) if e.code == ErrorCode::InvalidParameter && e.command.is_none())
+        );
+        assert!(matches!(&events[3], Event::Data(r) if r.station == 1 && r.command == b'P'));
+        assert!(
+            matches!(&events[4], Event::Reply(r) if r.command == b'F' && r.format == Format::Binary)
+        );
+        let Event::Reply(who) = &events[5] else {
+            panic!()
+        };
+        assert_eq!(who.command, WHO_AM_I);
+        assert!(String::from_utf8_lossy(&who.body).contains("Packet Load: X1"));
+        assert!(
+            matches!(&events[6], Event::Reply(r) if r.command == STATION_ENABLE && r.body == b"001F000F")
+        );
+        assert_eq!(d.stats().skipped_bytes, 0);
     }
 
     proptest! {
-        // PROPTEST_CASES=200000 for a long run.
+        // PROPTEST_CASES=200000 for a long run; the structure-aware fuzzing is
+        // `cargo run --release -p phalanx-liberty --example fuzz`.
         #![proptest_config(ProptestConfig::with_cases(
-            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000)
+            std::env::var("PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1000)
         ))]
         #[test]
         fn random_input_never_panics(
             bytes in proptest::collection::vec(any::<u8>(), 0..600),
             chunk in 1usize..64,
             magic_at in proptest::collection::vec(0usize..600, 0..8),
+            auto in any::<bool>(),
         ) {
             let mut bytes = bytes;
             // Seed headers into the noise so the deeper checks are exercised too.
@@ -922,7 +1124,8 @@ mod tests {
                     bytes[at + 7] = 0;
                 }
             }
-            let mut d = decoder();
+            let mut d = if auto { Decoder::auto() } else { decoder() };
+            d.set_all_output_lists(&OutputList::capture());
             let mut n = 0u64;
             for c in bytes.chunks(chunk) {
                 d.push(c);
@@ -931,11 +1134,7 @@ mod tests {
             while d.next_event_at_pause().is_some() { n += 1; }
             prop_assert_eq!(d.stats().records, n);
             prop_assert_eq!(d.stats().bytes, bytes.len() as u64);
-            prop_assert!(d.pending() <= HEADER_LEN + MAX_REPLY_PAYLOAD);
-            let _ = parse_who_am_i(&bytes);
-            let _ = StationMaps::from_payload(&bytes);
-            let _ = StationMaps::from_ascii(&String::from_utf8_lossy(&bytes));
-            let _ = parse_ascii(&String::from_utf8_lossy(&bytes), &OutputList::capture());
+            prop_assert_eq!(d.pending(), 0);
         }
     }
 }

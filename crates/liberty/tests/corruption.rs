@@ -124,7 +124,7 @@ fn damage_at_one_in_ten_thousand_is_refused_and_intact_records_recovered() {
         pipeline.push(&rest[..n], &mut out);
         rest = &rest[n..];
     }
-    pipeline.pause(&mut out);
+    pipeline.finish(&mut out);
     let stats = pipeline.stats();
 
     let bound = Plausibility::default();

@@ -5,6 +5,7 @@ mod common;
 
 use common::{collect, equal_within_f32, frames, pose, replay, report, sim_on_pty, start};
 use phalanx_core::sample::{Frame, group_frames};
+use phalanx_liberty::bringup::BringUpError;
 use phalanx_liberty::driver::{
     BandwidthError, Driver, DriverConfig, DriverError, DriverEvent, Link,
 };
@@ -35,7 +36,7 @@ fn a_minute_at_240_hz_from_5_stations_as_fast_as_the_link_allows() {
     let (sim, device) = sim_on_pty(fast(&stations), replay(frames(n, &stations, None)));
     let t0 = Instant::now();
     let mut driver = start(device);
-    assert!(driver.info().who_am_i.model.contains("LIBERTY"));
+    assert!(driver.info().who_am_i().model.contains("LIBERTY"));
     assert_eq!(driver.info().stations(), stations.to_vec());
     let (samples, _) = collect(
         &driver,
@@ -153,7 +154,8 @@ fn cable_pull_is_reported_within_100_ms_with_everything_before_it_delivered() {
     driver.stop();
     let stats = driver.stats();
     // Everything received was delivered: every byte became a record, every record a sample.
-    assert_eq!(stats.bytes, stats.records * 40);
+    let record_len = DriverConfig::default().settings.output_list().record_len() as u64;
+    assert_eq!(stats.bytes, stats.records * record_len);
     assert_eq!(stats.samples, samples.len() as u64);
     let frames = group_frames(samples);
     assert!(frames.iter().all(|f| f.samples.len() == 5));
@@ -178,13 +180,15 @@ fn sixteen_stations_at_240_hz_are_refused_over_rs232_and_accepted_over_usb() {
         ..DriverConfig::default()
     };
     let err = Driver::start(Box::new(device), config).unwrap_err();
-    let DriverError::Bandwidth(BandwidthError { stations: 16, .. }) = &err else {
+    let DriverError::BringUp(BringUpError::Bandwidth(BandwidthError { stations: 16, .. })) = &err
+    else {
         panic!("{err}")
     };
     let message = err.to_string();
     eprintln!("{message}");
     assert!(
-        message.contains("153600 B/s") && message.contains("11520 B/s"),
+        // 16 stations × 240 Hz × 44-byte records (items 9, 8, 2, 4, 11).
+        message.contains("168960 B/s") && message.contains("11520 B/s"),
         "{message}"
     );
     assert!(

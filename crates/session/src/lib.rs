@@ -21,8 +21,8 @@ pub use meta::{
     write_session_meta, write_truth_json,
 };
 pub use recording::{
-    RECORDING_HEADER, RecordingWriter, read_partial_recording, read_recording, recover_recording,
-    write_recording,
+    RECORDING_HEADER, RECORDING_HEADER_WITH_DISTORTION, RecordingWriter, read_partial_recording,
+    read_recording, recover_recording, write_recording,
 };
 pub use sink::{PARTIAL_SUFFIX, partial_path};
 

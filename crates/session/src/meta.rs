@@ -1,10 +1,13 @@
 //! `session.json` and `truth.json` (FORMATS.md).
 
 use crate::error::{Problem, SessionError};
-use crate::json::{self, Doc, Node};
+use crate::json::{self, Doc, Node, Value};
 use crate::sink::write_atomic;
 use crate::table::read_bytes;
-use phalanx_core::capture::{JointAxes, JointPositions, SegmentLengths, SessionMeta, Truth};
+use phalanx_core::capture::{
+    DeviceSettings, FilterSetting, HemisphereSetting, JointAxes, JointPositions, SegmentLengths,
+    SessionMeta, Truth,
+};
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::sample::{Hand, MAX_STATION, Segment, StationMap};
 use serde::Serialize;
@@ -122,6 +125,10 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
         ));
     }
     let stations = station_map(&doc, doc.get(entries, root.line, &["stations"])?)?;
+    let device_settings = match entries.iter().find(|(k, _)| k == "device_settings") {
+        Some((_, node)) if node.value != Value::Null => Some(device_settings(&doc, node)?),
+        _ => None,
+    };
     Ok(SessionMeta {
         subject: string("subject")?,
         hand,
@@ -130,6 +137,148 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
         stations,
         created: string("created")?,
         device: string("device")?,
+        device_settings,
+    })
+}
+
+/// The links FORMATS.md names for `device_settings.link`.
+const LINKS: [&str; 5] = ["usb", "rs232", "pty", "simulated", "import"];
+/// The units `device_settings.units` may name.
+const UNITS: [&str; 4] = ["in", "cm", "mm", "m"];
+
+/// Reads the optional `device_settings` object (FORMATS.md): `link` is
+/// required, every other key optional; keys it does not know are ignored.
+fn device_settings(doc: &Doc<'_>, node: &Node) -> Result<DeviceSettings, SessionError> {
+    const TOP: &str = "device_settings";
+    let entries = doc.object(node, &[TOP])?;
+    let find = |key: &str| entries.iter().find(|(k, _)| k == key).map(|(_, n)| n);
+    let word = |key: &'static str, allowed: &[&str]| -> Result<Option<String>, SessionError> {
+        let Some(n) = find(key) else { return Ok(None) };
+        let text = doc.str(n, &[TOP, key])?;
+        if !allowed.is_empty() && !allowed.contains(&text) {
+            return Err(doc.err(
+                n.line,
+                &[TOP, key],
+                Problem::Syntax {
+                    message: format!("{text:?}: expected one of {}", allowed.join(", ")),
+                },
+            ));
+        }
+        Ok(Some(text.to_owned()))
+    };
+    let numbers = |n: &Node, key: &str, len: usize| -> Result<Vec<f64>, SessionError> {
+        let field = [TOP, key];
+        let Value::Array(items) = &n.value else {
+            return Err(doc.err(
+                n.line,
+                &field,
+                Problem::WrongType {
+                    expected: "an array of numbers",
+                    found: n.value.kind(),
+                },
+            ));
+        };
+        if len > 0 && items.len() != len {
+            return Err(doc.err(
+                n.line,
+                &field,
+                Problem::WrongLength {
+                    expected: len,
+                    found: items.len(),
+                },
+            ));
+        }
+        items.iter().map(|i| doc.f64(i, &field)).collect()
+    };
+    doc.get(entries, node.line, &[TOP, "link"])?;
+    let link = word("link", &LINKS)?.unwrap_or_default();
+    let rate_hz = match find("rate_hz") {
+        Some(n) => {
+            let v = doc.f64(n, &[TOP, "rate_hz"])?;
+            if v <= 0.0 {
+                return Err(doc.err(n.line, &[TOP, "rate_hz"], Problem::NotPositive { value: v }));
+            }
+            Some(v)
+        }
+        None => None,
+    };
+    let output_list = match find("output_list") {
+        Some(n) => {
+            let codes = numbers(n, "output_list", 0)?;
+            let mut out = Vec::with_capacity(codes.len());
+            for c in codes {
+                if c.fract() != 0.0 || !(0.0..=1000.0).contains(&c) {
+                    return Err(doc.err(
+                        n.line,
+                        &[TOP, "output_list"],
+                        Problem::NotAnInteger {
+                            text: c.to_string(),
+                        },
+                    ));
+                }
+                #[allow(clippy::cast_possible_truncation)]
+                out.push(c as i64);
+            }
+            Some(out)
+        }
+        None => None,
+    };
+    let vector_or = |key: &'static str,
+                     len: usize,
+                     word_ok: &'static str|
+     -> Result<Option<Result<Vec<f64>, ()>>, SessionError> {
+        let Some(n) = find(key) else { return Ok(None) };
+        if let Value::String(w) = &n.value {
+            if w == word_ok {
+                return Ok(Some(Err(())));
+            }
+            return Err(doc.err(
+                n.line,
+                &[TOP, key],
+                Problem::Syntax {
+                    message: format!("{w:?}: expected an array of {len} numbers or {word_ok:?}"),
+                },
+            ));
+        }
+        numbers(n, key, len).map(|v| Some(Ok(v)))
+    };
+    let hemisphere = vector_or("hemisphere", 3, "tracking")?.map(|v| match v {
+        Ok(v) => HemisphereSetting::Zenith([v[0], v[1], v[2]]),
+        Err(()) => HemisphereSetting::Tracking,
+    });
+    let filter = |key: &'static str| -> Result<Option<FilterSetting>, SessionError> {
+        Ok(vector_or(key, 4, "off")?.map(|v| match v {
+            Ok(v) => FilterSetting::On([v[0], v[1], v[2], v[3]]),
+            Err(()) => FilterSetting::Off,
+        }))
+    };
+    let usb_buffering = match find("usb_buffering") {
+        Some(n) => match n.value {
+            Value::Bool(b) => Some(b),
+            ref other => {
+                return Err(doc.err(
+                    n.line,
+                    &[TOP, "usb_buffering"],
+                    Problem::WrongType {
+                        expected: "a boolean",
+                        found: other.kind(),
+                    },
+                ));
+            }
+        },
+        None => None,
+    };
+    Ok(DeviceSettings {
+        link,
+        whoami: word("whoami", &[])?,
+        units: word("units", &UNITS)?,
+        rate_hz,
+        output_list,
+        hemisphere,
+        position_filter: filter("position_filter")?,
+        attitude_filter: filter("attitude_filter")?,
+        usb_buffering,
+        source: word("source", &[])?,
     })
 }
 
@@ -150,6 +299,8 @@ struct SessionFile<'a> {
     stations: BTreeMap<Segment, u32>,
     created: &'a str,
     device: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    device_settings: Option<&'a DeviceSettings>,
 }
 
 fn to_json(path: &Path, value: &impl Serialize) -> Result<Vec<u8>, SessionError> {
@@ -180,6 +331,7 @@ pub fn write_session_meta(path: &Path, meta: &SessionMeta) -> Result<(), Session
         stations: meta.stations.clone().into(),
         created: &meta.created,
         device: &meta.device,
+        device_settings: meta.device_settings.as_ref(),
     };
     write_atomic(path, &to_json(path, &file)?)
 }

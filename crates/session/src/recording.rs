@@ -410,7 +410,13 @@ pub struct RecordingWriter {
     order: Order,
     seen: u32,
     buf: String,
+    distortion: bool,
 }
+
+/// The header of a [`RecordingWriter::create_with_distortion`]: the recording
+/// columns, `flags`, then `distortion` (FORMATS.md: the Liberty's output item 11).
+pub const RECORDING_HEADER_WITH_DISTORTION: &str =
+    "frame,t_s,station,x_mm,y_mm,z_mm,azimuth_deg,elevation_deg,roll_deg,flags,distortion";
 
 impl RecordingWriter {
     /// Starts writing the recording that will be `path` once finished.
@@ -420,6 +426,19 @@ impl RecordingWriter {
             order: Order::default(),
             seen: 0,
             buf: String::with_capacity(128),
+            distortion: false,
+        })
+    }
+
+    /// The same, with a `distortion` column after `flags`, filled by
+    /// [`write_sample_with_distortion`](Self::write_sample_with_distortion).
+    pub fn create_with_distortion(path: &Path) -> Result<Self, SessionError> {
+        Ok(Self {
+            sink: Sink::create(path, RECORDING_HEADER_WITH_DISTORTION)?,
+            order: Order::default(),
+            seen: 0,
+            buf: String::with_capacity(128),
+            distortion: true,
         })
     }
 
@@ -428,7 +447,13 @@ impl RecordingWriter {
         self.sink.partial()
     }
 
-    fn row(&mut self, frame: u64, t_s: f64, sample: &Sample) -> Result<(), SessionError> {
+    fn row(
+        &mut self,
+        frame: u64,
+        t_s: f64,
+        sample: &Sample,
+        distortion: Option<u8>,
+    ) -> Result<(), SessionError> {
         let line = self.sink.next_line;
         check_writable(self.sink.partial(), line, t_s, sample)?;
         let new_frame = self.order.check(self.sink.partial(), line, frame, t_s)?;
@@ -450,19 +475,36 @@ impl RecordingWriter {
         self.seen |= bit;
         self.buf.clear();
         format_sample(&mut self.buf, frame, t_s, sample);
+        if self.distortion {
+            self.buf.push(',');
+            if let Some(d) = distortion {
+                let _ = write!(self.buf, "{d}");
+            }
+        }
         self.sink.write_line(&self.buf)
     }
 
     /// Appends one sample (its own `frame` and `t_s`) and flushes.
     pub fn write_sample(&mut self, sample: &Sample) -> Result<(), SessionError> {
-        self.row(sample.frame, sample.t_s, sample)?;
+        self.row(sample.frame, sample.t_s, sample, None)?;
+        self.sink.flush()
+    }
+
+    /// Appends one sample with the unit's distortion level (0-2; `None`: not
+    /// reported, an empty field) and flushes.
+    pub fn write_sample_with_distortion(
+        &mut self,
+        sample: &Sample,
+        distortion: Option<u8>,
+    ) -> Result<(), SessionError> {
+        self.row(sample.frame, sample.t_s, sample, distortion)?;
         self.sink.flush()
     }
 
     /// Appends every sample of a frame (under the frame's `frame` and `t_s`) and flushes.
     pub fn write_frame(&mut self, frame: &Frame) -> Result<(), SessionError> {
         for sample in &frame.samples {
-            self.row(frame.frame, frame.t_s, sample)?;
+            self.row(frame.frame, frame.t_s, sample, None)?;
         }
         self.sink.flush()
     }

@@ -34,6 +34,7 @@ fn meta() -> SessionMeta {
         stations: StationMap::standard(),
         created: "2026-12-13T10:00:00Z".into(),
         device: "test".into(),
+        device_settings: None,
     }
 }
 

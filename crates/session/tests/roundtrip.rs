@@ -148,6 +148,7 @@ fn meta() -> SessionMeta {
         .unwrap(),
         created: "2026-12-13T10:00:00Z".to_owned(),
         device: "simulated".to_owned(),
+        device_settings: None,
     }
 }
 

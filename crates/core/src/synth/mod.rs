@@ -446,6 +446,7 @@ pub fn simulate_session(subject: &Subject, config: &SimConfig) -> SimulatedSessi
         stations: config.stations.clone(),
         created: config.created.clone(),
         device: "simulated".to_owned(),
+        device_settings: None,
     };
     SimulatedSession {
         capture: Capture {

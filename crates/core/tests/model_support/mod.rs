@@ -204,6 +204,7 @@ pub fn session(ch: &Chain, hand: Hand, cycles: usize, noise_mm: f64, noise_deg: 
             stations: StationMap::standard(),
             created: "2026-12-13T10:00:00Z".into(),
             device: "handmade".into(),
+            device_settings: None,
         },
         stylus_pivot,
         reference,

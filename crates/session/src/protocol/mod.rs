@@ -20,6 +20,7 @@
 //!     subject: "A".into(), hand: Hand::Right, finger: "index".into(), rate_hz: 240.0,
 //!     stations: StationMap::standard(), created: "2026-12-13T10:00:00Z".into(),
 //!     device: "simulated".into(),
+//!     device_settings: None,
 //! };
 //! let mut protocol = Protocol::new(meta, Gates::default());
 //! assert_eq!(protocol.current(), Step::Setup);
