@@ -76,14 +76,14 @@ pub struct SettingsArgs {
     hemisphere: Hemisphere,
     /// The unit's adaptive position and attitude filters: `on` (its default,
     /// F 0.2, FLow 0.2, FHigh 0.8, FACTOR 0.95) or `off` (raw poses).
-    #[arg(long, default_value = "on", value_parser = on_off)]
+    #[arg(long, default_value = "on", value_parser = on_off, action = clap::ArgAction::Set)]
     filters: bool,
     /// USB output buffering: `on` (the unit's default: no frame lost when the
     /// host is late, frames may come late) or `off` (real-time frames).
-    #[arg(long, default_value = "on", value_parser = on_off)]
+    #[arg(long, default_value = "on", value_parser = on_off, action = clap::ArgAction::Set)]
     usb_buffering: bool,
     /// The unit's distortion level (output item 11) in a `distortion` column: `on` or `off`.
-    #[arg(long, default_value = "on", value_parser = on_off)]
+    #[arg(long, default_value = "on", value_parser = on_off, action = clap::ArgAction::Set)]
     distortion: bool,
 }
 
@@ -172,6 +172,20 @@ pub struct SimArgs {
     /// The distortion level every receiver reports (output item 11): 0, 1 or 2.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=2))]
     distortion: u8,
+    /// Commands the unit does not know, answered `Invalid Command` (a unit of
+    /// older firmware): comma-separated, e.g. `O,@B,^E`.
+    #[arg(long, value_delimiter = ',', value_parser = command_name)]
+    refuse: Vec<u8>,
+}
+
+/// A command's reply byte from its name: `O`, `@B`, `^E`.
+fn command_name(text: &str) -> Result<u8, String> {
+    match text.as_bytes() {
+        [b'^', c] if c.is_ascii_alphabetic() => Ok(c.to_ascii_uppercase() & 0x1F),
+        [b'@', b'B' | b'b'] => Ok(b'@'),
+        [c] if c.is_ascii_alphabetic() => Ok(c.to_ascii_uppercase()),
+        _ => Err(format!("{text:?}: expected a command such as O, @B or ^E")),
+    }
 }
 
 /// Arguments of `phalanx device probe`.
@@ -322,6 +336,7 @@ fn sim_config(args: &SimArgs, stations: Vec<Station>) -> anyhow::Result<SimConfi
         ));
     }
     config.distortion = args.distortion;
+    config.refuse.clone_from(&args.refuse);
     Ok(config)
 }
 
@@ -402,7 +417,7 @@ fn update_session(out: &Path, settings: &DeviceSettings) -> anyhow::Result<()> {
         return Ok(());
     };
     let mut meta = phalanx_session::read_session_meta(&path)?;
-    meta.device_settings = Some(settings.clone());
+    meta.device_settings = Some(Box::new(settings.clone()));
     phalanx_session::write_session_meta(&path, &meta)?;
     eprintln!("device_settings recorded in {}", path.display());
     Ok(())
@@ -634,7 +649,8 @@ mod tests {
         let out = dir.path().join("grasp.csv");
         let a = args(&device.name(), 30.0, &out);
         let recorder = std::thread::spawn(move || record(&a));
-        std::thread::sleep(Duration::from_millis(700));
+        // Bring-up (every setting read back) takes about half a second; then 0.7 s of data.
+        std::thread::sleep(Duration::from_millis(1200));
         sim.inject(Fault::Disconnect);
         let pulled = Instant::now();
         let result = recorder.join().unwrap();

@@ -132,7 +132,7 @@ impl Studio {
             stations: info.stations.clone(),
             created: phalanx_session::now_rfc3339(),
             device: info.name.clone(),
-            device_settings: info.settings.clone(),
+            device_settings: info.settings.clone().map(Box::new),
         };
         std::fs::create_dir_all(&config.dir)?;
         // A folder that holds a session is reopened where it stopped.

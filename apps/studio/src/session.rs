@@ -440,7 +440,7 @@ fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<
     let mut meta = l.protocol.meta().clone();
     meta.device = info.name;
     meta.rate_hz = info.rate_hz;
-    meta.device_settings = info.settings;
+    meta.device_settings = info.settings.map(Box::new);
     if meta != *l.protocol.meta()
         && let Err(e) = l.protocol.set_meta(meta)
     {

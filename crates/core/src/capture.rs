@@ -23,9 +23,10 @@ pub struct SessionMeta {
     /// `simulated`, or the device's name.
     pub device: String,
     /// What the unit was found and left at (FORMATS.md `device_settings`);
-    /// `None` in files written before it existed.
+    /// `None` in files written before it existed. Boxed: it is larger than the
+    /// rest of the struct and most code never looks at it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub device_settings: Option<DeviceSettings>,
+    pub device_settings: Option<Box<DeviceSettings>>,
 }
 
 /// How a recording's device was set up (FORMATS.md `device_settings`): the

@@ -231,6 +231,8 @@ pub(crate) struct Talk<'a> {
     /// Commands sent without an answer to confirm them (`^B`, `^R`): an error
     /// response for one of them is a refusal of it.
     unconfirmed: Vec<(u8, &'static str, String)>,
+    /// `LIBERTY Ready!` was heard.
+    ready: bool,
 }
 
 impl<'a> Talk<'a> {
@@ -247,6 +249,7 @@ impl<'a> Talk<'a> {
             progress,
             buf: vec![0u8; 4096],
             unconfirmed: Vec::new(),
+            ready: false,
         }
     }
 
@@ -261,6 +264,7 @@ impl<'a> Talk<'a> {
     /// Reads once, waiting at most `wait`; decodes what came. Returns the bytes read.
     fn fill(&mut self, wait: Duration) -> Result<usize, TransportError> {
         let n = self.t.read(&mut self.buf, wait)?;
+        let before = self.events.len();
         if n > 0 {
             let (buf, decoder) = (&self.buf[..n], &mut self.decoder);
             decoder.push(buf);
@@ -271,6 +275,14 @@ impl<'a> Talk<'a> {
             while let Some(e) = self.decoder.next_event_at_pause() {
                 self.events.push_back(e);
             }
+        }
+        let ready = self
+            .events
+            .range(before..)
+            .any(|e| matches!(e, Event::Text(t) if t.contains("Ready")));
+        if ready && !self.ready {
+            self.ready = true;
+            self.report(&Progress::Ready);
         }
         Ok(n)
     }
@@ -478,7 +490,7 @@ impl<'a> Talk<'a> {
             }
             if attempt > 0 {
                 self.report(&Progress::SelfTest {
-                    left_s: (limit - elapsed).as_secs_f64(),
+                    left_s: limit.saturating_sub(elapsed).as_secs_f64(),
                 });
             }
             attempt += 1;
@@ -486,15 +498,7 @@ impl<'a> Talk<'a> {
             // output (p. 62) and answers one frame; what is in flight is drained.
             self.t.write_all(b"\rP")?;
             let drained = self.drain(Duration::from_millis(100), Duration::from_secs(2))?;
-            let mut ready = false;
-            self.events.retain(|e| {
-                let is_ready = matches!(e, Event::Text(t) if t.contains("Ready"));
-                ready |= is_ready;
-                !is_ready && matches!(e, Event::Reply(_))
-            });
-            if ready {
-                self.report(&Progress::Ready);
-            }
+            self.events.retain(|e| matches!(e, Event::Reply(_)));
             if drained > 600 {
                 self.report(&Progress::StoppedStream { bytes: drained });
             }
@@ -510,9 +514,14 @@ impl<'a> Talk<'a> {
                 // The unit is up, but objects to something in flight: ask again.
                 Answer::Refused(_) | Answer::Timeout(_) => {}
             }
-            if drained == 0 && !ready {
-                let wait = Duration::from_secs(1).saturating_sub(attempt_start.elapsed());
-                let _ = self.drain(wait, wait)?;
+            // Nothing heard: ask again a second after the last time, sooner when
+            // the unit says it is ready.
+            let was_ready = self.ready;
+            while drained == 0
+                && self.ready == was_ready
+                && attempt_start.elapsed() < Duration::from_secs(1)
+            {
+                self.fill(Duration::from_millis(20))?;
             }
             self.events.clear();
         }
@@ -584,16 +593,19 @@ pub(crate) fn contact(talk: &mut Talk<'_>) -> Result<Found, BringUpError> {
     let echo_of = |r: &Reply| reply::int(r).map(|v| v != 0);
     // Echo mode (p. 50) would answer every setter: a unit left with it on is set off.
     let echo = match talk.query("echo", &Command::QueryEcho, None, &echo_of, FIX_FACTORY) {
-        Ok(true) => Some(talk.set(
-            "echo",
-            &Command::SetEcho(false),
-            &Command::QueryEcho,
-            None,
-            &echo_of,
-            &is_one_of(false),
-            &|e| if *e { "on" } else { "off" }.to_owned(),
-            FIX_FACTORY,
-        )?),
+        Ok(true) => {
+            talk.set(
+                "echo",
+                &Command::SetEcho(false),
+                &Command::QueryEcho,
+                None,
+                &echo_of,
+                &is_one_of(false),
+                &|e| if *e { "on" } else { "off" }.to_owned(),
+                FIX_FACTORY,
+            )?;
+            Some(true)
+        }
         Ok(false) => Some(false),
         Err(BringUpError::Refused { .. } | BringUpError::NoReply { .. }) => {
             talk.report(&Progress::Skipped {
@@ -893,7 +905,8 @@ pub(crate) fn configure(
         who_am_i: found.who_am_i,
         maps: found.maps,
         format: Format::Binary,
-        echo: found.echo,
+        // Turned off if it was on.
+        echo: found.echo.map(|_| false),
         units: Units::Centimetres,
         rate: settings.rate,
         output_lists,

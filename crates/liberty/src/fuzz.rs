@@ -37,7 +37,7 @@ use phalanx_core::pose::{Euler, Pose, angle_between};
 use phalanx_core::sample::Station;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
 /// What a fuzzing run found.
@@ -389,7 +389,7 @@ fn read_replies(events: &[Event]) {
 
 fn check_samples(stream: &DataStream, out: &[DriverEvent], report: &mut Report) {
     let (reach_mm, turn_deg) = bound();
-    let mut seen: HashMap<(u64, Station), ()> = HashMap::new();
+    let mut seen: HashSet<(u64, Station)> = HashSet::new();
     let mut level: HashMap<Station, u8> = HashMap::new();
     for e in out {
         match e {
@@ -411,7 +411,7 @@ fn check_samples(stream: &DataStream, out: &[DriverEvent], report: &mut Report) 
                     report.corrupt_accepted += 1;
                     continue;
                 };
-                if seen.insert(key, ()).is_some() || sent.flag != s.flag {
+                if !seen.insert(key) || sent.flag != s.flag {
                     if std::env::var("FUZZ_DEBUG").is_ok() {
                         eprintln!("TWICE/FLAG {key:?} {:?} {:?}", sent.flag, s.flag);
                     }
@@ -536,12 +536,11 @@ pub fn run(seed: u64, inputs: u64) -> Report {
             }
             local
         }));
-        match outcome {
-            Ok(local) => report.add(&local),
-            Err(_) => {
-                report.inputs += 1;
-                report.panics += 1;
-            }
+        if let Ok(local) = outcome {
+            report.add(&local);
+        } else {
+            report.inputs += 1;
+            report.panics += 1;
         }
     }
     report

@@ -9,6 +9,7 @@
 
 use phalanx_core::sample::{MAX_STATION, Station};
 use std::fmt;
+use std::fmt::Write as _;
 
 /// The control code of a command letter (`letter & 0x1F`, e.g. `^V` = 0x16, p. 17).
 pub const fn control(letter: u8) -> u8 {
@@ -531,7 +532,9 @@ pub fn printable(bytes: &[u8]) -> String {
                 out.push(char::from(b | 0x40));
             }
             0x20..=0x7E => out.push(char::from(b)),
-            _ => out.push_str(&format!("\\x{b:02X}")),
+            _ => {
+                let _ = write!(out, "\\x{b:02X}");
+            }
         }
     }
     out

@@ -706,8 +706,7 @@ fn gather(
 ) -> Option<usize> {
     let first_body = String::from_utf8_lossy(first.get(body_at..).unwrap_or_default()).into_owned();
     let multi = match command {
-        b'A' => true,
-        WHO_AM_I | protocol::BIT_ERRORS | READ_CONFIG => true,
+        b'A' | WHO_AM_I | protocol::BIT_ERRORS | READ_CONFIG => true,
         protocol::MAP_INFO => first_body.trim().is_empty(),
         _ => false,
     };
@@ -1043,7 +1042,7 @@ mod tests {
     #[test]
     fn unexpected_replies_are_refused() {
         let mut d = decoder();
-        d.expect_replies(&[b'U']);
+        d.expect_replies(b"U");
         let mut bytes = encode_record(0, b'R', 0, &4i32.to_le_bytes());
         bytes.extend(encode_record(0, b'U', 0, &1i32.to_le_bytes()));
         d.push(&bytes);

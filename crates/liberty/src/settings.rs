@@ -148,9 +148,10 @@ pub struct UnitSettings {
     pub who_am_i: WhoAmI,
     /// Detected and active stations.
     pub maps: StationMaps,
-    /// The output format it answered in.
+    /// The output format: as found (a probe), or as left (binary, a bring-up).
     pub format: Format,
-    /// Echo mode.
+    /// Echo mode: as found (a probe), or as left (off, a bring-up); `None` when
+    /// the unit did not answer `^E`.
     pub echo: Option<bool>,
     /// Units.
     pub units: Units,
@@ -178,14 +179,19 @@ pub struct UnitSettings {
 pub fn filter_in_order(v: [f32; 4]) -> [f32; 4] {
     let [f, a, b, factor] = v;
     if is_off(v) {
-        return [f, 1.0, if a == 1.0 { b } else { a }, factor];
+        return [f, 1.0, if is_one(a) { b } else { a }, factor];
     }
     [f, a.min(b), a.max(b), factor]
 }
 
 /// Whether filter parameters turn the filter off (FLow 1.0, p. 44).
 pub fn is_off(v: [f32; 4]) -> bool {
-    v[1] == 1.0 || v[2] == 1.0
+    is_one(v[1]) || is_one(v[2])
+}
+
+/// 1.0 exactly as sent (`X0,1,0,0`) or within a float's rounding.
+fn is_one(x: f32) -> bool {
+    (x - 1.0).abs() < 1e-6
 }
 
 fn filter_setting(v: [f32; 4]) -> FilterSetting {

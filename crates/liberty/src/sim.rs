@@ -160,6 +160,10 @@ pub struct SimConfig {
     pub saved: Option<SavedStart>,
     /// The distortion level every station reports (output item 11).
     pub distortion: u8,
+    /// Commands this unit does not know (answered `Invalid Command`), by their
+    /// reply byte (`b'@'` for `@B`, control codes for `^E` and the like): a unit
+    /// of older firmware, to test what a driver says when a setting is refused.
+    pub refuse: Vec<u8>,
     /// The serial number of the receivers in `^V{station}`.
     pub serial: String,
     /// Seed of the fault generator.
@@ -178,6 +182,7 @@ impl SimConfig {
             left: LeftState::default(),
             saved: None,
             distortion: 0,
+            refuse: Vec::new(),
             serial: "SIM-0001".to_owned(),
             seed: 1,
         }
@@ -986,6 +991,9 @@ impl SimulatedLiberty {
             Ok(l) => l,
             Err(code) => return self.error(code, 0, ErrorCode::InvalidCommand),
         };
+        if self.config.refuse.contains(&line.code) {
+            return self.error(line.code, 0, ErrorCode::InvalidCommand);
+        }
         match self.execute_line(&line) {
             Ok(Outcome::Reply(b)) => b,
             Ok(Outcome::Set) if self.state.echo => {
@@ -1092,7 +1100,7 @@ impl SimulatedLiberty {
                 Ok(Outcome::Set)
             }
             b'L' => {
-                let (st, rest) = self.station_and_rest(&f)?;
+                let (st, rest) = Self::station_and_rest(&f)?;
                 if rest.is_empty() {
                     let i = st.indices()[0];
                     let m = i32::from(self.state.stations[i].stylus_mode);
@@ -1112,7 +1120,7 @@ impl SimulatedLiberty {
                 Ok(Outcome::Set)
             }
             b'N' => {
-                let (st, rest) = self.station_and_rest(&f)?;
+                let (st, rest) = Self::station_and_rest(&f)?;
                 let i = st.indices()[0];
                 if rest.is_empty() {
                     let t = self.state.stations[i].tip_offset;
@@ -1200,7 +1208,7 @@ impl SimulatedLiberty {
             RS232_CONFIG => self.rs232(&f),
             STATION_ENABLE => self.station_enable(&f),
             UNBORESIGHT | RESET_ALIGNMENT => {
-                let (st, rest) = self.station_and_rest(&f)?;
+                let (st, rest) = Self::station_and_rest(&f)?;
                 if !rest.is_empty() {
                     return Err((ErrorCode::TooManyParameters, st.header()));
                 }
@@ -1293,10 +1301,7 @@ impl SimulatedLiberty {
     }
 
     /// The station field of a station command and the fields after it.
-    fn station_and_rest<'a, 'b>(
-        &self,
-        f: &'a [&'b str],
-    ) -> Result<(Stations, &'a [&'b str]), Refusal> {
+    fn station_and_rest<'a, 'b>(f: &'a [&'b str]) -> Result<(Stations, &'a [&'b str]), Refusal> {
         let Some((first, rest)) = f.split_first() else {
             return Err((ErrorCode::InvalidStation, 0));
         };
@@ -1308,8 +1313,8 @@ impl SimulatedLiberty {
         // `O` alone, or `O,items`: every station (the station is optional, p. 39).
         let (st, rest) = match f.split_first() {
             None => (Stations::All, &f[..0]),
-            Some((first, rest)) if first.is_empty() => (Stations::All, rest),
-            Some(_) => self.station_and_rest(f)?,
+            Some((&"", rest)) => (Stations::All, rest),
+            Some(_) => Self::station_and_rest(f)?,
         };
         if rest.is_empty() {
             let mut out = Vec::new();
@@ -1359,7 +1364,7 @@ impl SimulatedLiberty {
     }
 
     fn hemisphere(&mut self, f: &[&str]) -> Result<Outcome, Refusal> {
-        let (st, rest) = self.station_and_rest(f)?;
+        let (st, rest) = Self::station_and_rest(f)?;
         if rest.is_empty() {
             let mut out = Vec::new();
             for i in st.indices() {
@@ -1403,7 +1408,8 @@ impl SimulatedLiberty {
         }
         let v = numbers(f, current).map_err(|e| (e, 0))?;
         let [s, low, high, factor] = v;
-        let off = low == 1.0;
+        // FLow 1 disables the filter (p. 44), whatever the others say.
+        let off = (low - 1.0).abs() < 1e-9;
         let limit = |ok_low: bool, ok_high: bool| {
             if !ok_low {
                 Err((ErrorCode::ParameterBelowLimit, 0))
@@ -1428,7 +1434,7 @@ impl SimulatedLiberty {
     }
 
     fn boresight(&mut self, f: &[&str]) -> Result<Outcome, Refusal> {
-        let (st, rest) = self.station_and_rest(f)?;
+        let (st, rest) = Self::station_and_rest(f)?;
         if rest.is_empty() {
             let b = self.state.stations[st.indices()[0]].boresight_ref;
             let mut a = String::new();
@@ -1454,7 +1460,7 @@ impl SimulatedLiberty {
     }
 
     fn alignment(&mut self, f: &[&str]) -> Result<Outcome, Refusal> {
-        let (st, rest) = self.station_and_rest(f)?;
+        let (st, rest) = Self::station_and_rest(f)?;
         if rest.is_empty() {
             let a = self.state.stations[st.indices()[0]].alignment;
             let mut text = String::new();
@@ -1518,15 +1524,17 @@ impl SimulatedLiberty {
             };
             self.state.baud_code = code;
         }
-        if let Some(p) = f.get(1) {
-            if let Some(p) = number(p).map_err(|e| (e, 0))? {
-                if !(p == 0.0 || p == 1.0 || p == 2.0) {
-                    return Err((ErrorCode::InvalidParameter, 0));
+        if let Some(p) = f.get(1)
+            && let Some(p) = number(p).map_err(|e| (e, 0))?
+        {
+            self.state.parity = match p {
+                v if v.fract() == 0.0 && (0.0..=2.0).contains(&v) => {
+                    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                    let v = v as u8;
+                    v
                 }
-                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-                let p = p as u8;
-                self.state.parity = p;
-            }
+                _ => return Err((ErrorCode::InvalidParameter, 0)),
+            };
         }
         Ok(Outcome::Set)
     }
@@ -1905,15 +1913,8 @@ impl SimulatedLiberty {
         if let Some(b) = s.boresight {
             r = b * r;
         }
-        if self.state.mounting != [0.0; 3] {
-            let g = Euler::from_deg(
-                self.state.mounting[0],
-                self.state.mounting[1],
-                self.state.mounting[2],
-            )
-            .to_rotation();
-            r = g.inverse() * r;
-        }
+        let [az, el, roll] = self.state.mounting;
+        r = Euler::from_deg(az, el, roll).to_rotation().inverse() * r;
         // The field cannot tell p from -p: report the solution in the hemisphere,
         // or, tracking (a zero zenith), the one nearest the last reported.
         let zenith = Vector3::from(s.hemisphere);
@@ -1951,8 +1952,7 @@ impl SimulatedLiberty {
 /// `^T`'s ASCII body (table 2-50): word 0, then the channels four to a line.
 fn bit_text(words: &[u32; 18]) -> String {
     let w = |i: usize| format!("0x{:08X}", words[i]);
-    let line =
-        |from: usize| -> String { (from..from + 4).map(|i| w(i)).collect::<Vec<_>>().join(" ") };
+    let line = |from: usize| -> String { (from..from + 4).map(&w).collect::<Vec<_>>().join(" ") };
     format!(
         "{}\r\n{}\r\n{}\r\n{}\r\n{}\r\n{}",
         w(0),

@@ -126,7 +126,9 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
     }
     let stations = station_map(&doc, doc.get(entries, root.line, &["stations"])?)?;
     let device_settings = match entries.iter().find(|(k, _)| k == "device_settings") {
-        Some((_, node)) if node.value != Value::Null => Some(device_settings(&doc, node)?),
+        Some((_, node)) if node.value != Value::Null => {
+            Some(Box::new(device_settings(&doc, node)?))
+        }
         _ => None,
     };
     Ok(SessionMeta {
@@ -331,7 +333,7 @@ pub fn write_session_meta(path: &Path, meta: &SessionMeta) -> Result<(), Session
         stations: meta.stations.clone().into(),
         created: &meta.created,
         device: &meta.device,
-        device_settings: meta.device_settings.as_ref(),
+        device_settings: meta.device_settings.as_deref(),
     };
     write_atomic(path, &to_json(path, &file)?)
 }
