@@ -510,7 +510,7 @@ pub struct SamplePipeline {
     motion: Option<MotionCheck>,
     first_frame: Option<u64>,
     distortion: [Option<u8>; MAX_STATION as usize],
-    held: Option<Vec<Delivery>>,
+    held: VecDeque<Vec<Delivery>>,
     counts: Stats,
     window: VecDeque<Instant>,
 }
@@ -539,7 +539,7 @@ impl SamplePipeline {
             motion: plausibility.map(|p| MotionCheck::new(p, rate.hz())),
             first_frame: None,
             distortion: [None; MAX_STATION as usize],
-            held: None,
+            held: VecDeque::new(),
             counts: Stats::default(),
             window: VecDeque::new(),
         }
@@ -626,7 +626,6 @@ impl SamplePipeline {
         {
             self.window.pop_front();
         }
-        let mut held = self.held.take();
         let mut current = Vec::with_capacity(frame.records.len());
         for r in &frame.records {
             let (Some(p), Some(e)) = (r.values.position, r.values.euler_deg) else {
@@ -639,15 +638,18 @@ impl SamplePipeline {
             let verdict = self.motion.as_mut().map_or(Verdict::Plausible, |m| {
                 m.check(r.station, frame.frame, &pose)
             });
-            // A tentative pose of the frame held back is confirmed by a plausible
-            // one now, refuted by anything else.
-            if let Some(h) = held.as_mut()
-                && let Some(t) = h
-                    .iter_mut()
-                    .find(|o| o.tentative && o.sample.station == r.station)
-            {
-                t.tentative = false;
-                t.refuted = !matches!(verdict, Verdict::Plausible | Verdict::HemisphereFlip);
+            // The station's tentative poses held back: believed now, or refuted.
+            let resolve = match verdict {
+                Verdict::Plausible | Verdict::HemisphereFlip => Some(Belief::Believed),
+                Verdict::Refutes => Some(Belief::Refuted),
+                Verdict::Tentative | Verdict::Implausible => None,
+            };
+            if let Some(to) = resolve {
+                for d in self.held.iter_mut().flatten() {
+                    if d.sample.station == r.station && d.belief == Belief::Pending {
+                        d.belief = to;
+                    }
+                }
             }
             if verdict == Verdict::Implausible {
                 self.counts.implausible += 1;
@@ -663,35 +665,50 @@ impl SamplePipeline {
                 },
                 distortion: r.values.distortion.and_then(|d| u8::try_from(d).ok()),
                 flip: verdict == Verdict::HemisphereFlip,
-                tentative: verdict == Verdict::Tentative,
-                refuted: false,
+                belief: if matches!(verdict, Verdict::Tentative | Verdict::Refutes) {
+                    Belief::Pending
+                } else {
+                    Belief::Believed
+                },
             });
         }
-        if let Some(h) = held {
-            self.emit_held(h, out);
+        self.held.push_back(current);
+        // A tentative pose left unresolved for long (its station stopped
+        // reporting) is dropped, so that the frames after it are not held up.
+        while self.held.len() > MAX_HELD_FRAMES {
+            if let Some(front) = self.held.front_mut() {
+                for d in front.iter_mut().filter(|d| d.belief == Belief::Pending) {
+                    d.belief = Belief::Refuted;
+                    if let Some(m) = &mut self.motion
+                        && !m.confirmed(d.sample.station)
+                    {
+                        m.forget(d.sample.station);
+                    }
+                }
+            }
+            self.emit_front(out);
         }
-        if current.iter().any(|d| d.tentative) {
-            // Held back until the next frame says whether its tentative poses stand.
-            self.held = Some(current);
-        } else {
-            self.emit(current, out);
+        while self
+            .held
+            .front()
+            .is_some_and(|f| f.iter().all(|d| d.belief != Belief::Pending))
+        {
+            self.emit_front(out);
         }
     }
 
-    /// Emits a held frame: its confirmed poses, without the refuted or the
-    /// unconfirmed ones (a station missing from the next frame is forgotten).
-    fn emit_held(&mut self, held: Vec<Delivery>, out: &mut Vec<DriverEvent>) {
-        let mut kept = Vec::with_capacity(held.len());
-        for d in held {
-            if d.tentative || d.refuted {
-                self.counts.implausible += 1;
-                if d.tentative
-                    && let Some(m) = &mut self.motion
-                {
-                    m.forget(d.sample.station);
-                }
-            } else {
+    /// Emits the oldest frame held: its believed poses, without the refuted or
+    /// the still tentative ones.
+    fn emit_front(&mut self, out: &mut Vec<DriverEvent>) {
+        let Some(frame) = self.held.pop_front() else {
+            return;
+        };
+        let mut kept = Vec::with_capacity(frame.len());
+        for d in frame {
+            if d.belief == Belief::Believed {
                 kept.push(d);
+            } else {
+                self.counts.implausible += 1;
             }
         }
         self.emit(kept, out);
@@ -729,14 +746,27 @@ impl SamplePipeline {
         }
     }
 
-    /// The stream has ended: passes on the frame held back, without its
-    /// unconfirmed poses.
+    /// The stream has ended: passes on the frames held back, without their
+    /// poses still tentative.
     pub fn finish(&mut self, out: &mut Vec<DriverEvent>) {
         self.pause(out);
-        if let Some(h) = self.held.take() {
-            self.emit_held(h, out);
+        while !self.held.is_empty() {
+            self.emit_front(out);
         }
     }
+}
+
+/// Frames held back at most while a station's tentative poses wait.
+const MAX_HELD_FRAMES: usize = 4;
+
+/// Whether a pose is believed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Belief {
+    Believed,
+    /// Waiting for the poses after it.
+    Pending,
+    /// Contradicted by the poses after it.
+    Refuted,
 }
 
 /// A sample on its way out, with what it carries.
@@ -745,10 +775,7 @@ struct Delivery {
     sample: Sample,
     distortion: Option<u8>,
     flip: bool,
-    /// Waiting for the next frame to confirm it.
-    tentative: bool,
-    /// The next frame contradicted it.
-    refuted: bool,
+    belief: Belief,
 }
 
 struct Reader {

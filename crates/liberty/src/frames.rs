@@ -47,6 +47,11 @@ const MAX_UNCONFIRMED: usize = 64;
 
 /// How far a record's timestamp may sit from the frame counter's clock, ms.
 const CLOCK_TOLERANCE_MS: i64 = 2;
+/// How far the two clocks may drift apart between two records, as a share of
+/// the time between them: a unit whose frames are not quite 1/rate apart (a
+/// host-paced simulator, say) still agrees with itself, while a frame counter
+/// damaged by one frame (4.2 ms at 240 Hz) does not.
+const CLOCK_DRIFT: f64 = 0.05;
 /// Consecutive records agreeing on a new clock offset before it is adopted
 /// (after `Q`, or a clock that drifted).
 const CLOCK_RELEARN: u32 = 3;
@@ -59,7 +64,8 @@ pub struct Assembler {
     epoch: u64,
     last_raw: Option<u32>,
     last_frame: Option<u64>,
-    offset: Option<i64>,
+    /// The clock offset of the last record that agreed, and its frame counter.
+    offset: Option<(i64, u32)>,
     candidate: Option<(i64, u32)>,
     /// Records (and their clock offsets) before any two agreed on the clock.
     unconfirmed: Vec<(DataRecord, i64)>,
@@ -97,15 +103,32 @@ impl Assembler {
         offset
     }
 
+    /// Whether two clock offsets agree, the second `frames` after the first. The
+    /// drift allowance stops at two seconds apart: a damaged frame counter is far
+    /// from every other and must not earn a wide one.
+    fn agree(&self, a: i64, b: i64, frames: u32) -> bool {
+        // Forward only: a counter that went back (a reset, `Q`) is a new clock.
+        let apart = if frames <= self.rate_hz * 2 {
+            frames
+        } else {
+            0
+        };
+        let ms = f64::from(apart) * 1000.0 / f64::from(self.rate_hz);
+        #[allow(clippy::cast_possible_truncation)]
+        let drift = (ms * CLOCK_DRIFT) as i64;
+        (a - b).abs() <= CLOCK_TOLERANCE_MS + drift
+    }
+
     /// `Some(relearned)` when the timestamp agrees with the frame counter's clock.
     fn clock_agrees(&mut self, frame: u32, ts: u32) -> Option<bool> {
         let offset = self.offset_of(frame, ts);
         match self.offset {
             None => {
-                self.offset = Some(offset);
+                self.offset = Some((offset, frame));
                 Some(false)
             }
-            Some(o) if (offset - o).abs() <= CLOCK_TOLERANCE_MS => {
+            Some((o, f)) if self.agree(offset, o, frame.wrapping_sub(f)) => {
+                self.offset = Some((offset, frame));
                 self.candidate = None;
                 Some(false)
             }
@@ -116,7 +139,7 @@ impl Assembler {
                 };
                 self.candidate = Some((offset, n));
                 if n >= CLOCK_RELEARN {
-                    self.offset = Some(offset);
+                    self.offset = Some((offset, frame));
                     self.candidate = None;
                     Some(true)
                 } else {
@@ -140,8 +163,8 @@ impl Assembler {
         let Some(agreed) = self
             .unconfirmed
             .iter()
-            .map(|(_, o)| *o)
-            .find(|o| (offset - o).abs() <= CLOCK_TOLERANCE_MS)
+            .filter_map(|(r, o)| Some((*o, r.values.frame_count?)))
+            .find(|(o, f)| self.agree(offset, *o, raw.wrapping_sub(*f)))
         else {
             if self.unconfirmed.len() >= MAX_UNCONFIRMED {
                 self.unconfirmed.remove(0);
@@ -273,18 +296,23 @@ impl Default for Plausibility {
 /// What [`MotionCheck::check`] says of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
-    /// Believable from the last believed pose.
+    /// Believable from the last pose; it confirms the station's tentative poses.
     Plausible,
     /// The position jumped to (near) its mirror image: a hemisphere flip. The
-    /// sample is real (the unit reports it so), and is kept.
+    /// sample is real (the unit reports it so), and is kept; like `Plausible`
+    /// it confirms the tentative poses before it.
     HemisphereFlip,
     /// Beyond the bounds: a damaged record.
     Implausible,
-    /// Nothing believed to judge it by (the station's first pose, one after a
-    /// jump the check gave up refusing, or one after a tentative pose it
-    /// contradicts): believed once the next pose is plausible from it. A
-    /// tentative pose before it is refuted.
+    /// Nothing believed to judge it by yet (the station's first pose, or one
+    /// plausible from tentative ones but not yet enough of them): believed once
+    /// the next poses are plausible from it.
     Tentative,
+    /// It contradicts the station's tentative poses, which are refuted (they, or
+    /// it, are damaged): it is tentative itself, and needs two plausible poses
+    /// after it to be believed, so that two damaged records alike cannot outvote
+    /// a sound one.
+    Refutes,
 }
 
 /// Consecutive implausible samples of a station after which its motion is
@@ -295,7 +323,20 @@ const RELEARN_AFTER: u32 = 3;
 struct Track {
     last: Option<(u64, Pose)>,
     confirmed: bool,
+    /// Plausible poses still needed before the tentative ones are believed.
+    needed: u8,
     refused: u32,
+}
+
+impl Track {
+    fn tentative(frame: u64, pose: Pose, needed: u8) -> Self {
+        Self {
+            last: Some((frame, pose)),
+            confirmed: false,
+            needed,
+            refused: 0,
+        }
+    }
 }
 
 /// Per-station motion check.
@@ -316,7 +357,7 @@ impl MotionCheck {
         }
     }
 
-    /// Forgets a station (its tentative pose was dropped unconfirmed).
+    /// Forgets a station (its tentative poses were dropped unconfirmed).
     pub fn forget(&mut self, station: Station) {
         if let Some(t) = station
             .checked_sub(1)
@@ -324,6 +365,14 @@ impl MotionCheck {
         {
             *t = Track::default();
         }
+    }
+
+    /// Whether a station's last pose is believed.
+    pub fn confirmed(&self, station: Station) -> bool {
+        station
+            .checked_sub(1)
+            .and_then(|i| self.tracks.get(usize::from(i)))
+            .is_some_and(|t| t.confirmed)
     }
 
     /// Checks a station's pose (mm) at a frame against its last believed (or
@@ -341,11 +390,7 @@ impl MotionCheck {
             return Verdict::Implausible;
         }
         let Some((last_frame, last)) = track.last else {
-            *track = Track {
-                last: Some((frame, *pose)),
-                confirmed: false,
-                refused: 0,
-            };
+            *track = Track::tentative(frame, *pose, 1);
             return Verdict::Tentative;
         };
         let dt = frame.saturating_sub(last_frame).max(1) as f64 / self.rate_hz;
@@ -362,23 +407,29 @@ impl MotionCheck {
         } else {
             Verdict::Implausible
         };
+        if !track.confirmed {
+            if verdict == Verdict::Implausible {
+                *track = Track::tentative(frame, *pose, 2);
+                return Verdict::Refutes;
+            }
+            track.last = Some((frame, *pose));
+            track.needed = track.needed.saturating_sub(1);
+            if track.needed > 0 {
+                return Verdict::Tentative;
+            }
+            track.confirmed = true;
+            return verdict;
+        }
         if verdict == Verdict::Implausible {
             track.refused += 1;
-            if !track.confirmed || track.refused > RELEARN_AFTER {
-                *track = Track {
-                    last: Some((frame, *pose)),
-                    confirmed: false,
-                    refused: 0,
-                };
+            if track.refused > RELEARN_AFTER {
+                *track = Track::tentative(frame, *pose, 2);
                 return Verdict::Tentative;
             }
             return Verdict::Implausible;
         }
-        *track = Track {
-            last: Some((frame, *pose)),
-            confirmed: true,
-            refused: 0,
-        };
+        track.last = Some((frame, *pose));
+        track.refused = 0;
         verdict
     }
 }
@@ -439,6 +490,22 @@ mod tests {
     }
 
     #[test]
+    fn a_clock_that_drifts_a_little_agrees_with_itself_but_a_frame_off_does_not() {
+        // Frames 4.3 ms apart by the timestamp, 4.17 ms by the counter at 240 Hz
+        // (a host-paced unit): 3 % drift, every record kept.
+        let mut records: Vec<DataRecord> = (0..500).map(|f| rec(1, f)).collect();
+        for (f, r) in records.iter_mut().enumerate() {
+            r.values.timestamp_ms = Some(u32::try_from(f * 43 / 10).unwrap());
+        }
+        let (frames, stats) = run(records.clone());
+        assert_eq!((frames.len(), stats.rejected_records), (500, 0));
+        // One frame counter damaged by one frame: refused.
+        records[200].values.frame_count = Some(201);
+        let (frames, stats) = run(records);
+        assert_eq!((frames.len(), stats.rejected_records), (499, 1));
+    }
+
+    #[test]
     fn a_reset_clock_is_adopted_after_a_few_records() {
         let mut records: Vec<DataRecord> = (100..103).map(|f| rec(1, f)).collect();
         records.extend((0..5).map(|f| rec(1, f)));
@@ -468,9 +535,11 @@ mod tests {
         assert_eq!(m.check(2, 2, &pose(300.0 * 1.5, 0.0)), Verdict::Implausible);
         assert_eq!(m.check(2, 3, &pose(300.0, 90.0)), Verdict::Implausible);
         assert_eq!(m.check(2, 4, &pose(302.0, 0.5)), Verdict::Plausible);
-        // A first pose the next one contradicts is refuted, the next is tentative.
+        // A first pose the next one contradicts is refuted; that one needs two
+        // plausible poses after it.
         assert_eq!(m.check(3, 0, &pose(900.0, 0.0)), Verdict::Tentative);
-        assert_eq!(m.check(3, 1, &pose(300.0, 0.0)), Verdict::Tentative);
-        assert_eq!(m.check(3, 2, &pose(301.0, 0.0)), Verdict::Plausible);
+        assert_eq!(m.check(3, 1, &pose(300.0, 0.0)), Verdict::Refutes);
+        assert_eq!(m.check(3, 2, &pose(301.0, 0.0)), Verdict::Tentative);
+        assert_eq!(m.check(3, 3, &pose(302.0, 0.0)), Verdict::Plausible);
     }
 }

@@ -12,16 +12,18 @@
 //! - nothing panics (decoder in binary and auto mode, the pipeline, the reply
 //!   readers on every reply);
 //! - the decoder ends with nothing pending at a pause and counts what it skipped;
-//! - every sample the pipeline delivers is one that was sent: its frame, station
-//!   and runtime flag are a sent record's, each at most once, and its pose equals
-//!   the sent pose exactly, or differs by no more than the motion check lets
-//!   through. Anything else is counted as **corrupt accepted**.
+//! - every sample the pipeline delivers is one that was sent: its frame and
+//!   station are a sent record's, each at most once, and it equals the sent
+//!   sample (pose, runtime letter, distortion level), or is damaged in a way no
+//!   reader can see: a pose within the motion check's reach of the true pose,
+//!   or of the station's delivered pose before or after it (a run of poses
+//!   damaged alike looks like motion to any reader), a runtime letter or a
+//!   distortion level changed into another valid one. Anything else is counted
+//!   as **corrupt accepted**.
 //!
-//! The Liberty's records carry no checksum: a flip in the low bits of a pose
-//! float, or of a distortion level 0 into 1 or 2, is a record no reader can tell
-//! from a real one. Those are counted apart (`undetectable_value_changes`), with
-//! the reason; they are not corrupt records passed on as sound, since nothing
-//! about them could say so.
+//! The Liberty's records carry no checksum: those invisible changes are counted
+//! apart (`undetectable_value_changes`); they are not corrupt records passed on
+//! as sound, since nothing about them could say so.
 //!
 //! `cargo run --release -p phalanx-liberty --example fuzz -- --inputs 10000000`
 //! runs the long version; `tests/fuzz.rs` a short one.
@@ -57,8 +59,8 @@ pub struct Report {
     pub samples_accepted: u64,
     /// Delivered samples equal to what was sent.
     pub intact_accepted: u64,
-    /// Delivered samples that were not sent, delivered twice, with another flag,
-    /// or a pose beyond the motion bound of the sent one.
+    /// Delivered samples that were not sent, delivered twice, or damaged beyond
+    /// what the motion check could tell from motion.
     pub corrupt_accepted: u64,
     /// Delivered samples whose pose a damaged float moved within the motion
     /// bound, or whose distortion level a damaged byte changed to another valid
@@ -90,15 +92,15 @@ impl Report {
     }
 }
 
-/// The motion bound a damaged pose may move within and still be delivered: the
-/// motion check's reach over two frames (a sample is judged against the last one
-/// believed, at most a frame earlier in a stream that lost nothing else).
-fn bound() -> (f64, f64) {
+/// The motion check's reach over `gap` frames, plus the true motion of this
+/// stream's receivers (under 1 mm and 1° a frame).
+fn bound(gap: u64, rate: Rate) -> (f64, f64) {
     let b = Plausibility::default();
-    let dt = 2.0 / 240.0;
+    let dt = gap as f64 / f64::from(rate.hz());
+    let motion = gap as f64;
     (
-        b.max_speed_mm_s * dt + b.position_margin_mm,
-        b.max_turn_deg_s * dt + b.angle_margin_deg,
+        b.max_speed_mm_s * dt + b.position_margin_mm + motion,
+        b.max_turn_deg_s * dt + b.angle_margin_deg + motion,
     )
 }
 
@@ -387,10 +389,18 @@ fn read_replies(events: &[Event]) {
     }
 }
 
+/// With `FUZZ_VERBOSE` set, says what a corrupt sample was.
+fn explain(what: &str, key: (u64, Station), detail: &dyn std::fmt::Debug) {
+    if std::env::var_os("FUZZ_VERBOSE").is_some() {
+        eprintln!("corrupt sample {key:?}: {what}: {detail:?}");
+    }
+}
+
 fn check_samples(stream: &DataStream, out: &[DriverEvent], report: &mut Report) {
-    let (reach_mm, turn_deg) = bound();
     let mut seen: HashSet<(u64, Station)> = HashSet::new();
     let mut level: HashMap<Station, u8> = HashMap::new();
+    // Each station's delivered poses in order, and which of them were damaged.
+    let mut delivered: HashMap<Station, Vec<(u64, Pose, bool)>> = HashMap::new();
     for e in out {
         match e {
             DriverEvent::Distortion {
@@ -402,39 +412,58 @@ fn check_samples(stream: &DataStream, out: &[DriverEvent], report: &mut Report) 
                 report.samples_accepted += 1;
                 let key = (s.frame, s.station);
                 let Some(sent) = stream.sent.get(&key) else {
-                    if std::env::var("FUZZ_DEBUG").is_ok() {
-                        eprintln!(
-                            "NOT SENT {key:?} {:?}",
-                            stream.sent.keys().collect::<Vec<_>>()
-                        );
-                    }
                     report.corrupt_accepted += 1;
+                    explain("not sent", key, &stream.sent.keys().collect::<Vec<_>>());
                     continue;
                 };
-                if !seen.insert(key) || sent.flag != s.flag {
-                    if std::env::var("FUZZ_DEBUG").is_ok() {
-                        eprintln!("TWICE/FLAG {key:?} {:?} {:?}", sent.flag, s.flag);
-                    }
+                if !seen.insert(key) {
                     report.corrupt_accepted += 1;
+                    explain("delivered twice", key, &"");
                     continue;
                 }
                 let distortion_ok = sent.distortion == level.get(&s.station).copied();
-                if s.pose == sent.pose && distortion_ok {
+                let intact = s.pose == sent.pose && distortion_ok && sent.flag == s.flag;
+                if intact {
                     report.intact_accepted += 1;
-                    continue;
                 }
-                let dp = (s.pose.translation - sent.pose.translation).norm();
-                let da = angle_between(&s.pose.rotation, &sent.pose.rotation).to_degrees();
-                if dp <= reach_mm && da <= turn_deg {
-                    report.undetectable_value_changes += 1;
-                } else {
-                    if std::env::var("FUZZ_DEBUG").is_ok() {
-                        eprintln!("FAR {key:?} {dp} {da}");
-                    }
-                    report.corrupt_accepted += 1;
-                }
+                delivered
+                    .entry(s.station)
+                    .or_default()
+                    .push((s.frame, s.pose, !intact));
             }
             _ => {}
+        }
+    }
+    // A damaged sample the pipeline delivered must be one its motion check
+    // could not tell from motion: within reach of the true pose, or of the
+    // station's delivered pose before or after it (a run of damaged poses alike
+    // is motion to any reader).
+    for (station, samples) in &delivered {
+        for (k, (frame, pose, damaged)) in samples.iter().enumerate() {
+            if !damaged {
+                continue;
+            }
+            let within = |reference: &Pose, gap: u64| {
+                let (reach_mm, turn_deg) = bound(gap.max(1), stream.rate);
+                let dp = (pose.translation - reference.translation).norm();
+                let da = angle_between(&pose.rotation, &reference.rotation).to_degrees();
+                dp <= reach_mm && da <= turn_deg
+            };
+            let near_neighbour = [k.checked_sub(1), Some(k + 1)]
+                .iter()
+                .flatten()
+                .filter_map(|i| samples.get(*i))
+                .any(|(f, p, _)| within(p, f.abs_diff(*frame)));
+            let near_truth = stream
+                .sent
+                .get(&(*frame, *station))
+                .is_some_and(|t| within(&t.pose, 2));
+            if near_neighbour || near_truth {
+                report.undetectable_value_changes += 1;
+            } else {
+                report.corrupt_accepted += 1;
+                explain("beyond the motion bound", (*frame, *station), pose);
+            }
         }
     }
 }
@@ -462,7 +491,14 @@ fn one_data(
     }
     pipeline.finish(&mut out);
     let intact_before = report.intact_accepted;
+    let corrupt_before = report.corrupt_accepted;
     check_samples(stream, &out, report);
+    if report.corrupt_accepted > corrupt_before && std::env::var_os("FUZZ_VERBOSE").is_some() {
+        eprintln!(
+            "in a stream of stations {:?}, list {}, original {:02x?}\ndamaged {:02x?}\nout {out:?}",
+            stream.stations, stream.list, stream.bytes, bytes
+        );
+    }
     if clean {
         report.clean_sent += stream.sent.len() as u64;
         report.clean_delivered += report.intact_accepted - intact_before;

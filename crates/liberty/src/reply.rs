@@ -25,12 +25,18 @@ fn text(reply: &Reply) -> String {
 /// One integer (I): `F`, `U`, `R`, `D`, `L`, `Z`, `^E`, `@B` (tables 2-8 to 2-45).
 pub fn int(reply: &Reply) -> Result<i32, RecordError> {
     match reply.format {
-        Format::Binary => {
-            let Some(b) = reply.body.get(..4) else {
-                return Err(bad(reply, "expected a 4-byte integer"));
-            };
-            Ok(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        }
+        // A shorter body (a unit of other firmware) is read as the integer's
+        // low bytes, little-endian.
+        Format::Binary => match reply.body.as_slice() {
+            [] => Err(bad(reply, "expected a 4-byte integer")),
+            b => {
+                let mut word = [0u8; 4];
+                for (w, x) in word.iter_mut().zip(b) {
+                    *w = *x;
+                }
+                Ok(i32::from_le_bytes(word))
+            }
+        },
         Format::Ascii => text(reply)
             .split_whitespace()
             .next()
@@ -193,16 +199,20 @@ impl WhoAmI {
     /// Reads a `^V` reply: binary (UC sensor count, UC tracker type, UC reserved,
     /// then the ASCII text) or ASCII text.
     pub fn parse(reply: &Reply) -> Result<Self, RecordError> {
+        let body = reply.body.as_slice();
+        // Text from the first byte on: a unit that sends no count and type.
+        let text_only = body.len() >= 2
+            && body[..2]
+                .iter()
+                .all(|b| b.is_ascii_graphic() || b.is_ascii_whitespace());
         let (count, kind, raw) = match reply.format {
-            Format::Binary => {
-                let [count, kind, _reserved, rest @ ..] = reply.body.as_slice() else {
-                    return Err(RecordError::NotWhoAmI {
-                        len: reply.body.len(),
-                    });
+            Format::Binary if !text_only => {
+                let [count, kind, _reserved, rest @ ..] = body else {
+                    return Err(RecordError::NotWhoAmI { len: body.len() });
                 };
                 (Some(*count), Some(*kind), rest)
             }
-            Format::Ascii => (None, None, reply.body.as_slice()),
+            _ => (None, None, body),
         };
         let mut w = Self::from_text(raw)?;
         w.tracker_type = kind;
