@@ -6,7 +6,7 @@
 //! simulator's truth with the model and IK issues' tolerances.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use phalanx_core::capture::{JointSample, TruthRecording};
+use phalanx_core::capture::{DeviceSettings, JointSample, TruthRecording};
 use phalanx_core::kinematics::evaluation::error_against_truth;
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::metrics::truth_errors;
@@ -24,14 +24,15 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Serves `frames` from a simulated Liberty on a pty and hands every sample the real
-/// driver decodes to `sink`, in arrival order. Returns how many arrived.
+/// driver decodes to `sink`, in arrival order. Returns how many arrived, and the
+/// settings the driver read back from the unit (`session.json`'s `device_settings`).
 fn serve_and_record(
     frames: &[Frame],
     detected: &[u8],
     rate: Rate,
     plausibility: bool,
     mut sink: impl FnMut(&Sample),
-) -> usize {
+) -> (usize, DeviceSettings) {
     let (controller, device) = SerialTransport::pty_pair().unwrap();
     let config =
         sim::SimConfig::new(detected.iter().copied()).with_pacing(Pacing::AsFastAsLinkAllows);
@@ -64,6 +65,7 @@ fn serve_and_record(
         }
     }
     let stats = driver.stats();
+    let settings = driver.info().device_settings();
     driver.stop();
     drop(handle);
     assert_eq!(stats.dropped_frames, 0, "frames lost on the link");
@@ -71,17 +73,19 @@ fn serve_and_record(
         received, expected,
         "samples lost between device and disk: {stats:?}"
     );
-    received
+    (received, settings)
 }
 
-/// Records one recording of the session through the device into `path`.
-fn record(path: &Path, frames: &[Frame], detected: &[u8], rate: Rate) {
+/// Records one recording of the session through the device into `path`; the
+/// settings the unit was left at.
+fn record(path: &Path, frames: &[Frame], detected: &[u8], rate: Rate) -> DeviceSettings {
     let mut writer = RecordingWriter::create(path).unwrap();
-    let n = serve_and_record(frames, detected, rate, true, |s| {
+    let (n, settings) = serve_and_record(frames, detected, rate, true, |s| {
         writer.write_sample(s).unwrap();
     });
     assert_eq!(n, frames.iter().map(|f| f.samples.len()).sum::<usize>());
     writer.finish().unwrap();
+    settings
 }
 
 /// The device renumbers frames from its own counter; the k-th recorded frame is the
@@ -130,12 +134,18 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     let mut meta = capture.meta.clone();
     "simulated Liberty over a pseudo-terminal".clone_into(&mut meta.device);
     write_session_meta(&root.join("session.json"), &meta).unwrap();
-    record(
+    let settings = record(
         &root.join("stylus_pivot.csv"),
         &capture.stylus_pivot,
         &detected,
         rate,
     );
+    // What the unit was left at goes into session.json (FORMATS.md device_settings).
+    assert_eq!(settings.link, "pty");
+    assert_eq!(settings.units.as_deref(), Some("cm"));
+    assert_eq!(settings.rate_hz, Some(config.rate_hz));
+    meta.device_settings = Some(Box::new(settings));
+    write_session_meta(&root.join("session.json"), &meta).unwrap();
     record(
         &root.join("reference.csv"),
         &capture.reference,
@@ -157,7 +167,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     // The replay jumps the stylus from one landmark to the next within a frame,
     // faster than any hand: the driver's motion-plausibility check would rightly
     // refuse those samples, so it is off for this recording alone.
-    serve_and_record(&all, &detected, rate, false, |s| {
+    let _ = serve_and_record(&all, &detected, rate, false, |s| {
         if last_frame.is_some_and(|f| f != s.frame) {
             k += 1;
         }
@@ -178,6 +188,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     );
 
     let (recorded, _warnings) = read_capture(root).unwrap();
+    assert_eq!(recorded.meta.device_settings, meta.device_settings);
     assert_eq!(recorded.grasp.len(), capture.grasp.len());
     assert_eq!(recorded.landmarks.len(), capture.landmarks.len());
 

@@ -82,6 +82,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
             Ok(DeviceEvent::Stats(s)) => stats = Some(s),
             Ok(DeviceEvent::Failed(e)) => panic!("device failed while streaming: {e}"),
             Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
+            Ok(DeviceEvent::Progress(_)) => {}
             Err(e) => panic!("no event for 200 ms: {e}"),
         }
     }
@@ -129,7 +130,8 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(DeviceEvent::Failed(e)) => break e,
             Ok(DeviceEvent::Stats(s)) => last_stats = Some(s),
-            Ok(DeviceEvent::Frame(..)) | Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Ok(DeviceEvent::Frame(..) | DeviceEvent::Progress(_))
+            | Err(mpsc::RecvTimeoutError::Timeout) => {}
             Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
             Err(mpsc::RecvTimeoutError::Disconnected) => panic!("ended without a word"),
         }

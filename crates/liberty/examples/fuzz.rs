@@ -41,7 +41,7 @@ fn main() -> std::process::ExitCode {
     println!(
         "inputs {}\nbytes {}\npanics {}\ndecoder faults {}\nsamples sent {}\nsamples accepted {}\n\
          intact accepted {}\ncorrupt accepted {}\nundetectable value changes {} \
-         (a damaged float within the motion bound, or a distortion level damaged into another)\n\
+         (damage no reader can see: a pose within the motion bound, a flag or level into another)\n\
          mixed-stream events {}\nseconds {:.1}",
         t.inputs,
         t.bytes,

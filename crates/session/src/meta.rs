@@ -536,3 +536,106 @@ mod now_tests {
         assert!(year >= 2024, "{now}");
     }
 }
+
+#[cfg(test)]
+mod device_settings_tests {
+    use super::*;
+
+    const BASE: &str = r#"{
+  "format": "phalanx-session/1",
+  "subject": "A", "hand": "right", "finger": "index", "rate_hz": 240.0,
+  "stations": { "dorsum": 1, "distal": 4 },
+  "created": "2026-12-13T10:00:00Z", "device": "liberty""#;
+
+    fn parse(extra: &str) -> Result<SessionMeta, SessionError> {
+        let text = format!("{BASE}{extra}\n}}\n");
+        parse_session_meta(Path::new("session.json"), text.as_bytes())
+    }
+
+    #[test]
+    fn every_form_of_formats_md_reads_and_writes_back() {
+        let meta = parse(
+            r#",
+  "device_settings": {"link": "usb", "whoami": "Polhemus LIBERTY", "units": "cm",
+    "rate_hz": 240, "output_list": [9, 8, 2, 4], "hemisphere": "tracking",
+    "position_filter": [0.2, 0.2, 0.8, 0.95], "attitude_filter": "off",
+    "usb_buffering": false, "a key we do not know": 1}"#,
+        )
+        .unwrap();
+        let s = meta.device_settings.as_deref().unwrap();
+        assert_eq!(s.link, "usb");
+        assert_eq!(s.output_list, Some(vec![9, 8, 2, 4]));
+        assert_eq!(s.hemisphere, Some(HemisphereSetting::Tracking));
+        assert_eq!(
+            s.position_filter,
+            Some(FilterSetting::On([0.2, 0.2, 0.8, 0.95]))
+        );
+        assert_eq!(s.attitude_filter, Some(FilterSetting::Off));
+        assert_eq!(s.usb_buffering, Some(false));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("session.json");
+        write_session_meta(&path, &meta).unwrap();
+        assert_eq!(read_session_meta(&path).unwrap(), meta);
+        // An import knows only its link and source; a file without the field reads too.
+        let import =
+            parse(r#", "device_settings": {"link": "import", "source": "x.csv"}"#).unwrap();
+        assert_eq!(
+            import.device_settings.unwrap().source.as_deref(),
+            Some("x.csv")
+        );
+        assert!(parse("").unwrap().device_settings.is_none());
+        assert!(
+            parse(r#", "device_settings": null"#)
+                .unwrap()
+                .device_settings
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_bad_value_names_its_line_and_field() {
+        for (extra, field) in [
+            (
+                r#", "device_settings": {"units": "cm"}"#,
+                "device_settings.link",
+            ),
+            (
+                r#", "device_settings": {"link": "bluetooth"}"#,
+                "device_settings.link",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "units": "furlong"}"#,
+                "device_settings.units",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "rate_hz": -1}"#,
+                "device_settings.rate_hz",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "hemisphere": [1, 0]}"#,
+                "device_settings.hemisphere",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "hemisphere": "up"}"#,
+                "device_settings.hemisphere",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "position_filter": [0.2]}"#,
+                "device_settings.position_filter",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "output_list": [2.5]}"#,
+                "device_settings.output_list",
+            ),
+            (
+                r#", "device_settings": {"link": "usb", "usb_buffering": "yes"}"#,
+                "device_settings.usb_buffering",
+            ),
+            (r#", "device_settings": []"#, "device_settings"),
+        ] {
+            let e = parse(extra).unwrap_err();
+            assert_eq!(e.field(), Some(field), "{extra}: {e}");
+            assert!(e.line().is_some_and(|l| l >= 5), "{extra}: {e}");
+        }
+    }
+}
