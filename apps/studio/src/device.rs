@@ -9,7 +9,6 @@ use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
 use phalanx_liberty::bringup::Progress;
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
 use phalanx_liberty::settings::Settings;
-use phalanx_liberty::transport::SerialTransport;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant};
 
@@ -25,13 +24,14 @@ pub enum DeviceChoice {
         /// Multiple of real time.
         speed: f64,
     },
-    /// A Liberty on a serial port.
+    /// A Liberty on a port.
     Port {
-        /// The serial device (`/dev/ttyUSB0`, a pseudo-terminal).
+        /// The port (`usb`, `usb:BUS:ADDR`, `/dev/ttyS0`, a pseudo-terminal), as
+        /// `phalanx_liberty::port::open` takes it.
         path: String,
-        /// The link kind, for the bandwidth check (RS-232 carries its baud).
+        /// The link kind: RS-232 carries the baud it is opened at (and checked against).
         link: Link,
-        /// The baud rate the port is opened at (ignored by USB and pseudo-terminals).
+        /// The baud the setup step shows; the link's is the one used.
         baud: u32,
         /// What the lab chose of the unit (rate, hemisphere, filters, buffering,
         /// the distortion item).
@@ -78,7 +78,7 @@ pub enum DeviceEvent {
     Frame(Frame, Option<JointPositions>),
     /// A device came up after a [`DeviceCommand::Switch`] or a
     /// [`DeviceCommand::Simulate`]: what the session records from now on.
-    Opened(DeviceInfo),
+    Opened(Box<DeviceInfo>),
     /// Updated statistics.
     Stats(DeviceStats),
     /// The device failed (a pulled cable, a port that would not open). The thread
@@ -201,17 +201,17 @@ fn open(
         DeviceChoice::Port {
             path,
             link,
-            baud,
             settings,
+            ..
         } => {
-            let transport = SerialTransport::open(path, *baud)
+            let transport = phalanx_liberty::port::open(path, *link)
                 .with_context(|| format!("{path}: cannot open the Liberty's port"))?;
             let config = DriverConfig {
                 link: *link,
                 settings: *settings,
                 ..DriverConfig::default()
             };
-            let driver = Driver::start_with_progress(Box::new(transport), config, progress)
+            let driver = Driver::start_with_progress(transport, config, progress)
                 .with_context(|| format!("{path}: the Liberty did not come up"))?;
             let streaming = driver.info().stations();
             // The standard role numbering, kept for the stations that stream:
@@ -346,7 +346,7 @@ fn run(
                     rate_hz = info.rate_hz;
                     choice = next;
                     opened = device;
-                    if events.send(DeviceEvent::Opened(info)).is_err() {
+                    if events.send(DeviceEvent::Opened(Box::new(info))).is_err() {
                         return;
                     }
                     break;
@@ -438,12 +438,11 @@ fn run_liberty(
                 add(&mut current, &s);
             }
             Ok(DriverEvent::Distortion { station, level, .. }) => {
-                match stats.distortion.iter_mut().find(|(s, _)| *s == station) {
-                    Some(slot) => slot.1 = level,
-                    None => {
-                        stats.distortion.push((station, level));
-                        stats.distortion.sort_unstable();
-                    }
+                if let Some(slot) = stats.distortion.iter_mut().find(|(s, _)| *s == station) {
+                    slot.1 = level;
+                } else {
+                    stats.distortion.push((station, level));
+                    stats.distortion.sort_unstable();
                 }
             }
             Ok(DriverEvent::Silent { since_last_byte }) => {
@@ -575,7 +574,10 @@ fn run_simulated(
                     clock.new_device();
                     start = Instant::now();
                     paced_frames = 0;
-                    if events.send(DeviceEvent::Opened(sim.info())).is_err() {
+                    if events
+                        .send(DeviceEvent::Opened(Box::new(sim.info())))
+                        .is_err()
+                    {
                         return Exit::Stop;
                     }
                 }

@@ -293,7 +293,7 @@ pub fn run(
                 l.true_joints = truth;
                 l.frame = Some(frame);
             }
-            Some(DeviceEvent::Opened(info)) => device_opened(&mut l, info, device),
+            Some(DeviceEvent::Opened(info)) => device_opened(&mut l, *info, device),
             Some(DeviceEvent::Stats(stats)) => l.device = stats,
             Some(DeviceEvent::Failed(e)) => {
                 l.bring_up = None;

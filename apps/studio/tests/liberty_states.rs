@@ -6,6 +6,7 @@
 //! settings read back, stream whole frames, and write them into session.json's
 //! `device_settings` when the setup is accepted; the unit's distortion level
 //! shows live.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use phalanx_core::capture::{DeviceSettings, FilterSetting, HemisphereSetting};
 use phalanx_core::synth::{self, LiveSubject, Subject};

@@ -9,7 +9,9 @@
 //! - [`frames`]: records grouped into checked frames (frame counter, station order, plausibility).
 //! - [`settings`]: what a lab chooses of the unit, and what was read back.
 //! - [`bringup`]: from power-on to a unit set up and confirmed, with progress.
-//! - [`transport`]: byte streams: a serial port, a pseudo-terminal, an in-memory pipe.
+//! - [`transport`]: byte streams: a serial port (RS-232 or USB), a pseudo-terminal, an in-memory pipe.
+//! - [`usb`]: a Liberty on USB without a tty: bulk transfers through `nusb`, reassembled into a byte stream.
+//! - [`port`]: the port a user names (`usb`, `usb:BUS:ADDR`, a path), and the one way to open it.
 //! - [`source`]: where a simulated Liberty's frames come from (a recording, a live subject).
 //! - [`sim`]: [`sim::SimulatedLiberty`], a Liberty as its manual describes it.
 //! - [`driver`]: [`driver::Driver`], from power-on to a channel of [`phalanx_core::sample::Sample`]s.
@@ -20,6 +22,7 @@ pub mod bringup;
 pub mod driver;
 pub mod frames;
 pub mod fuzz;
+pub mod port;
 pub mod protocol;
 pub mod record;
 pub mod reply;
@@ -27,3 +30,4 @@ pub mod settings;
 pub mod sim;
 pub mod source;
 pub mod transport;
+pub mod usb;

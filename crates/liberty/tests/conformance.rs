@@ -166,7 +166,7 @@ fn check_decoded(page: &str, events: &[Event], decoded: &Decoded) {
             assert!(near(&got, v), "{page}: {got:?}");
         }
         Decoded::List(v) => {
-            assert_eq!(&reply::output_list(the_reply(events)).unwrap(), v, "{page}")
+            assert_eq!(&reply::output_list(the_reply(events)).unwrap(), v, "{page}");
         }
         Decoded::Maps(d, a) => {
             let m = StationMaps::parse(the_reply(events)).unwrap();
