@@ -61,6 +61,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
         path: path.clone(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let (info, thread) = device::spawn(&choice, tx, cmd_rx).unwrap();
     assert_eq!(thread.thread().name(), Some("device"));
@@ -81,6 +82,7 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
             Ok(DeviceEvent::Stats(s)) => stats = Some(s),
             Ok(DeviceEvent::Failed(e)) => panic!("device failed while streaming: {e}"),
             Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
+            Ok(DeviceEvent::Progress(_)) => {}
             Err(e) => panic!("no event for 200 ms: {e}"),
         }
     }
@@ -128,7 +130,8 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(DeviceEvent::Failed(e)) => break e,
             Ok(DeviceEvent::Stats(s)) => last_stats = Some(s),
-            Ok(DeviceEvent::Frame(..)) | Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Ok(DeviceEvent::Frame(..) | DeviceEvent::Progress(_))
+            | Err(mpsc::RecvTimeoutError::Timeout) => {}
             Ok(DeviceEvent::Opened(i)) => panic!("no other device was asked for: {i:?}"),
             Err(mpsc::RecvTimeoutError::Disconnected) => panic!("ended without a word"),
         }
@@ -202,6 +205,7 @@ fn stop_ends_the_device_thread() {
         path: device_end.name(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let (_info, thread) = device::spawn(&choice, tx, cmd_rx).unwrap();
     let first = rx.recv_timeout(Duration::from_secs(2)).unwrap();
@@ -226,6 +230,7 @@ fn an_rs232_link_too_slow_for_five_stations_is_refused_with_advice() {
         path: device_end.name(),
         link: Link::Rs232 { baud: 38_400 },
         baud: 38_400,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     let text = format!("{err:#}");
@@ -241,6 +246,7 @@ fn an_rs232_baud_a_liberty_does_not_run_at_is_refused_with_the_three_it_does() {
         path: "/dev/ttyS0".into(),
         link: Link::Rs232 { baud: 9600 },
         baud: 9600,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     let text = format!("{err:#}");
@@ -258,6 +264,7 @@ fn a_missing_port_is_an_error_naming_it() {
         path: "/nonexistent/ttyLIB0".into(),
         link: Link::Usb,
         baud: 115_200,
+        settings: phalanx_liberty::settings::Settings::default(),
     };
     let err = device::spawn(&choice, tx, cmd_rx).expect_err("an error");
     assert!(
