@@ -29,23 +29,32 @@ pub enum Command {
     List,
 }
 
-/// The link options shared by `probe` and `record`.
+/// The kind of link to a Liberty (`--link`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LinkKind {
+    /// A unit on USB, a tty made for one, or a pseudo-terminal: no baud rate.
+    Usb,
+    /// An RS-232 serial line at `--baud`.
+    Rs232,
+}
+
+/// The link options shared by `probe`, `record` and `stream`.
 #[derive(Debug, clap::Args)]
 pub struct LinkArgs {
     /// The link kind: `usb` (a unit on USB, a tty made for one, a pseudo-terminal) or `rs232`.
-    #[arg(long, default_value = "usb", value_parser = ["usb", "rs232"])]
-    link: String,
+    #[arg(long, value_enum, default_value = "usb")]
+    link: LinkKind,
     /// Baud rate of an RS-232 link: 38400, 57600 or 115200 (the unit's power-on rate).
     #[arg(long, default_value_t = phalanx_liberty::port::DEFAULT_RS232_BAUD)]
     baud: u32,
 }
 
 impl LinkArgs {
-    fn link(&self) -> Link {
-        if self.link == "rs232" {
-            Link::Rs232 { baud: self.baud }
-        } else {
-            Link::Usb
+    /// The driver's link.
+    pub fn link(&self) -> Link {
+        match self.link {
+            LinkKind::Rs232 => Link::Rs232 { baud: self.baud },
+            LinkKind::Usb => Link::Usb,
         }
     }
 }
@@ -232,7 +241,8 @@ pub fn run(command: &Command) -> anyhow::Result<()> {
     }
 }
 
-fn open(port: &str, link: &LinkArgs) -> anyhow::Result<Box<dyn Transport>> {
+/// Opens a port (`usb`, `usb:BUS:ADDR` or a device path) for `link`.
+pub fn open(port: &str, link: &LinkArgs) -> anyhow::Result<Box<dyn Transport>> {
     Ok(phalanx_liberty::port::open(port, link.link())?)
 }
 
@@ -613,7 +623,7 @@ mod tests {
             out: out.to_owned(),
             settings: SettingsArgs::default(),
             link: LinkArgs {
-                link: "usb".to_owned(),
+                link: LinkKind::Usb,
                 baud: 115_200,
             },
         }
@@ -624,7 +634,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut a = args("/dev/ttyS0", 1.0, &dir.path().join("out.csv"));
         a.link = LinkArgs {
-            link: "rs232".to_owned(),
+            link: LinkKind::Rs232,
             baud: 9_600,
         };
         let err = format!("{:#}", record(&a).unwrap_err());
@@ -635,13 +645,10 @@ mod tests {
     fn a_pseudo_terminal_is_probed_as_a_usb_link_and_as_rs232() {
         let (src, stations) = live_source("A", 1);
         let (_sim, device) = serve(src, stations, Pacing::AsFastAsLinkAllows);
-        for link in ["usb", "rs232"] {
+        for link in [LinkKind::Usb, LinkKind::Rs232] {
             let args = ProbeArgs {
                 port: device.name(),
-                link: LinkArgs {
-                    link: link.to_owned(),
-                    baud: 57_600,
-                },
+                link: LinkArgs { link, baud: 57_600 },
             };
             probe(&args).unwrap();
         }

@@ -18,10 +18,10 @@ use phalanx_core::sample::{Frame, Segment, Station};
 use phalanx_core::synth;
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::{Server, ServerConfig};
-use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
+use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
 use phalanx_liberty::sim::{SimConfig, SimHandle};
 use phalanx_liberty::source;
-use phalanx_liberty::transport::{SerialTransport, Transport as _};
+use phalanx_liberty::transport::Transport;
 use phalanx_session::{JointsWriter, RecordingWriter};
 use std::collections::VecDeque;
 use std::io::Write as _;
@@ -42,7 +42,8 @@ pub enum ActivityArg {
 /// Arguments of `phalanx stream`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A Liberty's serial device (or the path `phalanx device sim` printed).
+    /// A Liberty's port: `usb` (the only Liberty on USB), `usb:BUS:ADDR`, or a device
+    /// path (e.g. /dev/ttyS0, or the path `phalanx device sim` printed).
     #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
     pub port: Option<String>,
     /// A simulated Liberty with this subject (A-E or any id), on a pseudo-terminal.
@@ -77,12 +78,11 @@ pub struct Args {
     /// Write the run's figures (messages, clients, latency) to this JSON file.
     #[arg(long = "stats-json")]
     pub stats_json: Option<PathBuf>,
-    /// The Liberty's link: `usb` (also a pseudo-terminal) or `rs232`.
-    #[arg(long, default_value = "usb", value_parser = ["usb", "rs232"])]
-    pub link: String,
-    /// Baud rate of an RS-232 link.
-    #[arg(long, default_value_t = 115_200)]
-    pub baud: u32,
+    #[command(flatten)]
+    pub link: crate::device::LinkArgs,
+    /// What the unit is set to (and read back) at bring-up, as for `device record`.
+    #[command(flatten)]
+    pub settings: crate::device::SettingsArgs,
 }
 
 /// The device, as the stream sees it: frames from the driver (the only glue between
@@ -107,14 +107,10 @@ impl Device {
     /// A Liberty on a port, or a simulated one served on a pseudo-terminal (the
     /// simulated subject doing `activity`, only the receivers it wears plugged in).
     fn open(args: &Args) -> anyhow::Result<Self> {
-        let link = if args.link == "rs232" {
-            Link::Rs232 { baud: args.baud }
-        } else {
-            Link::Usb
-        };
-        let (transport, sim, name) = match (&args.port, &args.sim) {
+        let link = args.link.link();
+        let (transport, sim, name): (Box<dyn Transport>, _, _) = match (&args.port, &args.sim) {
             (Some(port), _) => (
-                SerialTransport::open(port, args.baud)
+                crate::device::open(port, &args.link)
                     .with_context(|| format!("{port}: cannot open the Liberty's port"))?,
                 None,
                 port.clone(),
@@ -153,16 +149,19 @@ impl Device {
                     source::shared(live),
                 )?;
                 let name = format!("simulated {subject} on {}", device.name());
-                (device, Some(handle), name)
+                (Box::new(device), Some(handle), name)
             }
             (None, None) => bail!("give --port DEV or --sim SUBJECT"),
         };
         let config = DriverConfig {
             link,
+            settings: args.settings.settings(),
             ..DriverConfig::default()
         };
-        let driver = Driver::start(Box::new(transport), config)
-            .with_context(|| format!("{name}: the Liberty did not come up"))?;
+        let driver = Driver::start_with_progress(transport, config, &mut |p| {
+            eprintln!("bring-up: {p}");
+        })
+        .with_context(|| format!("{name}: the Liberty did not come up"))?;
         let stations = driver.info().stations().len();
         Ok(Self {
             driver,
