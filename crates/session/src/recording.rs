@@ -2,14 +2,17 @@
 //! `trials/*.csv`): long format, one row per station per frame (FORMATS.md).
 
 use crate::error::{Problem, SessionError, Warning};
+use crate::scan;
 use crate::sink::Sink;
-use crate::table::{self, CutLine, Row, Schema};
+use crate::table::{self, ChunkReader, CutLine, Header, Records, Row, RowSplitter, Schema};
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::{Frame, MAX_STATION, Sample, Station, StationMap};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError, mpsc};
 
 /// The header a [`RecordingWriter`] writes: FORMATS.md's columns, then `flags`.
 pub const RECORDING_HEADER: &str =
@@ -142,6 +145,36 @@ impl<'a> FrameCollector<'a> {
         }
     }
 
+    /// Continues as if the last row read had been `(frame, t_s)` on `line`, starting a
+    /// frame (a piece of a file read in parallel, after its first frame).
+    fn resume(&mut self, frame: u64, t_s: f64, line: u64) {
+        self.order.last = Some((frame, t_s, line));
+    }
+
+    /// The state after the last row: the frame being collected, its stations and the
+    /// last row's frame, time and line; and the unmapped stations' rows.
+    fn into_tail(self) -> (Tail, BTreeMap<Station, (u64, u64)>) {
+        let tail = Tail {
+            current: self.current,
+            seen: self.seen,
+            last: self.order.last,
+        };
+        (tail, self.unmapped)
+    }
+
+    /// Takes over a piece's state after its last row (its lines counted from
+    /// `line0`), the frames before having been collected.
+    fn adopt(&mut self, tail: Tail, line0: u64) {
+        self.current = tail.current;
+        self.seen = tail.seen;
+        self.order.last = tail.last.map(|(f, t, line)| (f, t, line + line0));
+    }
+
+    /// Counts `rows` rows of an unmapped station, the first on `first_line`.
+    fn count_unmapped(&mut self, station: Station, first_line: u64, rows: u64) {
+        self.unmapped.entry(station).or_insert((first_line, 0)).1 += rows;
+    }
+
     /// Whether the next row of `frame` would continue the current frame.
     pub fn continues(&self, frame: u64) -> bool {
         self.order.frame() == Some(frame)
@@ -231,31 +264,544 @@ pub(crate) fn parse_sample(row: &Row<'_>, first: usize) -> Result<Sample, Sessio
     })
 }
 
-fn read_recording_bytes(
+/// What the fast path does with each column of a recording.
+#[derive(Clone, Copy)]
+enum Role {
+    Skip,
+    Frame,
+    /// Index into `t_s, x, y, z, azimuth, elevation, roll`.
+    Number(usize),
+    Station,
+    Flags,
+}
+
+/// The fast path through a row of the recording schema: the fields parsed in place, in
+/// one pass over the record, without splitting it first. It takes only what it can read
+/// exactly as the checked path ([`parse_sample`] on a [`Row`]) reads it, and refuses
+/// (`None`) anything else, which then goes through that path: so a row gives the same
+/// sample, or the same error, either way.
+pub(crate) struct FastRow {
+    roles: Vec<Role>,
+}
+
+impl FastRow {
+    /// The plan for `header`, whose sample columns start at required column `first`.
+    pub fn new(header: &Header, first: usize) -> Self {
+        let mut roles = vec![Role::Skip; header.names.len()];
+        let c = &header.cols[first..];
+        roles[c[0]] = Role::Frame;
+        roles[c[1]] = Role::Number(0);
+        roles[c[2]] = Role::Station;
+        for k in 1..7 {
+            roles[c[2 + k]] = Role::Number(k);
+        }
+        if let Some(Some(flags)) = header.opt.first() {
+            roles[*flags] = Role::Flags;
+        }
+        Self { roles }
+    }
+
+    /// The sample of an unquoted record, or `None` if the record needs the checked path.
+    #[inline]
+    pub fn sample(&self, record: &[u8]) -> Option<Sample> {
+        let mut numbers = [0.0f64; 7];
+        let (mut frame, mut station, mut flag) = (0u64, 0u8, None);
+        let mut pos = 0;
+        let last = self.roles.len().checked_sub(1)?;
+        for (col, role) in self.roles.iter().enumerate() {
+            let end = match *role {
+                Role::Skip => {
+                    memchr::memchr(b',', &record[pos..]).map_or(record.len(), |i| pos + i)
+                }
+                Role::Number(k) => {
+                    let (v, end) = scan::decimal_field(record, pos)?;
+                    numbers[k] = v;
+                    end
+                }
+                Role::Frame => {
+                    let (v, end) = scan::integer_field(record, pos)?;
+                    frame = v;
+                    end
+                }
+                Role::Station => {
+                    let (v, end) = scan::integer_field(record, pos)?;
+                    station = u8::try_from(v)
+                        .ok()
+                        .filter(|s| (1..=MAX_STATION).contains(s))?;
+                    end
+                }
+                Role::Flags => {
+                    let end =
+                        memchr::memchr(b',', &record[pos..]).map_or(record.len(), |i| pos + i);
+                    let field = &record[pos..end];
+                    // Blanks or other characters: the checked path reads them.
+                    if !field.iter().all(u8::is_ascii_alphabetic) {
+                        return None;
+                    }
+                    flag = flag_letter(field);
+                    end
+                }
+            };
+            if col == last {
+                break;
+            }
+            // Fewer fields than the header: the checked path says which is missing.
+            if end >= record.len() {
+                return None;
+            }
+            pos = end + 1;
+        }
+        let [t_s, x, y, z, az, el, roll] = numbers;
+        let in_range = |v: f64| {
+            v > -180.0 - table::ANGLE_TOLERANCE_DEG && v <= 180.0 + table::ANGLE_TOLERANCE_DEG
+        };
+        if !(in_range(az) && in_range(el) && in_range(roll)) {
+            return None;
+        }
+        Some(Sample {
+            frame,
+            t_s,
+            station,
+            pose: Pose::from_liberty(Vector3::new(x, y, z), Euler::from_deg(az, el, roll)),
+            flag,
+        })
+    }
+}
+
+/// The mark a `flags` field of ASCII letters gives (as [`Row::flag`] reads it).
+fn flag_letter(field: &[u8]) -> Option<char> {
+    let letter = field.iter().find(|&&c| c != b'm').or(field.first());
+    letter.map(|&c| char::from(c))
+}
+
+/// What a reader of pieces needs to know of the file.
+struct PieceContext<'a> {
+    path: &'a Path,
+    stations: Option<&'a StationMap>,
+    header: &'a Header,
+    fast: FastRow,
+    cut: CutLine,
+}
+
+/// The frame being collected at the end of a piece, and the last row's frame, time and
+/// line (the line counted from the piece's first).
+pub(crate) struct Tail {
+    current: Option<Frame>,
+    seen: u32,
+    last: Option<(u64, f64, u64)>,
+}
+
+/// One piece of a recording, parsed. Lines are counted from the piece's first line (0):
+/// where that lies in the file is known only once the pieces before are counted.
+#[derive(Default)]
+struct Piece {
+    /// The rows of the piece's first frame, with their lines, not yet checked against
+    /// each other or the rows before: that frame may continue the previous piece's last.
+    first_rows: Vec<(u64, Sample)>,
+    /// The frames after the first, collected and checked, but the last.
+    frames: Vec<Frame>,
+    /// The state after the last row, once the piece went past its first frame.
+    tail: Option<Tail>,
+    /// Rows of unmapped stations after the first frame: first line and count.
+    unmapped: BTreeMap<Station, (u64, u64)>,
+    /// Line ends in the piece.
+    lines: u64,
+    /// The first row the piece refused (the rows after it are not read).
+    error: Option<SessionError>,
+    /// Where the piece stops being UTF-8 (line, field).
+    not_utf8: Option<(u64, usize)>,
+    /// The line and byte (in the piece) of a dropped cut last line.
+    dropped: Option<(u64, usize)>,
+}
+
+/// Reads the rows of `data`, a piece of whole records of the file. With `abandon` set
+/// (the file is already refused), only checks that it is text and counts its lines.
+fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicBool) -> Piece {
+    let mut piece = Piece::default();
+    let text = match table::check_utf8(data, 0) {
+        Ok(text) => text,
+        Err(at) => {
+            piece.not_utf8 = Some(at);
+            return piece;
+        }
+    };
+    if abandon.load(Ordering::Relaxed) {
+        piece.lines = scan::count_lines(data);
+        return piece;
+    }
+    let mut records = Records::new(data, 0);
+    let mut rows = RowSplitter::new(ctx.path, &SCHEMA, ctx.header);
+    let mut collector: Option<FrameCollector<'_>> = None;
+    piece.frames = Vec::with_capacity(data.len() / 450);
+    for record in &mut records {
+        if record.unterminated && ctx.cut == CutLine::Drop {
+            piece.dropped = Some((record.line, record.start));
+            break;
+        }
+        let fast = if record.quoted || record.unterminated {
+            None
+        } else {
+            ctx.fast.sample(&data[record.start..record.end])
+        };
+        let sample = match fast {
+            Some(sample) => Ok(sample),
+            None => rows.with_row(text, &record, record.line, |row| parse_sample(row, 0)),
+        };
+        let collected = sample.and_then(|sample| match collector.as_mut() {
+            Some(c) => {
+                if let Some(done) = c.push(record.line, sample)? {
+                    piece.frames.push(done);
+                }
+                Ok(())
+            }
+            None => match piece.first_rows.last() {
+                Some(&(line, ref last)) if last.frame != sample.frame => {
+                    // The second frame starts: from here on the piece checks its rows.
+                    let mut c = FrameCollector::new(ctx.path, ctx.stations);
+                    c.resume(last.frame, last.t_s, line);
+                    c.push(record.line, sample)?;
+                    collector = Some(c);
+                    Ok(())
+                }
+                _ => {
+                    piece.first_rows.push((record.line, sample));
+                    Ok(())
+                }
+            },
+        });
+        if let Err(e) = collected {
+            piece.error = Some(e);
+            piece.lines = scan::count_lines(data);
+            return piece;
+        }
+    }
+    piece.lines = records.line;
+    if let Some(c) = collector {
+        let (tail, unmapped) = c.into_tail();
+        piece.tail = Some(tail);
+        piece.unmapped = unmapped;
+    }
+    piece
+}
+
+/// Lines of a refusal made in a piece counted from its line 0, moved to the file's.
+fn shifted(e: SessionError, line0: u64) -> SessionError {
+    match e {
+        SessionError::Invalid {
+            path,
+            line,
+            field,
+            mut problem,
+        } => {
+            if let Problem::FrameBackwards { previous_line, .. } = &mut problem {
+                *previous_line += line0;
+            }
+            SessionError::Invalid {
+                path,
+                line: line + line0,
+                field,
+                problem,
+            }
+        }
+        other => other,
+    }
+}
+
+/// The pieces of a file joined in order into its frames, with the checks that cross
+/// from one piece into the next.
+struct Stitch<'a> {
+    collector: FrameCollector<'a>,
+    frames: Vec<Frame>,
+}
+
+impl Stitch<'_> {
+    /// Adds the next piece, whose first line is `line0` of the file.
+    fn add(&mut self, piece: Piece, line0: u64) -> Result<(), SessionError> {
+        // The first frame's rows go through the same checks as if read one by one.
+        for (line, sample) in piece.first_rows {
+            if let Some(done) = self.collector.push(line0 + line, sample)? {
+                self.frames.push(done);
+            }
+        }
+        if let Some(tail) = piece.tail {
+            self.frames.extend(self.collector.take());
+            self.frames.extend(piece.frames);
+            self.collector.adopt(tail, line0);
+        }
+        for (station, (first_line, rows)) in piece.unmapped {
+            self.collector
+                .count_unmapped(station, line0 + first_line, rows);
+        }
+        match piece.error {
+            Some(e) => Err(shifted(e, line0)),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Pieces are at least this large, and a file smaller than two is read in one.
+const MIN_PIECE_BYTES: usize = 128 << 10;
+/// Pieces are at most this large: the memory a read holds besides its frames is a few
+/// pieces per thread.
+const MAX_PIECE_BYTES: usize = 4 << 20;
+/// At most this many threads parse one file.
+const MAX_THREADS: usize = 8;
+
+/// How many threads parse a file of `len` bytes, and the size of its pieces.
+fn plan_pieces(len: u64) -> (usize, usize) {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZero::get)
+        .min(MAX_THREADS);
+    let len = usize::try_from(len).unwrap_or(usize::MAX);
+    if threads < 2 || len < 2 * MIN_PIECE_BYTES {
+        return (1, len.saturating_add(1));
+    }
+    // Four pieces per thread at least: the threads finish close together.
+    let size = (len / (4 * threads)).clamp(MIN_PIECE_BYTES, MAX_PIECE_BYTES);
+    (threads, size)
+}
+
+/// A piece handed to a thread: its bytes are `buf[start..]`.
+struct Job {
+    seq: usize,
+    buf: Vec<u8>,
+    start: usize,
+    /// The file offset of `buf[0]`.
+    offset: u64,
+}
+
+/// Reads the recording at `path`: the file is read in pieces of whole records, parsed
+/// in parallel and joined in order, so that memory holds the frames and a few pieces.
+/// Errors are those of reading it row by row: the first refusal in file order, after
+/// a byte that is not UTF-8 anywhere in the file. `piece_size` overrides the size of
+/// the pieces (tests); `None` chooses it from the size of the file.
+pub(crate) fn read_recording_file(
     path: &Path,
-    data: &[u8],
     stations: Option<&StationMap>,
     cut: CutLine,
+    piece_size: Option<usize>,
 ) -> Result<Read<Vec<Frame>>, SessionError> {
-    // Rows of ~90 bytes, ~5 stations a frame: a good first guess.
-    let mut frames = Vec::with_capacity(data.len() / 450);
-    let mut collector = FrameCollector::new(path, stations);
-    let dropped = table::for_each_row(path, data, &SCHEMA, cut, |row| {
-        let sample = parse_sample(row, 0)?;
-        if let Some(done) = collector.push(row.line, sample)? {
-            frames.push(done);
+    let mut reader = ChunkReader::open(path, MAX_PIECE_BYTES)?;
+    let len = reader.file_len();
+    let (threads, size) = plan_pieces(len);
+    let (threads, size) = piece_size.map_or((threads, size), |s| (threads.max(2), s));
+    reader.set_size(size);
+    let Some(mut chunk) = reader.next_chunk(Vec::new())? else {
+        return Err(SessionError::invalid(path, 1, "header", Problem::Empty));
+    };
+    let first_names = table::first_line_names(&chunk.data);
+    // The header: the first non-empty record (empty lines may fill whole pieces).
+    let mut line0 = 1;
+    let (head, start) = loop {
+        let mut records = Records::new(&chunk.data, line0);
+        if let Some(head) = records.next() {
+            let text = table::check_utf8(&chunk.data[..head.end], line0)
+                .map_err(|at| table::utf8_error(path, at, &first_names))?;
+            let header = Header::parse(path, head.line, &text[head.start..], &SCHEMA);
+            line0 = records.line;
+            break (header, records.position());
+        }
+        line0 = records.line;
+        chunk = reader
+            .next_chunk(chunk.data)?
+            .ok_or_else(|| SessionError::invalid(path, 1, "header", Problem::Empty))?;
+    };
+    let header = match head {
+        Ok(header) => header,
+        Err(e) => {
+            // A byte that is not text anywhere is reported first, as reading the whole
+            // file would.
+            let mut line = line0;
+            let mut data = chunk.data.split_off(start);
+            loop {
+                table::check_utf8(&data, line)
+                    .map_err(|at| table::utf8_error(path, at, &first_names))?;
+                line += scan::count_lines(&data);
+                match reader.next_chunk(data)? {
+                    Some(next) => data = next.data,
+                    None => return Err(e),
+                }
+            }
+        }
+    };
+    let ctx = PieceContext {
+        path,
+        stations,
+        header: &header,
+        fast: FastRow::new(&header, 0),
+        cut,
+    };
+    let abandon = AtomicBool::new(false);
+    let mut join = Join {
+        path,
+        first_names: &first_names,
+        stitch: Stitch {
+            collector: FrameCollector::new(path, stations),
+            frames: Vec::with_capacity(usize::try_from(len / 450).unwrap_or(0)),
+        },
+        line: line0,
+        refused: None,
+        dropped: None,
+        abandon: &abandon,
+    };
+    let first = Job {
+        seq: 0,
+        buf: chunk.data,
+        start,
+        offset: chunk.offset,
+    };
+    if threads < 2 {
+        let piece = parse_piece(&ctx, &first.buf[first.start..], &abandon);
+        join.add(piece, &first)?;
+        let mut buf = first.buf;
+        while let Some(next) = reader.next_chunk(buf)? {
+            let job = Job {
+                seq: 0,
+                buf: next.data,
+                start: 0,
+                offset: next.offset,
+            };
+            join.add(parse_piece(&ctx, &job.buf, &abandon), &job)?;
+            buf = job.buf;
+        }
+        return join.finish();
+    }
+    let (job_tx, job_rx) = mpsc::channel::<Job>();
+    let job_rx = Mutex::new(job_rx);
+    let (done_tx, done_rx) = mpsc::channel::<(Piece, Job)>();
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            let done_tx = done_tx.clone();
+            let (ctx, job_rx, abandon) = (&ctx, &job_rx, &abandon);
+            scope.spawn(move || {
+                loop {
+                    // The lock is held only to take the next job.
+                    let next = job_rx.lock().unwrap_or_else(PoisonError::into_inner).recv();
+                    let Ok(job) = next else {
+                        return;
+                    };
+                    let piece = parse_piece(ctx, &job.buf[job.start..], abandon);
+                    if done_tx.send((piece, job)).is_err() {
+                        return;
+                    }
+                }
+            });
+        }
+        drop(done_tx);
+        // Pieces in flight: a few per thread keep every thread busy.
+        let max_in_flight = 3 * threads;
+        let mut waiting: BTreeMap<usize, (Piece, Job)> = BTreeMap::new();
+        let mut free: Vec<Vec<u8>> = Vec::new();
+        let (mut sent, mut joined) = (0usize, 0usize);
+        let mut next_job = Some(first);
+        loop {
+            if let Some(job) = next_job.take() {
+                sent += 1;
+                if job_tx.send(job).is_err() {
+                    break;
+                }
+            }
+            // Join what has come back, in order; wait when enough is in flight.
+            while sent - joined >= max_in_flight || (joined < sent && waiting.contains_key(&joined))
+            {
+                if !waiting.contains_key(&joined) {
+                    let Ok((piece, job)) = done_rx.recv() else {
+                        break;
+                    };
+                    waiting.insert(job.seq, (piece, job));
+                    continue;
+                }
+                if let Some((piece, job)) = waiting.remove(&joined) {
+                    join.add(piece, &job)?;
+                    free.push(job.buf);
+                    joined += 1;
+                }
+            }
+            let buf = free.pop().unwrap_or_default();
+            match reader.next_chunk(buf)? {
+                Some(next) => {
+                    next_job = Some(Job {
+                        seq: sent,
+                        buf: next.data,
+                        start: 0,
+                        offset: next.offset,
+                    });
+                }
+                None => break,
+            }
+        }
+        drop(job_tx);
+        while joined < sent {
+            if let Some((piece, job)) = waiting.remove(&joined) {
+                join.add(piece, &job)?;
+                joined += 1;
+                continue;
+            }
+            let Ok((piece, job)) = done_rx.recv() else {
+                break;
+            };
+            waiting.insert(job.seq, (piece, job));
+        }
+        join.finish()
+    })
+}
+
+/// The pieces joined in order, and what the file's reading has found so far.
+struct Join<'a> {
+    path: &'a Path,
+    first_names: &'a [String],
+    stitch: Stitch<'a>,
+    /// The file's line the next piece starts on.
+    line: u64,
+    /// The first refusal: reported once the rest of the file is known to be text.
+    refused: Option<SessionError>,
+    dropped: Option<(u64, u64)>,
+    abandon: &'a AtomicBool,
+}
+
+impl Join<'_> {
+    /// Adds the next piece in file order. Returns the error that ends the reading: a
+    /// byte that is not UTF-8 (reported before any other refusal, as reading the whole
+    /// file first would).
+    fn add(&mut self, piece: Piece, job: &Job) -> Result<(), SessionError> {
+        if let Some(at) = piece.not_utf8 {
+            let at = (at.0 + self.line, at.1);
+            return Err(table::utf8_error(self.path, at, self.first_names));
+        }
+        let line0 = self.line;
+        self.line += piece.lines;
+        if self.refused.is_some() {
+            return Ok(());
+        }
+        if let Some((line, byte)) = piece.dropped {
+            self.dropped = Some((line0 + line, job.offset + (job.start + byte) as u64));
+        }
+        if let Err(e) = self.stitch.add(piece, line0) {
+            self.refused = Some(e);
+            self.abandon.store(true, Ordering::Relaxed);
         }
         Ok(())
-    })?;
-    frames.extend(collector.take());
-    let mut warnings = collector.warnings();
-    if let Some((line, _)) = dropped {
-        warnings.push(Warning::DroppedCutLine {
-            path: path.to_owned(),
-            line,
-        });
     }
-    Ok((frames, warnings, dropped.map(|(_, byte)| byte)))
+
+    /// The frames and warnings, or the first refusal.
+    fn finish(self) -> Result<Read<Vec<Frame>>, SessionError> {
+        if let Some(e) = self.refused {
+            return Err(e);
+        }
+        let Stitch {
+            mut collector,
+            mut frames,
+        } = self.stitch;
+        frames.extend(collector.take());
+        let mut warnings = collector.warnings();
+        if let Some((line, _)) = self.dropped {
+            warnings.push(Warning::DroppedCutLine {
+                path: self.path.to_owned(),
+                line,
+            });
+        }
+        Ok((frames, warnings, self.dropped.map(|(_, byte)| byte)))
+    }
 }
 
 /// Reads a recording CSV into frames.
@@ -281,10 +827,8 @@ pub fn read_recording(
     path: &Path,
     stations: Option<&StationMap>,
 ) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
-    table::with_bytes(path, |data| {
-        let (frames, warnings, _) = read_recording_bytes(path, data, stations, CutLine::Check)?;
-        Ok((frames, warnings))
-    })
+    let (frames, warnings, _) = read_recording_file(path, stations, CutLine::Check, None)?;
+    Ok((frames, warnings))
 }
 
 /// Reads the unfinished recording a [`RecordingWriter`] left at `partial`
@@ -295,8 +839,7 @@ pub fn read_partial_recording(
     partial: &Path,
     stations: Option<&StationMap>,
 ) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
-    let data = table::read_bytes(partial)?;
-    let (frames, warnings, _) = read_recording_bytes(partial, &data, stations, CutLine::Drop)?;
+    let (frames, warnings, _) = read_recording_file(partial, stations, CutLine::Drop, None)?;
     Ok((frames, warnings))
 }
 
@@ -310,8 +853,7 @@ pub fn read_partial_recording(
 /// the partial.
 pub fn recover_recording(path: &Path) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
     let partial = crate::sink::partial_path(path);
-    let data = table::read_bytes(&partial)?;
-    let (frames, warnings, cut_at) = read_recording_bytes(&partial, &data, None, CutLine::Drop)?;
+    let (frames, warnings, cut_at) = read_recording_file(&partial, None, CutLine::Drop, None)?;
     crate::sink::promote(&partial, path, cut_at)?;
     Ok((frames, warnings))
 }
@@ -489,4 +1031,165 @@ pub fn write_recording(path: &Path, frames: &[Frame]) -> Result<(), SessionError
         writer.write_frame(frame)?;
     }
     writer.finish().map(|_| ())
+}
+
+#[cfg(test)]
+mod tests {
+    // Tests fail by panicking.
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+    use phalanx_core::sample::Segment;
+    use proptest::prelude::*;
+
+    /// What a read gave, comparable: the frames, warnings and dropped byte, or the
+    /// error's message (which holds file, line and field).
+    fn outcome(
+        path: &Path,
+        stations: Option<&StationMap>,
+        cut: CutLine,
+        piece: Option<usize>,
+    ) -> Result<Read<Vec<Frame>>, String> {
+        read_recording_file(path, stations, cut, piece).map_err(|e| e.to_string())
+    }
+
+    /// Reading `bytes` in pieces of any size (so in parallel, pieces joined across
+    /// frames, lines and CRLFs) gives what reading it in one piece gives, error included.
+    fn same_in_pieces(bytes: &[u8], sizes: &[usize]) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.csv");
+        std::fs::write(&path, bytes).unwrap();
+        let map = StationMap::new([(Segment::Dorsum, 1), (Segment::Distal, 3)]).unwrap();
+        for stations in [None, Some(&map)] {
+            for cut in [CutLine::Check, CutLine::Drop] {
+                let whole = outcome(&path, stations, cut, None);
+                for &size in sizes {
+                    let pieces = outcome(&path, stations, cut, Some(size));
+                    assert_eq!(pieces, whole, "pieces of {size} bytes, {cut:?}");
+                }
+            }
+        }
+    }
+
+    /// A valid recording of `frames` frames of stations 1-4, CRLF line ends when `crlf`.
+    fn recording(frames: u64, crlf: bool) -> Vec<u8> {
+        let end = if crlf { "\r\n" } else { "\n" };
+        let mut text = format!("{RECORDING_HEADER}{end}");
+        for f in 0..frames {
+            for s in 1..=4u8 {
+                let a = f as f64 * 0.1 + f64::from(s);
+                let flag = if s == 2 && f % 3 == 0 { "u" } else { "" };
+                writeln!(
+                    text,
+                    "{f},{:.6},{s},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{flag}",
+                    f as f64 / 240.0,
+                    250.0 + a.sin(),
+                    -12.0 * a.cos(),
+                    40.0 + a,
+                    170.0 * a.sin(),
+                    60.0 * a.cos(),
+                    -120.0 + a
+                )
+                .unwrap();
+                if crlf {
+                    text.insert(text.len() - 1, '\r');
+                }
+            }
+        }
+        text.into_bytes()
+    }
+
+    const SIZES: &[usize] = &[1, 2, 5, 40, 97, 331, 1000, 4096];
+
+    #[test]
+    fn the_corpus_reads_the_same_in_pieces() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus/recording");
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let bytes = std::fs::read(entry.unwrap().path()).unwrap();
+            same_in_pieces(&bytes, SIZES);
+        }
+    }
+
+    #[test]
+    fn valid_recordings_read_the_same_in_pieces() {
+        for crlf in [false, true] {
+            let bytes = recording(60, crlf);
+            same_in_pieces(&bytes, SIZES);
+            let mut bom = b"\xEF\xBB\xBF".to_vec();
+            bom.extend_from_slice(&bytes);
+            same_in_pieces(&bom, SIZES);
+            // Cut short (a writer interrupted) and with blank lines between rows.
+            same_in_pieces(&bytes[..bytes.len() - 7], SIZES);
+            let text = String::from_utf8(bytes)
+                .unwrap()
+                .replace("\n5,", "\n\n\n5,");
+            same_in_pieces(text.as_bytes(), SIZES);
+        }
+    }
+
+    /// Each ordering rule broken at rows all through the file, so at the start, middle
+    /// and end of pieces: the same refusal (line, field, previous line) either way.
+    #[test]
+    fn ordering_errors_read_the_same_in_pieces() {
+        let text = String::from_utf8(recording(40, false)).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        for row in (2..lines.len()).step_by(5) {
+            let fields: Vec<&str> = lines[row].split(',').collect();
+            let frame: u64 = fields[0].parse().unwrap();
+            for broken in 0..4 {
+                let mut f: Vec<String> = fields.iter().map(|&s| s.to_owned()).collect();
+                match broken {
+                    // A frame number from before: backwards.
+                    0 => f[0] = frame.saturating_sub(2).to_string(),
+                    // Another time within the frame (or time backwards, first row).
+                    1 => f[1] = "0.001".to_owned(),
+                    // The station of the row before: a duplicate, or a new frame.
+                    2 => f[2] = lines[row - 1].split(',').nth(2).unwrap().to_owned(),
+                    // An unmapped station.
+                    _ => f[2] = "9".to_owned(),
+                }
+                let mut edited = lines.clone();
+                let joined = f.join(",");
+                edited[row] = &joined;
+                let bytes = edited.join("\n") + "\n";
+                same_in_pieces(bytes.as_bytes(), &[150, 331, 700]);
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// Any edit of a valid recording (a byte changed, inserted or deleted) reads the
+        /// same in pieces: the same frames, or the same error at the same line and field.
+        #[test]
+        fn edited_recordings_read_the_same_in_pieces(
+            edits in proptest::collection::vec((0.0..1.0f64, 0u8..4, any::<u8>()), 1..4),
+            size in 1usize..600,
+        ) {
+            let mut bytes = recording(12, false);
+            for (at, kind, byte) in edits {
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                let at = ((at * bytes.len() as f64) as usize).min(bytes.len() - 1);
+                let byte = match byte % 8 {
+                    0 => b'"',
+                    1 => b'\n',
+                    2 => b'\r',
+                    3 => b',',
+                    4 => 0xFF,
+                    _ => byte,
+                };
+                match kind {
+                    0 => bytes[at] = byte,
+                    1 => bytes.insert(at, byte),
+                    2 => { bytes.remove(at); }
+                    _ => bytes.truncate(at),
+                }
+                if bytes.is_empty() {
+                    break;
+                }
+            }
+            same_in_pieces(&bytes, &[size]);
+        }
+    }
 }

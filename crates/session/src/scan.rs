@@ -233,41 +233,101 @@ pub(crate) fn parse_number(text: &str) -> Option<f64> {
     fast_decimal(text.as_bytes()).or_else(|| text.parse::<f64>().ok())
 }
 
-/// `[+-]digits[.digits]` with at most 19 digits whose value is below 2⁵³, and at most
+/// `[+-]digits[.digits]` with at most 19 digits whose value is at most 2⁵³, and at most
 /// 22 decimals: correctly rounded by one division (Clinger's fast path).
 fn fast_decimal(bytes: &[u8]) -> Option<f64> {
-    let (negative, digits) = match bytes.first()? {
-        b'-' => (true, &bytes[1..]),
-        b'+' => (false, &bytes[1..]),
-        _ => (false, bytes),
-    };
-    let mut mantissa: u64 = 0;
-    let mut count = 0usize;
-    let mut decimals = 0usize;
-    let mut seen_point = false;
-    let mut seen_digit = false;
-    for &b in digits {
-        match b {
-            b'0'..=b'9' => {
-                count += 1;
-                if count > 19 {
-                    return None;
-                }
-                mantissa = mantissa * 10 + u64::from(b - b'0');
-                decimals += usize::from(seen_point);
-                seen_digit = true;
-            }
-            b'.' if !seen_point => seen_point = true,
-            _ => return None,
+    decimal_field(bytes, 0)
+        .filter(|&(_, end)| end == bytes.len())
+        .map(|(v, _)| v)
+}
+
+/// The plain decimal that starts at `record[at]` and ends at the next `,` or the end of
+/// `record`: its value and the index of that `,` (or `record.len()`). `None` when the
+/// field is anything else (blanks, an exponent, too many digits: the caller then takes
+/// the field's trimmed text to [`parse_number`]), so that a value returned here is the
+/// one [`parse_number`] gives for the same text, bit for bit.
+///
+/// The form and the bound are those of [`fast_decimal`] (Clinger 1990): a mantissa of at
+/// most 19 digits and at most 2⁵³ is exact in `f64`, so is 10ᵈ for `d ≤ 22`, and the
+/// one division is correctly rounded.
+#[inline]
+pub(crate) fn decimal_field(record: &[u8], at: usize) -> Option<(f64, usize)> {
+    let mut i = at;
+    let negative = match record.get(i) {
+        Some(b'-') => {
+            i += 1;
+            true
         }
+        Some(b'+') => {
+            i += 1;
+            false
+        }
+        _ => false,
+    };
+    let int_start = i;
+    // Wrapping: more than 19 digits are refused below, whatever the sum became.
+    let mut mantissa = 0u64;
+    while let Some(&c) = record.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
+        i += 1;
     }
-    if !seen_digit || decimals > 22 || mantissa > (1u64 << 53) {
+    let mut digits = i - int_start;
+    let mut decimals = 0;
+    if record.get(i) == Some(&b'.') {
+        i += 1;
+        let frac_start = i;
+        while let Some(&c) = record.get(i) {
+            let d = c.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(d));
+            i += 1;
+        }
+        decimals = i - frac_start;
+        digits += decimals;
+    }
+    if !matches!(record.get(i), None | Some(b',')) {
         return None;
     }
-    // Below 2⁵³: exact.
+    if digits == 0 || digits > 19 || decimals > 22 || mantissa > (1u64 << 53) {
+        return None;
+    }
+    // At most 2⁵³: exact.
     #[allow(clippy::cast_precision_loss)]
     let value = mantissa as f64 / POW10[decimals];
-    Some(if negative { -value } else { value })
+    Some((if negative { -value } else { value }, i))
+}
+
+/// The non-negative integer (`[+]digits`, at most 19 digits) that starts at
+/// `record[at]` and ends at the next `,` or the end of `record`, and the index of that
+/// end; `None` for anything else (the caller then parses the trimmed text).
+#[inline]
+pub(crate) fn integer_field(record: &[u8], at: usize) -> Option<(u64, usize)> {
+    let start = if record.get(at) == Some(&b'+') {
+        at + 1
+    } else {
+        at
+    };
+    let mut i = start;
+    let mut value = 0u64;
+    while let Some(&c) = record.get(i) {
+        let d = c.wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        value = value.wrapping_mul(10).wrapping_add(u64::from(d));
+        i += 1;
+    }
+    let digits = i - start;
+    if digits == 0 || digits > 19 || !matches!(record.get(i), None | Some(b',')) {
+        return None;
+    }
+    Some((value, i))
 }
 
 #[cfg(test)]
@@ -325,7 +385,50 @@ mod tests {
         assert!(parse_number("NaN").unwrap().is_nan());
     }
 
+    #[test]
+    fn fields_parse_like_their_trimmed_text() {
+        let rec = b"12.5,-0.000001,+3,1e5, 4,5.,.5,abc,,99999999999999999999,9007199254740993";
+        let mut f = Fields::default();
+        f.split(rec, b',');
+        let text = std::str::from_utf8(rec).unwrap();
+        let mut at = 0;
+        for i in 0..f.len() {
+            let field = f.text(text, i);
+            let ours = decimal_field(rec, at);
+            if let Some((v, end)) = ours {
+                assert_eq!(
+                    Some(v.to_bits()),
+                    parse_number(field).map(f64::to_bits),
+                    "{field}"
+                );
+                assert!(end == rec.len() || rec[end] == b',');
+            }
+            at += f.raw(rec, i).len() + 1;
+        }
+        assert_eq!(decimal_field(rec, 0), Some((12.5, 4)));
+        assert_eq!(decimal_field(rec, 18), None); // 1e5: the standard library's
+        assert_eq!(decimal_field(rec, 22), None); // a blank
+        assert_eq!(integer_field(b"+42,x", 0), Some((42, 3)));
+        assert_eq!(integer_field(b"42x", 0), None);
+        assert_eq!(integer_field(b",", 0), None);
+    }
+
     proptest! {
+        #[test]
+        fn fields_match_parse_number(text in "[-+]?[0-9]{0,21}(\\.[0-9]{0,24})?") {
+            let rec = format!("{text},1");
+            let ours = decimal_field(rec.as_bytes(), 0);
+            if let Some((v, end)) = ours {
+                prop_assert_eq!(end, text.len());
+                prop_assert_eq!(Some(v.to_bits()), parse_number(&text).map(f64::to_bits));
+            }
+            // Up to 15 digits is always below 2⁵³: always the fast path.
+            let digits = text.bytes().filter(u8::is_ascii_digit).count();
+            if (1..=15).contains(&digits) {
+                prop_assert!(ours.is_some(), "{}", text);
+            }
+        }
+
         #[test]
         fn fixed_point_numbers_are_exact(v in -1.0e6..1.0e6f64, decimals in 0usize..10) {
             let text = format!("{v:.decimals$}");

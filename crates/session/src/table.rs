@@ -1,15 +1,16 @@
 //! The CSV layer shared by every reader: columns found by header name, rows
 //! checked field by field, with `file:line:field` errors.
 //!
-//! The whole file is read into memory first (sessions are megabytes): that lets
-//! the reader tell a final row without a newline, which is fine when it is
-//! complete, from a row cut short by an interrupted writer. Records are split by
-//! [`crate::scan`], which is what makes reading fast.
+//! A reader tells a final row without a newline, which is fine when it is complete,
+//! from a row cut short by an interrupted writer. Records are split by
+//! [`crate::scan`]. Small files are read whole ([`with_bytes`], [`for_each_row`]);
+//! recordings are read in pieces of whole records ([`ChunkReader`]), which
+//! `recording.rs` parses in parallel.
 
 use crate::error::{Problem, SessionError};
 use crate::scan::{self, Fields};
 use phalanx_core::sample::{MAX_STATION, Station};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Positions and angles carry at least this many decimals (FORMATS.md); only
 /// used to recognise a number cut short at the very end of a file.
@@ -29,7 +30,7 @@ pub(crate) struct Schema {
 }
 
 /// What to do with a final line that lacks its newline.
-#[derive(Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum CutLine {
     /// A complete row is accepted; a cut one is an error.
     Check,
@@ -238,15 +239,360 @@ fn parse_u64(text: &str) -> Option<u64> {
     )
 }
 
-/// The 1-based line and 0-based field of byte `at` of `data`, for a UTF-8 error.
-fn locate(data: &[u8], at: usize) -> (u64, usize) {
-    let line = 1 + scan::count_lines(&data[..at]);
+/// Where the first byte that is not UTF-8 lies: its 1-based line (counting from `line`,
+/// the line `data` starts on) and the 0-based field on that line (commas before it).
+fn locate(data: &[u8], at: usize, line: u64) -> (u64, usize) {
+    let line = line + scan::count_lines(&data[..at]);
     let line_start = data[..at]
         .iter()
         .rposition(|&b| b == b'\n' || b == b'\r')
         .map_or(0, |i| i + 1);
     let field = memchr::memchr_iter(b',', &data[line_start..at]).count();
     (line, field)
+}
+
+/// The text of `data`, or where it stops being UTF-8 (see [`locate`]; `data` starts on
+/// line `line`).
+pub(crate) fn check_utf8(data: &[u8], line: u64) -> Result<&str, (u64, usize)> {
+    std::str::from_utf8(data).map_err(|e| locate(data, e.valid_up_to(), line))
+}
+
+/// The error for a byte that is not UTF-8 at `(line, field)`; `first_names` are the
+/// fields of the file's first line (the header's names).
+pub(crate) fn utf8_error(
+    path: &Path,
+    (line, field): (u64, usize),
+    first_names: &[String],
+) -> SessionError {
+    let field = if line == 1 {
+        "header".to_owned()
+    } else {
+        first_names
+            .get(field)
+            .cloned()
+            .unwrap_or_else(|| "header".to_owned())
+    };
+    SessionError::invalid(path, line, field, Problem::NotUtf8)
+}
+
+/// One record of a file: where its bytes lie and the line it starts on.
+#[derive(Clone, Copy)]
+pub(crate) struct Record {
+    /// The line it starts on (counted from the line its data started on).
+    pub line: u64,
+    /// Where its bytes start.
+    pub start: usize,
+    /// Where its bytes end, before the line end.
+    pub end: usize,
+    /// It ended with the data, without a line end.
+    pub unterminated: bool,
+    /// It holds a `"`.
+    pub quoted: bool,
+}
+
+/// The non-empty records of `data` in order (empty lines are skipped but counted).
+pub(crate) struct Records<'a> {
+    data: &'a [u8],
+    pos: usize,
+    /// The line the next record starts on.
+    pub line: u64,
+}
+
+impl<'a> Records<'a> {
+    /// The records of `data`, whose first byte is on line `line`.
+    pub fn new(data: &'a [u8], line: u64) -> Self {
+        Self { data, pos: 0, line }
+    }
+
+    /// The byte the next record starts at.
+    pub fn position(&self) -> usize {
+        self.pos
+    }
+}
+
+impl Iterator for Records<'_> {
+    type Item = Record;
+
+    fn next(&mut self) -> Option<Record> {
+        let data = self.data;
+        loop {
+            if self.pos >= data.len() {
+                return None;
+            }
+            let start = self.pos;
+            let here = self.line;
+            let (end, after, unterminated, quoted) =
+                if let Some((end, after, quoted)) = scan::record_end_quoted(data, start, b',') {
+                    (end, after, false, quoted)
+                } else {
+                    let quoted = memchr::memchr(b'"', &data[start..]).is_some();
+                    (data.len(), data.len(), true, quoted)
+                };
+            self.pos = after;
+            self.line += u64::from(!unterminated)
+                + if quoted {
+                    scan::count_lines(&data[start..end])
+                } else {
+                    0
+                };
+            if end > start {
+                return Some(Record {
+                    line: here,
+                    start,
+                    end,
+                    unterminated,
+                    quoted,
+                });
+            }
+        }
+    }
+}
+
+/// A file's header: its column names and where the schema's columns are.
+pub(crate) struct Header {
+    /// The names, in file order.
+    pub names: Vec<String>,
+    /// The column of each required name.
+    pub cols: Vec<usize>,
+    /// The column of each optional name, if present.
+    pub opt: Vec<Option<usize>>,
+}
+
+impl Header {
+    /// Reads the header `record` (its text), found on `line`.
+    pub fn parse(
+        path: &Path,
+        line: u64,
+        record: &str,
+        schema: &Schema,
+    ) -> Result<Self, SessionError> {
+        let mut fields = Fields::default();
+        fields.split(record.as_bytes(), b',');
+        let names: Vec<String> = (0..fields.len())
+            .map(|i| fields.text(record, i).to_owned())
+            .collect();
+        for (i, name) in names.iter().enumerate() {
+            if let Some(first) = names[..i].iter().position(|n| n == name) {
+                return Err(SessionError::invalid(
+                    path,
+                    line,
+                    name.clone(),
+                    Problem::DuplicateColumn { first: first + 1 },
+                ));
+            }
+        }
+        let find = |name: &str| names.iter().position(|h| h == name);
+        let mut cols = Vec::with_capacity(schema.required.len());
+        for name in schema.required {
+            let Some(index) = find(name) else {
+                return Err(SessionError::invalid(
+                    path,
+                    line,
+                    *name,
+                    Problem::MissingColumn,
+                ));
+            };
+            cols.push(index);
+        }
+        let opt = schema.optional.iter().map(|n| find(n)).collect();
+        Ok(Self { names, cols, opt })
+    }
+}
+
+/// Splits data records against a header and checks their field count: the rows a
+/// reader's `on_row` sees.
+pub(crate) struct RowSplitter<'a> {
+    path: &'a Path,
+    schema: &'a Schema,
+    header: &'a Header,
+    fields: Fields,
+}
+
+impl<'a> RowSplitter<'a> {
+    pub fn new(path: &'a Path, schema: &'a Schema, header: &'a Header) -> Self {
+        Self {
+            path,
+            schema,
+            header,
+            fields: Fields::default(),
+        }
+    }
+
+    /// Calls `on_row` with the row of `record` (a record of `text`, its line given as
+    /// `line`), after checking that it holds every header column and, when it is a final
+    /// line without a line end, that it was not cut inside a number.
+    pub fn with_row<T>(
+        &mut self,
+        text: &str,
+        record: &Record,
+        line: u64,
+        on_row: impl FnOnce(&Row<'_>) -> Result<T, SessionError>,
+    ) -> Result<T, SessionError> {
+        // Record ends are ASCII: character boundaries of the checked text.
+        let record_text = text.get(record.start..record.end).unwrap_or_default();
+        self.fields
+            .split_known(record_text.as_bytes(), b',', record.quoted);
+        let expected = self.header.names.len();
+        let fields = &self.fields;
+        if fields.len() < expected {
+            let field = self.header.names[fields.len()].clone();
+            let problem = if record.unterminated {
+                Problem::TruncatedRow {
+                    fields: fields.len(),
+                    expected,
+                }
+            } else {
+                Problem::MissingField {
+                    fields: fields.len(),
+                    expected,
+                }
+            };
+            return Err(SessionError::invalid(self.path, line, field, problem));
+        }
+        if record.unterminated {
+            check_last_field(
+                self.path,
+                line,
+                record_text,
+                fields,
+                &self.header.names,
+                self.schema,
+            )?;
+        }
+        on_row(&Row {
+            path: self.path,
+            record: record_text,
+            fields,
+            line,
+            cols: &self.header.cols,
+            opt: &self.header.opt,
+            names: self.schema.required,
+            opt_names: self.schema.optional,
+        })
+    }
+}
+
+/// A file read in pieces of whole records, for readers that parse the pieces in
+/// parallel: memory holds the pieces being parsed, whatever the size of the file.
+pub(crate) struct ChunkReader {
+    path: PathBuf,
+    file: std::fs::File,
+    carry: Vec<u8>,
+    eof: bool,
+    first: bool,
+    /// The file offset of the next piece's first byte.
+    offset: u64,
+    size: usize,
+}
+
+/// A piece of a file: whole records, or at the end of the file whatever is left.
+pub(crate) struct Chunk {
+    /// The bytes.
+    pub data: Vec<u8>,
+    /// The file offset of `data[0]`.
+    pub offset: u64,
+}
+
+impl ChunkReader {
+    /// Opens `path`, to be read in pieces of about `size` bytes.
+    pub fn open(path: &Path, size: usize) -> Result<Self, SessionError> {
+        Ok(Self {
+            path: path.to_owned(),
+            file: std::fs::File::open(path).map_err(|e| open_error(path, e))?,
+            carry: Vec::new(),
+            eof: false,
+            first: true,
+            offset: 0,
+            size: size.max(1),
+        })
+    }
+
+    /// The size of the file, as its metadata says.
+    pub fn file_len(&self) -> u64 {
+        self.file.metadata().map_or(0, |m| m.len())
+    }
+
+    /// Sets the size of the pieces still to read.
+    pub fn set_size(&mut self, size: usize) {
+        self.size = size.max(1);
+    }
+
+    /// The next piece, read into `buf` (whose allocation it reuses); `None` once the
+    /// file is read. A UTF-8 byte-order mark at the start of the file is skipped.
+    pub fn next_chunk(&mut self, mut buf: Vec<u8>) -> Result<Option<Chunk>, SessionError> {
+        use std::io::Read as _;
+        buf.clear();
+        buf.append(&mut self.carry);
+        let mut want = self.size;
+        loop {
+            while !self.eof && buf.len() < want {
+                let asked = want - buf.len();
+                let got = (&mut self.file)
+                    .take(asked as u64)
+                    .read_to_end(&mut buf)
+                    .map_err(|e| SessionError::io(&self.path, "cannot read", e))?;
+                if got < asked {
+                    self.eof = true;
+                }
+            }
+            if self.first && (buf.len() >= 3 || self.eof) {
+                self.first = false;
+                if buf.starts_with(b"\xEF\xBB\xBF") {
+                    buf.drain(..3);
+                    self.offset = 3;
+                }
+            }
+            let cut = if self.eof {
+                Some(buf.len())
+            } else {
+                record_cut(&buf)
+            };
+            if let Some(cut) = cut {
+                if cut == 0 {
+                    return Ok(None);
+                }
+                self.carry.extend_from_slice(&buf[cut..]);
+                buf.truncate(cut);
+                let offset = self.offset;
+                self.offset += cut as u64;
+                return Ok(Some(Chunk { data: buf, offset }));
+            }
+            // Not one whole record yet: read on.
+            want = buf.len().max(self.size) * 2;
+        }
+    }
+}
+
+/// Where the whole records at the start of `buf` end, when more of the file follows
+/// it: after the last line end outside quotes, and never between the `\r` and `\n` of
+/// a CRLF. `None` when `buf` holds no whole record.
+fn record_cut(buf: &[u8]) -> Option<usize> {
+    // A `\r` as the last byte may be the first half of a CRLF.
+    let usable = |after: usize| after < buf.len() || buf[after - 1] == b'\n';
+    if memchr::memchr(b'"', buf).is_none() {
+        // No quotes: every line end ends a record.
+        let mut end = buf.len();
+        while let Some(at) = memchr::memrchr2(b'\n', b'\r', &buf[..end]) {
+            if usable(at + 1) {
+                return Some(at + 1);
+            }
+            end = at;
+        }
+        return None;
+    }
+    let mut cut = None;
+    let mut pos = 0;
+    while pos < buf.len() {
+        let Some((_, after)) = scan::record_end(buf, pos, b',') else {
+            break;
+        };
+        if !usable(after) {
+            break;
+        }
+        cut = Some(after);
+        pos = after;
+    }
+    cut
 }
 
 /// Reads every data row of `data` (the contents of `path`) through `on_row`,
@@ -269,122 +615,25 @@ pub(crate) fn for_each_row(
         0
     };
     let data = &data[bom..];
-    let text = match std::str::from_utf8(data) {
-        Ok(text) => text,
-        Err(e) => {
-            // Checked once for the whole file: every field is text from here on.
-            let (line, field) = locate(data, e.valid_up_to());
-            let field = if line == 1 {
-                "header".to_owned()
-            } else {
-                first_line_names(data)
-                    .get(field)
-                    .cloned()
-                    .unwrap_or_else(|| "header".to_owned())
-            };
-            return Err(SessionError::invalid(path, line, field, Problem::NotUtf8));
-        }
-    };
-    let mut fields = Fields::default();
-    let mut pos = 0usize;
-    let mut line = 1u64;
-    // The next record: its line, its bytes, whether it ended without a line end.
-    let next = |pos: &mut usize, line: &mut u64| -> Option<(u64, usize, usize, bool, bool)> {
-        loop {
-            if *pos >= data.len() {
-                return None;
-            }
-            let start = *pos;
-            let here = *line;
-            let (end, after, cut, quoted) =
-                if let Some((end, after, quoted)) = scan::record_end_quoted(data, start, b',') {
-                    (end, after, false, quoted)
-                } else {
-                    let quoted = memchr::memchr(b'"', &data[start..]).is_some();
-                    (data.len(), data.len(), true, quoted)
-                };
-            *pos = after;
-            let inner = &data[start..end];
-            *line += u64::from(!cut) + if quoted { scan::count_lines(inner) } else { 0 };
-            if end > start {
-                return Some((here, start, end, cut, quoted));
-            }
-        }
-    };
-    let Some((header_line, hs, he, _, _)) = next(&mut pos, &mut line) else {
+    // Checked once for the whole file: every field is text from here on.
+    let text = check_utf8(data, 1).map_err(|at| utf8_error(path, at, &first_line_names(data)))?;
+    let mut records = Records::new(data, 1);
+    let Some(head) = records.next() else {
         return Err(SessionError::invalid(path, 1, "header", Problem::Empty));
     };
-    fields.split(&data[hs..he], b',');
-    let mut header: Vec<String> = Vec::with_capacity(fields.len());
-    for i in 0..fields.len() {
-        header.push(fields.text(&text[hs..he], i).to_owned());
-    }
-    for (i, name) in header.iter().enumerate() {
-        if let Some(first) = header[..i].iter().position(|n| n == name) {
-            return Err(SessionError::invalid(
-                path,
-                header_line,
-                name.clone(),
-                Problem::DuplicateColumn { first: first + 1 },
-            ));
+    let header = Header::parse(path, head.line, &text[head.start..head.end], schema)?;
+    let mut rows = RowSplitter::new(path, schema, &header);
+    for record in records {
+        if record.unterminated && cut == CutLine::Drop {
+            return Ok(Some((record.line, (record.start + bom) as u64)));
         }
-    }
-    let find = |name: &str| header.iter().position(|h| h == name);
-    let mut cols = Vec::with_capacity(schema.required.len());
-    for name in schema.required {
-        let Some(index) = find(name) else {
-            return Err(SessionError::invalid(
-                path,
-                header_line,
-                *name,
-                Problem::MissingColumn,
-            ));
-        };
-        cols.push(index);
-    }
-    let opt: Vec<Option<usize>> = schema.optional.iter().map(|n| find(n)).collect();
-    let expected = header.len();
-    while let Some((row_line, start, end, unterminated, quoted)) = next(&mut pos, &mut line) {
-        if unterminated && cut == CutLine::Drop {
-            return Ok(Some((row_line, (start + bom) as u64)));
-        }
-        // Record ends are ASCII: character boundaries of the checked text.
-        let record = text.get(start..end).unwrap_or_default();
-        fields.split_known(record.as_bytes(), b',', quoted);
-        if fields.len() < expected {
-            let field = header[fields.len()].clone();
-            let problem = if unterminated {
-                Problem::TruncatedRow {
-                    fields: fields.len(),
-                    expected,
-                }
-            } else {
-                Problem::MissingField {
-                    fields: fields.len(),
-                    expected,
-                }
-            };
-            return Err(SessionError::invalid(path, row_line, field, problem));
-        }
-        if unterminated {
-            check_last_field(path, row_line, record, &fields, &header, schema)?;
-        }
-        on_row(&Row {
-            path,
-            record,
-            fields: &fields,
-            line: row_line,
-            cols: &cols,
-            opt: &opt,
-            names: schema.required,
-            opt_names: schema.optional,
-        })?;
+        rows.with_row(text, &record, record.line, &mut on_row)?;
     }
     Ok(None)
 }
 
 /// The names of the first line's fields, for a UTF-8 error further down.
-fn first_line_names(data: &[u8]) -> Vec<String> {
+pub(crate) fn first_line_names(data: &[u8]) -> Vec<String> {
     let end = scan::record_end(data, 0, b',').map_or(data.len(), |(e, _)| e);
     let head = &data[..end];
     let mut f = Fields::default();
