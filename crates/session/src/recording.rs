@@ -301,55 +301,64 @@ impl FastRow {
         Self { roles }
     }
 
-    /// The sample of an unquoted record, or `None` if the record needs the checked path.
+    /// The sample of the record that starts at `data[start]`, and where the next record
+    /// starts (after its line end), or `None` if the record needs the checked path: a
+    /// field that is not plain (quotes, blanks, exponents, ...), fewer or more fields
+    /// than the header, or no line end (the last line of a file, which may be cut).
     #[inline]
-    pub fn sample(&self, record: &[u8]) -> Option<Sample> {
+    pub fn sample_line(&self, data: &[u8], start: usize) -> Option<(Sample, usize)> {
         let mut numbers = [0.0f64; 7];
         let (mut frame, mut station, mut flag) = (0u64, 0u8, None);
-        let mut pos = 0;
+        let mut pos = start;
         let last = self.roles.len().checked_sub(1)?;
+        let mut after = start;
         for (col, role) in self.roles.iter().enumerate() {
             let end = match *role {
-                Role::Skip => {
-                    memchr::memchr(b',', &record[pos..]).map_or(record.len(), |i| pos + i)
-                }
+                Role::Skip => skip_field(data, pos)?,
                 Role::Number(k) => {
-                    let (v, end) = scan::decimal_field(record, pos)?;
+                    let (v, end) = scan::decimal_field(data, pos)?;
                     numbers[k] = v;
                     end
                 }
                 Role::Frame => {
-                    let (v, end) = scan::integer_field(record, pos)?;
+                    let (v, end) = scan::integer_field(data, pos)?;
                     frame = v;
                     end
                 }
                 Role::Station => {
-                    let (v, end) = scan::integer_field(record, pos)?;
+                    let (v, end) = scan::integer_field(data, pos)?;
                     station = u8::try_from(v)
                         .ok()
                         .filter(|s| (1..=MAX_STATION).contains(s))?;
                     end
                 }
                 Role::Flags => {
-                    let end =
-                        memchr::memchr(b',', &record[pos..]).map_or(record.len(), |i| pos + i);
-                    let field = &record[pos..end];
-                    // Blanks or other characters: the checked path reads them.
-                    if !field.iter().all(u8::is_ascii_alphabetic) {
-                        return None;
-                    }
-                    flag = flag_letter(field);
-                    end
+                    // ASCII letters up to the field's end; anything else (blanks, other
+                    // characters) stops the field short, and the checked path reads it.
+                    let rest = data.get(pos..)?;
+                    let len = rest
+                        .iter()
+                        .position(|c| !c.is_ascii_alphabetic())
+                        .unwrap_or(rest.len());
+                    flag = flag_letter(&rest[..len]);
+                    pos + len
                 }
             };
-            if col == last {
-                break;
+            // The field must end as the header says: a `,` before the last column, a
+            // line end after it (more fields, or none: the checked path).
+            match (data.get(end), col == last) {
+                (Some(b','), false) => pos = end + 1,
+                (Some(b'\n'), true) => after = end + 1,
+                (Some(b'\r'), true) => {
+                    after = end
+                        + if data.get(end + 1) == Some(&b'\n') {
+                            2
+                        } else {
+                            1
+                        };
+                }
+                _ => return None,
             }
-            // Fewer fields than the header: the checked path says which is missing.
-            if end >= record.len() {
-                return None;
-            }
-            pos = end + 1;
         }
         let [t_s, x, y, z, az, el, roll] = numbers;
         let in_range = |v: f64| {
@@ -358,14 +367,27 @@ impl FastRow {
         if !(in_range(az) && in_range(el) && in_range(roll)) {
             return None;
         }
-        Some(Sample {
+        let sample = Sample {
             frame,
             t_s,
             station,
             pose: Pose::from_liberty(Vector3::new(x, y, z), Euler::from_deg(az, el, roll)),
             flag,
-        })
+        };
+        Some((sample, after))
     }
+}
+
+/// The end of a column the reader does not use that starts at `data[at]`: the next `,`
+/// or line end; `None` at the end of the data or at a quote (the checked path then reads
+/// the record).
+fn skip_field(data: &[u8], at: usize) -> Option<usize> {
+    let rest = data.get(at..)?;
+    let len = memchr::memchr3(b',', b'\n', b'\r', rest)?;
+    if memchr::memchr(b'"', &rest[..len]).is_some() {
+        return None;
+    }
+    Some(at + len)
 }
 
 /// The mark a `flags` field of ASCII letters gives (as [`Row::flag`] reads it).
@@ -379,7 +401,8 @@ struct PieceContext<'a> {
     path: &'a Path,
     stations: Option<&'a StationMap>,
     header: &'a Header,
-    fast: FastRow,
+    /// `None`: every row through the checked path.
+    fast: Option<FastRow>,
     cut: CutLine,
 }
 
@@ -433,38 +456,45 @@ fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicBool) -> Pie
     let mut rows = RowSplitter::new(ctx.path, &SCHEMA, ctx.header);
     let mut collector: Option<FrameCollector<'_>> = None;
     piece.frames = Vec::with_capacity(data.len() / 450);
-    for record in &mut records {
-        if record.unterminated && ctx.cut == CutLine::Drop {
-            piece.dropped = Some((record.line, record.start));
-            break;
-        }
-        let fast = if record.quoted || record.unterminated {
-            None
+    loop {
+        // A plain record is parsed in place, without finding its end first.
+        let fast = ctx
+            .fast
+            .as_ref()
+            .and_then(|f| f.sample_line(data, records.position()));
+        let (line, sample) = if let Some((sample, after)) = fast {
+            let line = records.line;
+            records.skip_line(after);
+            (line, Ok(sample))
         } else {
-            ctx.fast.sample(&data[record.start..record.end])
-        };
-        let sample = match fast {
-            Some(sample) => Ok(sample),
-            None => rows.with_row(text, &record, record.line, |row| parse_sample(row, 0)),
+            let Some(record) = records.next() else {
+                break;
+            };
+            if record.unterminated && ctx.cut == CutLine::Drop {
+                piece.dropped = Some((record.line, record.start));
+                break;
+            }
+            let sample = rows.with_row(text, &record, record.line, |row| parse_sample(row, 0));
+            (record.line, sample)
         };
         let collected = sample.and_then(|sample| match collector.as_mut() {
             Some(c) => {
-                if let Some(done) = c.push(record.line, sample)? {
+                if let Some(done) = c.push(line, sample)? {
                     piece.frames.push(done);
                 }
                 Ok(())
             }
             None => match piece.first_rows.last() {
-                Some(&(line, ref last)) if last.frame != sample.frame => {
+                Some(&(last_line, ref last)) if last.frame != sample.frame => {
                     // The second frame starts: from here on the piece checks its rows.
                     let mut c = FrameCollector::new(ctx.path, ctx.stations);
-                    c.resume(last.frame, last.t_s, line);
-                    c.push(record.line, sample)?;
+                    c.resume(last.frame, last.t_s, last_line);
+                    c.push(line, sample)?;
                     collector = Some(c);
                     Ok(())
                 }
                 _ => {
-                    piece.first_rows.push((record.line, sample));
+                    piece.first_rows.push((line, sample));
                     Ok(())
                 }
             },
@@ -570,23 +600,83 @@ struct Job {
     offset: u64,
 }
 
+/// How a recording is read; the default is what the public readers do.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct ReadOptions {
+    /// Pieces of this size, parsed in parallel (tests); `None`: chosen from the size of
+    /// the file.
+    pub piece_size: Option<usize>,
+    /// Every row through the checked path (tests: the fast path must agree with it).
+    pub checked_only: bool,
+}
+
+std::thread_local! {
+    /// The piece buffers a thread's reads reuse from file to file: a session's files are
+    /// read one after the other, and fresh memory for each costs page faults.
+    static PIECE_BUFFERS: std::cell::RefCell<Vec<Vec<u8>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// At most this much piece buffer is kept for the next read.
+const KEEP_PIECE_BYTES: usize = 32 << 20;
+
+/// The piece buffers of one read, given back to [`PIECE_BUFFERS`] when it ends.
+struct Buffers(Vec<Vec<u8>>);
+
+impl Buffers {
+    fn take() -> Self {
+        Self(
+            PIECE_BUFFERS
+                .try_with(std::cell::RefCell::take)
+                .unwrap_or_default(),
+        )
+    }
+
+    fn get(&mut self) -> Vec<u8> {
+        self.0.pop().unwrap_or_default()
+    }
+
+    fn put(&mut self, buf: Vec<u8>) {
+        self.0.push(buf);
+    }
+}
+
+impl Drop for Buffers {
+    fn drop(&mut self) {
+        let mut kept = 0;
+        let mut keep = std::mem::take(&mut self.0);
+        keep.retain(|b| {
+            kept += b.capacity();
+            kept <= KEEP_PIECE_BYTES
+        });
+        // Nothing to keep them in once the thread is ending.
+        let _ = PIECE_BUFFERS.try_with(|cell| {
+            if let Ok(mut pool) = cell.try_borrow_mut() {
+                *pool = keep;
+            }
+        });
+    }
+}
+
 /// Reads the recording at `path`: the file is read in pieces of whole records, parsed
 /// in parallel and joined in order, so that memory holds the frames and a few pieces.
 /// Errors are those of reading it row by row: the first refusal in file order, after
-/// a byte that is not UTF-8 anywhere in the file. `piece_size` overrides the size of
-/// the pieces (tests); `None` chooses it from the size of the file.
+/// a byte that is not UTF-8 anywhere in the file.
 pub(crate) fn read_recording_file(
     path: &Path,
     stations: Option<&StationMap>,
     cut: CutLine,
-    piece_size: Option<usize>,
+    options: ReadOptions,
 ) -> Result<Read<Vec<Frame>>, SessionError> {
     let mut reader = ChunkReader::open(path, MAX_PIECE_BYTES)?;
     let len = reader.file_len();
     let (threads, size) = plan_pieces(len);
-    let (threads, size) = piece_size.map_or((threads, size), |s| (threads.max(2), s));
+    let (threads, size) = options
+        .piece_size
+        .map_or((threads, size), |s| (threads.max(2), s));
     reader.set_size(size);
-    let Some(mut chunk) = reader.next_chunk(Vec::new())? else {
+    let mut pool = Buffers::take();
+    let Some(mut chunk) = reader.next_chunk(pool.get())? else {
         return Err(SessionError::invalid(path, 1, "header", Problem::Empty));
     };
     let first_names = table::first_line_names(&chunk.data);
@@ -628,7 +718,7 @@ pub(crate) fn read_recording_file(
         path,
         stations,
         header: &header,
-        fast: FastRow::new(&header, 0),
+        fast: (!options.checked_only).then(|| FastRow::new(&header, 0)),
         cut,
     };
     let abandon = AtomicBool::new(false);
@@ -664,12 +754,13 @@ pub(crate) fn read_recording_file(
             join.add(parse_piece(&ctx, &job.buf, &abandon), &job)?;
             buf = job.buf;
         }
+        pool.put(reader.into_buffer());
         return join.finish();
     }
     let (job_tx, job_rx) = mpsc::channel::<Job>();
     let job_rx = Mutex::new(job_rx);
     let (done_tx, done_rx) = mpsc::channel::<(Piece, Job)>();
-    std::thread::scope(|scope| {
+    let read = std::thread::scope(|scope| {
         for _ in 0..threads {
             let done_tx = done_tx.clone();
             let (ctx, job_rx, abandon) = (&ctx, &job_rx, &abandon);
@@ -691,7 +782,6 @@ pub(crate) fn read_recording_file(
         // Pieces in flight: a few per thread keep every thread busy.
         let max_in_flight = 3 * threads;
         let mut waiting: BTreeMap<usize, (Piece, Job)> = BTreeMap::new();
-        let mut free: Vec<Vec<u8>> = Vec::new();
         let (mut sent, mut joined) = (0usize, 0usize);
         let mut next_job = Some(first);
         loop {
@@ -713,11 +803,11 @@ pub(crate) fn read_recording_file(
                 }
                 if let Some((piece, job)) = waiting.remove(&joined) {
                     join.add(piece, &job)?;
-                    free.push(job.buf);
+                    pool.put(job.buf);
                     joined += 1;
                 }
             }
-            let buf = free.pop().unwrap_or_default();
+            let buf = pool.get();
             match reader.next_chunk(buf)? {
                 Some(next) => {
                     next_job = Some(Job {
@@ -734,6 +824,7 @@ pub(crate) fn read_recording_file(
         while joined < sent {
             if let Some((piece, job)) = waiting.remove(&joined) {
                 join.add(piece, &job)?;
+                pool.put(job.buf);
                 joined += 1;
                 continue;
             }
@@ -743,7 +834,9 @@ pub(crate) fn read_recording_file(
             waiting.insert(job.seq, (piece, job));
         }
         join.finish()
-    })
+    });
+    pool.put(reader.into_buffer());
+    read
 }
 
 /// The pieces joined in order, and what the file's reading has found so far.
@@ -827,7 +920,8 @@ pub fn read_recording(
     path: &Path,
     stations: Option<&StationMap>,
 ) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
-    let (frames, warnings, _) = read_recording_file(path, stations, CutLine::Check, None)?;
+    let (frames, warnings, _) =
+        read_recording_file(path, stations, CutLine::Check, ReadOptions::default())?;
     Ok((frames, warnings))
 }
 
@@ -839,7 +933,8 @@ pub fn read_partial_recording(
     partial: &Path,
     stations: Option<&StationMap>,
 ) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
-    let (frames, warnings, _) = read_recording_file(partial, stations, CutLine::Drop, None)?;
+    let (frames, warnings, _) =
+        read_recording_file(partial, stations, CutLine::Drop, ReadOptions::default())?;
     Ok((frames, warnings))
 }
 
@@ -853,7 +948,8 @@ pub fn read_partial_recording(
 /// the partial.
 pub fn recover_recording(path: &Path) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
     let partial = crate::sink::partial_path(path);
-    let (frames, warnings, cut_at) = read_recording_file(&partial, None, CutLine::Drop, None)?;
+    let (frames, warnings, cut_at) =
+        read_recording_file(&partial, None, CutLine::Drop, ReadOptions::default())?;
     crate::sink::promote(&partial, path, cut_at)?;
     Ok((frames, warnings))
 }
@@ -1050,11 +1146,16 @@ mod tests {
         cut: CutLine,
         piece: Option<usize>,
     ) -> Result<Read<Vec<Frame>>, String> {
-        read_recording_file(path, stations, cut, piece).map_err(|e| e.to_string())
+        let options = ReadOptions {
+            piece_size: piece,
+            checked_only: false,
+        };
+        read_recording_file(path, stations, cut, options).map_err(|e| e.to_string())
     }
 
     /// Reading `bytes` in pieces of any size (so in parallel, pieces joined across
-    /// frames, lines and CRLFs) gives what reading it in one piece gives, error included.
+    /// frames, lines and CRLFs) gives what reading it in one piece gives, error included,
+    /// and so does reading every row through the checked path.
     fn same_in_pieces(bytes: &[u8], sizes: &[usize]) {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.csv");
@@ -1063,6 +1164,16 @@ mod tests {
         for stations in [None, Some(&map)] {
             for cut in [CutLine::Check, CutLine::Drop] {
                 let whole = outcome(&path, stations, cut, None);
+                let checked = ReadOptions {
+                    piece_size: None,
+                    checked_only: true,
+                };
+                let checked =
+                    read_recording_file(&path, stations, cut, checked).map_err(|e| e.to_string());
+                assert_eq!(
+                    whole, checked,
+                    "the fast path and the checked path, {cut:?}"
+                );
                 for &size in sizes {
                     let pieces = outcome(&path, stations, cut, Some(size));
                     assert_eq!(pieces, whole, "pieces of {size} bytes, {cut:?}");

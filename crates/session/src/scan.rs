@@ -241,8 +241,8 @@ fn fast_decimal(bytes: &[u8]) -> Option<f64> {
         .map(|(v, _)| v)
 }
 
-/// The plain decimal that starts at `record[at]` and ends at the next `,` or the end of
-/// `record`: its value and the index of that `,` (or `record.len()`). `None` when the
+/// The plain decimal that starts at `record[at]` and ends at the next `,`, line end or
+/// the end of `record`: its value and the index of that end. `None` when the
 /// field is anything else (blanks, an exponent, too many digits: the caller then takes
 /// the field's trimmed text to [`parse_number`]), so that a value returned here is the
 /// one [`parse_number`] gives for the same text, bit for bit.
@@ -291,7 +291,7 @@ pub(crate) fn decimal_field(record: &[u8], at: usize) -> Option<(f64, usize)> {
         decimals = i - frac_start;
         digits += decimals;
     }
-    if !matches!(record.get(i), None | Some(b',')) {
+    if !ends_field(record.get(i)) {
         return None;
     }
     if digits == 0 || digits > 19 || decimals > 22 || mantissa > (1u64 << 53) {
@@ -303,9 +303,16 @@ pub(crate) fn decimal_field(record: &[u8], at: usize) -> Option<(f64, usize)> {
     Some((if negative { -value } else { value }, i))
 }
 
+/// Whether `next` (the byte after a field, if any) ends the field: a `,`, a line end
+/// (a record read in place in its file) or the end of the data.
+#[inline]
+fn ends_field(next: Option<&u8>) -> bool {
+    matches!(next, None | Some(b',' | b'\n' | b'\r'))
+}
+
 /// The non-negative integer (`[+]digits`, at most 19 digits) that starts at
-/// `record[at]` and ends at the next `,` or the end of `record`, and the index of that
-/// end; `None` for anything else (the caller then parses the trimmed text).
+/// `record[at]` and ends at the next `,`, line end or the end of `record`, and the index
+/// of that end; `None` for anything else (the caller then parses the trimmed text).
 #[inline]
 pub(crate) fn integer_field(record: &[u8], at: usize) -> Option<(u64, usize)> {
     let start = if record.get(at) == Some(&b'+') {
@@ -324,7 +331,7 @@ pub(crate) fn integer_field(record: &[u8], at: usize) -> Option<(u64, usize)> {
         i += 1;
     }
     let digits = i - start;
-    if digits == 0 || digits > 19 || !matches!(record.get(i), None | Some(b',')) {
+    if digits == 0 || digits > 19 || !ends_field(record.get(i)) {
         return None;
     }
     Some((value, i))

@@ -308,6 +308,13 @@ impl<'a> Records<'a> {
     pub fn position(&self) -> usize {
         self.pos
     }
+
+    /// Moves past a record read in place that starts at [`Self::position`], a line of
+    /// its own, whose line end ends before `after`.
+    pub fn skip_line(&mut self, after: usize) {
+        self.pos = after;
+        self.line += 1;
+    }
 }
 
 impl Iterator for Records<'_> {
@@ -517,6 +524,11 @@ impl ChunkReader {
         self.size = size.max(1);
     }
 
+    /// The buffer the last [`Self::next_chunk`] was given, once the file is read.
+    pub fn into_buffer(self) -> Vec<u8> {
+        self.carry
+    }
+
     /// The next piece, read into `buf` (whose allocation it reuses); `None` once the
     /// file is read. A UTF-8 byte-order mark at the start of the file is skipped.
     pub fn next_chunk(&mut self, mut buf: Vec<u8>) -> Result<Option<Chunk>, SessionError> {
@@ -527,6 +539,8 @@ impl ChunkReader {
         loop {
             while !self.eof && buf.len() < want {
                 let asked = want - buf.len();
+                // Read in place: growing the buffer as it fills copies it.
+                buf.reserve(asked);
                 let got = (&mut self.file)
                     .take(asked as u64)
                     .read_to_end(&mut buf)
@@ -549,6 +563,8 @@ impl ChunkReader {
             };
             if let Some(cut) = cut {
                 if cut == 0 {
+                    // Kept for `into_buffer`.
+                    self.carry = buf;
                     return Ok(None);
                 }
                 self.carry.extend_from_slice(&buf[cut..]);
