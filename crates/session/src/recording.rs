@@ -569,8 +569,14 @@ impl Stitch<'_> {
     }
 }
 
-/// Pieces are at least this large, and a file smaller than two is read in one.
+/// Pieces are at least this large.
 const MIN_PIECE_BYTES: usize = 128 << 10;
+/// A file smaller than this is parsed on the calling thread alone. Below it parsing takes
+/// tens of milliseconds on one core, and what a second thread costs (a malloc arena of
+/// its own grown a few pages at a time for the frames it allocates, pieces handed over)
+/// eats most of what it saves: `model build` on a 55k-row session (files up to 2 MB)
+/// took 45 ms of CPU read on one thread, 60 ms on two, in the same wall time.
+const MIN_PARALLEL_BYTES: usize = 16 << 20;
 /// Pieces are at most this large: the memory a read holds besides its frames is a few
 /// pieces per thread.
 const MAX_PIECE_BYTES: usize = 4 << 20;
@@ -583,7 +589,7 @@ fn plan_pieces(len: u64) -> (usize, usize) {
         .map_or(1, std::num::NonZero::get)
         .min(MAX_THREADS);
     let len = usize::try_from(len).unwrap_or(usize::MAX);
-    if threads < 2 || len < 2 * MIN_PIECE_BYTES {
+    if threads < 2 || len < MIN_PARALLEL_BYTES {
         return (1, len.saturating_add(1));
     }
     // Four pieces per thread at least: the threads finish close together.
