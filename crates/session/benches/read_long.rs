@@ -2,7 +2,8 @@
 //! the issue's target is under a second. Reports the median wall time and the mean
 //! CPU time (this process's user + system, `/proc/self/stat`) of `RUNS` reads, and the
 //! load average around them: on a shared machine the wall time also counts the time
-//! the reader waits for a core.
+//! the reader waits for a core. The peak resident memory is printed beside what the
+//! frames read hold: the reader streams, so the difference is a few pieces, not the file.
 //!
 //! ```sh
 //! cargo bench -p phalanx-session --bench read_long
@@ -56,6 +57,17 @@ fn cpu_s() -> f64 {
         / 100.0
 }
 
+/// This process's peak resident memory, MB (`VmHWM`, Linux).
+fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("VmHWM:"))?.to_owned();
+            line.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(f64::NAN, |kb| kb / 1e3)
+}
+
 fn load() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
@@ -74,6 +86,10 @@ fn main() {
     // Once to warm the page cache.
     let (frames, _) = read_recording(&path, None).unwrap();
     let rows: usize = frames.iter().map(|f| f.samples.len()).sum();
+    // What the result itself holds: the rest of the peak is the reader's.
+    let result_mb = (rows * std::mem::size_of::<phalanx_core::sample::Sample>()
+        + frames.capacity() * std::mem::size_of::<Frame>()) as f64
+        / 1e6;
     drop(frames);
     let load_before = load();
     let mut wall = Vec::new();
@@ -99,6 +115,11 @@ fn main() {
         wall[0] * 1e3,
         wall[RUNS - 1] * 1e3,
         cpu.iter().sum::<f64>() / RUNS as f64 * 1e3
+    );
+    println!(
+        "  peak resident memory {:.0} MB, of which the frames read {result_mb:.0} MB (the file is {:.0} MB)",
+        peak_rss_mb(),
+        bytes as f64 / 1e6
     );
     println!("  load average before {load_before}, after {}", load());
 }
