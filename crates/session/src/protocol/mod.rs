@@ -12,6 +12,11 @@
 //! a gate that does not pass says why ([`Blocked`]) and leaves the step open to
 //! be recorded again.
 //!
+//! Each step lives in its own module (setup, stylus pivot, reference,
+//! landmarks, grasp, model, trials) with its figures and its gate; this module
+//! holds the machine's state and dispatches to them. [`Blocked`] and the prompt
+//! texts have modules of their own.
+//!
 //! ```
 //! use phalanx_session::protocol::{Protocol, Step, Gates};
 //! use phalanx_core::capture::SessionMeta;
@@ -28,18 +33,31 @@
 //! assert!(blocked.to_string().contains("no frame"));
 //! ```
 
+mod blocked;
 pub mod figures;
 mod folder;
+mod gates;
+mod grasp;
+mod landmarks;
+mod model;
+mod prompts;
+mod reference;
 pub mod resume;
+mod setup;
+mod stylus_pivot;
+mod trials;
 
+pub use blocked::Blocked;
 pub use folder::{Applied, FolderWriter, KEPT_SUFFIX, kept_path};
+pub use gates::Gates;
+pub use landmarks::{LANDMARKS, LandmarkStatus};
+pub use prompts::landmark_description;
 
-use figures::{CycleCounter, Metronome, PivotAccumulator, PivotSolution, StillnessWindow};
-use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};
-use phalanx_core::math::{Point3, Rotation3};
+use figures::{CycleCounter, PivotAccumulator, PivotSolution, StillnessWindow};
+use phalanx_core::capture::{LandmarkRecording, SessionMeta};
 use phalanx_core::model::FingerModel;
-use phalanx_core::pivot::{PivotError, PivotFit, fit_pivot};
-use phalanx_core::pose::{Pose, mean_rotation};
+use phalanx_core::pivot::PivotFit;
+use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Frame, Segment, Station};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -104,31 +122,6 @@ impl fmt::Display for Step {
     }
 }
 
-/// The landmark labels of the protocol, distal to proximal as they are digitised.
-pub const LANDMARKS: [&str; 4] = ["tip", "dip", "pip", "mp"];
-
-/// Where a landmark is on the finger, in words a subject can follow.
-pub fn landmark_description(label: &str) -> &'static str {
-    match label {
-        "tip" => "the middle of the distal edge of the nail",
-        "dip" => "the middle of the skin crease over the last finger joint (DIP)",
-        "pip" => "the middle of the skin crease over the middle finger joint (PIP)",
-        "mp" => "the middle of the crease over the knuckle (MP)",
-        _ => "the landmark",
-    }
-}
-
-/// The receiver whose frame a landmark is expressed in for its repeatability:
-/// a receiver on the segment under the landmark (FORMATS.md, landmarks.csv).
-fn landmark_segment(label: &str) -> Segment {
-    match label {
-        "tip" => Segment::Distal,
-        "dip" => Segment::Middle,
-        "pip" => Segment::Proximal,
-        _ => Segment::Dorsum,
-    }
-}
-
 /// How a step stands, as the side panel shows it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum StepStatus {
@@ -138,60 +131,6 @@ pub enum StepStatus {
     Current,
     /// Not yet reachable, with the reason.
     Waiting(String),
-}
-
-/// The thresholds and durations of the gates. The defaults follow the thesis
-/// (pivot 1 mm, ten cycles at 2 s) and the simulated device's noise.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Gates {
-    /// Largest accepted pivot RMS, mm (thesis: 0.5 mm mean).
-    pub pivot_rms_mm: f64,
-    /// Fewest frames for a pivot.
-    pub pivot_min_frames: usize,
-    /// Least swing of the stylus, degrees: below it the tip is ill-determined.
-    pub pivot_min_swing_deg: f64,
-    /// Largest accepted stillness (worst receiver's RMS deviation), mm.
-    pub still_rms_mm: f64,
-    /// The stillness figure's sliding window, seconds.
-    pub stillness_window_s: f64,
-    /// How long the reference posture is recorded, seconds.
-    pub reference_duration_s: f64,
-    /// How long each landmark is recorded, seconds.
-    pub landmark_duration_s: f64,
-    /// Largest accepted landmark repeatability (RMS spread of the tip points), mm.
-    pub landmark_repeatability_mm: f64,
-    /// Cycles the grasp asks for.
-    pub grasp_cycles: usize,
-    /// The metronome's period, seconds.
-    pub grasp_period_s: f64,
-    /// The least flexion for a cycle to count, degrees.
-    pub min_cycle_range_deg: f64,
-    /// How long the grasp keeps recording after the last cycle, seconds: the
-    /// live counter completes a cycle before the finger is fully open, and the
-    /// model's cycle extraction needs the whole extension.
-    pub grasp_tail_s: f64,
-    /// How recently every mapped station must have been seen for setup, seconds.
-    pub station_seen_within_s: f64,
-}
-
-impl Default for Gates {
-    fn default() -> Self {
-        Self {
-            pivot_rms_mm: 1.0,
-            pivot_min_frames: 480,
-            pivot_min_swing_deg: 15.0,
-            still_rms_mm: 1.0,
-            stillness_window_s: 1.0,
-            reference_duration_s: 2.0,
-            landmark_duration_s: 0.5,
-            landmark_repeatability_mm: 1.0,
-            grasp_cycles: 10,
-            grasp_period_s: 2.0,
-            min_cycle_range_deg: 20.0,
-            grasp_tail_s: 1.0,
-            station_seen_within_s: 1.0,
-        }
-    }
 }
 
 /// A file of the session folder that the protocol records into (FORMATS.md).
@@ -247,159 +186,6 @@ pub enum Record {
     Discard(RecordingFile),
 }
 
-/// Why a gate or an action does not pass. Every message says what to do.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum Blocked {
-    /// The station map lacks a role the protocol needs.
-    #[error("no station is assigned to the {segment} receiver: assign one in the setup")]
-    RoleUnmapped {
-        /// The role.
-        segment: Segment,
-    },
-    /// No frame has come from the device.
-    #[error("no frame from the device yet: check that it is connected and streaming")]
-    NoFrames,
-    /// Mapped stations that have not been seen recently.
-    #[error("receivers not seen in the last {within_s} s: {}; check their cables", list_stations(.missing))]
-    StationsNotSeen {
-        /// `(role, station)` of each receiver missing.
-        missing: Vec<(Segment, Station)>,
-        /// The window, seconds.
-        within_s: f64,
-    },
-    /// The action belongs to another step.
-    #[error("{action} belongs to {step}, but the current step is {current}")]
-    NotCurrent {
-        /// What was asked.
-        action: &'static str,
-        /// The step it belongs to.
-        step: Step,
-        /// The current step.
-        current: Step,
-    },
-    /// A step cannot be entered before the one it follows is done.
-    #[error("{step} waits for {waits_for}")]
-    Waiting {
-        /// The step asked for.
-        step: Step,
-        /// The step it waits for.
-        waits_for: Step,
-    },
-    /// Nothing recorded yet.
-    #[error("nothing recorded yet for {step}: press Start")]
-    NothingRecorded {
-        /// The step.
-        step: Step,
-    },
-    /// Too few frames.
-    #[error("only {got} frames recorded, {needed} needed: keep going")]
-    TooFewFrames {
-        /// Frames recorded.
-        got: usize,
-        /// Frames needed.
-        needed: usize,
-    },
-    /// The stylus was not swung enough.
-    #[error(
-        "the stylus swung only {swing_deg:.1}°, {needed_deg:.0}° needed: swing it wider, tip still in the dimple"
-    )]
-    TooLittleSwing {
-        /// Largest swing seen, degrees.
-        swing_deg: f64,
-        /// Swing needed, degrees.
-        needed_deg: f64,
-    },
-    /// The pivot system is singular.
-    #[error("the pivot is not determined yet: swing the stylus in a cone, tip still in the dimple")]
-    PivotUndetermined,
-    /// The pivot residual is too high.
-    #[error(
-        "pivot RMS {rms_mm:.2} mm is above {limit_mm:.2} mm: keep the tip fixed in the dimple and redo"
-    )]
-    PivotRms {
-        /// The RMS, mm.
-        rms_mm: f64,
-        /// The limit, mm.
-        limit_mm: f64,
-    },
-    /// The hand moved during the reference posture.
-    #[error(
-        "the hand moved: stillness {stillness_mm:.2} mm is above {limit_mm:.2} mm; rest the hand flat, keep still and redo"
-    )]
-    HandMoving {
-        /// Worst receiver's RMS deviation, mm.
-        stillness_mm: f64,
-        /// The limit, mm.
-        limit_mm: f64,
-    },
-    /// A recording is still running.
-    #[error("{step} is still recording: wait for it to finish or press Stop")]
-    StillRecording {
-        /// The step.
-        step: Step,
-    },
-    /// Landmarks not captured.
-    #[error("landmarks not captured yet: {}", .labels.join(", "))]
-    LandmarkMissing {
-        /// The labels still missing.
-        labels: Vec<String>,
-    },
-    /// A landmark that is not one of the protocol's.
-    #[error("unknown landmark {label:?} (expected tip, dip, pip or mp)")]
-    UnknownLandmark {
-        /// The label asked for.
-        label: String,
-    },
-    /// A landmark captured with too much spread.
-    #[error(
-        "landmark {label} spread {repeatability_mm:.2} mm, above {limit_mm:.2} mm: hold the stylus still on it and capture it again"
-    )]
-    LandmarkRepeatability {
-        /// The label.
-        label: String,
-        /// Its RMS spread, mm.
-        repeatability_mm: f64,
-        /// The limit, mm.
-        limit_mm: f64,
-    },
-    /// A landmark whose frames lacked the stylus or its receiver.
-    #[error(
-        "landmark {label}: the stylus or the {segment} receiver was missing from every frame; capture it again"
-    )]
-    LandmarkUnseen {
-        /// The label.
-        label: String,
-        /// The receiver the landmark is expressed in.
-        segment: Segment,
-    },
-    /// Too few grasp cycles.
-    #[error("only {cycles} of {needed} grasp cycles: redo the grasp and follow the metronome")]
-    TooFewCycles {
-        /// Cycles counted.
-        cycles: usize,
-        /// Cycles needed.
-        needed: usize,
-    },
-    /// The model has not been built.
-    #[error("the model has not been built yet: press Build model")]
-    NoModel,
-    /// The model failed to build.
-    #[error("the model could not be built: {reason}")]
-    ModelFailed {
-        /// The builder's message.
-        reason: String,
-    },
-}
-
-fn list_stations(missing: &[(Segment, Station)]) -> String {
-    missing
-        .iter()
-        .map(|(seg, st)| format!("{seg} (station {st})"))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 /// A step's live quality figure.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Quality {
@@ -435,19 +221,6 @@ pub enum Phase {
     Recording,
     /// A recording waits to be accepted.
     Recorded,
-}
-
-/// One landmark's capture, as the landmarks table shows it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LandmarkStatus {
-    /// `tip`, `dip`, `pip` or `mp`.
-    pub label: &'static str,
-    /// Frames captured (0: not captured).
-    pub frames: usize,
-    /// RMS spread of the tip points in the landmark's receiver frame, mm.
-    pub repeatability_mm: Option<f64>,
-    /// The averaged landmark in the world frame, mm.
-    pub world_mm: Option<Point3>,
 }
 
 #[derive(Debug, Clone)]
@@ -582,62 +355,6 @@ impl Protocol {
         }
     }
 
-    /// The current step's instructions, in words a subject can follow.
-    pub fn instructions(&self) -> String {
-        let st = |seg: Segment| {
-            self.meta
-                .stations
-                .station(seg)
-                .map_or_else(|| "(unassigned)".to_owned(), |s| s.to_string())
-        };
-        match self.current {
-            Step::Setup => format!(
-                "Tape receiver {} on the back of the hand, receiver {} on the first finger bone, \
-                 receiver {} on the middle bone and receiver {} on the fingernail; the stylus is \
-                 receiver {}. Rest the hand on the table. When every receiver shows as seen, press Next.",
-                st(Segment::Dorsum),
-                st(Segment::Proximal),
-                st(Segment::Middle),
-                st(Segment::Distal),
-                st(Segment::Stylus),
-            ),
-            Step::StylusPivot => format!(
-                "Put the stylus tip in the pivot dimple and press Start. Keep the tip in the dimple \
-                 and swing the stylus slowly in a wide cone. When the pivot RMS is below {:.1} mm, press Next.",
-                self.gates.pivot_rms_mm
-            ),
-            Step::Reference => format!(
-                "Lay the hand flat on the table with the finger stretched, and keep completely still. \
-                 When the stillness figure is green, press Start and hold still for {:.0} seconds.",
-                self.gates.reference_duration_s
-            ),
-            Step::Landmarks => match self.next_landmark() {
-                Some(label) => format!(
-                    "Keep the hand in the reference posture. Rest the stylus tip on {} and press \
-                     Capture {label}; keep the stylus still until it is captured.",
-                    landmark_description(label)
-                ),
-                None => "All landmarks are captured. Capture any again if its spread is high, \
-                         otherwise press Next."
-                    .to_owned(),
-            },
-            Step::Grasp => format!(
-                "Press Start, then close and open the finger with the metronome: close while the bar \
-                 says Flex, open while it says Extend, one full grasp every {:.0} seconds. \
-                 Recording stops by itself after {} grasps.",
-                self.gates.grasp_period_s, self.gates.grasp_cycles
-            ),
-            Step::Model => "Press Build model. Check the quality table; redo any step whose \
-                            figure is poor, then press Next."
-                .to_owned(),
-            Step::Trials => {
-                "The proximal and middle receivers may be removed now. Press Start trial, \
-                             move the finger freely, and press Stop trial when done."
-                    .to_owned()
-            }
-        }
-    }
-
     /// The current step's live quality figure, if it has one yet.
     pub fn quality(&self) -> Option<Quality> {
         self.step_quality(self.current)
@@ -647,78 +364,13 @@ impl Protocol {
     /// once it is done (or recomputed from the files of a reopened session).
     pub fn step_quality(&self, step: Step) -> Option<Quality> {
         match step {
-            Step::Setup => {
-                let mapped = self.meta.stations.iter().count();
-                let seen = mapped - self.unseen_stations().len();
-                Some(Quality {
-                    name: "receivers seen",
-                    value: seen as f64,
-                    unit: "receivers",
-                    limit: mapped as f64,
-                    lower_is_better: false,
-                })
-            }
-            Step::StylusPivot => self.pivot().map(|s| Quality {
-                name: "pivot RMS",
-                value: s.rms_mm,
-                unit: "mm",
-                limit: self.gates.pivot_rms_mm,
-                lower_is_better: true,
-            }),
-            Step::Reference => {
-                let live = step == self.current
-                    && (self.reference_frames.is_empty() || self.active.is_some());
-                let still = if live {
-                    self.stillness.stillness_mm()
-                } else {
-                    self.reference_still.stillness_mm()
-                };
-                still.map(|value| Quality {
-                    name: "stillness",
-                    value,
-                    unit: "mm",
-                    limit: self.gates.still_rms_mm,
-                    lower_is_better: true,
-                })
-            }
-            Step::Landmarks => {
-                let worst = self
-                    .landmark_statuses()
-                    .iter()
-                    .filter_map(|l| l.repeatability_mm)
-                    .reduce(f64::max)?;
-                Some(Quality {
-                    name: "worst landmark spread",
-                    value: worst,
-                    unit: "mm",
-                    limit: self.gates.landmark_repeatability_mm,
-                    lower_is_better: true,
-                })
-            }
-            Step::Grasp => Some(Quality {
-                name: "grasp cycles",
-                value: self.grasp.cycles() as f64,
-                unit: "cycles",
-                limit: self.gates.grasp_cycles as f64,
-                lower_is_better: false,
-            }),
+            Step::Setup => Some(self.setup_quality()),
+            Step::StylusPivot => self.pivot_quality(),
+            Step::Reference => self.reference_quality(),
+            Step::Landmarks => self.landmarks_quality(),
+            Step::Grasp => Some(self.grasp_quality()),
             Step::Model | Step::Trials => None,
         }
-    }
-
-    /// The stylus pivot so far (or accepted).
-    pub fn pivot(&self) -> Option<PivotSolution> {
-        self.pivot_tip.or_else(|| self.pivot.solve())
-    }
-
-    /// The accepted pivot calibration, with the method's quality figures.
-    pub fn pivot_fit(&self) -> Option<&PivotFit> {
-        self.pivot_fit.as_ref()
-    }
-
-    /// How far the stylus has swung in the pivot recording, degrees.
-    pub fn pivot_swing_deg(&self) -> f64 {
-        self.pivot.swing_deg()
     }
 
     /// Frames recorded so far for a step (landmarks: every label's; trials: the
@@ -729,178 +381,9 @@ impl Protocol {
             Step::Reference => self.reference_frames.len(),
             Step::Landmarks => self.landmarks.iter().map(|r| r.frames.len()).sum(),
             Step::Grasp => self.grasp_frames.len(),
-            Step::Trials => match &self.active {
-                Some(Active {
-                    file: RecordingFile::Trial(_),
-                    frames,
-                    ..
-                }) => *frames,
-                _ => 0,
-            },
+            Step::Trials => self.trial_frames(),
             Step::Setup | Step::Model => 0,
         }
-    }
-
-    /// The grasp cycles counted so far.
-    pub fn cycles(&self) -> usize {
-        self.grasp.cycles()
-    }
-
-    /// The latest distal-to-dorsum angle of the grasp, degrees.
-    pub fn grasp_angle_deg(&self) -> Option<f64> {
-        self.grasp.angle_deg()
-    }
-
-    /// The metronome, while the grasp records.
-    pub fn metronome(&self) -> Option<Metronome> {
-        let active = self.active.as_ref()?;
-        if active.file != RecordingFile::Grasp {
-            return None;
-        }
-        let elapsed_s = match (active.start_t_s, self.last_t_s) {
-            (Some(a), Some(b)) => b - a,
-            _ => 0.0,
-        };
-        Some(Metronome {
-            period_s: self.gates.grasp_period_s,
-            elapsed_s,
-        })
-    }
-
-    /// The label being captured, while a landmark records.
-    pub fn capturing_landmark(&self) -> Option<&str> {
-        self.active.as_ref()?.label.as_deref()
-    }
-
-    /// The first landmark not yet captured, in protocol order.
-    pub fn next_landmark(&self) -> Option<&'static str> {
-        LANDMARKS
-            .into_iter()
-            .find(|l| !self.landmarks.iter().any(|r| r.label == *l))
-    }
-
-    /// The trials recorded so far (file stems).
-    pub fn trials(&self) -> &[String] {
-        &self.trials
-    }
-
-    /// The name the next trial will take.
-    pub fn next_trial_name(&self) -> String {
-        // The first name not taken: a reopened session may hold any trials.
-        // n names, n + 1 candidates: one is free.
-        (0..=self.trials.len())
-            .map(|n| match n {
-                0 => "two_receiver".to_owned(),
-                n => format!("two_receiver_{}", n + 1),
-            })
-            .find(|name| !self.trials.contains(name))
-            .unwrap_or_default()
-    }
-
-    /// The model, once built (or its failure).
-    pub fn model(&self) -> Option<&Result<FingerModel, String>> {
-        self.model.as_ref()
-    }
-
-    /// Every landmark's capture, in protocol order.
-    pub fn landmark_statuses(&self) -> Vec<LandmarkStatus> {
-        LANDMARKS
-            .into_iter()
-            .map(|label| {
-                let rec = self.landmarks.iter().find(|r| r.label == label);
-                let (repeatability_mm, world_mm) = rec
-                    .and_then(|r| self.landmark_figures(r))
-                    .map_or((None, None), |(s, w)| (Some(s), Some(w)));
-                LandmarkStatus {
-                    label,
-                    frames: rec.map_or(0, |r| r.frames.len()),
-                    repeatability_mm,
-                    world_mm,
-                }
-            })
-            .collect()
-    }
-
-    /// The stylus tip in the world at a frame, once the pivot is known.
-    pub fn stylus_tip(&self, frame: &Frame) -> Option<Point3> {
-        let q = self.pivot()?.tip_in_sensor_mm;
-        let stylus = frame.pose(self.meta.stations.station(Segment::Stylus)?)?;
-        Some(stylus.transform_point(&Point3::from(q)))
-    }
-
-    /// Repeatability (spread in the landmark's receiver frame) and world mean.
-    fn landmark_figures(&self, rec: &LandmarkRecording) -> Option<(f64, Point3)> {
-        let q = Point3::from(self.pivot()?.tip_in_sensor_mm);
-        let stylus = self.meta.stations.station(Segment::Stylus)?;
-        let carrier = self
-            .meta
-            .stations
-            .station(landmark_segment(&rec.label))
-            .or_else(|| self.meta.stations.station(Segment::Dorsum))?;
-        let mut local = Vec::new();
-        let mut world = Vec::new();
-        for f in &rec.frames {
-            let (Some(s), Some(c)) = (f.pose(stylus), f.pose(carrier)) else {
-                continue;
-            };
-            let p = s.transform_point(&q);
-            world.push(p);
-            local.push(c.inverse_transform_point(&p));
-        }
-        Some((
-            figures::rms_spread_mm(&local)?,
-            figures::mean_point(&world)?,
-        ))
-    }
-
-    fn require_current(&self, action: &'static str, step: Step) -> Result<(), Blocked> {
-        if self.current == step {
-            Ok(())
-        } else {
-            Err(Blocked::NotCurrent {
-                action,
-                step,
-                current: self.current,
-            })
-        }
-    }
-
-    fn unseen_stations(&self) -> Vec<(Segment, Station)> {
-        let now = self.last_t_s.unwrap_or(f64::NEG_INFINITY);
-        self.meta
-            .stations
-            .iter()
-            .filter(|(_, st)| {
-                self.last_seen
-                    .get(st)
-                    .is_none_or(|t| now - t > self.gates.station_seen_within_s)
-            })
-            .collect()
-    }
-
-    fn hand_positions(&self, frame: &Frame) -> Vec<Option<phalanx_core::math::Vector3>> {
-        [
-            Segment::Dorsum,
-            Segment::Proximal,
-            Segment::Middle,
-            Segment::Distal,
-        ]
-        .into_iter()
-        .filter_map(|seg| self.meta.stations.station(seg))
-        .map(|st| frame.pose(st).map(|p| p.translation))
-        .collect()
-    }
-
-    /// The distal-in-dorsum rotation at the reference posture, once captured.
-    fn reference_relative(&self) -> Option<Rotation3> {
-        let d = self.meta.stations.station(Segment::Dorsum)?;
-        let t = self.meta.stations.station(Segment::Distal)?;
-        let rel: Vec<Rotation3> = self
-            .reference_frames
-            .iter()
-            .filter_map(|f| Some(f.pose(d)?.rotation.inverse() * f.pose(t)?.rotation))
-            .collect();
-        mean_rotation(&rel)
     }
 
     /// Takes one device frame: updates the live figures and, while a step
@@ -928,74 +411,17 @@ impl Protocol {
         // absorbs a device clock that rounds its timestamps.
         let covered_s = frame.t_s - start + 1.5 / self.meta.rate_hz.max(1.0);
         let file = active.file.clone();
-        let label = active.label.clone();
-        let mut out = Vec::new();
-        let mut stop = false;
-        match &file {
-            RecordingFile::StylusPivot => {
-                if let Some(p) = self
-                    .meta
-                    .stations
-                    .station(Segment::Stylus)
-                    .and_then(|st| frame.pose(st))
-                {
-                    self.pivot.push(p);
-                }
-                self.pivot_frames.push(frame.clone());
-                out.push(rebased(file, None, frame, start));
-            }
-            RecordingFile::Reference => {
-                self.reference_still.push(frame.t_s, positions);
-                self.reference_frames.push(frame.clone());
-                out.push(rebased(file, None, frame, start));
-                stop = covered_s >= self.gates.reference_duration_s;
-            }
-            RecordingFile::Landmarks => {
-                let label_s = label.clone().unwrap_or_default();
-                let shift = if let Some(shift) = active.shift {
-                    shift
-                } else {
-                    let shift = landmark_shift(&self.landmarks, &label_s, frame, self.meta.rate_hz);
-                    active.shift = Some(shift);
-                    shift
-                };
-                let frame = &shifted(frame, shift);
-                let t0 = self.landmarks_t0().unwrap_or(frame.t_s);
-                if let Some(rec) = self.landmarks.iter_mut().find(|r| r.label == label_s) {
-                    rec.frames.push(frame.clone());
-                }
-                out.push(rebased(file, label, frame, t0));
-                stop = covered_s >= self.gates.landmark_duration_s;
-            }
-            RecordingFile::Grasp => {
-                let st = &self.meta.stations;
-                if let (Some(d), Some(t)) = (
-                    st.station(Segment::Dorsum).and_then(|s| frame.pose(s)),
-                    st.station(Segment::Distal).and_then(|s| frame.pose(s)),
-                ) {
-                    self.grasp.push(d, t);
-                }
-                self.grasp_frames.push(frame.clone());
-                out.push(rebased(file, None, frame, start));
-                if self.grasp.cycles() >= self.gates.grasp_cycles {
-                    let done_at = *self.grasp_done_t_s.get_or_insert(frame.t_s);
-                    stop = frame.t_s - done_at >= self.gates.grasp_tail_s;
-                }
-            }
-            RecordingFile::Trial(_) => out.push(rebased(file, None, frame, start)),
-        }
+        let (record, stop) = match file {
+            RecordingFile::StylusPivot => (self.record_pivot(frame, start), false),
+            RecordingFile::Reference => self.record_reference(frame, positions, start, covered_s),
+            RecordingFile::Landmarks => self.record_landmark(frame, covered_s),
+            RecordingFile::Grasp => self.record_grasp(frame, start),
+            file @ RecordingFile::Trial(_) => (rebased(file, None, frame, start), false),
+        };
         if stop {
             self.active = None;
         }
-        out
-    }
-
-    fn landmarks_t0(&self) -> Option<f64> {
-        self.landmarks
-            .iter()
-            .filter_map(|r| r.frames.first())
-            .map(|f| f.t_s)
-            .reduce(f64::min)
+        vec![record]
     }
 
     /// Starts (or starts again) the current step's recording: the pivot, the
@@ -1004,30 +430,19 @@ impl Protocol {
     pub fn start(&mut self) -> Result<Vec<Record>, Blocked> {
         let file = match self.current {
             Step::StylusPivot => {
-                self.pivot = PivotAccumulator::new();
-                self.pivot_frames.clear();
-                self.pivot_tip = None;
-                self.pivot_fit = None;
+                self.clear_pivot();
                 RecordingFile::StylusPivot
             }
             Step::Reference => {
-                self.reference_frames.clear();
-                self.reference_still.clear();
+                self.clear_reference();
                 RecordingFile::Reference
             }
             Step::Grasp => {
-                self.grasp_frames.clear();
-                self.grasp_done_t_s = None;
-                self.grasp =
-                    CycleCounter::new(self.reference_relative(), self.gates.min_cycle_range_deg);
+                self.clear_grasp(self.reference_relative());
                 RecordingFile::Grasp
             }
             Step::Trials => {
-                if let Some(Active {
-                    file: RecordingFile::Trial(_),
-                    ..
-                }) = &self.active
-                {
+                if self.trial_recording() {
                     return Err(Blocked::StillRecording { step: Step::Trials });
                 }
                 RecordingFile::Trial(self.next_trial_name())
@@ -1054,97 +469,25 @@ impl Protocol {
         Ok(vec![Record::Begin(file)])
     }
 
-    /// Captures one landmark (again, if it was captured before): the next
-    /// `landmark_duration_s` of frames are its rows in `landmarks.csv`.
-    pub fn capture_landmark(&mut self, label: &str) -> Result<Vec<Record>, Blocked> {
-        self.require_current("Capture", Step::Landmarks)?;
-        let Some(label) = LANDMARKS.into_iter().find(|l| *l == label) else {
-            return Err(Blocked::UnknownLandmark {
-                label: label.to_owned(),
-            });
-        };
-        if self.active.is_some() {
-            return Err(Blocked::StillRecording {
-                step: Step::Landmarks,
-            });
-        }
-        let mut out = Vec::new();
-        let recapture = self.landmarks.iter().any(|r| r.label == label);
-        if recapture || self.landmarks.is_empty() {
-            // The file is long format grouped by label: a recaptured label
-            // restarts it with the other labels' rows replayed, in capture order.
-            self.landmarks.retain(|r| r.label != label);
-            out.push(Record::Begin(RecordingFile::Landmarks));
-            let t0 = self.landmarks_t0();
-            for rec in &self.landmarks {
-                for f in &rec.frames {
-                    out.push(rebased(
-                        RecordingFile::Landmarks,
-                        Some(rec.label.clone()),
-                        f,
-                        t0.unwrap_or(f.t_s),
-                    ));
-                }
-            }
-        }
-        self.landmarks.push(LandmarkRecording {
-            label: label.to_owned(),
-            frames: Vec::new(),
-        });
-        self.active = Some(Active {
-            file: RecordingFile::Landmarks,
-            label: Some(label.to_owned()),
-            start_t_s: None,
-            frames: 0,
-            shift: None,
-        });
-        Ok(out)
-    }
-
     /// Stops the current recording. A trial is complete when stopped and is
     /// finished into place; other steps wait for [`Protocol::accept`].
     pub fn stop(&mut self) -> Vec<Record> {
         match self.active.take() {
             Some(Active {
-                file: file @ RecordingFile::Trial(_),
+                file: RecordingFile::Trial(name),
                 ..
             }) => {
-                if let RecordingFile::Trial(name) = &file {
-                    self.trials.push(name.clone());
-                }
-                vec![Record::Finish(file)]
+                self.trials.push(name.clone());
+                vec![Record::Finish(RecordingFile::Trial(name))]
             }
-            Some(Active { file, label, .. }) => {
-                // A landmark stopped before its time is still a capture: its
-                // spread decides. One stopped before any frame is no capture.
+            Some(Active { label, .. }) => {
                 if let Some(label) = label {
-                    self.landmarks
-                        .retain(|r| r.label != label || !r.frames.is_empty());
+                    self.end_landmark(&label);
                 }
-                let _ = file;
                 Vec::new()
             }
             None => Vec::new(),
         }
-    }
-
-    /// The model step's input: every recording so far, as a [`Capture`].
-    pub fn capture(&self) -> Capture {
-        Capture {
-            meta: self.meta.clone(),
-            stylus_pivot: self.pivot_frames.clone(),
-            reference: self.reference_frames.clone(),
-            landmarks: self.landmarks.clone(),
-            grasp: self.grasp_frames.clone(),
-            trials: Vec::new(),
-        }
-    }
-
-    /// The outcome of building the model (built elsewhere, e.g. on a worker thread).
-    pub fn set_model(&mut self, model: Result<FingerModel, String>) -> Result<(), Blocked> {
-        self.require_current("Build model", Step::Model)?;
-        self.model = Some(model);
-        Ok(())
     }
 
     /// Checks the current step's gate; when it passes, the step is done, its
@@ -1193,170 +536,6 @@ impl Protocol {
         Ok(out)
     }
 
-    /// The setup gate: every role mapped, frames arriving, every receiver seen.
-    fn check_setup(&self) -> Result<(), Blocked> {
-        self.check_roles()?;
-        if self.last_t_s.is_none() {
-            return Err(Blocked::NoFrames);
-        }
-        let missing = self.unseen_stations();
-        if !missing.is_empty() {
-            return Err(Blocked::StationsNotSeen {
-                missing,
-                within_s: self.gates.station_seen_within_s,
-            });
-        }
-        Ok(())
-    }
-
-    fn check_roles(&self) -> Result<(), Blocked> {
-        for seg in Segment::ALL {
-            if self.meta.stations.station(seg).is_none() {
-                return Err(Blocked::RoleUnmapped { segment: seg });
-            }
-        }
-        Ok(())
-    }
-
-    fn set_pivot_fit(&mut self, fit: PivotFit) {
-        self.pivot_tip = Some(PivotSolution {
-            tip_in_sensor_mm: fit.tip_in_sensor_mm,
-            pivot_mm: fit.pivot_world,
-            rms_mm: fit.rms_mm,
-            frames: fit.frames_used,
-        });
-        self.pivot_fit = Some(fit);
-    }
-
-    /// The reference gate: recorded, and the hand still over the whole recording.
-    fn check_reference(&self) -> Result<(), Blocked> {
-        if self.reference_frames.is_empty() {
-            return Err(Blocked::NothingRecorded {
-                step: Step::Reference,
-            });
-        }
-        let stillness_mm = self.reference_still.stillness_mm().unwrap_or(f64::INFINITY);
-        if stillness_mm > self.gates.still_rms_mm {
-            return Err(Blocked::HandMoving {
-                stillness_mm,
-                limit_mm: self.gates.still_rms_mm,
-            });
-        }
-        Ok(())
-    }
-
-    /// The landmarks gate: all four captured, each seen and repeatable.
-    fn check_landmarks(&self) -> Result<(), Blocked> {
-        let missing: Vec<String> = LANDMARKS
-            .into_iter()
-            .filter(|l| !self.landmarks.iter().any(|r| r.label == *l))
-            .map(str::to_owned)
-            .collect();
-        if !missing.is_empty() {
-            return Err(Blocked::LandmarkMissing { labels: missing });
-        }
-        for status in self.landmark_statuses() {
-            let Some(spread) = status.repeatability_mm else {
-                return Err(Blocked::LandmarkUnseen {
-                    label: status.label.to_owned(),
-                    segment: landmark_segment(status.label),
-                });
-            };
-            if spread > self.gates.landmark_repeatability_mm {
-                return Err(Blocked::LandmarkRepeatability {
-                    label: status.label.to_owned(),
-                    repeatability_mm: spread,
-                    limit_mm: self.gates.landmark_repeatability_mm,
-                });
-            }
-        }
-        Ok(())
-    }
-
-    /// The grasp gate: recorded, with the cycles asked for.
-    fn check_grasp(&self) -> Result<(), Blocked> {
-        if self.grasp_frames.is_empty() {
-            return Err(Blocked::NothingRecorded { step: Step::Grasp });
-        }
-        if self.grasp.cycles() < self.gates.grasp_cycles {
-            return Err(Blocked::TooFewCycles {
-                cycles: self.grasp.cycles(),
-                needed: self.gates.grasp_cycles,
-            });
-        }
-        Ok(())
-    }
-
-    /// The model gate: built, without failure.
-    fn check_model(&self) -> Result<(), Blocked> {
-        match &self.model {
-            None => Err(Blocked::NoModel),
-            Some(Err(reason)) => Err(Blocked::ModelFailed {
-                reason: reason.clone(),
-            }),
-            Some(Ok(_)) => Ok(()),
-        }
-    }
-
-    fn check_pivot(&self) -> Result<PivotFit, Blocked> {
-        if self.pivot_frames.is_empty() {
-            return Err(Blocked::NothingRecorded {
-                step: Step::StylusPivot,
-            });
-        }
-        if self.pivot.frames() < self.gates.pivot_min_frames {
-            return Err(Blocked::TooFewFrames {
-                got: self.pivot.frames(),
-                needed: self.gates.pivot_min_frames,
-            });
-        }
-        if self.pivot.swing_deg() < self.gates.pivot_min_swing_deg {
-            return Err(Blocked::TooLittleSwing {
-                swing_deg: self.pivot.swing_deg(),
-                needed_deg: self.gates.pivot_min_swing_deg,
-            });
-        }
-        // The gate uses the method's own fit (METHODS §3: least squares, frames
-        // beyond 3 RMS rejected, solved again), the one the model will use.
-        let poses = self.stylus_poses();
-        let fit = match fit_pivot(&poses) {
-            Ok(fit) => fit,
-            Err(PivotError::TooFewFrames { frames, needed }) => {
-                return Err(Blocked::TooFewFrames {
-                    got: frames,
-                    needed,
-                });
-            }
-            Err(PivotError::DidNotSwing {
-                swing_deg,
-                needed_deg,
-            }) => {
-                return Err(Blocked::TooLittleSwing {
-                    swing_deg,
-                    needed_deg,
-                });
-            }
-            Err(_) => return Err(Blocked::PivotUndetermined),
-        };
-        if fit.rms_mm > self.gates.pivot_rms_mm {
-            return Err(Blocked::PivotRms {
-                rms_mm: fit.rms_mm,
-                limit_mm: self.gates.pivot_rms_mm,
-            });
-        }
-        Ok(fit)
-    }
-
-    fn stylus_poses(&self) -> Vec<Pose> {
-        let Some(st) = self.meta.stations.station(Segment::Stylus) else {
-            return Vec::new();
-        };
-        self.pivot_frames
-            .iter()
-            .filter_map(|f| f.pose(st).copied())
-            .collect()
-    }
-
     /// Goes back to a step to record it again: the step must be done or be
     /// reachable (every step before it done). Its data is cleared and a file
     /// being written is discarded; a model already built is dropped, since its
@@ -1375,22 +554,10 @@ impl Protocol {
         }
         match step {
             Step::Setup | Step::Trials | Step::Model => {}
-            Step::StylusPivot => {
-                self.pivot = PivotAccumulator::new();
-                self.pivot_frames.clear();
-                self.pivot_tip = None;
-                self.pivot_fit = None;
-            }
-            Step::Reference => {
-                self.reference_frames.clear();
-                self.reference_still.clear();
-            }
+            Step::StylusPivot => self.clear_pivot(),
+            Step::Reference => self.clear_reference(),
             Step::Landmarks => self.landmarks.clear(),
-            Step::Grasp => {
-                self.grasp_frames.clear();
-                self.grasp_done_t_s = None;
-                self.grasp = CycleCounter::new(None, self.gates.min_cycle_range_deg);
-            }
+            Step::Grasp => self.clear_grasp(None),
         }
         if step != Step::Trials {
             self.model = None;
@@ -1400,50 +567,21 @@ impl Protocol {
         self.current = step;
         Ok(out)
     }
+
+    fn require_current(&self, action: &'static str, step: Step) -> Result<(), Blocked> {
+        if self.current == step {
+            Ok(())
+        } else {
+            Err(Blocked::NotCurrent {
+                action,
+                step,
+                current: self.current,
+            })
+        }
+    }
 }
 
-/// The shift that puts a landmark capture starting at `first` after every
-/// other label's frames (frame numbers and device time never go back within
-/// `landmarks.csv`); none when the device's clock already runs on.
-fn landmark_shift(
-    landmarks: &[LandmarkRecording],
-    label: &str,
-    first: &Frame,
-    rate_hz: f64,
-) -> (u64, f64) {
-    let last = landmarks
-        .iter()
-        .filter(|r| r.label != label)
-        .filter_map(|r| r.frames.last())
-        .max_by_key(|f| f.frame);
-    let Some(last) = last else {
-        return (0, 0.0);
-    };
-    if first.frame > last.frame && first.t_s > last.t_s {
-        return (0, 0.0);
-    }
-    // Saturating: a landmarks.csv reopened from disk may end at any counter.
-    let frames = last.frame.saturating_add(1).saturating_sub(first.frame);
-    let t_s = (last.t_s + 1.0 / rate_hz.max(1.0) - first.t_s).max(0.0);
-    (frames, t_s)
-}
-
-fn shifted(frame: &Frame, (frames, t_s): (u64, f64)) -> Frame {
-    let mut frame = frame.clone();
-    if frames == 0 && t_s == 0.0 {
-        return frame;
-    }
-    // At the counter's end the frame repeats the last one's number, which the
-    // writer refuses with the file and line rather than wrapping around.
-    frame.frame = frame.frame.saturating_add(frames);
-    frame.t_s += t_s;
-    for s in &mut frame.samples {
-        s.frame = frame.frame;
-        s.t_s = frame.t_s;
-    }
-    frame
-}
-
+/// A frame as written to its file: `t_s` counted from `t0`.
 fn rebased(file: RecordingFile, label: Option<String>, frame: &Frame, t0: f64) -> Record {
     let t_s = frame.t_s - t0;
     let mut frame = frame.clone();
@@ -1457,32 +595,4 @@ fn rebased(file: RecordingFile, label: Option<String>, frame: &Frame, t0: f64) -
 /// The receiver pose of a role in a frame, if mapped and present.
 pub fn role_pose<'a>(meta: &SessionMeta, frame: &'a Frame, segment: Segment) -> Option<&'a Pose> {
     frame.pose(meta.stations.station(segment)?)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn frame(frame: u64, t_s: f64) -> Frame {
-        Frame {
-            frame,
-            t_s,
-            samples: Vec::new(),
-        }
-    }
-
-    /// A landmarks.csv reopened from disk whose counter is at its end: the
-    /// next capture is shifted as far as the counter goes, without overflow.
-    #[test]
-    fn a_landmark_after_the_counters_end_saturates() {
-        let landmarks = [LandmarkRecording {
-            label: "tip".into(),
-            frames: vec![frame(u64::MAX, 10.0)],
-        }];
-        let shift = landmark_shift(&landmarks, "dip", &frame(5, 0.5), 240.0);
-        assert_eq!(shift.0, u64::MAX - 5);
-        let shifted = shifted(&frame(5, 0.5), shift);
-        assert_eq!(shifted.frame, u64::MAX);
-        assert!(shifted.t_s > 10.0);
-    }
 }

@@ -26,7 +26,9 @@
 //!
 //! The first step not done becomes current; any done step can still be redone.
 
-use super::{Blocked, Gates, Protocol, Quality, Record, RecordingFile, Step, rebased};
+use super::{
+    Blocked, Gates, Protocol, Quality, Record, RecordingFile, Step, figures::CycleCounter, rebased,
+};
 use crate::error::{SessionError, Warning};
 use crate::{
     GRASP_CSV, LANDMARKS_CSV, REFERENCE_CSV, SESSION_JSON, STYLUS_PIVOT_CSV, TRIALS_DIR,
@@ -531,7 +533,7 @@ impl Protocol {
         if let Some(saved) = saved.grasp {
             let i = Step::Grasp.index();
             sources[i] = source(saved.partial, saved.data.len());
-            p.grasp = super::CycleCounter::new(p.reference_relative(), p.gates.min_cycle_range_deg);
+            p.grasp = CycleCounter::new(p.reference_relative(), p.gates.min_cycle_range_deg);
             let st = &p.meta.stations;
             let (d, t) = (st.station(Segment::Dorsum), st.station(Segment::Distal));
             for f in &saved.data {

@@ -1,0 +1,44 @@
+//! The model step (thesis 4-1): the recordings so far as a [`Capture`], handed
+//! to the builder elsewhere (a worker thread, the CLI), and its outcome kept
+//! for the gate.
+
+use super::{Blocked, Protocol, Step};
+use phalanx_core::capture::Capture;
+use phalanx_core::model::FingerModel;
+
+impl Protocol {
+    /// The model step's input: every recording so far, as a [`Capture`].
+    pub fn capture(&self) -> Capture {
+        Capture {
+            meta: self.meta.clone(),
+            stylus_pivot: self.pivot_frames.clone(),
+            reference: self.reference_frames.clone(),
+            landmarks: self.landmarks.clone(),
+            grasp: self.grasp_frames.clone(),
+            trials: Vec::new(),
+        }
+    }
+
+    /// The outcome of building the model (built elsewhere, e.g. on a worker thread).
+    pub fn set_model(&mut self, model: Result<FingerModel, String>) -> Result<(), Blocked> {
+        self.require_current("Build model", Step::Model)?;
+        self.model = Some(model);
+        Ok(())
+    }
+
+    /// The model, once built (or its failure).
+    pub fn model(&self) -> Option<&Result<FingerModel, String>> {
+        self.model.as_ref()
+    }
+
+    /// The model gate: built, without failure.
+    pub(super) fn check_model(&self) -> Result<(), Blocked> {
+        match &self.model {
+            None => Err(Blocked::NoModel),
+            Some(Err(reason)) => Err(Blocked::ModelFailed {
+                reason: reason.clone(),
+            }),
+            Some(Ok(_)) => Ok(()),
+        }
+    }
+}

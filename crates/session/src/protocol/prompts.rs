@@ -1,0 +1,74 @@
+//! What the user reads: each step's instructions and where each landmark is, in
+//! words a subject can follow (the protocol of thesis 3-2, spoken).
+
+use super::{Protocol, Step};
+use phalanx_core::sample::Segment;
+
+/// Where a landmark is on the finger, in words a subject can follow.
+pub fn landmark_description(label: &str) -> &'static str {
+    match label {
+        "tip" => "the middle of the distal edge of the nail",
+        "dip" => "the middle of the skin crease over the last finger joint (DIP)",
+        "pip" => "the middle of the skin crease over the middle finger joint (PIP)",
+        "mp" => "the middle of the crease over the knuckle (MP)",
+        _ => "the landmark",
+    }
+}
+
+impl Protocol {
+    /// The current step's instructions, in words a subject can follow.
+    pub fn instructions(&self) -> String {
+        let st = |seg: Segment| {
+            self.meta
+                .stations
+                .station(seg)
+                .map_or_else(|| "(unassigned)".to_owned(), |s| s.to_string())
+        };
+        match self.current {
+            Step::Setup => format!(
+                "Tape receiver {} on the back of the hand, receiver {} on the first finger bone, \
+                 receiver {} on the middle bone and receiver {} on the fingernail; the stylus is \
+                 receiver {}. Rest the hand on the table. When every receiver shows as seen, press Next.",
+                st(Segment::Dorsum),
+                st(Segment::Proximal),
+                st(Segment::Middle),
+                st(Segment::Distal),
+                st(Segment::Stylus),
+            ),
+            Step::StylusPivot => format!(
+                "Put the stylus tip in the pivot dimple and press Start. Keep the tip in the dimple \
+                 and swing the stylus slowly in a wide cone. When the pivot RMS is below {:.1} mm, press Next.",
+                self.gates.pivot_rms_mm
+            ),
+            Step::Reference => format!(
+                "Lay the hand flat on the table with the finger stretched, and keep completely still. \
+                 When the stillness figure is green, press Start and hold still for {:.0} seconds.",
+                self.gates.reference_duration_s
+            ),
+            Step::Landmarks => match self.next_landmark() {
+                Some(label) => format!(
+                    "Keep the hand in the reference posture. Rest the stylus tip on {} and press \
+                     Capture {label}; keep the stylus still until it is captured.",
+                    landmark_description(label)
+                ),
+                None => "All landmarks are captured. Capture any again if its spread is high, \
+                         otherwise press Next."
+                    .to_owned(),
+            },
+            Step::Grasp => format!(
+                "Press Start, then close and open the finger with the metronome: close while the bar \
+                 says Flex, open while it says Extend, one full grasp every {:.0} seconds. \
+                 Recording stops by itself after {} grasps.",
+                self.gates.grasp_period_s, self.gates.grasp_cycles
+            ),
+            Step::Model => "Press Build model. Check the quality table; redo any step whose \
+                            figure is poor, then press Next."
+                .to_owned(),
+            Step::Trials => {
+                "The proximal and middle receivers may be removed now. Press Start trial, \
+                             move the finger freely, and press Stop trial when done."
+                    .to_owned()
+            }
+        }
+    }
+}
