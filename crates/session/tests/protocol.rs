@@ -18,7 +18,7 @@
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::pose::Pose;
-use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
+use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_session::protocol::{
     Blocked, Gates, LANDMARKS, Phase, Protocol, Record, RecordingFile, Step, StepStatus,
 };
@@ -443,7 +443,7 @@ fn landmarks_block_until_all_four_are_captured_and_repeatable() {
     assert_eq!(
         b.accept().unwrap_err(),
         Blocked::LandmarkMissing {
-            labels: vec!["pip".into(), "mp".into()]
+            labels: vec![Joint::Pip, Joint::Mp]
         }
     );
     assert_eq!(b.protocol.next_landmark(), Some("pip"));
@@ -451,7 +451,7 @@ fn landmarks_block_until_all_four_are_captured_and_repeatable() {
     // The stylus slides around on mp: ±4 mm uniform per axis.
     b.touch("mp", 4.0);
     match b.accept().unwrap_err() {
-        Blocked::LandmarkRepeatability { label, .. } => assert_eq!(label, "mp"),
+        Blocked::LandmarkRepeatability { label, .. } => assert_eq!(label, Joint::Mp),
         other => panic!("unexpected {other:?}"),
     }
     // Capture mp again, steadily: the file restarts with the other labels replayed.
@@ -593,6 +593,29 @@ fn actions_of_other_steps_are_refused() {
             label: "nail".into()
         }
     );
+    // The typed entry point and the label one capture the same landmark.
+    assert!(
+        b.protocol.capture_joint(Joint::Tip).unwrap()[0] == Record::Begin(RecordingFile::Landmarks)
+    );
+    assert_eq!(b.protocol.capturing_landmark(), Some("tip"));
+    assert_eq!(
+        b.protocol.capture_landmark("dip").unwrap_err(),
+        Blocked::StillRecording {
+            step: Step::Landmarks
+        }
+    );
+}
+
+#[test]
+fn every_landmark_has_its_own_description() {
+    use phalanx_session::protocol::{LANDMARK_JOINTS, describe_landmark, landmark_description};
+    let texts: Vec<&str> = LANDMARK_JOINTS.into_iter().map(describe_landmark).collect();
+    for (i, (joint, label)) in LANDMARK_JOINTS.into_iter().zip(LANDMARKS).enumerate() {
+        assert_eq!(landmark_description(label), describe_landmark(joint));
+        assert!(!texts[..i].contains(&texts[i]), "{joint}: {}", texts[i]);
+    }
+    // A label that is not a joint's is not given one of theirs.
+    assert!(!texts.contains(&landmark_description("nail")));
 }
 
 // ---------------------------------------------------------------------------

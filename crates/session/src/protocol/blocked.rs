@@ -3,7 +3,7 @@
 //! checked before the next one is reached).
 
 use super::Step;
-use phalanx_core::sample::{Segment, Station};
+use phalanx_core::sample::{Joint, Segment, Station};
 
 /// Why a gate or an action does not pass. Every message says what to do.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -98,10 +98,10 @@ pub enum Blocked {
         step: Step,
     },
     /// Landmarks not captured.
-    #[error("landmarks not captured yet: {}", .labels.join(", "))]
+    #[error("landmarks not captured yet: {}", list_joints(.labels))]
     LandmarkMissing {
-        /// The labels still missing.
-        labels: Vec<String>,
+        /// The landmarks still missing, in protocol order.
+        labels: Vec<Joint>,
     },
     /// A landmark that is not one of the protocol's.
     #[error("unknown landmark {label:?} (expected tip, dip, pip or mp)")]
@@ -114,8 +114,8 @@ pub enum Blocked {
         "landmark {label} spread {repeatability_mm:.2} mm, above {limit_mm:.2} mm: hold the stylus still on it and capture it again"
     )]
     LandmarkRepeatability {
-        /// The label.
-        label: String,
+        /// The landmark.
+        label: Joint,
         /// Its RMS spread, mm.
         repeatability_mm: f64,
         /// The limit, mm.
@@ -126,8 +126,8 @@ pub enum Blocked {
         "landmark {label}: the stylus or the {segment} receiver was missing from every frame; capture it again"
     )]
     LandmarkUnseen {
-        /// The label.
-        label: String,
+        /// The landmark.
+        label: Joint,
         /// The receiver the landmark is expressed in.
         segment: Segment,
     },
@@ -148,6 +148,14 @@ pub enum Blocked {
         /// The builder's message.
         reason: String,
     },
+}
+
+fn list_joints(joints: &[Joint]) -> String {
+    joints
+        .iter()
+        .map(|j| j.name())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn list_stations(missing: &[(Segment, Station)]) -> String {

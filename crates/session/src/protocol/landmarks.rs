@@ -8,26 +8,50 @@
 use super::{Active, Blocked, Protocol, Quality, Record, RecordingFile, Step, figures, rebased};
 use phalanx_core::capture::LandmarkRecording;
 use phalanx_core::math::Point3;
-use phalanx_core::sample::{Frame, Segment};
+use phalanx_core::model::landmark_carrier;
+use phalanx_core::sample::{Frame, Joint, Segment};
 
-/// The landmark labels of the protocol, distal to proximal as they are digitised.
+/// The landmarks of the protocol, distal to proximal as they are digitised.
+pub const LANDMARK_JOINTS: [Joint; 4] = [Joint::Tip, Joint::Dip, Joint::Pip, Joint::Mp];
+
+/// The labels of [`LANDMARK_JOINTS`] as `landmarks.csv` writes them.
 pub const LANDMARKS: [&str; 4] = ["tip", "dip", "pip", "mp"];
 
-/// The receiver whose frame a landmark is expressed in for its repeatability:
-/// a receiver on the segment under the landmark (FORMATS.md, landmarks.csv).
-pub(super) fn landmark_segment(label: &str) -> Segment {
-    match label {
-        "tip" => Segment::Distal,
-        "dip" => Segment::Middle,
-        "pip" => Segment::Proximal,
-        _ => Segment::Dorsum,
+/// One landmark's frames as the protocol holds them: parsed once, when captured
+/// or read back from the folder.
+#[derive(Debug, Clone)]
+pub(super) struct Captured {
+    /// The joint whose dorsal skin point it is.
+    pub joint: Joint,
+    /// Its frames, shifted to run on from the landmarks before it.
+    pub frames: Vec<Frame>,
+}
+
+impl Captured {
+    /// The protocol's landmark of a recording read from `landmarks.csv`; `None`
+    /// for a label that is not a joint's (the file may carry targets too).
+    pub fn from_recording(rec: &LandmarkRecording) -> Option<Self> {
+        Some(Self {
+            joint: rec.label.parse().ok()?,
+            frames: rec.frames.clone(),
+        })
+    }
+
+    /// As the model builder takes it.
+    pub fn to_recording(&self) -> LandmarkRecording {
+        LandmarkRecording {
+            label: self.joint.name().to_owned(),
+            frames: self.frames.clone(),
+        }
     }
 }
 
 /// One landmark's capture, as the landmarks table shows it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LandmarkStatus {
-    /// `tip`, `dip`, `pip` or `mp`.
+    /// The landmark's joint.
+    pub joint: Joint,
+    /// Its label: `tip`, `dip`, `pip` or `mp`.
     pub label: &'static str,
     /// Frames captured (0: not captured).
     pub frames: usize,
@@ -39,28 +63,34 @@ pub struct LandmarkStatus {
 
 impl Protocol {
     /// The label being captured, while a landmark records.
-    pub fn capturing_landmark(&self) -> Option<&str> {
-        self.active.as_ref()?.label.as_deref()
+    pub fn capturing_landmark(&self) -> Option<&'static str> {
+        self.active.as_ref()?.label.map(Joint::name)
     }
 
     /// The first landmark not yet captured, in protocol order.
     pub fn next_landmark(&self) -> Option<&'static str> {
-        LANDMARKS
+        self.next_landmark_joint().map(Joint::name)
+    }
+
+    /// The first landmark not yet captured, in protocol order, as its joint.
+    pub fn next_landmark_joint(&self) -> Option<Joint> {
+        LANDMARK_JOINTS
             .into_iter()
-            .find(|l| !self.landmarks.iter().any(|r| r.label == *l))
+            .find(|&j| self.captured(j).is_none())
     }
 
     /// Every landmark's capture, in protocol order.
     pub fn landmark_statuses(&self) -> Vec<LandmarkStatus> {
-        LANDMARKS
+        LANDMARK_JOINTS
             .into_iter()
-            .map(|label| {
-                let rec = self.landmarks.iter().find(|r| r.label == label);
+            .map(|joint| {
+                let rec = self.captured(joint);
                 let (repeatability_mm, world_mm) = rec
                     .and_then(|r| self.landmark_figures(r))
                     .map_or((None, None), |(s, w)| (Some(s), Some(w)));
                 LandmarkStatus {
-                    label,
+                    joint,
+                    label: joint.name(),
                     frames: rec.map_or(0, |r| r.frames.len()),
                     repeatability_mm,
                     world_mm,
@@ -69,46 +99,51 @@ impl Protocol {
             .collect()
     }
 
-    /// Captures one landmark (again, if it was captured before): the next
-    /// `landmark_duration_s` of frames are its rows in `landmarks.csv`.
+    /// Captures the landmark of a label (`tip`, `dip`, `pip` or `mp`): see
+    /// [`Protocol::capture_joint`]. Any other label is refused.
     pub fn capture_landmark(&mut self, label: &str) -> Result<Vec<Record>, Blocked> {
         self.require_current("Capture", Step::Landmarks)?;
-        let Some(label) = LANDMARKS.into_iter().find(|l| *l == label) else {
-            return Err(Blocked::UnknownLandmark {
-                label: label.to_owned(),
-            });
-        };
+        let joint = label.parse().map_err(|_| Blocked::UnknownLandmark {
+            label: label.to_owned(),
+        })?;
+        self.capture_joint(joint)
+    }
+
+    /// Captures one landmark (again, if it was captured before): the next
+    /// `landmark_duration_s` of frames are its rows in `landmarks.csv`.
+    pub fn capture_joint(&mut self, joint: Joint) -> Result<Vec<Record>, Blocked> {
+        self.require_current("Capture", Step::Landmarks)?;
         if self.active.is_some() {
             return Err(Blocked::StillRecording {
                 step: Step::Landmarks,
             });
         }
         let mut out = Vec::new();
-        let recapture = self.landmarks.iter().any(|r| r.label == label);
+        let recapture = self.captured(joint).is_some();
         if recapture || self.landmarks.is_empty() {
             // The file is long format grouped by label: a recaptured label
             // restarts it with the other labels' rows replayed, in capture order.
-            self.landmarks.retain(|r| r.label != label);
+            self.landmarks.retain(|r| r.joint != joint);
             out.push(Record::Begin(RecordingFile::Landmarks));
             let t0 = self.landmarks_t0();
             for rec in &self.landmarks {
                 for f in &rec.frames {
                     out.push(rebased(
                         RecordingFile::Landmarks,
-                        Some(rec.label.clone()),
+                        Some(rec.joint.name().to_owned()),
                         f,
                         t0.unwrap_or(f.t_s),
                     ));
                 }
             }
         }
-        self.landmarks.push(LandmarkRecording {
-            label: label.to_owned(),
+        self.landmarks.push(Captured {
+            joint,
             frames: Vec::new(),
         });
         self.active = Some(Active {
             file: RecordingFile::Landmarks,
-            label: Some(label.to_owned()),
+            label: Some(joint),
             start_t_s: None,
             frames: 0,
             shift: None,
@@ -120,32 +155,31 @@ impl Protocol {
     /// duration asked for.
     pub(super) fn record_landmark(&mut self, frame: &Frame, covered_s: f64) -> (Record, bool) {
         let rate_hz = self.meta.rate_hz;
-        let (label, shift) = match self.active.as_mut() {
+        let (joint, shift) = match self.active.as_mut() {
             Some(active) => {
-                let label = active.label.clone();
-                let shift = *active.shift.get_or_insert_with(|| {
-                    let label = label.as_deref().unwrap_or_default();
-                    landmark_shift(&self.landmarks, label, frame, rate_hz)
-                });
-                (label, shift)
+                let joint = active.label;
+                let shift = *active
+                    .shift
+                    .get_or_insert_with(|| landmark_shift(&self.landmarks, joint, frame, rate_hz));
+                (joint, shift)
             }
             None => (None, (0, 0.0)),
         };
-        let label_s = label.clone().unwrap_or_default();
         let frame = &shifted(frame, shift);
         let t0 = self.landmarks_t0().unwrap_or(frame.t_s);
-        if let Some(rec) = self.landmarks.iter_mut().find(|r| r.label == label_s) {
+        if let Some(rec) = self.landmarks.iter_mut().find(|r| Some(r.joint) == joint) {
             rec.frames.push(frame.clone());
         }
+        let label = joint.map(|j| j.name().to_owned());
         let record = rebased(RecordingFile::Landmarks, label, frame, t0);
         (record, covered_s >= self.gates.landmark_duration_s)
     }
 
     /// A landmark stopped before its time is still a capture: its spread
     /// decides. One stopped before any frame is no capture.
-    pub(super) fn end_landmark(&mut self, label: &str) {
+    pub(super) fn end_landmark(&mut self, joint: Joint) {
         self.landmarks
-            .retain(|r| r.label != label || !r.frames.is_empty());
+            .retain(|r| r.joint != joint || !r.frames.is_empty());
     }
 
     /// The landmarks' figure: the worst spread of those captured.
@@ -166,10 +200,9 @@ impl Protocol {
 
     /// The landmarks gate: all four captured, each seen and repeatable.
     pub(super) fn check_landmarks(&self) -> Result<(), Blocked> {
-        let missing: Vec<String> = LANDMARKS
+        let missing: Vec<Joint> = LANDMARK_JOINTS
             .into_iter()
-            .filter(|l| !self.landmarks.iter().any(|r| r.label == *l))
-            .map(str::to_owned)
+            .filter(|&j| self.captured(j).is_none())
             .collect();
         if !missing.is_empty() {
             return Err(Blocked::LandmarkMissing { labels: missing });
@@ -177,13 +210,13 @@ impl Protocol {
         for status in self.landmark_statuses() {
             let Some(spread) = status.repeatability_mm else {
                 return Err(Blocked::LandmarkUnseen {
-                    label: status.label.to_owned(),
-                    segment: landmark_segment(status.label),
+                    label: status.joint,
+                    segment: landmark_carrier(status.joint),
                 });
             };
             if spread > self.gates.landmark_repeatability_mm {
                 return Err(Blocked::LandmarkRepeatability {
-                    label: status.label.to_owned(),
+                    label: status.joint,
                     repeatability_mm: spread,
                     limit_mm: self.gates.landmark_repeatability_mm,
                 });
@@ -192,14 +225,21 @@ impl Protocol {
         Ok(())
     }
 
+    /// A landmark's capture, if any.
+    fn captured(&self, joint: Joint) -> Option<&Captured> {
+        self.landmarks.iter().find(|r| r.joint == joint)
+    }
+
     /// Repeatability (spread in the landmark's receiver frame) and world mean.
-    fn landmark_figures(&self, rec: &LandmarkRecording) -> Option<(f64, Point3)> {
+    fn landmark_figures(&self, rec: &Captured) -> Option<(f64, Point3)> {
         let q = Point3::from(self.pivot()?.tip_in_sensor_mm);
         let stylus = self.meta.stations.station(Segment::Stylus)?;
+        // The receiver of the segment under the landmark (FORMATS.md,
+        // landmarks.csv); the dorsum's while that one is unmapped.
         let carrier = self
             .meta
             .stations
-            .station(landmark_segment(&rec.label))
+            .station(landmark_carrier(rec.joint))
             .or_else(|| self.meta.stations.station(Segment::Dorsum))?;
         let mut local = Vec::new();
         let mut world = Vec::new();
@@ -231,14 +271,14 @@ impl Protocol {
 /// other label's frames (frame numbers and device time never go back within
 /// `landmarks.csv`); none when the device's clock already runs on.
 fn landmark_shift(
-    landmarks: &[LandmarkRecording],
-    label: &str,
+    landmarks: &[Captured],
+    joint: Option<Joint>,
     first: &Frame,
     rate_hz: f64,
 ) -> (u64, f64) {
     let last = landmarks
         .iter()
-        .filter(|r| r.label != label)
+        .filter(|r| Some(r.joint) != joint)
         .filter_map(|r| r.frames.last())
         .max_by_key(|f| f.frame);
     let Some(last) = last else {
@@ -285,14 +325,19 @@ mod tests {
     /// next capture is shifted as far as the counter goes, without overflow.
     #[test]
     fn a_landmark_after_the_counters_end_saturates() {
-        let landmarks = [LandmarkRecording {
-            label: "tip".into(),
+        let landmarks = [Captured {
+            joint: Joint::Tip,
             frames: vec![frame(u64::MAX, 10.0)],
         }];
-        let shift = landmark_shift(&landmarks, "dip", &frame(5, 0.5), 240.0);
+        let shift = landmark_shift(&landmarks, Some(Joint::Dip), &frame(5, 0.5), 240.0);
         assert_eq!(shift.0, u64::MAX - 5);
         let shifted = shifted(&frame(5, 0.5), shift);
         assert_eq!(shifted.frame, u64::MAX);
         assert!(shifted.t_s > 10.0);
+    }
+
+    #[test]
+    fn the_labels_are_the_joints_names() {
+        assert_eq!(LANDMARK_JOINTS.map(Joint::name), LANDMARKS);
     }
 }

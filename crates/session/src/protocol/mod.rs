@@ -50,15 +50,16 @@ mod trials;
 pub use blocked::Blocked;
 pub use folder::{Applied, FolderWriter, KEPT_SUFFIX, kept_path};
 pub use gates::Gates;
-pub use landmarks::{LANDMARKS, LandmarkStatus};
-pub use prompts::landmark_description;
+pub use landmarks::{LANDMARK_JOINTS, LANDMARKS, LandmarkStatus};
+pub use prompts::{describe_landmark, landmark_description};
 
 use figures::{CycleCounter, PivotAccumulator, PivotSolution, StillnessWindow};
-use phalanx_core::capture::{LandmarkRecording, SessionMeta};
+use landmarks::Captured;
+use phalanx_core::capture::SessionMeta;
 use phalanx_core::model::FingerModel;
 use phalanx_core::pivot::PivotFit;
 use phalanx_core::pose::Pose;
-use phalanx_core::sample::{Frame, Segment, Station};
+use phalanx_core::sample::{Frame, Joint, Segment, Station};
 use std::collections::BTreeMap;
 use std::fmt;
 
@@ -226,7 +227,8 @@ pub enum Phase {
 #[derive(Debug, Clone)]
 struct Active {
     file: RecordingFile,
-    label: Option<String>,
+    /// The landmark being captured (landmarks.csv only).
+    label: Option<Joint>,
     start_t_s: Option<f64>,
     frames: usize,
     /// What is added to a landmark's frame numbers and times so that the file
@@ -252,7 +254,7 @@ pub struct Protocol {
     stillness: StillnessWindow,
     reference_frames: Vec<Frame>,
     reference_still: StillnessWindow,
-    landmarks: Vec<LandmarkRecording>,
+    landmarks: Vec<Captured>,
     grasp: CycleCounter,
     grasp_frames: Vec<Frame>,
     grasp_done_t_s: Option<f64>,
@@ -482,7 +484,7 @@ impl Protocol {
             }
             Some(Active { label, .. }) => {
                 if let Some(label) = label {
-                    self.end_landmark(&label);
+                    self.end_landmark(label);
                 }
                 Vec::new()
             }

@@ -2,17 +2,25 @@
 //! words a subject can follow (the protocol of thesis 3-2, spoken).
 
 use super::{Protocol, Step};
-use phalanx_core::sample::Segment;
+use phalanx_core::sample::{Joint, Segment};
 
 /// Where a landmark is on the finger, in words a subject can follow.
-pub fn landmark_description(label: &str) -> &'static str {
-    match label {
-        "tip" => "the middle of the distal edge of the nail",
-        "dip" => "the middle of the skin crease over the last finger joint (DIP)",
-        "pip" => "the middle of the skin crease over the middle finger joint (PIP)",
-        "mp" => "the middle of the crease over the knuckle (MP)",
-        _ => "the landmark",
+pub fn describe_landmark(joint: Joint) -> &'static str {
+    match joint {
+        Joint::Tip => "the middle of the distal edge of the nail",
+        Joint::Dip => "the middle of the skin crease over the last finger joint (DIP)",
+        Joint::Pip => "the middle of the skin crease over the middle finger joint (PIP)",
+        Joint::Mp => "the middle of the crease over the knuckle (MP)",
     }
+}
+
+/// [`describe_landmark`] for a label (`tip`, `dip`, `pip`, `mp`, as
+/// [`super::LandmarkStatus::label`] gives it); a label that is not a joint's is
+/// said to be none of the protocol's.
+pub fn landmark_description(label: &str) -> &'static str {
+    label
+        .parse()
+        .map_or("no landmark of the protocol", describe_landmark)
 }
 
 impl Protocol {
@@ -45,11 +53,11 @@ impl Protocol {
                  When the stillness figure is green, press Start and hold still for {:.0} seconds.",
                 self.gates.reference_duration_s
             ),
-            Step::Landmarks => match self.next_landmark() {
-                Some(label) => format!(
+            Step::Landmarks => match self.next_landmark_joint() {
+                Some(joint) => format!(
                     "Keep the hand in the reference posture. Rest the stylus tip on {} and press \
-                     Capture {label}; keep the stylus still until it is captured.",
-                    landmark_description(label)
+                     Capture {joint}; keep the stylus still until it is captured.",
+                    describe_landmark(joint)
                 ),
                 None => "All landmarks are captured. Capture any again if its spread is high, \
                          otherwise press Next."

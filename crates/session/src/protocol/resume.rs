@@ -27,7 +27,8 @@
 //! The first step not done becomes current; any done step can still be redone.
 
 use super::{
-    Blocked, Gates, Protocol, Quality, Record, RecordingFile, Step, figures::CycleCounter, rebased,
+    Blocked, Captured, Gates, Protocol, Quality, Record, RecordingFile, Step,
+    figures::CycleCounter, rebased,
 };
 use crate::error::{SessionError, Warning};
 use crate::{
@@ -501,8 +502,8 @@ impl Protocol {
             p.landmarks = saved
                 .data
                 .iter()
-                .filter(|r| super::LANDMARKS.contains(&r.label.as_str()) && !r.frames.is_empty())
-                .cloned()
+                .filter(|r| !r.frames.is_empty())
+                .filter_map(Captured::from_recording)
                 .collect();
             match p.check_landmarks() {
                 Ok(()) => p.done[i] = !saved.partial,
