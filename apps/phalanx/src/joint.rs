@@ -7,6 +7,7 @@ use phalanx_core::functional_joint::{FunctionalJoint, FunctionalJointOptions, an
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Segment, Station};
+use phalanx_session::atomic::{AtomicFile, write_atomic};
 use plotters::prelude::*;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -135,8 +136,8 @@ fn print_table(recording: &Path, parent: Station, child: Station, j: &Functional
     }
 }
 
-/// Plots the angle about the axis and the off-axis rotation over time (PNG, written to
-/// a temporary name and renamed).
+/// Plots the angle about the axis and the off-axis rotation over time (PNG, written
+/// through [`AtomicFile`]: under its partial name, synced, renamed).
 pub fn plot(path: &Path, title: &str, j: &FunctionalJoint) -> anyhow::Result<()> {
     const W: u32 = 1000;
     const H: u32 = 700;
@@ -219,27 +220,20 @@ pub fn plot(path: &Path, title: &str, j: &FunctionalJoint) -> anyhow::Result<()>
             .map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
     }
-    let name = path
-        .file_name()
-        .with_context(|| format!("{}: not a file name", path.display()))?;
-    let mut tmp_name = name.to_os_string();
-    tmp_name.push(".partial");
-    let tmp = path.with_file_name(tmp_name);
-    let write = || -> anyhow::Result<()> {
-        let file = std::fs::File::create(&tmp)?;
-        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), W, H);
+    let mut file = AtomicFile::create(path)?;
+    let encode = |out: &mut AtomicFile| -> Result<(), png::EncodingError> {
+        let mut encoder = png::Encoder::new(out, W, H);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let mut writer = encoder.write_header()?;
         writer.write_image_data(&buf)?;
-        writer.finish()?;
-        std::fs::rename(&tmp, path)?;
-        Ok(())
+        writer.finish()
     };
-    if let Err(err) = write() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err.context(format!("{}: cannot write", path.display())));
+    if let Err(err) = encode(&mut file) {
+        file.discard();
+        return Err(anyhow!("{}: cannot write: {err}", path.display()));
     }
+    file.commit()?;
     Ok(())
 }
 
@@ -271,7 +265,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     print_table(&args.recording, parent, child, &joint);
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&joint_json(parent, child, &joint))?;
-        crate::model::write_atomically(path, &format!("{text}\n"))?;
+        write_atomic(path, format!("{text}\n").as_bytes())?;
     }
     if let Some(path) = &args.plot {
         let title = format!(

@@ -2,7 +2,6 @@
 
 use anyhow::Context as _;
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, build_model_report};
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Subcommands of `phalanx model`.
@@ -115,27 +114,6 @@ impl BuildArgs {
     }
 }
 
-/// Writes `text` to `path` through a temporary sibling, renamed into place.
-pub fn write_atomically(path: &Path, text: &str) -> anyhow::Result<()> {
-    let name = path
-        .file_name()
-        .with_context(|| format!("{}: not a file name", path.display()))?;
-    let mut tmp_name = name.to_os_string();
-    tmp_name.push(".partial");
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(text.as_bytes())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(err) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err).with_context(|| format!("{}: cannot write", path.display()));
-    }
-    Ok(())
-}
-
 /// Reads a session's capture, printing the reader's warnings to stderr.
 pub fn read_capture(dir: &Path) -> anyhow::Result<phalanx_core::capture::Capture> {
     let (capture, warnings) = phalanx_session::read_capture(dir)?;
@@ -153,7 +131,7 @@ pub fn run(command: &Command) -> anyhow::Result<()> {
             let (model, q) = build_model_report(&capture, &args.options())
                 .with_context(|| format!("{}", args.session.display()))?;
             let json = model.to_json()?;
-            write_atomically(&args.output, &json)?;
+            phalanx_session::atomic::write_atomic(&args.output, json.as_bytes())?;
             eprintln!(
                 "model of {} ({} axes, {}): pivot RMS {:.3} mm; lengths {:.2} / {:.2} / {:.2} mm; cycles MP {} PIP {} DIP {}",
                 model.subject,

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod atomic;
 mod error;
 pub mod import;
 mod joints;
@@ -12,6 +13,7 @@ mod scan;
 mod sink;
 mod table;
 
+pub use atomic::{PARTIAL_SUFFIX, partial_path};
 pub use error::{Problem, SessionError, Warning};
 pub use joints::{JOINTS_HEADER, JointsWriter, read_joints, write_joints};
 pub use landmarks::{
@@ -26,7 +28,6 @@ pub use recording::{
     RECORDING_HEADER, RecordingWriter, read_partial_recording, read_recording, recover_recording,
     write_recording,
 };
-pub use sink::{PARTIAL_SUFFIX, partial_path};
 
 use phalanx_core::capture::{Capture, Trial, Truth, TruthRecording};
 use std::path::{Path, PathBuf};

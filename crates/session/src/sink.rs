@@ -1,46 +1,17 @@
-//! Writing files so that a reader never sees half of one under its final name:
-//! everything goes to `<name>.partial` in the same directory, is synced, then
-//! renamed into place.
+//! The session folder's line writers on top of [`crate::atomic`]: a file written
+//! row by row under its partial name, and the promotion of a recovered partial.
 
+use crate::atomic::{AtomicFile, rename_into_place};
 use crate::error::SessionError;
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// The suffix of an unfinished file.
-pub const PARTIAL_SUFFIX: &str = ".partial";
-
-/// Where a writer of `path` keeps the file until it is finished: `<path>.partial`,
-/// in the same directory so that the final rename stays on one file system.
-pub fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(std::ffi::OsStr::to_os_string)
-        .unwrap_or_default();
-    name.push(PARTIAL_SUFFIX);
-    path.with_file_name(name)
-}
-
-/// Syncs the directory holding `path` so that a rename survives a power cut.
-/// Best effort: some platforms cannot open a directory for syncing.
-fn sync_parent(path: &Path) {
-    if let Some(dir) = path.parent() {
-        let dir = if dir.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            dir
-        };
-        if let Ok(d) = File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-}
+// The writers of the session folder reach these through `crate::sink`.
+pub(crate) use crate::atomic::{partial_path, write_atomic};
 
 /// A file being written row by row under its partial name.
 pub(crate) struct Sink {
-    path: PathBuf,
-    partial: PathBuf,
-    out: BufWriter<File>,
+    out: AtomicFile,
     /// The 1-based line the next row goes on.
     pub next_line: u64,
 }
@@ -48,13 +19,8 @@ pub(crate) struct Sink {
 impl Sink {
     /// Creates `<path>.partial` (replacing a stale one) and writes `header` as line 1.
     pub fn create(path: &Path, header: &str) -> Result<Self, SessionError> {
-        let partial = partial_path(path);
-        let file =
-            File::create(&partial).map_err(|e| SessionError::io(&partial, "cannot create", e))?;
         let mut sink = Self {
-            path: path.to_owned(),
-            partial,
-            out: BufWriter::with_capacity(1 << 16, file),
+            out: AtomicFile::create(path)?,
             next_line: 1,
         };
         sink.write_line(header)?;
@@ -64,7 +30,7 @@ impl Sink {
 
     /// The partial file's path (for errors about rows being written).
     pub fn partial(&self) -> &Path {
-        &self.partial
+        self.out.partial()
     }
 
     /// Appends one line (without its newline), buffered.
@@ -72,7 +38,7 @@ impl Sink {
         self.out
             .write_all(line.as_bytes())
             .and_then(|()| self.out.write_all(b"\n"))
-            .map_err(|e| SessionError::io(&self.partial, "cannot write", e))?;
+            .map_err(|e| SessionError::io(self.out.partial(), "cannot write", e))?;
         self.next_line += 1;
         Ok(())
     }
@@ -80,38 +46,13 @@ impl Sink {
     /// Hands the buffered rows to the operating system, so that they outlive a
     /// crash of this process.
     pub fn flush(&mut self) -> Result<(), SessionError> {
-        self.out
-            .flush()
-            .map_err(|e| SessionError::io(&self.partial, "cannot write", e))
+        self.out.flush_partial()
     }
 
     /// Flushes, syncs to disk and renames the file into place.
-    pub fn finish(mut self) -> Result<PathBuf, SessionError> {
-        self.flush()?;
-        self.out
-            .get_ref()
-            .sync_all()
-            .map_err(|e| SessionError::io(&self.partial, "cannot sync", e))?;
-        std::fs::rename(&self.partial, &self.path)
-            .map_err(|e| SessionError::io(&self.path, "cannot rename into place", e))?;
-        sync_parent(&self.path);
-        Ok(self.path)
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.out.commit()
     }
-}
-
-/// Writes `contents` to `path` through its partial name and a rename.
-pub(crate) fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), SessionError> {
-    let partial = partial_path(path);
-    let mut file =
-        File::create(&partial).map_err(|e| SessionError::io(&partial, "cannot create", e))?;
-    file.write_all(contents)
-        .and_then(|()| file.sync_all())
-        .map_err(|e| SessionError::io(&partial, "cannot write", e))?;
-    drop(file);
-    std::fs::rename(&partial, path)
-        .map_err(|e| SessionError::io(path, "cannot rename into place", e))?;
-    sync_parent(path);
-    Ok(())
 }
 
 /// Renames a validated partial file into place, first cutting it at byte
@@ -132,8 +73,5 @@ pub(crate) fn promote(
     file.sync_all()
         .map_err(|e| SessionError::io(partial, "cannot sync", e))?;
     drop(file);
-    std::fs::rename(partial, path)
-        .map_err(|e| SessionError::io(path, "cannot rename into place", e))?;
-    sync_parent(path);
-    Ok(())
+    rename_into_place(partial, path)
 }
