@@ -26,7 +26,10 @@
 //!
 //! The first step not done becomes current; any done step can still be redone.
 
-use super::{Blocked, Gates, Protocol, Quality, Record, RecordingFile, Step, rebased};
+use super::{
+    Blocked, Captured, Gates, Protocol, Quality, Record, RecordingFile, Step,
+    figures::CycleCounter, rebased,
+};
 use crate::error::{SessionError, Warning};
 use crate::{
     GRASP_CSV, LANDMARKS_CSV, REFERENCE_CSV, SESSION_JSON, STYLUS_PIVOT_CSV, TRIALS_DIR,
@@ -499,8 +502,8 @@ impl Protocol {
             p.landmarks = saved
                 .data
                 .iter()
-                .filter(|r| super::LANDMARKS.contains(&r.label.as_str()) && !r.frames.is_empty())
-                .cloned()
+                .filter(|r| !r.frames.is_empty())
+                .filter_map(Captured::from_recording)
                 .collect();
             match p.check_landmarks() {
                 Ok(()) => p.done[i] = !saved.partial,
@@ -531,7 +534,7 @@ impl Protocol {
         if let Some(saved) = saved.grasp {
             let i = Step::Grasp.index();
             sources[i] = source(saved.partial, saved.data.len());
-            p.grasp = super::CycleCounter::new(p.reference_relative(), p.gates.min_cycle_range_deg);
+            p.grasp = CycleCounter::new(p.reference_relative(), p.gates.min_cycle_range_deg);
             let st = &p.meta.stations;
             let (d, t) = (st.station(Segment::Dorsum), st.station(Segment::Distal));
             for f in &saved.data {
