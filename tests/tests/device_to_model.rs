@@ -12,7 +12,6 @@ use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::metrics::truth_errors;
 use phalanx_core::model::{BuildOptions, build_model_report};
 use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
-use phalanx_core::synth::{SimConfig, SimulatedSession, Subject, simulate_session};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
 use phalanx_liberty::protocol::Rate;
 use phalanx_liberty::settings::Settings;
@@ -20,6 +19,7 @@ use phalanx_liberty::sim::{self, Pacing, SimulatedLiberty};
 use phalanx_liberty::source::{self, ReplaySource};
 use phalanx_liberty::transport::SerialTransport;
 use phalanx_session::{LandmarksWriter, RecordingWriter, read_capture, write_session_meta};
+use phalanx_synth::{SimConfig, SimulatedSession, Subject, simulate_session};
 use std::path::Path;
 use std::time::{Duration, Instant};
 

@@ -17,7 +17,7 @@
 
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;

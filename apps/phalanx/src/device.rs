@@ -331,7 +331,7 @@ fn replay_source(path: &Path) -> anyhow::Result<(SharedSource, Vec<Station>)> {
 }
 
 fn live_source(id: &str, seed: u64) -> (SharedSource, Vec<Station>) {
-    use phalanx_core::synth;
+    use phalanx_synth as synth;
     let config = synth::SimConfig {
         seed,
         ..synth::SimConfig::default()

@@ -19,12 +19,12 @@ pub struct Args {
     pub session: Option<PathBuf>,
     /// Instead of a session: simulate this many subjects (each with both hands unless
     /// `--hand` says one) and print the thesis's figures by the thesis's method and by
-    /// ours, and every method against the truth (`phalanx_core::synth::study`).
+    /// ours, and every method against the truth (`phalanx_synth::study`).
     #[arg(long, conflicts_with = "session")]
     pub subjects: Option<usize>,
     /// The study's realism: `thesis` (as hard as the thesis's sessions) or `basic`.
     #[arg(long, default_value = "thesis")]
-    pub realism: phalanx_core::synth::Realism,
+    pub realism: phalanx_synth::Realism,
     /// The study's hands: `both`, `right` or `left`.
     #[arg(long, default_value = "both")]
     pub hand: String,
@@ -119,7 +119,7 @@ pub fn report(
 /// Runs the `--subjects N` study.
 fn run_study(args: &Args, subjects: usize, options: BuildOptions) -> anyhow::Result<()> {
     use phalanx_core::sample::Hand;
-    use phalanx_core::synth::study::{StudyOptions, run_study};
+    use phalanx_synth::study::{StudyOptions, run_study};
     let hands = match args.hand.as_str() {
         "both" => vec![Hand::Right, Hand::Left],
         other => vec![
@@ -289,7 +289,7 @@ mod target_tests {
 
     use super::report;
     use phalanx_core::model::BuildOptions;
-    use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+    use phalanx_synth::{SimConfig, Subject, simulate_session};
     use std::path::Path;
 
     /// Thesis 4-2-4 on the five sessions under `data/` (30 frames a second, no dropouts),

@@ -200,7 +200,7 @@ mod tests {
     use phalanx_core::capture::Truth;
     use phalanx_core::math::Vector3;
     use phalanx_core::model::{AxesKind, BuildOptions, build_model};
-    use phalanx_core::synth::TWO_RECEIVER_TRIAL;
+    use phalanx_synth::TWO_RECEIVER_TRIAL;
     use std::path::Path;
 
     /// The larger of the true PIP and DIP axes' tilts from the sagittal plane's

@@ -3,9 +3,7 @@
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use phalanx_core::sample::{Hand, Segment, StationMap};
-use phalanx_core::synth::{
-    FieldDistortion, Mount, Realism, SimConfig, TrackerError, simulate_session,
-};
+use phalanx_synth::{FieldDistortion, Mount, Realism, SimConfig, TrackerError, simulate_session};
 use std::path::PathBuf;
 
 /// Arguments of `phalanx simulate`.

@@ -15,7 +15,6 @@ use phalanx_core::kinematics::segments::{SegmentFrames, segments_fk, segments_ik
 use phalanx_core::kinematics::tracker::{FrameOutcome, Tracker};
 use phalanx_core::model::FingerModel;
 use phalanx_core::sample::{Frame, Segment, Station};
-use phalanx_core::synth;
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::{Server, ServerConfig};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
@@ -23,6 +22,7 @@ use phalanx_liberty::sim::{SimConfig, SimHandle};
 use phalanx_liberty::source;
 use phalanx_liberty::transport::Transport;
 use phalanx_session::{JointsWriter, RecordingWriter};
+use phalanx_synth as synth;
 use std::collections::VecDeque;
 use std::io::Write as _;
 use std::path::PathBuf;

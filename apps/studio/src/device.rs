@@ -1,14 +1,14 @@
-//! The device thread: frames from the simulated subject (`phalanx_core::synth`)
+//! The device thread: frames from the simulated subject (`phalanx_synth`)
 //! or from a Liberty on a serial port (`phalanx_liberty::driver`), at the
 //! device's rate, with live statistics.
 
 use anyhow::Context;
 use phalanx_core::capture::{DeviceSettings, JointPositions, Truth};
 use phalanx_core::sample::{Frame, Hand, Sample, Segment, Station, StationMap};
-use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
 use phalanx_liberty::bringup::Progress;
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
 use phalanx_liberty::settings::Settings;
+use phalanx_synth::{Activity, LiveSubject, SimConfig, Subject};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant};
 

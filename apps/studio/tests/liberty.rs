@@ -5,12 +5,12 @@
 
 use phalanx_core::pose::rotation_angle;
 use phalanx_core::sample::{Frame, StationMap};
-use phalanx_core::synth::{self, LiveSubject, Subject};
 use phalanx_liberty::driver::Link;
 use phalanx_liberty::sim::{self, Fault};
 use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_studio::device::{self, DeviceChoice, DeviceCommand, DeviceEvent, DeviceStats};
+use phalanx_synth::{self as synth, LiveSubject, Subject};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

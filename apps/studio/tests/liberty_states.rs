@@ -9,7 +9,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use phalanx_core::capture::{DeviceSettings, FilterSetting, HemisphereSetting};
-use phalanx_core::synth::{self, LiveSubject, Subject};
 use phalanx_liberty::driver::Link;
 use phalanx_liberty::protocol::{Format, Rate, Units};
 use phalanx_liberty::settings::{Hemisphere, Settings};
@@ -20,6 +19,7 @@ use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
 use phalanx_studio::session::{Command, lock};
 use phalanx_studio::{Studio, StudioConfig};
+use phalanx_synth::{self as synth, LiveSubject, Subject};
 use std::time::{Duration, Instant};
 
 fn wait(studio: &Studio, what: &str, limit: Duration, done: impl Fn(&Studio) -> bool) {

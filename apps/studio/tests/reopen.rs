@@ -9,10 +9,10 @@
 
 use egui_kittest::kittest::Queryable;
 use phalanx_core::sample::Frame;
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::{Phase, Step};
 use phalanx_session::{RecordingWriter, partial_path};
 use phalanx_studio::session::lock;
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 use std::path::Path;
 
 mod support;

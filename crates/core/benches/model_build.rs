@@ -6,7 +6,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phalanx_core::model::{AxisMethod, BuildOptions, build_model};
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

@@ -15,9 +15,7 @@ use phalanx_core::kinematics::evaluation::error_against_truth;
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::model::{AxesKind, BuildOptions, FingerModel, JointInReceivers, build_model};
 use phalanx_core::sample::Frame;
-use phalanx_core::synth::{
-    SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session,
-};
+use phalanx_synth::{SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session};
 
 /// One simulated subject: its session (default noise and artefact, an 8-s
 /// two-receiver trial) and both models built from it.

@@ -9,7 +9,7 @@
 
 use phalanx_core::metrics::{evaluate, truth_errors};
 use phalanx_core::model::{BuildOptions, build_model_report};
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 
 fn main() {
     let mut subjects: Vec<(String, Subject, u64)> = ["A", "B", "C", "D", "E"]

@@ -8,7 +8,7 @@
 // A report on fixed seeds: a failed unwrap is a bug in the simulator.
 #![allow(clippy::unwrap_used)]
 
-use phalanx_core::synth::study::{StudyOptions, run_study};
+use phalanx_synth::study::{StudyOptions, run_study};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -15,4 +15,3 @@ pub mod plausibility;
 pub mod pose;
 pub mod sample;
 pub mod stats;
-pub mod synth;

@@ -15,7 +15,7 @@ use phalanx_core::math::{Matrix3, Rotation3, Vector3};
 use phalanx_core::model::{BuildOptions, FingerModel, PerReceiver, build_model};
 use phalanx_core::pose::{Pose, angle_between};
 use phalanx_core::sample::{Hand, Joint};
-use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject, simulate_session};
+use phalanx_synth::{Activity, LiveSubject, SimConfig, Subject, simulate_session};
 
 /// The simulator's segment frame of a bone (in the hand frame `H`): `x` along the bone
 /// towards its proximal end, `y` the sagittal normal, `z = x × y` (METHODS §2).

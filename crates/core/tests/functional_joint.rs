@@ -24,7 +24,7 @@ use phalanx_core::joint::distance_to_line;
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::pose::{Pose, mean_pose};
 use phalanx_core::sample::{Frame, Hand, Joint, Segment};
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 
 struct Case {
     joint: Joint,

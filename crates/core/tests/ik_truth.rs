@@ -6,9 +6,7 @@ use phalanx_core::capture::JointSample;
 use phalanx_core::kinematics::evaluation::{TruthErrors, error_against_truth};
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::model::{AxesKind, BuildOptions, FingerModel, build_model};
-use phalanx_core::synth::{
-    SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session,
-};
+use phalanx_synth::{SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session};
 
 struct Scored {
     id: String,

@@ -23,7 +23,7 @@
 use phalanx_core::metrics::truth_errors;
 use phalanx_core::model::{BuildOptions, CentreMethod, build_model_report};
 use phalanx_core::sample::Hand;
-use phalanx_core::synth::{Realism, SimConfig, SimulatedSession, Subject, simulate_session};
+use phalanx_synth::{Realism, SimConfig, SimulatedSession, Subject, simulate_session};
 
 /// How much worse than the better candidate the default may be, mm (module docs).
 const MARGIN_MM: f64 = 3.0;

@@ -34,7 +34,7 @@
 use phalanx_core::metrics::{TruthErrors, evaluate, truth_errors};
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, ModelError, build_model_report};
 use phalanx_core::sample::Hand;
-use phalanx_core::synth::{SimConfig, SimulatedSession, Subject, simulate_session};
+use phalanx_synth::{SimConfig, SimulatedSession, Subject, simulate_session};
 
 fn simulate(subject: &Subject, config: &SimConfig) -> SimulatedSession {
     simulate_session(subject, config)

@@ -14,7 +14,7 @@ use phalanx_core::capture::{JointPositions, JointSample, TruthRecording};
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::pose::{Pose, angle_between, rotation_angle};
 use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
-use phalanx_core::synth::{
+use phalanx_synth::{
     Activity, LiveSubject, PRESET_IDS, SimConfig, SimulatedSession, Subject, simulate_session,
 };
 
@@ -693,13 +693,12 @@ fn the_fingertip_touches_each_digitised_notch_in_the_targets_trial() {
         let trial = s.capture.trial("targets").unwrap();
         let truth = s.truth_joints.iter().find(|t| t.name == "targets").unwrap();
         assert_eq!(trial.frames.len() * 4, truth.joints.len());
-        for (k, n) in phalanx_core::synth::TARGET_NOTCHES.iter().enumerate() {
+        for (k, n) in phalanx_synth::TARGET_NOTCHES.iter().enumerate() {
             let lm = s.capture.landmark(&format!("target_{n}")).unwrap();
             let notch = lm.frames[0].pose(stylus).unwrap().transform_point(&q);
             // Holding on notch k: from 1 s after its move began to the next move.
             let hold = trial.frames.iter().filter(|f| {
-                let tau = f.t_s + phalanx_core::synth::TRANSITION_S
-                    - k as f64 * phalanx_core::synth::REACH_S;
+                let tau = f.t_s + phalanx_synth::TRANSITION_S - k as f64 * phalanx_synth::REACH_S;
                 (1.05..2.45).contains(&tau)
             });
             let mut held = 0;

@@ -36,7 +36,7 @@ use phalanx_core::metrics::targets::{
 };
 use phalanx_core::model::{AxesKind, BuildOptions, FingerModel, build_model};
 use phalanx_core::sample::{Hand, Segment, StationMap};
-use phalanx_core::synth::{REACH_S, SimConfig, SimulatedSession, Subject, simulate_session};
+use phalanx_synth::{REACH_S, SimConfig, SimulatedSession, Subject, simulate_session};
 
 fn session(id: &str, config: SimConfig) -> SimulatedSession {
     simulate_session(

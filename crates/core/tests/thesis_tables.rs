@@ -33,7 +33,7 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
-use phalanx_core::synth::study::{StudyOptions, THESIS_VALUES, run_study};
+use phalanx_synth::study::{StudyOptions, THESIS_VALUES, run_study};
 
 #[test]
 fn the_thesis_figures_come_out_inside_the_thesis_spread() {

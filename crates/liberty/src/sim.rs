@@ -397,7 +397,7 @@ impl Clock {
 /// simulator a clone:
 ///
 /// ```no_run
-/// use phalanx_core::synth::{Activity, LiveSubject, SimConfig as Synth, Subject};
+/// use phalanx_synth::{Activity, LiveSubject, SimConfig as Synth, Subject};
 /// use phalanx_liberty::{sim, source};
 /// let live = source::shared(LiveSubject::new(Subject::from_id("A", 1), Synth::default()));
 /// let (handle, device) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live.clone()).unwrap();

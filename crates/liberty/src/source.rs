@@ -70,8 +70,8 @@ impl<F: FnMut(u64) -> Option<Frame> + Send> FrameSource for FnSource<F> {
 
 /// A live simulated subject following the capture protocol: the studio or a
 /// script steers it with `set_activity` through the [`SharedSource`].
-impl FrameSource for phalanx_core::synth::LiveSubject {
+impl FrameSource for phalanx_synth::LiveSubject {
     fn next_frame(&mut self) -> Option<Frame> {
-        Some(phalanx_core::synth::LiveSubject::next_frame(self))
+        Some(phalanx_synth::LiveSubject::next_frame(self))
     }
 }

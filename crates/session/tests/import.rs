@@ -13,11 +13,11 @@ use phalanx_core::hemisphere::fold_frames;
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose, angle_between};
 use phalanx_core::sample::Frame;
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::import::{
     ImportError, ImportOptions, ImportSource, Units, import_file, parse_layout,
 };
 use phalanx_session::{read_recording, write_recording};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

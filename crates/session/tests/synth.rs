@@ -7,8 +7,8 @@
 use phalanx_core::capture::TruthRecording;
 use phalanx_core::pose::angle_between;
 use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::{read_capture, read_truth, write_capture, write_truth};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 
 /// Six decimals are written: a value is off by at most half a unit of the 6th.
 const WRITTEN_TOL: f64 = 5.0e-7 + 1e-9;

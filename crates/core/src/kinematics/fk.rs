@@ -124,7 +124,7 @@ pub fn model_fingertip(model: &FingerModel, middle: &Pose, distal: &Pose) -> Opt
 /// ```
 /// use phalanx_core::kinematics::fk::fk_frame;
 /// use phalanx_core::model::{BuildOptions, build_model};
-/// use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+/// use phalanx_synth::{SimConfig, Subject, simulate_session};
 /// let session = simulate_session(&Subject::preset("A").unwrap(), &SimConfig::default());
 /// let model = build_model(&session.capture, &BuildOptions::default()).unwrap();
 /// // Every grasp frame's PIP against the truth: the model's centre error (tenths of a

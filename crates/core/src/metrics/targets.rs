@@ -81,7 +81,7 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 /// The name of the trial in which the fingertip touches the notches (FORMATS.md
-/// `trials/targets.csv`; the simulator's [`crate::synth::TARGETS_TRIAL`]).
+/// `trials/targets.csv`; the simulator's `phalanx_synth::TARGETS_TRIAL`).
 pub const TARGETS_TRIAL: &str = "targets";
 
 /// The prefix of the notch labels in `landmarks.csv` (`target_0` … `target_120`).

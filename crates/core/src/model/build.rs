@@ -167,7 +167,7 @@ fn poses_of(
 ///
 /// ```
 /// use phalanx_core::model::{BuildOptions, build_model};
-/// use phalanx_core::synth::{SimConfig, Subject, simulate_session};
+/// use phalanx_synth::{SimConfig, Subject, simulate_session};
 /// // A simulated session of the thesis's subject A, on the easy (`basic`) simulator.
 /// let session = simulate_session(&Subject::preset("A").unwrap(), &SimConfig::default());
 /// let model = build_model(&session.capture, &BuildOptions::default())?;

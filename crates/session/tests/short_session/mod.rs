@@ -2,9 +2,9 @@
 //! reopening (a whole default session is 1.5 MB of CSV; this one a few kB, so
 //! that hundreds of damaged copies stay fast).
 
-use phalanx_core::synth::{SimConfig, Subject, simulate_session};
 use phalanx_session::protocol::Gates;
 use phalanx_session::write_capture;
+use phalanx_synth::{SimConfig, Subject, simulate_session};
 
 /// Writes a short session of preset C into a new temporary folder: 120 Hz,
 /// 2 grasp cycles, every fourth frame kept, with the session writers.

@@ -294,7 +294,7 @@ pub trait InverseKinematics {
 /// use phalanx_core::kinematics::ik::{IkMethod, solver};
 /// use phalanx_core::model::{AxesKind, BuildOptions, build_model};
 /// use phalanx_core::sample::{Joint, Segment};
-/// use phalanx_core::synth::{SimConfig, Subject, TWO_RECEIVER_TRIAL, simulate_session};
+/// use phalanx_synth::{SimConfig, Subject, TWO_RECEIVER_TRIAL, simulate_session};
 /// let session = simulate_session(&Subject::preset("B").unwrap(), &SimConfig::default());
 /// let trial = session.capture.trial(TWO_RECEIVER_TRIAL).unwrap();
 /// let truth = &session.truth_joints.iter().find(|r| r.name == TWO_RECEIVER_TRIAL).unwrap().joints;

@@ -3,8 +3,8 @@
 
 use super::rng::{Draw, rng_for};
 use super::subject::{GraspRange, JointAngles};
-use crate::math::{Point3, Rotation3, UnitQuaternion, Vector3};
-use crate::pose::Pose;
+use phalanx_core::math::{Point3, Rotation3, UnitQuaternion, Vector3};
+use phalanx_core::pose::Pose;
 use std::f64::consts::{PI, TAU};
 
 /// `½ − ½ cos(π u)` on `[0, 1]`, clamped: a ramp with zero speed at both ends.

@@ -1,7 +1,7 @@
 //! How long a simulated session and a live frame take.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject, simulate_session};
+use phalanx_synth::{Activity, LiveSubject, SimConfig, Subject, simulate_session};
 use std::hint::black_box;
 
 fn session(c: &mut Criterion) {

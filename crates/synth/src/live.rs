@@ -8,10 +8,10 @@ use super::motion::{
 use super::realism::{DeviceError, Mount};
 use super::rng::{Draw, rng_for};
 use super::subject::{ChainGeometry, JointAngles, SegmentMotions, Subject};
-use crate::capture::{JointAxes, JointPositions, Truth};
-use crate::math::{Matrix3, Point3, Rotation3, Vector3};
-use crate::pose::Pose;
-use crate::sample::{Frame, Hand, Segment};
+use phalanx_core::capture::{JointAxes, JointPositions, Truth};
+use phalanx_core::math::{Matrix3, Point3, Rotation3, Vector3};
+use phalanx_core::pose::Pose;
+use phalanx_core::sample::{Frame, Hand, Segment};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::TAU;
 
@@ -118,7 +118,7 @@ struct State {
 /// A simulated subject streaming Liberty frames at `rate_hz`, doing what it is told.
 ///
 /// ```
-/// use phalanx_core::synth::{Activity, LiveSubject, SimConfig, Subject};
+/// use phalanx_synth::{Activity, LiveSubject, SimConfig, Subject};
 /// let mut live = LiveSubject::new(Subject::preset("A").unwrap(), SimConfig::default());
 /// live.set_activity(Activity::Grasp);
 /// let frames: Vec<_> = (0..240).map(|_| live.next_frame()).collect();

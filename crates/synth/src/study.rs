@@ -17,15 +17,15 @@
 //! example `thesis_study` does the same from the library.
 
 use super::{Realism, SimConfig, SimulatedSession, TWO_RECEIVER_TRIAL, simulate_session};
-use crate::kinematics::evaluation::{error_against_truth, two_vs_four};
-use crate::kinematics::ik::IkMethod;
-use crate::metrics::targets::{TargetOptions, evaluate_targets};
-use crate::metrics::{MeanSd, fingertip_at_max_flexion, length_table, truth_errors};
-use crate::model::{
+use phalanx_core::kinematics::evaluation::{error_against_truth, two_vs_four};
+use phalanx_core::kinematics::ik::IkMethod;
+use phalanx_core::metrics::targets::{TargetOptions, evaluate_targets};
+use phalanx_core::metrics::{MeanSd, fingertip_at_max_flexion, length_table, truth_errors};
+use phalanx_core::model::{
     AxesKind, AxisMethod, BuildOptions, FingerModel, JointQuality, ModelError, ModelQuality,
     ModelSelection, build_model_report,
 };
-use crate::sample::Hand;
+use phalanx_core::sample::Hand;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 
@@ -129,7 +129,7 @@ pub struct MethodErrors {
     pub ik_pip_user_axis_mm: f64,
     /// The default build's fingertip (the `tip` landmark) at the reference posture, mm.
     pub tip_default_mm: f64,
-    /// The same with the stylus corrected by its pivot ([`crate::pivot::StylusCorrection`]).
+    /// The same with the stylus corrected by its pivot ([`phalanx_core::pivot::StylusCorrection`]).
     pub tip_corrected_mm: f64,
     /// Centre errors `[mp, pip, dip]` of the default build with the stylus corrected, mm.
     pub centre_corrected_mm: [f64; 3],
@@ -363,9 +363,10 @@ pub fn evaluate_session(
     .map_err(|e| eval_err(e.to_string()))?
     .map(|t| t.all.user_model.of_notch_means.mean);
     let centres =
-        |e: &crate::metrics::TruthErrors| [e.centre_mm.mp, e.centre_mm.pip, e.centre_mm.dip];
-    let axes = |e: &crate::metrics::TruthErrors| [e.axis_deg.mp, e.axis_deg.pip, e.axis_deg.dip];
-    let lengths = |e: &crate::metrics::TruthErrors| e.length_mm.map(f64::abs);
+        |e: &phalanx_core::metrics::TruthErrors| [e.centre_mm.mp, e.centre_mm.pip, e.centre_mm.dip];
+    let axes =
+        |e: &phalanx_core::metrics::TruthErrors| [e.axis_deg.mp, e.axis_deg.pip, e.axis_deg.dip];
+    let lengths = |e: &phalanx_core::metrics::TruthErrors| e.length_mm.map(f64::abs);
 
     let trial = s
         .capture
@@ -798,7 +799,7 @@ impl Study {
             .map(|sel| {
                 [sel.centre.mp, sel.centre.pip, sel.centre.dip]
                     .iter()
-                    .filter(|c| **c == crate::model::CentreMethod::Drift)
+                    .filter(|c| **c == phalanx_core::model::CentreMethod::Drift)
                     .count()
             })
             .sum();
@@ -806,7 +807,7 @@ impl Study {
             .sessions
             .iter()
             .filter_map(|s| s.selection.as_ref())
-            .filter(|sel| sel.mp_axis == crate::model::MpAxisMethod::Reference)
+            .filter(|sel| sel.mp_axis == phalanx_core::model::MpAxisMethod::Reference)
             .count();
         let _ = writeln!(
             w,

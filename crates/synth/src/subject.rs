@@ -7,10 +7,10 @@
 //! contains the world Z axis and every joint centre and dorsal landmark.
 
 use super::rng::{Draw, rng_for};
-use crate::capture::{JointAxes, JointPositions, SegmentLengths};
-use crate::math::{Matrix3, Point3, Rotation3, Vector3};
-use crate::model::PerReceiver;
-use crate::pose::Pose;
+use phalanx_core::capture::{JointAxes, JointPositions, SegmentLengths};
+use phalanx_core::math::{Matrix3, Point3, Rotation3, Vector3};
+use phalanx_core::model::PerReceiver;
+use phalanx_core::pose::Pose;
 use serde::{Deserialize, Serialize};
 
 /// The MP flexion at which [`Subject::mp_abduction_deg`] is reached.
@@ -254,7 +254,7 @@ impl Subject {
     /// subject everywhere.
     ///
     /// ```
-    /// use phalanx_core::synth::Subject;
+    /// use phalanx_synth::Subject;
     /// let b = Subject::preset("B").unwrap();
     /// assert_eq!(b.lengths_mm.proximal, 43.3);
     /// assert!(b.axis_tilt[1].angle_deg >= 5.0);
@@ -284,7 +284,7 @@ impl Subject {
     /// 38-44 mm, middle 24-27 mm, distal 18-22 mm, axis tilts 2-15° about spread directions.
     ///
     /// ```
-    /// use phalanx_core::synth::Subject;
+    /// use phalanx_synth::Subject;
     /// assert_eq!(Subject::random(7), Subject::random(7));
     /// assert_ne!(Subject::random(7), Subject::random(8));
     /// ```
@@ -381,7 +381,7 @@ impl Subject {
     /// A preset for `A`-`E`, otherwise a random subject from `seed` carrying `id`.
     ///
     /// ```
-    /// use phalanx_core::synth::Subject;
+    /// use phalanx_synth::Subject;
     /// assert_eq!(Subject::from_id("C", 1), Subject::preset("C").unwrap());
     /// assert_eq!(Subject::from_id("pilot", 3).id, "pilot");
     /// ```
@@ -414,7 +414,7 @@ impl Subject {
     ///   and 0.89) put the turn of two skin-mounted segments at a few degrees per 90°.
     ///
     /// ```
-    /// use phalanx_core::synth::Subject;
+    /// use phalanx_synth::Subject;
     /// let b = Subject::preset("B").unwrap().realistic();
     /// assert!(b.axis_tilt.iter().all(|t| (10.0..=25.0).contains(&t.angle_deg)));
     /// assert_eq!(b.lengths_mm.proximal, 43.3);

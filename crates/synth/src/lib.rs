@@ -11,7 +11,7 @@
 //! with their ground truth.
 //!
 //! ```
-//! use phalanx_core::synth::{simulate_session, SimConfig, Subject};
+//! use phalanx_synth::{simulate_session, SimConfig, Subject};
 //! let subject = Subject::preset("A").unwrap();
 //! let session = simulate_session(&subject, &SimConfig { rate_hz: 120.0, ..SimConfig::default() });
 //! assert_eq!(session.capture.meta.subject, "A");
@@ -124,11 +124,11 @@ pub use subject::{
     SegmentMotions, SoftTissue, Subject, rotation_about,
 };
 
-use crate::capture::{
+use phalanx_core::capture::{
     Capture, JointPositions, JointSample, LandmarkRecording, SessionMeta, Trial, Truth,
     TruthRecording,
 };
-use crate::sample::{Frame, Hand, Joint, StationMap};
+use phalanx_core::sample::{Frame, Hand, Joint, StationMap};
 use serde::{Deserialize, Serialize};
 
 /// How a simulated session is recorded: the device, the artefacts, the protocol's lengths.

@@ -22,9 +22,9 @@
 //! - Skin- instead of nail-mounted fingertip receivers ([`Mount`]).
 
 use super::rng::{Draw, rng_for};
-use crate::math::{Rotation3, UnitQuaternion, Vector3};
-use crate::pose::Pose;
 use nalgebra::{SMatrix, SVector};
+use phalanx_core::math::{Rotation3, UnitQuaternion, Vector3};
+use phalanx_core::pose::Pose;
 use serde::{Deserialize, Serialize};
 
 /// The Liberty's systematic error, at its published static accuracy.

@@ -1,7 +1,7 @@
 //! Seeded random draws: one `ChaCha` stream per purpose, so that adding a draw to one
 //! purpose (noise, say) does not change what another (the anatomy) gets.
 
-use crate::math::Vector3;
+use phalanx_core::math::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
