@@ -6,7 +6,7 @@
 
 use phalanx_core::capture::{Capture, TruthRecording};
 use phalanx_core::kinematics::evaluation::{
-    DistanceStats, TruthErrors, TwoVsFour, error_against_truth, two_vs_four,
+    DistanceStats, IkTruthErrors, TwoVsFour, error_against_truth, two_vs_four,
 };
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::model::FingerModel;
@@ -19,7 +19,7 @@ pub struct IkEvaluation {
     /// Tables 5.1 and 5.2 on the grasp, per method.
     pub two_vs_four: Vec<TwoVsFour>,
     /// Per recording with truth, per method: the error of every joint.
-    pub against_truth: Vec<(String, TruthErrors)>,
+    pub against_truth: Vec<(String, IkTruthErrors)>,
 }
 
 fn model_for<'a>(

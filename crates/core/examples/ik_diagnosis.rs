@@ -76,7 +76,7 @@ impl Case {
     }
 
     /// The thesis method's errors on the trial.
-    fn thesis_errors(&self) -> phalanx_core::kinematics::evaluation::TruthErrors {
+    fn thesis_errors(&self) -> phalanx_core::kinematics::evaluation::IkTruthErrors {
         error_against_truth(&self.orth, IkMethod::Thesis, self.trial(), self.truth()).unwrap()
     }
 }

@@ -37,10 +37,10 @@ pub struct LengthTable {
 }
 
 /// Errors of one *model* against the truth: its centres, axes, lengths and stylus tip.
-/// (Not [`crate::kinematics::evaluation::TruthErrors`], which holds one IK method's
-/// per-frame joint errors; the two share a name, not their data.)
+/// (One IK method's per-frame joint errors are
+/// [`crate::kinematics::evaluation::IkTruthErrors`].)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthErrors {
+pub struct ModelTruthErrors {
     /// Joint centre errors at the reference posture, mm.
     pub centre_mm: PerJoint<f64>,
     /// Fingertip error at the reference posture, mm.
@@ -69,7 +69,7 @@ pub struct MethodFigures {
     /// Fingertip error at maximal flexion, mm.
     pub fingertip_max_flexion_mm: MeanSd,
     /// Against the truth, when known.
-    pub truth: Option<TruthErrors>,
+    pub truth: Option<ModelTruthErrors>,
 }
 
 /// Everything `phalanx evaluate` reports.
@@ -115,7 +115,7 @@ pub struct Evaluation {
     /// SARA against the thesis line fit.
     pub methods: Vec<MethodFigures>,
     /// The user model's errors against the truth, when known.
-    pub truth: Option<TruthErrors>,
+    pub truth: Option<ModelTruthErrors>,
 }
 
 fn frame_near(frames: &[Frame], t: f64) -> Option<&Frame> {
@@ -241,7 +241,7 @@ pub fn truth_errors(
     truth: &Truth,
     recordings: &[TruthRecording],
     grasp: &[Frame],
-) -> TruthErrors {
+) -> ModelTruthErrors {
     let r = &model.reference;
     let t = &truth.reference;
     let grasp_fk_rms_mm = recordings
@@ -279,7 +279,7 @@ pub fn truth_errors(
                 dip: rms(2),
             }
         });
-    TruthErrors {
+    ModelTruthErrors {
         centre_mm: PerJoint {
             mp: (r.mp - t.mp).norm(),
             pip: (r.pip - t.pip).norm(),

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 use phalanx_core::capture::JointSample;
-use phalanx_core::kinematics::evaluation::{TruthErrors, error_against_truth};
+use phalanx_core::kinematics::evaluation::{IkTruthErrors, error_against_truth};
 use phalanx_core::kinematics::ik::IkMethod;
 use phalanx_core::model::{AxesKind, BuildOptions, FingerModel, build_model};
 use phalanx_synth::{SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, simulate_session};
@@ -11,8 +11,8 @@ use phalanx_synth::{SimConfig, SimulatedSession, Subject, TWO_RECEIVER_TRIAL, si
 struct Scored {
     id: String,
     tilt_deg: f64,
-    thesis: TruthErrors,
-    user: TruthErrors,
+    thesis: IkTruthErrors,
+    user: IkTruthErrors,
 }
 
 fn models(session: &SimulatedSession) -> (FingerModel, FingerModel) {

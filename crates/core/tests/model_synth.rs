@@ -31,7 +31,7 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
-use phalanx_core::metrics::{TruthErrors, evaluate, truth_errors};
+use phalanx_core::metrics::{ModelTruthErrors, evaluate, truth_errors};
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, ModelError, build_model_report};
 use phalanx_core::sample::Hand;
 use phalanx_synth::{SimConfig, SimulatedSession, Subject, simulate_session};
@@ -40,7 +40,7 @@ fn simulate(subject: &Subject, config: &SimConfig) -> SimulatedSession {
     simulate_session(subject, config)
 }
 
-fn errors(s: &SimulatedSession, method: AxisMethod) -> TruthErrors {
+fn errors(s: &SimulatedSession, method: AxisMethod) -> ModelTruthErrors {
     let options = BuildOptions {
         axis_method: method,
         ..BuildOptions::default()
@@ -53,7 +53,7 @@ fn errors(s: &SimulatedSession, method: AxisMethod) -> TruthErrors {
     truth_errors(&model, &q, &s.truth, &s.truth_joints, &s.capture.grasp)
 }
 
-fn report(name: &str, e: &TruthErrors) -> String {
+fn report(name: &str, e: &ModelTruthErrors) -> String {
     format!(
         "{name:>8}  centre mp {:.3} pip {:.3} dip {:.3} tip {:.3} | axis mp {:.3} pip {:.3} dip {:.3} | len {:+.3} {:+.3} {:+.3} | stylus {:.3}",
         e.centre_mm.mp,
@@ -90,7 +90,7 @@ struct Bounds {
     length_mm: f64,
 }
 
-fn check(name: &str, e: &TruthErrors, b: &Bounds) {
+fn check(name: &str, e: &ModelTruthErrors, b: &Bounds) {
     let line = report(name, e);
     assert!(
         e.centre_mm.pip <= b.centre_hinge_mm && e.centre_mm.dip <= b.centre_hinge_mm,

@@ -362,11 +362,13 @@ pub fn evaluate_session(
     )
     .map_err(|e| eval_err(e.to_string()))?
     .map(|t| t.all.user_model.of_notch_means.mean);
-    let centres =
-        |e: &phalanx_core::metrics::TruthErrors| [e.centre_mm.mp, e.centre_mm.pip, e.centre_mm.dip];
-    let axes =
-        |e: &phalanx_core::metrics::TruthErrors| [e.axis_deg.mp, e.axis_deg.pip, e.axis_deg.dip];
-    let lengths = |e: &phalanx_core::metrics::TruthErrors| e.length_mm.map(f64::abs);
+    let centres = |e: &phalanx_core::metrics::ModelTruthErrors| {
+        [e.centre_mm.mp, e.centre_mm.pip, e.centre_mm.dip]
+    };
+    let axes = |e: &phalanx_core::metrics::ModelTruthErrors| {
+        [e.axis_deg.mp, e.axis_deg.pip, e.axis_deg.dip]
+    };
+    let lengths = |e: &phalanx_core::metrics::ModelTruthErrors| e.length_mm.map(f64::abs);
 
     let trial = s
         .capture

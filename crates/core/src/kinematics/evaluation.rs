@@ -194,10 +194,9 @@ pub fn two_vs_four(
 }
 
 /// One IK method's per-frame error against the true joints, per joint ([`DistanceStats`]).
-/// (Not [`crate::metrics::TruthErrors`], which holds a model's centre, axis and length
-/// errors; the two share a name, not their data.)
+/// (A model's centre, axis and length errors are [`crate::metrics::ModelTruthErrors`].)
 #[derive(Debug, Clone, PartialEq)]
-pub struct TruthErrors {
+pub struct IkTruthErrors {
     /// The IK method.
     pub method: IkMethod,
     /// MP error.
@@ -212,7 +211,7 @@ pub struct TruthErrors {
     pub tracker: TrackerStats,
 }
 
-impl TruthErrors {
+impl IkTruthErrors {
     /// The error statistics of one joint.
     pub fn get(&self, joint: Joint) -> &DistanceStats {
         match joint {
@@ -230,7 +229,7 @@ pub fn errors_of(
     tracked: &[TrackedFrame],
     truth: &[JointSample],
     tracker: TrackerStats,
-) -> Result<TruthErrors, EvaluationError> {
+) -> Result<IkTruthErrors, EvaluationError> {
     let truth_at: HashMap<(u64, Joint), Point3> = truth
         .iter()
         .map(|s| ((s.frame, s.joint), s.position))
@@ -249,7 +248,7 @@ pub fn errors_of(
         });
     }
     let [mp, pip, dip, tip] = errs.map(|e| DistanceStats::of(&e));
-    Ok(TruthErrors {
+    Ok(IkTruthErrors {
         method,
         mp,
         pip,
@@ -266,7 +265,7 @@ pub fn error_against_truth(
     method: IkMethod,
     frames: &[Frame],
     truth: &[JointSample],
-) -> Result<TruthErrors, EvaluationError> {
+) -> Result<IkTruthErrors, EvaluationError> {
     let mut tracker = Tracker::new(model, method)?;
     let tracked = tracker.track(frames);
     errors_of(method, &tracked, truth, tracker.stats())
