@@ -14,6 +14,7 @@ use phalanx_core::kinematics::tracker::Tracker;
 use phalanx_core::model::{BuildOptions, FingerModel, build_model_report};
 use phalanx_core::sample::Frame;
 use phalanx_export::angles_csv::write_angles;
+use phalanx_session::atomic::write_atomic;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -164,8 +165,7 @@ fn session_steps(dir: &Path, out: &Path, s: &mut Summary) -> anyhow::Result<()> 
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let options = BuildOptions::default();
     let (model, quality) = build_model_report(&capture, &options).context("model build")?;
-    std::fs::write(out.join("model.json"), model.to_json()?)
-        .with_context(|| format!("{}: cannot write model.json", out.display()))?;
+    write_atomic(&out.join("model.json"), model.to_json()?.as_bytes())?;
     let l = model.lengths_mm;
     s.lengths_mm = Some([l.proximal, l.middle, l.distal]);
     let q = &quality.joints;
@@ -189,15 +189,9 @@ fn session_steps(dir: &Path, out: &Path, s: &mut Summary) -> anyhow::Result<()> 
     s.centre_to_axis_mm = Some([e.centre_to_axis_mm.pip.mean, e.centre_to_axis_mm.dip.mean]);
     s.fingertip_mm = Some(e.fingertip_user_mm.mean);
     s.truth_pip_mm = e.truth.as_ref().map(|t| t.centre_mm.pip);
-    std::fs::write(out.join("evaluate.txt"), report.to_table())
-        .and_then(|()| {
-            std::fs::write(
-                out.join("evaluate.json"),
-                serde_json::to_string_pretty(&report.to_json().unwrap_or_default())
-                    .unwrap_or_default(),
-            )
-        })
-        .with_context(|| format!("{}: cannot write the evaluation", out.display()))?;
+    write_atomic(&out.join("evaluate.txt"), report.to_table().as_bytes())?;
+    let json = serde_json::to_string_pretty(&report.to_json()?)?;
+    write_atomic(&out.join("evaluate.json"), json.as_bytes())?;
 
     recording_outputs(&model, &capture.grasp, out, "grasp")?;
     s.recordings = 1;
@@ -357,9 +351,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let csv = args.out.join("summary.csv");
     let txt = args.out.join("summary.txt");
     let text = summary_text(&rows);
-    std::fs::write(&csv, summary_csv(&rows))
-        .and_then(|()| std::fs::write(&txt, &text))
-        .with_context(|| format!("{}: cannot write the summary", args.out.display()))?;
+    write_atomic(&csv, summary_csv(&rows).as_bytes())?;
+    write_atomic(&txt, text.as_bytes())?;
     print!("{text}");
     println!("summary: {} and {}", csv.display(), txt.display());
     let failed: Vec<&Summary> = rows.iter().filter(|r| r.error.is_some()).collect();

@@ -415,8 +415,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
                 },
             },
         });
-        std::fs::write(path, serde_json::to_string_pretty(&json)?)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
+        phalanx_session::atomic::write_atomic(
+            path,
+            serde_json::to_string_pretty(&json)?.as_bytes(),
+        )?;
     }
     if let Some(reason) = ended {
         bail!(

@@ -67,24 +67,9 @@ impl ExportError {
     }
 }
 
-/// `NAME.partial` beside `path`: where a file is written before it is complete.
-pub(crate) fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    path.with_file_name(name)
-}
-
-/// Writes `bytes` under the partial name, syncs, then renames it into place: a reader
-/// never sees a half-written file under the final name.
+/// Writes `bytes` through the one atomic write of the workspace
+/// ([`phalanx_session::atomic::write_atomic`]: `NAME.partial`, synced, renamed, the
+/// folder synced): a reader never sees a half-written file under the final name.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
-    use std::io::Write as _;
-    let partial = partial_path(path);
-    let mut file = std::fs::File::create(&partial)
-        .map_err(|e| ExportError::io(&partial, "cannot create", e))?;
-    file.write_all(bytes)
-        .and_then(|()| file.sync_all())
-        .map_err(|e| ExportError::io(&partial, "cannot write", e))?;
-    drop(file);
-    std::fs::rename(&partial, path)
-        .map_err(|e| ExportError::io(path, "cannot rename into place", e))
+    Ok(phalanx_session::atomic::write_atomic(path, bytes)?)
 }
