@@ -187,8 +187,14 @@ fn c3dio_alone_writes_a_file_ezc3d_refuses() {
     let path = dir.path().join("raw.c3d");
     c3d.write_path(path.clone()).unwrap();
     // Read by the format, the group descriptions' missing length bytes derail the walk.
+    // Where it derails depends on the order c3dio writes its groups in (a hash map's),
+    // so the first complaint varies from run to run: a bad offset or, read from a
+    // misplaced offset, a bad data type. Either way the file is refused.
     let err = inspect(&std::fs::read(&path).unwrap()).unwrap_err();
-    assert!(err.contains("offset to the next"), "{err}");
+    assert!(
+        err.contains("offset to the next") || err.contains("data type"),
+        "{err}"
+    );
     let Some(python) = python() else { return };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_back.py");
     let out = Command::new(python)

@@ -157,6 +157,9 @@ fn a_stuck_client_is_dropped_and_neither_the_publisher_nor_a_reader_waits_for_it
     let server = Server::bind("127.0.0.1:0", ServerConfig::default()).unwrap();
     let addr = server.local_addr();
     let reader = TcpStream::connect(addr).unwrap();
+    // The reading thread drops its handle as soon as it has every frame; this one keeps
+    // the connection open until the server's figures are read (else it may have left).
+    let reader_open = reader.try_clone().unwrap();
     // Connects and never reads: the kernel's buffers fill (loopback's take megabytes),
     // then its writer blocks past the write timeout, or its queue fills.
     let stuck = TcpStream::connect(addr).unwrap();
@@ -196,6 +199,7 @@ fn a_stuck_client_is_dropped_and_neither_the_publisher_nor_a_reader_waits_for_it
     eprintln!("{stats:?}");
     assert!(latency.p50_us < 10_000.0, "{latency:?}");
     drop(stuck);
+    drop(reader_open);
 }
 
 #[test]
