@@ -6,7 +6,9 @@
 //! user's commands.
 
 pub mod app;
+pub mod autopilot;
 pub mod device;
+pub mod panels;
 pub mod recorder;
 pub mod report;
 pub mod session;

@@ -1,0 +1,90 @@
+//! The autopilot: presses the buttons as a user following the instructions
+//! would, while the simulated subject does what each step asks (`--headless`,
+//! `--autopilot`, the filmed screenshots).
+
+use crate::session::{Command, Live};
+use phalanx_session::protocol::{Phase, Step};
+
+/// Seconds of device time the autopilot lets the simulated subject take to
+/// move into place after each change (the subject's transitions last less).
+const SETTLE_S: f64 = 1.0;
+/// Seconds of stylus swing the autopilot records for the pivot.
+const PIVOT_S: f64 = 4.0;
+/// Seconds of a trial the autopilot records.
+const TRIAL_S: f64 = 3.0;
+/// Frames the session thread takes before a command shows in the state it
+/// shares (it takes commands between frames): the autopilot waits this long
+/// before judging what a command did.
+const COMMAND_FRAMES: u64 = 12;
+
+/// Presses the buttons as a user following the instructions would, for
+/// running the session without a window (`phalanx-studio --headless`): the
+/// simulated subject does what each step asks, the autopilot advances the
+/// protocol when the step is ready, and tries again when a gate refuses.
+#[derive(Debug, Clone, Default)]
+pub struct Autopilot {
+    /// The state the last decision was in: step, phase, next landmark, trials.
+    key: Option<(Step, Phase, Option<&'static str>, usize)>,
+    /// Device time the state was entered.
+    since_t_s: f64,
+    /// The command sent in this state, if any.
+    sent: Option<Command>,
+    /// No decision before the session thread has taken this many frames.
+    hold_until: u64,
+}
+
+impl Autopilot {
+    /// The next command, if one is due now.
+    pub fn next(&mut self, l: &Live) -> Option<Command> {
+        let t = l.frame.as_ref()?.t_s;
+        if l.frames_received < self.hold_until || l.building {
+            return None;
+        }
+        let p = &l.protocol;
+        let key = (p.current(), p.phase(), p.next_landmark(), p.trials().len());
+        if self.key != Some(key) {
+            self.key = Some(key);
+            self.since_t_s = t;
+            self.sent = None;
+        }
+        let elapsed = t - self.since_t_s;
+        let settled = elapsed >= SETTLE_S;
+        // A command sent in this state that left it unchanged was refused by a
+        // gate (the message says why): record the step again.
+        let refused = self.sent.is_some();
+        let command = match (key.0, key.1) {
+            (Step::Setup, _) => settled.then_some(Command::Next),
+            (Step::StylusPivot | Step::Grasp, Phase::Idle)
+            | (Step::Trials, Phase::Idle | Phase::Recorded) => settled.then_some(Command::Start),
+            (Step::StylusPivot, Phase::Recording) => (elapsed >= PIVOT_S).then_some(Command::Next),
+            (Step::Reference, Phase::Idle) => {
+                let still = p.quality().is_some_and(|q| q.passes());
+                (settled && still).then_some(Command::Start)
+            }
+            (Step::StylusPivot | Step::Reference | Step::Grasp, Phase::Recorded) => {
+                Some(if refused {
+                    Command::Start
+                } else {
+                    Command::Next
+                })
+            }
+            (Step::Reference | Step::Grasp | Step::Landmarks, Phase::Recording) => None,
+            (Step::Landmarks, _) => match p.next_landmark() {
+                Some(label) => settled.then_some(Command::Capture(label)),
+                None if refused => Some(Command::Redo(Step::Landmarks)),
+                None => Some(Command::Next),
+            },
+            (Step::Model, _) => match p.model() {
+                None => Some(Command::BuildModel),
+                Some(Ok(_)) => Some(Command::Next),
+                Some(Err(_)) => None,
+            },
+            (Step::Trials, Phase::Recording) => (elapsed >= TRIAL_S).then_some(Command::Stop),
+        };
+        if let Some(c) = &command {
+            self.sent = Some(c.clone());
+            self.hold_until = l.frames_received + COMMAND_FRAMES;
+        }
+        command
+    }
+}
