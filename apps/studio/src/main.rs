@@ -186,18 +186,16 @@ fn saved_seed(dir: &Path) -> anyhow::Result<Option<u64>> {
     Ok(Some(seed))
 }
 
-/// Writes simulator.json (under a temporary name, then renamed) unless the
-/// folder already has it.
+/// Writes simulator.json (whole or not at all: the `.partial` rule, synced)
+/// unless the folder already has it.
 fn save_seed(dir: &Path, seed: u64) -> anyhow::Result<()> {
     let path = dir.join(SIMULATOR_JSON);
     if path.is_file() {
         return Ok(());
     }
-    let tmp = dir.join(format!("{SIMULATOR_JSON}.partial"));
     let text = format!("{}\n", serde_json::json!({ "seed": seed }));
-    std::fs::write(&tmp, text)
-        .and_then(|()| std::fs::rename(&tmp, &path))
-        .with_context(|| format!("{}: cannot write it", path.display()))
+    phalanx_session::atomic::write_atomic(&path, text.as_bytes())?;
+    Ok(())
 }
 
 fn until_step(name: &str) -> Step {

@@ -3,10 +3,9 @@
 //! next, each file under its `.partial` name until finished), so that a crash
 //! loses at most the frames still in the channel.
 
-use anyhow::Context;
-use phalanx_session::partial_path;
+use phalanx_session::atomic::write_atomic;
 use phalanx_session::protocol::{FolderWriter, Record};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
 use std::sync::{Arc, Mutex};
 
@@ -69,12 +68,4 @@ fn handle(folder: &mut FolderWriter, msg: RecorderMsg) -> anyhow::Result<(u64, O
             Ok((applied.frames, applied.finished))
         }
     }
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let partial = partial_path(path);
-    std::fs::write(&partial, bytes)
-        .with_context(|| format!("{}: cannot write", partial.display()))?;
-    std::fs::rename(&partial, path)
-        .with_context(|| format!("{}: cannot rename into place", path.display()))
 }
