@@ -70,6 +70,7 @@ impl Studio {
         let (rec_tx, rec_rx) = mpsc::channel::<RecorderMsg>();
         let rec_stats = lock(&live).recorder.clone();
         let recorder_thread = recorder::spawn(config.dir.clone(), rec_rx, rec_stats)?;
+        lock(&live).device_kind = Some(info.kind);
         if let Some(resumed) = &resumed {
             session::restore(&mut lock(&live), resumed, &rec_tx);
         }

@@ -112,6 +112,8 @@ pub enum DeviceCommand {
 /// The device as the session sees it before it starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceInfo {
+    /// What it is.
+    pub kind: DeviceKind,
     /// Its name for `session.json`.
     pub name: String,
     /// Its rate, Hz.
@@ -124,6 +126,16 @@ pub struct DeviceInfo {
     pub hand: Option<Hand>,
     /// What the unit was found and left at (`session.json` `device_settings`).
     pub settings: Option<DeviceSettings>,
+}
+
+/// What a device is, for what only a simulated one can do (be told the
+/// subject's hand and station roles).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DeviceKind {
+    /// The simulated Liberty, in process.
+    Simulated,
+    /// A Liberty on a port.
+    Liberty,
 }
 
 /// An opened device, ready to stream.
@@ -171,6 +183,7 @@ impl Simulated {
 
     fn info(&self) -> DeviceInfo {
         DeviceInfo {
+            kind: DeviceKind::Simulated,
             name: "simulated".into(),
             rate_hz: self.hand.config().rate_hz,
             stations: self.hand.config().stations.clone(),
@@ -224,6 +237,7 @@ fn open(
                     .map(|st| (seg, u32::from(st)))
             }))?;
             let info = DeviceInfo {
+                kind: DeviceKind::Liberty,
                 name: format!("{path} ({})", driver.info().who_am_i().model),
                 rate_hz: f64::from(driver.info().settings.rate.hz()),
                 stations,

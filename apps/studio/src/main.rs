@@ -20,8 +20,8 @@ struct Args {
     #[arg(long)]
     port: Option<String>,
     /// The Liberty's link: `usb` (a unit on USB, a tty made for one, a pseudo-terminal) or `rs232`.
-    #[arg(long, default_value = "usb", value_parser = ["usb", "rs232"])]
-    link: String,
+    #[arg(long, value_enum, default_value = "usb")]
+    link: LinkKind,
     /// The RS-232 baud rate: 38400, 57600 or 115200 (the unit's power-on rate).
     #[arg(long, default_value_t = phalanx_liberty::port::DEFAULT_RS232_BAUD)]
     baud: u32,
@@ -51,13 +51,54 @@ struct Args {
     #[arg(long, conflicts_with = "headless")]
     autopilot: bool,
     /// With --headless: stop once this step is done (`trials`: one trial recorded).
-    #[arg(long, default_value = "trials",
-          value_parser = ["setup", "pivot", "reference", "landmarks", "grasp", "model", "trials"])]
-    until: String,
+    #[arg(long, value_enum, default_value = "trials")]
+    until: Until,
     /// Stream the live finger over OpenIGTLink on this port (on this computer's
     /// loopback) from the start, as the setup and trial steps' switch does.
     #[arg(long)]
     igtl: Option<u16>,
+}
+
+/// The kind of link to a Liberty (`--link`), as `phalanx`'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LinkKind {
+    /// A unit on USB, a tty made for one, or a pseudo-terminal: no baud rate.
+    Usb,
+    /// An RS-232 serial line at `--baud`.
+    Rs232,
+}
+
+/// The step after which `--headless` stops (`--until`), by its short name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Until {
+    /// The setup step.
+    Setup,
+    /// The stylus pivot.
+    Pivot,
+    /// The reference posture.
+    Reference,
+    /// The four landmarks.
+    Landmarks,
+    /// The grasp cycles.
+    Grasp,
+    /// The model built.
+    Model,
+    /// One trial recorded.
+    Trials,
+}
+
+impl From<Until> for Step {
+    fn from(until: Until) -> Self {
+        match until {
+            Until::Setup => Step::Setup,
+            Until::Pivot => Step::StylusPivot,
+            Until::Reference => Step::Reference,
+            Until::Landmarks => Step::Landmarks,
+            Until::Grasp => Step::Grasp,
+            Until::Model => Step::Model,
+            Until::Trials => Step::Trials,
+        }
+    }
 }
 
 fn main() -> anyhow::Result<()> {
@@ -101,10 +142,9 @@ fn main() -> anyhow::Result<()> {
         }
         Some(path) => DeviceChoice::Port {
             path: path.clone(),
-            link: if args.link == "rs232" {
-                Link::Rs232 { baud: args.baud }
-            } else {
-                Link::Usb
+            link: match args.link {
+                LinkKind::Rs232 => Link::Rs232 { baud: args.baud },
+                LinkKind::Usb => Link::Usb,
             },
             baud: args.baud,
             settings: phalanx_liberty::settings::Settings::default(),
@@ -131,7 +171,7 @@ fn main() -> anyhow::Result<()> {
         save_seed(&config.dir, seed)?;
     }
     if args.headless {
-        return headless(studio, until_step(&args.until));
+        return headless(studio, args.until.into());
     }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
@@ -196,18 +236,6 @@ fn save_seed(dir: &Path, seed: u64) -> anyhow::Result<()> {
     let text = format!("{}\n", serde_json::json!({ "seed": seed }));
     phalanx_session::atomic::write_atomic(&path, text.as_bytes())?;
     Ok(())
-}
-
-fn until_step(name: &str) -> Step {
-    match name {
-        "setup" => Step::Setup,
-        "pivot" => Step::StylusPivot,
-        "reference" => Step::Reference,
-        "landmarks" => Step::Landmarks,
-        "grasp" => Step::Grasp,
-        "model" => Step::Model,
-        _ => Step::Trials,
-    }
 }
 
 /// How often the headless run reports.

@@ -2,7 +2,7 @@
 //! the user's commands, hands its records to the recorder, keeps the live
 //! figures the UI draws, and tells the simulated subject what to do.
 
-use crate::device::{DeviceCommand, DeviceEvent, DeviceStats};
+use crate::device::{DeviceCommand, DeviceEvent, DeviceKind, DeviceStats};
 use crate::recorder::{RecorderMsg, RecorderStats};
 use crate::report::ModelReport;
 use phalanx_core::capture::SessionMeta;
@@ -19,7 +19,7 @@ use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::{Server, ServerConfig, ServerStats};
 use phalanx_session::protocol::resume::{Resumed, reopen};
-use phalanx_session::protocol::{Gates, Phase, Protocol, Record, Step};
+use phalanx_session::protocol::{Gates, ModelFailure, Phase, Protocol, Record, Step};
 use phalanx_synth::Activity;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -79,7 +79,7 @@ pub enum Input {
     /// From the UI.
     Command(Command),
     /// From the model thread.
-    Model(Box<Result<FingerModel, String>>),
+    Model(Box<Result<FingerModel, ModelFailure>>),
 }
 
 /// How many seconds of history the plots show.
@@ -102,6 +102,8 @@ pub struct Live {
     pub quality: VecDeque<(f64, f64)>,
     /// The step the quality history belongs to.
     pub quality_step: Step,
+    /// The kind of device streaming (`None` before one has opened).
+    pub device_kind: Option<DeviceKind>,
     /// The device's figures.
     pub device: DeviceStats,
     /// The device's failure, if it failed.
@@ -150,6 +152,7 @@ impl Live {
             angles: VecDeque::new(),
             quality: VecDeque::new(),
             quality_step: Step::Setup,
+            device_kind: None,
             device: DeviceStats::default(),
             device_error: None,
             bring_up: None,
@@ -311,7 +314,7 @@ pub fn run(
                         records.extend(r);
                         l.message = None;
                         if matches!(cmd, Command::SetHand(_) | Command::SetStation(..))
-                            && l.protocol.meta().device == "simulated"
+                            && l.device_kind == Some(DeviceKind::Simulated)
                         {
                             let meta = l.protocol.meta();
                             let _ = device.send(DeviceCommand::Simulate {
@@ -375,7 +378,11 @@ pub fn run(
     }
 }
 
-fn model_built(l: &mut Live, result: Result<FingerModel, String>, recorder: &Sender<RecorderMsg>) {
+fn model_built(
+    l: &mut Live,
+    result: Result<FingerModel, ModelFailure>,
+    recorder: &Sender<RecorderMsg>,
+) {
     l.building = false;
     if let Ok(model) = &result {
         restore_model(l, model);
@@ -448,8 +455,13 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
             std::thread::Builder::new()
                 .name("model".into())
                 .spawn(move || {
-                    let result =
-                        build_model(&capture, &BuildOptions::default()).map_err(|e| e.to_string());
+                    // A builder that panics must still end the build, or the
+                    // step would show "building" for ever.
+                    let result = std::panic::catch_unwind(|| {
+                        build_model(&capture, &BuildOptions::default())
+                    })
+                    .map_err(|panic| ModelFailure::Worker(panic_message(&*panic)))
+                    .and_then(|built| built.map_err(ModelFailure::Build));
                     let _ = tx.send(Input::Model(Box::new(result)));
                 })
                 .map_err(|e| format!("cannot start the model thread: {e}"))?;
@@ -457,6 +469,15 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
         }
     };
     out.map_err(|e| e.to_string())
+}
+
+/// What a panic said, when it said it with a string.
+fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "it stopped without a message".to_owned())
 }
 
 /// `stations` with `segment` on `station`; a role already there takes
@@ -496,6 +517,7 @@ fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<
             stations: meta.stations.clone(),
         });
     }
+    l.device_kind = Some(info.kind);
     l.truth = info.truth;
     let mut meta = l.protocol.meta().clone();
     meta.device = info.name;

@@ -20,7 +20,8 @@ use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_session::protocol::{
-    Blocked, Gates, LANDMARKS, Phase, Protocol, Record, RecordingFile, Step, StepStatus,
+    Blocked, Gates, LANDMARKS, ModelFailure, Phase, Protocol, Record, RecordingFile, Step,
+    StepStatus,
 };
 
 const RATE_HZ: f64 = 240.0;
@@ -539,7 +540,7 @@ fn model_gate_and_redo() {
     assert_eq!(capture.landmarks.len(), 4);
     assert_eq!(capture.reference.len(), 480);
     b.protocol
-        .set_model(Err("too little motion".into()))
+        .set_model(Err(ModelFailure::Worker("too little motion".into())))
         .unwrap();
     assert!(matches!(
         b.accept().unwrap_err(),

@@ -24,7 +24,7 @@ pub(super) fn model_step_ui(ui: &mut Ui, l: &Live, commands: &mut Vec<Command>) 
         }
     });
     if let Some(Err(e)) = p.model() {
-        ui.colored_label(BAD, e);
+        ui.colored_label(BAD, e.to_string());
     }
 }
 

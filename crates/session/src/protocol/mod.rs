@@ -52,6 +52,7 @@ pub use blocked::Blocked;
 pub use folder::{Applied, FolderWriter, KEPT_SUFFIX, kept_path};
 pub use gates::Gates;
 pub use landmarks::{LANDMARK_JOINTS, LANDMARKS, LandmarkStatus};
+pub use model::ModelFailure;
 pub use prompts::{describe_landmark, landmark_description};
 
 use figures::{CycleCounter, PivotAccumulator, PivotSolution, StillnessWindow};
@@ -259,7 +260,7 @@ pub struct Protocol {
     grasp: CycleCounter,
     grasp_frames: Vec<Frame>,
     grasp_done_t_s: Option<f64>,
-    model: Option<Result<FingerModel, String>>,
+    model: Option<Result<FingerModel, ModelFailure>>,
     trials: Vec<String>,
 }
 

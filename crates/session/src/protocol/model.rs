@@ -4,7 +4,21 @@
 
 use super::{Blocked, Captured, Protocol, Step};
 use phalanx_core::capture::Capture;
-use phalanx_core::model::FingerModel;
+use phalanx_core::model::{FingerModel, ModelError};
+
+/// Why the model step has no model: the builder refused the recordings (its
+/// error names what to record again), or the worker that ran it failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelFailure {
+    /// The builder's refusal.
+    #[error(transparent)]
+    Build(#[from] ModelError),
+    /// The worker running the builder failed (it could not start, or stopped
+    /// before returning).
+    #[error("the model builder failed: {0}")]
+    Worker(String),
+}
 
 impl Protocol {
     /// The model step's input: every recording so far, as a [`Capture`].
@@ -20,14 +34,14 @@ impl Protocol {
     }
 
     /// The outcome of building the model (built elsewhere, e.g. on a worker thread).
-    pub fn set_model(&mut self, model: Result<FingerModel, String>) -> Result<(), Blocked> {
+    pub fn set_model(&mut self, model: Result<FingerModel, ModelFailure>) -> Result<(), Blocked> {
         self.require_current("Build model", Step::Model)?;
         self.model = Some(model);
         Ok(())
     }
 
     /// The model, once built (or its failure).
-    pub fn model(&self) -> Option<&Result<FingerModel, String>> {
+    pub fn model(&self) -> Option<&Result<FingerModel, ModelFailure>> {
         self.model.as_ref()
     }
 
@@ -36,7 +50,7 @@ impl Protocol {
         match &self.model {
             None => Err(Blocked::NoModel),
             Some(Err(reason)) => Err(Blocked::ModelFailed {
-                reason: reason.clone(),
+                reason: reason.to_string(),
             }),
             Some(Ok(_)) => Ok(()),
         }
