@@ -40,13 +40,38 @@ pub struct Studio {
     autopilot: Option<Autopilot>,
 }
 
-/// Device frames buffered between the device and session threads: two seconds.
-const FRAME_BUFFER: usize = 480;
+/// Device time buffered between the device and session threads, s.
+const BUFFER_S: f64 = 2.0;
+/// The Liberty's highest rate, Hz.
+const MAX_RATE_HZ: f64 = 240.0;
+
+/// Device frames buffered between the device and session threads: two seconds
+/// of device time at the device's pace. A simulated device run faster than real
+/// time (`--speed`, the tests at 25×) fills a fixed count that much sooner: 480
+/// frames are 80 ms at 25×, a stall a loaded machine gives the session thread,
+/// and frames would be dropped that no device would drop. Sized to the speed,
+/// the buffer holds the same two seconds of device time as at 1×, so that a
+/// drop still means the session thread fell seconds behind: real loss.
+fn frame_buffer(device: &DeviceChoice) -> usize {
+    let speed = match device {
+        // The channel allocates its slots up front: past 50× the bound stops growing
+        // (24,000 frames, a few MB).
+        DeviceChoice::Simulated { speed, .. } if speed.is_finite() => speed.clamp(1.0, 50.0),
+        // Unpaced (infinite speed) runs as fast as the consumer: two seconds at 1×
+        // is as good as any count.
+        DeviceChoice::Simulated { .. } | DeviceChoice::Port { .. } => 1.0,
+    };
+    // At most 2 s × 240 Hz × 50: far below usize::MAX.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let frames = (BUFFER_S * MAX_RATE_HZ * speed).ceil() as usize;
+    frames
+}
 
 impl Studio {
     /// Starts the device, session and recorder threads.
     pub fn start(config: &StudioConfig) -> anyhow::Result<Self> {
-        let (frames_tx, frames_rx) = mpsc::sync_channel::<DeviceEvent>(FRAME_BUFFER);
+        let (frames_tx, frames_rx) =
+            mpsc::sync_channel::<DeviceEvent>(frame_buffer(&config.device));
         let (device_tx, device_rx) = mpsc::channel();
         let (info, device_thread) = device::spawn(&config.device, frames_tx, device_rx)?;
         let meta = SessionMeta {
