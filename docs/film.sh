@@ -5,8 +5,11 @@
 # (apt-get install xvfb x11-apps imagemagick).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -p phalanx-studio
-BIN=target/release/phalanx-studio
+# FILM=igtl films only docs/studio-igtl.png; BIN=path uses a binary already built.
+if [ -z "${BIN:-}" ]; then
+    cargo build --release -p phalanx-studio
+    BIN=target/release/phalanx-studio
+fi
 OUT=$(mktemp -d)/session
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 Xvfb :99 -screen 0 1400x860x24 >/dev/null 2>&1 &
@@ -15,6 +18,28 @@ trap 'kill $XVFB 2>/dev/null || true' EXIT
 sleep 1
 shot() { DISPLAY=:99 xwd -root -silent | convert xwd:- "docs/studio-$1.png"; echo "docs/studio-$1.png"; }
 waitfor() { for _ in $(seq 1 600); do [ -e "$1" ] && return 0; sleep 0.2; done; echo "timed out: $1" >&2; return 1; }
+
+# The trial step streaming over OpenIGTLink (--igtl 18945, not the default
+# 18944, so that the port field is seen to show the port in use) to one client
+# that reads and discards.
+igtl() {
+    DISPLAY=:99 $BIN --autopilot --subject B --seed 7 --igtl 18945 --out "$OUT-igtl" >/dev/null 2>&1 &
+    local pid=$!
+    sleep 3
+    python3 -c '
+import socket, time
+s = socket.create_connection(("127.0.0.1", 18945))
+end = time.time() + 600
+while time.time() < end and s.recv(65536):
+    pass
+' &
+    local client=$!
+    waitfor "$OUT-igtl/model.json"
+    for _ in $(seq 1 300); do ls "$OUT-igtl"/trials/*.partial >/dev/null 2>&1 && break; sleep 0.2; done
+    sleep 3; shot igtl
+    kill $pid $client 2>/dev/null || true
+}
+if [ "${FILM:-all}" = igtl ]; then igtl; exit 0; fi
 
 # The setup step, as a user first sees it.
 DISPLAY=:99 timeout 8 $BIN --out "$OUT-setup" --subject A >/dev/null 2>&1 &
@@ -30,3 +55,5 @@ waitfor "$OUT/model.json"
 for _ in $(seq 1 300); do ls "$OUT"/trials/*.partial >/dev/null 2>&1 && break; sleep 0.2; done
 sleep 3; shot trial
 kill $PID
+wait $PID 2>/dev/null || true
+igtl
