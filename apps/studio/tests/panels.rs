@@ -140,3 +140,74 @@ fn the_model_report_draws_from_a_hand_built_state() {
     h.run();
     assert_eq!(h.state().2.commands, vec![Command::BuildModel]);
 }
+
+/// The setup step with a serial port chosen: the link, the baud rate and the
+/// unit's settings grid appear, and Connect asks for that port. With
+/// `PHALANX_SCREENSHOTS=1` the window is saved as `docs/studio-setup-liberty.png`.
+#[test]
+fn the_setup_step_offers_the_unit_settings_for_a_serial_port() {
+    let s = session();
+    let device = DeviceChoice::Simulated {
+        subject: "A".into(),
+        seed: 1,
+        speed: 1.0,
+    };
+    let ports = vec![phalanx_liberty::port::PortEntry {
+        spec: "/dev/ttyS0".into(),
+        description: "serial port".into(),
+        usable: true,
+    }];
+    let view = StudioView::with_ports(&device, "A", ports);
+    // One frame with every receiver, as the session thread would have handed it.
+    let frame = s.capture.reference[0].clone();
+    let mut protocol = Protocol::new(s.capture.meta.clone(), Gates::default());
+    protocol.push(&frame);
+    let mut live = Live::new(protocol, "session".into(), Some(s.truth.clone()));
+    live.frame = Some(frame);
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1400.0, 860.0))
+        .build_ui_state(
+            |ui, (view, live, out): &mut (StudioView, Live, ViewOutput)| {
+                let this = view.window_ui(ui, live);
+                if this != ViewOutput::default() {
+                    *out = this;
+                }
+            },
+            (view, live, ViewOutput::default()),
+        );
+    h.run();
+    assert!(
+        h.query_by_label("hemisphere").is_none(),
+        "simulated: no unit settings"
+    );
+    h.get_by_label("device").click();
+    h.run();
+    h.get_by_label("/dev/ttyS0").click();
+    h.run();
+    h.get_by_label("RS-232").click();
+    h.run();
+    for field in [
+        "rate",
+        "hemisphere",
+        "adaptive filters",
+        "USB buffering",
+        "distortion level",
+    ] {
+        h.get_by_label(field);
+    }
+    h.get_by_label("240 Hz");
+    if std::env::var_os("PHALANX_SCREENSHOTS").is_some() {
+        h.run_steps(3);
+        let image = h.render().expect("renders");
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../docs/studio-setup-liberty.png");
+        image.save(&path).expect("saves");
+    }
+    h.get_by_label("Connect").click();
+    h.run();
+    assert!(matches!(
+        &h.state().2.switch,
+        Some(DeviceChoice::Port { path, link: phalanx_liberty::driver::Link::Rs232 { .. }, .. })
+            if path == "/dev/ttyS0"
+    ));
+}
