@@ -8,6 +8,7 @@
 pub mod app;
 pub mod autopilot;
 pub mod device;
+pub mod live;
 pub mod panels;
 pub mod recorder;
 pub mod report;
