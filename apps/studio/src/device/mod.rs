@@ -4,13 +4,18 @@
 
 use anyhow::Context;
 use phalanx_core::capture::{DeviceSettings, JointPositions, Truth};
-use phalanx_core::sample::{Frame, Hand, Sample, Segment, Station, StationMap};
+use phalanx_core::sample::{Frame, Hand, Segment, Station, StationMap};
 use phalanx_liberty::bringup::Progress;
-use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Link};
+use phalanx_liberty::driver::{Driver, DriverConfig, Link};
 use phalanx_liberty::settings::Settings;
-use phalanx_synth::{Activity, LiveSubject, SimConfig, Subject};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, SyncSender, TryRecvError, TrySendError};
-use std::time::{Duration, Instant};
+use phalanx_synth::Activity;
+use std::sync::mpsc::{Receiver, Sender, SyncSender};
+
+mod liberty;
+mod simulated;
+
+use liberty::run_liberty;
+use simulated::{Simulated, run_simulated};
 
 /// Where frames come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,54 +153,6 @@ enum Opened {
         name: String,
         link: Link,
     },
-}
-
-/// The simulated subject and what it was made from, so that it can be remade
-/// for another hand or other stations.
-struct Simulated {
-    hand: LiveSubject,
-    subject: String,
-    seed: u64,
-    speed: f64,
-}
-
-/// The simulated subject's grasp starts on the metronome's first beat: the
-/// studio's metronome starts with the grasp recording (see `Metronome`).
-const SIMULATED_GRASP_LEAD_S: f64 = 0.0;
-
-impl Simulated {
-    fn new(subject: &str, seed: u64, speed: f64, hand: Hand, stations: StationMap) -> Self {
-        let config = SimConfig {
-            seed,
-            hand,
-            stations,
-            ..SimConfig::default()
-        };
-        let live = LiveSubject::new(Subject::from_id(subject, seed), config)
-            .with_grasp_lead(SIMULATED_GRASP_LEAD_S);
-        Self {
-            hand: live,
-            subject: subject.to_owned(),
-            seed,
-            speed,
-        }
-    }
-
-    fn info(&self) -> DeviceInfo {
-        DeviceInfo {
-            kind: DeviceKind::Simulated,
-            name: "simulated".into(),
-            rate_hz: self.hand.config().rate_hz,
-            stations: self.hand.config().stations.clone(),
-            truth: Some(self.hand.truth()),
-            hand: Some(self.hand.config().hand),
-            settings: Some(DeviceSettings {
-                link: "simulated".to_owned(),
-                rate_hz: Some(self.hand.config().rate_hz),
-                ..DeviceSettings::default()
-            }),
-        }
-    }
 }
 
 fn open(
@@ -391,250 +348,6 @@ fn wait_for_switch(commands: &Receiver<DeviceCommand>) -> Option<DeviceChoice> {
             Ok(DeviceCommand::Switch(to)) => return Some(to),
             Ok(DeviceCommand::Stop) | Err(_) => return None,
             Ok(_) => {}
-        }
-    }
-}
-
-/// How often the status bar hears from a Liberty.
-const STATS_EVERY: Duration = Duration::from_millis(500);
-
-/// Streams a running Liberty: its samples grouped into frames (a frame is
-/// complete when a sample of a later frame arrives, since the unit sends a
-/// frame's stations back to back), sent without waiting: a full channel loses the
-/// frame, as the unit does not wait either.
-fn run_liberty(
-    mut driver: Driver,
-    name: &str,
-    link: Link,
-    rate_hz: f64,
-    clock: &mut Clock,
-    events: &SyncSender<DeviceEvent>,
-    commands: &Receiver<DeviceCommand>,
-) -> Exit {
-    let mut stats = DeviceStats {
-        name: name.to_owned(),
-        link: format!("{link}, streaming"),
-        ..DeviceStats::default()
-    };
-    let mut consumer_dropped = 0u64;
-    let mut current: Option<Frame> = None;
-    let mut last_stats = Instant::now();
-    loop {
-        loop {
-            match commands.try_recv() {
-                // A real hand does what it likes, and its receivers are where they are.
-                Ok(DeviceCommand::Activity(_) | DeviceCommand::Simulate { .. }) => {}
-                Ok(DeviceCommand::Switch(to)) => {
-                    driver.stop();
-                    return Exit::Switch(to);
-                }
-                Ok(DeviceCommand::Stop) | Err(TryRecvError::Disconnected) => {
-                    driver.stop();
-                    return Exit::Stop;
-                }
-                Err(TryRecvError::Empty) => break,
-            }
-        }
-        match driver.events().recv_timeout(Duration::from_millis(20)) {
-            Ok(DriverEvent::Sample(s)) => {
-                if current.as_ref().is_some_and(|f| f.frame != s.frame)
-                    && let Some(done) = current.take()
-                    && !push(
-                        events,
-                        clock.stamp(done, rate_hz),
-                        &mut stats,
-                        &mut consumer_dropped,
-                    )
-                {
-                    driver.stop();
-                    return Exit::Stop;
-                }
-                add(&mut current, &s);
-            }
-            Ok(DriverEvent::Distortion { station, level, .. }) => {
-                if let Some(slot) = stats.distortion.iter_mut().find(|(s, _)| *s == station) {
-                    slot.1 = level;
-                } else {
-                    stats.distortion.push((station, level));
-                    stats.distortion.sort_unstable();
-                }
-            }
-            Ok(DriverEvent::Silent { since_last_byte }) => {
-                stats.link = format!("{link}, silent for {} ms", since_last_byte.as_millis());
-            }
-            Ok(DriverEvent::Resumed) => stats.link = format!("{link}, streaming"),
-            Ok(DriverEvent::Disconnected { reason, .. }) => {
-                // Everything received before the disconnect was delivered: the
-                // last frame is complete as far as it will ever be.
-                if let Some(done) = current.take() {
-                    push(
-                        events,
-                        clock.stamp(done, rate_hz),
-                        &mut stats,
-                        &mut consumer_dropped,
-                    );
-                }
-                return failed(
-                    events,
-                    &mut stats,
-                    &driver,
-                    consumer_dropped,
-                    link,
-                    format!("{name}: disconnected ({reason})"),
-                );
-            }
-            Ok(_) | Err(RecvTimeoutError::Timeout) => {}
-            Err(RecvTimeoutError::Disconnected) => {
-                // The reader thread ended without a word: treat as a disconnect.
-                return failed(
-                    events,
-                    &mut stats,
-                    &driver,
-                    consumer_dropped,
-                    link,
-                    format!("{name}: the Liberty driver stopped"),
-                );
-            }
-        }
-        if last_stats.elapsed() >= STATS_EVERY {
-            last_stats = Instant::now();
-            update(&mut stats, &driver, consumer_dropped);
-            if events.send(DeviceEvent::Stats(stats.clone())).is_err() {
-                driver.stop();
-                return Exit::Stop;
-            }
-        }
-    }
-}
-
-/// Reports a Liberty that stopped streaming.
-fn failed(
-    events: &SyncSender<DeviceEvent>,
-    stats: &mut DeviceStats,
-    driver: &Driver,
-    consumer_dropped: u64,
-    link: Link,
-    message: String,
-) -> Exit {
-    update(stats, driver, consumer_dropped);
-    stats.rate_hz = 0.0;
-    stats.link = format!("{link}, disconnected");
-    let _ = events.send(DeviceEvent::Stats(stats.clone()));
-    if events.send(DeviceEvent::Failed(message)).is_err() {
-        return Exit::Stop;
-    }
-    Exit::Failed
-}
-
-/// Sends a frame without waiting; `false` when the session has gone.
-fn push(
-    events: &SyncSender<DeviceEvent>,
-    frame: Frame,
-    stats: &mut DeviceStats,
-    consumer_dropped: &mut u64,
-) -> bool {
-    stats.frames += 1;
-    match events.try_send(DeviceEvent::Frame(frame, None)) {
-        Ok(()) => true,
-        Err(TrySendError::Full(_)) => {
-            *consumer_dropped += 1;
-            true
-        }
-        Err(TrySendError::Disconnected(_)) => false,
-    }
-}
-
-/// The driver's figures into the status bar's: frames the unit's counter says
-/// are missing plus the frames the session could not take.
-fn update(stats: &mut DeviceStats, driver: &Driver, consumer_dropped: u64) {
-    let s = driver.stats();
-    stats.rate_hz = s.rate_hz;
-    stats.dropped = s.dropped_frames + consumer_dropped;
-    stats.resyncs = s.resyncs;
-}
-
-fn add(current: &mut Option<Frame>, s: &Sample) {
-    current
-        .get_or_insert_with(|| Frame::new(s.frame, s.t_s))
-        .insert(s.station, s.pose, s.flag);
-}
-
-fn run_simulated(
-    mut sim: Simulated,
-    clock: &mut Clock,
-    events: &SyncSender<DeviceEvent>,
-    commands: &Receiver<DeviceCommand>,
-) -> Exit {
-    let speed = sim.speed;
-    let paced = speed.is_finite() && speed > 0.0;
-    let mut rate_hz = sim.hand.config().rate_hz;
-    let mut stats = DeviceStats {
-        name: "simulated".into(),
-        link: "simulated, in process".into(),
-        ..DeviceStats::default()
-    };
-    // Pacing restarts from `start` whenever the subject is remade.
-    let mut start = Instant::now();
-    let mut paced_frames = 0u64;
-    let mut window_start = start;
-    let mut window_frames = 0u64;
-    loop {
-        loop {
-            match commands.try_recv() {
-                Ok(DeviceCommand::Activity(a)) => sim.hand.set_activity(a),
-                Ok(DeviceCommand::Simulate { hand, stations }) => {
-                    sim = Simulated::new(&sim.subject, sim.seed, speed, hand, stations);
-                    rate_hz = sim.hand.config().rate_hz;
-                    clock.new_device();
-                    start = Instant::now();
-                    paced_frames = 0;
-                    if events
-                        .send(DeviceEvent::Opened(Box::new(sim.info())))
-                        .is_err()
-                    {
-                        return Exit::Stop;
-                    }
-                }
-                Ok(DeviceCommand::Switch(to)) => return Exit::Switch(to),
-                Ok(DeviceCommand::Stop) | Err(TryRecvError::Disconnected) => return Exit::Stop,
-                Err(TryRecvError::Empty) => break,
-            }
-        }
-        let frame = clock.stamp(sim.hand.next_frame(), rate_hz);
-        let truth = sim.hand.true_joints();
-        stats.frames += 1;
-        paced_frames += 1;
-        window_frames += 1;
-        let event = DeviceEvent::Frame(frame, Some(truth));
-        if paced {
-            match events.try_send(event) {
-                Ok(()) => {}
-                Err(TrySendError::Full(_)) => stats.dropped += 1,
-                Err(TrySendError::Disconnected(_)) => return Exit::Stop,
-            }
-        } else if events.send(event).is_err() {
-            return Exit::Stop;
-        }
-        let now = Instant::now();
-        let elapsed = now.duration_since(window_start);
-        if elapsed >= Duration::from_millis(500) {
-            // Device frames per wall second, divided by the speed-up: the rate
-            // the device would show in real time.
-            let per_s = window_frames as f64 / elapsed.as_secs_f64();
-            stats.rate_hz = if paced { per_s / speed } else { per_s };
-            window_start = now;
-            window_frames = 0;
-            if events.send(DeviceEvent::Stats(stats.clone())).is_err() {
-                return Exit::Stop;
-            }
-        }
-        if paced {
-            // Deadline pacing from the start, so sleep jitter does not accumulate.
-            let period = Duration::from_secs_f64(1.0 / (rate_hz * speed));
-            let due = start + period.mul_f64(paced_frames as f64);
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
-            }
         }
     }
 }
