@@ -6,7 +6,10 @@
 //! user's commands.
 
 pub mod app;
+pub mod autopilot;
 pub mod device;
+pub mod live;
+pub mod panels;
 pub mod recorder;
 pub mod report;
 pub mod session;
