@@ -134,6 +134,9 @@ pub(super) fn device_setup_ui(
                 .small()
                 .color(Color32::GRAY),
         );
+        // A unit on USB takes the same settings (rate, hemisphere, filters, USB
+        // buffering, distortion level) as one on a serial line.
+        unit_settings_ui(ui, &mut setup.settings);
     } else if setup.port.is_some() {
         ui.horizontal(|ui| {
             ui.selectable_value(&mut setup.rs232, false, "USB");
