@@ -2,7 +2,7 @@
 //! write they came in (`P` acts at once, p. 63; a line is complete at its CR),
 //! parsed into a command and its fields (omitted parameters keep their values,
 //! p. 18; `*` is every station) and executed: the system commands here, the
-//! station parameters in [`super::parameters`].
+//! station parameters in `parameters`.
 
 use super::replies::{bit_text, f32s, fixed, i32s};
 use super::state::DEFAULT_ALIGNMENT;

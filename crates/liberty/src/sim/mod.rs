@@ -23,9 +23,9 @@
 //!
 //! Where the manual is silent the choices are listed in the crate README.
 //!
-//! The code is split by concern: [`commands`] (what the host sends), [`parameters`]
-//! (the parameter-record commands), [`replies`] (what the unit sends back), [`state`]
-//! (settings and saved configurations) and [`stream`] (the clock, output and faults).
+//! The code is split by concern: `commands` (what the host sends), `parameters`
+//! (the parameter-record commands), `replies` (what the unit sends back), `state`
+//! (settings and saved configurations) and `stream` (the clock, output and faults).
 
 mod commands;
 mod parameters;

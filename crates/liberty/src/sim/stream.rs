@@ -1,7 +1,8 @@
 //! Output: the sampling clock (240 or 120 Hz, or as fast as the link allows),
 //! continuous output (`C`, p. 62) and single records (`P`, p. 63), what each
 //! record reports (tip offsets p. 37, alignment p. 24, boresight p. 26,
-//! source mounting frame p. 31, hemisphere p. 33, direction cosines p. 10) and the injected faults.
+//! source mounting frame p. 31, hemisphere p. 33, direction cosines p. 10)
+//! and the injected faults.
 
 use super::{Fault, Pacing, SimulatedLiberty};
 use crate::ascii;
