@@ -15,11 +15,11 @@ use phalanx_core::sample::{Frame, Hand, Sample, Segment, StationMap};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
 use phalanx_liberty::protocol::Rate;
 use phalanx_liberty::settings::Settings;
-use phalanx_liberty::sim::{self, Pacing, SimulatedLiberty};
-use phalanx_liberty::source::{self, ReplaySource};
-use phalanx_liberty::transport::SerialTransport;
+use phalanx_liberty::sim::{self, Pacing};
+use phalanx_liberty::source::ReplaySource;
 use phalanx_session::{LandmarksWriter, RecordingWriter, read_capture, write_session_meta};
 use phalanx_synth::{SimConfig, SimulatedSession, Subject, simulate_session};
+use phalanx_testkit::sim_on_pty;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -33,11 +33,9 @@ fn serve_and_record(
     plausibility: bool,
     mut sink: impl FnMut(&Sample),
 ) -> (usize, DeviceSettings) {
-    let (controller, device) = SerialTransport::pty_pair().unwrap();
     let config =
         sim::SimConfig::new(detected.iter().copied()).with_pacing(Pacing::AsFastAsLinkAllows);
-    let unit = SimulatedLiberty::new(config, source::shared(ReplaySource::new(frames.to_vec())));
-    let handle = unit.spawn(controller).unwrap();
+    let (handle, device) = sim_on_pty(config, ReplaySource::new(frames.to_vec()));
     let driver_config = DriverConfig {
         settings: Settings {
             rate,

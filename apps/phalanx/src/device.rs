@@ -611,9 +611,7 @@ mod tests {
         stations: Vec<Station>,
         pacing: Pacing,
     ) -> (SimHandle, SerialTransport) {
-        let (controller, device) = SerialTransport::pty_pair().unwrap();
-        let sim = SimulatedLiberty::new(SimConfig::new(stations).with_pacing(pacing), src);
-        (sim.spawn(controller).unwrap(), device)
+        phalanx_testkit::sim_on_pty_shared(SimConfig::new(stations).with_pacing(pacing), src)
     }
 
     fn args(port: &str, seconds: f64, out: &Path) -> RecordArgs {

@@ -5,6 +5,7 @@
 
 mod support;
 
+use phalanx_testkit::copy_dir;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
@@ -340,19 +341,6 @@ fn angles_refuses_a_joints_csv_saying_why() {
         "left empty",
     ] {
         assert!(help.contains(needle), "help lacks {needle:?}");
-    }
-}
-
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
     }
 }
 

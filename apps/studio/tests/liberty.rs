@@ -3,7 +3,6 @@
 //! driver. Every frame must arrive whole (all five stations) and equal to a pose
 //! the simulated subject produced, with no frame dropped; a pulled cable must show.
 
-use phalanx_core::pose::rotation_angle;
 use phalanx_core::sample::{Frame, StationMap};
 use phalanx_liberty::driver::Link;
 use phalanx_liberty::sim::{self, Fault};
@@ -11,6 +10,7 @@ use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_studio::device::{self, DeviceChoice, DeviceCommand, DeviceEvent, DeviceStats};
 use phalanx_synth::{self as synth, LiveSubject, Subject};
+use phalanx_testkit::{Tolerance, frame_difference};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -18,21 +18,20 @@ use std::time::{Duration, Instant};
 /// Wall time of streaming the test collects (240 Hz, real time).
 const STREAM: Duration = Duration::from_millis(1500);
 
-/// Position tolerance, mm: the unit sends centimetres as `f32` (about 4e-6 cm at
+/// Position tolerance, mm, per coordinate: the unit sends centimetres as `f32` (about 4e-6 cm at
 /// half a metre), far below this.
 const POS_TOL_MM: f64 = 1e-3;
 
 /// Orientation tolerance, degrees: Euler angles as `f32`.
 const ROT_TOL_DEG: f64 = 1e-3;
 
+/// The same stations with the same poses: the device numbers and times frames by
+/// its own clock and carries no flags here, so only the poses are compared.
 fn same(a: &Frame, b: &Frame) -> bool {
-    a.samples.len() == b.samples.len()
-        && a.samples.iter().zip(&b.samples).all(|(x, y)| {
-            x.station == y.station
-                && (x.pose.translation - y.pose.translation).norm() < POS_TOL_MM
-                && rotation_angle(&(x.pose.rotation.inverse() * y.pose.rotation)).to_degrees()
-                    < ROT_TOL_DEG
-        })
+    let tol = Tolerance::new(f64::INFINITY, POS_TOL_MM, ROT_TOL_DEG.to_radians())
+        .ignoring_frame_numbers()
+        .ignoring_flags();
+    frame_difference(a, b, &tol).is_none()
 }
 
 #[test]

@@ -12,7 +12,8 @@ use phalanx_core::sample::Frame;
 use phalanx_session::protocol::{Phase, Step};
 use phalanx_session::{RecordingWriter, partial_path};
 use phalanx_studio::session::lock;
-use phalanx_synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject};
+use phalanx_testkit::simulated_folder_edited;
 use std::path::Path;
 
 mod support;
@@ -21,16 +22,17 @@ use support::{SIZE, click, current, wait};
 const SUBJECT: &str = "B";
 const SEED: u64 = 7;
 
-/// A simulated session folder, as `phalanx simulate` writes it (no trials).
-fn simulated_folder(dir: &Path) -> Vec<Frame> {
+/// A simulated session folder, as `phalanx simulate` writes it (no trials), and
+/// its grasp recording.
+fn simulated_folder() -> (tempfile::TempDir, Vec<Frame>) {
     let config = SimConfig {
         seed: SEED,
         ..SimConfig::default()
     };
-    let mut session = simulate_session(&Subject::from_id(SUBJECT, SEED), &config);
-    session.capture.trials.clear();
-    phalanx_session::write_capture(dir, &session.capture).unwrap();
-    session.capture.grasp
+    let (dir, session) = simulated_folder_edited(&Subject::from_id(SUBJECT, SEED), &config, |s| {
+        s.capture.trials.clear();
+    });
+    (dir, session.capture.grasp)
 }
 
 /// Every recording finished: the steps they stand for are done, the model is
@@ -38,8 +40,7 @@ fn simulated_folder(dir: &Path) -> Vec<Frame> {
 /// model's report back.
 #[test]
 fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
-    let dir = tempfile::tempdir().unwrap();
-    simulated_folder(dir.path());
+    let (dir, _) = simulated_folder();
     let mut h = support::harness(dir.path(), SUBJECT, SEED, 25.0, SIZE);
     h.run_steps(3);
     // The current step's heading and instructions, and the summary.
@@ -73,8 +74,7 @@ fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
 /// cycles; Next refuses in words, Start records it again, ten cycles pass.
 #[test]
 fn a_folder_stopped_mid_grasp_reopens_at_the_grasp_which_can_be_redone() {
-    let dir = tempfile::tempdir().unwrap();
-    let grasp = simulated_folder(dir.path());
+    let (dir, grasp) = simulated_folder();
     let path = dir.path().join("grasp.csv");
     std::fs::remove_file(&path).unwrap();
     // The first seven seconds reached the disk before the interruption, the

@@ -38,8 +38,9 @@
 
 use nalgebra::Complex;
 use phalanx_core::joint::{sara_axis, score};
-use phalanx_core::math::{Rotation3, Vector3};
+use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::pose::Pose;
+use phalanx_testkit::about;
 
 /// The derived tilt ([module docs](self)): the least-squares hinge over the grasp's
 /// angles `thetas`, first order in the turns per radian `k_child`, `k_parent` (rotation
@@ -123,8 +124,7 @@ fn hinge_with_turn(range_deg: f64, w_parent_deg: Vector3, w_child_deg: Vector3) 
                 Rotation3::new(Vector3::new(0.4 * s, -0.3 * s, 0.6 * s)),
                 Vector3::new(200.0 * s, 50.0 * s, -30.0 * s),
             );
-            let flex = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), theta);
-            let child_bone = hand * Pose::new(flex, c - flex * c);
+            let child_bone = hand * about(&Point3::from(c), &a, theta);
             let parent = hand * mount_p * Pose::new(Rotation3::new(w_p * f), Vector3::zeros());
             let child = child_bone * mount_c * Pose::new(Rotation3::new(w_c * f), Vector3::zeros());
             (parent, child)

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{collect, equal_within_f32, frames, pose, replay, report, sim_on_pty, start};
+use common::{collect, equal_within_f32, frames, pose, replay, report, start};
 use phalanx_core::sample::{Frame, group_frames};
 use phalanx_liberty::bringup::BringUpError;
 use phalanx_liberty::driver::{
@@ -12,6 +12,7 @@ use phalanx_liberty::driver::{
 use phalanx_liberty::protocol::{Command, ErrorCode};
 use phalanx_liberty::sim::{Fault, Pacing, SimConfig};
 use phalanx_liberty::source::{FnSource, FrameSource};
+use phalanx_testkit::sim_on_pty;
 use std::time::{Duration, Instant};
 
 /// Every station moving along `common::pose`, frame after frame, without end.

@@ -27,7 +27,7 @@ fn sessions(dir: &Path, out: &mut Vec<PathBuf>) {
 
 #[test]
 fn every_session_under_data_reads() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data");
+    let data = phalanx_testkit::data_root();
     let mut found = Vec::new();
     sessions(&data, &mut found);
     assert!(

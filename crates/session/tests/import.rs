@@ -11,13 +11,14 @@
 
 use phalanx_core::hemisphere::fold_frames;
 use phalanx_core::math::Vector3;
-use phalanx_core::pose::{Euler, Pose, angle_between};
+use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::Frame;
 use phalanx_session::import::{
     ImportError, ImportOptions, ImportSource, Units, import_file, parse_layout,
 };
 use phalanx_session::{read_recording, write_recording};
 use phalanx_synth::{SimConfig, Subject, simulate_session};
+use phalanx_testkit::Tolerance;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -58,32 +59,16 @@ fn ours(dir: &Path) -> Vec<Frame> {
     read_recording(&path, None).unwrap().0
 }
 
+/// Times to a microsecond, poses to the bounds above; flags are not compared
+/// (a foreign format carries none), frame numbers only where `check_frames`.
 fn assert_same(what: &str, a: &[Frame], b: &[Frame], check_frames: bool) {
-    assert_eq!(a.len(), b.len(), "{what}: frames");
-    for (fa, fb) in a.iter().zip(b) {
-        if check_frames {
-            assert_eq!(fa.frame, fb.frame, "{what}");
-        }
-        assert!(
-            (fa.t_s - fb.t_s).abs() < 1e-6,
-            "{what}: t_s {} {}",
-            fa.t_s,
-            fb.t_s
-        );
-        assert_eq!(
-            fa.samples.len(),
-            fb.samples.len(),
-            "{what}: frame {}",
-            fa.frame
-        );
-        for (sa, sb) in fa.samples.iter().zip(&fb.samples) {
-            assert_eq!(sa.station, sb.station, "{what}");
-            let dp = (sa.pose.translation - sb.pose.translation).amax();
-            assert!(dp <= POSITION_TOL_MM, "{what}: position off by {dp} mm");
-            let da = angle_between(&sa.pose.rotation, &sb.pose.rotation).to_degrees();
-            assert!(da <= ANGLE_TOL_DEG, "{what}: orientation off by {da}°");
-        }
-    }
+    let tol = Tolerance::new(1e-6, POSITION_TOL_MM, ANGLE_TOL_DEG.to_radians()).ignoring_flags();
+    let tol = if check_frames {
+        tol
+    } else {
+        tol.ignoring_frame_numbers()
+    };
+    phalanx_testkit::assert_frames_close(what, a, b, &tol);
 }
 
 fn quaternion(pose: &Pose) -> [f64; 4] {
@@ -461,9 +446,7 @@ fn a_folded_simulated_grasp_is_restored_and_an_unfolded_one_untouched() {
 }
 
 fn real(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data/real")
-        .join(name)
+    phalanx_testkit::data("real").join(name)
 }
 
 fn real_layout(name: &str) -> ImportSource {

@@ -22,6 +22,7 @@ use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_session::protocol::{
     Blocked, Gates, LANDMARKS, Phase, Protocol, Record, RecordingFile, Step, StepStatus,
 };
+use phalanx_testkit::Noise;
 
 const RATE_HZ: f64 = 240.0;
 
@@ -35,20 +36,6 @@ fn meta() -> SessionMeta {
         created: "2026-12-13T10:00:00Z".into(),
         device: "test".into(),
         device_settings: None,
-    }
-}
-
-/// A small deterministic noise source (xorshift), uniform in [−a, a].
-struct Noise(u64);
-impl Noise {
-    fn next(&mut self, a: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * a
-    }
-    fn vec(&mut self, a: f64) -> Vector3 {
-        Vector3::new(self.next(a), self.next(a), self.next(a))
     }
 }
 
@@ -66,7 +53,7 @@ const PIVOT: Point3 = Point3::new(100.0, 200.0, 50.0);
 impl Hand4 {
     fn new(sway_mm: f64) -> Self {
         Self {
-            noise: Noise(0x9e37_79b9_7f4a_7c15),
+            noise: Noise::new(0x9e37_79b9_7f4a_7c15),
             sway_mm,
         }
     }
@@ -134,7 +121,7 @@ impl Bench {
         Self {
             protocol: Protocol::new(meta(), gates),
             hand: Hand4::new(0.05),
-            stylus_noise: Noise(12345),
+            stylus_noise: Noise::new(12345),
             frame: 1000,
             records: Vec::new(),
         }
@@ -146,7 +133,7 @@ impl Bench {
         Self {
             protocol,
             hand: Hand4::new(0.05),
-            stylus_noise: Noise(6789),
+            stylus_noise: Noise::new(6789),
             frame,
             records: Vec::new(),
         }

@@ -9,7 +9,7 @@ use phalanx_core::capture::{
     SessionMeta, Trial, Truth, TruthRecording,
 };
 use phalanx_core::math::{Point3, Vector3};
-use phalanx_core::pose::{Euler, Pose, angle_between};
+use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::{Frame, Hand, Joint, Segment, StationMap};
 use phalanx_session::{
     LandmarksWriter, Problem, RecordingWriter, SessionError, Warning, partial_path, read_capture,
@@ -17,6 +17,7 @@ use phalanx_session::{
     read_truth, recover_recording, write_capture, write_joints, write_recording,
     write_session_meta, write_truth,
 };
+use phalanx_testkit::Tolerance;
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -25,31 +26,11 @@ const WRITTEN_TOL: f64 = 5.0e-7 + 1e-12;
 /// Three angles each off by at most 5e-7° move the rotation by at most their sum.
 const ROTATION_TOL_RAD: f64 = 3.0 * 5.0e-7 * std::f64::consts::PI / 180.0 + 1e-12;
 
+/// What six written decimals leave of a frame.
+const WRITTEN: Tolerance = Tolerance::new(WRITTEN_TOL, WRITTEN_TOL, ROTATION_TOL_RAD);
+
 fn assert_frames_close(written: &[Frame], read: &[Frame]) {
-    assert_eq!(written.len(), read.len(), "frame count");
-    for (w, r) in written.iter().zip(read) {
-        assert_eq!(w.frame, r.frame);
-        assert!(
-            (w.t_s - r.t_s).abs() <= WRITTEN_TOL,
-            "t_s {} vs {}",
-            w.t_s,
-            r.t_s
-        );
-        assert_eq!(
-            w.stations().collect::<Vec<_>>(),
-            r.stations().collect::<Vec<_>>(),
-            "stations of frame {}",
-            w.frame
-        );
-        for (ws, rs) in w.samples.iter().zip(&r.samples) {
-            assert_eq!(ws.flag, rs.flag);
-            assert_eq!(rs.frame, w.frame);
-            let d = ws.pose.translation - rs.pose.translation;
-            assert!(d.amax() <= WRITTEN_TOL, "translation off by {d}");
-            let angle = angle_between(&ws.pose.rotation, &rs.pose.rotation);
-            assert!(angle <= ROTATION_TOL_RAD, "rotation off by {angle} rad");
-        }
-    }
+    phalanx_testkit::assert_frames_close("read back", written, read, &WRITTEN);
 }
 
 prop_compose! {

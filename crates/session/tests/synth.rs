@@ -5,39 +5,22 @@
 #![allow(clippy::unwrap_used)]
 
 use phalanx_core::capture::TruthRecording;
-use phalanx_core::pose::angle_between;
 use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
 use phalanx_session::{read_capture, read_truth, write_capture, write_truth};
 use phalanx_synth::{SimConfig, Subject, simulate_session};
+use phalanx_testkit::Tolerance;
 
 /// Six decimals are written: a value is off by at most half a unit of the 6th.
 const WRITTEN_TOL: f64 = 5.0e-7 + 1e-9;
 /// Three angles each off by at most 5e-7° move the rotation by at most their sum.
 const ROTATION_TOL_RAD: f64 = 3.0 * 5.0e-7 * std::f64::consts::PI / 180.0 + 1e-12;
 
+/// What six written decimals leave of a frame (the simulator numbers its samples
+/// as their frames, so frame numbers are compared too).
+const WRITTEN: Tolerance = Tolerance::new(WRITTEN_TOL, WRITTEN_TOL, ROTATION_TOL_RAD);
+
 fn assert_frames_close(what: &str, written: &[Frame], read: &[Frame]) {
-    assert_eq!(written.len(), read.len(), "{what}: frame count");
-    for (w, r) in written.iter().zip(read) {
-        assert_eq!(w.frame, r.frame, "{what}");
-        assert!((w.t_s - r.t_s).abs() <= WRITTEN_TOL, "{what}: t_s");
-        assert_eq!(
-            w.samples.len(),
-            r.samples.len(),
-            "{what}: frame {}",
-            w.frame
-        );
-        for (ws, rs) in w.samples.iter().zip(&r.samples) {
-            assert_eq!((ws.station, ws.flag), (rs.station, rs.flag), "{what}");
-            assert!(
-                (ws.pose.translation - rs.pose.translation).amax() <= WRITTEN_TOL,
-                "{what}"
-            );
-            assert!(
-                angle_between(&ws.pose.rotation, &rs.pose.rotation) <= ROTATION_TOL_RAD,
-                "{what}"
-            );
-        }
-    }
+    phalanx_testkit::assert_frames_close(what, written, read, &WRITTEN);
 }
 
 fn assert_joints_close(written: &[TruthRecording], read: &[TruthRecording]) {

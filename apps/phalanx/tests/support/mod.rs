@@ -25,12 +25,7 @@ pub fn run_ok(args: &[&str]) -> Output {
     out
 }
 
-/// A folder of the repository's `data/`.
-pub fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name)
-}
+pub use phalanx_testkit::data;
 
 /// A path as the string a command line takes.
 pub fn s(p: &Path) -> &str {

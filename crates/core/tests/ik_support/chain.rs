@@ -13,6 +13,7 @@ use phalanx_core::model::{
 use phalanx_core::pivot::{LandmarkFit, PivotFit};
 use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
+use phalanx_testkit::about;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -53,11 +54,6 @@ pub struct Chain {
 
 fn unit(v: Vector3) -> Vector3 {
     v.normalize()
-}
-
-fn screw(a: &Vector3, c: &Point3, angle: f64) -> Pose {
-    let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(*a), angle);
-    Pose::new(r, c.coords - r * c.coords)
 }
 
 impl Chain {
@@ -120,9 +116,9 @@ impl Chain {
     /// proximal, middle, distal.
     fn motions(&self, q: &Posture) -> [Pose; 3] {
         let r = &self.reference;
-        let mp = screw(&self.mp_abd_axis, &r.mp, q.mp_abd) * screw(&self.axes.mp, &r.mp, q.mp_flex);
-        let pip = mp * screw(&self.axes.pip, &r.pip, q.pip);
-        let dip = pip * screw(&self.axes.dip, &r.dip, q.dip);
+        let mp = about(&r.mp, &self.mp_abd_axis, q.mp_abd) * about(&r.mp, &self.axes.mp, q.mp_flex);
+        let pip = mp * about(&r.pip, &self.axes.pip, q.pip);
+        let dip = pip * about(&r.dip, &self.axes.dip, q.dip);
         [mp, pip, dip]
     }
 

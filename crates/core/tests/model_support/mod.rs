@@ -13,6 +13,7 @@ use phalanx_core::capture::{Capture, LandmarkRecording, SessionMeta};
 use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Frame, Hand, StationMap};
+use phalanx_testkit::about;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -61,11 +62,6 @@ pub fn chain(tilt_deg: f64) -> Chain {
             Pose::new(r(0.3, 0.0, 0.1), dip.coords + Vector3::new(10.0, 0.0, 7.0)),
         ],
     }
-}
-
-fn about(c: &Point3, a: &Vector3, theta: f64) -> Pose {
-    let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(*a), theta);
-    Pose::new(r, c.coords - r * c.coords)
 }
 
 /// Segment transforms (world, from the reference posture) for joint angles.

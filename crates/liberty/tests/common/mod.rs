@@ -1,13 +1,13 @@
 //! Shared helpers of the integration tests: hand-made receiver motion and a driver
-//! run against a simulated Liberty over a pseudo-terminal.
+//! run against a simulated Liberty over a pseudo-terminal (started with
+//! `phalanx_testkit::sim_on_pty`).
 #![allow(dead_code, clippy::unwrap_used, clippy::missing_panics_doc)]
 
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose, angle_between};
 use phalanx_core::sample::{Frame, Sample, Station};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Stats};
-use phalanx_liberty::sim::{SimConfig, SimHandle, SimulatedLiberty};
-use phalanx_liberty::source::{self, FrameSource, ReplaySource};
+use phalanx_liberty::source::ReplaySource;
 use phalanx_liberty::transport::SerialTransport;
 use std::time::{Duration, Instant};
 
@@ -54,16 +54,6 @@ pub fn equal_within_f32(got: &Pose, want: &Pose) -> bool {
     let dp = (got.translation - want.translation).norm();
     let tol = want.translation.norm() * 4.0 * f64::from(f32::EPSILON);
     dp <= tol && angle_between(&got.rotation, &want.rotation) <= 1e-6
-}
-
-/// A simulated Liberty on one end of a pseudo-terminal, the other end for a driver.
-pub fn sim_on_pty(
-    config: SimConfig,
-    src: impl FrameSource + 'static,
-) -> (SimHandle, SerialTransport) {
-    let (controller, device) = SerialTransport::pty_pair().unwrap();
-    let sim = SimulatedLiberty::new(config, source::shared(src));
-    (sim.spawn(controller).unwrap(), device)
 }
 
 /// Runs a driver until `samples` arrived, the stream fell silent, or `limit` passed.

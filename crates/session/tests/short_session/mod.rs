@@ -3,8 +3,7 @@
 //! that hundreds of damaged copies stay fast).
 
 use phalanx_session::protocol::Gates;
-use phalanx_session::write_capture;
-use phalanx_synth::{SimConfig, Subject, simulate_session};
+use phalanx_synth::{SimConfig, Subject};
 
 /// Writes a short session of preset C into a new temporary folder: 120 Hz,
 /// 2 grasp cycles, every fourth frame kept, with the session writers.
@@ -20,10 +19,7 @@ pub fn write() -> tempfile::TempDir {
         keep_every: 4,
         ..SimConfig::default()
     };
-    let sim = simulate_session(&subject, &config);
-    let dir = tempfile::tempdir().expect("a temporary folder");
-    write_capture(dir.path(), &sim.capture).expect("the session writes");
-    dir
+    phalanx_testkit::simulated_folder(&subject, &config).0
 }
 
 /// Gates the short session passes, so that resuming goes through every step.
