@@ -603,7 +603,7 @@ mod tests {
     use super::*;
     use phalanx_core::math::Vector3;
     use phalanx_core::pose::{Euler, Pose, angle_between};
-    use phalanx_liberty::sim::{Fault, SimHandle, SimulatedLiberty};
+    use phalanx_liberty::sim::{Fault, SimHandle};
     use phalanx_liberty::transport::SerialTransport;
 
     fn serve(
