@@ -1,9 +1,9 @@
 //! A simulated Liberty on a pseudo-terminal, as the driver tests, the command
 //! line's tests and the end-to-end tests start one.
 //!
-//! Unlike [`phalanx_liberty::sim::serve_on_pty`] (the product's, which lets a
-//! write stall 50 ms before it drops output, as a unit streaming to nobody does),
-//! the simulator here writes with the transport's own behaviour, so that a test
+//! Unlike [`phalanx_liberty::sim::serve_on_pty`] (the product's, whose writes
+//! give up after 50 ms on a full link, as a unit's output to nobody is lost), the
+//! simulator here waits the transport's default write-stall limit, so that a test
 //! that counts frames sees every one the unit produced.
 
 use phalanx_liberty::sim::{SimConfig, SimHandle, SimulatedLiberty};
