@@ -14,7 +14,6 @@ use phalanx_session::{RecordingWriter, partial_path};
 use phalanx_studio::session::lock;
 use phalanx_synth::{SimConfig, Subject};
 use phalanx_testkit::simulated_folder_edited;
-use std::path::Path;
 
 mod support;
 use support::{SIZE, click, current, wait};

@@ -34,6 +34,7 @@ impl Tolerance {
     }
 
     /// The same bounds without comparing frame numbers (a format that renumbers).
+    #[must_use]
     pub const fn ignoring_frame_numbers(self) -> Self {
         Self {
             frame_numbers: false,
@@ -42,6 +43,7 @@ impl Tolerance {
     }
 
     /// The same bounds without comparing flags (a format that does not carry them).
+    #[must_use]
     pub const fn ignoring_flags(self) -> Self {
         Self {
             flags: false,
