@@ -100,3 +100,36 @@ pub fn assert_frames_close(what: &str, a: &[Frame], b: &[Frame], tol: &Tolerance
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phalanx_core::math::Vector3;
+    use phalanx_core::pose::{Euler, Pose};
+
+    fn frame(x: f64, flag: Option<char>) -> Frame {
+        let mut f = Frame::new(3, 0.0125);
+        let pose = Pose::from_liberty(Vector3::new(x, 2.0, 3.0), Euler::from_deg(10.0, 0.0, 0.0));
+        f.insert(1, pose, flag);
+        f
+    }
+
+    #[test]
+    fn a_difference_beyond_a_bound_is_named_and_one_within_is_not() {
+        let tol = Tolerance::new(1e-6, 1e-3, 1e-6);
+        assert_eq!(
+            frame_difference(&frame(1.0, None), &frame(1.0005, None), &tol),
+            None
+        );
+        let d = frame_difference(&frame(1.0, None), &frame(1.01, None), &tol).unwrap_or_default();
+        assert!(d.contains("position off"), "{d}");
+        let d = frame_difference(&frame(1.0, None), &frame(1.0, Some('u')), &tol);
+        assert!(d.is_some_and(|d| d.contains("flag")));
+        let d = frame_difference(
+            &frame(1.0, None),
+            &frame(1.0, Some('u')),
+            &tol.ignoring_flags(),
+        );
+        assert_eq!(d, None);
+    }
+}
