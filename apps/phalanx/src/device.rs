@@ -603,7 +603,7 @@ mod tests {
     use super::*;
     use phalanx_core::math::Vector3;
     use phalanx_core::pose::{Euler, Pose, angle_between};
-    use phalanx_liberty::sim::{Fault, SimHandle, SimulatedLiberty};
+    use phalanx_liberty::sim::{Fault, SimHandle};
     use phalanx_liberty::transport::SerialTransport;
 
     fn serve(
@@ -611,9 +611,7 @@ mod tests {
         stations: Vec<Station>,
         pacing: Pacing,
     ) -> (SimHandle, SerialTransport) {
-        let (controller, device) = SerialTransport::pty_pair().unwrap();
-        let sim = SimulatedLiberty::new(SimConfig::new(stations).with_pacing(pacing), src);
-        (sim.spawn(controller).unwrap(), device)
+        phalanx_testkit::sim_on_pty_shared(SimConfig::new(stations).with_pacing(pacing), src)
     }
 
     fn args(port: &str, seconds: f64, out: &Path) -> RecordArgs {
