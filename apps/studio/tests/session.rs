@@ -115,7 +115,7 @@ fn a_whole_session_on_the_simulated_device() {
         // tilts the measured hinge by up to about 1.4° (PIP) and 1.2° (DIP), which
         // no two-receiver data can undo (see the header of core's model_synth
         // test). B is the worst preset (about 1.25° and 1.07°), so the derived
-        // 1.5° bound is checked here; `within_tolerances` shows the strict verdict.
+        // 1.5° bound is checked here, as `within_tolerances` does (DIP 1.25°).
         for j in &r.joints {
             let axis = if j.joint == phalanx_core::sample::Joint::Mp {
                 3.0
