@@ -16,30 +16,10 @@ use phalanx_export::c3d::{C3dContents, MISSING_RESIDUAL, inspect, write_c3d};
 use phalanx_export::markers::MarkerTable;
 use phalanx_export::mot::{mot_columns, write_mot};
 use phalanx_export::trc::write_trc;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-/// The venv's Python, or `None` (with a loud message) outside CI when it is absent; in
-/// CI (`CI=true`) its absence fails the test.
-fn python() -> Option<PathBuf> {
-    let path = std::env::var_os("PHALANX_PYTHON").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/python-venv/bin/python"),
-        PathBuf::from,
-    );
-    if path.exists() {
-        return Some(path);
-    }
-    assert!(
-        std::env::var("CI").as_deref() != Ok("true"),
-        "CI: {} is missing: .ci/run must run .ci/python-env before the tests",
-        path.display()
-    );
-    eprintln!(
-        "\n\n!!!!!!!! SKIPPED: no Python readers at {} — run .ci/python-env to check the exports with ezc3d and OpenSim !!!!!!!!\n",
-        path.display()
-    );
-    None
-}
+use phalanx_testkit::python;
 
 fn read_back(python: &Path, kind: &str, file: &Path) -> serde_json::Value {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_back.py");

@@ -7,7 +7,8 @@
 //! - [`frames`]: frames compared sample by sample within stated tolerances;
 //! - [`noise`]: seeded noise from `rand_chacha`, the same on every platform;
 //! - [`fixtures`]: the repository's `data/` folders, copies of them, and
-//!   simulated session folders written into a temporary folder.
+//!   simulated session folders written into a temporary folder;
+//! - [`python`]: the Python readers' environment (ezc3d, OpenSim, pyigtl).
 //!
 //! Its helpers panic on failure (they run inside tests, where a panic is the
 //! test's failure with its message).
@@ -18,9 +19,11 @@ pub mod frames;
 pub mod noise;
 pub mod pose;
 pub mod pty;
+pub mod python;
 
 pub use fixtures::{copy_dir, data, data_root, simulated_folder, simulated_folder_edited};
 pub use frames::{Tolerance, assert_frames_close, frame_difference};
 pub use noise::Noise;
 pub use pose::about;
 pub use pty::{sim_on_pty, sim_on_pty_shared};
+pub use python::python;

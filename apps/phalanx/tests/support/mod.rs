@@ -32,27 +32,7 @@ pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// The venv's Python (`.ci/python-env`), or `None` with a loud message outside CI
-/// when it is absent; in CI (`CI=true`) its absence fails the test.
-pub fn python() -> Option<PathBuf> {
-    let path = std::env::var_os("PHALANX_PYTHON").map_or_else(
-        || Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/python-venv/bin/python"),
-        PathBuf::from,
-    );
-    if path.exists() {
-        return Some(path);
-    }
-    assert!(
-        std::env::var("CI").as_deref() != Ok("true"),
-        "CI: {} is missing: .ci/run must run .ci/python-env before the tests",
-        path.display()
-    );
-    eprintln!(
-        "\n\n!!!!!!!! SKIPPED: no Python readers at {} — run .ci/python-env to check with ezc3d, OpenSim and pyigtl !!!!!!!!\n",
-        path.display()
-    );
-    None
-}
+pub use phalanx_testkit::python;
 
 /// A script of `tests/python/`.
 pub fn script(name: &str) -> PathBuf {
