@@ -1,0 +1,94 @@
+//! The frames written out: repeats found, hemisphere mirrors repaired (a bounded
+//! window of pending frames), every row of the recording CSV streamed to the partial.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+use super::*;
+
+/// Per-station running state.
+pub(super) struct StationState {
+    pub(super) last_raw: Option<[u64; 13]>,
+    pub(super) repair: Option<MirrorRepair>,
+    /// Held records: (frame sequence number, index in that frame).
+    pub(super) held: VecDeque<(u64, usize)>,
+    pub(super) stats: StationStats,
+}
+
+/// More frames than this waiting on a hemisphere decision are released as they are:
+/// it bounds memory when a receiver that was held back drops out for a long time.
+pub(super) const MAX_PENDING_FRAMES: usize = 4096;
+
+pub(super) struct Writer {
+    pub(super) sink: Sink,
+    pub(super) line: String,
+    pub(super) frames: u64,
+    pub(super) records: u64,
+    pub(super) host_column: bool,
+}
+
+impl Writer {
+    pub(super) fn write(&mut self, frame: &OutFrame) -> Result<(), SessionError> {
+        let mut wrote = false;
+        for r in &frame.records {
+            if r.decision == Some(Decision::Drop) {
+                continue;
+            }
+            self.line.clear();
+            if let Some(text) = &r.text {
+                if r.decision == Some(Decision::Restore) {
+                    for (k, field) in text.split(',').enumerate() {
+                        if k > 0 {
+                            self.line.push(',');
+                        }
+                        if (3..6).contains(&k) {
+                            negate_text(field, &mut self.line);
+                        } else {
+                            self.line.push_str(field);
+                        }
+                    }
+                } else {
+                    self.line.push_str(text);
+                }
+                self.line.push(',');
+                self.line.push_str(&r.flags);
+                self.line.push_str(&r.extras);
+                self.sink.write_line(&self.line)?;
+                self.records += 1;
+                wrote = true;
+                continue;
+            }
+            let p = &r.pose.translation;
+            let [az, el, roll] = r.pose.euler().to_deg();
+            // Writing to a String cannot fail.
+            let _ = write!(
+                self.line,
+                "{},{:.6},{},{:.6},{:.6},{:.6},{az:.6},{el:.6},{roll:.6},{}",
+                frame.frame, frame.t_s, r.station, p.x, p.y, p.z, r.flags
+            );
+            if self.host_column {
+                match r.host_t_s {
+                    Some(h) => {
+                        let _ = write!(self.line, ",{h}");
+                    }
+                    None => self.line.push(','),
+                }
+            }
+            self.line.push_str(&r.extras);
+            self.sink.write_line(&self.line)?;
+            self.records += 1;
+            wrote = true;
+        }
+        self.frames += u64::from(wrote);
+        Ok(())
+    }
+}
+
+/// Appends the text of `−x` for the number written `x` (exactly: only the sign changes).
+pub(super) fn negate_text(x: &str, out: &mut String) {
+    if let Some(rest) = x.strip_prefix('-') {
+        out.push_str(rest);
+    } else {
+        out.push('-');
+        out.push_str(x.strip_prefix('+').unwrap_or(x));
+    }
+}
