@@ -228,7 +228,12 @@ fn clients_that_leave_are_forgotten_and_late_ones_get_the_frames_from_then_on() 
         std::thread::sleep(Duration::from_millis(5));
         server.publish(frame(2, 999));
     }
-    let reading = std::thread::spawn(move || read_frames(late, 2, 10, Duration::from_secs(10)));
+    // Any number of 999 frames may have reached it while it was being accepted, so it
+    // reads (with a short read timeout) until the deadline rather than up to a count,
+    // which a 999 would take a place of.
+    late.set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    let reading = std::thread::spawn(move || read_frames(late, 2, 1_000, Duration::from_secs(2)));
     for k in 1000..1010 {
         server.publish(frame(2, k));
     }
