@@ -145,7 +145,7 @@ fn meets_target(s: &Scored) -> bool {
 /// but two of 45 (measured: preset E, tilted 9.0°, at 0.72 × (0.268 / 0.370 mm) and
 /// random-2012, tilted 13.5°, at 0.77 × (0.297 / 0.388 mm)).
 ///
-/// Why not 0.7 × everywhere (this replaces a test of it that was `#[ignore]`d): the
+/// Why not 0.7 × everywhere (this replaces a test of it that used to be skipped): the
 /// user-axis IK's remaining error is the model's (examples/ik_diagnosis.rs
 /// `error_budget`: with the true centres and axes the same IK is at 0.1-0.2 mm), and the
 /// model's PIP and DIP axes under the artefact carry the identifiability bound
