@@ -1,6 +1,8 @@
 //! Whole-process `phalanx model build` against a plain numpy implementation of the same
 //! build (`python/numpy_model_build.py`), side by side in one run, on a full-rate
-//! simulated session (about 60,000 rows).
+//! simulated session with twelve grasp cycles: about 50,600 rows in the four recordings
+//! a model build reads (`stylus_pivot.csv`, `reference.csv`, `landmarks.csv`,
+//! `grasp.csv`), 60,000 with the `trials/` that neither side reads.
 //!
 //! ```sh
 //! python/setup-bench-venv.sh            # numpy and pandas into target/bench-venv
@@ -22,7 +24,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-const RUNS: usize = 9;
+const RUNS: usize = 15;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -61,14 +63,18 @@ fn time(cmd: &mut Command) -> (f64, f64) {
     (dt, children_cpu_s() - cpu0)
 }
 
+/// Data rows of a CSV file.
+fn rows_of(path: &Path) -> usize {
+    std::fs::read_to_string(path).unwrap().lines().count() - 1
+}
+
+/// Data rows of every CSV under `dir`.
 fn rows(dir: &Path) -> usize {
-    let mut n = 0;
-    for entry in walk(dir) {
-        if entry.extension().is_some_and(|e| e == "csv") {
-            n += std::fs::read_to_string(&entry).unwrap().lines().count() - 1;
-        }
-    }
-    n
+    walk(dir)
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+        .map(|p| rows_of(p))
+        .sum()
 }
 
 fn walk(dir: &Path) -> Vec<PathBuf> {
@@ -101,11 +107,21 @@ fn main() {
     let session = dir.path().join("session");
     let config = SimConfig {
         seed: 1,
+        grasp_cycles: 12,
         ..SimConfig::default()
     };
     let sim = simulate_session(&Subject::from_id("A", 1), &config);
     phalanx_session::write_capture(&session, &sim.capture).unwrap();
     let n = rows(&session);
+    let read: usize = [
+        "stylus_pivot.csv",
+        "reference.csv",
+        "landmarks.csv",
+        "grasp.csv",
+    ]
+    .iter()
+    .map(|f| rows_of(&session.join(f)))
+    .sum();
     let phalanx = env!("CARGO_BIN_EXE_phalanx");
     let ours_out = dir.path().join("model.json");
     let numpy_out = dir.path().join("numpy.json");
@@ -139,7 +155,9 @@ fn main() {
     let cpu = |v: &[(f64, f64)]| v.iter().map(|r| r.1).sum::<f64>() / v.len() as f64;
     let (ours_s, numpy_s, import_s) = (wall(&ours), wall(&theirs), wall(&imports));
     let (ours_c, numpy_c, import_c) = (cpu(&ours), cpu(&theirs), cpu(&imports));
-    println!("model build on a {n}-row session ({RUNS} runs each, alternating):");
+    println!(
+        "model build on a {n}-row session, {read} rows in the files it reads ({RUNS} runs each, alternating):"
+    );
     println!("                                        wall (median)   CPU (mean)");
     println!(
         "  phalanx model build (whole process)  {:9.1} ms  {:9.1} ms",

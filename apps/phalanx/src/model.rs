@@ -123,11 +123,20 @@ pub fn read_capture(dir: &Path) -> anyhow::Result<phalanx_core::capture::Capture
     Ok(capture)
 }
 
+/// [`read_capture`] without `trials/`, which a model build does not use.
+pub fn read_capture_steps(dir: &Path) -> anyhow::Result<phalanx_core::capture::Capture> {
+    let (capture, warnings) = phalanx_session::read_capture_steps(dir)?;
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    Ok(capture)
+}
+
 /// Runs a `phalanx model` subcommand.
 pub fn run(command: &Command) -> anyhow::Result<()> {
     match command {
         Command::Build(args) => {
-            let capture = read_capture(&args.session)?;
+            let capture = read_capture_steps(&args.session)?;
             let (model, q) = build_model_report(&capture, &args.options())
                 .with_context(|| format!("{}", args.session.display()))?;
             let json = model.to_json()?;

@@ -28,6 +28,44 @@ const NULL_RATIO: f64 = 1e-6;
 /// Fewest frame pairs a joint solve accepts.
 pub const MIN_JOINT_FRAMES: usize = 10;
 
+/// The (parent, child) receiver poses of the frames a joint solve takes, by position:
+/// a slice of pairs, or frames picked out of a series by index without copying them (a
+/// model build solves each joint over its whole grasp, over each cycle, over halves of
+/// it: copies of 192-byte pairs cost it more than the sums).
+pub(crate) trait PosePairs {
+    /// How many pairs.
+    fn count(&self) -> usize;
+    /// Pair `i < count()`.
+    fn pair(&self, i: usize) -> (&Pose, &Pose);
+}
+
+impl PosePairs for [(Pose, Pose)] {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn pair(&self, i: usize) -> (&Pose, &Pose) {
+        let (p, c) = &self[i];
+        (p, c)
+    }
+}
+
+/// Pairs `series[index[i]]`.
+pub(crate) struct Picked<'a> {
+    /// Every frame's pair.
+    pub series: &'a [(&'a Pose, &'a Pose)],
+    /// The frames taken, by position in `series`.
+    pub index: &'a [usize],
+}
+
+impl PosePairs for Picked<'_> {
+    fn count(&self) -> usize {
+        self.index.len()
+    }
+    fn pair(&self, i: usize) -> (&Pose, &Pose) {
+        self.series[self.index[i]]
+    }
+}
+
 /// Why a joint solve failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -125,18 +163,29 @@ pub fn score(
     pairs: &[(Pose, Pose)],
     drop_weakest: bool,
 ) -> Result<ScoreFit, JointError> {
-    if pairs.len() < MIN_JOINT_FRAMES {
+    score_pairs(joint, pairs, drop_weakest)
+}
+
+/// [`score`] over any [`PosePairs`].
+pub(crate) fn score_pairs<P: PosePairs + ?Sized>(
+    joint: &str,
+    pairs: &P,
+    drop_weakest: bool,
+) -> Result<ScoreFit, JointError> {
+    let n = pairs.count();
+    if n < MIN_JOINT_FRAMES {
         return Err(JointError::TooFewFrames {
             joint: joint.to_owned(),
-            frames: pairs.len(),
+            frames: n,
             needed: MIN_JOINT_FRAMES,
         });
     }
+    let pairs = (0..n).map(|i| pairs.pair(i));
     // Centre the translations on their mean difference: it changes b only and keeps
     // the normal equations well scaled.
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
-    for (p, c) in pairs {
+    for (p, c) in pairs.clone() {
         let mut a = nalgebra::Matrix3x6::<f64>::zeros();
         a.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(p.rotation.matrix());
@@ -175,7 +224,6 @@ pub fn score(
     let cp = Vector3::new(x[0], x[1], x[2]);
     let cc = Vector3::new(x[3], x[4], x[5]);
     let sum_sq: f64 = pairs
-        .iter()
         .map(|(p, c)| {
             (p.translation + p.rotation * cp - c.translation - c.rotation * cc).norm_squared()
         })
@@ -183,10 +231,10 @@ pub fn score(
     Ok(ScoreFit {
         centre_in_parent: Point3::from(cp),
         centre_in_child: Point3::from(cc),
-        residual_rms_mm: (sum_sq / pairs.len() as f64).sqrt(),
+        residual_rms_mm: (sum_sq / n as f64).sqrt(),
         singular_values,
         null_vector,
-        frames: pairs.len(),
+        frames: n,
     })
 }
 
@@ -240,7 +288,18 @@ pub fn score_with_drift(
     drifting: (bool, bool),
     known: &[(Vector3, Vector3)],
 ) -> Result<DriftFit, JointError> {
-    let n = pairs.len().min(angles.len());
+    score_with_drift_pairs(joint, pairs, angles, drifting, known)
+}
+
+/// [`score_with_drift`] over any [`PosePairs`].
+pub(crate) fn score_with_drift_pairs<P: PosePairs + ?Sized>(
+    joint: &str,
+    pairs: &P,
+    angles: &[f64],
+    drifting: (bool, bool),
+    known: &[(Vector3, Vector3)],
+) -> Result<DriftFit, JointError> {
+    let n = pairs.count().min(angles.len());
     let zero = (Vector3::zeros(), Vector3::zeros());
     let known_at = |i: usize| known.get(i).copied().unwrap_or(zero);
     if n < MIN_JOINT_FRAMES {
@@ -254,7 +313,7 @@ pub fn score_with_drift(
     // angle decorrelates the offset and drift columns (the offset at the reference is
     // `c₀ = c̄ − θ̄ d` afterwards). The Gram blocks reduce to `I`, `uI`, `u²I` and
     // `M = R_Pᵀ R_C`, so accumulate those 3×3 sums only.
-    let frames = || pairs.iter().zip(angles).take(n);
+    let frames = || (0..n).map(|i| pairs.pair(i)).zip(angles);
     let n_f = n as f64;
     let mean_angle = frames().map(|(_, &th)| th).sum::<f64>() / n_f;
     let pinned = |k: usize| (3..6).contains(&k) && !drifting.0 || k >= 9 && !drifting.1;

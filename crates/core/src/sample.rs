@@ -70,6 +70,15 @@ impl Frame {
             pose,
             flag,
         };
+        // Stations mostly arrive in ascending order: append without a search.
+        if self
+            .samples
+            .last()
+            .is_none_or(|last| last.station < station)
+        {
+            self.samples.push(sample);
+            return;
+        }
         match self.samples.binary_search_by_key(&station, |s| s.station) {
             Ok(i) => self.samples[i] = sample,
             Err(i) => self.samples.insert(i, sample),

@@ -29,7 +29,8 @@ pub use recording::{
     read_recording, recover_recording, write_recording,
 };
 
-use phalanx_core::capture::{Capture, Trial, Truth, TruthRecording};
+use phalanx_core::capture::{Capture, LandmarkRecording, Trial, Truth, TruthRecording};
+use phalanx_core::sample::Frame;
 use std::path::{Path, PathBuf};
 
 /// `session.json`.
@@ -100,35 +101,99 @@ fn stem_before(path: &Path, suffix: &str) -> String {
 /// files come sorted by name. A missing required file is an error naming it
 /// (and its unfinished `.partial`, if one lies there); `.partial` files are
 /// reported as [`Warning::UnfinishedRecording`] and not read.
+///
+/// The files are read side by side on up to [`MAX_FILE_THREADS`] threads (fewer on a
+/// machine with fewer cores); what is returned is what reading them one after the other
+/// gives: the warnings in file order, and of several files that cannot be read, the
+/// first in the order `stylus_pivot.csv`, `reference.csv`, `landmarks.csv`,
+/// `grasp.csv`, then the trials by name.
 pub fn read_capture(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError> {
+    read_capture_with(dir, true)
+}
+
+/// [`read_capture`] without `trials/`: the four recordings of the session's steps and
+/// `session.json`, what a model build reads (`capture.trials` is empty, and an
+/// unfinished `.partial` under `trials/` is not reported).
+pub fn read_capture_steps(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError> {
+    read_capture_with(dir, false)
+}
+
+/// At most this many threads read one session's files.
+pub const MAX_FILE_THREADS: usize = 4;
+
+/// What one file of a session gave.
+enum Part {
+    Frames(Vec<Frame>),
+    Landmarks(Vec<LandmarkRecording>),
+}
+
+fn read_capture_with(
+    dir: &Path,
+    with_trials: bool,
+) -> Result<(Capture, Vec<Warning>), SessionError> {
     let meta = with_partial(read_session_meta(&dir.join(SESSION_JSON)))?;
     let stations = Some(&meta.stations);
-    let mut warnings = Vec::new();
-    let recording = |name: &str, warnings: &mut Vec<Warning>| {
-        let (frames, w) = with_partial(read_recording(&dir.join(name), stations))?;
-        warnings.extend(w);
-        Ok::<_, SessionError>(frames)
-    };
-    let stylus_pivot = recording(STYLUS_PIVOT_CSV, &mut warnings)?;
-    let reference = recording(REFERENCE_CSV, &mut warnings)?;
-    let (landmarks, w) = with_partial(read_landmarks(&dir.join(LANDMARKS_CSV), stations))?;
-    warnings.extend(w);
-    let grasp = recording(GRASP_CSV, &mut warnings)?;
-    let (_, partials) = list_dir(dir, ".csv")?;
-    let mut unfinished = partials;
-    let mut trials = Vec::new();
+    let (_, mut unfinished) = list_dir(dir, ".csv")?;
     let trials_dir = dir.join(TRIALS_DIR);
-    if trials_dir.is_dir() {
+    let mut trial_files = Vec::new();
+    if with_trials && trials_dir.is_dir() {
         let (files, partials) = list_dir(&trials_dir, ".csv")?;
         unfinished.extend(partials);
-        for path in files {
-            let (frames, w) = read_recording(&path, stations)?;
-            warnings.extend(w);
-            trials.push(Trial {
-                name: stem_before(&path, ".csv"),
-                frames,
-            });
+        trial_files = files;
+    }
+    // The files in the order their results are taken (and their errors reported).
+    let mut files: Vec<PathBuf> = [STYLUS_PIVOT_CSV, REFERENCE_CSV, LANDMARKS_CSV, GRASP_CSV]
+        .iter()
+        .map(|name| dir.join(name))
+        .collect();
+    let steps = files.len();
+    files.extend(trial_files.iter().cloned());
+    let read = |i: usize| -> Result<(Part, Vec<Warning>), SessionError> {
+        let path = &files[i];
+        if i == 2 {
+            let (landmarks, w) = with_partial(read_landmarks(path, stations))?;
+            return Ok((Part::Landmarks(landmarks), w));
         }
+        let result = read_recording(path, stations);
+        // A missing step names its `.partial`; a trial listed a moment ago is not one.
+        let (frames, w) = if i < steps {
+            with_partial(result)?
+        } else {
+            result?
+        };
+        Ok((Part::Frames(frames), w))
+    };
+    let sizes: Vec<u64> = files
+        .iter()
+        .map(|p| std::fs::metadata(p).map_or(0, |m| m.len()))
+        .collect();
+    let mut results = side_by_side(&sizes, &read).into_iter();
+    let mut warnings = Vec::new();
+    let mut next = || {
+        let (part, w) = results.next().ok_or(SessionError::MissingFile {
+            path: dir.to_owned(),
+            partial: None,
+        })??;
+        warnings.extend(w);
+        Ok::<_, SessionError>(part)
+    };
+    let frames = |part: Part| match part {
+        Part::Frames(frames) => frames,
+        Part::Landmarks(_) => Vec::new(),
+    };
+    let stylus_pivot = frames(next()?);
+    let reference = frames(next()?);
+    let landmarks = match next()? {
+        Part::Landmarks(landmarks) => landmarks,
+        Part::Frames(_) => Vec::new(),
+    };
+    let grasp = frames(next()?);
+    let mut trials = Vec::with_capacity(trial_files.len());
+    for path in &trial_files {
+        trials.push(Trial {
+            name: stem_before(path, ".csv"),
+            frames: frames(next()?),
+        });
     }
     warnings.extend(
         unfinished
@@ -144,6 +209,51 @@ pub fn read_capture(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError>
         trials,
     };
     Ok((capture, warnings))
+}
+
+/// The cores this process may use, asked once: the standard library reads the cgroup's
+/// quota files on every call, which a reader of many small files would pay each time.
+pub(crate) fn cores() -> usize {
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get))
+}
+
+/// `job(i)` for every `i < sizes.len()`, on up to [`MAX_FILE_THREADS`] threads, the
+/// largest first (so that the threads finish close together); the results in index
+/// order.
+fn side_by_side<T: Send>(sizes: &[u64], job: &(dyn Fn(usize) -> T + Sync)) -> Vec<T> {
+    let n = sizes.len();
+    let threads = cores().min(MAX_FILE_THREADS).min(n);
+    if threads < 2 {
+        return (0..n).map(job).collect();
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| sizes[b].cmp(&sizes[a]).then(a.cmp(&b)));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let Some(&i) = order.get(k) else {
+                return done;
+            };
+            done.push((i, job(i)));
+        }
+    };
+    let mut all: Vec<(usize, T)> = std::thread::scope(|scope| {
+        let helpers: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let mut all = work();
+        for helper in helpers {
+            // A reader that panicked is a bug; its panic goes on here.
+            match helper.join() {
+                Ok(done) => all.extend(done),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+        all
+    });
+    all.sort_by_key(|&(i, _)| i);
+    all.into_iter().map(|(_, r)| r).collect()
 }
 
 /// A name usable as a file stem inside the session folder.

@@ -479,3 +479,51 @@ fn writers_refuse_what_readers_would_refuse() {
         Err(SessionError::BadTrialName { .. })
     ));
 }
+
+#[test]
+fn a_folder_read_side_by_side_gives_what_reading_in_order_gives() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut written = capture();
+    // Warnings from two files (unmapped stations): in file order, whichever thread
+    // read which file.
+    for frame in written.stylus_pivot.iter_mut().chain(&mut written.grasp) {
+        frame.insert(9, Pose::identity(), None);
+    }
+    write_capture(dir.path(), &written).unwrap();
+    let (_, warnings) = read_capture(dir.path()).unwrap();
+    let files: Vec<String> = warnings
+        .iter()
+        .map(|w| match w {
+            Warning::UnmappedStation { path, .. } => {
+                path.file_name().unwrap().to_string_lossy().into_owned()
+            }
+            other => panic!("unexpected {other}"),
+        })
+        .collect();
+    assert_eq!(files, ["stylus_pivot.csv", "grasp.csv"]);
+
+    // The steps alone: no trials, and an unfinished trial is not reported.
+    std::fs::write(dir.path().join("trials/late.csv.partial"), "frame\n").unwrap();
+    let (steps, step_warnings) = phalanx_session::read_capture_steps(dir.path()).unwrap();
+    assert!(steps.trials.is_empty());
+    assert_eq!(step_warnings, warnings);
+    let (all, all_warnings) = read_capture(dir.path()).unwrap();
+    assert_eq!(all.trials.len(), 2);
+    assert_eq!(steps.grasp, all.grasp);
+    assert!(matches!(
+        all_warnings.last(),
+        Some(Warning::UnfinishedRecording { .. })
+    ));
+
+    // Two broken files: the error is the first one's in file order (reference.csv
+    // before grasp.csv), whichever thread finished first.
+    let garbage = "frame,t_s\nnot,a number\n";
+    std::fs::write(dir.path().join("grasp.csv"), garbage).unwrap();
+    std::fs::write(dir.path().join("reference.csv"), garbage).unwrap();
+    let err = read_capture(dir.path()).unwrap_err();
+    assert_eq!(
+        err.path().and_then(|p| p.file_name()),
+        Some(std::ffi::OsStr::new("reference.csv")),
+        "{err}"
+    );
+}

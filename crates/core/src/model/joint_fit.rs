@@ -5,8 +5,9 @@
 use super::{AxisMethod, BuildOptions, CycleTimes, DriftDiagnostics, JointQuality, ModelError};
 use crate::cycles::extract_cycles;
 use crate::joint::{
-    DriftFit, distance_to_line, flexion_axis_at_reference, flexion_sign, motion_in_parent,
-    relative_rotation, sara_axis, score, score_with_drift, thesis_axis, twist_angle,
+    DriftFit, Picked, PosePairs, distance_to_line, flexion_axis_at_reference, flexion_sign,
+    motion_in_parent, relative_rotation, sara_axis, score_pairs, score_with_drift_pairs,
+    thesis_axis, twist_angle,
 };
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::pose::{Pose, rotation_angle};
@@ -48,7 +49,15 @@ pub fn residual_noise_floor_mm(
     fit: &crate::joint::ScoreFit,
     runs: &[Vec<(Pose, Pose)>],
 ) -> Option<f64> {
-    let residual = |(p, c): &(Pose, Pose)| {
+    noise_floor(fit, runs.iter().map(Vec::as_slice))
+}
+
+/// [`residual_noise_floor_mm`] over runs of any [`PosePairs`].
+fn noise_floor<'r, P: PosePairs + ?Sized + 'r>(
+    fit: &crate::joint::ScoreFit,
+    runs: impl Iterator<Item = &'r P>,
+) -> Option<f64> {
+    let residual = |(p, c): (&Pose, &Pose)| {
         p.translation + p.rotation * fit.centre_in_parent.coords
             - c.translation
             - c.rotation * fit.centre_in_child.coords
@@ -56,10 +65,15 @@ pub fn residual_noise_floor_mm(
     let mut sum = 0.0;
     let mut n = 0usize;
     for run in runs {
-        let r: Vec<Vector3> = run.iter().map(residual).collect();
-        for w in r.windows(3) {
-            sum += (w[2] - 2.0 * w[1] + w[0]).norm_squared();
-            n += 1;
+        // The last two residuals: the second difference of each three in a row.
+        let mut last: [Option<Vector3>; 2] = [None, None];
+        for i in 0..run.count() {
+            let r = residual(run.pair(i));
+            if let [Some(r0), Some(r1)] = last {
+                sum += (r - 2.0 * r1 + r0).norm_squared();
+                n += 1;
+            }
+            last = [last[1], Some(r)];
         }
     }
     (n >= 10).then(|| (sum / n as f64 / 6.0).sqrt())
@@ -90,11 +104,18 @@ pub(super) fn estimate_joint(
     known: &dyn Fn(&Frame) -> Option<(Vector3, Vector3)>,
 ) -> Result<JointEstimate, ModelError> {
     let name = joint.name();
-    let series: Vec<(f64, Pose, Pose, usize)> = grasp
-        .iter()
-        .enumerate()
-        .filter_map(|(k, f)| Some((f.t_s, *f.pose(stations.0)?, *f.pose(stations.1)?, k)))
-        .collect();
+    // The frames holding both receivers: their times, poses (not copied) and places in
+    // the grasp.
+    let mut t = Vec::with_capacity(grasp.len());
+    let mut series: Vec<(&Pose, &Pose)> = Vec::with_capacity(grasp.len());
+    let mut frame_of = Vec::with_capacity(grasp.len());
+    for (k, f) in grasp.iter().enumerate() {
+        if let (Some(p), Some(c)) = (f.pose(stations.0), f.pose(stations.1)) {
+            t.push(f.t_s);
+            series.push((p, c));
+            frame_of.push(k);
+        }
+    }
     if series.len() < 20 {
         let (segment, station) = if grasp.iter().all(|f| f.pose(stations.0).is_none()) {
             (segments.0, stations.0)
@@ -112,25 +133,26 @@ pub(super) fn estimate_joint(
     let rel_ref = relative_rotation(reference.0, reference.1);
     let motions: Vec<Rotation3> = series
         .iter()
-        .map(|(_, p, c, _)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
+        .map(|&(p, c)| motion_in_parent(&relative_rotation(p, c), &rel_ref))
         .collect();
-    let t: Vec<f64> = series.iter().map(|s| s.0).collect();
     let angle: Vec<f64> = motions.iter().map(rotation_angle).collect();
     let cycles = extract_cycles(name, &t, &angle, &options.cycles)?;
-    let pair = |i: usize| (series[i].1, series[i].2);
-    let all_dynamic: Vec<(Pose, Pose)> = cycles
+    let picked = |index| Picked {
+        series: &series,
+        index,
+    };
+    let all_dynamic: Vec<usize> = cycles
         .cycles
         .iter()
-        .flat_map(|c| c.dynamic.iter().map(|&i| pair(i)))
+        .flat_map(|c| c.dynamic.iter().copied())
         .collect();
-    let fit = score(name, &all_dynamic, true)?;
+    let fit = score_pairs(name, &picked(&all_dynamic), true)?;
     let sara = sara_axis(&fit);
     let sara_dir = sara.dir_in_parent * flexion_sign(&sara.dir_in_parent, &motions);
     let mut cycle_centres = Vec::with_capacity(cycles.cycles.len());
     let mut cycle_residual_rms_mm = Vec::with_capacity(cycles.cycles.len());
     for c in &cycles.cycles {
-        let pairs: Vec<(Pose, Pose)> = c.dynamic.iter().map(|&i| pair(i)).collect();
-        let f = score(name, &pairs, false)?;
+        let f = score_pairs(name, &picked(&c.dynamic), false)?;
         cycle_centres.push(f.centre_in_parent);
         cycle_residual_rms_mm.push(f.residual_rms_mm);
     }
@@ -156,20 +178,17 @@ pub(super) fn estimate_joint(
         dir = a;
     }
     // Runs of consecutive frames within each cycle's dynamic period, for the noise floor.
-    let mut runs: Vec<Vec<(Pose, Pose)>> = Vec::new();
+    let mut runs: Vec<Picked<'_>> = Vec::new();
     for c in &cycles.cycles {
-        let mut last: Option<usize> = None;
-        for &i in &c.dynamic {
-            if last.is_none_or(|l| i != l + 1) {
-                runs.push(Vec::new());
+        let mut start = 0;
+        for k in 1..=c.dynamic.len() {
+            if k == c.dynamic.len() || c.dynamic[k] != c.dynamic[k - 1] + 1 {
+                runs.push(picked(&c.dynamic[start..k]));
+                start = k;
             }
-            if let Some(run) = runs.last_mut() {
-                run.push(pair(i));
-            }
-            last = Some(i);
         }
     }
-    let noise_floor = residual_noise_floor_mm(&fit, &runs);
+    let noise_floor = noise_floor(&fit, runs.iter());
     let mut drift_fit = None;
     let mut drift_diagnostics = None;
     if options.artefact_drift {
@@ -181,17 +200,17 @@ pub(super) fn estimate_joint(
         let mut cycle_of = Vec::with_capacity(all_dynamic.len());
         for (k_cycle, c) in cycles.cycles.iter().enumerate() {
             for &i in &c.dynamic {
-                if let Some(k) = known(&grasp[series[i].3]) {
-                    pairs.push(pair(i));
+                if let Some(k) = known(&grasp[frame_of[i]]) {
+                    pairs.push(i);
                     angles.push(twist_angle(&motions[i], &dir));
                     known_offsets.push(k);
                     cycle_of.push(k_cycle);
                 }
             }
         }
-        let drift = score_with_drift(
+        let drift = score_with_drift_pairs(
             name,
-            &pairs,
+            &picked(&pairs),
             &angles,
             drifting_receivers(joint),
             &known_offsets,
@@ -202,11 +221,15 @@ pub(super) fn estimate_joint(
             let keep: Vec<usize> = (0..pairs.len())
                 .filter(|&i| cycle_of[i] % 2 == parity)
                 .collect();
-            let p: Vec<(Pose, Pose)> = keep.iter().map(|&i| pairs[i]).collect();
+            let p: Vec<usize> = keep.iter().map(|&i| pairs[i]).collect();
             let a: Vec<f64> = keep.iter().map(|&i| angles[i]).collect();
             let k: Vec<(Vector3, Vector3)> = keep.iter().map(|&i| known_offsets[i]).collect();
-            let d = score_with_drift(name, &p, &a, drifting_receivers(joint), &k).ok()?;
-            let s = score(name, &p, true).ok()?;
+            let p = Picked {
+                series: &series,
+                index: &p,
+            };
+            let d = score_with_drift_pairs(name, &p, &a, drifting_receivers(joint), &k).ok()?;
+            let s = score_pairs(name, &p, true).ok()?;
             Some((d.centre_in_parent, s.centre_in_parent))
         };
         let off_axis = |a: &Point3, b: &Point3| {

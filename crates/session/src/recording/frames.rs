@@ -1,7 +1,8 @@
 //! The ordering rules of a long-format file and the collection of its rows into frames.
 
 use super::{
-    BTreeMap, Frame, Path, Problem, Sample, SessionError, Station, StationMap, Tail, Warning,
+    BTreeMap, Frame, MAX_STATION, Path, Problem, Sample, SessionError, Station, StationMap, Tail,
+    Warning,
 };
 
 /// The ordering rules every long-format file obeys: frame numbers never go
@@ -81,23 +82,27 @@ impl Order {
 /// station map does not know.
 pub(crate) struct FrameCollector<'a> {
     pub(super) path: &'a Path,
-    pub(super) stations: Option<&'a StationMap>,
     pub(super) order: Order,
     /// Stations seen in the current frame, mapped or not (bit `s`).
     pub(super) seen: u32,
     pub(super) current: Option<Frame>,
     pub(super) unmapped: BTreeMap<Station, (u64, u64)>,
+    /// The stations the map knows (bit `s`), or every one without a map: asked once,
+    /// not per row.
+    mapped: u32,
 }
 
 impl<'a> FrameCollector<'a> {
     pub fn new(path: &'a Path, stations: Option<&'a StationMap>) -> Self {
         Self {
             path,
-            stations,
             order: Order::default(),
             seen: 0,
             current: None,
             unmapped: BTreeMap::new(),
+            mapped: (0..=MAX_STATION)
+                .filter(|&s| stations.is_none_or(|map| map.segment(s).is_some()))
+                .fold(0, |bits, s| bits | 1u32 << s),
         }
     }
 
@@ -166,10 +171,7 @@ impl<'a> FrameCollector<'a> {
             ));
         }
         self.seen |= bit;
-        let mapped = self
-            .stations
-            .is_none_or(|map| map.segment(sample.station).is_some());
-        if mapped {
+        if self.mapped & bit != 0 {
             if let Some(frame) = self.current.as_mut() {
                 frame.insert(sample.station, sample.pose, sample.flag);
             }

@@ -186,8 +186,14 @@ pub(super) const MIN_PIECE_BYTES: usize = 128 << 10;
 /// tens of milliseconds on one core, and what a second thread costs (a malloc arena of
 /// its own grown a few pages at a time for the frames it allocates, pieces handed over)
 /// eats most of what it saves: `model build` on a 55k-row session (files up to 2 MB)
-/// took 45 ms of CPU read on one thread, 60 ms on two, in the same wall time.
+/// took 45 ms of CPU read on one thread, 60 ms on two, in the same wall time. A
+/// session's files are read side by side instead (`read_capture`), one per thread.
 pub(super) const MIN_PARALLEL_BYTES: usize = 16 << 20;
+/// Pieces a file is read in on one thread: one buffer, reused from piece to piece and
+/// from file to file, stays in the caches and costs no fresh pages, where a buffer the
+/// size of the file would fault in every page of it (a 55k-row session, 4 MB of files,
+/// spent a tenth of its `model build` in the page faults of reading whole files).
+pub(super) const SERIAL_PIECE_BYTES: usize = 256 << 10;
 /// Pieces are at most this large: the memory a read holds besides its frames is a few
 /// pieces per thread.
 pub(super) const MAX_PIECE_BYTES: usize = 4 << 20;
@@ -196,12 +202,10 @@ pub(super) const MAX_THREADS: usize = 8;
 
 /// How many threads parse a file of `len` bytes, and the size of its pieces.
 pub(super) fn plan_pieces(len: u64) -> (usize, usize) {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, std::num::NonZero::get)
-        .min(MAX_THREADS);
+    let threads = crate::cores().min(MAX_THREADS);
     let len = usize::try_from(len).unwrap_or(usize::MAX);
     if threads < 2 || len < MIN_PARALLEL_BYTES {
-        return (1, len.saturating_add(1));
+        return (1, len.saturating_add(1).min(SERIAL_PIECE_BYTES));
     }
     // Four pieces per thread at least: the threads finish close together.
     let size = (len / (4 * threads)).clamp(MIN_PIECE_BYTES, MAX_PIECE_BYTES);
