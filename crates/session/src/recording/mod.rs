@@ -11,7 +11,7 @@ use pieces::{
     Buffers, Job, MAX_PIECE_BYTES, Piece, PieceContext, ReadOptions, Stitch, Tail, parse_piece,
     plan_pieces,
 };
-use row::FastRow;
+pub(crate) use row::FastRow;
 pub(crate) use row::parse_sample;
 pub use write::{RECORDING_HEADER_WITH_DISTORTION, RecordingWriter, write_recording};
 pub(crate) use write::{check_writable, format_sample};
