@@ -10,8 +10,11 @@
 //! ```
 //!
 //! Each side runs as a fresh process (the interpreter's start and imports are part of
-//! what a user waits for, as the binary's start is), alternating, `RUNS` times; the
-//! medians of the wall time are compared, and so are the CPU times the children used
+//! what a user waits for, as the binary's start is), `RUNS` rounds of the three runs
+//! (ours, numpy's, the bare import) in each of their six orders in turn, so that each
+//! follows each other equally often: a process that starts right after a Python one
+//! finds the caches and free memory that it left, and pays for it (phalanx's runs right
+//! after one are reported apart). The medians of the wall time are compared, and so are the CPU times the children used
 //! (from `/proc/self/stat`, in clock ticks): on a machine shared with other work the
 //! wall time also counts the time a process waits for a core, the CPU time does not.
 //! The interpreter's start with its imports alone is timed too, to show its share.
@@ -24,7 +27,17 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-const RUNS: usize = 15;
+const RUNS: usize = 18;
+
+/// The orders of (ours, numpy's, the bare import) the rounds take in turn.
+const ORDERS: [[usize; 3]; 6] = [
+    [0, 1, 2],
+    [0, 2, 1],
+    [1, 0, 2],
+    [1, 2, 0],
+    [2, 0, 1],
+    [2, 1, 0],
+];
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -126,23 +139,37 @@ fn main() {
     let ours_out = dir.path().join("model.json");
     let numpy_out = dir.path().join("numpy.json");
     let (mut ours, mut theirs, mut imports) = (Vec::new(), Vec::new(), Vec::new());
-    for _ in 0..RUNS {
-        ours.push(time(
-            Command::new(phalanx)
-                .args(["model", "build"])
-                .arg(&session)
-                .arg("-o")
-                .arg(&ours_out),
-        ));
-        theirs.push(time(
-            Command::new(&python)
-                .arg(&script)
-                .arg(&session)
-                .arg(&numpy_out),
-        ));
-        imports.push(time(
-            Command::new(&python).args(["-c", "import numpy, pandas"]),
-        ));
+    // Our runs that started right after a Python process.
+    let mut ours_after_python = Vec::new();
+    let mut last = None;
+    for round in 0..RUNS {
+        for &k in &ORDERS[round % ORDERS.len()] {
+            match k {
+                0 => {
+                    let run = time(
+                        Command::new(phalanx)
+                            .args(["model", "build"])
+                            .arg(&session)
+                            .arg("-o")
+                            .arg(&ours_out),
+                    );
+                    if last.is_some_and(|l| l != 0) {
+                        ours_after_python.push(run);
+                    }
+                    ours.push(run);
+                }
+                1 => theirs.push(time(
+                    Command::new(&python)
+                        .arg(&script)
+                        .arg(&session)
+                        .arg(&numpy_out),
+                )),
+                _ => imports.push(time(
+                    Command::new(&python).args(["-c", "import numpy, pandas"]),
+                )),
+            }
+            last = Some(k);
+        }
     }
     // The same build: the bone lengths agree (numpy's has no soft-tissue drift model).
     let lengths = |p: &Path| -> serde_json::Value {
@@ -156,7 +183,7 @@ fn main() {
     let (ours_s, numpy_s, import_s) = (wall(&ours), wall(&theirs), wall(&imports));
     let (ours_c, numpy_c, import_c) = (cpu(&ours), cpu(&theirs), cpu(&imports));
     println!(
-        "model build on a {n}-row session, {read} rows in the files it reads ({RUNS} runs each, alternating):"
+        "model build on a {n}-row session, {read} rows in the files it reads ({RUNS} runs each, in rotating order):"
     );
     println!("                                        wall (median)   CPU (mean)");
     println!(
@@ -175,10 +202,19 @@ fn main() {
         import_s * 1e3,
         import_c * 1e3
     );
+    let (after_s, after_c) = (wall(&ours_after_python), cpu(&ours_after_python));
     println!(
-        "  ratio: phalanx is {:.1}x faster (wall), {:.1}x (CPU)",
+        "  phalanx, its {} runs right after a Python process {:9.1} ms  {:9.1} ms",
+        ours_after_python.len(),
+        after_s * 1e3,
+        after_c * 1e3
+    );
+    println!(
+        "  ratio: phalanx is {:.1}x faster (wall), {:.1}x (CPU); right after Python, {:.1}x (wall), {:.1}x (CPU)",
         numpy_s / ours_s,
-        numpy_c / ours_c
+        numpy_c / ours_c,
+        numpy_s / after_s,
+        numpy_c / after_c
     );
     println!("  bone lengths, ours {a} / numpy's {b}");
 }
