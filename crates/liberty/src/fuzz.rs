@@ -121,8 +121,10 @@ struct DataStream {
     sent: HashMap<(u64, Station), Sent>,
 }
 
-/// The pose of a station at a frame: smooth motion in front of the transmitter.
-fn pose(i: u64, station: Station) -> Pose {
+/// The pose of a station at a frame index: smooth motion in front of the transmitter
+/// (+x), within a hand's speed. The fuzzer's stream and the integration tests' moving
+/// receivers (`tests/common`) both follow it.
+pub fn pose(i: u64, station: Station) -> Pose {
     let t = i as f64 / 240.0;
     let s = f64::from(station);
     Pose::from_liberty(

@@ -3,32 +3,15 @@
 //! `phalanx_testkit::sim_on_pty`).
 #![allow(dead_code, clippy::unwrap_used, clippy::missing_panics_doc)]
 
-use phalanx_core::math::Vector3;
-use phalanx_core::pose::{Euler, Pose, angle_between};
+use phalanx_core::pose::{Pose, angle_between};
 use phalanx_core::sample::{Frame, Sample, Station};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent, Stats};
 use phalanx_liberty::source::ReplaySource;
 use phalanx_liberty::transport::SerialTransport;
 use std::time::{Duration, Instant};
 
-/// The true pose of a station at a frame index: smooth motion in front of the
-/// transmitter (+x), within a hand's speed.
-pub fn pose(i: u64, station: Station) -> Pose {
-    let t = i as f64 / 240.0;
-    let s = f64::from(station);
-    Pose::from_liberty(
-        Vector3::new(
-            250.0 + 15.0 * s + 20.0 * (1.3 * t + s).sin(),
-            -40.0 + 12.0 * s + 15.0 * (0.7 * t).cos(),
-            60.0 + 5.0 * (2.1 * t + s).sin(),
-        ),
-        Euler::from_deg(
-            30.0 * (0.9 * t + s).sin(),
-            20.0 * (0.5 * t).cos(),
-            10.0 * s + 25.0 * (1.7 * t).sin(),
-        ),
-    )
-}
+/// The true pose of a station at a frame index (the fuzzer's motion).
+pub use phalanx_liberty::fuzz::pose;
 
 /// `n` frames of `stations`, frame numbers 0.., with station `dropout` missing from every 50th.
 pub fn frames(n: u64, stations: &[Station], dropout: Option<Station>) -> Vec<Frame> {
