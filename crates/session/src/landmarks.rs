@@ -3,8 +3,8 @@
 
 use crate::error::{Problem, SessionError, Warning};
 use crate::recording::{
-    FastRow, FrameCollector, Order, PRECISE_COLUMNS, Read, check_writable, format_sample,
-    parse_sample,
+    FastRow, FrameCollector, Order, PRECISE_COLUMNS, Read, SAMPLE_COLUMNS, check_writable,
+    format_sample, parse_sample,
 };
 use crate::sink::Sink;
 use crate::table::{self, CutLine, Header, Records, RowSplitter, Schema};
@@ -16,19 +16,10 @@ use std::path::{Path, PathBuf};
 pub const LANDMARKS_HEADER: &str =
     "label,frame,t_s,station,x_mm,y_mm,z_mm,azimuth_deg,elevation_deg,roll_deg,flags";
 
+const REQUIRED: [&str; 10] = crate::recording::joined(["label"], SAMPLE_COLUMNS);
+
 const SCHEMA: Schema = Schema {
-    required: &[
-        "label",
-        "frame",
-        "t_s",
-        "station",
-        "x_mm",
-        "y_mm",
-        "z_mm",
-        "azimuth_deg",
-        "elevation_deg",
-        "roll_deg",
-    ],
+    required: &REQUIRED,
     optional: &["flags"],
     precise: PRECISE_COLUMNS,
 };

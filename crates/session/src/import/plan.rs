@@ -111,19 +111,8 @@ impl Header<'_> {
     }
 }
 
-pub(super) const OUR_COLUMNS: [&str; 11] = [
-    "frame",
-    "t_s",
-    "station",
-    "x_mm",
-    "y_mm",
-    "z_mm",
-    "azimuth_deg",
-    "elevation_deg",
-    "roll_deg",
-    "flags",
-    "host_t_s",
-];
+pub(super) const OUR_COLUMNS: [&str; 11] =
+    crate::recording::joined(crate::recording::SAMPLE_COLUMNS, ["flags", "host_t_s"]);
 
 pub(super) fn receiver_plan(
     h: &Header<'_>,

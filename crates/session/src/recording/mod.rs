@@ -45,6 +45,27 @@ pub(crate) const SAMPLE_COLUMNS: [&str; 9] = [
     "roll_deg",
 ];
 
+/// `a` then `b`, in a constant: the readers whose columns are the sample's with others
+/// around them (`landmarks.csv`, the importer) name them from [`SAMPLE_COLUMNS`].
+/// `C` must be `A + B` (checked when the constant is evaluated).
+pub(crate) const fn joined<const A: usize, const B: usize, const C: usize>(
+    a: [&'static str; A],
+    b: [&'static str; B],
+) -> [&'static str; C] {
+    assert!(A + B == C, "joined: C must be A + B");
+    let mut out = [""; C];
+    let mut i = 0;
+    while i < A {
+        out[i] = a[i];
+        i += 1;
+    }
+    while i < C {
+        out[i] = b[i - A];
+        i += 1;
+    }
+    out
+}
+
 pub(crate) const PRECISE_COLUMNS: &[&str] = &[
     "x_mm",
     "y_mm",
