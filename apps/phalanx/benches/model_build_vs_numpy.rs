@@ -18,7 +18,8 @@
 //! (from `/proc/self/stat`, in clock ticks): on a machine shared with other work the
 //! wall time also counts the time a process waits for a core, the CPU time does not.
 //! The interpreter's start with its imports alone is timed too, to show its share.
-//! `PHALANX_BENCH_PYTHON` overrides the interpreter.
+//! `PHALANX_BENCH_PYTHON` overrides the interpreter; `PHALANX_BENCH_SESSION=DIR` only
+//! writes the session to `DIR` (to profile the build on it) and runs nothing.
 
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
@@ -125,6 +126,12 @@ fn main() {
     };
     let sim = simulate_session(&Subject::from_id("A", 1), &config);
     phalanx_session::write_capture(&session, &sim.capture).unwrap();
+    // To profile the build outside the bench: the session is copied there, and that is all.
+    if let Some(keep) = std::env::var_os("PHALANX_BENCH_SESSION") {
+        phalanx_session::write_capture(Path::new(&keep), &sim.capture).unwrap();
+        println!("session written to {}", Path::new(&keep).display());
+        return;
+    }
     let n = rows(&session);
     let read: usize = [
         "stylus_pivot.csv",

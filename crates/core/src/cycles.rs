@@ -124,11 +124,15 @@ fn smooth(values: &[f64], half: usize) -> Vec<f64> {
         .collect()
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let idx = ((sorted.len() - 1) as f64 * p).round();
+/// The value at fraction `p` of `values` in ascending order (what indexing the sorted
+/// values at `round((n − 1) p)` gives), found by selection: `values` is reordered.
+fn percentile(values: &mut [f64], p: f64) -> f64 {
+    let idx = ((values.len() - 1) as f64 * p).round();
     // idx is within [0, len-1] by construction.
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    sorted[idx as usize]
+    *values
+        .select_nth_unstable_by(idx as usize, f64::total_cmp)
+        .1
 }
 
 /// Extracts the grasp cycles of a joint from its angle per frame (thesis 4-1-2).
@@ -184,10 +188,9 @@ pub fn extract_cycles(
             }
         })
         .collect();
-    let mut sorted = angle.clone();
-    sorted.sort_by(f64::total_cmp);
-    let low = percentile(&sorted, 0.02);
-    let high = percentile(&sorted, 0.98);
+    let mut scratch = angle.clone();
+    let low = percentile(&mut scratch, 0.02);
+    let high = percentile(&mut scratch, 0.98);
     let range_deg = (high - low).to_degrees();
     if !(range_deg >= options.min_range_deg) {
         return Err(CycleError::TooLittleMotion {

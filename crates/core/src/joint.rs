@@ -181,20 +181,25 @@ pub(crate) fn score_pairs<P: PosePairs + ?Sized>(
         });
     }
     let pairs = (0..n).map(|i| pairs.pair(i));
-    // Centre the translations on their mean difference: it changes b only and keeps
-    // the normal equations well scaled.
-    let mut ata = Matrix6::<f64>::zeros();
-    let mut atb = Vector6::<f64>::zeros();
+    // Rows `[R_P  −R_C] x = t_C − t_P`: the Gram matrix is `[[N I, −M], [−Mᵀ, N I]]` with
+    // `M = Σ R_Pᵀ R_C` (rotations are orthonormal), so only `M` and `Aᵀ b` are summed.
+    let mut m = Matrix3::zeros();
+    let (mut bp, mut bc) = (Vector3::zeros(), Vector3::zeros());
     for (p, c) in pairs.clone() {
-        let mut a = nalgebra::Matrix3x6::<f64>::zeros();
-        a.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(p.rotation.matrix());
-        a.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-c.rotation.matrix()));
+        let (rp, rc) = (p.rotation.matrix(), c.rotation.matrix());
         let b = c.translation - p.translation;
-        ata += a.transpose() * a;
-        atb += a.transpose() * b;
+        m += rp.tr_mul(rc);
+        bp += rp.tr_mul(&b);
+        bc -= rc.tr_mul(&b);
     }
+    let n_f = n as f64;
+    let mut ata = Matrix6::<f64>::identity() * n_f;
+    ata.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-m));
+    ata.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(-m.transpose()));
+    let mut atb = Vector6::<f64>::zeros();
+    atb.fixed_rows_mut::<3>(0).copy_from(&bp);
+    atb.fixed_rows_mut::<3>(3).copy_from(&bc);
     let eig = SymmetricEigen::new(ata);
     let mut order: Vec<usize> = (0..6).collect();
     order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
@@ -644,10 +649,20 @@ pub fn twist_angle(rotation: &Rotation3, axis: &Vector3) -> f64 {
 /// stretched reference; true for either hand).
 pub fn flexion_sign(axis_in_parent: &Vector3, motions: &[Rotation3]) -> f64 {
     let angles: Vec<f64> = motions.iter().map(Rotation3::angle).collect();
+    flexion_sign_with(axis_in_parent, motions, &angles)
+}
+
+/// [`flexion_sign`] with the motions' rotation angles already at hand (parallel to
+/// `motions`).
+pub(crate) fn flexion_sign_with(
+    axis_in_parent: &Vector3,
+    motions: &[Rotation3],
+    angles: &[f64],
+) -> f64 {
     let peak = angles.iter().copied().fold(0.0, f64::max);
     let s: f64 = motions
         .iter()
-        .zip(&angles)
+        .zip(angles)
         .filter(|&(_, &a)| a >= 0.5 * peak)
         .map(|(m, _)| m.scaled_axis().dot(axis_in_parent))
         .sum();

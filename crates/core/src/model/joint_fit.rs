@@ -5,7 +5,7 @@
 use super::{AxisMethod, BuildOptions, CycleTimes, DriftDiagnostics, JointQuality, ModelError};
 use crate::cycles::extract_cycles;
 use crate::joint::{
-    DriftFit, Picked, PosePairs, distance_to_line, flexion_axis_at_reference, flexion_sign,
+    DriftFit, Picked, PosePairs, distance_to_line, flexion_axis_at_reference, flexion_sign_with,
     motion_in_parent, relative_rotation, sara_axis, score_pairs, score_with_drift_pairs,
     thesis_axis, twist_angle,
 };
@@ -148,7 +148,7 @@ pub(super) fn estimate_joint(
         .collect();
     let fit = score_pairs(name, &picked(&all_dynamic), true)?;
     let sara = sara_axis(&fit);
-    let sara_dir = sara.dir_in_parent * flexion_sign(&sara.dir_in_parent, &motions);
+    let sara_dir = sara.dir_in_parent * flexion_sign_with(&sara.dir_in_parent, &motions, &angle);
     let mut cycle_centres = Vec::with_capacity(cycles.cycles.len());
     let mut cycle_residual_rms_mm = Vec::with_capacity(cycles.cycles.len());
     for c in &cycles.cycles {
@@ -159,7 +159,10 @@ pub(super) fn estimate_joint(
     let thesis = thesis_axis(name, &cycle_centres);
     let thesis_line = thesis.as_ref().ok().map(|axis| {
         let a = axis.dir_in_parent;
-        (axis.point_in_parent, a * flexion_sign(&a, &motions))
+        (
+            axis.point_in_parent,
+            a * flexion_sign_with(&a, &motions, &angle),
+        )
     });
     let (mut point, mut dir, used) = match (options.axis_method, thesis_line) {
         (AxisMethod::Thesis, Some((e, a))) => (e, a, AxisMethod::Thesis),
