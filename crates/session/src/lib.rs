@@ -30,7 +30,7 @@ pub use recording::{
 };
 
 use phalanx_core::capture::{Capture, LandmarkRecording, Trial, Truth, TruthRecording};
-use phalanx_core::sample::Frame;
+use phalanx_core::sample::{Frame, MAX_STATION, Segment, StationMap};
 use std::path::{Path, PathBuf};
 
 /// `session.json`.
@@ -111,11 +111,22 @@ pub fn read_capture(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError>
     read_capture_with(dir, true)
 }
 
-/// [`read_capture`] without `trials/`: the four recordings of the session's steps and
-/// `session.json`, what a model build reads (`capture.trials` is empty, and an
-/// unfinished `.partial` under `trials/` is not reported).
+/// What a model build reads of a session folder: [`read_capture`] without `trials/`
+/// (`capture.trials` is empty, and an unfinished `.partial` under `trials/` is not
+/// reported), and of the step recordings only the receivers the build uses
+/// ([`phalanx_core::model::BUILD_READS`]: the stylus of `stylus_pivot.csv`, the four
+/// finger receivers of `reference.csv` and `grasp.csv`; every receiver of
+/// `landmarks.csv`). The other receivers' rows are read and checked as any other, and
+/// their errors and warnings are the same; their samples are not kept.
 pub fn read_capture_steps(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError> {
     read_capture_with(dir, false)
+}
+
+/// The mapped stations of `map` whose segment is not in `kept` (bit `s`).
+fn stations_outside(map: &StationMap, kept: &[Segment]) -> u32 {
+    (1..=MAX_STATION)
+        .filter(|&s| map.segment(s).is_some_and(|seg| !kept.contains(&seg)))
+        .fold(0, |bits, s| bits | 1u32 << s)
 }
 
 /// At most this many threads read one session's files.
@@ -148,13 +159,30 @@ fn read_capture_with(
         .collect();
     let steps = files.len();
     files.extend(trial_files.iter().cloned());
+    // A model build's read keeps only the receivers the build uses (by file index).
+    let reads = phalanx_core::model::BUILD_READS;
+    let dropped: [u32; 4] = if with_trials {
+        [0; 4]
+    } else {
+        [
+            stations_outside(&meta.stations, reads.stylus_pivot),
+            stations_outside(&meta.stations, reads.reference),
+            0,
+            stations_outside(&meta.stations, reads.grasp),
+        ]
+    };
     let read = |i: usize| -> Result<(Part, Vec<Warning>), SessionError> {
         let path = &files[i];
         if i == 2 {
             let (landmarks, w) = with_partial(read_landmarks(path, stations))?;
             return Ok((Part::Landmarks(landmarks), w));
         }
-        let result = read_recording(path, stations);
+        let options = recording::ReadOptions {
+            dropped: dropped.get(i).copied().unwrap_or(0),
+            ..recording::ReadOptions::default()
+        };
+        let result = recording::read_recording_file(path, stations, table::CutLine::Check, options)
+            .map(|(frames, warnings, _)| (frames, warnings));
         // A missing step names its `.partial`; a trial listed a moment ago is not one.
         let (frames, w) = if i < steps {
             with_partial(result)?

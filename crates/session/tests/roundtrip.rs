@@ -509,7 +509,38 @@ fn a_folder_read_side_by_side_gives_what_reading_in_order_gives() {
     assert_eq!(step_warnings, warnings);
     let (all, all_warnings) = read_capture(dir.path()).unwrap();
     assert_eq!(all.trials.len(), 2);
-    assert_eq!(steps.grasp, all.grasp);
+    // Of the steps, only the receivers a model build reads; the landmarks whole.
+    let reads = phalanx_core::model::BUILD_READS;
+    let only = |frames: &[Frame], kept: &[Segment]| -> Vec<Frame> {
+        frames
+            .iter()
+            .map(|f| Frame {
+                samples: f
+                    .samples
+                    .iter()
+                    .filter(|s| {
+                        all.meta
+                            .stations
+                            .segment(s.station)
+                            .is_some_and(|seg| kept.contains(&seg))
+                    })
+                    .copied()
+                    .collect(),
+                ..f.clone()
+            })
+            .filter(|f| !f.samples.is_empty())
+            .collect()
+    };
+    assert_eq!(steps.grasp, only(&all.grasp, reads.grasp));
+    assert_eq!(steps.reference, only(&all.reference, reads.reference));
+    assert_eq!(
+        steps.stylus_pivot,
+        only(&all.stylus_pivot, reads.stylus_pivot)
+    );
+    assert_eq!(steps.landmarks, all.landmarks);
+    assert!(steps.grasp.len() == all.grasp.len() && steps.grasp[0].samples.len() == 4);
+    assert!(steps.stylus_pivot[0].samples.len() == 1);
+    assert_eq!(steps.meta, all.meta);
     assert!(matches!(
         all_warnings.last(),
         Some(Warning::UnfinishedRecording { .. })
@@ -525,5 +556,31 @@ fn a_folder_read_side_by_side_gives_what_reading_in_order_gives() {
         err.path().and_then(|p| p.file_name()),
         Some(std::ffi::OsStr::new("reference.csv")),
         "{err}"
+    );
+}
+
+#[test]
+fn the_steps_check_the_rows_of_the_receivers_they_leave_out() {
+    let dir = tempfile::tempdir().unwrap();
+    write_capture(dir.path(), &capture()).unwrap();
+    // The stylus (station 2) is not kept of grasp.csv: a bad row of it is still an error,
+    // on its line, as reading the whole session gives.
+    let path = dir.path().join("grasp.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let at = lines
+        .iter()
+        .position(|l| l.split(',').nth(2) == Some("2"))
+        .unwrap();
+    let mut fields: Vec<&str> = lines[at].split(',').collect();
+    fields[4] = "1.5.5";
+    lines[at] = fields.join(",");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let steps = phalanx_session::read_capture_steps(dir.path()).unwrap_err();
+    let all = read_capture(dir.path()).unwrap_err();
+    assert_eq!(steps.to_string(), all.to_string());
+    assert!(
+        matches!(&steps, SessionError::Invalid { line, field, .. } if *line == at as u64 + 1 && field == "y_mm"),
+        "{steps}"
     );
 }

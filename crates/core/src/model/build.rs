@@ -116,6 +116,35 @@ pub fn landmark_carrier(joint: Joint) -> Segment {
     }
 }
 
+/// The receivers a model build reads in the recordings of the session's steps, by
+/// segment; of the landmarks it reads every receiver (the stylus and each landmark's
+/// carrier). A reader may leave the other receivers' samples out: the model is the
+/// same (`crates/core/tests/model_build_reads.rs`), and
+/// `phalanx_session::read_capture_steps` does.
+#[derive(Debug, Clone, Copy)]
+pub struct BuildReads {
+    /// Of `stylus_pivot.csv`: the stylus alone (the pivot fit).
+    pub stylus_pivot: &'static [Segment],
+    /// Of `reference.csv`: the four finger receivers (their mean poses).
+    pub reference: &'static [Segment],
+    /// Of `grasp.csv`: the four finger receivers (the joints).
+    pub grasp: &'static [Segment],
+}
+
+const FINGER_RECEIVERS: [Segment; 4] = [
+    Segment::Dorsum,
+    Segment::Proximal,
+    Segment::Middle,
+    Segment::Distal,
+];
+
+/// What [`build_model`] and the other builds read, as [`BuildReads`] says.
+pub const BUILD_READS: BuildReads = BuildReads {
+    stylus_pivot: &[Segment::Stylus],
+    reference: &FINGER_RECEIVERS,
+    grasp: &FINGER_RECEIVERS,
+};
+
 fn station_of(map: &StationMap, segment: Segment) -> Result<Station, ModelError> {
     map.station(segment)
         .ok_or(ModelError::MissingStation { segment })

@@ -21,8 +21,8 @@ mod segment_frames;
 mod types;
 
 pub use build::{
-    ModelError, build_model, build_model_report, build_model_with_drifts, joint_segments,
-    landmark_carrier,
+    BUILD_READS, BuildReads, ModelError, build_model, build_model_report, build_model_with_drifts,
+    joint_segments, landmark_carrier,
 };
 pub use choose::{
     EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,

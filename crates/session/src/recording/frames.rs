@@ -90,6 +90,9 @@ pub(crate) struct FrameCollector<'a> {
     /// The stations the map knows (bit `s`), or every one without a map: asked once,
     /// not per row.
     mapped: u32,
+    /// Mapped stations whose rows are checked but not kept (bit `s`): what the caller
+    /// does not use ([`crate::read_capture_steps`]).
+    dropped: u32,
 }
 
 impl<'a> FrameCollector<'a> {
@@ -103,7 +106,16 @@ impl<'a> FrameCollector<'a> {
             mapped: (0..=MAX_STATION)
                 .filter(|&s| stations.is_none_or(|map| map.segment(s).is_some()))
                 .fold(0, |bits, s| bits | 1u32 << s),
+            dropped: 0,
         }
+    }
+
+    /// The collector that checks the rows of the stations in `dropped` (bit `s`) as any
+    /// other but keeps none of their samples; a frame holding nothing else is left out,
+    /// as one of unmapped stations only is.
+    pub fn dropping(mut self, dropped: u32) -> Self {
+        self.dropped = dropped;
+        self
     }
 
     /// Continues as if the last row read had been `(frame, t_s)` on `line`, starting a
@@ -150,7 +162,7 @@ impl<'a> FrameCollector<'a> {
         if new_frame {
             done = self.take();
             // Room for as many stations as the frame before: one allocation per frame.
-            let stations = self.seen.count_ones().max(1) as usize;
+            let stations = (self.seen & !self.dropped).count_ones().max(1) as usize;
             self.seen = 0;
             self.current = Some(Frame {
                 frame: sample.frame,
@@ -172,7 +184,9 @@ impl<'a> FrameCollector<'a> {
         }
         self.seen |= bit;
         if self.mapped & bit != 0 {
-            if let Some(frame) = self.current.as_mut() {
+            if self.dropped & bit == 0
+                && let Some(frame) = self.current.as_mut()
+            {
                 frame.insert(sample.station, sample.pose, sample.flag);
             }
         } else {

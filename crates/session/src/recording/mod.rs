@@ -7,9 +7,9 @@ mod row;
 mod write;
 
 pub(crate) use frames::{FrameCollector, Order};
+pub(crate) use pieces::ReadOptions;
 use pieces::{
-    Buffers, Job, MAX_PIECE_BYTES, Piece, PieceContext, ReadOptions, Stitch, Tail, parse_piece,
-    plan_pieces,
+    Buffers, Job, MAX_PIECE_BYTES, Piece, PieceContext, Stitch, Tail, parse_piece, plan_pieces,
 };
 pub(crate) use row::FastRow;
 pub(crate) use row::parse_sample;
@@ -144,15 +144,16 @@ pub(crate) fn read_recording_file(
         path,
         stations,
         header: &header,
-        fast: (!options.checked_only).then(|| FastRow::new(&header, 0)),
+        fast: (!options.checked_only).then(|| FastRow::new(&header, 0).dropping(options.dropped)),
         cut,
+        dropped: options.dropped,
     };
     let abandon = AtomicBool::new(false);
     let mut join = Join {
         path,
         first_names: &first_names,
         stitch: Stitch {
-            collector: FrameCollector::new(path, stations),
+            collector: FrameCollector::new(path, stations).dropping(options.dropped),
             frames: Vec::with_capacity(usize::try_from(len / 450).unwrap_or(0)),
         },
         line: line0,
@@ -397,9 +398,20 @@ mod tests {
         cut: CutLine,
         piece: Option<usize>,
     ) -> Result<Read<Vec<Frame>>, String> {
+        outcome_dropping(path, stations, cut, piece, 0)
+    }
+
+    fn outcome_dropping(
+        path: &Path,
+        stations: Option<&StationMap>,
+        cut: CutLine,
+        piece: Option<usize>,
+        dropped: u32,
+    ) -> Result<Read<Vec<Frame>>, String> {
         let options = ReadOptions {
             piece_size: piece,
             checked_only: false,
+            dropped,
         };
         read_recording_file(path, stations, cut, options).map_err(|e| e.to_string())
     }
@@ -416,8 +428,8 @@ mod tests {
             for cut in [CutLine::Check, CutLine::Drop] {
                 let whole = outcome(&path, stations, cut, None);
                 let checked = ReadOptions {
-                    piece_size: None,
                     checked_only: true,
+                    ..ReadOptions::default()
                 };
                 let checked =
                     read_recording_file(&path, stations, cut, checked).map_err(|e| e.to_string());
@@ -428,6 +440,26 @@ mod tests {
                 for &size in sizes {
                     let pieces = outcome(&path, stations, cut, Some(size));
                     assert_eq!(pieces, whole, "pieces of {size} bytes, {cut:?}");
+                }
+                // Station 3 checked but left out: the same errors and warnings, the
+                // frames without its samples (a frame of it alone goes), in any pieces.
+                let without = whole.clone().map(|(frames, warnings, cut_at)| {
+                    let frames = frames
+                        .into_iter()
+                        .map(|mut f| {
+                            f.samples.retain(|s| s.station != 3);
+                            f
+                        })
+                        .filter(|f| !f.samples.is_empty())
+                        .collect::<Vec<_>>();
+                    (frames, warnings, cut_at)
+                });
+                for size in std::iter::once(None).chain(sizes.iter().copied().map(Some)) {
+                    let dropped = outcome_dropping(&path, stations, cut, size, 1 << 3);
+                    assert_eq!(
+                        dropped, without,
+                        "station 3 dropped, pieces {size:?}, {cut:?}"
+                    );
                 }
             }
         }

@@ -15,6 +15,8 @@ pub(super) struct PieceContext<'a> {
     /// `None`: every row through the checked path.
     pub(super) fast: Option<FastRow>,
     pub(super) cut: CutLine,
+    /// Stations checked but not kept (bit `s`): [`ReadOptions::dropped`].
+    pub(super) dropped: u32,
 }
 
 /// The frame being collected at the end of a piece, and the last row's frame, time and
@@ -98,7 +100,7 @@ pub(super) fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicB
             None => match piece.first_rows.last() {
                 Some(&(last_line, ref last)) if last.frame != sample.frame => {
                     // The second frame starts: from here on the piece checks its rows.
-                    let mut c = FrameCollector::new(ctx.path, ctx.stations);
+                    let mut c = FrameCollector::new(ctx.path, ctx.stations).dropping(ctx.dropped);
                     c.resume(last.frame, last.t_s, last_line);
                     c.push(line, sample)?;
                     collector = Some(c);
@@ -229,6 +231,8 @@ pub(crate) struct ReadOptions {
     pub piece_size: Option<usize>,
     /// Every row through the checked path (tests: the fast path must agree with it).
     pub checked_only: bool,
+    /// Mapped stations whose rows are checked but whose samples are not kept (bit `s`).
+    pub dropped: u32,
 }
 
 std::thread_local! {

@@ -42,6 +42,9 @@ pub(super) enum Role {
 /// sample, or the same error, either way.
 pub(crate) struct FastRow {
     pub(super) roles: Vec<Role>,
+    /// Stations whose samples the reader drops (bit `s`): their rows are checked the
+    /// same, but their pose is not computed (it is the identity).
+    pub(super) dropped: u32,
 }
 
 impl FastRow {
@@ -58,7 +61,13 @@ impl FastRow {
         if let Some(Some(flags)) = header.opt.first() {
             roles[*flags] = Role::Flags;
         }
-        Self { roles }
+        Self { roles, dropped: 0 }
+    }
+
+    /// The plan that leaves the pose of the stations in `dropped` (bit `s`) uncomputed.
+    pub fn dropping(mut self, dropped: u32) -> Self {
+        self.dropped = dropped;
+        self
     }
 
     /// The sample of the record that starts at `data[start]`, and where the next record
@@ -127,11 +136,16 @@ impl FastRow {
         if !(in_range(az) && in_range(el) && in_range(roll)) {
             return None;
         }
+        let pose = if self.dropped & (1u32 << station) == 0 {
+            Pose::from_liberty(Vector3::new(x, y, z), Euler::from_deg(az, el, roll))
+        } else {
+            Pose::identity()
+        };
         let sample = Sample {
             frame,
             t_s,
             station,
-            pose: Pose::from_liberty(Vector3::new(x, y, z), Euler::from_deg(az, el, roll)),
+            pose,
             flag,
         };
         Some((sample, after))
