@@ -154,12 +154,13 @@ pub(crate) fn read_recording_file(
         first_names: &first_names,
         stitch: Stitch {
             collector: FrameCollector::new(path, stations).dropping(options.dropped),
-            frames: Vec::with_capacity(usize::try_from(len / 450).unwrap_or(0)),
+            frames: Vec::new(),
         },
         line: line0,
         refused: None,
         dropped: None,
         abandon: &abandon,
+        file_len: len,
     };
     let first = Job {
         seq: 0,
@@ -277,6 +278,9 @@ struct Join<'a> {
     refused: Option<SessionError>,
     dropped: Option<(u64, u64)>,
     abandon: &'a AtomicBool,
+    /// The file's size, bytes: the first piece's frames per byte tell how many to make
+    /// room for.
+    file_len: u64,
 }
 
 impl Join<'_> {
@@ -295,6 +299,14 @@ impl Join<'_> {
         }
         if let Some((line, byte)) = piece.dropped {
             self.dropped = Some((line0 + line, job.offset + (job.start + byte) as u64));
+        }
+        if self.stitch.frames.is_empty() && piece.frames.len() > 1 {
+            let bytes = (job.buf.len() - job.start).max(1) as f64;
+            let frames = (piece.frames.len() + 2) as f64;
+            // A count, rounded down and at most the file's bytes.
+            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+            let estimate = (self.file_len as f64 / bytes * frames * 1.125) as usize;
+            self.stitch.frames.reserve(estimate);
         }
         if let Err(e) = self.stitch.add(piece, line0) {
             self.refused = Some(e);

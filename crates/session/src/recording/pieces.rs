@@ -68,7 +68,7 @@ pub(super) fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicB
     let mut records = Records::new(data, 0);
     let mut rows = RowSplitter::new(ctx.path, &SCHEMA, ctx.header);
     let mut collector: Option<FrameCollector<'_>> = None;
-    piece.frames = Vec::with_capacity(data.len() / 450);
+    piece.frames = Vec::with_capacity(4);
     loop {
         // A plain record is parsed in place, without finding its end first.
         let fast = ctx
@@ -94,6 +94,14 @@ pub(super) fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicB
             Some(c) => {
                 if let Some(done) = c.push(line, sample)? {
                     piece.frames.push(done);
+                    if piece.frames.len() == 1 {
+                        // Room for the piece's frames at the size of those so far: a
+                        // vector grown by doubling copies itself into fresh pages.
+                        let per_frame = records.position().max(1) / 2;
+                        piece
+                            .frames
+                            .reserve(data.len() / per_frame.max(1) * 9 / 8 + 4);
+                    }
                 }
                 Ok(())
             }
