@@ -9,39 +9,10 @@ use phalanx_core::capture::Capture;
 use phalanx_core::model::{
     AxesKind, AxisMethod, BUILD_READS, BuildOptions, ModelError, build_model_report,
 };
-use phalanx_core::sample::{Frame, Hand, Segment, StationMap};
+use phalanx_core::sample::{Hand, Segment, StationMap};
 use phalanx_synth::{Realism, SimConfig, Subject, simulate_session};
 
-/// `frames` with only the samples of the receivers on `kept`; a frame left empty goes.
-fn only(frames: &[Frame], map: &StationMap, kept: &[Segment]) -> Vec<Frame> {
-    frames
-        .iter()
-        .map(|f| Frame {
-            samples: f
-                .samples
-                .iter()
-                .filter(|s| {
-                    map.segment(s.station)
-                        .is_some_and(|seg| kept.contains(&seg))
-                })
-                .copied()
-                .collect(),
-            ..f.clone()
-        })
-        .filter(|f| !f.samples.is_empty())
-        .collect()
-}
-
-fn what_the_build_reads(capture: &Capture) -> Capture {
-    let map = &capture.meta.stations;
-    Capture {
-        stylus_pivot: only(&capture.stylus_pivot, map, BUILD_READS.stylus_pivot),
-        reference: only(&capture.reference, map, BUILD_READS.reference),
-        grasp: only(&capture.grasp, map, BUILD_READS.grasp),
-        trials: Vec::new(),
-        ..capture.clone()
-    }
-}
+use phalanx_testkit::{build_reads as what_the_build_reads, only_segments as only};
 
 /// The model file and the whole report, as text: equal text is an equal build.
 fn built(capture: &Capture, options: &BuildOptions) -> Result<(String, String), String> {

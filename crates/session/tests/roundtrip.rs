@@ -510,34 +510,12 @@ fn a_folder_read_side_by_side_gives_what_reading_in_order_gives() {
     let (all, all_warnings) = read_capture(dir.path()).unwrap();
     assert_eq!(all.trials.len(), 2);
     // Of the steps, only the receivers a model build reads; the landmarks whole.
-    let reads = phalanx_core::model::BUILD_READS;
-    let only = |frames: &[Frame], kept: &[Segment]| -> Vec<Frame> {
-        frames
-            .iter()
-            .map(|f| Frame {
-                samples: f
-                    .samples
-                    .iter()
-                    .filter(|s| {
-                        all.meta
-                            .stations
-                            .segment(s.station)
-                            .is_some_and(|seg| kept.contains(&seg))
-                    })
-                    .copied()
-                    .collect(),
-                ..f.clone()
-            })
-            .filter(|f| !f.samples.is_empty())
-            .collect()
-    };
-    assert_eq!(steps.grasp, only(&all.grasp, reads.grasp));
-    assert_eq!(steps.reference, only(&all.reference, reads.reference));
-    assert_eq!(
-        steps.stylus_pivot,
-        only(&all.stylus_pivot, reads.stylus_pivot)
-    );
+    let expected = phalanx_testkit::build_reads(&all);
+    assert_eq!(steps.grasp, expected.grasp);
+    assert_eq!(steps.reference, expected.reference);
+    assert_eq!(steps.stylus_pivot, expected.stylus_pivot);
     assert_eq!(steps.landmarks, all.landmarks);
+    assert_eq!(steps, expected);
     assert!(steps.grasp.len() == all.grasp.len() && steps.grasp[0].samples.len() == 4);
     assert!(steps.stylus_pivot[0].samples.len() == 1);
     assert_eq!(steps.meta, all.meta);

@@ -101,6 +101,45 @@ pub fn assert_frames_close(what: &str, a: &[Frame], b: &[Frame], tol: &Tolerance
     }
 }
 
+/// `frames` with only the samples of the receivers on `kept` (by `map`); a frame left
+/// empty goes, as a reader leaves out a frame of unmapped stations only.
+pub fn only_segments(
+    frames: &[Frame],
+    map: &phalanx_core::sample::StationMap,
+    kept: &[phalanx_core::sample::Segment],
+) -> Vec<Frame> {
+    frames
+        .iter()
+        .map(|f| Frame {
+            samples: f
+                .samples
+                .iter()
+                .filter(|s| {
+                    map.segment(s.station)
+                        .is_some_and(|seg| kept.contains(&seg))
+                })
+                .copied()
+                .collect(),
+            ..f.clone()
+        })
+        .filter(|f| !f.samples.is_empty())
+        .collect()
+}
+
+/// What a model build reads of `capture` (`phalanx_core::model::BUILD_READS`): of the
+/// step recordings only the receivers it uses, the landmarks whole, no trials.
+pub fn build_reads(capture: &phalanx_core::capture::Capture) -> phalanx_core::capture::Capture {
+    let reads = phalanx_core::model::BUILD_READS;
+    let map = &capture.meta.stations;
+    phalanx_core::capture::Capture {
+        stylus_pivot: only_segments(&capture.stylus_pivot, map, reads.stylus_pivot),
+        reference: only_segments(&capture.reference, map, reads.reference),
+        grasp: only_segments(&capture.grasp, map, reads.grasp),
+        trials: Vec::new(),
+        ..capture.clone()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

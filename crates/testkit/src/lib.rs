@@ -22,7 +22,7 @@ pub mod pty;
 pub mod python;
 
 pub use fixtures::{copy_dir, data, data_root, simulated_folder, simulated_folder_edited};
-pub use frames::{Tolerance, assert_frames_close, frame_difference};
+pub use frames::{Tolerance, assert_frames_close, build_reads, frame_difference, only_segments};
 pub use noise::Noise;
 pub use pose::about;
 pub use pty::{sim_on_pty, sim_on_pty_shared};

@@ -303,7 +303,8 @@ impl Join<'_> {
         if self.stitch.frames.is_empty() && piece.frames.len() > 1 {
             let bytes = (job.buf.len() - job.start).max(1) as f64;
             let frames = (piece.frames.len() + 2) as f64;
-            // A count, rounded down and at most the file's bytes.
+            // A count (the cast rounds down): a frame is a row of 18 bytes at least, so
+            // this is below 2.25 times the file's size.
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let estimate = (self.file_len as f64 / bytes * frames * 1.125) as usize;
             self.stitch.frames.reserve(estimate);
