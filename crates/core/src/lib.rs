@@ -3,6 +3,7 @@
 pub mod anthropometry;
 pub mod capture;
 pub mod cycles;
+pub mod digit;
 pub mod functional_joint;
 pub mod hemisphere;
 pub mod joint;
