@@ -185,41 +185,124 @@ impl Capture {
     }
 }
 
-/// One position per joint and the fingertip.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct JointPositions {
-    /// Metacarpophalangeal joint centre.
-    pub mp: Point3,
-    /// Proximal interphalangeal joint centre.
-    pub pip: Point3,
-    /// Distal interphalangeal joint centre.
-    pub dip: Point3,
-    /// Fingertip.
-    pub tip: Point3,
+/// One value per joint of a digit's chain, proximal to distal: the one container for
+/// anything per joint (`ModelJoints`, `JointAxes`, `ModelQuality::joints`, …). The
+/// fields are the chain's slots ([`Joint`]): a finger's MP, PIP, DIP; the thumb's
+/// CMC, MP, IP ([`crate::digit::Digit::joint_name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct PerJoint<T> {
+    /// Metacarpophalangeal (the thumb's CMC).
+    pub mp: T,
+    /// Proximal interphalangeal (the thumb's MP).
+    pub pip: T,
+    /// Distal interphalangeal (the thumb's IP).
+    pub dip: T,
 }
 
-impl JointPositions {
-    /// The position of one joint.
-    pub fn get(&self, joint: Joint) -> Point3 {
-        match joint {
-            Joint::Mp => self.mp,
-            Joint::Pip => self.pip,
-            Joint::Dip => self.dip,
-            Joint::Tip => self.tip,
+impl<T> PerJoint<T> {
+    /// The three, from a function of the slot.
+    pub fn from_fn(mut f: impl FnMut(Joint) -> T) -> Self {
+        Self {
+            mp: f(Joint::Mp),
+            pip: f(Joint::Pip),
+            dip: f(Joint::Dip),
         }
+    }
+
+    /// The value of a joint (`tip` has none).
+    pub fn get(&self, joint: Joint) -> Option<&T> {
+        match joint {
+            Joint::Mp => Some(&self.mp),
+            Joint::Pip => Some(&self.pip),
+            Joint::Dip => Some(&self.dip),
+            Joint::Tip => None,
+        }
+    }
+
+    /// Each value mapped.
+    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> PerJoint<U> {
+        PerJoint {
+            mp: f(self.mp),
+            pip: f(self.pip),
+            dip: f(self.dip),
+        }
+    }
+
+    /// `(slot, value)` pairs, proximal to distal.
+    pub fn iter(&self) -> impl Iterator<Item = (Joint, &T)> {
+        [
+            (Joint::Mp, &self.mp),
+            (Joint::Pip, &self.pip),
+            (Joint::Dip, &self.dip),
+        ]
+        .into_iter()
     }
 }
 
-/// One axis per hinge-like joint, unit vectors whose positive rotation is flexion.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct JointAxes {
-    /// MP flexion axis.
-    pub mp: Vector3,
-    /// PIP axis.
-    pub pip: Vector3,
-    /// DIP axis.
-    pub dip: Vector3,
+/// One value per joint and the tip: the one container for anything per landmark
+/// (`JointPositions`, `ModelQuality::landmarks`, …), slots as [`PerJoint`]'s plus
+/// the tip.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct JointPositionsOf<T> {
+    /// MP (the thumb's CMC).
+    pub mp: T,
+    /// PIP (the thumb's MP).
+    pub pip: T,
+    /// DIP (the thumb's IP).
+    pub dip: T,
+    /// Fingertip (thumb tip).
+    pub tip: T,
 }
+
+impl<T> JointPositionsOf<T> {
+    /// The four, from a function of the slot.
+    pub fn from_fn(mut f: impl FnMut(Joint) -> T) -> Self {
+        Self {
+            mp: f(Joint::Mp),
+            pip: f(Joint::Pip),
+            dip: f(Joint::Dip),
+            tip: f(Joint::Tip),
+        }
+    }
+
+    /// The value of a slot.
+    pub fn get_ref(&self, joint: Joint) -> &T {
+        match joint {
+            Joint::Mp => &self.mp,
+            Joint::Pip => &self.pip,
+            Joint::Dip => &self.dip,
+            Joint::Tip => &self.tip,
+        }
+    }
+
+    /// Each value mapped.
+    pub fn map<U>(self, mut f: impl FnMut(T) -> U) -> JointPositionsOf<U> {
+        JointPositionsOf {
+            mp: f(self.mp),
+            pip: f(self.pip),
+            dip: f(self.dip),
+            tip: f(self.tip),
+        }
+    }
+
+    /// `(slot, value)` pairs, proximal to distal.
+    pub fn iter(&self) -> impl Iterator<Item = (Joint, &T)> {
+        Joint::ALL.into_iter().map(move |j| (j, self.get_ref(j)))
+    }
+}
+
+impl<T: Copy> JointPositionsOf<T> {
+    /// The value of one slot (a copy).
+    pub fn get(&self, joint: Joint) -> T {
+        *self.get_ref(joint)
+    }
+}
+
+/// One position per joint and the fingertip.
+pub type JointPositions = JointPositionsOf<Point3>;
+
+/// One axis per hinge-like joint, unit vectors whose positive rotation is flexion.
+pub type JointAxes = PerJoint<Vector3>;
 
 /// Bone lengths in millimetres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

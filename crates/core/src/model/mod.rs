@@ -10,10 +10,12 @@
 //!   - `sagittal`: the sagittal plane and the centres on it (4-1-3),
 //!   - `joint_fit`: one joint from the grasp (4-1-2),
 //!   - `segment_frames`: the segment frames of the advanced calibration (2-2-3-2),
-//!   - `choose`: which estimators the data support.
+//!   - `choose`: which estimators the data support;
+//! - `cmc`: the thumb's CMC, two skew axes (METHODS §11).
 
 mod build;
 mod choose;
+mod cmc;
 mod file;
 mod joint_fit;
 mod sagittal;
@@ -27,6 +29,7 @@ pub use build::{
 pub use choose::{
     EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,
 };
+pub use cmc::{AxisInFrame, CmcError, CmcHints, CmcModel, CmcOptions, CmcQuality, fit_cmc};
 pub use file::{MODEL_FORMAT, ModelFileError};
 pub use joint_fit::{drifting_receivers, residual_noise_floor_mm};
 pub use types::*;

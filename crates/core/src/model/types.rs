@@ -4,6 +4,7 @@
 //! `file`.
 
 use crate::capture::{JointAxes, JointPositions, SegmentLengths};
+pub use crate::capture::{JointPositionsOf, PerJoint};
 use crate::cycles::CycleOptions;
 use crate::math::{Point3, Rotation3, Vector3};
 use crate::pivot::{LandmarkFit, PivotFit};
@@ -36,15 +37,7 @@ pub struct JointInReceivers {
 
 /// The three joints in receiver frames: MP (dorsum → proximal), PIP (proximal → middle),
 /// DIP (middle → distal).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ModelJoints {
-    /// Metacarpophalangeal: parent dorsum, child proximal.
-    pub mp: JointInReceivers,
-    /// Proximal interphalangeal: parent proximal, child middle.
-    pub pip: JointInReceivers,
-    /// Distal interphalangeal: parent middle, child distal.
-    pub dip: JointInReceivers,
-}
+pub type ModelJoints = PerJoint<JointInReceivers>;
 
 /// One value per receiver of the finger.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -102,29 +95,6 @@ impl FingerModel {
             Joint::Mp => Some(&self.joints.mp),
             Joint::Pip => Some(&self.joints.pip),
             Joint::Dip => Some(&self.joints.dip),
-            Joint::Tip => None,
-        }
-    }
-}
-
-/// One value per hinge-like joint.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PerJoint<T> {
-    /// Metacarpophalangeal.
-    pub mp: T,
-    /// Proximal interphalangeal.
-    pub pip: T,
-    /// Distal interphalangeal.
-    pub dip: T,
-}
-
-impl<T> PerJoint<T> {
-    /// The value of a joint (`tip` has none).
-    pub fn get(&self, joint: Joint) -> Option<&T> {
-        match joint {
-            Joint::Mp => Some(&self.mp),
-            Joint::Pip => Some(&self.pip),
-            Joint::Dip => Some(&self.dip),
             Joint::Tip => None,
         }
     }
@@ -399,17 +369,4 @@ pub struct ModelQuality {
     /// ([`BuildOptions::stylus_correction`]).
     #[serde(default)]
     pub stylus_correction: Option<crate::pivot::StylusCorrection>,
-}
-
-/// One value per joint and the fingertip.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct JointPositionsOf<T> {
-    /// MP.
-    pub mp: T,
-    /// PIP.
-    pub pip: T,
-    /// DIP.
-    pub dip: T,
-    /// Fingertip.
-    pub tip: T,
 }

@@ -1,0 +1,1035 @@
+//! The thumb's carpometacarpal (CMC) joint: two skew, non-orthogonal axes fitted from
+//! the first metacarpal's motion relative to the dorsum (METHODS §17, HAND.md).
+//!
+//! The saddle of the trapezium is described by two axes that neither cross nor meet
+//! at a right angle (Cerveri et al. 2008; Chang & Pollard 2008): flexion-extension
+//! about an axis fixed in the dorsum frame, abduction-adduction about an axis fixed in
+//! the metacarpal, a few millimetres apart. The metacarpal receiver's pose in the
+//! dorsum receiver's frame is modelled as
+//!
+//! `T(t) = L₁(θ₁(t)) · T₀ · L₂(θ₂(t))`,
+//!
+//! `L₁` a rotation about the line `(c₁, a₁)` of the dorsum frame, `L₂` about the line
+//! `(c₂, a₂)` of the metacarpal receiver's frame, `T₀` the metacarpal's pose at the
+//! reference posture. [`fit_cmc`] finds both lines in three steps (METHODS §17):
+//!
+//! 1. the directions in closed form: `a₁ᵀ R(t) a₂` is the same at every frame, so
+//!    `vec(a₁a₂ᵀ)` is the null vector of the rows `[vec(R(t))ᵀ, −1]` (the two-axis
+//!    analogue of SARA);
+//! 2. the angles of every frame from the directions, then the points `c₁`, `c₂` and
+//!    `T₀`'s translation by linear least squares;
+//! 3. Levenberg-Marquardt over both lines, `T₀` and the angles of every frame
+//!    together (the angles eliminated by their Schur complement), each point along
+//!    its axis fixed at the foot of the common perpendicular.
+//!
+//! The reported CMC centre is the midpoint of the two axes' common perpendicular at
+//! the reference posture.
+
+use crate::math::{Matrix3, Point3, Rotation3, Vector3};
+use crate::pose::{Pose, rotation_vector};
+use crate::sample::Hand;
+use nalgebra::{DMatrix, SMatrix, SVector, SymmetricEigen, Unit};
+use serde::{Deserialize, Serialize};
+
+/// Global parameters of the refinement: `a₁` (2), `c₁` (2), `a₂` (2), `c₂` (2), `T₀`'s
+/// rotation (3) and translation (3).
+const NG: usize = 14;
+type Mg = SMatrix<f64, NG, NG>;
+type Vg = SVector<f64, NG>;
+type Jg = SMatrix<f64, 6, NG>;
+type Jt = SMatrix<f64, 6, 2>;
+
+/// Settings of [`fit_cmc`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CmcOptions {
+    /// How many millimetres of the metacarpal receiver's position one radian of its
+    /// orientation is worth in the least squares. The default, 57.3 (1 mm per
+    /// degree), is the ratio of the Liberty's white noise (0.05 mm to 0.05°).
+    pub orientation_weight_mm_per_rad: f64,
+    /// Levenberg-Marquardt iterations at most.
+    pub max_iterations: usize,
+    /// Frames needed at least.
+    pub min_frames: usize,
+    /// The smallest range of each angle the frames must cover, degrees: below it the
+    /// axis is not determined.
+    pub min_range_deg: f64,
+    /// Frames fitted at most: more are thinned evenly (at 240 Hz neighbouring frames
+    /// carry the same motion; the thinning keeps every part of it).
+    pub max_frames: usize,
+}
+
+impl Default for CmcOptions {
+    fn default() -> Self {
+        Self {
+            orientation_weight_mm_per_rad: 1.0f64.to_degrees(),
+            max_iterations: 60,
+            min_frames: 50,
+            min_range_deg: 8.0,
+            max_frames: 4000,
+        }
+    }
+}
+
+/// What the fit needs to orient its axes: which way is flexion and which way the
+/// bone runs (each axis's sign is otherwise arbitrary).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CmcHints {
+    /// A direction, dorsum receiver's frame, that positive flexion turns about (the
+    /// grasp's hinge axis of the metacarpal against the dorsum is one): the flexion
+    /// axis is given the sign that makes it point within 90° of it.
+    pub flexion_in_dorsum: Vector3,
+    /// The metacarpal's direction from the CMC towards the MP at the reference,
+    /// dorsum receiver's frame.
+    pub bone_in_dorsum: Vector3,
+    /// Which hand: the abduction axis is signed so that `a₁ × a₂` points along the
+    /// bone on a right hand and against it on a left (mirror image), so that a
+    /// positive angle is the same motion on both.
+    pub hand: Hand,
+}
+
+/// A line: a point and a unit direction, in one receiver's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AxisInFrame {
+    /// A point of the line, mm: the foot of the two axes' common perpendicular.
+    pub point_mm: Point3,
+    /// The unit direction, positive into the motion it names.
+    pub direction: Vector3,
+}
+
+/// The fit's figures of merit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CmcQuality {
+    /// Frames fitted.
+    pub frames: usize,
+    /// RMS of the metacarpal receiver's position misfit, mm.
+    pub position_rms_mm: f64,
+    /// RMS of its orientation misfit, degrees.
+    pub orientation_rms_deg: f64,
+    /// Range of the flexion angle over the frames, degrees.
+    pub flexion_range_deg: f64,
+    /// Range of the abduction angle over the frames, degrees.
+    pub abduction_range_deg: f64,
+    /// Levenberg-Marquardt iterations taken.
+    pub iterations: usize,
+    /// How far the refinement turned the closed form's axes, degrees (flexion,
+    /// abduction).
+    pub closed_form_change_deg: [f64; 2],
+    /// Standard error of each axis's direction from the fit's residual, degrees
+    /// (flexion, abduction): what white noise of the residual's size alone would
+    /// leave; a soft-tissue artefact adds a bias the residual does not show.
+    pub direction_se_deg: [f64; 2],
+    /// Standard error of each axis's place across it, mm (flexion, abduction).
+    pub place_se_mm: [f64; 2],
+}
+
+/// The thumb's CMC: two axes and their common perpendicular (HAND.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CmcModel {
+    /// Flexion-extension, fixed in the dorsum receiver's frame.
+    pub flexion_in_dorsum: AxisInFrame,
+    /// Abduction-adduction, fixed in the metacarpal receiver's frame.
+    pub abduction_in_metacarpal: AxisInFrame,
+    /// The metacarpal receiver's pose in the dorsum receiver's frame at the reference
+    /// posture, on the model (both angles 0).
+    pub metacarpal_at_reference: Pose,
+    /// The midpoint of the common perpendicular at the reference posture (the
+    /// reported `cmc`), dorsum receiver's frame, mm.
+    pub centre_in_dorsum_mm: Point3,
+    /// The same in the metacarpal receiver's frame, mm.
+    pub centre_in_metacarpal_mm: Point3,
+    /// The length of the common perpendicular, mm.
+    pub separation_mm: f64,
+    /// The angle between the two axes, degrees (90 = orthogonal).
+    pub angle_between_deg: f64,
+    /// The fit's quality.
+    pub quality: CmcQuality,
+}
+
+impl CmcModel {
+    /// The abduction axis in the dorsum receiver's frame at the reference posture.
+    pub fn abduction_in_dorsum(&self) -> AxisInFrame {
+        let t = &self.metacarpal_at_reference;
+        AxisInFrame {
+            point_mm: t.transform_point(&self.abduction_in_metacarpal.point_mm),
+            direction: t.transform_vector(&self.abduction_in_metacarpal.direction),
+        }
+    }
+
+    /// The metacarpal receiver's pose in the dorsum receiver's frame at the angles
+    /// (radians, 0 at the reference): `L₁(θ₁) · T₀ · L₂(θ₂)`.
+    pub fn metacarpal_pose(&self, flexion_rad: f64, abduction_rad: f64) -> Pose {
+        let f = &self.flexion_in_dorsum;
+        let a = &self.abduction_in_metacarpal;
+        line_pose(&f.direction, &f.point_mm, flexion_rad)
+            * self.metacarpal_at_reference
+            * line_pose(&a.direction, &a.point_mm, abduction_rad)
+    }
+
+    /// The two angles (radians, 0 at the reference) that bring the model nearest a
+    /// metacarpal pose in the dorsum frame (Gauss-Newton from `start`), and the misfit
+    /// (position mm, orientation rad).
+    pub fn angles(&self, metacarpal_in_dorsum: &Pose, start: [f64; 2]) -> ([f64; 2], f64, f64) {
+        let g = Globals::from_model(self);
+        let w = 1.0f64.to_degrees();
+        let theta = solve_angles(&g, metacarpal_in_dorsum, start, w);
+        let r = residual(&g, metacarpal_in_dorsum, theta, w);
+        let pos = Vector3::new(r[3], r[4], r[5]).norm();
+        let rot = Vector3::new(r[0], r[1], r[2]).norm() / w;
+        (theta, pos, rot)
+    }
+}
+
+/// Why the CMC could not be fitted: each says what to record again.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum CmcError {
+    /// Too few frames hold both the dorsum and the metacarpal receiver.
+    #[error(
+        "the CMC fit has {frames} frames with both the dorsum and the metacarpal receiver (needs {needed}); record circumduction.csv again"
+    )]
+    TooFewFrames {
+        /// Frames found.
+        frames: usize,
+        /// Frames needed.
+        needed: usize,
+    },
+    /// A pose holds a NaN or an infinity.
+    #[error("the CMC fit's frame {index} is not finite")]
+    NonFinite {
+        /// The frame's index among those given.
+        index: usize,
+    },
+    /// The motion does not turn the metacarpal about two axes.
+    #[error(
+        "the thumb's motion does not determine two CMC axes ({what}: {value:.3}); record circumduction.csv again, circling the thumb as widely as it goes"
+    )]
+    Undetermined {
+        /// What is missing.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+/// A rotation by `angle` about the line through `c` along the unit `a`.
+fn line_pose(a: &Vector3, c: &Point3, angle: f64) -> Pose {
+    let r = Rotation3::from_axis_angle(&Unit::new_unchecked(*a), angle);
+    Pose::new(r, c.coords - r * c.coords)
+}
+
+/// Two unit vectors orthogonal to `a` and to each other.
+fn basis(a: &Vector3) -> (Vector3, Vector3) {
+    let helper = if a.x.abs() < 0.6 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = a.cross(&helper).normalize();
+    (e1, a.cross(&e1))
+}
+
+/// The model's global state: both lines and `T₀`.
+#[derive(Debug, Clone, Copy)]
+struct Globals {
+    a1: Vector3,
+    c1: Point3,
+    a2: Vector3,
+    c2: Point3,
+    t0: Pose,
+}
+
+impl Globals {
+    fn from_model(m: &CmcModel) -> Self {
+        Self {
+            a1: m.flexion_in_dorsum.direction,
+            c1: m.flexion_in_dorsum.point_mm,
+            a2: m.abduction_in_metacarpal.direction,
+            c2: m.abduction_in_metacarpal.point_mm,
+            t0: m.metacarpal_at_reference,
+        }
+    }
+
+    fn pose(&self, theta: [f64; 2]) -> Pose {
+        line_pose(&self.a1, &self.c1, theta[0]) * self.t0 * line_pose(&self.a2, &self.c2, theta[1])
+    }
+
+    /// The state moved by a step of the 14 parameters (module constant `NG`).
+    fn step(&self, d: &Vg) -> Self {
+        let (e1, e2) = basis(&self.a1);
+        let (g1, g2) = basis(&self.a2);
+        let a1 = (self.a1 + d[0] * e1 + d[1] * e2).normalize();
+        let a2 = (self.a2 + d[4] * g1 + d[5] * g2).normalize();
+        let c1 = self.c1 + d[2] * e1 + d[3] * e2;
+        let c2 = self.c2 + d[6] * g1 + d[7] * g2;
+        let dr = Rotation3::new(Vector3::new(d[8], d[9], d[10]));
+        let t0 = Pose::new(
+            dr * self.t0.rotation,
+            self.t0.translation + Vector3::new(d[11], d[12], d[13]),
+        );
+        Self { a1, c1, a2, c2, t0 }
+    }
+}
+
+/// `[w · rotation misfit (3); position misfit (3)]` of one frame.
+fn residual(g: &Globals, measured: &Pose, theta: [f64; 2], w: f64) -> SVector<f64, 6> {
+    let m = g.pose(theta);
+    let rot = rotation_vector(&(m.rotation.inverse() * measured.rotation)) * w;
+    let pos = measured.translation - m.translation;
+    SVector::<f64, 6>::new(rot.x, rot.y, rot.z, pos.x, pos.y, pos.z)
+}
+
+/// The Jacobian of [`residual`] in the two angles (central differences).
+fn jac_theta(g: &Globals, measured: &Pose, theta: [f64; 2], w: f64) -> Jt {
+    const H: f64 = 1e-6;
+    let mut j = Jt::zeros();
+    for k in 0..2 {
+        let mut plus = theta;
+        let mut minus = theta;
+        plus[k] += H;
+        minus[k] -= H;
+        let d = (residual(g, measured, plus, w) - residual(g, measured, minus, w)) / (2.0 * H);
+        j.set_column(k, &d);
+    }
+    j
+}
+
+/// The angles of one frame for fixed lines (Gauss-Newton, a few steps).
+fn solve_angles(g: &Globals, measured: &Pose, start: [f64; 2], w: f64) -> [f64; 2] {
+    let mut theta = start;
+    for _ in 0..20 {
+        let r = residual(g, measured, theta, w);
+        let j = jac_theta(g, measured, theta, w);
+        let a = j.transpose() * j + SMatrix::<f64, 2, 2>::identity() * 1e-12;
+        let Some(inv) = a.try_inverse() else { break };
+        let d = -(inv * (j.transpose() * r));
+        theta[0] += d[0];
+        theta[1] += d[1];
+        if d.norm() < 1e-13 {
+            break;
+        }
+    }
+    theta
+}
+
+/// The signed angle from `u` to `v` about the unit `a`, both projected across `a`.
+fn signed_angle_about(a: &Vector3, u: &Vector3, v: &Vector3) -> f64 {
+    let up = u - a * a.dot(u);
+    let vp = v - a * a.dot(v);
+    a.dot(&up.cross(&vp)).atan2(up.dot(&vp))
+}
+
+/// Step 1 (METHODS §17): the two directions from the relative rotations alone,
+/// `(a₁, a₂)`; undetermined when the two smallest eigenvalues are alike.
+fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3), CmcError> {
+    // Rows [vec(R)ᵀ, −1]; vec column-major with M_ij ↔ R_ij: Σ M_ij R_ij = a₁ᵀ R a₂.
+    let mut ata = SMatrix::<f64, 10, 10>::zeros();
+    for r in rotations {
+        let m = r.matrix();
+        let mut row = SVector::<f64, 10>::zeros();
+        for j in 0..3 {
+            for i in 0..3 {
+                row[3 * j + i] = m[(i, j)];
+            }
+        }
+        row[9] = -1.0;
+        ata += row * row.transpose();
+    }
+    ata /= rotations.len() as f64;
+    let eig = SymmetricEigen::new(ata);
+    let mut order: Vec<usize> = (0..10).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let (smallest, second) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    if second <= 0.0 || smallest.max(0.0) > 0.5 * second {
+        return Err(CmcError::Undetermined {
+            what: "the closed form's two smallest eigenvalues are alike (ratio)",
+            value: smallest.max(0.0) / second.max(f64::MIN_POSITIVE),
+        });
+    }
+    let v = eig.eigenvectors.column(order[0]);
+    let m = Matrix3::from_fn(|i, j| v[3 * j + i]);
+    let svd = m.svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return Err(CmcError::Undetermined {
+            what: "the closed form's matrix has no SVD",
+            value: f64::NAN,
+        });
+    };
+    let mut k = 0;
+    for i in 1..3 {
+        if svd.singular_values[i] > svd.singular_values[k] {
+            k = i;
+        }
+    }
+    let a1 = u.column(k).into_owned();
+    let a2 = vt.row(k).transpose();
+    Ok((a1, a2))
+}
+
+/// The angles of a frame from the directions, `T₀`'s rotation taken as `r0`.
+fn angles_from_directions(a1: &Vector3, a2: &Vector3, r0: &Rotation3, r: &Rotation3) -> [f64; 2] {
+    let theta1 = signed_angle_about(a1, &(r0 * a2), &(r * a2));
+    let rest = (Rotation3::from_axis_angle(&Unit::new_unchecked(*a1), theta1) * r0).inverse() * r;
+    let theta2 = crate::joint::twist_angle(&rest, a2);
+    [theta1, theta2]
+}
+
+/// Step 2 (METHODS §17): `T₀`'s translation and both lines' points by linear least
+/// squares, the angles and `T₀`'s rotation given. `p(t) = R₁p₀ + R₁R₀(I − R₂)c₂ +
+/// (I − R₁)c₁`. The slides of `c₁` along `a₁` and of `c₂` along `a₂` are the system's
+/// null directions: the minimum-norm solution is taken.
+fn linear_points(
+    a1: &Vector3,
+    a2: &Vector3,
+    r0: &Rotation3,
+    motions: &[Pose],
+    angles: &[[f64; 2]],
+) -> Option<(Vector3, Point3, Point3)> {
+    let mut ata = SMatrix::<f64, 9, 9>::zeros();
+    let mut atb = SVector::<f64, 9>::zeros();
+    for (m, th) in motions.iter().zip(angles) {
+        let r1 = Rotation3::from_axis_angle(&Unit::new_unchecked(*a1), th[0]);
+        let r2 = Rotation3::from_axis_angle(&Unit::new_unchecked(*a2), th[1]);
+        let mut row = SMatrix::<f64, 3, 9>::zeros();
+        row.fixed_view_mut::<3, 3>(0, 0).copy_from(r1.matrix());
+        row.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(Matrix3::identity() - r1.matrix()));
+        row.fixed_view_mut::<3, 3>(0, 6)
+            .copy_from(&(r1.matrix() * r0.matrix() * (Matrix3::identity() - r2.matrix())));
+        ata += row.transpose() * row;
+        atb += row.transpose() * m.translation;
+    }
+    let svd = ata.svd(true, true);
+    let smax = svd.singular_values.max();
+    let x = svd.solve(&atb, smax * 1e-12).ok()?;
+    Some((
+        Vector3::new(x[0], x[1], x[2]),
+        Point3::new(x[3], x[4], x[5]),
+        Point3::new(x[6], x[7], x[8]),
+    ))
+}
+
+/// The feet of the common perpendicular of two lines `(p, u)`, `(q, v)`: the points
+/// `p + s u`, `q + t v` nearest each other (for parallel lines, `p` and its foot).
+fn common_perpendicular(p: &Point3, u: &Vector3, q: &Point3, v: &Vector3) -> (Point3, Point3) {
+    let w = p - q;
+    let (b, d, e) = (u.dot(v), u.dot(&w), v.dot(&w));
+    let den = 1.0 - b * b;
+    if den < 1e-12 {
+        return (*p, q + v * e);
+    }
+    let s = (b * e - d) / den;
+    let t = (e - b * d) / den;
+    (p + u * s, q + v * t)
+}
+
+/// Fits the thumb's CMC from the metacarpal receiver's poses relative to the dorsum
+/// receiver (`D⁻¹·M`, frames of the circumduction and of any other thumb motion),
+/// `reference` the same at the reference posture (METHODS §17).
+///
+/// ```
+/// use phalanx_core::math::{Point3, Vector3};
+/// use phalanx_core::model::{CmcHints, CmcOptions, fit_cmc};
+/// use phalanx_core::pose::Pose;
+/// use phalanx_core::sample::Hand;
+/// use nalgebra::{Rotation3, Unit};
+/// // Two skew axes 4.6 mm apart at 87°, one fixed in the dorsum, one in the metacarpal.
+/// let a1 = Vector3::new(0.0, 1.0, 0.1).normalize();
+/// let c1 = Point3::new(10.0, 0.0, -5.0);
+/// let a2 = Vector3::new(1.0, 0.05, 0.2).normalize();
+/// let c2 = Point3::new(-20.0, 4.6, 3.0);
+/// let t0 = Pose::new(Rotation3::new(Vector3::new(0.2, -0.1, 0.3)), Vector3::new(30.0, 5.0, 2.0));
+/// let rot = |a: &Vector3, c: &Point3, th: f64| {
+///     let r = Rotation3::from_axis_angle(&Unit::new_normalize(*a), th);
+///     Pose::new(r, c.coords - r * c.coords)
+/// };
+/// let motions: Vec<Pose> = (0..400)
+///     .map(|i| {
+///         let s = f64::from(i) * 0.05;
+///         rot(&a1, &c1, 0.5 * s.sin()) * t0 * rot(&a2, &c2, 0.35 * s.cos())
+///     })
+///     .collect();
+/// let hints = CmcHints {
+///     flexion_in_dorsum: a1,
+///     bone_in_dorsum: a1.cross(&t0.transform_vector(&a2)),
+///     hand: Hand::Right,
+/// };
+/// let fit = fit_cmc(&motions, &t0, &hints, &CmcOptions::default()).unwrap();
+/// assert!((fit.flexion_in_dorsum.direction - a1).norm() < 1e-6);
+/// assert!((fit.abduction_in_metacarpal.direction - a2).norm() < 1e-6);
+/// ```
+pub fn fit_cmc(
+    motions: &[Pose],
+    reference: &Pose,
+    hints: &CmcHints,
+    options: &CmcOptions,
+) -> Result<CmcModel, CmcError> {
+    let thinned: Vec<Pose>;
+    let motions = if motions.len() > options.max_frames.max(8) {
+        let step = motions.len().div_ceil(options.max_frames.max(8));
+        thinned = motions.iter().step_by(step).copied().collect();
+        &thinned[..]
+    } else {
+        motions
+    };
+    let n = motions.len();
+    if n < options.min_frames.max(8) {
+        return Err(CmcError::TooFewFrames {
+            frames: n,
+            needed: options.min_frames.max(8),
+        });
+    }
+    for (index, m) in motions.iter().chain(std::iter::once(reference)).enumerate() {
+        let finite = m.translation.iter().all(|c| c.is_finite())
+            && m.rotation.matrix().iter().all(|c| c.is_finite());
+        if !finite {
+            return Err(CmcError::NonFinite { index });
+        }
+    }
+    let w = options.orientation_weight_mm_per_rad;
+
+    // Step 1: directions.
+    let rotations: Vec<Rotation3> = motions.iter().map(|m| m.rotation).collect();
+    let (a1, a2) = closed_form_directions(&rotations)?;
+    // Step 2: angles (T₀'s rotation is the reference's), then points and T₀'s translation.
+    let r0 = reference.rotation;
+    let mut angles: Vec<[f64; 2]> = rotations
+        .iter()
+        .map(|r| angles_from_directions(&a1, &a2, &r0, r))
+        .collect();
+    let range = |k: usize, angles: &[[f64; 2]]| {
+        let (lo, hi) = angles
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
+                (lo.min(a[k]), hi.max(a[k]))
+            });
+        (hi - lo).to_degrees()
+    };
+    for (k, what) in [(0, "flexion range, °"), (1, "abduction range, °")] {
+        let r = range(k, &angles);
+        if r < options.min_range_deg {
+            return Err(CmcError::Undetermined { what, value: r });
+        }
+    }
+    let (p0, c1, c2) =
+        linear_points(&a1, &a2, &r0, motions, &angles).ok_or(CmcError::Undetermined {
+            what: "the points' least squares",
+            value: f64::NAN,
+        })?;
+    let mut g = Globals {
+        a1,
+        c1,
+        a2,
+        c2,
+        t0: Pose::new(r0, p0),
+    };
+
+    // Step 3: Levenberg-Marquardt over everything, the angles by Schur complement.
+    let cost_of = |g: &Globals, angles: &[[f64; 2]]| -> f64 {
+        motions
+            .iter()
+            .zip(angles)
+            .map(|(m, th)| residual(g, m, *th, w).norm_squared())
+            .sum()
+    };
+    let mut cost = cost_of(&g, &angles);
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    let mut last_normal = None;
+    for _ in 0..options.max_iterations {
+        iterations += 1;
+        let normal = normal_equations(&g, motions, &angles, w);
+        let step = solve_step(&normal, lambda);
+        let Some((dg, dth)) = step else {
+            lambda *= 10.0;
+            continue;
+        };
+        let trial = g.step(&dg);
+        let trial_angles: Vec<[f64; 2]> = angles
+            .iter()
+            .zip(&dth)
+            .map(|(a, d)| [a[0] + d[0], a[1] + d[1]])
+            .collect();
+        let trial_cost = cost_of(&trial, &trial_angles);
+        last_normal = Some(normal);
+        if trial_cost < cost {
+            let gain = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
+            g = trial;
+            angles = trial_angles;
+            cost = trial_cost;
+            // The floor keeps the reduced system definite along its two gauge
+            // directions (an angle's offset against T₀).
+            lambda = (lambda * 0.3).max(1e-6);
+            if gain < 1e-12 || dg.norm() < 1e-12 {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e8 {
+                break;
+            }
+        }
+        if cost < 1e-24 * n as f64 {
+            break;
+        }
+    }
+
+    // Signs: flexion as the hint says, abduction by the hand (CmcHints::hand).
+    if g.a1.dot(&hints.flexion_in_dorsum) < 0.0 {
+        g.a1 = -g.a1;
+        for a in &mut angles {
+            a[0] = -a[0];
+        }
+    }
+    let a2_ref = g.t0.rotation * g.a2;
+    let along = g.a1.cross(&a2_ref).dot(&hints.bone_in_dorsum);
+    let want = match hints.hand {
+        Hand::Right => 1.0,
+        Hand::Left => -1.0,
+    };
+    if along * want < 0.0 {
+        g.a2 = -g.a2;
+        for a in &mut angles {
+            a[1] = -a[1];
+        }
+    }
+
+    // Zero at the reference: T₀ ← L₁(θ₁ref) T₀ L₂(θ₂ref), every angle less θref.
+    let theta_ref = solve_angles(&g, reference, [0.0, 0.0], w);
+    g.t0 = g.pose(theta_ref);
+    for a in &mut angles {
+        a[0] -= theta_ref[0];
+        a[1] -= theta_ref[1];
+    }
+
+    // Each point along its axis: the foot of the common perpendicular at the reference.
+    let a2_ref = g.t0.rotation * g.a2;
+    let c2_ref = g.t0.transform_point(&g.c2);
+    let (f1, f2) = common_perpendicular(&g.c1, &g.a1, &c2_ref, &a2_ref);
+    g.c1 = f1;
+    g.c2 = g.t0.inverse_transform_point(&f2);
+    let centre = Point3::from((f1.coords + f2.coords) / 2.0);
+
+    // Quality: the misfit, and the standard errors from the last normal equations.
+    let (mut sp, mut sr) = (0.0, 0.0);
+    for (m, th) in motions.iter().zip(&angles) {
+        let r = residual(&g, m, *th, w);
+        sr += Vector3::new(r[0], r[1], r[2]).norm_squared() / (w * w);
+        sp += Vector3::new(r[3], r[4], r[5]).norm_squared();
+    }
+    let dof = (6 * n).saturating_sub(2 * n + NG).max(1);
+    let sigma2 = cost / dof as f64;
+    let (direction_se, place_se) = last_normal
+        .map(|normal| standard_errors(&normal, sigma2))
+        .unwrap_or(([f64::NAN; 2], [f64::NAN; 2]));
+    let quality = CmcQuality {
+        frames: n,
+        position_rms_mm: (sp / n as f64).sqrt(),
+        orientation_rms_deg: (sr / n as f64).sqrt().to_degrees(),
+        flexion_range_deg: range(0, &angles),
+        abduction_range_deg: range(1, &angles),
+        iterations,
+        closed_form_change_deg: [
+            g.a1.dot(&a1).abs().min(1.0).acos().to_degrees(),
+            g.a2.dot(&a2).abs().min(1.0).acos().to_degrees(),
+        ],
+        direction_se_deg: direction_se.map(f64::to_degrees),
+        place_se_mm: place_se,
+    };
+    Ok(CmcModel {
+        flexion_in_dorsum: AxisInFrame {
+            point_mm: g.c1,
+            direction: g.a1,
+        },
+        abduction_in_metacarpal: AxisInFrame {
+            point_mm: g.c2,
+            direction: g.a2,
+        },
+        metacarpal_at_reference: g.t0,
+        centre_in_dorsum_mm: centre,
+        centre_in_metacarpal_mm: g.t0.inverse_transform_point(&centre),
+        separation_mm: (f2 - f1).norm(),
+        angle_between_deg: g.a1.dot(&a2_ref).clamp(-1.0, 1.0).acos().to_degrees(),
+        quality,
+    })
+}
+
+/// The pieces of the normal equations: the global block, and per frame the coupling,
+/// the angles' block and both gradients.
+struct Normal {
+    u: Mg,
+    bg: Vg,
+    frames: Vec<(SMatrix<f64, NG, 2>, SMatrix<f64, 2, 2>, SVector<f64, 2>)>,
+}
+
+fn normal_equations(g: &Globals, motions: &[Pose], angles: &[[f64; 2]], w: f64) -> Normal {
+    const H: f64 = 1e-6;
+    // The 28 states a central difference in each global parameter needs.
+    let shifted: Vec<(Globals, Globals)> = (0..NG)
+        .map(|k| {
+            let mut d = Vg::zeros();
+            d[k] = H;
+            (g.step(&d), g.step(&(-d)))
+        })
+        .collect();
+    let mut u = Mg::zeros();
+    let mut bg = Vg::zeros();
+    let mut frames = Vec::with_capacity(motions.len());
+    for (m, th) in motions.iter().zip(angles) {
+        let r = residual(g, m, *th, w);
+        let mut jg = Jg::zeros();
+        for (k, (plus, minus)) in shifted.iter().enumerate() {
+            let d = (residual(plus, m, *th, w) - residual(minus, m, *th, w)) / (2.0 * H);
+            jg.set_column(k, &d);
+        }
+        let jt = jac_theta(g, m, *th, w);
+        u += jg.transpose() * jg;
+        bg += jg.transpose() * r;
+        frames.push((jg.transpose() * jt, jt.transpose() * jt, jt.transpose() * r));
+    }
+    Normal { u, bg, frames }
+}
+
+/// One damped step: the globals' by the reduced system, then every frame's angles.
+fn solve_step(n: &Normal, lambda: f64) -> Option<(Vg, Vec<[f64; 2]>)> {
+    let mut s = n.u;
+    let mut b = n.bg;
+    for k in 0..NG {
+        s[(k, k)] += lambda * n.u[(k, k)].max(1e-9);
+    }
+    let mut inv_v = Vec::with_capacity(n.frames.len());
+    for (wt, v, bt) in &n.frames {
+        let mut vd = *v;
+        for k in 0..2 {
+            vd[(k, k)] += lambda * v[(k, k)].max(1e-9);
+        }
+        let vi = vd.try_inverse()?;
+        s -= wt * vi * wt.transpose();
+        b -= wt * (vi * bt);
+        inv_v.push(vi);
+    }
+    let dg = -(s.cholesky()?.solve(&b));
+    let dth = n
+        .frames
+        .iter()
+        .zip(&inv_v)
+        .map(|((wt, _, bt), vi)| {
+            let d = -(vi * (bt + wt.transpose() * dg));
+            [d[0], d[1]]
+        })
+        .collect();
+    Some((dg, dth))
+}
+
+/// Standard errors of the axes (direction rad, place mm) from the undamped reduced
+/// normal equations and the residual variance per degree of freedom.
+fn standard_errors(n: &Normal, sigma2: f64) -> ([f64; 2], [f64; 2]) {
+    let mut s = n.u;
+    for (wt, v, _) in &n.frames {
+        if let Some(vi) = v.try_inverse() {
+            s -= wt * vi * wt.transpose();
+        }
+    }
+    // The reduced system is singular in the two gauge directions (an angle's offset
+    // against T₀); the pseudo-inverse leaves them out, and they touch no axis.
+    let dm = DMatrix::from_fn(NG, NG, |i, j| s[(i, j)]);
+    let svd = dm.svd(true, true);
+    let tol = svd.singular_values.max() * 1e-10;
+    let Ok(cov) = svd.pseudo_inverse(tol) else {
+        return ([f64::NAN; 2], [f64::NAN; 2]);
+    };
+    let pair = |k: usize| {
+        (sigma2 * (cov[(k, k)] + cov[(k + 1, k + 1)]))
+            .max(0.0)
+            .sqrt()
+    };
+    ([pair(0), pair(4)], [pair(2), pair(6)])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A thumb's CMC as Chang & Pollard 2008 measured it: axes 4.6 mm apart, 87°
+    /// between them; the dorsum receiver's frame with the CMC some 45 mm from it.
+    struct Truth {
+        a1: Vector3,
+        c1: Point3,
+        a2: Vector3,
+        c2: Point3,
+        t0: Pose,
+    }
+
+    impl Truth {
+        fn new() -> Self {
+            let a1 = Vector3::new(0.3, 0.9, -0.2).normalize();
+            let c1 = Point3::new(-40.0, 25.0, -15.0);
+            // T₀: the metacarpal receiver 20 mm distal of the CMC, turned.
+            let t0 = Pose::new(
+                Rotation3::new(Vector3::new(0.3, -0.5, 0.8)),
+                Vector3::new(-25.0, 40.0, -5.0),
+            );
+            // a₂ at the reference: 87° from a₁, the common perpendicular 4.6 mm long.
+            let (e1, e2) = basis(&a1);
+            let a2_ref = (a1 * 3.0f64.to_radians().sin()
+                + (e1 * 0.8 + e2 * 0.6) * 3.0f64.to_radians().cos())
+            .normalize();
+            let n = a1.cross(&a2_ref).normalize();
+            let c2_ref = c1 + n * 4.6 + a2_ref * 7.0;
+            Self {
+                a1,
+                c1,
+                a2: t0.inverse_transform_vector(&a2_ref),
+                c2: t0.inverse_transform_point(&c2_ref),
+                t0,
+            }
+        }
+
+        fn pose(&self, th: [f64; 2]) -> Pose {
+            line_pose(&self.a1, &self.c1, th[0]) * self.t0 * line_pose(&self.a2, &self.c2, th[1])
+        }
+
+        fn hints(&self) -> CmcHints {
+            CmcHints {
+                flexion_in_dorsum: self.a1,
+                bone_in_dorsum: self.a1.cross(&(self.t0.rotation * self.a2)),
+                hand: Hand::Right,
+            }
+        }
+
+        /// The midpoint of the common perpendicular at the angles (the reference).
+        fn centre(&self, th: [f64; 2]) -> Point3 {
+            let t = self.pose(th);
+            let (f1, f2) = common_perpendicular(
+                &self.c1,
+                &self.a1,
+                &t.transform_point(&self.c2),
+                &(t.rotation * self.a2),
+            );
+            Point3::from((f1.coords + f2.coords) / 2.0)
+        }
+    }
+
+    /// Circumduction: flexion 30° and abduction 20° in quadrature (HAND.md's
+    /// 76° and 43° ranges, circled inside them), `circles` each way, plus a slow
+    /// drift of the circle's centre so that the two angles are not tied.
+    fn circumduction(frames: usize, circles: f64) -> Vec<[f64; 2]> {
+        (0..frames)
+            .map(|i| {
+                let s = i as f64 / frames as f64;
+                let phase = std::f64::consts::TAU * circles * s;
+                let dir = if s < 0.5 { 1.0 } else { -1.0 };
+                [
+                    30f64.to_radians() * (dir * phase).sin() + 0.1 * (3.0 * s).sin(),
+                    20f64.to_radians() * phase.cos() - 0.05 * (2.0 * s).cos(),
+                ]
+            })
+            .collect()
+    }
+
+    fn dir_error_deg(a: &Vector3, b: &Vector3) -> f64 {
+        a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
+    }
+
+    fn line_distance(p: &Point3, c: &Point3, a: &Vector3) -> f64 {
+        (p - c).cross(a).norm()
+    }
+
+    /// The fit's errors against the truth: direction (deg) and place (mm) of each axis,
+    /// and the centre (mm).
+    fn errors(fit: &CmcModel, truth: &Truth, th_ref: [f64; 2]) -> ([f64; 2], [f64; 2], f64) {
+        let f = &fit.flexion_in_dorsum;
+        let a = &fit.abduction_in_metacarpal;
+        (
+            [
+                dir_error_deg(&f.direction, &truth.a1),
+                dir_error_deg(&a.direction, &truth.a2),
+            ],
+            [
+                line_distance(&f.point_mm, &truth.c1, &truth.a1),
+                line_distance(&a.point_mm, &truth.c2, &truth.a2),
+            ],
+            (fit.centre_in_dorsum_mm - truth.centre(th_ref)).norm(),
+        )
+    }
+
+    #[test]
+    fn exact_two_axis_motion_recovers_both_axes() {
+        let truth = Truth::new();
+        let th_ref = [5f64.to_radians(), -3f64.to_radians()];
+        let motions: Vec<Pose> = circumduction(600, 5.0)
+            .into_iter()
+            .map(|th| truth.pose(th))
+            .collect();
+        let fit = fit_cmc(
+            &motions,
+            &truth.pose(th_ref),
+            &truth.hints(),
+            &CmcOptions::default(),
+        )
+        .unwrap();
+        let (dir, place, centre) = errors(&fit, &truth, th_ref);
+        // Exact data: everything to rounding (1e-6 in degrees and mm).
+        for e in dir.into_iter().chain(place) {
+            assert!(e < 1e-6, "{dir:?} {place:?}");
+        }
+        assert!(centre < 1e-6, "{centre}");
+        assert!(
+            (fit.separation_mm - 4.6).abs() < 1e-6,
+            "{}",
+            fit.separation_mm
+        );
+        assert!((fit.angle_between_deg - 87.0).abs() < 1e-6);
+        assert!(fit.quality.position_rms_mm < 1e-6);
+        // The model reproduces the motion, zero at the reference.
+        let back = fit.metacarpal_pose(0.0, 0.0);
+        assert!((back.translation - truth.pose(th_ref).translation).norm() < 1e-6);
+    }
+
+    #[test]
+    fn one_axis_alone_is_reported_undetermined() {
+        let truth = Truth::new();
+        let motions: Vec<Pose> = (0..300)
+            .map(|i| truth.pose([0.5 * (f64::from(i) * 0.05).sin(), 0.0]))
+            .collect();
+        let err = fit_cmc(
+            &motions,
+            &truth.pose([0.0, 0.0]),
+            &truth.hints(),
+            &CmcOptions::default(),
+        )
+        .unwrap_err();
+        assert!(matches!(err, CmcError::Undetermined { .. }), "{err}");
+    }
+
+    /// The metacarpal and dorsum receivers in the world, with white noise on both and
+    /// the metacarpal receiver sliding and turning on the skin with the angles.
+    fn recorded(
+        truth: &Truth,
+        angles: &[[f64; 2]],
+        noise: (f64, f64),
+        slide_mm_per_rad: f64,
+        turn_per_rad: f64,
+        seed: u64,
+    ) -> Vec<Pose> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pos = Normal::new(0.0, noise.0).unwrap();
+        let rot = Normal::new(0.0, noise.1).unwrap();
+        let mut jitter = |p: Pose| {
+            let dr = Vector3::new(
+                rot.sample(&mut rng),
+                rot.sample(&mut rng),
+                rot.sample(&mut rng),
+            );
+            let dp = Vector3::new(
+                pos.sample(&mut rng),
+                pos.sample(&mut rng),
+                pos.sample(&mut rng),
+            );
+            Pose::new(Rotation3::new(dr) * p.rotation, p.translation + dp)
+        };
+        // The skin's slide along the metacarpal and its turn, per radian of each angle.
+        let u = [
+            Vector3::new(1.0, 0.2, 0.0).normalize(),
+            Vector3::new(0.0, 0.3, 1.0).normalize(),
+        ];
+        let v = [
+            Vector3::new(0.0, 1.0, 0.3).normalize(),
+            Vector3::new(1.0, 0.0, 0.5).normalize(),
+        ];
+        angles
+            .iter()
+            .enumerate()
+            .map(|(i, th)| {
+                let s = i as f64 / angles.len() as f64;
+                let dorsum = Pose::new(
+                    Rotation3::new(Vector3::new(0.2 * s, -0.3, 0.1 + 0.4 * s)),
+                    Vector3::new(150.0 + 20.0 * s, -30.0, 40.0 * s),
+                );
+                let skin = Pose::new(
+                    Rotation3::new((v[0] * th[0] + v[1] * th[1]) * turn_per_rad),
+                    (u[0] * th[0] + u[1] * th[1]) * slide_mm_per_rad,
+                );
+                let meta = dorsum * truth.pose(*th) * skin;
+                jitter(meta).relative_to(&jitter(dorsum))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn white_noise_leaves_errors_within_the_fits_standard_errors() {
+        let truth = Truth::new();
+        let angles = circumduction(1500, 5.0);
+        // The Liberty's white noise, 0.05 mm and 0.05° per axis, on both receivers.
+        let motions = recorded(&truth, &angles, (0.05, 0.05f64.to_radians()), 0.0, 0.0, 7);
+        let th_ref = [0.0, 0.0];
+        let reference = truth.pose(th_ref);
+        let fit = fit_cmc(&motions, &reference, &truth.hints(), &CmcOptions::default()).unwrap();
+        let (dir, place, _) = errors(&fit, &truth, th_ref);
+        let q = fit.quality;
+        // Each error against four of the fit's own standard errors (a 2-D error's
+        // RMS is its SE; beyond 4 happens less than once in 3000 for Gaussian noise).
+        for k in 0..2 {
+            assert!(
+                dir[k] < 4.0 * q.direction_se_deg[k],
+                "{dir:?} {:?}",
+                q.direction_se_deg
+            );
+            assert!(
+                place[k] < 4.0 * q.place_se_mm[k],
+                "{place:?} {:?}",
+                q.place_se_mm
+            );
+        }
+        // And the standard errors are those of white noise of this size: small.
+        assert!(q.direction_se_deg.iter().all(|&s| s < 0.5), "{q:?}");
+        assert!(q.position_rms_mm < 0.3, "{q:?}");
+    }
+
+    #[test]
+    fn skin_motion_of_the_thesis_preset_biases_the_axes_within_its_bound() {
+        let truth = Truth::new();
+        let angles = circumduction(1500, 5.0);
+        // The `thesis` preset's soft-tissue artefact: 1.5-3 mm and 1.5-3° per 90° of the
+        // driving flexion; the worst, 3 mm and 3°, per 90° of each CMC angle.
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let slide = 3.0 / quarter;
+        let turn = 3f64.to_radians() / quarter;
+        let motions = recorded(
+            &truth,
+            &angles,
+            (0.05, 0.05f64.to_radians()),
+            slide,
+            turn,
+            11,
+        );
+        let th_ref = [0.0, 0.0];
+        let fit = fit_cmc(
+            &motions,
+            &truth.pose(th_ref),
+            &truth.hints(),
+            &CmcOptions::default(),
+        )
+        .unwrap();
+        let (dir, place, centre) = errors(&fit, &truth, th_ref);
+        let q = fit.quality;
+        // The bound, to first order (METHODS §17): a turn of the receiver by k per
+        // radian of the angles tilts the rotation axis it sees by up to k about each
+        // of two directions, √2·k; a slide of s per radian is a rotation about a line
+        // s away, and the turn moves the axis by k times the receiver's lever arm
+        // (≤ 30 mm here) as well. Plus four standard errors of the noise.
+        let lever = 30.0;
+        for k in 0..2 {
+            let dir_bound = (2f64.sqrt() * turn).to_degrees() + 4.0 * q.direction_se_deg[k];
+            let place_bound = slide + lever * turn + 4.0 * q.place_se_mm[k];
+            assert!(dir[k] < dir_bound, "axis {k}: {dir:?} > {dir_bound}");
+            assert!(
+                place[k] < place_bound,
+                "axis {k}: {place:?} > {place_bound}"
+            );
+        }
+        assert!(centre < slide + lever * turn, "{centre}");
+    }
+}
