@@ -189,7 +189,7 @@ impl Capture {
 /// anything per joint (`ModelJoints`, `JointAxes`, `ModelQuality::joints`, …). The
 /// fields are the chain's slots ([`Joint`]): a finger's MP, PIP, DIP; the thumb's
 /// CMC, MP, IP ([`crate::digit::Digit::joint_name`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct PerJoint<T> {
     /// Metacarpophalangeal (the thumb's CMC).
     pub mp: T,
@@ -242,7 +242,7 @@ impl<T> PerJoint<T> {
 /// One value per joint and the tip: the one container for anything per landmark
 /// (`JointPositions`, `ModelQuality::landmarks`, …), slots as [`PerJoint`]'s plus
 /// the tip.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct JointPositionsOf<T> {
     /// MP (the thumb's CMC).
     pub mp: T,
@@ -303,6 +303,13 @@ pub type JointPositions = JointPositionsOf<Point3>;
 
 /// One axis per hinge-like joint, unit vectors whose positive rotation is flexion.
 pub type JointAxes = PerJoint<Vector3>;
+
+// Copy where the four containers they replace were (positions, axes, the joints in
+// their receivers), and not for every `T: Copy`, which would copy large tables of
+// quality figures silently.
+impl Copy for JointPositions {}
+impl Copy for JointAxes {}
+impl Copy for PerJoint<crate::model::JointInReceivers> {}
 
 /// Bone lengths in millimetres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -318,50 +318,104 @@ fn signed_angle_about(a: &Vector3, u: &Vector3, v: &Vector3) -> f64 {
     a.dot(&up.cross(&vp)).atan2(up.dot(&vp))
 }
 
-/// Step 1 (METHODS §17): the two directions from the relative rotations alone,
-/// `(a₁, a₂)`; undetermined when the two smallest eigenvalues are alike.
-fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3), CmcError> {
-    // Rows [vec(R)ᵀ, −1]; vec column-major with M_ij ↔ R_ij: Σ M_ij R_ij = a₁ᵀ R a₂.
-    let mut ata = SMatrix::<f64, 10, 10>::zeros();
-    for r in rotations {
-        let m = r.matrix();
-        let mut row = SVector::<f64, 10>::zeros();
-        for j in 0..3 {
-            for i in 0..3 {
-                row[3 * j + i] = m[(i, j)];
-            }
-        }
-        row[9] = -1.0;
-        ata += row * row.transpose();
+/// The best plane through points: its unit normal, and the smallest and middle
+/// eigenvalues of the points' scatter about their mean.
+fn plane_fit(points: impl Iterator<Item = Vector3> + Clone) -> (Vector3, f64, f64) {
+    let (mut sum, mut n) = (Vector3::zeros(), 0.0);
+    for p in points.clone() {
+        sum += p;
+        n += 1.0;
     }
-    ata /= rotations.len() as f64;
-    let eig = SymmetricEigen::new(ata);
-    let mut order: Vec<usize> = (0..10).collect();
+    let mean = sum / f64::max(n, 1.0);
+    let mut cov = Matrix3::zeros();
+    for p in points {
+        let d = p - mean;
+        cov += d * d.transpose();
+    }
+    cov /= f64::max(n, 1.0);
+    let eig = SymmetricEigen::new(cov);
+    let mut order = [0, 1, 2];
     order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let (smallest, second) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
-    if second <= 0.0 || smallest.max(0.0) > 0.5 * second {
-        return Err(CmcError::Undetermined {
-            what: "the closed form's two smallest eigenvalues are alike (ratio)",
-            value: smallest.max(0.0) / second.max(f64::MIN_POSITIVE),
-        });
-    }
-    let v = eig.eigenvectors.column(order[0]);
-    let m = Matrix3::from_fn(|i, j| v[3 * j + i]);
-    let svd = m.svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-        return Err(CmcError::Undetermined {
-            what: "the closed form's matrix has no SVD",
-            value: f64::NAN,
-        });
-    };
-    let mut k = 0;
-    for i in 1..3 {
-        if svd.singular_values[i] > svd.singular_values[k] {
-            k = i;
+    (
+        eig.eigenvectors.column(order[0]).into_owned(),
+        eig.eigenvalues[order[0]].max(0.0),
+        eig.eigenvalues[order[1]].max(0.0),
+    )
+}
+
+/// For a flexion direction `a₁`: the abduction direction that fits best, and the
+/// misfit. `R(t)ᵀa₁ = R(a₂, −θ₂) R₀ᵀ a₁` circles about `a₂`: a plane whose normal is
+/// `a₂`.
+fn profile_a1(rotations: &[Rotation3], a1: &Vector3) -> (Vector3, f64, f64) {
+    plane_fit(rotations.iter().map(|r| r.inverse() * a1))
+}
+
+/// For an abduction direction `a₂`: the flexion direction, likewise (`R(t)a₂`
+/// circles about `a₁`).
+fn profile_a2(rotations: &[Rotation3], a2: &Vector3) -> (Vector3, f64, f64) {
+    plane_fit(rotations.iter().map(|r| r * a2))
+}
+
+/// Step 1 (METHODS §17): the two directions from the relative rotations alone,
+/// `(a₁, a₂)`: `a₁ᵀ R(t) a₂` is the same at every frame, so for the right `a₁` the
+/// vectors `R(t)ᵀa₁` lie in a plane of normal `a₂`. A search over `a₁` on a grid of
+/// the half sphere, then alternating plane fits (each lowers the same sum of squares
+/// `Σ (a₁ᵀR(t)a₂ − c)²`). Undetermined when the misfit's valley is flat (one axis
+/// alone moved).
+fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3), CmcError> {
+    const GRID: usize = 800;
+    // The grid on at most 400 of the rotations, evenly spread.
+    let step = rotations.len().div_ceil(400).max(1);
+    let coarse: Vec<Rotation3> = rotations.iter().step_by(step).copied().collect();
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let mut best = (f64::INFINITY, Vector3::z());
+    for k in 0..GRID {
+        // A Fibonacci lattice of the upper half sphere (a₁ and −a₁ are one axis).
+        let z = 1.0 - (k as f64 + 0.5) / GRID as f64;
+        let r = (1.0 - z * z).sqrt();
+        let phi = golden * k as f64;
+        let a1 = Vector3::new(r * phi.cos(), r * phi.sin(), z);
+        let (_, f, _) = profile_a1(&coarse, &a1);
+        if f < best.0 {
+            best = (f, a1);
         }
     }
-    let a1 = u.column(k).into_owned();
-    let a2 = vt.row(k).transpose();
+    let mut a1 = best.1;
+    let (mut a2, _, _) = profile_a1(rotations, &a1);
+    for _ in 0..200 {
+        let (next_a1, _, _) = profile_a2(rotations, &a2);
+        let next_a1 = if next_a1.dot(&a1) < 0.0 {
+            -next_a1
+        } else {
+            next_a1
+        };
+        let (next_a2, _, _) = profile_a1(rotations, &next_a1);
+        let next_a2 = if next_a2.dot(&a2) < 0.0 {
+            -next_a2
+        } else {
+            next_a2
+        };
+        let change = (next_a1 - a1).norm() + (next_a2 - a2).norm();
+        a1 = next_a1;
+        a2 = next_a2;
+        if change < 1e-13 {
+            break;
+        }
+    }
+    // The valley must be curved: 10° away from a₁ the misfit grows.
+    let (_, f, spread) = profile_a1(rotations, &a1);
+    let (e1, e2) = basis(&a1);
+    let tilt = 10f64.to_radians();
+    let around = [e1, -e1, e2, -e2]
+        .iter()
+        .map(|e| profile_a1(rotations, &(a1 * tilt.cos() + e * tilt.sin())).1)
+        .fold(f64::INFINITY, f64::min);
+    if spread <= 0.0 || around <= 4.0 * f + 1e-14 {
+        return Err(CmcError::Undetermined {
+            what: "the misfit 10° from the best flexion direction over the best's",
+            value: around / f.max(f64::MIN_POSITIVE),
+        });
+    }
     Ok((a1, a2))
 }
 
@@ -618,9 +672,9 @@ pub fn fit_cmc(
     }
     let dof = (6 * n).saturating_sub(2 * n + NG).max(1);
     let sigma2 = cost / dof as f64;
-    let (direction_se, place_se) = last_normal
-        .map(|normal| standard_errors(&normal, sigma2))
-        .unwrap_or(([f64::NAN; 2], [f64::NAN; 2]));
+    let (direction_se, place_se) = last_normal.map_or(([f64::NAN; 2], [f64::NAN; 2]), |normal| {
+        standard_errors(&normal, sigma2)
+    });
     let quality = CmcQuality {
         frames: n,
         position_rms_mm: (sp / n as f64).sqrt(),
@@ -1014,6 +1068,7 @@ mod tests {
         )
         .unwrap();
         let (dir, place, centre) = errors(&fit, &truth, th_ref);
+        eprintln!("skin motion: direction {dir:?}°, place {place:?} mm, centre {centre} mm");
         let q = fit.quality;
         // The bound, to first order (METHODS §17): a turn of the receiver by k per
         // radian of the angles tilts the rotation axis it sees by up to k about each
