@@ -13,9 +13,9 @@
 //! `(c₂, a₂)` of the metacarpal receiver's frame, `T₀` the metacarpal's pose at the
 //! reference posture. [`fit_cmc`] finds both lines in three steps (METHODS §17):
 //!
-//! 1. the directions in closed form: `a₁ᵀ R(t) a₂` is the same at every frame, so
-//!    `vec(a₁a₂ᵀ)` is the null vector of the rows `[vec(R(t))ᵀ, −1]` (the two-axis
-//!    analogue of SARA);
+//! 1. the directions: `a₁ᵀ R(t) a₂` is the same at every frame, so for the right
+//!    `a₁` the vectors `R(t)ᵀa₁` lie in a plane of normal `a₂` (the two-axis
+//!    analogue of SARA); a grid search over `a₁`, then alternating plane fits;
 //! 2. the angles of every frame from the directions, then the points `c₁`, `c₂` and
 //!    `T₀`'s translation by linear least squares;
 //! 3. Levenberg-Marquardt over both lines, `T₀` and the angles of every frame
@@ -111,7 +111,7 @@ pub struct CmcQuality {
     pub abduction_range_deg: f64,
     /// Levenberg-Marquardt iterations taken.
     pub iterations: usize,
-    /// How far the refinement turned the closed form's axes, degrees (flexion,
+    /// How far the refinement turned step 1's axes, degrees (flexion,
     /// abduction).
     pub closed_form_change_deg: [f64; 2],
     /// Standard error of each axis's direction from the fit's residual, degrees
