@@ -1,7 +1,12 @@
 //! The studio under a full tracker: a simulated Liberty streaming 16 stations at
 //! 240 Hz in real time over a pseudo-terminal, brought up by the real driver,
-//! through the studio's device, session and recorder threads into a recording,
-//! while the window is drawn at 60 frames per second.
+//! through the studio's device, session and recorder threads into a trial's
+//! recording with the live two-receiver IK, while the window is drawn at 60
+//! frames per second with the shaded hand.
+//!
+//! The session folder is the simulated subject's (the same subject the unit
+//! streams), its model built, so that the studio reopens it at the trials
+//! step and the 3D view draws the tracked finger as shaded solids.
 //!
 //! `cargo bench -p phalanx-studio --bench stream -- --seconds 600`
 //! (default 60 s). It prints what every stage counted and the UI's frame
@@ -12,11 +17,15 @@
 //! every message (`--no-igtl` runs without it, `--igtl-clients N` with N); it
 //! prints what each client received and the device-frame-to-socket latency.
 //!
-//! The UI is stepped through `egui_kittest` (layout and tessellation, what the
-//! UI thread does each frame; the GPU's rasterisation is not timed).
+//! The UI is stepped through `egui_kittest` with eframe's wgpu renderer, and each
+//! frame is rendered as the window renders it (layout, the hand's mesh,
+//! tessellation, the GPU's 3D pass and egui's pass, waited for; only the
+//! swap to the screen is left out): under Mesa's software renderer, the CPU
+//! rasterises it all.
 
 use egui_kittest::Harness;
 use phalanx_core::math::{Rotation3, Vector3};
+use phalanx_core::model::{BuildOptions, build_model};
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::Station;
 use phalanx_liberty::driver::Link;
@@ -25,7 +34,7 @@ use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, IgtlRequest, lock};
+use phalanx_studio::session::{Command, IgtlRequest};
 use phalanx_studio::{Studio, StudioConfig};
 use phalanx_synth::{self as synth, Activity, LiveSubject, Subject};
 use std::sync::Arc;
@@ -82,14 +91,16 @@ fn igtl_client(port: u16, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<(u64
 
 /// The subject's frames with stations 6 to 16 added: receivers lying on the
 /// table a little apart, with the device's noise.
+/// The simulated subject the unit streams, and whose session the studio reopens.
+fn sim_config() -> synth::SimConfig {
+    synth::SimConfig {
+        seed: 5,
+        ..synth::SimConfig::default()
+    }
+}
+
 fn source() -> source::SharedSource {
-    let mut hand = LiveSubject::new(
-        Subject::from_id("A", 5),
-        synth::SimConfig {
-            seed: 5,
-            ..synth::SimConfig::default()
-        },
-    );
+    let mut hand = LiveSubject::new(Subject::from_id("A", 5), sim_config());
     hand.set_activity(Activity::StylusPivot);
     let mut k = 0u64;
     source::shared(FnSource::new(move |_| {
@@ -107,6 +118,84 @@ fn source() -> source::SharedSource {
     }))
 }
 
+/// Renders each UI frame as eframe's window does (the paint callbacks'
+/// prepare, egui's pass into a target of the window's size, submitted and
+/// waited for), leaving out only the swap to the screen.
+struct WindowRender {
+    state: eframe::egui_wgpu::RenderState,
+    target: eframe::wgpu::TextureView,
+    size: [u32; 2],
+}
+
+impl WindowRender {
+    fn new(state: eframe::egui_wgpu::RenderState, size: [u32; 2]) -> Self {
+        use eframe::wgpu;
+        let target = state
+            .device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("window"),
+                size: wgpu::Extent3d {
+                    width: size[0],
+                    height: size[1],
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: state.target_format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        Self {
+            state,
+            target,
+            size,
+        }
+    }
+
+    fn render(&mut self, primitives: &[egui::ClippedPrimitive], ppp: f32) -> anyhow::Result<()> {
+        use eframe::wgpu;
+        let s = &self.state;
+        let mut renderer = s.renderer.write();
+        let mut encoder = s
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: None });
+        let screen = eframe::egui_wgpu::ScreenDescriptor {
+            size_in_pixels: self.size,
+            pixels_per_point: ppp,
+        };
+        let user = renderer.update_buffers(&s.device, &s.queue, &mut encoder, primitives, &screen);
+        {
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("egui"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &self.target,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            store: wgpu::StoreOp::Store,
+                        },
+                        depth_slice: None,
+                    })],
+                    ..Default::default()
+                })
+                .forget_lifetime();
+            renderer.render(&mut pass, primitives, &screen);
+        }
+        s.queue
+            .submit(user.into_iter().chain(std::iter::once(encoder.finish())));
+        s.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: None,
+                timeout: Some(Duration::from_secs(10)),
+            })
+            .map_err(|e| anyhow::anyhow!("the GPU did not finish: {e}"))?;
+        Ok(())
+    }
+}
+
 fn percentile(sorted: &[Duration], p: f64) -> Duration {
     if sorted.is_empty() {
         return Duration::ZERO;
@@ -122,8 +211,16 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 
 fn main() -> anyhow::Result<()> {
     let run_s = seconds();
-    let (unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=STATIONS), source())?;
     let dir = tempfile::tempdir()?;
+    // The subject's session and its model: the studio reopens it at the trials step.
+    let session = synth::simulate_session(&Subject::from_id("A", 5), &sim_config());
+    phalanx_session::write_capture(dir.path(), &session.capture)?;
+    let model = build_model(&session.capture, &BuildOptions::default())?;
+    phalanx_session::atomic::write_atomic(
+        &dir.path().join("model.json"),
+        model.to_json()?.as_bytes(),
+    )?;
+    let (unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=STATIONS), source())?;
     let config = StudioConfig {
         device: DeviceChoice::Port {
             path: device_end.name(),
@@ -135,13 +232,22 @@ fn main() -> anyhow::Result<()> {
         subject: "A".into(),
     };
     let studio = Studio::start(&config)?;
+    let render_state = egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        eframe::egui_wgpu::RendererOptions::default(),
+    );
+    println!("GPU: {:?}", render_state.adapter.get_info());
     let mut h: Harness<'static, Studio> = Harness::builder()
         .with_size(egui::Vec2::new(1400.0, 860.0))
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(
+            render_state.clone(),
+        ))
         .build_eframe(|_cc| studio);
+    let mut gpu = WindowRender::new(render_state, [1400, 860]);
 
-    // Setup → stylus pivot, then record it for the whole run.
+    // The reopened session at the trials step, then one trial for the whole run.
     let ready = Instant::now();
-    while lock(h.state().live()).frame.is_none() {
+    while h.state().live().frame.is_none() {
         h.step();
         anyhow::ensure!(ready.elapsed() < Duration::from_secs(20), "no frames");
         std::thread::sleep(Duration::from_millis(10));
@@ -161,7 +267,7 @@ fn main() -> anyhow::Result<()> {
         let asked = Instant::now();
         let port = loop {
             h.step();
-            if let Some(i) = lock(h.state().live()).igtl {
+            if let Some(i) = h.state().live().igtl {
                 break i.address.port();
             }
             anyhow::ensure!(
@@ -173,7 +279,9 @@ fn main() -> anyhow::Result<()> {
         for _ in 0..n_clients {
             clients.push(igtl_client(port, stop_clients.clone()));
         }
-        while lock(h.state().live())
+        while h
+            .state()
+            .live()
             .igtl
             .is_none_or(|i| i.stats.clients < usize::try_from(n_clients).unwrap_or(0))
         {
@@ -187,20 +295,25 @@ fn main() -> anyhow::Result<()> {
         println!("OpenIGTLink on 127.0.0.1:{port}, {n_clients} clients reading");
     }
     std::thread::sleep(Duration::from_millis(500));
-    h.state().command(Command::Next);
     let asked = Instant::now();
-    while lock(h.state().live()).protocol.current() != Step::StylusPivot {
-        h.step();
+    while h.state().live().protocol.current() != Step::Trials {
+        // A reopened session stands at its model (accepted by Next) or already at the trials.
+        h.state().command(Command::Next);
+        h.run_steps(5);
         anyhow::ensure!(
-            asked.elapsed() < Duration::from_secs(10),
-            "setup was not accepted: {:?}",
-            lock(h.state().live()).message
+            asked.elapsed() < Duration::from_secs(20),
+            "the session did not reach the trials: {:?} at {:?}",
+            h.state().live().message,
+            h.state().live().protocol.current()
         );
-        std::thread::sleep(Duration::from_millis(10));
+        std::thread::sleep(Duration::from_millis(50));
     }
+    let trial = h.state().live().protocol.next_trial_name();
     h.state().command(Command::Start);
 
-    println!("streaming {STATIONS} stations at 240 Hz for {run_s} s, drawing at 60 fps");
+    println!(
+        "streaming {STATIONS} stations at 240 Hz for {run_s} s into trials/{trial}.csv, drawing the shaded hand at 60 fps"
+    );
     let mut frame_times = Vec::new();
     let ppp = 1.0;
     let start = Instant::now();
@@ -212,7 +325,7 @@ fn main() -> anyhow::Result<()> {
         h.step();
         let shapes = h.output().shapes.clone();
         let primitives = h.ctx.tessellate(shapes, ppp);
-        std::hint::black_box(&primitives);
+        gpu.render(&primitives, ppp)?;
         frame_times.push(t0.elapsed());
         due += FRAME;
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
@@ -220,7 +333,7 @@ fn main() -> anyhow::Result<()> {
         }
         if Instant::now() >= next_report {
             next_report += Duration::from_secs(10);
-            let l = lock(h.state().live());
+            let l = h.state().live();
             println!(
                 "  {:>4.0} s: {} frames from the driver, {} recorded, {} dropped",
                 start.elapsed().as_secs_f64(),
@@ -231,20 +344,21 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let wall = start.elapsed();
+    let shaded = h
+        .state()
+        .live()
+        .digits
+        .first()
+        .map(|d| d.joints.iter().flatten().count());
     h.state().command(Command::Stop);
-    h.run_steps(3);
-    // Accepting the pivot finishes its file into place (a refused gate leaves
-    // it as `.partial`, which is read the same).
-    h.state().command(Command::Next);
     let asked = Instant::now();
-    while lock(h.state().live()).protocol.current() == Step::StylusPivot
-        && asked.elapsed() < Duration::from_secs(10)
+    while h.state().live().protocol.trials().is_empty() && asked.elapsed() < Duration::from_secs(10)
     {
         h.step();
         std::thread::sleep(Duration::from_millis(10));
     }
     let (device, received, recorded, igtl) = {
-        let l = lock(h.state().live());
+        let l = h.state().live();
         (
             l.device.clone(),
             l.frames_received,
@@ -257,17 +371,15 @@ fn main() -> anyhow::Result<()> {
         .into_iter()
         .map(|c| c.join().unwrap_or((0, 0)))
         .collect();
+    let h_solid = h.state().view_solid();
     let mut studio = h.into_state();
     studio.shutdown();
-    let written = lock(studio.live())
-        .recorder
-        .lock()
-        .map_or(0, |r| r.frames_written);
+    let written = studio.recorder_stats().frames_written;
     let report = unit.stop()?;
     drop(device_end);
 
     // What reached the disk: the rows of the recording, whole frames of 16.
-    let mut path = dir.path().join("stylus_pivot.csv");
+    let mut path = dir.path().join("trials").join(format!("{trial}.csv"));
     if !path.exists() {
         path = phalanx_session::partial_path(&path);
     }
@@ -290,6 +402,14 @@ fn main() -> anyhow::Result<()> {
     let fps = frame_times.len() as f64 / wall.as_secs_f64();
     let over = frame_times.iter().filter(|t| **t > FRAME).count();
     println!("unit: {report:?}");
+    println!(
+        "3D view: {} (the digit's joints placed at the end: {shaded:?})",
+        if h_solid {
+            "shaded, wgpu"
+        } else {
+            "painter lines"
+        }
+    );
     println!(
         "driver → device thread: {} frames, {} dropped (unit counter gaps + a full channel), {:.1} Hz",
         device.frames, device.dropped, device.rate_hz
@@ -346,5 +466,7 @@ fn main() -> anyhow::Result<()> {
     );
     anyhow::ensure!(contiguous, "a frame number is missing on disk");
     anyhow::ensure!(fps >= 59.0, "drew at {fps:.1} fps");
+    anyhow::ensure!(h_solid, "the 3D view was not shaded");
+    anyhow::ensure!(shaded == Some(4), "the hand was not tracked: {shaded:?}");
     Ok(())
 }

@@ -1,17 +1,19 @@
 //! The studio: starts the device, session and recorder threads, and each frame
-//! draws the shared state through [`StudioView`] and sends the session thread
-//! what the user (or the autopilot) pressed.
+//! draws the session thread's latest snapshot through [`StudioView`] (no lock
+//! held while it draws) and sends the session thread what the user (or the
+//! autopilot) pressed.
 
 use crate::autopilot::Autopilot;
 use crate::device::{self, DeviceChoice, DeviceCommand, DeviceEvent};
 use crate::panels::StudioView;
-use crate::recorder::{self, RecorderMsg};
-use crate::session::{self, Command, Input, Live, lock};
+use crate::recorder::{self, RecorderMsg, RecorderStats};
+use crate::session::{self, Command, Input, Live, SessionState, Snapshots};
 use egui::Ui;
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::sample::Hand;
 use phalanx_session::protocol::{Gates, Step};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Sender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -29,8 +31,11 @@ pub struct StudioConfig {
 
 /// The application.
 pub struct Studio {
-    live: Arc<Mutex<Live>>,
+    snapshots: Snapshots,
+    recorder: Arc<Mutex<RecorderStats>>,
     inputs: Sender<Input>,
+    /// Commands sent to the session thread, in all.
+    sent: AtomicU64,
     device: Sender<DeviceCommand>,
     threads: Vec<JoinHandle<()>>,
     /// The fields being edited and the camera.
@@ -87,34 +92,33 @@ impl Studio {
         std::fs::create_dir_all(&config.dir)?;
         // A folder that holds a session is reopened where it stopped.
         let (protocol, resumed) = session::open(&config.dir, meta, Gates::default())?;
-        let live = Arc::new(Mutex::new(Live::new(
-            protocol,
-            config.dir.clone(),
-            info.truth.clone(),
-        )));
+        let mut state = SessionState::new(protocol, config.dir.clone(), info.truth.clone());
         let (rec_tx, rec_rx) = mpsc::channel::<RecorderMsg>();
-        let rec_stats = lock(&live).recorder.clone();
-        let recorder_thread = recorder::spawn(config.dir.clone(), rec_rx, rec_stats)?;
-        lock(&live).device_kind = Some(info.kind);
+        let rec_stats = state.recorder.clone();
+        let recorder_thread = recorder::spawn(config.dir.clone(), rec_rx, rec_stats.clone())?;
+        state.device_kind = Some(info.kind);
         if let Some(resumed) = &resumed {
-            session::restore(&mut lock(&live), resumed, &rec_tx);
+            session::restore(&mut state, resumed, &rec_tx);
         }
+        let snapshots = Snapshots::new(Live::of(&state));
         let (inputs_tx, inputs_rx) = mpsc::channel::<Input>();
         let session_thread = {
-            let live = live.clone();
+            let snapshots = snapshots.clone();
             let inputs_tx = inputs_tx.clone();
             let device_tx = device_tx.clone();
             std::thread::Builder::new()
                 .name("session".into())
                 .spawn(move || {
                     session::run(
-                        &live, &frames_rx, &inputs_rx, &inputs_tx, &rec_tx, &device_tx,
+                        state, &snapshots, &frames_rx, &inputs_rx, &inputs_tx, &rec_tx, &device_tx,
                     );
                 })?
         };
         Ok(Self {
-            live,
+            snapshots,
+            recorder: rec_stats,
             inputs: inputs_tx,
+            sent: AtomicU64::new(0),
             device: device_tx,
             threads: vec![device_thread, session_thread, recorder_thread],
             view: StudioView::new(&config.device, &config.subject),
@@ -130,14 +134,41 @@ impl Studio {
         self
     }
 
-    /// The shared live state (for tests and scripts).
-    pub fn live(&self) -> &Arc<Mutex<Live>> {
-        &self.live
+    /// The 3D view starts with the joint centres and axes shown.
+    #[must_use]
+    pub fn with_joints_shown(mut self) -> Self {
+        self.view.view3d.joints = true;
+        self
+    }
+
+    /// The session thread's latest snapshot (for tests and scripts).
+    pub fn live(&self) -> Arc<Live> {
+        self.snapshots.latest()
+    }
+
+    /// The recorder's figures now (they move on after the session thread's
+    /// last snapshot, until the recorder has written everything).
+    pub fn recorder_stats(&self) -> RecorderStats {
+        self.recorder
+            .lock()
+            .map_or_else(|e| e.into_inner().clone(), |r| r.clone())
+    }
+
+    /// Whether the 3D view draws shaded solids (eframe's wgpu renderer is in use).
+    pub fn view_solid(&self) -> bool {
+        self.view.view3d.solid
     }
 
     /// Sends a command to the session thread.
     pub fn command(&self, command: Command) {
+        self.sent.fetch_add(1, Ordering::Relaxed);
         let _ = self.inputs.send(Input::Command(command));
+    }
+
+    /// Commands sent so far: the snapshot whose `commands_taken` reaches it
+    /// shows what they did.
+    pub fn commands_sent(&self) -> u64 {
+        self.sent.load(Ordering::Relaxed)
     }
 
     /// Stops the device and waits for every thread, so that the recorder has
@@ -151,27 +182,24 @@ impl Studio {
 
     /// The whole window.
     pub fn studio_ui(&mut self, ui: &mut Ui) {
-        let live = self.live.clone();
-        let l = lock(&live);
+        let l = self.snapshots.latest();
         let out = self.view.window_ui(ui, &l);
         let mut commands = out.commands;
         if let Some(choice) = out.switch {
             device::send(&self.device, DeviceCommand::Switch(choice));
         }
-        if let Some(pilot) = self.autopilot.as_mut() {
-            commands.extend(pilot.next(&l));
-        }
-        drop(l);
         // Space captures the next landmark, as a foot pedal or a helper's key would.
-        if ui.input(|i| i.key_pressed(egui::Key::Space)) {
-            let l = lock(&live);
-            if l.protocol.current() == Step::Landmarks
-                && let Some(next) = l.protocol.next_landmark()
-            {
-                commands.push(Command::Capture(next));
-            }
+        if ui.input(|i| i.key_pressed(egui::Key::Space))
+            && l.protocol.current() == Step::Landmarks
+            && let Some(next) = l.protocol.next_landmark()
+        {
+            commands.push(Command::Capture(next));
         }
         for c in commands {
+            self.command(c);
+        }
+        let sent = self.commands_sent();
+        if let Some(c) = self.autopilot.as_mut().and_then(|p| p.next(&l, sent)) {
             self.command(c);
         }
         ui.ctx()
@@ -186,7 +214,15 @@ impl Drop for Studio {
 }
 
 impl eframe::App for Studio {
-    fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
+    fn ui(&mut self, ui: &mut Ui, frame: &mut eframe::Frame) {
+        // The shaded view needs eframe's wgpu renderer; without it (another
+        // backend) the painter draws the scene as lines.
+        if !self.view.view3d.solid
+            && let Some(render_state) = frame.wgpu_render_state()
+        {
+            crate::view3d::gpu::install(render_state);
+            self.view.view3d.solid = true;
+        }
         self.studio_ui(ui);
     }
 }

@@ -12,10 +12,6 @@ const SETTLE_S: f64 = 1.0;
 const PIVOT_S: f64 = 4.0;
 /// Seconds of a trial the autopilot records.
 const TRIAL_S: f64 = 3.0;
-/// Frames the session thread takes before a command shows in the state it
-/// shares (it takes commands between frames): the autopilot waits this long
-/// before judging what a command did.
-const COMMAND_FRAMES: u64 = 12;
 
 /// Presses the buttons as a user following the instructions would, for
 /// running the session without a window (`phalanx-studio --headless`): the
@@ -29,15 +25,18 @@ pub struct Autopilot {
     since_t_s: f64,
     /// The command sent in this state, if any.
     sent: Option<Command>,
-    /// No decision before the session thread has taken this many frames.
+    /// No decision before a snapshot shows this many commands taken: the one
+    /// the autopilot sent last has then acted (or been refused).
     hold_until: u64,
 }
 
 impl Autopilot {
-    /// The next command, if one is due now.
-    pub fn next(&mut self, l: &Live) -> Option<Command> {
+    /// The next command, if one is due now, judged on the snapshot `l`;
+    /// `sent` is how many commands have been sent to the session thread before
+    /// this one would be.
+    pub fn next(&mut self, l: &Live, sent: u64) -> Option<Command> {
         let t = l.frame.as_ref()?.t_s;
-        if l.frames_received < self.hold_until || l.building {
+        if l.commands_taken < self.hold_until || l.building {
             return None;
         }
         let p = &l.protocol;
@@ -83,7 +82,7 @@ impl Autopilot {
         };
         if let Some(c) = &command {
             self.sent = Some(c.clone());
-            self.hold_until = l.frames_received + COMMAND_FRAMES;
+            self.hold_until = sent + 1;
         }
         command
     }

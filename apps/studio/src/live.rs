@@ -1,8 +1,12 @@
-//! The state the UI draws, shared behind a mutex: the protocol, the latest
-//! frame, the plots' history, the model's report and tracker, the IK figures;
-//! and its update from each device frame (angles, skeleton, segment frames).
+//! The session thread's own state: the protocol, the latest frame, the plots'
+//! history, the model's report and tracker, the IK figures, each digit's
+//! figures; and its update from each device frame (angles, skeleton, segment
+//! frames). Only the session thread holds it; the UI draws the snapshots it
+//! publishes ([`crate::snapshot::Live`]).
 
 use crate::device::{DeviceKind, DeviceStats};
+pub use crate::digits::DigitLive;
+use crate::digits::witness_floors;
 use crate::recorder::RecorderStats;
 use crate::report::ModelReport;
 use phalanx_core::capture::{JointPositions, Truth};
@@ -19,7 +23,7 @@ use phalanx_igtl::ServerStats;
 use phalanx_session::protocol::{Phase, Protocol, Step};
 use std::collections::VecDeque;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 
 /// The OpenIGTLink server's state, for the UI.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,9 +39,9 @@ pub const HISTORY_S: f64 = 10.0;
 /// Plot samples per device second (every fourth frame at 240 Hz).
 const HISTORY_EVERY: u64 = 4;
 
-/// The state the UI draws, shared behind a mutex.
+/// The session thread's state.
 #[derive(Debug)]
-pub struct Live {
+pub struct SessionState {
     /// The protocol.
     pub protocol: Protocol,
     /// The latest frame.
@@ -88,9 +92,13 @@ pub struct Live {
     pub jcs: Option<JointCoordinateSystems>,
     /// The OpenIGTLink stream, while on.
     pub igtl: Option<IgtlStatus>,
+    /// Each digit's live figures (one today: the session's finger).
+    pub digits: Vec<DigitLive>,
+    /// Commands taken from the UI, in all.
+    pub commands_taken: u64,
 }
 
-impl Live {
+impl SessionState {
     /// A fresh state.
     pub fn new(protocol: Protocol, dir: PathBuf, truth: Option<Truth>) -> Self {
         Self {
@@ -119,7 +127,24 @@ impl Live {
             resumed: None,
             jcs: None,
             igtl: None,
+            digits: Vec::new(),
+            commands_taken: 0,
         }
+    }
+}
+
+impl SessionState {
+    /// Takes a model as the session thread does once one is built or reopened:
+    /// its report, joint coordinate systems, tracker and digits' figures.
+    pub fn take_model(&mut self, model: &FingerModel) {
+        restore_model(self, model);
+    }
+
+    /// Takes one device frame's live figures as the session thread does (the
+    /// protocol is not fed: a hand-built state for a drawing).
+    pub fn take_frame(&mut self, frame: &Frame) {
+        let _ = update_live(self, frame, None, false);
+        self.frame = Some(frame.clone());
     }
 }
 
@@ -146,9 +171,15 @@ impl TrialIk {
     }
 }
 
-/// The report and the tracker of a model.
-pub(crate) fn restore_model(l: &mut Live, model: &FingerModel) {
+/// The report, the tracker and the digits' figures of a model.
+pub(crate) fn restore_model(l: &mut SessionState, model: &FingerModel) {
     l.report = ModelReport::new(model, l.truth.as_ref());
+    let outside = l.report.as_ref().and_then(ModelReport::within_tolerances) == Some(false);
+    l.digits = vec![DigitLive::of_finger(
+        model,
+        witness_floors(model, &l.protocol.capture()),
+        outside,
+    )];
     l.jcs = match JointCoordinateSystems::new(model) {
         Ok(j) => Some(j),
         Err(e) => {
@@ -163,13 +194,6 @@ pub(crate) fn restore_model(l: &mut Live, model: &FingerModel) {
             None
         }
     };
-}
-
-/// Locks the shared state, recovering it if a thread panicked while holding it
-/// (the data is plain figures: better shown than lost).
-pub fn lock(live: &Mutex<Live>) -> MutexGuard<'_, Live> {
-    live.lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// The adjacent-receiver relative rotations (dorsum→proximal, proximal→middle,
@@ -202,7 +226,7 @@ pub(crate) fn reference_relatives(protocol: &Protocol) -> Option<[Rotation3; 3]>
 /// tests, so it does only what is used: the angles only on the frames the plot's
 /// history keeps, the segment frames only while streaming, the FK once.
 pub(crate) fn update_live(
-    l: &mut Live,
+    l: &mut SessionState,
     frame: &Frame,
     reference_rel: Option<&[Rotation3; 3]>,
     streaming: bool,
@@ -237,6 +261,13 @@ pub(crate) fn update_live(
             }
         }
         l.skeleton = tracked.map(|t| Joint::ALL.map(|j| Some(t.joints().get(j))));
+        if let (Some(digit), Some(m)) = (l.digits.first_mut(), model) {
+            digit.joints = l.skeleton.map_or_else(|| vec![None; 4], |s| s.to_vec());
+            digit.ik_residual_mm = tracked.map(|t| (t.quality.residual_mm, t.quality.baseline_mm));
+            digit.ik_alarm = tracked.is_some_and(|t| t.quality.alarm_since_frame.is_some());
+            // The witness wherever the receivers between the ends are still worn.
+            digit.update_fk(m, frame, &fk::fk_frame(m, frame));
+        }
         if let (Some(t), Some(m), Some(jcs)) = (tracked, model, l.jcs.as_ref())
             && history
         {
@@ -255,6 +286,10 @@ pub(crate) fn update_live(
         let fk = fk::fk_frame(m, frame);
         if !trials {
             l.skeleton = Some(Joint::ALL.map(|j| fk.position(j)));
+            if let Some(digit) = l.digits.first_mut() {
+                digit.joints = Joint::ALL.map(|j| fk.position(j)).to_vec();
+                digit.update_fk(m, frame, &fk);
+            }
         }
         if streaming || history {
             segments = segments_of_fk(m, frame, &fk);

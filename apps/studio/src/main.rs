@@ -6,7 +6,7 @@ use phalanx_liberty::driver::Link;
 use phalanx_session::protocol::Step;
 use phalanx_studio::autopilot::Autopilot;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, IgtlRequest, lock};
+use phalanx_studio::session::{Command, IgtlRequest};
 use phalanx_studio::{Studio, StudioConfig};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -25,9 +25,13 @@ struct Args {
     /// The RS-232 baud rate: 38400, 57600 or 115200 (the unit's power-on rate).
     #[arg(long, default_value_t = phalanx_liberty::port::DEFAULT_RS232_BAUD)]
     baud: u32,
-    /// The session folder (default: a new sessions/<subject>-<unix time>). A
-    /// folder that already holds a session (its session.json) is reopened where
-    /// it stopped: finished steps done, unfinished recordings recovered.
+    /// The session folder (default: a new <subject>-<unix time> in the per-user
+    /// data folder: $XDG_DATA_HOME/phalanx/sessions or
+    /// ~/.local/share/phalanx/sessions on Linux, ~/Library/Application
+    /// Support/phalanx/sessions on macOS, %APPDATA%\phalanx\sessions on
+    /// Windows). A folder that already holds a session (its session.json) is
+    /// reopened where it stopped: finished steps done, unfinished recordings
+    /// recovered.
     #[arg(long, visible_alias = "session")]
     out: Option<PathBuf>,
     /// The subject identifier (simulated: `A`-`E` are the preset subjects). A
@@ -53,6 +57,9 @@ struct Args {
     /// With --headless: stop once this step is done (`trials`: one trial recorded).
     #[arg(long, value_enum, default_value = "trials")]
     until: Until,
+    /// Start the 3D view with the joint centres and axes shown (its checkbox).
+    #[arg(long)]
+    joints: bool,
     /// Stream the live finger over OpenIGTLink on this port (on this computer's
     /// loopback) from the start, as the setup and trial steps' switch does.
     #[arg(long)]
@@ -107,8 +114,10 @@ fn main() -> anyhow::Result<()> {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        PathBuf::from("sessions").join(format!("{}-{secs}", args.subject))
+        phalanx_studio::paths::sessions_dir().join(format!("{}-{secs}", args.subject))
     });
+    // Shown in full in the setup step and the status bar, wherever the studio was started.
+    let dir = phalanx_studio::paths::absolute(&dir);
     // A reopened session is of its own subject, whom the simulated device must be.
     let subject = match saved_subject(&dir)? {
         Some(saved) => {
@@ -184,6 +193,11 @@ fn main() -> anyhow::Result<()> {
     } else {
         studio
     };
+    let studio = if args.joints {
+        studio.with_joints_shown()
+    } else {
+        studio
+    };
     eframe::run_native(
         "phalanx-studio",
         options,
@@ -249,23 +263,19 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
     let mut pilot = Autopilot::default();
     let mut step = None;
     let mut last_report = Instant::now();
-    if let Some(r) = &lock(studio.live()).resumed {
+    if let Some(r) = &studio.live().resumed {
         println!("resumed {r}");
     }
     let outcome = loop {
         std::thread::sleep(Duration::from_millis(2));
-        let l = lock(studio.live());
-        let command = pilot.next(&l);
+        let l = studio.live();
+        let command = pilot.next(&l, studio.commands_sent());
         let p = &l.protocol;
         if step != Some(p.current()) {
             step = Some(p.current());
             println!("step {}", p.current());
         }
-        let (written, recorder_error) = l
-            .recorder
-            .lock()
-            .map(|r| (r.frames_written, r.error.clone()))
-            .unwrap_or_default();
+        let (written, recorder_error) = (l.recorder.frames_written, l.recorder.error.clone());
         if last_report.elapsed() >= REPORT_EVERY {
             last_report = Instant::now();
             println!(
@@ -303,8 +313,8 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
         }
     };
     studio.shutdown();
-    let l = lock(studio.live());
-    let written = l.recorder.lock().map_or(0, |r| r.frames_written);
+    let l = studio.live();
+    let written = studio.recorder_stats().frames_written;
     println!(
         "finished step={} recorded={} written={written} dropped={} dir={}",
         l.protocol.current(),

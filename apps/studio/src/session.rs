@@ -1,7 +1,8 @@
-//! The session thread: owns the [`Protocol`], feeds it the device's frames and
-//! the user's commands, hands its records to the recorder, keeps the live
-//! figures the UI draws ([`Live`], in `live.rs`), and tells the simulated
-//! subject what to do.
+//! The session thread: owns the [`Protocol`] and the tracker (its
+//! [`SessionState`], in `live.rs`), feeds them the device's frames and the
+//! user's commands, hands its records to the recorder, publishes the snapshots
+//! the UI draws ([`Live`], in `snapshot.rs`), and tells the simulated subject
+//! what to do.
 
 use crate::device::{DeviceCommand, DeviceEvent, DeviceKind};
 use crate::recorder::RecorderMsg;
@@ -16,11 +17,11 @@ use phalanx_session::protocol::{Gates, ModelFailure, Phase, Protocol, Record, St
 use phalanx_synth::Activity;
 use std::path::Path;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-pub use crate::live::{HISTORY_S, IgtlStatus, Live, TrialIk, lock};
+pub use crate::live::{DigitLive, HISTORY_S, IgtlStatus, SessionState, TrialIk};
 use crate::live::{reference_relatives, restore_model, update_live};
+pub use crate::snapshot::{Live, PUBLISH_EVERY, Snapshots};
 
 /// A user action, as the buttons name it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -85,7 +86,7 @@ pub fn open(
 /// Brings a reopened session's live state up: the recovered partial
 /// recordings rewritten (through the recorder, before anything else), the
 /// model's report and two-receiver tracking restored.
-pub fn restore(l: &mut Live, resumed: &Resumed, recorder: &Sender<RecorderMsg>) {
+pub fn restore(l: &mut SessionState, resumed: &Resumed, recorder: &Sender<RecorderMsg>) {
     for r in &resumed.records {
         if matches!(r, Record::Frame { .. }) {
             l.frames_recorded += 1;
@@ -125,9 +126,12 @@ pub fn activity_for(protocol: &Protocol) -> Activity {
 }
 
 /// The session thread's loop: commands are taken between frames, so that a
-/// button acts within a frame. Ends when the device's channel closes.
+/// button acts within a frame; a snapshot is published at once after a
+/// command and otherwise at most every [`PUBLISH_EVERY`]. Ends when the
+/// device's channel closes, with a last snapshot.
 pub fn run(
-    live: &Arc<Mutex<Live>>,
+    mut state: SessionState,
+    snapshots: &Snapshots,
     frames: &Receiver<DeviceEvent>,
     inputs: &Receiver<Input>,
     inputs_tx: &Sender<Input>,
@@ -138,6 +142,7 @@ pub fn run(
     let mut reference_rel: Option<[Rotation3; 3]> = None;
     let mut igtl: Option<(Server, DeviceClock)> = None;
     let mut igtl_shown = Instant::now();
+    let mut published = Instant::now();
     loop {
         let mut pending: Vec<Input> = inputs.try_iter().collect();
         let event = match frames.recv_timeout(std::time::Duration::from_millis(20)) {
@@ -146,14 +151,18 @@ pub fn run(
             Err(RecvTimeoutError::Disconnected) => break,
         };
         pending.extend(inputs.try_iter());
-        let mut l = lock(live);
+        let l = &mut state;
+        let commanded = pending.iter().any(|i| matches!(i, Input::Command(_)));
         let mut records = Vec::new();
         for input in pending {
+            if matches!(input, Input::Command(_)) {
+                l.commands_taken += 1;
+            }
             match input {
                 Input::Command(Command::Igtl(request)) => {
-                    igtl = switch_igtl(&mut l, igtl.take(), request);
+                    igtl = switch_igtl(l, igtl.take(), request);
                 }
-                Input::Command(cmd) => match apply(&mut l, cmd.clone(), inputs_tx) {
+                Input::Command(cmd) => match apply(l, cmd.clone(), inputs_tx) {
                     Ok(r) => {
                         records.extend(r);
                         l.message = None;
@@ -169,7 +178,7 @@ pub fn run(
                     }
                     Err(e) => l.message = Some(e),
                 },
-                Input::Model(result) => model_built(&mut l, *result, recorder),
+                Input::Model(result) => model_built(l, *result, recorder),
             }
         }
         match event {
@@ -182,7 +191,7 @@ pub fn run(
                 } else if reference_rel.is_none() {
                     reference_rel = reference_relatives(&l.protocol);
                 }
-                let segments = update_live(&mut l, &frame, reference_rel.as_ref(), igtl.is_some());
+                let segments = update_live(l, &frame, reference_rel.as_ref(), igtl.is_some());
                 if let Some((server, clock)) = igtl.as_mut() {
                     // Hands the frame to the server's client queues and returns: a
                     // slow client is dropped, never waited for.
@@ -198,7 +207,7 @@ pub fn run(
                 l.true_joints = truth;
                 l.frame = Some(frame);
             }
-            Some(DeviceEvent::Opened(info)) => device_opened(&mut l, *info, device),
+            Some(DeviceEvent::Opened(info)) => device_opened(l, *info, device),
             Some(DeviceEvent::Stats(stats)) => l.device = stats,
             Some(DeviceEvent::Failed(e)) => {
                 l.bring_up = None;
@@ -214,16 +223,20 @@ pub fn run(
             let _ = recorder.send(RecorderMsg::Record(r));
         }
         let wanted = activity_for(&l.protocol);
-        drop(l);
+        if commanded || published.elapsed() >= PUBLISH_EVERY {
+            snapshots.publish(Live::of(l));
+            published = Instant::now();
+        }
         if activity.as_ref() != Some(&wanted) {
             let _ = device.send(DeviceCommand::Activity(wanted.clone()));
             activity = Some(wanted);
         }
     }
+    snapshots.publish(Live::of(&state));
 }
 
 fn model_built(
-    l: &mut Live,
+    l: &mut SessionState,
     result: Result<FingerModel, ModelFailure>,
     recorder: &Sender<RecorderMsg>,
 ) {
@@ -238,18 +251,26 @@ fn model_built(
         }
     } else {
         l.report = None;
+        l.digits.clear();
     }
     if let Err(e) = l.protocol.set_model(result) {
         l.message = Some(e.to_string());
     }
 }
 
-fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Record>, String> {
+fn apply(
+    l: &mut SessionState,
+    cmd: Command,
+    inputs_tx: &Sender<Input>,
+) -> Result<Vec<Record>, String> {
     if cmd == Command::Start && l.protocol.current() == Step::Trials {
         // A new trial: its own figures, and the alarm of a slip in the last one
         // (latched in the tracker) released once the receiver has been re-taped.
         l.ik_trial = TrialIk::default();
         l.ik_quality = None;
+        for digit in &mut l.digits {
+            digit.reset();
+        }
         if let Some(tracker) = l.tracker.as_mut() {
             tracker.reset();
         }
@@ -267,6 +288,7 @@ fn apply(l: &mut Live, cmd: Command, inputs_tx: &Sender<Input>) -> Result<Vec<Re
                 l.skeleton = None;
                 l.tracker = None;
                 l.jcs = None;
+                l.digits.clear();
             }
             r
         }
@@ -348,7 +370,11 @@ pub fn with_station(
 
 /// A device came up (another device chosen, or the simulated subject remade):
 /// the session records its name and rate, and keeps the roles the user set.
-fn device_opened(l: &mut Live, info: crate::device::DeviceInfo, device: &Sender<DeviceCommand>) {
+fn device_opened(
+    l: &mut SessionState,
+    info: crate::device::DeviceInfo,
+    device: &Sender<DeviceCommand>,
+) {
     l.device_error = None;
     l.bring_up = None;
     let meta = l.protocol.meta();
@@ -380,7 +406,7 @@ const IGTL_STATUS_EVERY: Duration = Duration::from_millis(250);
 /// Starts, restarts or stops the OpenIGTLink server; its failure to listen is the
 /// message the UI shows.
 fn switch_igtl(
-    l: &mut Live,
+    l: &mut SessionState,
     running: Option<(Server, DeviceClock)>,
     request: Option<IgtlRequest>,
 ) -> Option<(Server, DeviceClock)> {

@@ -1,8 +1,17 @@
-//! The live 3D view: an orbit camera and a projection drawn with egui's painter.
+//! The live 3D view: an orbit camera, the scene (receivers, stylus, landmarks,
+//! the digits and the palm), drawn as shaded solids on the GPU inside egui's
+//! wgpu renderer ([`gpu`], from the triangles of [`mesh`] and [`solid`]) with
+//! egui's painter adding the labels; where no GPU renderer is at hand (a test
+//! that draws the panels alone) the painter draws it all as lines and dots.
+
+pub mod gpu;
+pub mod mesh;
+pub mod solid;
 
 use egui::{Color32, Pos2, Rect, Sense, Stroke, Ui, Vec2};
 use glam::{DMat4, DVec3};
-use phalanx_core::math::Point3;
+use phalanx_core::math::{Point3, Vector3};
+use std::sync::Arc;
 
 /// An orbit camera around a target: drag to rotate, scroll to zoom.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,6 +53,19 @@ impl OrbitCamera {
         let horizontal = a * self.yaw_rad.cos() + b * self.yaw_rad.sin();
         self.target
             + (horizontal * self.pitch_rad.cos() + up * self.pitch_rad.sin()) * self.distance_mm
+    }
+
+    /// World → clip space for a viewport of `aspect`, with wgpu's depth range
+    /// (0 at the near plane, 1 at the far), for the shaded view.
+    pub fn view_projection_wgpu(&self, aspect: f64) -> DMat4 {
+        let view = glam::dcamera::rh::view::look_at_mat4(self.eye(), self.target, self.up);
+        let proj = glam::dcamera::rh::proj::directx::perspective(
+            self.fov_y_rad,
+            aspect.max(1e-3),
+            1.0,
+            1.0e5,
+        );
+        proj * view
     }
 
     /// World → clip space for a viewport of `aspect` (width / height).
@@ -124,18 +146,56 @@ impl Projector {
     }
 }
 
+/// One digit as the view draws it: its joints proximal to distal, the tip last.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DigitDraw {
+    /// Its name (`index`, `thumb`).
+    pub name: String,
+    /// Its joints' labels.
+    pub labels: Vec<String>,
+    /// Its joint centres (a joint no receiver places is absent).
+    pub joints: Vec<Option<Point3>>,
+    /// Each joint's axis, world, unit, where known.
+    pub axes: Vec<Option<Vector3>>,
+    /// The segment radius at each joint, mm.
+    pub radii_mm: Vec<f64>,
+    /// Out of tolerance (the model's report, or a live alarm): the warning colour.
+    pub outside: bool,
+}
+
+/// The palm: a slab from the MP joints back along the hand's long axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Palm {
+    /// Its centre.
+    pub centre: Point3,
+    /// Its axes: across the MPs, proximal, and the normal.
+    pub axes: [Vector3; 3],
+    /// Its half-extents along them, mm.
+    pub half_mm: [f64; 3],
+}
+
 /// What the view draws.
 #[derive(Debug, Clone, Default)]
 pub struct Scene {
     /// Receivers: position, axes (x, y, z unit vectors in the world), label.
-    pub receivers: Vec<(Point3, [phalanx_core::math::Vector3; 3], String)>,
+    pub receivers: Vec<(Point3, [Vector3; 3], String)>,
     /// The stylus: receiver position and tip, when the tip is calibrated.
     pub stylus: Option<(Point3, Option<Point3>)>,
     /// Landmarks captured: world position and label.
     pub landmarks: Vec<(Point3, String)>,
-    /// The finger skeleton mp → pip → dip → tip, when known (a joint no
-    /// receiver places is absent).
-    pub skeleton: Option<[Option<Point3>; 4]>,
+    /// The digits, once a model places their joints (one today; five alike).
+    pub digits: Vec<DigitDraw>,
+    /// The palm, once the digits and the dorsum place it.
+    pub palm: Option<Palm>,
+}
+
+/// How the view draws.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ViewOptions {
+    /// Shaded solids on the GPU (egui's wgpu renderer holds the pipelines).
+    pub solid: bool,
+    /// The joint centres and axes, the segments thinned to show them.
+    pub joints: bool,
 }
 
 /// Labels placed so far in one drawing, so that a new one moves clear of them.
@@ -184,7 +244,12 @@ pub struct ViewInput {
 
 /// Draws the scene with an orbit camera; drag rotates, scroll zooms,
 /// double-click asks to frame the hand again.
-pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> ViewInput {
+pub fn finger_view_ui(
+    ui: &mut Ui,
+    camera: &mut OrbitCamera,
+    scene: &Scene,
+    options: ViewOptions,
+) -> ViewInput {
     let size = ui.available_size();
     let (response, painter) = ui.allocate_painter(size, Sense::click_and_drag());
     let mut moved = false;
@@ -201,8 +266,36 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> V
         }
     }
     let rect = response.rect;
-    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
     let proj = Projector::new(camera, rect);
+    let font = egui::FontId::proportional(12.0);
+    let mut labels = Labels {
+        painter: &painter,
+        placed: Vec::new(),
+        font: font.clone(),
+    };
+    if options.solid {
+        let ppp = ui.ctx().pixels_per_point();
+        let aspect = f64::from(rect.width()) / f64::from(rect.height().max(1.0));
+        // Physical pixels of the view: far below u32's range.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let size_px = [
+            (rect.width() * ppp).round().max(1.0) as u32,
+            (rect.height() * ppp).round().max(1.0) as u32,
+        ];
+        let view = gpu::SolidView {
+            mesh: Arc::new(solid::scene_mesh(scene, camera, options.joints)),
+            view_proj: camera.view_projection_wgpu(aspect).as_mat4(),
+            eye: camera.eye().as_vec3(),
+            light: solid::light(camera).as_vec3(),
+            background: [BACKGROUND_SRGB; 3],
+            size_px,
+        };
+        painter.add(eframe::egui_wgpu::Callback::new_paint_callback(rect, view));
+        solid_labels(&mut labels, &proj, scene);
+        hint(&painter, rect, font);
+        return ViewInput { moved, reframe };
+    }
+    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
     let line = |a: &Point3, b: &Point3, stroke: Stroke| {
         if let (Some(pa), Some(pb)) = (proj.project(a), proj.project(b)) {
             painter.line_segment([pa, pb], stroke);
@@ -230,14 +323,9 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> V
         );
     }
 
-    let font = egui::FontId::proportional(12.0);
-    let mut labels = Labels {
-        painter: &painter,
-        placed: Vec::new(),
-        font: font.clone(),
-    };
     // The skeleton first: its labels matter most and take their places first.
-    if let Some(joints) = &scene.skeleton {
+    for digit in &scene.digits {
+        let joints = &digit.joints;
         let bone = Stroke::new(6.0, Color32::from_rgb(235, 225, 210));
         for w in joints.windows(2) {
             if let (Some(a), Some(b)) = (&w[0], &w[1]) {
@@ -252,7 +340,7 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> V
         #[allow(clippy::cast_precision_loss)]
         let middle =
             seen.iter().fold(Vec2::ZERO, |a, p| a + p.to_vec2()) / seen.len().max(1) as f32;
-        for (s, name) in on_screen.iter().zip(["mp", "pip", "dip", "tip"]) {
+        for (s, name) in on_screen.iter().zip(&digit.labels) {
             if let Some(s) = s {
                 painter.circle_filled(*s, 5.5, Color32::from_rgb(255, 120, 60));
                 // Away from the skeleton's middle, so that labels sit outside the finger.
@@ -327,6 +415,15 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> V
             );
         }
     }
+    hint(&painter, rect, font);
+    ViewInput { moved, reframe }
+}
+
+/// The view's background, sRGB (24 of 255, as the painter's).
+const BACKGROUND_SRGB: f64 = 24.0 / 255.0;
+
+/// The controls, in the view's corner.
+fn hint(painter: &egui::Painter, rect: Rect, font: egui::FontId) {
     painter.text(
         rect.left_bottom() + Vec2::new(8.0, -8.0),
         egui::Align2::LEFT_BOTTOM,
@@ -334,7 +431,72 @@ pub fn finger_view_ui(ui: &mut Ui, camera: &mut OrbitCamera, scene: &Scene) -> V
         font,
         Color32::GRAY,
     );
-    ViewInput { moved, reframe }
+}
+
+/// A label's corner away from `middle`, so that it sits outside the digit.
+fn away_from(s: Pos2, middle: Pos2) -> (Vec2, egui::Align2) {
+    let out = (s - middle).normalized();
+    let out = if out.is_finite() {
+        out
+    } else {
+        Vec2::new(1.0, 0.0)
+    };
+    let side = |v: f32| {
+        if v >= 0.0 {
+            egui::Align::Min
+        } else {
+            egui::Align::Max
+        }
+    };
+    (out, egui::Align2([side(out.x), side(out.y)]))
+}
+
+/// The labels over the shaded view: each digit's joints, the receivers, the
+/// landmarks (the solids themselves are the GPU's).
+fn solid_labels(labels: &mut Labels<'_>, proj: &Projector, scene: &Scene) {
+    for digit in &scene.digits {
+        let on_screen: Vec<Option<Pos2>> = digit
+            .joints
+            .iter()
+            .map(|j| j.as_ref().and_then(|j| proj.project(j)))
+            .collect();
+        let seen: Vec<Pos2> = on_screen.iter().flatten().copied().collect();
+        #[allow(clippy::cast_precision_loss)]
+        let middle = (seen.iter().fold(Vec2::ZERO, |a, p| a + p.to_vec2())
+            / seen.len().max(1) as f32)
+            .to_pos2();
+        let colour = if digit.outside {
+            Color32::from_rgb(255, 150, 120)
+        } else {
+            Color32::from_rgb(255, 190, 140)
+        };
+        for (s, name) in on_screen.iter().zip(&digit.labels) {
+            if let Some(s) = s {
+                let (out, anchor) = away_from(*s, middle);
+                labels.add(*s + out * 16.0, anchor, name, colour);
+            }
+        }
+    }
+    for (p, _, label) in &scene.receivers {
+        if let Some(s) = proj.project(p) {
+            labels.add(
+                s + Vec2::new(8.0, -8.0),
+                egui::Align2::LEFT_BOTTOM,
+                label,
+                Color32::LIGHT_GRAY,
+            );
+        }
+    }
+    for (p, label) in &scene.landmarks {
+        if let Some(s) = proj.project(p) {
+            labels.add(
+                s + Vec2::new(-6.0, -8.0),
+                egui::Align2::RIGHT_BOTTOM,
+                label,
+                Color32::from_rgb(120, 220, 255),
+            );
+        }
+    }
 }
 
 #[cfg(test)]

@@ -7,7 +7,6 @@
 use egui_kittest::kittest::Queryable;
 use phalanx_igtl::message::decode;
 use phalanx_session::protocol::{Phase, Step};
-use phalanx_studio::session::lock;
 use std::collections::BTreeSet;
 use std::io::Read;
 use std::net::TcpStream;
@@ -63,8 +62,8 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     h.get_by_label("Port").type_text("0");
     h.run_steps(2);
     click(&mut h, "Stream on");
-    wait(&mut h, "the server", |s| lock(s.live()).igtl.is_some());
-    let port = lock(h.state().live()).igtl.unwrap().address.port();
+    wait(&mut h, "the server", |s| s.live().igtl.is_some());
+    let port = h.state().live().igtl.unwrap().address.port();
     assert_ne!(port, 0);
     h.get_by_label_contains("streaming on 127.0.0.1:");
 
@@ -72,7 +71,7 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     let seen = Arc::new(Mutex::new((BTreeSet::new(), 0u64)));
     let reader = client(port, stop.clone(), seen.clone());
     wait(&mut h, "a client", |s| {
-        lock(s.live()).igtl.is_some_and(|i| i.stats.clients == 1)
+        s.live().igtl.is_some_and(|i| i.stats.clients == 1)
     });
 
     // On to the pivot and record it while streaming.
@@ -82,7 +81,7 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     let before = seen.lock().unwrap().1;
     click(&mut h, "Start");
     wait(&mut h, "recording", |s| {
-        lock(s.live()).protocol.phase() == Phase::Recording
+        s.live().protocol.phase() == Phase::Recording
     });
     wait_device(&mut h, 2.0);
     click(&mut h, "Next");
@@ -91,7 +90,7 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     stop.store(true, Ordering::Relaxed);
     reader.join().unwrap();
 
-    let l = lock(h.state().live());
+    let l = h.state().live();
     // Before a model: the raw receivers, every frame.
     let names = seen.lock().unwrap().0.clone();
     let want: BTreeSet<String> = (1..=5).map(|s| format!("station_{s}")).collect();
@@ -103,8 +102,8 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     drop(l);
     let mut studio = h.into_state();
     studio.shutdown();
-    let l = lock(studio.live());
-    let written = l.recorder.lock().unwrap().frames_written;
+    let l = studio.live();
+    let written = studio.recorder_stats().frames_written;
     assert_eq!(
         written, l.frames_recorded,
         "the recorder wrote every frame handed to it"

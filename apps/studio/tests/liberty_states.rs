@@ -17,7 +17,7 @@ use phalanx_liberty::source;
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, lock};
+use phalanx_studio::session::Command;
 use phalanx_studio::{Studio, StudioConfig};
 use phalanx_synth::{self as synth, LiveSubject, Subject};
 use std::time::{Duration, Instant};
@@ -58,7 +58,7 @@ fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8
         "five receivers seen",
         Duration::from_secs(10),
         |s| {
-            lock(s.live())
+            s.live()
                 .frame
                 .as_ref()
                 .is_some_and(|f| f.samples.len() == 5)
@@ -68,12 +68,12 @@ fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8
         &studio,
         "the device's figures",
         Duration::from_secs(5),
-        |s| !lock(s.live()).device.distortion.is_empty(),
+        |s| !s.live().device.distortion.is_empty(),
     );
-    let distortion = lock(studio.live()).device.worst_distortion();
+    let distortion = studio.live().device.worst_distortion();
     studio.command(Command::Next);
     wait(&studio, "the pivot step", Duration::from_secs(10), |s| {
-        lock(s.live()).protocol.current() == Step::StylusPivot
+        s.live().protocol.current() == Step::StylusPivot
     });
     studio.shutdown();
     let meta = phalanx_session::read_session_meta(&dir.path().join("session.json")).unwrap();

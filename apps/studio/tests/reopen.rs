@@ -11,7 +11,6 @@ use egui_kittest::kittest::Queryable;
 use phalanx_core::sample::Frame;
 use phalanx_session::protocol::{Phase, Step};
 use phalanx_session::{RecordingWriter, partial_path};
-use phalanx_studio::session::lock;
 use phalanx_synth::{SimConfig, Subject};
 use phalanx_testkit::simulated_folder_edited;
 
@@ -49,10 +48,10 @@ fn a_folder_with_every_recording_reopens_at_the_model_then_at_the_trials() {
     assert_eq!(current(h.state()), Step::Model);
     click(&mut h, "Build model");
     wait(&mut h, "model built", |s| {
-        lock(s.live()).protocol.model().is_some()
+        s.live().protocol.model().is_some()
     });
     assert!(
-        matches!(lock(h.state().live()).protocol.model(), Some(Ok(_))),
+        matches!(h.state().live().protocol.model(), Some(Ok(_))),
         "model builds from the reopened folder"
     );
     let mut studio = h.into_state();
@@ -91,7 +90,7 @@ fn a_folder_stopped_mid_grasp_reopens_at_the_grasp_which_can_be_redone() {
     let mut h = support::harness(dir.path(), SUBJECT, SEED, 25.0, SIZE);
     h.run_steps(3);
     let (cycles, frames) = {
-        let l = lock(h.state().live());
+        let l = h.state().live();
         (l.protocol.cycles(), l.protocol.frames(Step::Grasp))
     };
     assert_eq!(frames, 7 * 240);
@@ -101,13 +100,13 @@ fn a_folder_stopped_mid_grasp_reopens_at_the_grasp_which_can_be_redone() {
     h.get_by_label(&format!("Cycles: {cycles} of 10"));
     h.get_by_label_contains("Grasp: 1680 frames recovered");
     click(&mut h, "Next");
-    wait(&mut h, "refusal", |s| lock(s.live()).message.is_some());
+    wait(&mut h, "refusal", |s| s.live().message.is_some());
     h.get_by_label_contains(&format!("only {cycles} of 10 grasp cycles"));
     assert_eq!(current(h.state()), Step::Grasp);
 
     click(&mut h, "Start");
     wait(&mut h, "ten cycles", |s| {
-        let l = lock(s.live());
+        let l = s.live();
         l.protocol.cycles() >= 10 && l.protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");

@@ -4,7 +4,6 @@
 use egui_kittest::{Harness, SnapshotOptions};
 use phalanx_session::protocol::{Phase, Step};
 use phalanx_studio::Studio;
-use phalanx_studio::session::lock;
 
 mod support;
 use support::{click, current, wait, wait_device};
@@ -26,11 +25,12 @@ fn save(h: &mut Harness<'static, Studio>, name: &str) {
 #[test]
 fn main_view_snapshot() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = support::harness(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
+    let mut h = support::harness_gpu(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
     wait_device(&mut h, 1.0);
     // The layout must hold still; the live 3D view and the plots move with the
     // simulated subject's sway, hence the allowance of changed pixels (2 %).
     h.run_steps(3);
+    assert!(h.state().view_solid(), "the 3D view is shaded through wgpu");
     h.snapshot_options(
         "main_view",
         &SnapshotOptions::new()
@@ -47,7 +47,7 @@ fn main_view_snapshot() {
 #[ignore = "renders screenshots into target/screenshots; run on demand"]
 fn screenshots() {
     let dir = tempfile::tempdir().unwrap();
-    let mut h = support::harness(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
+    let mut h = support::harness_gpu(dir.path(), "A", 3, 25.0, [1400.0, 860.0]);
     wait_device(&mut h, 1.0);
 
     click(&mut h, "Next");
@@ -62,14 +62,11 @@ fn screenshots() {
     wait(&mut h, "the next screen", |s| current(s) == Step::Reference);
     wait_device(&mut h, 1.5);
     wait(&mut h, "the next screen", |s| {
-        lock(s.live())
-            .protocol
-            .quality()
-            .is_some_and(|q| q.passes())
+        s.live().protocol.quality().is_some_and(|q| q.passes())
     });
     click(&mut h, "Start");
     wait(&mut h, "the next screen", |s| {
-        lock(s.live()).protocol.phase() == Phase::Recorded
+        s.live().protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
     wait(&mut h, "the next screen", |s| current(s) == Step::Landmarks);
@@ -77,7 +74,7 @@ fn screenshots() {
         wait_device(&mut h, 1.0);
         click(&mut h, &format!("Capture {label}"));
         wait(&mut h, "the next screen", |s| {
-            lock(s.live()).protocol.capturing_landmark().is_none()
+            s.live().protocol.capturing_landmark().is_none()
         });
     }
     click(&mut h, "Next");
@@ -85,17 +82,17 @@ fn screenshots() {
     wait_device(&mut h, 1.0);
     click(&mut h, "Start");
     wait(&mut h, "the next screen", |s| {
-        lock(s.live()).protocol.cycles() >= 4
+        s.live().protocol.cycles() >= 4
     });
     save(&mut h, "studio-grasp.png");
     wait(&mut h, "the next screen", |s| {
-        lock(s.live()).protocol.phase() == Phase::Recorded
+        s.live().protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
     wait(&mut h, "the next screen", |s| current(s) == Step::Model);
     click(&mut h, "Build model");
     wait(&mut h, "the next screen", |s| {
-        lock(s.live()).protocol.model().is_some()
+        s.live().protocol.model().is_some()
     });
     save(&mut h, "studio-model.png");
     click(&mut h, "Next");

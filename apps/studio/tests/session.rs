@@ -6,7 +6,6 @@
 use egui_kittest::kittest::Queryable;
 use phalanx_core::model::FingerModel;
 use phalanx_session::protocol::{Phase, Step};
-use phalanx_studio::session::lock;
 use std::time::Duration;
 
 mod support;
@@ -41,14 +40,11 @@ fn a_whole_session_on_the_simulated_device() {
     // Reference: wait for the stillness figure to pass, Start, let it run out, Next.
     wait_device(&mut h, 1.5);
     wait_until(&mut h, "stillness", long, |s| {
-        lock(s.live())
-            .protocol
-            .quality()
-            .is_some_and(|q| q.passes())
+        s.live().protocol.quality().is_some_and(|q| q.passes())
     });
     click(&mut h, "Start");
     wait_until(&mut h, "reference recorded", long, |s| {
-        lock(s.live()).protocol.phase() == Phase::Recorded
+        s.live().protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
     wait_until(&mut h, "landmarks step", long, |s| {
@@ -60,7 +56,7 @@ fn a_whole_session_on_the_simulated_device() {
         wait_device(&mut h, 1.0);
         click(&mut h, &format!("Capture {label}"));
         wait_until(&mut h, "landmark captured", long, |s| {
-            let l = lock(s.live());
+            let l = s.live();
             l.protocol.capturing_landmark().is_none()
                 && l.protocol
                     .landmark_statuses()
@@ -76,7 +72,7 @@ fn a_whole_session_on_the_simulated_device() {
     click(&mut h, "Start");
     h.get_by_label_contains("Cycles:");
     wait_until(&mut h, "ten cycles", long, |s| {
-        let l = lock(s.live());
+        let l = s.live();
         l.protocol.cycles() >= 10 && l.protocol.phase() == Phase::Recorded
     });
     click(&mut h, "Next");
@@ -86,10 +82,10 @@ fn a_whole_session_on_the_simulated_device() {
     // the model issue's tolerances.
     click(&mut h, "Build model");
     wait_until(&mut h, "model built", Duration::from_mins(2), |s| {
-        lock(s.live()).protocol.model().is_some()
+        s.live().protocol.model().is_some()
     });
     {
-        let l = lock(h.state().live());
+        let l = h.state().live();
         if let Some(Err(e)) = l.protocol.model() {
             panic!("model failed: {e}");
         }
@@ -136,10 +132,10 @@ fn a_whole_session_on_the_simulated_device() {
     wait_device(&mut h, 3.0);
     click(&mut h, "Stop trial");
     wait_until(&mut h, "trial recorded", long, |s| {
-        lock(s.live()).protocol.trials().len() == 1
+        s.live().protocol.trials().len() == 1
     });
     let (dropped, recorded, trial_ik) = {
-        let l = lock(h.state().live());
+        let l = h.state().live();
         assert!(
             l.skeleton.is_some_and(|j| j.iter().all(Option::is_some)),
             "IK skeleton"
@@ -161,7 +157,7 @@ fn a_whole_session_on_the_simulated_device() {
     // Stop every thread, so the recorder has written everything.
     let mut studio = h.into_state();
     studio.shutdown();
-    let written = lock(studio.live()).recorder.lock().unwrap().frames_written;
+    let written = studio.recorder_stats().frames_written;
     assert_eq!(
         written, recorded,
         "every frame handed to the recorder is on disk"
@@ -194,7 +190,7 @@ fn a_gate_refusal_is_shown_in_words_and_the_step_stays() {
     // Next without recording: refused, with what to do.
     click(&mut h, "Next");
     wait_until(&mut h, "refusal", Duration::from_secs(20), |s| {
-        lock(s.live()).message.is_some()
+        s.live().message.is_some()
     });
     h.step();
     h.get_by_label_contains("nothing recorded yet");

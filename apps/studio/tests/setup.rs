@@ -6,7 +6,7 @@ use egui_kittest::kittest::Queryable;
 use phalanx_core::sample::{Hand, Segment};
 use phalanx_session::protocol::Step;
 use phalanx_studio::Studio;
-use phalanx_studio::session::{Command, lock};
+use phalanx_studio::session::Command;
 use std::time::Duration;
 
 mod support;
@@ -14,7 +14,7 @@ use support::{SIZE, wait};
 
 /// The stations of the latest frame.
 fn streaming(s: &Studio) -> Vec<u8> {
-    lock(s.live())
+    s.live()
         .frame
         .as_ref()
         .map(|f| f.stations().collect())
@@ -22,7 +22,7 @@ fn streaming(s: &Studio) -> Vec<u8> {
 }
 
 fn frame_number(s: &Studio) -> u64 {
-    lock(s.live()).frame.as_ref().map_or(0, |f| f.frame)
+    s.live().frame.as_ref().map_or(0, |f| f.frame)
 }
 
 #[test]
@@ -32,17 +32,14 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     wait(&mut h, "five receivers", |s| {
         streaming(s) == vec![1, 2, 3, 4, 5]
     });
-    let right_truth = lock(h.state().live())
-        .truth
-        .clone()
-        .expect("simulated truth");
+    let right_truth = h.state().live().truth.clone().expect("simulated truth");
 
     // The hand, by the label the user clicks.
     h.run_steps(2);
     h.get_by_label("left").click();
     let before = frame_number(h.state());
     wait(&mut h, "a left hand", |s| {
-        let l = lock(s.live());
+        let l = s.live();
         l.protocol.meta().hand == Hand::Left
             && l.truth.as_ref().is_some_and(|t| t.axes != right_truth.axes)
     });
@@ -60,7 +57,7 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     // Middle onto the dorsum's station: the two swap.
     h.state().command(Command::SetStation(Segment::Middle, 1));
     wait(&mut h, "middle and dorsum swapped", |s| {
-        let l = lock(s.live());
+        let l = s.live();
         let st = &l.protocol.meta().stations;
         st.station(Segment::Middle) == Some(1) && st.station(Segment::Dorsum) == Some(3)
     });
@@ -72,12 +69,12 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
     h.run_steps(2);
     h.get_by_label("Next").click();
     wait(&mut h, "the pivot step", |s| {
-        lock(s.live()).protocol.current() == Step::StylusPivot
+        s.live().protocol.current() == Step::StylusPivot
     });
     // Setup is over: the hand can no longer change, and says why.
     h.state().command(Command::SetHand(Hand::Right));
-    wait(&mut h, "a refusal", |s| lock(s.live()).message.is_some());
-    assert_eq!(lock(h.state().live()).protocol.meta().hand, Hand::Left);
+    wait(&mut h, "a refusal", |s| s.live().message.is_some());
+    assert_eq!(h.state().live().protocol.meta().hand, Hand::Left);
 
     let mut studio = h.into_state();
     studio.shutdown();

@@ -3,11 +3,12 @@
 
 use super::{BAD, GOOD};
 use crate::session::Live;
+use crate::snapshot::ProtocolView;
 use egui::{Color32, RichText, Ui};
-use phalanx_session::protocol::{Protocol, Step};
+use phalanx_session::protocol::Step;
 
 /// The gate's figure and its limit, green when it passes.
-pub(super) fn quality_ui(ui: &mut Ui, protocol: &Protocol) {
+pub(super) fn quality_ui(ui: &mut Ui, protocol: &ProtocolView) {
     if let Some(q) = protocol.quality() {
         let colour = if q.passes() { GOOD } else { BAD };
         let value = if q.unit == "mm" {
@@ -51,17 +52,17 @@ pub(super) fn live_figure_ui(ui: &mut Ui, l: &Live) {
             None if l.building => ("building the model…".to_owned(), Color32::GRAY),
             None => ("no model yet: press Build model".to_owned(), Color32::GRAY),
         },
-        Step::Trials => match (&l.tracker, &l.ik_quality) {
-            (None, _) => (
+        Step::Trials => match (l.tracking, &l.ik_quality) {
+            (false, _) => (
                 "no two-receiver tracking: build the model first".to_owned(),
                 BAD,
             ),
-            (Some(_), None) => (
+            (true, None) => (
                 "IK: waiting for the dorsum and fingertip receivers".to_owned(),
                 Color32::GRAY,
             ),
             // Beyond any right model (phalanx_core::plausibility), from the first frame.
-            (Some(_), Some(q)) if q.implausible => (
+            (true, Some(q)) if q.implausible => (
                 format!(
                     "IK residual {:.1} mm: this cannot be right (a right model stays under {:.0} mm): \
                      a model of another subject, another station map or other units?",
@@ -70,7 +71,7 @@ pub(super) fn live_figure_ui(ui: &mut Ui, l: &Live) {
                 ),
                 BAD,
             ),
-            (Some(_), Some(q)) => (
+            (true, Some(q)) => (
                 format!(
                     "IK residual: {:.2} mm (its level {:.2} mm)",
                     q.residual_mm, q.baseline_mm

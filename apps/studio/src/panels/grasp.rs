@@ -2,11 +2,12 @@
 
 use super::recording::start_stop_next_ui;
 use crate::session::Command;
+use crate::snapshot::ProtocolView;
 use egui::{Color32, RichText, Ui};
-use phalanx_session::protocol::{Phase, Protocol};
+use phalanx_session::protocol::Phase;
 
 /// The metronome, the cycles counted so far and the recording buttons.
-pub(super) fn grasp_step_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
+pub(super) fn grasp_step_ui(ui: &mut Ui, p: &ProtocolView, commands: &mut Vec<Command>) {
     let recording = p.phase() == Phase::Recording;
     if let Some(m) = p.metronome() {
         let fill = if m.flexing() {

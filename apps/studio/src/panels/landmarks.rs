@@ -2,11 +2,12 @@
 //! its spread and its Capture button; Space captures the next.
 
 use crate::session::Command;
+use crate::snapshot::ProtocolView;
 use egui::{Color32, RichText, Ui};
-use phalanx_session::protocol::{LANDMARKS, Protocol, landmark_description};
+use phalanx_session::protocol::{LANDMARKS, landmark_description};
 
 /// The landmarks table and the next one to capture.
-pub(super) fn landmarks_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
+pub(super) fn landmarks_ui(ui: &mut Ui, p: &ProtocolView, commands: &mut Vec<Command>) {
     egui::Grid::new("landmarks").striped(true).show(ui, |ui| {
         ui.strong("landmark");
         ui.strong("frames");

@@ -5,6 +5,7 @@
 //! commands, so that a test can draw any state without a thread.
 
 mod device;
+mod digits;
 mod figure;
 mod grasp;
 mod igtl;
@@ -21,7 +22,7 @@ mod unit_settings;
 
 use crate::device::DeviceChoice;
 use crate::session::{Command, Live};
-use crate::view3d::{OrbitCamera, finger_view_ui};
+use crate::view3d::{OrbitCamera, ViewOptions, finger_view_ui};
 use device::DeviceSetup;
 use egui::{Color32, RichText, Ui};
 use igtl::IgtlForm;
@@ -45,6 +46,8 @@ pub struct StudioView {
     setup: DeviceSetup,
     /// The OpenIGTLink switch, as the user is editing it.
     igtl: IgtlForm,
+    /// How the 3D view draws (shaded once the GPU pipelines are installed).
+    pub view3d: ViewOptions,
 }
 
 /// What the user asked for in one frame of the window.
@@ -71,6 +74,7 @@ impl StudioView {
             subject: subject.to_owned(),
             setup: DeviceSetup::new(device, ports),
             igtl: IgtlForm::default(),
+            view3d: ViewOptions::default(),
         }
     }
 
@@ -111,6 +115,16 @@ impl StudioView {
             });
         egui::CentralPanel::default().show(ui, |ui| {
             let scene = scene::scene_of(l);
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut self.view3d.joints, "joint centres and axes");
+                if self.view3d.solid {
+                    ui.label(
+                        egui::RichText::new("shaded (GPU)")
+                            .small()
+                            .color(Color32::GRAY),
+                    );
+                }
+            });
             if self.camera_follows {
                 let rect = ui.available_rect_before_wrap();
                 let aspect = f64::from(rect.width()) / f64::from(rect.height().max(1.0));
@@ -120,7 +134,7 @@ impl StudioView {
                 self.camera.frame_points(&points, aspect, step);
                 self.camera_placed |= !points.is_empty();
             }
-            let input = finger_view_ui(ui, &mut self.camera, &scene);
+            let input = finger_view_ui(ui, &mut self.camera, &scene, self.view3d);
             if input.moved {
                 self.camera_follows = false;
             }
@@ -168,6 +182,10 @@ fn step_ui(
     if let Some(message) = &l.message {
         ui.add_space(4.0);
         ui.colored_label(BAD, message);
+    }
+    if matches!(step, Step::Model | Step::Trials) && !l.digits.is_empty() {
+        ui.separator();
+        digits::digits_ui(ui, l);
     }
     if let Some(report) = &l.report {
         ui.separator();

@@ -3,11 +3,12 @@
 //! Start / Stop / Next row they share with the grasp.
 
 use crate::session::Command;
+use crate::snapshot::ProtocolView;
 use egui::{Color32, RichText, Ui};
-use phalanx_session::protocol::{Protocol, Step};
+use phalanx_session::protocol::Step;
 
 /// The stylus pivot's or the reference posture's figures and buttons.
-pub(super) fn pivot_or_reference_ui(ui: &mut Ui, p: &Protocol, commands: &mut Vec<Command>) {
+pub(super) fn pivot_or_reference_ui(ui: &mut Ui, p: &ProtocolView, commands: &mut Vec<Command>) {
     let step = p.current();
     let recording = p.phase() == phalanx_session::protocol::Phase::Recording;
     if step == Step::StylusPivot {

@@ -2,7 +2,8 @@
 //! skeleton of the shared state, and what the camera keeps in view.
 
 use crate::session::Live;
-use crate::view3d::Scene;
+use crate::view3d::solid::palm_of;
+use crate::view3d::{DigitDraw, Scene};
 use phalanx_core::math::Point3;
 use phalanx_core::sample::Segment;
 use phalanx_session::protocol::Step;
@@ -11,8 +12,8 @@ use phalanx_session::protocol::Step;
 /// stylus while it is being used (parked, it would shrink the hand).
 pub(super) fn framed_points(scene: &Scene, step: Step) -> Vec<Point3> {
     let mut points: Vec<Point3> = scene.receivers.iter().map(|(p, _, _)| *p).collect();
-    if let Some(joints) = &scene.skeleton {
-        points.extend(joints.iter().flatten());
+    for digit in &scene.digits {
+        points.extend(digit.joints.iter().flatten());
     }
     points.extend(scene.landmarks.iter().map(|(p, _)| *p));
     if matches!(step, Step::StylusPivot | Step::Landmarks)
@@ -54,7 +55,7 @@ pub(super) fn scene_of(l: &Live) -> Scene {
         .station(Segment::Stylus)
         .and_then(|st| frame.pose(st))
     {
-        scene.stylus = Some((p.translation.into(), l.protocol.stylus_tip(frame)));
+        scene.stylus = Some((p.translation.into(), l.protocol.stylus_tip()));
     }
     // Landmarks are where the stylus touched them, in the world: they mean
     // something only while the hand holds that posture.
@@ -62,10 +63,40 @@ pub(super) fn scene_of(l: &Live) -> Scene {
         scene.landmarks = l
             .protocol
             .landmark_statuses()
-            .into_iter()
+            .iter()
             .filter_map(|s| Some((s.world_mm?, s.label.to_owned())))
             .collect();
     }
-    scene.skeleton = l.skeleton;
+    // The digits once a model places them (the skeleton is the first's).
+    if l.skeleton.is_some() {
+        let several = l.digits.len() > 1;
+        let digits: Vec<(DigitDraw, _, _)> = l
+            .digits
+            .iter()
+            .map(|d| {
+                let draw = DigitDraw {
+                    name: d.digit.clone(),
+                    labels: d
+                        .joint_names
+                        .iter()
+                        .map(|j| {
+                            if several {
+                                format!("{}.{j}", d.digit)
+                            } else {
+                                (*j).to_owned()
+                            }
+                        })
+                        .collect(),
+                    joints: d.joints.clone(),
+                    axes: d.axes.clone(),
+                    radii_mm: d.radii_mm.clone(),
+                    outside: d.model_outside || d.live_alarm(),
+                };
+                (draw, d.distal_dir, d.length_mm)
+            })
+            .collect();
+        scene.palm = palm_of(&digits);
+        scene.digits = digits.into_iter().map(|(d, _, _)| d).collect();
+    }
     scene
 }

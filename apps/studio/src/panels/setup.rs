@@ -36,6 +36,13 @@ pub(super) fn setup_step_ui(
         }
         ui.label(format!("· finger {}", p.meta().finger));
     });
+    ui.horizontal_wrapped(|ui| {
+        ui.label("Session folder");
+        ui.label(egui::RichText::new(l.dir.display().to_string()).monospace())
+            .on_hover_text(
+                "every recording of this session is written here (--out chooses another)",
+            );
+    });
     ui.label(format!(
         "Device: {} at {:.0} Hz",
         p.meta().device,

@@ -7,7 +7,7 @@ use egui::{Color32, Ui};
 
 /// The device's and the recorder's statistics in one line.
 pub(super) fn status_bar_ui(ui: &mut Ui, l: &Live) {
-    let rec = l.recorder.lock().map(|r| r.clone()).unwrap_or_default();
+    let rec = &l.recorder;
     ui.horizontal(|ui| {
         let d = &l.device;
         ui.label(format!(

@@ -2,11 +2,12 @@
 //! each step done.
 
 use crate::session::Command;
+use crate::snapshot::ProtocolView;
 use egui::{Color32, RichText, Ui};
-use phalanx_session::protocol::{Protocol, Step, StepStatus};
+use phalanx_session::protocol::{Step, StepStatus};
 
 /// The steps, the current one marked.
-pub(super) fn steps_ui(ui: &mut Ui, protocol: &Protocol, commands: &mut Vec<Command>) {
+pub(super) fn steps_ui(ui: &mut Ui, protocol: &ProtocolView, commands: &mut Vec<Command>) {
     ui.heading("Session");
     ui.label(format!(
         "Subject {} · {} {}",

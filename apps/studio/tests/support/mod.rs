@@ -8,7 +8,6 @@ use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::lock;
 use phalanx_studio::{Studio, StudioConfig};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -41,6 +40,31 @@ pub fn harness(
         .build_eframe(|_cc| studio)
 }
 
+/// [`harness`] drawn through eframe's wgpu renderer from the first frame, as the
+/// window is: the 3D view shaded on the GPU (Mesa's software renderer here).
+pub fn harness_gpu(
+    dir: &Path,
+    subject: &str,
+    seed: u64,
+    speed: f64,
+    size: [f32; 2],
+) -> Harness<'static, Studio> {
+    let config = StudioConfig {
+        device: DeviceChoice::Simulated {
+            subject: subject.into(),
+            seed,
+            speed,
+        },
+        dir: dir.to_owned(),
+        subject: subject.into(),
+    };
+    let studio = Studio::start(&config).expect("studio starts");
+    Harness::builder()
+        .with_size(egui::Vec2::from(size))
+        .wgpu()
+        .build_eframe(|_cc| studio)
+}
+
 /// Steps the UI until `done` holds, then once more so that the window shows
 /// what `done` saw; fails after `timeout` of wall time, with the studio's last
 /// message.
@@ -57,7 +81,7 @@ pub fn wait_until(
             h.step();
             return;
         }
-        let message = lock(h.state().live()).message.clone();
+        let message = h.state().live().message.clone();
         assert!(
             start.elapsed() < timeout,
             "timed out waiting for {what} (last message: {message:?})"
@@ -74,7 +98,7 @@ pub fn wait(h: &mut Harness<'static, Studio>, what: &str, done: impl FnMut(&Stud
 
 /// The device time of the latest frame, seconds.
 pub fn device_time(s: &Studio) -> f64 {
-    lock(s.live()).frame.as_ref().map_or(0.0, |f| f.t_s)
+    s.live().frame.as_ref().map_or(0.0, |f| f.t_s)
 }
 
 /// Lets `seconds` of device time pass (the simulated subject moves into place).
@@ -85,7 +109,7 @@ pub fn wait_device(h: &mut Harness<'static, Studio>, seconds: f64) {
 
 /// The protocol's current step.
 pub fn current(s: &Studio) -> Step {
-    lock(s.live()).protocol.current()
+    s.live().protocol.current()
 }
 
 /// Clicks the widget a user reads as `label`.
