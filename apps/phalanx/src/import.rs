@@ -12,6 +12,10 @@ pub enum FormatArg {
     Pimgr,
     /// Our own recording CSV (to repair hemisphere mirrors, keep every column).
     Phalanx,
+    /// 4x4 homogeneous transforms in text blocks (one receiver; give --rate and --units).
+    MatrixBlocks,
+    /// A PLUS toolkit sequence file (.mha, .seq.nrrd): every transform a station.
+    Plus,
 }
 
 /// A unit of positions.
@@ -69,6 +73,12 @@ pub struct Args {
     /// Leave hemisphere mirrors as they are.
     #[arg(long = "keep-mirrors")]
     pub keep_mirrors: bool,
+    /// The rate the frames were taken at, Hz (--format matrix-blocks).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// The station the receiver of a matrix-blocks file becomes.
+    #[arg(long = "as-station", default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=16))]
+    pub as_station: u8,
     /// Where to write the recording CSV.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
@@ -109,6 +119,8 @@ pub fn source_of(
     input: &Path,
     layout: Option<&Path>,
     format: Option<FormatArg>,
+    rate: Option<f64>,
+    station: u8,
 ) -> anyhow::Result<ImportSource> {
     if let Some(path) = layout {
         return Ok(ImportSource::Layout(read_layout(path)?));
@@ -116,6 +128,16 @@ pub fn source_of(
     match format {
         Some(FormatArg::Pimgr) => return Ok(ImportSource::PiMgr),
         Some(FormatArg::Phalanx) => return Ok(ImportSource::Phalanx),
+        Some(FormatArg::Plus) => return Ok(ImportSource::Plus),
+        Some(FormatArg::MatrixBlocks) => {
+            let Some(rate_hz) = rate else {
+                bail!(
+                    "{}: --format matrix-blocks needs --rate HZ (the blocks carry no time)",
+                    input.display()
+                );
+            };
+            return Ok(ImportSource::MatrixBlocks { rate_hz, station });
+        }
         None => {}
     }
     let beside = layout_beside(input);
@@ -126,7 +148,7 @@ pub fn source_of(
         return Ok(ImportSource::Phalanx);
     }
     bail!(
-        "{}: give --layout LAYOUT.json or --format pimgr|phalanx (no {} beside it, and its header is not a recording CSV's)",
+        "{}: give --layout LAYOUT.json or --format pimgr|phalanx|matrix-blocks|plus (no {} beside it, and its header is not a recording CSV's)",
         input.display(),
         beside.display()
     )
@@ -134,7 +156,13 @@ pub fn source_of(
 
 /// Runs `phalanx import`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let source = source_of(&args.input, args.layout.as_deref(), args.format)?;
+    let source = source_of(
+        &args.input,
+        args.layout.as_deref(),
+        args.format,
+        args.rate,
+        args.as_station,
+    )?;
     let options = ImportOptions {
         units: args.units.map(Units::from),
         drop_repeats: args.drop_repeats,

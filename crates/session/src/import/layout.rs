@@ -104,9 +104,15 @@ pub struct ReceiverColumns {
     pub position: [String; 3],
     /// The orientation columns.
     pub orientation: Orientation,
+    /// A column whose value says whether the receiver was seen in the row (NDI's
+    /// port state, PLUS's `TransformStatus`): a value not in [`Missing::status_ok`]
+    /// leaves the receiver out of that frame.
+    pub status: Option<String>,
 }
 
 /// The shape of the file.
+// Made once per import: boxing the long shape's receiver would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Shape {
     /// One row holds several receivers.
@@ -159,6 +165,51 @@ pub struct TimeColumn {
     pub clock: Clock,
 }
 
+/// Time split over several columns (a tracker's log writing the time of day as hour,
+/// minute, second and millisecond columns): `t = 3600 h + 60 min + s + ms / 1000`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TimeParts {
+    /// The hours column.
+    pub hour: Option<String>,
+    /// The minutes column.
+    pub minute: Option<String>,
+    /// The seconds column.
+    pub second: Option<String>,
+    /// The milliseconds column.
+    pub ms: Option<String>,
+    /// Host or device clock.
+    pub clock: Clock,
+}
+
+impl TimeParts {
+    /// The columns given, each with its seconds per unit.
+    pub fn columns(&self) -> Vec<(&str, f64)> {
+        [
+            (&self.hour, 3600.0),
+            (&self.minute, 60.0),
+            (&self.second, 1.0),
+            (&self.ms, 1e-3),
+        ]
+        .into_iter()
+        .filter_map(|(c, s)| c.as_deref().map(|c| (c, s)))
+        .collect()
+    }
+}
+
+/// When a receiver's record in a row is no sample (the tracker did not see it): it is
+/// left out of that frame and counted as missing.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Missing {
+    /// Position and orientation all exactly zero (NDI's logs write an unseen tool so;
+    /// no rotation is all zeros).
+    pub all_zeros: bool,
+    /// Words written in place of a number (e.g. `MISSING`), compared ignoring case.
+    pub words: Vec<String>,
+    /// The values of a receiver's `status` column that mean it was seen (ignoring
+    /// case); `["OK"]` unless stated.
+    pub status_ok: Vec<String>,
+}
+
 /// A whole layout.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
@@ -181,6 +232,12 @@ pub struct Layout {
     pub flags: Option<String>,
     /// The hemisphere zenith the device was set to, if known (for the report).
     pub hemisphere: Option<[f64; 3]>,
+    /// The 1-based line the header is on: the lines above it (a preamble) are skipped.
+    pub header_line: Option<u64>,
+    /// Time split over hour/minute/second/millisecond columns, instead of `time`.
+    pub time_parts: Option<TimeParts>,
+    /// When a receiver's record is no sample.
+    pub missing: Missing,
 }
 
 /// A whole number in 1..=16 as a station.
@@ -240,6 +297,9 @@ fn columns<const N: usize>(
     Ok(out)
 }
 
+/// The keys of a time split over columns.
+const TIME_PARTS: [&str; 4] = ["hour", "minute", "second", "ms"];
+
 const ORIENTATION_KEYS: [&str; 4] = ["quaternion_wxyz", "quaternion_xyzw", "euler_deg", "matrix"];
 
 fn receiver(
@@ -273,6 +333,9 @@ fn receiver(
     };
     let f = sub("position");
     let position = columns::<3>(doc, doc.get(entries, node.line, &f)?, &f)?;
+    let status = optional(entries, "status")
+        .map(|n| doc.str(n, &sub("status")).map(str::to_owned))
+        .transpose()?;
     let given: Vec<&str> = ORIENTATION_KEYS
         .into_iter()
         .filter(|k| optional(entries, k).is_some())
@@ -304,6 +367,7 @@ fn receiver(
         station,
         position,
         orientation,
+        status,
     })
 }
 
@@ -452,7 +516,56 @@ pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, SessionError> {
                 .map_err(|message| layout_error(&doc, n.line, &["units"], message))
         })
         .transpose()?;
+    let clock_of = |e: &[(String, Node)]| -> Result<Clock, SessionError> {
+        match optional(e, "clock") {
+            None => Ok(Clock::Host),
+            Some(c) => match doc.str(c, &["time", "clock"])? {
+                "host" => Ok(Clock::Host),
+                "device" => Ok(Clock::Device),
+                other => Err(layout_error(
+                    &doc,
+                    c.line,
+                    &["time", "clock"],
+                    format!("unknown clock {other:?} (expected host or device)"),
+                )),
+            },
+        }
+    };
+    let time_parts = optional(entries, "time")
+        .map(|n| -> Result<Option<TimeParts>, SessionError> {
+            let e = doc.object(n, &["time"])?;
+            let given: Vec<&str> = TIME_PARTS
+                .into_iter()
+                .filter(|k| optional(e, k).is_some())
+                .collect();
+            if given.is_empty() {
+                return Ok(None);
+            }
+            if optional(e, "column").is_some() {
+                return Err(layout_error(
+                    &doc,
+                    n.line,
+                    &["time"],
+                    "give the time as one \"column\" or as \"hour\"/\"minute\"/\"second\"/\"ms\" columns, not both",
+                ));
+            }
+            let part = |k: &str| -> Result<Option<String>, SessionError> {
+                optional(e, k)
+                    .map(|c| doc.str(c, &["time", k]).map(str::to_owned))
+                    .transpose()
+            };
+            Ok(Some(TimeParts {
+                hour: part("hour")?,
+                minute: part("minute")?,
+                second: part("second")?,
+                ms: part("ms")?,
+                clock: clock_of(e)?,
+            }))
+        })
+        .transpose()?
+        .flatten();
     let time = optional(entries, "time")
+        .filter(|_| time_parts.is_none())
         .map(|n| -> Result<TimeColumn, SessionError> {
             let e = doc.object(n, &["time"])?;
             let c = doc.get(e, n.line, &["time", "column"])?;
@@ -504,12 +617,12 @@ pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, SessionError> {
             }
         })
         .transpose()?;
-    if time.is_none() && rate_hz.is_none() {
+    if time.is_none() && time_parts.is_none() && rate_hz.is_none() {
         return Err(layout_error(
             &doc,
             root.line,
             &["time"],
-            "no time: give \"time\": {\"column\": ..., \"unit\": \"s\"|\"ms\"} or \"rate_hz\"",
+            "no time: give \"time\": {\"column\": ..., \"unit\": \"s\"|\"ms\"}, \"time\": {\"hour\": ..., \"minute\": ..., \"second\": ..., \"ms\": ...} or \"rate_hz\"",
         ));
     }
     let column = |key: &'static str| -> Result<Option<String>, SessionError> {
@@ -522,6 +635,72 @@ pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, SessionError> {
     let hemisphere = optional(entries, "hemisphere")
         .map(|n| doc.vec3(n, &["hemisphere"]))
         .transpose()?;
+    let header_line = optional(entries, "header_line")
+        .map(|n| {
+            let v = doc.f64(n, &["header_line"])?;
+            if v.fract() == 0.0 && (1.0..=1e9).contains(&v) {
+                // Whole and at most 1e9: exact.
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                Ok(v as u64)
+            } else {
+                Err(layout_error(
+                    &doc,
+                    n.line,
+                    &["header_line"],
+                    format!("{v} is not a line number (1, 2, ...)"),
+                ))
+            }
+        })
+        .transpose()?;
+    let missing = match optional(entries, "missing") {
+        None => Missing {
+            status_ok: vec!["OK".to_owned()],
+            ..Missing::default()
+        },
+        Some(n) => {
+            let e = doc.object(n, &["missing"])?;
+            let all_zeros = match optional(e, "all_zeros") {
+                None => false,
+                Some(b) => match b.value {
+                    Value::Bool(v) => v,
+                    _ => {
+                        return Err(layout_error(
+                            &doc,
+                            b.line,
+                            &["missing", "all_zeros"],
+                            "expected true or false",
+                        ));
+                    }
+                },
+            };
+            let words = |k: &'static str| -> Result<Vec<String>, SessionError> {
+                let Some(w) = optional(e, k) else {
+                    return Ok(Vec::new());
+                };
+                let Value::Array(items) = &w.value else {
+                    return Err(layout_error(
+                        &doc,
+                        w.line,
+                        &["missing", k],
+                        "expected an array of words",
+                    ));
+                };
+                items
+                    .iter()
+                    .map(|i| doc.str(i, &["missing", k]).map(str::to_owned))
+                    .collect()
+            };
+            let mut status_ok = words("status_ok")?;
+            if status_ok.is_empty() {
+                status_ok.push("OK".to_owned());
+            }
+            Missing {
+                all_zeros,
+                words: words("words")?,
+                status_ok,
+            }
+        }
+    };
     Ok(Layout {
         shape,
         delimiter,
@@ -532,6 +711,9 @@ pub fn parse_layout(path: &Path, bytes: &[u8]) -> Result<Layout, SessionError> {
         frame,
         flags,
         hemisphere,
+        header_line,
+        time_parts,
+        missing,
     })
 }
 
@@ -556,6 +738,7 @@ impl Layout {
                         s("elevation_deg"),
                         s("roll_deg"),
                     ]),
+                    status: None,
                 },
             },
             delimiter: b',',
@@ -570,6 +753,9 @@ impl Layout {
             frame: Some(s("frame")),
             flags: Some(s("flags")),
             hemisphere: None,
+            header_line: None,
+            time_parts: None,
+            missing: Missing::default(),
         }
     }
 }

@@ -14,8 +14,10 @@
 // `!(x <= limit)` on purpose: a NaN must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod blocks;
 pub mod layout;
 mod plan;
+mod plus;
 mod report;
 mod row;
 mod source;
@@ -23,8 +25,8 @@ mod stats;
 mod writer;
 
 pub use layout::{
-    Clock, LAYOUT_FORMAT, Layout, Orientation, ReceiverColumns, Shape, TimeColumn, TimeUnit, Units,
-    parse_layout, read_layout,
+    Clock, LAYOUT_FORMAT, Layout, Missing, Orientation, ReceiverColumns, Shape, TimeColumn,
+    TimeParts, TimeUnit, Units, parse_layout, read_layout,
 };
 use plan::{Header, OrientationColumns, Plan, plan_layout, plan_pimgr};
 pub use report::{ImportReport, SkippedRows};
@@ -63,6 +65,17 @@ pub enum ImportSource {
     /// Our own recording CSV (FORMATS.md), e.g. to repair hemisphere mirrors in a
     /// `device record` file: every extra column and every flag is kept.
     Phalanx,
+    /// 4×4 homogeneous transforms `[R t; 0 0 0 1]` in text blocks, one per frame, one
+    /// receiver, at a stated rate (FORMATS.md, "matrix blocks").
+    MatrixBlocks {
+        /// The rate the frames were recorded at, Hz: `t_s = block / rate`.
+        rate_hz: f64,
+        /// The station the receiver becomes.
+        station: Station,
+    },
+    /// A PLUS toolkit sequence file (`.mha`, `.seq.nrrd`): every `…Transform` frame
+    /// field a receiver, honouring its `…TransformStatus`; image data ignored.
+    Plus,
 }
 
 /// How to import.
@@ -121,6 +134,14 @@ pub enum ImportError {
         /// The option's.
         given: &'static str,
     },
+    /// The last line of the file is cut short (the file ends inside it).
+    #[error(
+        "{source}: the file ends inside this line (cut short while it was written); --skip-bad-rows skips it"
+    )]
+    CutShort {
+        /// The row's error.
+        source: SessionError,
+    },
     /// Nothing could be imported.
     #[error("{}: no rows to import{}", .path.display(), skipped_note(*.skipped))]
     Empty {
@@ -167,17 +188,39 @@ fn import_inner(
     output: &Path,
     options: &ImportOptions,
 ) -> Result<ImportReport, ImportError> {
-    let phalanx_layout;
+    let made_layout;
+    let mut made: Option<Made> = None;
     let (layout, kind) = match source_kind {
         ImportSource::Layout(l) => (Some(l), "layout"),
         ImportSource::PiMgr => (None, "pimgr"),
         ImportSource::Phalanx => {
-            phalanx_layout = Layout::phalanx();
-            (Some(&phalanx_layout), "phalanx")
+            made_layout = Layout::phalanx();
+            (Some(&made_layout), "phalanx")
+        }
+        ImportSource::MatrixBlocks { rate_hz, station } => {
+            let m = blocks::read(input, *rate_hz, *station, options.skip_bad_rows)?;
+            made_layout = m.layout.clone();
+            made = Some(m);
+            (Some(&made_layout), "matrix-blocks")
+        }
+        ImportSource::Plus => {
+            let m = plus::read(input, options.skip_bad_rows)?;
+            made_layout = m.layout.clone();
+            made = Some(m);
+            (Some(&made_layout), "plus")
         }
     };
     let delimiter = layout.map_or(b',', |l| l.delimiter);
-    let mut src = RecordSource::open(input, delimiter)?;
+    let mut pre_skipped: BTreeMap<String, SkippedRows> = BTreeMap::new();
+    let mut tools = Vec::new();
+    let mut src = match made {
+        Some(m) => {
+            pre_skipped = m.skipped;
+            tools = m.tools;
+            RecordSource::from_records(input, delimiter, m.records)?
+        }
+        None => RecordSource::open(input, delimiter)?,
+    };
     let mut fields = Fields::default();
     let split = |fields: &mut Fields, record: &str| {
         if delimiter == b' ' {
@@ -186,9 +229,36 @@ fn import_inner(
             fields.split(record.as_bytes(), delimiter);
         }
     };
-    let Some((header_line, header_record)) = src.next_record()? else {
-        return Err(SessionError::invalid(input, 1, "header", Problem::Empty).into());
+    // A preamble before the header (layout `header_line`) is skipped.
+    let want = layout.and_then(|l| l.header_line);
+    let header = loop {
+        let Some((line, record)) = src.next_record()? else {
+            break None;
+        };
+        match want {
+            Some(w) if line < w => {}
+            Some(w) if line > w => {
+                return Err(SessionError::invalid(
+                    input,
+                    w,
+                    "header_line",
+                    Problem::Layout {
+                        message: format!(
+                            "the layout puts the header on line {w}, which is empty (the next line with text is {line})"
+                        ),
+                    },
+                )
+                .into());
+            }
+            _ => break Some((line, record.to_owned())),
+        }
     };
+    let Some((header_line, header_record)) = header else {
+        return Err(
+            SessionError::invalid(input, want.unwrap_or(1), "header", Problem::Empty).into(),
+        );
+    };
+    let header_record = header_record.as_str();
     split(&mut fields, header_record);
     let names: Vec<String> = (0..fields.len())
         .map(|i| fields.text(header_record, i).to_owned())
@@ -229,7 +299,10 @@ fn import_inner(
         (None, Some(b)) => b,
         (None, None) => {
             // Read one row to say what the numbers look like.
-            let mut reader = RowReader { plan: &plan };
+            let mut reader = RowReader {
+                plan: &plan,
+                missing: Vec::new(),
+            };
             let mut recs = Vec::new();
             let mut hint = None;
             if let Some((_, record)) = src.next_record()? {
@@ -248,7 +321,7 @@ fn import_inner(
         }
     };
     let units_mm = units.mm();
-    let clock = plan.time.map_or(Clock::Device, |t| t.2);
+    let clock = plan.clock();
     let host_column = clock == Clock::Host;
     let mut header_out = RECORDING_HEADER.to_owned();
     if host_column {
@@ -266,7 +339,10 @@ fn import_inner(
         host_column,
     };
 
-    let mut reader = RowReader { plan: &plan };
+    let mut reader = RowReader {
+        plan: &plan,
+        missing: Vec::new(),
+    };
     let mut stations: Vec<StationState> = (0..=MAX_STATION)
         .map(|_| StationState {
             last_raw: None,
@@ -275,7 +351,8 @@ fn import_inner(
             stats: StationStats::default(),
         })
         .collect();
-    let mut skipped: BTreeMap<String, SkippedRows> = BTreeMap::new();
+    let mut skipped: BTreeMap<String, SkippedRows> = pre_skipped;
+    let mut cut_last_line = None;
     let mut pending: VecDeque<OutFrame> = VecDeque::new();
     // The sequence number of `pending[0]`.
     let mut pending_base: u64 = 0;
@@ -370,11 +447,23 @@ fn import_inner(
         let (row_frame, row_time) = match parsed {
             Ok(v) => v,
             Err(e) => {
+                // Fewer fields than the header names, on a last line without its
+                // line end: the file was cut short inside this row.
+                let short = fields.len() < names.len();
                 let err = SessionError::invalid(input, line, e.column.clone(), e.problem);
+                let cut = short && src.last_was_cut();
                 if !options.skip_bad_rows {
+                    if cut {
+                        return Err(ImportError::CutShort { source: err });
+                    }
                     return Err(err.into());
                 }
-                let reason = reason_of(&err, &e.column);
+                let reason = if cut {
+                    cut_last_line = Some(line);
+                    "the last line, cut short".to_owned()
+                } else {
+                    reason_of(&err, &e.column)
+                };
                 skipped
                     .entry(reason)
                     .or_insert_with(|| SkippedRows {
@@ -385,6 +474,17 @@ fn import_inner(
                 continue;
             }
         };
+        for &s in &reader.missing {
+            stations[usize::from(s)].stats.missing += 1;
+        }
+        if recs.is_empty() && !reader.missing.is_empty() {
+            // No receiver was seen in this row: no frame, but a wide row without a
+            // frame column still takes its frame number.
+            if !long && plan.frame.is_none() {
+                next_frame += 1;
+            }
+            continue;
+        }
         // Repeats, per station.
         recs.retain(|r| {
             let st = &mut stations[usize::from(r.station)];
@@ -434,8 +534,8 @@ fn import_inner(
                 }
                 if t < prev_t {
                     return Err(row_err(
-                        plan.time
-                            .map_or_else(|| "time".to_owned(), |t| reader_name(&plan, t.0)),
+                        plan.time_column()
+                            .map_or_else(|| "time".to_owned(), |t| reader_name(&plan, t)),
                         Problem::TimeBackwards {
                             frame: frame_number,
                             t_s: t,
@@ -590,7 +690,20 @@ fn import_inner(
         repeats_dropped: options.drop_repeats,
         extra_columns: plan.extra_names.clone(),
         hemisphere: layout.and_then(|l| l.hemisphere),
+        cut_last_line,
+        tools,
     })
+}
+
+/// What a reader of another format (matrix blocks, PLUS) made of a file: records in
+/// the layout's columns, each with the line of the file it came from.
+pub(super) struct Made {
+    pub(super) layout: Layout,
+    pub(super) records: Vec<(u64, String)>,
+    /// Parts of the file skipped as bad (with `--skip-bad-rows`).
+    pub(super) skipped: BTreeMap<String, SkippedRows>,
+    /// The receivers' names in the file and the stations they became.
+    pub(super) tools: Vec<(Station, String)>,
 }
 
 /// The rotation of the unit quaternion `w + xi + yj + zk` (Hamilton's convention, as the

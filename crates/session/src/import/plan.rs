@@ -4,8 +4,8 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use super::{
-    Clock, Layout, Orientation, Path, Problem, ReceiverColumns, SessionError, Shape, Station,
-    TimeUnit,
+    Clock, Layout, Missing, Orientation, Path, Problem, ReceiverColumns, SessionError, Shape,
+    Station, TimeUnit,
 };
 
 /// The column indices of one receiver.
@@ -22,6 +22,8 @@ pub(super) struct ReceiverPlan {
     pub(super) station: Station,
     pub(super) position: [usize; 3],
     pub(super) orientation: OrientationColumns,
+    /// The receiver's status column (layout `status`).
+    pub(super) status: Option<usize>,
 }
 
 /// The columns resolved against the file's header.
@@ -30,7 +32,11 @@ pub(super) struct Plan {
     pub(super) decimal: u8,
     pub(super) header: Vec<String>,
     pub(super) time: Option<(usize, TimeUnit, Clock)>,
+    /// Time split over columns: each column with its seconds per unit, and the clock.
+    pub(super) time_parts: Option<(Vec<(usize, f64)>, Clock)>,
     pub(super) rate_hz: Option<f64>,
+    /// When a receiver's record is no sample.
+    pub(super) missing: Missing,
     pub(super) frame: Option<usize>,
     pub(super) flags: Option<usize>,
     pub(super) station: Option<usize>,
@@ -40,6 +46,26 @@ pub(super) struct Plan {
     /// Keep each row's own text for its numbers (our own format: a record left as it is
     /// is written back byte for byte).
     pub(super) keep_text: bool,
+}
+
+impl Plan {
+    /// The clock `t_s` comes from.
+    pub(super) fn clock(&self) -> Clock {
+        self.time
+            .map(|t| t.2)
+            .or(self.time_parts.as_ref().map(|t| t.1))
+            .unwrap_or(Clock::Device)
+    }
+
+    /// The column that names the time in errors: the time column, or the finest of
+    /// the split ones.
+    pub(super) fn time_column(&self) -> Option<usize> {
+        self.time.map(|t| t.0).or_else(|| {
+            self.time_parts
+                .as_ref()
+                .and_then(|t| t.0.last().map(|c| c.0))
+        })
+    }
 }
 
 /// Lower case, letters and digits only: how headers are compared leniently.
@@ -127,10 +153,16 @@ pub(super) fn receiver_plan(
         Orientation::EulerDeg(c) => OrientationColumns::Euler(h.find_all(c, &f)?),
         Orientation::Matrix(c) => OrientationColumns::Matrix(h.find_all(c, &f)?),
     };
+    let status = r
+        .status
+        .as_ref()
+        .map(|c| h.find(c, &format!("{field}.status")))
+        .transpose()?;
     Ok(ReceiverPlan {
         station: r.station,
         position,
         orientation,
+        status,
     })
 }
 
@@ -145,10 +177,14 @@ pub(super) fn used_columns(plan: &Plan) -> Vec<usize> {
                 OrientationColumns::Euler(c) => v.extend(c),
                 OrientationColumns::Matrix(c) => v.extend(c),
             }
+            v.extend(r.status);
             v
         })
         .collect();
     used.extend(plan.time.map(|t| t.0));
+    if let Some((parts, _)) = &plan.time_parts {
+        used.extend(parts.iter().map(|p| p.0));
+    }
     used.extend(plan.frame);
     used.extend(plan.flags);
     used.extend(plan.station);
@@ -193,7 +229,19 @@ pub(super) fn plan_layout(
                     .map(|i| (i, t.unit, t.clock))
             })
             .transpose()?,
+        time_parts: layout
+            .time_parts
+            .as_ref()
+            .map(|t| -> Result<_, SessionError> {
+                let mut parts = Vec::new();
+                for (name, scale) in t.columns() {
+                    parts.push((h.find(name, "time")?, scale));
+                }
+                Ok((parts, t.clock))
+            })
+            .transpose()?,
         rate_hz: layout.rate_hz,
+        missing: layout.missing.clone(),
         frame: layout
             .frame
             .as_ref()
@@ -284,7 +332,9 @@ pub(super) fn plan_pimgr(h: &Header<'_>) -> Result<Plan, SessionError> {
         decimal: b'.',
         header: h.names.to_vec(),
         time: Some((time, TimeUnit::Millisecond, Clock::Device)),
+        time_parts: None,
         rate_hz: None,
+        missing: Missing::default(),
         frame: Some(frame),
         flags: None,
         station: Some(station),
@@ -292,6 +342,7 @@ pub(super) fn plan_pimgr(h: &Header<'_>) -> Result<Plan, SessionError> {
             station: 0,
             position: [*px, *py, *pz],
             orientation,
+            status: None,
         }],
         extras: Vec::new(),
         extra_names: Vec::new(),

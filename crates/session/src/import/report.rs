@@ -58,6 +58,10 @@ pub struct ImportReport {
     pub extra_columns: Vec<String>,
     /// The hemisphere zenith the layout states, if any.
     pub hemisphere: Option<[f64; 3]>,
+    /// The last line, cut short (the file ended inside it) and skipped.
+    pub cut_last_line: Option<u64>,
+    /// The receivers' names in the file and the stations they became (PLUS).
+    pub tools: Vec<(Station, String)>,
 }
 
 impl ImportReport {
@@ -134,6 +138,9 @@ impl fmt::Display for ImportReport {
                     " kept"
                 },
             )?;
+            if s.missing > 0 {
+                write!(f, "; {} rows without it (not seen)", s.missing)?;
+            }
             let m = &s.mirror;
             if m.restored + m.dropped + m.resettled > 0 {
                 write!(
@@ -152,6 +159,15 @@ impl fmt::Display for ImportReport {
                 write!(f, "; hemisphere mirrors: none")?;
             }
             writeln!(f)?;
+        }
+        for (station, name) in &self.tools {
+            writeln!(f, "  station {station}: {name}")?;
+        }
+        if let Some(line) = self.cut_last_line {
+            writeln!(
+                f,
+                "  the last line ({line}) is cut short (the file ends inside it): skipped"
+            )?;
         }
         if let Some([x, y, z]) = self.hemisphere {
             writeln!(f, "  hemisphere zenith (from the layout): [{x}, {y}, {z}]")?;

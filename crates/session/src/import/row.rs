@@ -47,6 +47,8 @@ pub(super) fn row_err(column: impl Into<String>, problem: Problem) -> RowError {
 
 pub(super) struct RowReader<'p> {
     pub(super) plan: &'p Plan,
+    /// The stations of the last row whose record was no sample (layout `missing`).
+    pub(super) missing: Vec<Station>,
 }
 
 impl RowReader<'_> {
@@ -223,6 +225,51 @@ impl RowReader<'_> {
         out
     }
 
+    /// Whether the receiver's record in this row is no sample (layout `missing`): its
+    /// status column says so, one of its columns holds a missing word, or its position
+    /// and orientation are all exactly zero.
+    fn is_missing(
+        &mut self,
+        fields: &Fields,
+        record: &str,
+        r: &super::plan::ReceiverPlan,
+    ) -> Result<bool, RowError> {
+        let m = &self.plan.missing;
+        if let Some(i) = r.status {
+            let text = fields.text(record, i);
+            if !m.status_ok.iter().any(|ok| ok.eq_ignore_ascii_case(text)) {
+                return Ok(true);
+            }
+        }
+        if !m.words.is_empty() || m.all_zeros {
+            let mut cols: Vec<usize> = r.position.to_vec();
+            match &r.orientation {
+                OrientationColumns::Wxyz(c) | OrientationColumns::Xyzw(c) => cols.extend(c),
+                OrientationColumns::Euler(c) => cols.extend(c),
+                OrientationColumns::Matrix(c) => cols.extend(c),
+            }
+            if !m.words.is_empty()
+                && cols.iter().any(|&i| {
+                    let text = fields.text(record, i);
+                    m.words.iter().any(|w| w.eq_ignore_ascii_case(text))
+                })
+            {
+                return Ok(true);
+            }
+            if m.all_zeros {
+                let mut zeros = true;
+                for &i in &cols {
+                    if self.number(fields, record, i)? != 0.0 {
+                        zeros = false;
+                        break;
+                    }
+                }
+                return Ok(zeros);
+            }
+        }
+        Ok(false)
+    }
+
     /// A data row: its frame number and time (if the layout has them) and its records.
     pub(super) fn row(
         &mut self,
@@ -237,11 +284,22 @@ impl RowReader<'_> {
             .frame
             .map(|i| self.integer(fields, record, i))
             .transpose()?;
-        let time = plan
+        let mut time = plan
             .time
             .map(|(i, unit, _)| self.number(fields, record, i).map(|v| v * unit.s()))
             .transpose()?;
-        let host = plan.time.filter(|t| t.2 == Clock::Host).and(time);
+        if let Some((parts, _)) = &plan.time_parts {
+            let mut t = 0.0;
+            for &(i, scale) in parts {
+                t += self.number(fields, record, i)? * scale;
+            }
+            time = Some(t);
+        }
+        let host = (plan.clock() == Clock::Host
+            && (plan.time.is_some() || plan.time_parts.is_some()))
+        .then_some(time)
+        .flatten();
+        self.missing.clear();
         let flags = self.flags(fields, record)?;
         let extras: std::rc::Rc<str> = self.extras(fields, record).into();
         let station_of_row = match plan.station {
@@ -271,6 +329,10 @@ impl RowReader<'_> {
             None => None,
         };
         for r in &plan.receivers {
+            if self.is_missing(fields, record, r)? {
+                self.missing.push(station_of_row.unwrap_or(r.station));
+                continue;
+            }
             let mut raw = [0u64; 13];
             let mut p = [0.0; 3];
             for (k, &i) in r.position.iter().enumerate() {

@@ -1,5 +1,8 @@
 //! Records of a CSV file read one at a time from disk: memory holds the record being
-//! read and one read buffer, whatever the size of the file.
+//! read and one read buffer, whatever the size of the file. A format that is not a
+//! CSV (matrix blocks, a PLUS sequence header) is read by its own reader into records
+//! that keep the lines they came from ([`RecordSource::from_records`]), so that every
+//! error still names the line of the file.
 
 use crate::error::{Problem, SessionError};
 use crate::scan;
@@ -22,6 +25,11 @@ pub(crate) struct RecordSource {
     pub bytes: u64,
     delimiter: u8,
     first: bool,
+    /// The last record ended at the end of the file without a line end.
+    cut: bool,
+    /// Records made by another format's reader: (line, text), in order.
+    made: Option<std::vec::IntoIter<(u64, String)>>,
+    current: String,
 }
 
 impl RecordSource {
@@ -47,7 +55,28 @@ impl RecordSource {
             bytes: 0,
             delimiter,
             first: true,
+            cut: false,
+            made: None,
+            current: String::new(),
         })
+    }
+
+    /// Records another format's reader made of `path`, each with the line of `path` it
+    /// came from.
+    pub fn from_records(
+        path: &Path,
+        delimiter: u8,
+        records: Vec<(u64, String)>,
+    ) -> Result<Self, SessionError> {
+        let mut source = Self::open(path, delimiter)?;
+        source.made = Some(records.into_iter());
+        Ok(source)
+    }
+
+    /// Whether the last record read ended at the end of the file without a line
+    /// end: a file cut short while it was written.
+    pub fn last_was_cut(&self) -> bool {
+        self.cut
     }
 
     fn fill(&mut self) -> Result<(), SessionError> {
@@ -75,6 +104,12 @@ impl RecordSource {
     /// The next non-empty record: its line and its bytes (without the line end), checked
     /// to be UTF-8. `None` at the end of the file.
     pub fn next_record(&mut self) -> Result<Option<(u64, &str)>, SessionError> {
+        if let Some(made) = self.made.as_mut() {
+            return Ok(made.next().map(|(line, text)| {
+                self.current = text;
+                (line, self.current.as_str())
+            }));
+        }
         loop {
             if self.first && (self.buf.len() >= 3 || self.eof) {
                 self.first = false;
@@ -100,6 +135,7 @@ impl RecordSource {
                     if self.start >= self.buf.len() {
                         return Ok(None);
                     }
+                    self.cut = true;
                     (self.buf.len(), self.buf.len())
                 }
                 None => {

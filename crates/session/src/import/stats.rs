@@ -14,6 +14,9 @@ pub struct StationStats {
     pub repeats: u64,
     /// The hemisphere repair's counts.
     pub mirror: MirrorCounts,
+    /// Rows in which the receiver was not seen (layout `missing`: all zeros, a
+    /// missing word, a status not OK): left out of their frames.
+    pub missing: u64,
 }
 
 const BINS_PER_DECADE: f64 = 20.0;
