@@ -190,6 +190,11 @@ pub struct SimArgs {
     /// older firmware): comma-separated, e.g. `O,@B,^E`.
     #[arg(long, value_delimiter = ',', value_parser = command_name)]
     refuse: Vec<u8>,
+    /// A unit still busy with each command for this many milliseconds after
+    /// executing it: a command arriving meanwhile is ignored (the manual gives no
+    /// time for a command to take effect).
+    #[arg(long, default_value_t = 0.0)]
+    busy_ms: f64,
 }
 
 /// A command's reply byte from its name: `O`, `@B`, `^E`.
@@ -370,6 +375,13 @@ fn sim_config(args: &SimArgs, stations: Vec<Station>) -> anyhow::Result<SimConfi
     }
     config.distortion = args.distortion;
     config.refuse.clone_from(&args.refuse);
+    if !(args.busy_ms.is_finite() && (0.0..=5000.0).contains(&args.busy_ms)) {
+        bail!(
+            "--busy-ms {}: expected milliseconds from 0 to 5000",
+            args.busy_ms
+        );
+    }
+    config.busy = Duration::from_secs_f64(args.busy_ms / 1000.0);
     Ok(config)
 }
 

@@ -281,3 +281,48 @@ fn the_distortion_level_is_recorded() {
     let csv = std::fs::read_to_string(dir.path().join("grasp.csv")).unwrap();
     assert!(csv.lines().skip(1).all(|l| l.ends_with(",2")), "{csv}");
 }
+
+/// A unit that ignores a command arriving while it still executes the one
+/// before (the manual gives no time for a command to take effect): 150 ms, far
+/// beyond the gap between a reply and the next command, so that every setter
+/// sent right after a read-back, and `C` right after `Q0`, is missed at first.
+/// The bring-up learns to leave time between commands, confirms `Q0` and `C` by
+/// what the unit sends, and the recording is whole.
+#[test]
+fn a_unit_still_busy_with_the_last_command_is_recorded() {
+    let unit = sim(&["--busy-ms", "150", "--fast"]);
+    let dir = tempfile::tempdir().unwrap();
+    session_folder(dir.path());
+    let t0 = Instant::now();
+    let (o, stderr) = record(&unit, dir.path(), &[]);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("ms between commands from now on"),
+        "the bring-up slowed down: {stderr}"
+    );
+    assert!(stderr.contains("clock reset: frame count"), "{stderr}");
+    check_recording(dir.path(), 240.0);
+    let s = recorded_settings(dir.path());
+    assert_eq!(s.units.as_deref(), Some("cm"));
+    assert_eq!(s.output_list, Some(vec![9, 8, 2, 4, 11]));
+    // Bounded: a dozen settings at about a third of a second each, not the
+    // 24 s of a driver that never hears its stream.
+    assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
+}
+
+/// A unit that refuses `C` (an error response) ends in one line naming the
+/// stream, at once.
+#[test]
+fn a_unit_that_refuses_to_stream_ends_in_one_line() {
+    let unit = sim(&["--refuse", "C"]);
+    let dir = tempfile::tempdir().unwrap();
+    let (o, stderr) = record(&unit, dir.path(), &[]);
+    assert!(!o.status.success());
+    let last = stderr.lines().last().unwrap();
+    assert!(last.starts_with("phalanx: "), "{last}");
+    assert!(
+        last.contains(": streaming: the unit refused C with error 1 (Invalid Command)"),
+        "{last}"
+    );
+    assert!(!dir.path().join("grasp.csv").exists());
+}

@@ -12,9 +12,10 @@
 
 use crate::driver::{BandwidthError, Link, check_bandwidth};
 use crate::protocol::{
-    Command, ErrorCode, Format, RESET_ALIGNMENT, Rate, Target, UNBORESIGHT, Units, printable,
+    ClockReset, Command, ErrorCode, Format, OutputList, RESET_ALIGNMENT, Rate, Target, UNBORESIGHT,
+    Units, printable,
 };
-use crate::record::{Decoder, DeviceError, Event, RecordError, Reply};
+use crate::record::{DataRecord, Decoder, DeviceError, Event, RecordError, Reply};
 use crate::reply::{self, StationMaps, WhoAmI};
 use crate::settings::{Hemisphere, Settings, UnitSettings, filter_in_order};
 use crate::transport::{Transport, TransportError};
@@ -103,6 +104,18 @@ pub enum Progress {
     },
     /// Continuous output requested.
     Streaming,
+    /// The unit missed a command sent soon after another (it was still busy with
+    /// that one, a time the manual does not give): commands are spaced this far
+    /// apart from now on.
+    Slower {
+        /// The time left between two commands.
+        gap: Duration,
+    },
+    /// Continuous output was asked for, but no record came within the bound.
+    StreamNotStarted {
+        /// How long the driver waited.
+        waited: Duration,
+    },
 }
 
 impl fmt::Display for Progress {
@@ -127,9 +140,19 @@ impl fmt::Display for Progress {
             Progress::Identified { model } => write!(f, "identified: {model}"),
             Progress::Setting { name, command } => write!(f, "{name}: sending {command}"),
             Progress::Confirmed { name, value } => write!(f, "{name}: {value} (read back)"),
-            Progress::Retry { name, why } => write!(f, "{name}: {why}, asking again"),
+            Progress::Retry { name, why } => write!(f, "{name}: {why}, sending it again"),
             Progress::Skipped { name, why } => write!(f, "{name}: {why}, left as it is"),
             Progress::Streaming => f.write_str("streaming"),
+            Progress::Slower { gap } => write!(
+                f,
+                "the unit missed a command sent right after another: {} ms between commands from now on",
+                gap.as_millis()
+            ),
+            Progress::StreamNotStarted { waited } => write!(
+                f,
+                "no record within {} ms of C, sending C again",
+                waited.as_millis()
+            ),
         }
     }
 }
@@ -201,6 +224,18 @@ pub enum BringUpError {
     /// The link cannot carry the configuration.
     #[error(transparent)]
     Bandwidth(#[from] BandwidthError),
+    /// Continuous output was asked for and never came.
+    #[error(
+        "streaming: the unit sent no record within {bound_ms} ms of C, sent {attempts} times          ({gap_ms} ms after the command before); it answers questions but does not stream:          power-cycle it and try again"
+    )]
+    NoStream {
+        /// How often `C` was sent.
+        attempts: u32,
+        /// How long a record was waited for after each, ms.
+        bound_ms: u128,
+        /// The pause left before each `C`, ms.
+        gap_ms: u128,
+    },
     /// No station is both detected and active.
     #[error(
         "stations: no receiver is plugged in and enabled (detected {detected:#06x}, active \
@@ -233,7 +268,19 @@ pub(crate) struct Talk<'a> {
     unconfirmed: Vec<(u8, &'static str, String)>,
     /// `LIBERTY Ready!` was heard.
     ready: bool,
+    /// The pause left between two commands: none until the unit is seen to miss
+    /// one sent right after another ([`Talk::slower`]).
+    pub(crate) gap: Duration,
+    /// When the last command was sent.
+    last_sent: Option<Instant>,
 }
+
+/// The longest pause left between two commands: a unit that misses commands a
+/// second apart is not busy, it is not listening.
+pub const MAX_GAP: Duration = Duration::from_secs(1);
+/// The first pause left once a unit is seen to miss a command; it doubles each
+/// time the unit misses one again.
+pub const FIRST_GAP: Duration = Duration::from_millis(20);
 
 impl<'a> Talk<'a> {
     pub(crate) fn new(
@@ -250,15 +297,54 @@ impl<'a> Talk<'a> {
             buf: vec![0u8; 4096],
             unconfirmed: Vec::new(),
             ready: false,
+            gap: Duration::ZERO,
+            last_sent: None,
         }
+    }
+
+    /// The unit missed a command: leave twice the time between two commands
+    /// (at least [`FIRST_GAP`], at most [`MAX_GAP`]).
+    pub(crate) fn slower(&mut self) {
+        let gap = (self.gap * 2).clamp(FIRST_GAP, MAX_GAP);
+        if gap != self.gap {
+            self.gap = gap;
+            self.report(&Progress::Slower { gap });
+        }
+    }
+
+    /// Whether the last command went out soon after the one before it (within a
+    /// reply timeout): if it was missed, the unit may have been busy.
+    fn sent_soon_after(&self, before: Option<Instant>) -> bool {
+        match (before, self.last_sent) {
+            (Some(a), Some(b)) => b.duration_since(a) < self.patience.reply,
+            _ => false,
+        }
+    }
+
+    /// Writes bytes to the unit once [`Talk::gap`] has passed since the last
+    /// command, reading (and keeping) what arrives meanwhile.
+    pub(crate) fn write_paced(&mut self, bytes: &[u8]) -> Result<(), TransportError> {
+        if let Some(last) = self.last_sent {
+            let due = last + self.gap;
+            loop {
+                let now = Instant::now();
+                if now >= due {
+                    break;
+                }
+                self.fill((due - now).min(Duration::from_millis(20)))?;
+            }
+        }
+        self.t.write_all(bytes)?;
+        self.last_sent = Some(Instant::now());
+        Ok(())
     }
 
     fn report(&mut self, p: &Progress) {
         (self.progress)(p);
     }
 
-    fn send(&mut self, c: &Command) -> Result<(), TransportError> {
-        self.t.write_all(&c.to_bytes())
+    pub(crate) fn send(&mut self, c: &Command) -> Result<(), TransportError> {
+        self.write_paced(&c.to_bytes())
     }
 
     /// Reads once, waiting at most `wait`; decodes what came. Returns the bytes read.
@@ -372,6 +458,7 @@ impl<'a> Talk<'a> {
         let code = question.reply_byte();
         let mut bad = None;
         for _ in 0..self.patience.attempts.max(1) {
+            let before = self.last_sent;
             self.send(question)?;
             match self.wait_for(code, station, parse)? {
                 Answer::Value(v) => return Ok(v),
@@ -384,7 +471,12 @@ impl<'a> Talk<'a> {
                         fix: fix.to_owned(),
                     });
                 }
-                Answer::Timeout(b) => bad = b.or(bad),
+                Answer::Timeout(b) => {
+                    if self.sent_soon_after(before) {
+                        self.slower();
+                    }
+                    bad = b.or(bad);
+                }
             }
         }
         if let Some(source) = bad {
@@ -421,41 +513,39 @@ impl<'a> Talk<'a> {
         };
         let code = question.reply_byte();
         let mut last: Option<T> = None;
-        for round in 0..2 {
-            self.report(&Progress::Setting {
-                name: setting,
-                command: setter.printable(),
-            });
-            self.send(setter)?;
-            for attempt in 0..self.patience.attempts.max(1) {
-                self.send(question)?;
-                match self.wait_for(code, station, parse)? {
-                    Answer::Value(v) if accept(&v) => {
-                        self.report(&Progress::Confirmed {
-                            name: setting,
-                            value: show(&v),
-                        });
-                        self.unconfirmed.clear();
-                        return Ok(v);
-                    }
-                    Answer::Value(v) => {
-                        self.report(&Progress::Retry {
-                            name: setting,
-                            why: format!("read back {}", show(&v)),
-                        });
-                        last = Some(v);
-                        // The unit may still be busy with the setter: back off a little.
-                        std::thread::sleep(Duration::from_millis(20 * u64::from(attempt + 1)));
-                    }
-                    Answer::Refused(e) => return Err(refused(e)),
-                    Answer::Timeout(_) => {}
-                }
-            }
-            if round == 0 {
-                self.report(&Progress::Retry {
+        let attempts = self.patience.attempts.max(1) * 2;
+        // Every setter here is idempotent: each attempt sends it again, then asks.
+        // A value read back unchanged, or no answer, means the unit missed the
+        // setter or the question (it may have been busy with the command before):
+        // the next attempt leaves more time between commands.
+        for attempt in 0..attempts {
+            if attempt == 0 {
+                self.report(&Progress::Setting {
                     name: setting,
-                    why: "no confirmation, sending the setting again".to_owned(),
+                    command: setter.printable(),
                 });
+            }
+            self.send(setter)?;
+            self.send(question)?;
+            match self.wait_for(code, station, parse)? {
+                Answer::Value(v) if accept(&v) => {
+                    self.report(&Progress::Confirmed {
+                        name: setting,
+                        value: show(&v),
+                    });
+                    self.unconfirmed.clear();
+                    return Ok(v);
+                }
+                Answer::Value(v) => {
+                    self.report(&Progress::Retry {
+                        name: setting,
+                        why: format!("read back {}", show(&v)),
+                    });
+                    last = Some(v);
+                    self.slower();
+                }
+                Answer::Refused(e) => return Err(refused(e)),
+                Answer::Timeout(_) => self.slower(),
             }
         }
         Err(match last {
@@ -468,7 +558,7 @@ impl<'a> Talk<'a> {
             None => BringUpError::NoReply {
                 setting,
                 command: question.printable(),
-                attempts: self.patience.attempts.max(1) * 2,
+                attempts,
                 fix: fix.to_owned(),
             },
         })
@@ -496,12 +586,13 @@ impl<'a> Talk<'a> {
             attempt += 1;
             // A CR ends whatever half a line the unit holds; `P` stops continuous
             // output (p. 62) and answers one frame; what is in flight is drained.
-            self.t.write_all(b"\rP")?;
+            self.write_paced(b"\rP")?;
             let drained = self.drain(Duration::from_millis(100), Duration::from_secs(2))?;
             self.events.retain(|e| matches!(e, Event::Reply(_)));
             if drained > 600 {
                 self.report(&Progress::StoppedStream { bytes: drained });
             }
+            let before = self.last_sent;
             self.send(&Command::QueryFormat)?;
             match self.wait_for(b'F', None, &format_of)? {
                 Answer::Value(format) => {
@@ -512,7 +603,14 @@ impl<'a> Talk<'a> {
                     return Ok(format);
                 }
                 // The unit is up, but objects to something in flight: ask again.
-                Answer::Refused(_) | Answer::Timeout(_) => {}
+                Answer::Refused(_) => {}
+                // It answered `P` but not the question right behind it: still busy
+                // with `P`. (A unit that answered nothing is self-testing.)
+                Answer::Timeout(_) => {
+                    if drained > 0 && self.sent_soon_after(before) {
+                        self.slower();
+                    }
+                }
             }
             // Nothing heard: ask again a second after the last time, sooner when
             // the unit says it is ready.
@@ -915,6 +1013,116 @@ pub(crate) fn configure(
         position_filter,
         attitude_filter,
         usb_buffering,
+    })
+}
+
+/// When the last command went out and the pause the unit needs between two:
+/// what the driver keeps to when it starts the stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Pace {
+    pub gap: Duration,
+    pub last_sent: Option<Instant>,
+}
+
+impl Talk<'_> {
+    /// Where the conversation left the pacing.
+    pub(crate) fn pace(&self) -> Pace {
+        Pace {
+            gap: self.gap,
+            last_sent: self.last_sent,
+        }
+    }
+
+    /// Waits up to one reply timeout for a single record (`P`) of any station.
+    fn wait_for_single(&mut self) -> Result<Option<DataRecord>, BringUpError> {
+        let deadline = Instant::now() + self.patience.reply;
+        loop {
+            while let Some(e) = self.events.pop_front() {
+                match e {
+                    Event::Data(r) if r.command == b'P' => return Ok(Some(r)),
+                    Event::Error(e) if e.command.is_none_or(|c| c == b'Q') => {
+                        return Err(BringUpError::Refused {
+                            setting: "clock reset",
+                            command: Command::ResetClock(ClockReset::Both).printable(),
+                            code: e.code,
+                            text: e.text,
+                            fix: FIX_FACTORY.to_owned(),
+                        });
+                    }
+                    _ => {}
+                }
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return Ok(None);
+            }
+            self.fill((deadline - now).min(Duration::from_millis(20)))?;
+        }
+    }
+}
+
+/// Slack on the frame count a clock reset is judged by: 100 ms of frames at the
+/// fastest rate, beyond the time since `Q0` went out.
+const CLOCK_RESET_SLACK_S: f64 = 0.1;
+
+/// `Q0` (p. 64) confirmed: it zeroes the frame count, so a single record (`P`)
+/// asked after it must count no more frames than have passed since `Q0` went
+/// out. A unit that missed it (still busy with the command before) counts from
+/// power-on: `Q0` is sent again, with more time before it, a bounded number of
+/// times. The first records of the stream then count from the reset.
+pub(crate) fn reset_clock(
+    talk: &mut Talk<'_>,
+    stations: &[Station],
+    list: &OutputList,
+    rate: Rate,
+) -> Result<(), BringUpError> {
+    for &s in stations {
+        talk.decoder.set_output_list(s, Some(list.clone()));
+    }
+    let reset = Command::ResetClock(ClockReset::Both);
+    let attempts = talk.patience.attempts.max(1) * 2;
+    let mut last_count = None;
+    for _ in 0..attempts {
+        talk.send(&reset)?;
+        let sent = Instant::now();
+        talk.send(&Command::Single)?;
+        if let Some(r) = talk.wait_for_single()? {
+            let count = r.values.frame_count;
+            let bound = (sent.elapsed().as_secs_f64() + CLOCK_RESET_SLACK_S)
+                * f64::from(rate.hz().max(Rate::Hz240.hz()));
+            // No frame count in the list: nothing to judge the reset by.
+            if count.is_none_or(|c| f64::from(c) <= bound) {
+                talk.report(&Progress::Confirmed {
+                    name: "clock reset",
+                    value: count.map_or_else(
+                        || "no frame count in the output".to_owned(),
+                        |c| format!("frame count {c} in the record after Q0"),
+                    ),
+                });
+                talk.events.clear();
+                return Ok(());
+            }
+            talk.report(&Progress::Retry {
+                name: "clock reset",
+                why: format!("the record after Q0 counts {} frames", count.unwrap_or(0)),
+            });
+            last_count = count;
+        }
+        talk.slower();
+    }
+    Err(match last_count {
+        Some(c) => BringUpError::Mismatch {
+            setting: "clock reset",
+            sent: reset.printable(),
+            read_back: format!("frame count {c} in the record after it"),
+            fix: FIX_FACTORY.to_owned(),
+        },
+        None => BringUpError::NoReply {
+            setting: "clock reset",
+            command: Command::Single.printable(),
+            attempts,
+            fix: FIX_FACTORY.to_owned(),
+        },
     })
 }
 

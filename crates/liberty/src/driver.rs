@@ -5,7 +5,7 @@
 
 use crate::bringup::{self, BringUpError, Patience, Progress, Talk};
 use crate::frames::{Assembler, CheckedFrame, MotionCheck, Plausibility, Verdict};
-use crate::protocol::{ClockReset, Command, ErrorCode, OutputList, Rate, Units};
+use crate::protocol::{Command, ErrorCode, OutputList, Rate, Units};
 use crate::record::{Decoder, Event};
 use crate::reply::{StationMaps, WhoAmI};
 use crate::settings::{Settings, UnitSettings};
@@ -377,14 +377,14 @@ impl Driver {
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Self, DriverError> {
         let link = link_name(config.link, &transport.name());
-        let settings = {
+        let list = config.settings.output_list();
+        let (settings, pace) = {
             let mut talk = Talk::new(transport.as_mut(), config.patience, progress);
             let found = bringup::contact(&mut talk)?;
-            bringup::configure(&mut talk, found, &config.settings, config.link)?
+            let settings = bringup::configure(&mut talk, found, &config.settings, config.link)?;
+            bringup::reset_clock(&mut talk, &settings.stations(), &list, config.settings.rate)?;
+            (settings, talk.pace())
         };
-        transport.write_all(&Command::ResetClock(ClockReset::Both).to_bytes())?;
-        transport.write_all(&Command::Continuous.to_bytes())?;
-        progress(&Progress::Streaming);
         let info = UnitInfo {
             settings,
             link: link.to_owned(),
@@ -394,7 +394,6 @@ impl Driver {
         let (commands, command_rx) = mpsc::channel();
         let stats = Arc::new(Mutex::new(Stats::default()));
         let stop = Arc::new(AtomicBool::new(false));
-        let list = config.settings.output_list();
         let mut reader = Reader::new(
             &config,
             &info.stations(),
@@ -404,6 +403,15 @@ impl Driver {
             stats.clone(),
             stop.clone(),
         );
+        start_stream(
+            transport.as_mut(),
+            &mut reader,
+            pace,
+            &config,
+            info.stations().len(),
+            progress,
+        )?;
+        progress(&Progress::Streaming);
         let thread = std::thread::Builder::new()
             .name("liberty-reader".to_owned())
             .spawn(move || {
@@ -489,6 +497,76 @@ impl Driver {
         self.stop.store(true, Ordering::Relaxed);
         self.thread.take().and_then(|t| t.join().ok())
     }
+}
+
+/// How long continuous output may take to show: a reply timeout, and at least
+/// ten sampling periods (a record of every station is then well on its way).
+fn stream_bound(config: &DriverConfig) -> Duration {
+    config.patience.reply.max(Duration::from_secs_f64(
+        10.0 / f64::from(config.settings.rate.hz()),
+    ))
+}
+
+/// `C` confirmed (p. 62): records must arrive within [`stream_bound`] of it;
+/// otherwise the unit missed it (it may still have been busy with the command
+/// before, a time the manual does not give) and `C` is sent again, with twice
+/// the pause before it, up to twice the patience's attempts; then one line says
+/// so. The records that came are the stream's first: they go to the reader.
+fn start_stream(
+    t: &mut dyn Transport,
+    reader: &mut Reader,
+    pace: bringup::Pace,
+    config: &DriverConfig,
+    stations: usize,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(), DriverError> {
+    let bound = stream_bound(config);
+    let attempts = config.patience.attempts.max(1) * 2;
+    let mut gap = pace.gap;
+    let mut last_sent = pace.last_sent;
+    let mut buf = vec![0u8; 16 * 1024];
+    for _ in 0..attempts {
+        let due = last_sent.map_or_else(Instant::now, |l| l + gap);
+        while Instant::now() < due {
+            let wait = due
+                .saturating_duration_since(Instant::now())
+                .min(Duration::from_millis(10));
+            let n = t.read(&mut buf, wait)?;
+            reader.decode(&buf[..n]);
+        }
+        t.write_all(&Command::Continuous.to_bytes())?;
+        let sent = Instant::now();
+        last_sent = Some(sent);
+        while sent.elapsed() < bound {
+            let n = t.read(&mut buf, Duration::from_millis(10))?;
+            if n > 0
+                && let Some((code, text)) = reader.decode_watching(&buf[..n], b'C')
+            {
+                return Err(DriverError::BringUp(BringUpError::Refused {
+                    setting: "streaming",
+                    command: Command::Continuous.printable(),
+                    code,
+                    text,
+                    fix: "the unit does not stream continuously: power-cycle it and try again"
+                        .to_owned(),
+                }));
+            }
+            // A record of every station, or as many records: the stream runs.
+            if reader.pipeline.stats().records >= stations.max(1) as u64 {
+                return Ok(());
+            }
+        }
+        progress(&Progress::StreamNotStarted {
+            waited: sent.elapsed(),
+        });
+        gap = (gap * 2).clamp(bringup::FIRST_GAP, bringup::MAX_GAP);
+        progress(&Progress::Slower { gap });
+    }
+    Err(DriverError::BringUp(BringUpError::NoStream {
+        attempts,
+        bound_ms: bound.as_millis(),
+        gap_ms: gap.as_millis(),
+    }))
 }
 
 impl Drop for Driver {
@@ -756,6 +834,14 @@ impl SamplePipeline {
     }
 }
 
+/// How long output may go on after `P` before the unit is taken to have missed it.
+const STOP_BOUND: Duration = Duration::from_millis(300);
+/// Quiet on the link that shows a stream has stopped: many sampling periods
+/// (4.2 ms at 240 Hz, 8.3 ms at 120 Hz).
+const STOP_QUIET: Duration = Duration::from_millis(50);
+/// How often `P` is sent before the driver hands the link back regardless.
+const STOP_ATTEMPTS: u32 = 3;
+
 /// Frames held back at most while a station's tentative poses wait.
 const MAX_HELD_FRAMES: usize = 4;
 
@@ -832,6 +918,23 @@ impl Reader {
         self.flush_out();
     }
 
+    /// [`Reader::decode`], returning the first error response to `command` (or
+    /// to a command it does not name) among what the bytes held.
+    fn decode_watching(&mut self, bytes: &[u8], command: u8) -> Option<(ErrorCode, String)> {
+        self.pipeline.push(bytes, &mut self.out);
+        let refused = self.out.iter().find_map(|e| match e {
+            DriverEvent::DeviceError {
+                command: c,
+                code,
+                text,
+                ..
+            } if *c == command || *c == 0 => Some((*code, text.clone())),
+            _ => None,
+        });
+        self.flush_out();
+        refused
+    }
+
     fn pause(&mut self) {
         self.pipeline.pause(&mut self.out);
         self.flush_out();
@@ -855,16 +958,7 @@ impl Reader {
         let mut last_publish = Instant::now();
         loop {
             if self.stop.load(Ordering::Relaxed) {
-                // Stop the stream; the unit answers P with one last frame: take it.
-                if t.write_all(b"P").is_ok() {
-                    let deadline = Instant::now() + Duration::from_millis(100);
-                    while Instant::now() < deadline {
-                        match t.read(&mut buf, Duration::from_millis(20)) {
-                            Ok(0) | Err(_) => break,
-                            Ok(n) => self.decode(&buf[..n]),
-                        }
-                    }
-                }
+                self.stop_stream(t, &mut buf);
                 self.finish();
                 self.publish();
                 return;
@@ -903,6 +997,34 @@ impl Reader {
             if last_publish.elapsed() >= Duration::from_millis(50) {
                 self.publish();
                 last_publish = Instant::now();
+            }
+        }
+    }
+
+    /// Stops the stream (`P`, p. 62), confirmed: the unit answers `P` with one
+    /// last frame, then falls quiet. Output still arriving [`STOP_BOUND`] after
+    /// `P` means the unit missed it (busy with a command before): `P` again, up
+    /// to [`STOP_ATTEMPTS`] times. What arrives is decoded and delivered.
+    fn stop_stream(&mut self, t: &mut dyn Transport, buf: &mut [u8]) {
+        for _ in 0..STOP_ATTEMPTS {
+            if t.write_all(b"P").is_err() {
+                return;
+            }
+            let sent = Instant::now();
+            let mut last = sent;
+            while sent.elapsed() < STOP_BOUND {
+                match t.read(buf, Duration::from_millis(10)) {
+                    Ok(0) => {
+                        if last.elapsed() >= STOP_QUIET {
+                            return;
+                        }
+                    }
+                    Ok(n) => {
+                        last = Instant::now();
+                        self.decode(&buf[..n]);
+                    }
+                    Err(_) => return,
+                }
             }
         }
     }

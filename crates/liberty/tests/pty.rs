@@ -160,10 +160,11 @@ fn cable_pull_is_reported_within_100_ms_with_everything_before_it_delivered() {
     assert_eq!(stats.samples, samples.len() as u64);
     let frames = group_frames(samples);
     assert!(frames.iter().all(|f| f.samples.len() == 5));
-    // The driver's start-up `P` is one frame the simulator sent before streaming;
-    // the kernel discards what is still in the pseudo-terminal when its controller
-    // closes (as a pulled cable loses the bytes on the wire): at most one frame.
-    let sent = report.frames - 1;
+    // The driver's start-up `P`s (the self-test wait's, and the one that confirms
+    // `Q0`) are two frames the simulator sent before streaming; the kernel discards
+    // what is still in the pseudo-terminal when its controller closes (as a pulled
+    // cable loses the bytes on the wire): at most one frame.
+    let sent = report.frames - 2;
     let delivered = frames.len() as u64;
     eprintln!("cable pull: {sent} frames sent, {delivered} delivered, reported after {reported:?}");
     assert!(

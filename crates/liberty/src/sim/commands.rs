@@ -162,6 +162,9 @@ impl SimulatedLiberty {
     /// CR completes a line, LF and a lone CR are ignored.
     pub fn feed(&mut self, byte: u8, transport: &mut dyn Transport) -> Result<(), TransportError> {
         if self.line.is_empty() && (byte == b'P' || byte == b'p') {
+            if self.still_busy() {
+                return Ok(());
+            }
             self.report.commands += 1;
             self.continuous = false;
             // The answer to `P` is a new sampling period, never the last one again.
@@ -180,6 +183,9 @@ impl SimulatedLiberty {
             b'\r' => {
                 if !self.line.is_empty() {
                     let line = std::mem::take(&mut self.line);
+                    if self.still_busy() {
+                        return Ok(());
+                    }
                     self.report.commands += 1;
                     let out = self.execute(&line);
                     if !out.is_empty() {
@@ -201,6 +207,21 @@ impl SimulatedLiberty {
             }
         }
         Ok(())
+    }
+
+    /// Whether a command arriving now is ignored ([`super::SimConfig::busy`]);
+    /// if not, the unit is busy with it from now on. An ignored command does not
+    /// lengthen the time the unit is busy.
+    fn still_busy(&mut self) -> bool {
+        let now = Instant::now();
+        if self.busy_until.is_some_and(|until| now < until) {
+            self.report.ignored_busy += 1;
+            return true;
+        }
+        if !self.config.busy.is_zero() {
+            self.busy_until = Some(now + self.config.busy);
+        }
+        false
     }
 
     pub(super) fn execute(&mut self, bytes: &[u8]) -> Vec<u8> {

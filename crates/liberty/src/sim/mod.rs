@@ -20,6 +20,10 @@
 //!   self-test again), `^Z` reads one.
 //! - **Pacing**: commands may come a byte at a time with any gap or many in one
 //!   write; a line is complete at its CR.
+//! - **A busy unit** ([`SimConfig::busy`], off by default): for a while after
+//!   each command it executes, a command that arrives is ignored. The manual
+//!   gives no time for a command to take effect; this is how a host that does
+//!   not confirm what it sent is tested.
 //!
 //! Where the manual is silent the choices are listed in the crate README.
 //!
@@ -174,6 +178,11 @@ pub struct SimConfig {
     pub serial: String,
     /// Seed of the fault generator.
     pub seed: u64,
+    /// A unit still busy with a command: for this long after it executes one, a
+    /// command that arrives (its CR, or `P`) is ignored, as if never sent. The
+    /// manual gives no time for a command to take effect; zero (the default) is a
+    /// unit always ready.
+    pub busy: Duration,
 }
 
 impl SimConfig {
@@ -191,6 +200,7 @@ impl SimConfig {
             refuse: Vec::new(),
             serial: "SIM-0001".to_owned(),
             seed: 1,
+            busy: Duration::ZERO,
         }
     }
 
@@ -213,6 +223,14 @@ impl SimConfig {
     #[must_use]
     pub fn left(mut self, left: LeftState) -> Self {
         self.left = left;
+        self
+    }
+
+    /// The same, busy for this long after each command it executes: a command
+    /// arriving meanwhile is ignored ([`SimConfig::busy`]).
+    #[must_use]
+    pub fn with_busy(mut self, busy: Duration) -> Self {
+        self.busy = busy;
         self
     }
 
@@ -239,6 +257,9 @@ pub struct SimReport {
     pub frames_not_sent: u64,
     /// Bytes received while the unit was self-testing (lost, as on hardware).
     pub bytes_lost_in_self_test: u64,
+    /// Commands ignored because they arrived while the unit was still busy with
+    /// the one before ([`SimConfig::busy`]).
+    pub ignored_busy: u64,
 }
 
 /// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport
@@ -275,6 +296,8 @@ pub struct SimulatedLiberty {
     distortion: [(u8, u64); STATIONS],
     silent_until: Option<Instant>,
     self_test_until: Option<Instant>,
+    /// Commands arriving before this are ignored ([`SimConfig::busy`]).
+    busy_until: Option<Instant>,
     corrupt: f64,
     pending_garbage: usize,
     rng: ChaCha8Rng,
@@ -401,6 +424,7 @@ impl SimulatedLiberty {
             distortion: [(0, 0); STATIONS],
             silent_until: None,
             self_test_until: (!config.boot.is_zero()).then(|| now + config.boot),
+            busy_until: None,
             corrupt: 0.0,
             pending_garbage: 0,
             report: SimReport::default(),

@@ -243,3 +243,20 @@ fn hemisphere_output_list_and_station_enable() {
     let maps = StationMaps::parse(reply).unwrap();
     assert_eq!((maps.detected, maps.active), (0b11, 0b01));
 }
+
+#[test]
+fn a_busy_unit_ignores_a_command_arriving_while_it_executes_the_last() {
+    let busy = Duration::from_millis(200);
+    let (sim, mut t) = unit_with(SimConfig::new([1]).with_busy(busy), &[1]);
+    // `U` is executed and answered; `F`, right behind it, is lost.
+    let text = String::from_utf8(ask(&mut t, b"U\rF\r")).unwrap();
+    assert!(text.contains('0'), "{text:?}");
+    assert_eq!(text.matches("\r\n").count(), 1, "one answer: {text:?}");
+    // Once the unit is ready again the same question is answered.
+    std::thread::sleep(busy);
+    let text = String::from_utf8(ask(&mut t, b"F\r")).unwrap();
+    assert_eq!(text.matches("\r\n").count(), 1, "{text:?}");
+    let report = sim.stop().unwrap();
+    assert_eq!(report.ignored_busy, 1);
+    assert_eq!(report.commands, 2);
+}
