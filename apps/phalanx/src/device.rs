@@ -339,7 +339,8 @@ fn live_source(id: &str, seed: u64) -> (SharedSource, Vec<Station>) {
     let stations: Vec<Station> = config.stations.stations().collect();
     let mut live = synth::LiveSubject::new(synth::Subject::from_id(id, seed), config);
     live.set_activity(synth::Activity::Grasp);
-    (source::shared(live), stations)
+    let frames = source::FnSource::new(move |_| Some(live.next_frame()));
+    (source::shared(frames), stations)
 }
 
 /// The simulated unit `device sim`'s options describe.

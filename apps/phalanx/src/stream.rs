@@ -146,7 +146,7 @@ impl Device {
                 live.set_activity(activity);
                 let (handle, device) = phalanx_liberty::sim::serve_on_pty(
                     SimConfig::new(plugged),
-                    source::shared(live),
+                    source::shared(source::FnSource::new(move |_| Some(live.next_frame()))),
                 )?;
                 let name = format!("simulated {subject} on {}", device.name());
                 (Box::new(device), Some(handle), name)

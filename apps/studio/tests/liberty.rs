@@ -193,10 +193,8 @@ fn a_liberty_on_a_pty_streams_whole_frames_with_nothing_dropped_and_a_pulled_cab
 
 #[test]
 fn stop_ends_the_device_thread() {
-    let live = source::shared(LiveSubject::new(
-        Subject::from_id("B", 1),
-        synth::SimConfig::default(),
-    ));
+    let mut hand = LiveSubject::new(Subject::from_id("B", 1), synth::SimConfig::default());
+    let live = source::shared(FnSource::new(move |_| Some(hand.next_frame())));
     let (_unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live).unwrap();
     let (tx, rx) = mpsc::sync_channel(256);
     let (cmd_tx, cmd_rx) = mpsc::channel();
@@ -217,10 +215,8 @@ fn stop_ends_the_device_thread() {
 
 #[test]
 fn an_rs232_link_too_slow_for_five_stations_is_refused_with_advice() {
-    let live = source::shared(LiveSubject::new(
-        Subject::from_id("C", 1),
-        synth::SimConfig::default(),
-    ));
+    let mut hand = LiveSubject::new(Subject::from_id("C", 1), synth::SimConfig::default());
+    let live = source::shared(FnSource::new(move |_| Some(hand.next_frame())));
     let (_unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live).unwrap();
     let (tx, _rx) = mpsc::sync_channel(4);
     let (_cmd_tx, cmd_rx) = mpsc::channel();

@@ -13,7 +13,7 @@ use phalanx_liberty::driver::Link;
 use phalanx_liberty::protocol::{Format, Rate, Units};
 use phalanx_liberty::settings::{Hemisphere, Settings};
 use phalanx_liberty::sim::{self, LeftState, SavedStart, SimConfig};
-use phalanx_liberty::source;
+use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
@@ -33,13 +33,14 @@ fn wait(studio: &Studio, what: &str, limit: Duration, done: impl Fn(&Studio) -> 
 /// Brings the studio up on a unit in `state`, accepts the setup, and returns
 /// what session.json recorded and the worst distortion level shown.
 fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8, u8)>) {
-    let live = source::shared(LiveSubject::new(
+    let mut hand = LiveSubject::new(
         Subject::from_id("A", 2),
         synth::SimConfig {
             seed: 2,
             ..synth::SimConfig::default()
         },
-    ));
+    );
+    let live = source::shared(FnSource::new(move |_| Some(hand.next_frame())));
     let (_unit, device_end) = sim::serve_on_pty(state, live).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let config = StudioConfig {

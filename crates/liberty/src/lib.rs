@@ -12,22 +12,30 @@
 //! - [`transport`]: byte streams: a serial port (RS-232 or USB), a pseudo-terminal, an in-memory pipe.
 //! - [`usb`]: a Liberty on USB without a tty: bulk transfers through `nusb`, reassembled into a byte stream.
 //! - [`port`]: the port a user names (`usb`, `usb:BUS:ADDR`, a path), and the one way to open it.
-//! - [`source`]: where a simulated Liberty's frames come from (a recording, a live subject).
-//! - [`sim`]: [`sim::SimulatedLiberty`], a Liberty as its manual describes it.
 //! - [`driver`]: [`driver::Driver`], from power-on to a channel of [`phalanx_core::sample::Sample`]s.
-//! - [`fuzz`]: structure-aware fuzzing of the decoder and the sample pipeline.
+//!
+//! Behind cargo features, off by default (a lab's program that embeds the driver
+//! does not carry them; the CLI, the studio and the tests turn them on):
+//!
+//! - `sim`: `source`, where a simulated Liberty's frames come from (a recording, a
+//!   closure of the frame index), and `sim`, `sim::SimulatedLiberty`, a Liberty as
+//!   its manual describes it;
+//! - `fuzz`: `fuzz`, structure-aware fuzzing of the decoder and the sample pipeline.
 
 pub mod ascii;
 pub mod bringup;
 pub mod driver;
 pub mod frames;
+#[cfg(feature = "fuzz")]
 pub mod fuzz;
 pub mod port;
 pub mod protocol;
 pub mod record;
 pub mod reply;
 pub mod settings;
+#[cfg(feature = "sim")]
 pub mod sim;
+#[cfg(feature = "sim")]
 pub mod source;
 pub mod transport;
 pub mod usb;

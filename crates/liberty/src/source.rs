@@ -1,5 +1,6 @@
-//! Where a simulated Liberty's frames come from: a recording replayed, a live
-//! simulated subject, or anything else that yields [`Frame`]s in millimetres.
+//! Where a simulated Liberty's frames come from: a recording replayed, or a closure
+//! of the frame index (a live simulated subject, hand-made motion: anything that
+//! yields [`Frame`]s in millimetres).
 
 use phalanx_core::sample::Frame;
 use std::sync::{Arc, Mutex};
@@ -65,13 +66,5 @@ impl<F: FnMut(u64) -> Option<Frame> + Send> FrameSource for FnSource<F> {
         let out = (self.f)(self.index);
         self.index += 1;
         out
-    }
-}
-
-/// A live simulated subject following the capture protocol: the studio or a
-/// script steers it with `set_activity` through the [`SharedSource`].
-impl FrameSource for phalanx_synth::LiveSubject {
-    fn next_frame(&mut self) -> Option<Frame> {
-        Some(phalanx_synth::LiveSubject::next_frame(self))
     }
 }

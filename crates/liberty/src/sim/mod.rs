@@ -244,14 +244,19 @@ pub struct SimReport {
 /// A simulated Liberty. Build it, then [`SimulatedLiberty::spawn`] it on a transport
 /// (or use [`serve_on_pty`]).
 ///
-/// To steer a live subject while it runs, keep the concrete source and hand the
-/// simulator a clone:
+/// To steer a live subject while it runs, keep it shared and hand the simulator a
+/// closure that reads its next frame:
 ///
 /// ```no_run
 /// use phalanx_synth::{Activity, LiveSubject, SimConfig as Synth, Subject};
 /// use phalanx_liberty::{sim, source};
-/// let live = source::shared(LiveSubject::new(Subject::from_id("A", 1), Synth::default()));
-/// let (handle, device) = sim::serve_on_pty(sim::SimConfig::new(1..=5), live.clone()).unwrap();
+/// use std::sync::{Arc, Mutex};
+/// let live = Arc::new(Mutex::new(LiveSubject::new(Subject::from_id("A", 1), Synth::default())));
+/// let frames = Arc::clone(&live);
+/// let src = source::shared(source::FnSource::new(move |_| {
+///     Some(frames.lock().unwrap().next_frame())
+/// }));
+/// let (handle, device) = sim::serve_on_pty(sim::SimConfig::new(1..=5), src).unwrap();
 /// live.lock().unwrap().set_activity(Activity::Grasp);
 /// ```
 pub struct SimulatedLiberty {
