@@ -270,7 +270,10 @@ mod realistic_tests {
             assert_eq!(c, CentreMethod::Score, "{:?}", sel.reasons);
         }
         assert!(
-            sel.reasons[0].contains("systematic tracker error"),
+            matches!(
+                sel.reasons[0].made(),
+                Some(phalanx_core::model::SelectionReason::TrackerError { .. })
+            ),
             "{:?}",
             sel.reasons
         );

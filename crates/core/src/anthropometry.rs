@@ -64,17 +64,49 @@ pub const INDEX_FINGER: [BoneRange; 3] = [
     ),
 ];
 
-/// A bone length outside the human range.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// A length this many times beyond the plausible range is a recording in another
+/// unit (inches read as millimetres make a 40 mm phalanx 1.6 mm, centimetres 4 mm),
+/// not a misplaced receiver.
+pub const WRONG_UNIT_FACTOR: f64 = 5.0;
+
+/// A bone length outside the human range. Its `Display` is the sentence to show, with
+/// the likely cause.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LengthWarning {
-    /// The bone.
-    pub bone: String,
+    /// The bone and its plausible range.
+    pub range: BoneRange,
     /// Its length in the model, mm.
     pub length_mm: f64,
-    /// The plausible range, mm.
-    pub range_mm: [f64; 2],
-    /// The sentence to show.
-    pub message: String,
+}
+
+impl LengthWarning {
+    /// Whether the length is so far outside the range that the positions are probably
+    /// not in millimetres ([`WRONG_UNIT_FACTOR`]).
+    pub fn wrong_unit(&self) -> bool {
+        let (r, v) = (&self.range, self.length_mm);
+        v < r.min_mm / WRONG_UNIT_FACTOR || v > r.max_mm * WRONG_UNIT_FACTOR
+    }
+}
+
+impl std::fmt::Display for LengthWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (r, v) = (&self.range, self.length_mm);
+        let why = if self.wrong_unit() {
+            "the recording's positions are probably not in millimetres"
+        } else {
+            "check the station map (which receiver is on which segment), the landmarks and the grasp"
+        };
+        write!(
+            f,
+            "the {} phalanx is {v:.1} mm, outside the adult range {:.0}-{:.0} mm ({} mean {:.1} mm ± {:.0} %): {why}",
+            r.bone,
+            r.min_mm,
+            r.max_mm,
+            r.source,
+            r.mean_mm,
+            RANGE_FRACTION * 100.0
+        )
+    }
 }
 
 /// Each of the model's bone lengths outside [`INDEX_FINGER`]'s range, with the likely
@@ -94,21 +126,9 @@ pub fn check_lengths(lengths: &SegmentLengths) -> Vec<LengthWarning> {
         .iter()
         .zip(values)
         .filter(|(r, v)| !(r.min_mm..=r.max_mm).contains(v))
-        .map(|(r, v)| {
-            let why = if v < r.min_mm / 5.0 || v > r.max_mm * 5.0 {
-                "the recording's positions are probably not in millimetres"
-            } else {
-                "check the station map (which receiver is on which segment), the landmarks and the grasp"
-            };
-            LengthWarning {
-                bone: r.bone.to_owned(),
-                length_mm: v,
-                range_mm: [r.min_mm, r.max_mm],
-                message: format!(
-                    "the {} phalanx is {v:.1} mm, outside the adult range {:.0}-{:.0} mm ({} mean {:.1} mm ± 30 %): {why}",
-                    r.bone, r.min_mm, r.max_mm, r.source, r.mean_mm
-                ),
-            }
+        .map(|(r, v)| LengthWarning {
+            range: *r,
+            length_mm: v,
         })
         .collect()
 }
@@ -146,11 +166,8 @@ mod tests {
         };
         let w = check_lengths(&cm);
         assert_eq!(w.len(), 3);
-        assert!(
-            w[0].message.contains("not in millimetres"),
-            "{}",
-            w[0].message
-        );
+        assert!(w.iter().all(LengthWarning::wrong_unit), "{w:?}");
+        assert!(w[0].to_string().contains("not in millimetres"), "{}", w[0]);
         let off = SegmentLengths {
             proximal: 54.0,
             middle: 25.0,
@@ -158,6 +175,7 @@ mod tests {
         };
         let w = check_lengths(&off);
         assert_eq!(w.len(), 1);
-        assert!(w[0].message.contains("station map"), "{}", w[0].message);
+        assert!(!w[0].wrong_unit() && w[0].range.bone == "proximal", "{w:?}");
+        assert!(w[0].to_string().contains("station map"), "{}", w[0]);
     }
 }

@@ -2,7 +2,7 @@
 //! a session folder (FORMATS.md), what `synth` simulates and what `model` consumes.
 
 use crate::math::{Point3, Vector3};
-use crate::sample::{Frame, Hand, Joint, StationMap};
+use crate::sample::{Frame, Hand, Joint, Segment, StationMap};
 use serde::{Deserialize, Serialize};
 
 /// The contents of `session.json`, without its `format` tag.
@@ -266,4 +266,100 @@ pub struct TruthRecording {
     pub name: String,
     /// One row per joint per frame.
     pub joints: Vec<JointSample>,
+}
+
+/// Which receivers of one recording a [`CaptureRequest`] asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Receivers {
+    /// Every receiver.
+    All,
+    /// Only the receivers on these segments (by the session's station map).
+    Only(&'static [Segment]),
+}
+
+impl Receivers {
+    /// Whether a sample of a receiver on `segment` (`None`: a station the map does not
+    /// name) is asked for.
+    pub fn keeps(self, segment: Option<Segment>) -> bool {
+        match self {
+            Receivers::All => true,
+            Receivers::Only(kept) => segment.is_some_and(|s| kept.contains(&s)),
+        }
+    }
+
+    /// `frames` with only the samples asked for; a frame left empty goes, as a reader
+    /// that leaves the other receivers out gives them.
+    pub fn project(self, frames: &[Frame], map: &StationMap) -> Vec<Frame> {
+        if self == Receivers::All {
+            return frames.to_vec();
+        }
+        frames
+            .iter()
+            .map(|f| Frame {
+                samples: f
+                    .samples
+                    .iter()
+                    .filter(|s| self.keeps(map.segment(s.station)))
+                    .copied()
+                    .collect(),
+                ..f.clone()
+            })
+            .filter(|f| !f.samples.is_empty())
+            .collect()
+    }
+}
+
+/// What a computation reads of a [`Capture`]: of each recording of the session's
+/// steps, which receivers, and whether the trials at all. A reader interprets it
+/// (`phalanx_session::read_capture_for` maps each recording to its file) and may leave
+/// out what is not asked for: the computation's result is the same
+/// ([`crate::model::BUILD_READS`] is a model build's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CaptureRequest {
+    /// Of [`Capture::stylus_pivot`].
+    pub stylus_pivot: Receivers,
+    /// Of [`Capture::reference`].
+    pub reference: Receivers,
+    /// Of [`Capture::landmarks`] (every label).
+    pub landmarks: Receivers,
+    /// Of [`Capture::grasp`].
+    pub grasp: Receivers,
+    /// Whether [`Capture::trials`] are read.
+    pub trials: bool,
+}
+
+impl CaptureRequest {
+    /// Everything: every receiver of every recording, and the trials.
+    pub const ALL: CaptureRequest = CaptureRequest {
+        stylus_pivot: Receivers::All,
+        reference: Receivers::All,
+        landmarks: Receivers::All,
+        grasp: Receivers::All,
+        trials: true,
+    };
+
+    /// `capture` with only what is asked for: what a reader that leaves the rest out
+    /// gives.
+    pub fn project(&self, capture: &Capture) -> Capture {
+        let map = &capture.meta.stations;
+        Capture {
+            meta: capture.meta.clone(),
+            stylus_pivot: self.stylus_pivot.project(&capture.stylus_pivot, map),
+            reference: self.reference.project(&capture.reference, map),
+            landmarks: capture
+                .landmarks
+                .iter()
+                .map(|l| LandmarkRecording {
+                    label: l.label.clone(),
+                    frames: self.landmarks.project(&l.frames, map),
+                })
+                .collect(),
+            grasp: self.grasp.project(&capture.grasp, map),
+            trials: if self.trials {
+                capture.trials.clone()
+            } else {
+                Vec::new()
+            },
+        }
+    }
 }

@@ -5,7 +5,7 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
-use phalanx_core::capture::Capture;
+use phalanx_core::capture::{Capture, Receivers};
 use phalanx_core::model::{
     AxesKind, AxisMethod, BUILD_READS, BuildOptions, ModelError, build_model_report,
 };
@@ -62,7 +62,10 @@ fn the_model_is_the_same_from_the_receivers_the_build_reads() {
             let mut less = read.clone();
             less.stylus_pivot = only(&full.stylus_pivot, map, &[Segment::Stylus, Segment::Dorsum]);
             assert_eq!(built(&less, &options[0]), built(&full, &options[0]));
-            less.reference = only(&full.reference, map, &BUILD_READS.reference[..3]);
+            let Receivers::Only(finger) = BUILD_READS.reference else {
+                panic!("the build reads the finger receivers of the reference");
+            };
+            less.reference = only(&full.reference, map, &finger[..3]);
             assert_ne!(built(&less, &options[0]), built(&full, &options[0]));
         }
     }

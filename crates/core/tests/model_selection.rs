@@ -21,7 +21,7 @@
 #![allow(clippy::unwrap_used)]
 
 use phalanx_core::metrics::truth_errors;
-use phalanx_core::model::{BuildOptions, CentreMethod, build_model_report};
+use phalanx_core::model::{BuildOptions, CentreMethod, SelectionReason, build_model_report};
 use phalanx_core::sample::Hand;
 use phalanx_synth::{Realism, SimConfig, SimulatedSession, Subject, simulate_session};
 
@@ -119,7 +119,7 @@ fn the_default_is_never_much_worse_than_the_better_candidate() {
             Realism::Thesis => assert!(
                 sel.reasons
                     .iter()
-                    .any(|r| r.contains("systematic tracker error")),
+                    .any(|r| matches!(r.made(), Some(SelectionReason::TrackerError { .. }))),
                 "{line}: {:?}",
                 sel.reasons
             ),

@@ -29,8 +29,10 @@ pub use recording::{
     read_recording, recover_recording, write_recording,
 };
 
-use phalanx_core::capture::{Capture, LandmarkRecording, Trial, Truth, TruthRecording};
-use phalanx_core::sample::{Frame, MAX_STATION, Segment, StationMap};
+use phalanx_core::capture::{
+    Capture, CaptureRequest, LandmarkRecording, Receivers, Trial, Truth, TruthRecording,
+};
+use phalanx_core::sample::{Frame, MAX_STATION, StationMap};
 use std::path::{Path, PathBuf};
 
 /// `session.json`.
@@ -108,24 +110,22 @@ fn stem_before(path: &Path, suffix: &str) -> String {
 /// first in the order `stylus_pivot.csv`, `reference.csv`, `landmarks.csv`,
 /// `grasp.csv`, then the trials by name.
 pub fn read_capture(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError> {
-    read_capture_with(dir, true)
+    read_capture_for(dir, &CaptureRequest::ALL)
 }
 
-/// What a model build reads of a session folder: [`read_capture`] without `trials/`
-/// (`capture.trials` is empty, and an unfinished `.partial` under `trials/` is not
-/// reported), and of the step recordings only the receivers the build uses
-/// ([`phalanx_core::model::BUILD_READS`]: the stylus of `stylus_pivot.csv`, the four
-/// finger receivers of `reference.csv` and `grasp.csv`; every receiver of
-/// `landmarks.csv`). The other receivers' rows are read and checked as any other, and
-/// their errors and warnings are the same; their samples are not kept.
+/// What a model build reads of a session folder ([`phalanx_core::model::BUILD_READS`],
+/// read by [`read_capture_for`]): the stylus of `stylus_pivot.csv`, the four finger
+/// receivers of `reference.csv` and `grasp.csv`, every receiver of `landmarks.csv`, and
+/// no `trials/` (`capture.trials` is empty, and an unfinished `.partial` under
+/// `trials/` is not reported).
 pub fn read_capture_steps(dir: &Path) -> Result<(Capture, Vec<Warning>), SessionError> {
-    read_capture_with(dir, false)
+    read_capture_for(dir, &phalanx_core::model::BUILD_READS)
 }
 
-/// The mapped stations of `map` whose segment is not in `kept` (bit `s`).
-fn stations_outside(map: &StationMap, kept: &[Segment]) -> u32 {
+/// The mapped stations of `map` whose samples `asked` leaves out (bit `s`).
+fn stations_outside(map: &StationMap, asked: Receivers) -> u32 {
     (1..=MAX_STATION)
-        .filter(|&s| map.segment(s).is_some_and(|seg| !kept.contains(&seg)))
+        .filter(|&s| map.segment(s).is_some() && !asked.keeps(map.segment(s)))
         .fold(0, |bits, s| bits | 1u32 << s)
 }
 
@@ -138,10 +138,17 @@ enum Part {
     Landmarks(Vec<LandmarkRecording>),
 }
 
-fn read_capture_with(
+/// [`read_capture`] of what `request` asks for: each recording it names is read from
+/// its file (`stylus_pivot.csv`, `reference.csv`, `landmarks.csv`, `grasp.csv`,
+/// `trials/*.csv` when it asks for the trials). Of a step recording's receivers that
+/// are not asked for, the rows are read and checked as any other, and their errors
+/// and warnings are the same; their samples are not kept. (Of `landmarks.csv` every
+/// receiver is kept.)
+pub fn read_capture_for(
     dir: &Path,
-    with_trials: bool,
+    request: &CaptureRequest,
 ) -> Result<(Capture, Vec<Warning>), SessionError> {
+    let with_trials = request.trials;
     let meta = with_partial(read_session_meta(&dir.join(SESSION_JSON)))?;
     let stations = Some(&meta.stations);
     let (_, mut unfinished) = list_dir(dir, ".csv")?;
@@ -159,18 +166,14 @@ fn read_capture_with(
         .collect();
     let steps = files.len();
     files.extend(trial_files.iter().cloned());
-    // A model build's read keeps only the receivers the build uses (by file index).
-    let reads = phalanx_core::model::BUILD_READS;
-    let dropped: [u32; 4] = if with_trials {
-        [0; 4]
-    } else {
-        [
-            stations_outside(&meta.stations, reads.stylus_pivot),
-            stations_outside(&meta.stations, reads.reference),
-            0,
-            stations_outside(&meta.stations, reads.grasp),
-        ]
-    };
+    // The receivers each step file's reader leaves out, in the order of `files`.
+    let dropped: [u32; 4] = [
+        request.stylus_pivot,
+        request.reference,
+        Receivers::All,
+        request.grasp,
+    ]
+    .map(|asked| stations_outside(&meta.stations, asked));
     let read = |i: usize| -> Result<(Part, Vec<Warning>), SessionError> {
         let path = &files[i];
         if i == 2 {

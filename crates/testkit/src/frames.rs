@@ -129,15 +129,7 @@ pub fn only_segments(
 /// What a model build reads of `capture` (`phalanx_core::model::BUILD_READS`): of the
 /// step recordings only the receivers it uses, the landmarks whole, no trials.
 pub fn build_reads(capture: &phalanx_core::capture::Capture) -> phalanx_core::capture::Capture {
-    let reads = phalanx_core::model::BUILD_READS;
-    let map = &capture.meta.stations;
-    phalanx_core::capture::Capture {
-        stylus_pivot: only_segments(&capture.stylus_pivot, map, reads.stylus_pivot),
-        reference: only_segments(&capture.reference, map, reads.reference),
-        grasp: only_segments(&capture.grasp, map, reads.grasp),
-        trials: Vec::new(),
-        ..capture.clone()
-    }
+    phalanx_core::model::BUILD_READS.project(capture)
 }
 
 #[cfg(test)]

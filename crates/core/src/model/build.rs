@@ -6,15 +6,18 @@
 //! orthogonal-axis model (4-1-4) — then the estimators the data support
 //! (`choose`) and, if they differ from the first build's, the build again.
 
+use super::Finding;
 use super::joint_fit::{JointEstimate, estimate_joint};
 use super::sagittal::{centre_on_plane, distance_from_plane, orient_like_flexion, sagittal_plane};
 use super::segment_frames::segment_in_receiver;
 use super::{
     AxesKind, BuildOptions, CentreMethod, FingerModel, JointInReceivers, JointPositionsOf,
     LandmarkQuality, ModelJoints, ModelQuality, ModelSelection, MpAxisMethod, PerJoint,
-    PerReceiver, choose_estimators,
+    PerReceiver, SelectionReason, choose_estimators,
 };
-use crate::capture::{Capture, JointAxes, JointPositions, SegmentLengths};
+use crate::capture::{
+    Capture, CaptureRequest, JointAxes, JointPositions, Receivers, SegmentLengths,
+};
 use crate::cycles::CycleError;
 use crate::joint::{DriftFit, JointError, motion_in_parent, relative_rotation, twist_angle};
 use crate::math::{Point3, Vector3};
@@ -116,21 +119,6 @@ pub fn landmark_carrier(joint: Joint) -> Segment {
     }
 }
 
-/// The receivers a model build reads in the recordings of the session's steps, by
-/// segment; of the landmarks it reads every receiver (the stylus and each landmark's
-/// carrier). A reader may leave the other receivers' samples out: the model is the
-/// same (`crates/core/tests/model_build_reads.rs`), and
-/// `phalanx_session::read_capture_steps` does.
-#[derive(Debug, Clone, Copy)]
-pub struct BuildReads {
-    /// Of `stylus_pivot.csv`: the stylus alone (the pivot fit).
-    pub stylus_pivot: &'static [Segment],
-    /// Of `reference.csv`: the four finger receivers (their mean poses).
-    pub reference: &'static [Segment],
-    /// Of `grasp.csv`: the four finger receivers (the joints).
-    pub grasp: &'static [Segment],
-}
-
 const FINGER_RECEIVERS: [Segment; 4] = [
     Segment::Dorsum,
     Segment::Proximal,
@@ -138,11 +126,18 @@ const FINGER_RECEIVERS: [Segment; 4] = [
     Segment::Distal,
 ];
 
-/// What [`build_model`] and the other builds read, as [`BuildReads`] says.
-pub const BUILD_READS: BuildReads = BuildReads {
-    stylus_pivot: &[Segment::Stylus],
-    reference: &FINGER_RECEIVERS,
-    grasp: &FINGER_RECEIVERS,
+/// What [`build_model`] and the other builds read of a capture: of the stylus pivot
+/// the stylus alone (the pivot fit), of the reference and the grasp the four finger
+/// receivers (their mean poses, the joints), of the landmarks every receiver (the
+/// stylus and each landmark's carrier), and no trials. A reader may leave the rest
+/// out: the model is the same (`crates/core/tests/model_build_reads.rs`), and
+/// `phalanx_session::read_capture_steps` does.
+pub const BUILD_READS: CaptureRequest = CaptureRequest {
+    stylus_pivot: Receivers::Only(&[Segment::Stylus]),
+    reference: Receivers::Only(&FINGER_RECEIVERS),
+    landmarks: Receivers::All,
+    grasp: Receivers::Only(&FINGER_RECEIVERS),
+    trials: false,
 };
 
 fn station_of(map: &StationMap, segment: Segment) -> Result<Station, ModelError> {
@@ -266,7 +261,7 @@ pub fn build_model_with_drifts(
                 dip: method(asked.dip),
             },
             mp_axis: mp_axis(options.mp_reference_axis),
-            reasons: vec!["as asked (the data did not choose)".to_owned()],
+            reasons: vec![SelectionReason::AsAsked.into()],
         });
         return Ok(finish(model, quality, drifts));
     }
@@ -280,13 +275,13 @@ pub fn build_model_with_drifts(
     };
     if !options.choose_centres_from_data {
         choice.drift = asked.clone();
-        choice.reasons.retain(|r| r.starts_with("mp axis"));
-        choice.reasons.insert(0, "centres as asked".to_owned());
+        choice.reasons.retain(SelectionReason::concerns_mp_axis);
+        choice.reasons.insert(0, SelectionReason::CentresAsAsked);
     }
     if !options.choose_mp_axis_from_data {
         choice.mp_reference_axis = options.mp_reference_axis;
-        choice.reasons.retain(|r| !r.starts_with("mp axis"));
-        choice.reasons.push("mp axis as asked".to_owned());
+        choice.reasons.retain(|r| !r.concerns_mp_axis());
+        choice.reasons.push(SelectionReason::MpAxisAsAsked);
     }
     let (model, quality, drifts) =
         if choice.drift == asked && choice.mp_reference_axis == options.mp_reference_axis {
@@ -310,17 +305,17 @@ pub fn build_model_with_drifts(
         };
         let plain = build_with(capture, options, &none, choice.mp_reference_axis)?;
         if crate::anthropometry::lengths_plausible(&plain.0.lengths_mm) {
-            reasons.push(format!(
-                "the drifting-offset centres give bone lengths {:.1} / {:.1} / {:.1} mm, outside the human range, plain SCoRE's are plausible: plain SCoRE everywhere",
-                model.lengths_mm.proximal, model.lengths_mm.middle, model.lengths_mm.distal
-            ));
+            reasons.push(SelectionReason::DriftLengthsImplausible {
+                lengths_mm: [
+                    model.lengths_mm.proximal,
+                    model.lengths_mm.middle,
+                    model.lengths_mm.distal,
+                ],
+            });
             drift = none;
             plain
         } else {
-            reasons.push(
-                "plain SCoRE's bone lengths are outside the human range too: kept the choice above"
-                    .to_owned(),
-            );
+            reasons.push(SelectionReason::PlainLengthsImplausibleToo);
             (model, quality, drifts)
         }
     } else {
@@ -343,7 +338,7 @@ pub fn build_model_with_drifts(
             dip: method(drift.dip),
         },
         mp_axis: mp_axis(choice.mp_reference_axis),
-        reasons,
+        reasons: reasons.into_iter().map(Finding::Made).collect(),
     });
     Ok(finish(model, quality, drifts))
 }
@@ -610,7 +605,7 @@ fn build_with(
         selection: None,
         length_warnings: crate::anthropometry::check_lengths(&lengths_mm)
             .into_iter()
-            .map(|w| w.message)
+            .map(Finding::Made)
             .collect(),
         stylus_correction,
     };

@@ -4,10 +4,11 @@
 // `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{BuildOptions, JointQuality, ModelQuality, PerJoint};
+use super::{BuildOptions, JointQuality, ModelQuality, PerJoint, SelectionReason};
+use crate::sample::Joint;
 
 /// Below this, a residual structure is immaterial whatever the noise, mm.
-const IMMATERIAL_RESIDUAL_MM: f64 = 0.02;
+pub(crate) const IMMATERIAL_RESIDUAL_MM: f64 = 0.02;
 
 /// A skin-mounted receiver cannot slide on its bone by more than the dorsal skin over the
 /// joint lengthens: its depth over the joint centre (at most about 10 mm, at the MP)
@@ -26,8 +27,8 @@ pub struct EstimatorChoice {
     pub drift: PerJoint<bool>,
     /// Whether the MP takes its flexion axis at the reference posture.
     pub mp_reference_axis: bool,
-    /// Why, one sentence per decision.
-    pub reasons: Vec<String>,
+    /// Why, one per decision.
+    pub reasons: Vec<SelectionReason>,
 }
 
 /// Chooses, from a build's quality figures, between the artefact-aware estimators and the
@@ -70,71 +71,67 @@ pub fn choose_estimators(quality: &ModelQuality, options: &BuildOptions) -> Esti
     let pivot_noise = pivot.noise_floor_mm.unwrap_or(0.0);
     let device_clean = systematic <= pivot_noise.max(IMMATERIAL_RESIDUAL_MM);
     if options.artefact_drift && !device_clean {
-        reasons.push(format!(
-            "the stylus pivot's residual ({:.3} mm RMS) holds {systematic:.3} mm of systematic tracker error beyond its noise floor ({pivot_noise:.3} mm): the receivers carry it too, a smooth function of their pose that a drifting offset would fit; plain SCoRE at every joint",
-            pivot.rms_mm
-        ));
+        reasons.push(SelectionReason::TrackerError {
+            pivot_rms_mm: pivot.rms_mm,
+            systematic_mm: systematic,
+            noise_floor_mm: pivot_noise,
+        });
     }
-    let mut adequate = |name: &str, q: &JointQuality| -> bool {
+    let mut adequate = |joint: Joint, q: &JointQuality| -> bool {
         if !options.artefact_drift {
             return false;
         }
         let Some(d) = q.drift else {
-            reasons.push(format!("{name}: no drifting-offset solve: plain SCoRE"));
+            reasons.push(SelectionReason::NoDriftSolve { joint });
             return false;
         };
         let noise = q.residual_noise_floor_mm.unwrap_or(0.0);
         let beyond = (d.residual_rms_mm.powi(2) - noise * noise).max(0.0).sqrt();
         let slide = d.drift_per_90deg_mm[0].max(d.drift_per_90deg_mm[1]);
         if !(slide <= MAX_DRIFT_PER_90DEG_MM) {
-            reasons.push(format!(
-                "{name}: the drifting-offset solve slides a receiver {slide:.1} mm per 90° of flexion, more than skin can ({MAX_DRIFT_PER_90DEG_MM:.0} mm): plain SCoRE"
-            ));
+            reasons.push(SelectionReason::SlideBeyondSkin {
+                joint,
+                slide_mm: slide,
+            });
             return false;
         }
         if beyond <= noise.max(IMMATERIAL_RESIDUAL_MM) {
-            reasons.push(format!(
-                "{name}: with the slide model the residual ({:.3} mm) is at the noise floor ({noise:.3} mm; {beyond:.3} mm beyond it): the drifting-offset centre",
-                d.residual_rms_mm
-            ));
+            reasons.push(SelectionReason::DriftAtNoiseFloor {
+                joint,
+                residual_mm: d.residual_rms_mm,
+                noise_floor_mm: noise,
+                beyond_mm: beyond,
+            });
             true
         } else {
-            reasons.push(format!(
-                "{name}: with the slide model {beyond:.3} mm of the residual ({:.3} mm) is systematic, {:.1}× the noise floor ({noise:.3} mm): the slide model does not describe these data and its extrapolation would fit the rest; plain SCoRE",
-                d.residual_rms_mm,
-                beyond / noise.max(IMMATERIAL_RESIDUAL_MM)
-            ));
+            reasons.push(SelectionReason::DriftSystematic {
+                joint,
+                residual_mm: d.residual_rms_mm,
+                noise_floor_mm: noise,
+                beyond_mm: beyond,
+            });
             false
         }
     };
-    let mp = device_clean && adequate("mp", &j.mp);
-    let dip = device_clean && adequate("dip", &j.dip);
-    let mut pip = device_clean && adequate("pip", &j.pip);
+    let mp = device_clean && adequate(Joint::Mp, &j.mp);
+    let dip = device_clean && adequate(Joint::Dip, &j.dip);
+    let mut pip = device_clean && adequate(Joint::Pip, &j.pip);
     if pip && !dip {
-        reasons.push(
-            "pip: its drifting-offset solve takes the middle receiver's drift from the DIP's, which is not used: plain SCoRE".to_owned(),
-        );
+        reasons.push(SelectionReason::PipWithoutDip);
         pip = false;
     }
     let mp_reference_axis = options.mp_reference_axis
         && match j.mp.reference_axis_from_hinge_deg {
             Some(a) if a <= MAX_REFERENCE_AXIS_FROM_HINGE_DEG => {
-                reasons.push(format!(
-                    "mp axis: the flexion axis at the reference posture is {a:.1}° from the grasp's hinge axis (a coupled abduction): the reference-posture axis"
-                ));
+                reasons.push(SelectionReason::MpReferenceAxis { from_hinge_deg: a });
                 true
             }
             Some(a) => {
-                reasons.push(format!(
-                    "mp axis: the flexion axis at the reference posture is {a:.1}° from the grasp's hinge axis, more than a coupled abduction turns it ({MAX_REFERENCE_AXIS_FROM_HINGE_DEG:.0}°): the hinge axis"
-                ));
+                reasons.push(SelectionReason::MpReferenceAxisTooFar { from_hinge_deg: a });
                 false
             }
             None => {
-                reasons.push(
-                    "mp axis: the expansion at the reference posture is undefined: the hinge axis"
-                        .to_owned(),
-                );
+                reasons.push(SelectionReason::MpReferenceAxisUndefined);
                 false
             }
         };

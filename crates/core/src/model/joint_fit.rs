@@ -2,7 +2,9 @@
 //! the SARA or line-fit axis, the MP's reference-posture axis and, when asked, the
 //! drifting-offset centre solve, all in the parent receiver's frame.
 
-use super::{AxisMethod, BuildOptions, CycleTimes, DriftDiagnostics, JointQuality, ModelError};
+use super::{
+    AxisMethod, BuildOptions, CycleTimes, DriftDiagnostics, Finding, JointQuality, ModelError,
+};
 use crate::cycles::extract_cycles;
 use crate::joint::{
     DriftFit, Picked, PosePairs, distance_to_line, flexion_axis_at_reference, flexion_sign_with,
@@ -279,7 +281,7 @@ pub(super) fn estimate_joint(
         singular_values: fit.singular_values,
         sara_axis: to_world(&sara_dir),
         thesis_axis: thesis_line.map(|(_, a)| to_world(&a)),
-        thesis_axis_error: thesis.as_ref().err().map(ToString::to_string),
+        thesis_axis_error: thesis.as_ref().err().cloned().map(Finding::Made),
         sara_thesis_angle_deg: thesis_line.map(|(_, a)| a.angle(&sara_dir).to_degrees()),
         axis_method_used: used,
         cycle_centre_to_sara_axis_mm: cycle_centres

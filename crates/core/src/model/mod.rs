@@ -10,23 +10,26 @@
 //!   - `sagittal`: the sagittal plane and the centres on it (4-1-3),
 //!   - `joint_fit`: one joint from the grasp (4-1-2),
 //!   - `segment_frames`: the segment frames of the advanced calibration (2-2-3-2),
-//!   - `choose`: which estimators the data support.
+//!   - `choose`: which estimators the data support;
+//! - `finding`: the build's decisions and warnings, typed, written as sentences.
 
 mod build;
 mod choose;
 mod file;
+mod finding;
 mod joint_fit;
 mod sagittal;
 mod segment_frames;
 mod types;
 
 pub use build::{
-    BUILD_READS, BuildReads, ModelError, build_model, build_model_report, build_model_with_drifts,
+    BUILD_READS, ModelError, build_model, build_model_report, build_model_with_drifts,
     joint_segments, landmark_carrier,
 };
 pub use choose::{
     EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,
 };
 pub use file::{MODEL_FORMAT, ModelFileError};
+pub use finding::{Finding, SelectionReason};
 pub use joint_fit::{drifting_receivers, residual_noise_floor_mm};
 pub use types::*;

@@ -3,6 +3,7 @@
 //! and quality figures. Plain data: the builder is in `build`, the file in
 //! `file`.
 
+use super::{Finding, SelectionReason};
 use crate::capture::{JointAxes, JointPositions, SegmentLengths};
 use crate::cycles::CycleOptions;
 use crate::math::{Point3, Rotation3, Vector3};
@@ -263,8 +264,8 @@ pub struct ModelSelection {
     pub centre: PerJoint<CentreMethod>,
     /// The MP axis.
     pub mp_axis: MpAxisMethod,
-    /// One sentence per decision, with the figures it rests on.
-    pub reasons: Vec<String>,
+    /// One per decision, with the figures it rests on (in model.json, its sentence).
+    pub reasons: Vec<Finding<SelectionReason>>,
 }
 
 /// One landmark's quality.
@@ -321,8 +322,8 @@ pub struct JointQuality {
     pub sara_axis: Vector3,
     /// The thesis line-fit axis, when defined.
     pub thesis_axis: Option<Vector3>,
-    /// Why the thesis axis is undefined, if it is.
-    pub thesis_axis_error: Option<String>,
+    /// Why the thesis axis is undefined, if it is (in model.json, the error's sentence).
+    pub thesis_axis_error: Option<Finding<crate::joint::JointError>>,
     /// Angle between the SARA and thesis axes, degrees.
     pub sara_thesis_angle_deg: Option<f64>,
     /// The method whose axis the user model uses (SARA when the thesis fit is undefined).
@@ -391,10 +392,10 @@ pub struct ModelQuality {
     /// Which centre and MP-axis estimators were used, and why.
     #[serde(default)]
     pub selection: Option<ModelSelection>,
-    /// The bone lengths outside the adult human range ([`crate::anthropometry`]), in words;
-    /// empty when all are plausible.
+    /// The bone lengths outside the adult human range ([`crate::anthropometry`]; in
+    /// model.json, in words); empty when all are plausible.
     #[serde(default)]
-    pub length_warnings: Vec<String>,
+    pub length_warnings: Vec<Finding<crate::anthropometry::LengthWarning>>,
     /// The stylus correction the landmarks were digitised with, when asked for
     /// ([`BuildOptions::stylus_correction`]).
     #[serde(default)]
