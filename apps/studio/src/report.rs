@@ -3,6 +3,7 @@
 
 use phalanx_core::capture::Truth;
 use phalanx_core::math::Vector3;
+use phalanx_core::metrics::tolerances::WITH_ARTEFACT;
 use phalanx_core::model::FingerModel;
 use phalanx_core::sample::Joint;
 
@@ -114,22 +115,20 @@ impl ModelReport {
         })
     }
 
-    /// Whether every error is within the model's tolerances: PIP and DIP centres
-    /// ≤ 1.0 mm, MP ≤ 1.5 mm; lengths ≤ 0.8 mm; stylus tip ≤ 0.2 mm; MP axis ≤ 3°, and
-    /// the PIP and DIP axes within the identifiability bound of the simulated skin turn
-    /// (up to 1° at full flexion): ≤ 1.5° PIP, ≤ 1.25° DIP (`docs/METHODS.md` §16; no
-    /// estimator can do better on such data, so a stricter figure would call a right
-    /// model wrong). `None` without truth.
+    /// Whether every error is within the model's tolerances against a simulated
+    /// session's truth, the PIP and DIP axes within the identifiability bound of the
+    /// simulated skin turn (`phalanx_core::metrics::tolerances::WITH_ARTEFACT`,
+    /// `docs/METHODS.md` §16). `None` without truth.
     pub fn within_tolerances(&self) -> Option<bool> {
-        let lengths = self.length_errors_mm?.iter().all(|e| e.abs() <= 0.8);
-        let tip = self.stylus_tip_error_mm? <= 0.2;
+        let t = &WITH_ARTEFACT;
+        let lengths = self
+            .length_errors_mm?
+            .iter()
+            .all(|e| e.abs() <= t.length_mm);
+        let tip = self.stylus_tip_error_mm? <= t.stylus_tip_mm;
         let joints = self.joints.iter().all(|j| {
-            let (c, a) = match j.joint {
-                Joint::Mp => (1.5, 3.0),
-                Joint::Pip => (1.0, 1.5),
-                Joint::Dip | Joint::Tip => (1.0, 1.25),
-            };
-            j.centre_error_mm.is_some_and(|e| e <= c) && j.axis_error_deg.is_some_and(|e| e <= a)
+            j.centre_error_mm.is_some_and(|e| e <= t.centre_of(j.joint))
+                && j.axis_error_deg.is_some_and(|e| e <= t.axis_of(j.joint))
         });
         Some(lengths && tip && joints)
     }

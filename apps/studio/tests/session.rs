@@ -94,35 +94,23 @@ fn a_whole_session_on_the_simulated_device() {
             panic!("model failed: {e}");
         }
         let r = l.report.clone().expect("a report");
-        // Issue 3's tolerances against the simulated truth: centres (PIP, DIP
-        // 1.0 mm, MP 1.5 mm), lengths 0.8 mm, stylus tip 0.2 mm, MP axis 3°.
-        assert!(r.stylus_tip_error_mm.unwrap() <= 0.2, "{r:#?}");
+        // The tolerances against the simulated truth, the PIP and DIP axes within
+        // the identifiability bound of the simulator's skin turn (a receiver turning
+        // on the skin with flexion tilts the measured hinge, which no two-receiver
+        // data can undo: METHODS §16), as `within_tolerances` checks them.
+        let t = &phalanx_core::metrics::tolerances::WITH_ARTEFACT;
+        assert!(r.stylus_tip_error_mm.unwrap() <= t.stylus_tip_mm, "{r:#?}");
         assert!(
-            r.length_errors_mm.unwrap().iter().all(|e| e.abs() <= 0.8),
+            r.length_errors_mm
+                .unwrap()
+                .iter()
+                .all(|e| e.abs() <= t.length_mm),
             "{r:#?}"
         );
         for j in &r.joints {
             assert_eq!(j.cycles, 10, "{r:#?}");
-            let centre = if j.joint == phalanx_core::sample::Joint::Mp {
-                1.5
-            } else {
-                1.0
-            };
-            assert!(j.centre_error_mm.unwrap() <= centre, "{r:#?}");
-        }
-        // Issue 3 asks PIP and DIP axes within 1.0°; a receiver turning on the
-        // skin with flexion (the simulator's artefact, up to 1° at full flexion)
-        // tilts the measured hinge by up to about 1.4° (PIP) and 1.2° (DIP), which
-        // no two-receiver data can undo (see the header of core's model_synth
-        // test). B is the worst preset (about 1.25° and 1.07°), so the derived
-        // 1.5° bound is checked here, as `within_tolerances` does (DIP 1.25°).
-        for j in &r.joints {
-            let axis = if j.joint == phalanx_core::sample::Joint::Mp {
-                3.0
-            } else {
-                1.5
-            };
-            assert!(j.axis_error_deg.unwrap() <= axis, "{r:#?}");
+            assert!(j.centre_error_mm.unwrap() <= t.centre_of(j.joint), "{r:#?}");
+            assert!(j.axis_error_deg.unwrap() <= t.axis_of(j.joint), "{r:#?}");
         }
     }
     h.step();

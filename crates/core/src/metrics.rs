@@ -7,6 +7,7 @@
 //! - fingertip error at maximal flexion, orthogonal vs user axes (4-2-3: 5.4 vs 2.7 mm).
 
 pub mod targets;
+pub mod tolerances;
 
 use crate::capture::{Capture, Truth, TruthRecording};
 use crate::joint::DriftFit;
@@ -54,7 +55,8 @@ pub struct ModelTruthErrors {
     /// Stylus tip error, mm.
     pub stylus_tip_mm: f64,
     /// RMS of the fk joint positions against the true grasp joints, mm, when `truth/` holds them.
-    pub grasp_fk_rms_mm: Option<PerJoint<f64>>,
+    /// (A joint's is `None` when no frame places it.)
+    pub grasp_fk_rms_mm: Option<PerJoint<Option<f64>>>,
 }
 
 /// The figures of one axis method, for the SARA-versus-line-fit comparison.
@@ -266,13 +268,7 @@ pub fn truth_errors(
                     counts[k] += 1;
                 }
             }
-            let rms = |k: usize| {
-                if counts[k] == 0 {
-                    f64::NAN
-                } else {
-                    (sums[k] / counts[k] as f64).sqrt()
-                }
-            };
+            let rms = |k: usize| (counts[k] > 0).then(|| (sums[k] / counts[k] as f64).sqrt());
             PerJoint {
                 mp: rms(0),
                 pip: rms(1),
@@ -583,10 +579,13 @@ impl Evaluation {
             );
             let _ = writeln!(w, "  stylus tip [mm]     {:.3}", t.stylus_tip_mm);
             if let Some(g) = &t.grasp_fk_rms_mm {
+                let mm = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
                 let _ = writeln!(
                     w,
-                    "  grasp fk RMS [mm]   MP {:.3}  PIP {:.3}  DIP {:.3}",
-                    g.mp, g.pip, g.dip
+                    "  grasp fk RMS [mm]   MP {}  PIP {}  DIP {}",
+                    mm(g.mp),
+                    mm(g.pip),
+                    mm(g.dip)
                 );
             }
         }

@@ -21,8 +21,9 @@
 //!   receiver, in radians: the PIP has two (the proximal's turn is spread over MP + PIP
 //!   flexion, the middle's over PIP + DIP, so per radian of PIP each is ≤ 1°/84°), up to
 //!   2 × 0.68° = 1.4°; the DIP has one (≤ 1°/49°, the smallest DIP peak), up to 1.2°. The
-//!   hinge-axis bound with STA is therefore 1.5°, and the subjects over the issue's 1.0°
-//!   are printed.
+//!   hinge-axis bounds with STA are therefore the identifiability bound's, 1.5° PIP and
+//!   1.25° DIP (`metrics::tolerances::WITH_ARTEFACT`), and the subjects over the 1.0° of
+//!   noise alone are printed.
 //! - MP is not a hinge: the simulator couples 1.5-3.5° of abduction (quadratic in the
 //!   flexion) to it. The MP axis is the flexion axis at the reference posture
 //!   (`joint::flexion_axis_at_reference`), which is what `truth.json` holds (the pure
@@ -31,6 +32,7 @@
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
+use phalanx_core::metrics::tolerances::{self, TruthTolerances};
 use phalanx_core::metrics::{ModelTruthErrors, evaluate, truth_errors};
 use phalanx_core::model::{AxesKind, AxisMethod, BuildOptions, ModelError, build_model_report};
 use phalanx_core::sample::Hand;
@@ -82,28 +84,10 @@ fn subjects() -> Vec<(String, Subject, u64)> {
     v
 }
 
-struct Bounds {
-    centre_hinge_mm: f64,
-    centre_mp_mm: f64,
-    axis_hinge_deg: f64,
-    axis_mp_deg: f64,
-    length_mm: f64,
-}
-
-fn check(name: &str, e: &ModelTruthErrors, b: &Bounds) {
+fn check(name: &str, e: &ModelTruthErrors, b: &TruthTolerances) {
     let line = report(name, e);
-    assert!(
-        e.centre_mm.pip <= b.centre_hinge_mm && e.centre_mm.dip <= b.centre_hinge_mm,
-        "{line}"
-    );
-    assert!(e.centre_mm.mp <= b.centre_mp_mm, "{line}");
-    assert!(
-        e.axis_deg.pip <= b.axis_hinge_deg && e.axis_deg.dip <= b.axis_hinge_deg,
-        "{line}"
-    );
-    assert!(e.axis_deg.mp <= b.axis_mp_deg, "{line}");
-    assert!(e.length_mm.iter().all(|l| l.abs() <= b.length_mm), "{line}");
-    assert!(e.stylus_tip_mm <= 0.2, "{line}");
+    let over = b.exceeded(e);
+    assert!(over.is_empty(), "{line}: {over:?}");
     assert!(
         e.axis_sign_right.mp && e.axis_sign_right.pip && e.axis_sign_right.dip,
         "{line}"
@@ -112,13 +96,7 @@ fn check(name: &str, e: &ModelTruthErrors, b: &Bounds) {
 
 #[test]
 fn noise_only_meets_the_issue_tolerances() {
-    let b = Bounds {
-        centre_hinge_mm: 1.0,
-        centre_mp_mm: 1.5,
-        axis_hinge_deg: 1.0,
-        axis_mp_deg: 3.0,
-        length_mm: 0.8,
-    };
+    let b = tolerances::NOISE_ONLY;
     for (name, subject, seed) in subjects() {
         let config = SimConfig {
             soft_tissue: 0.0,
@@ -143,14 +121,9 @@ fn noise_only_meets_the_issue_tolerances() {
 
 #[test]
 fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
-    let b = Bounds {
-        centre_hinge_mm: 1.0,
-        centre_mp_mm: 1.5,
-        // The artefact's turn, not separable from the joint's rotation (module docs).
-        axis_hinge_deg: 1.5,
-        axis_mp_deg: 3.0,
-        length_mm: 0.8,
-    };
+    // The artefact's turn, not separable from the joint's rotation (module docs): the
+    // hinge axes within the identifiability bound.
+    let b = tolerances::WITH_ARTEFACT;
     let mut over_issue = Vec::new();
     for (name, subject, seed) in subjects() {
         let s = simulate(
@@ -162,7 +135,7 @@ fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
         );
         let e = errors(&s, AxisMethod::Sara);
         check(&name, &e, &b);
-        if e.axis_deg.pip > 1.0 || e.axis_deg.dip > 1.0 {
+        if !tolerances::NOISE_ONLY.exceeded(&e).is_empty() {
             over_issue.push(report(&name, &e));
         }
     }
@@ -224,7 +197,7 @@ fn left_hands_get_flexion_axes_too() {
             report(&name, &e)
         );
         assert!(
-            e.axis_deg.pip < 1.5 && e.centre_mm.dip < 1.5,
+            e.axis_deg.pip < tolerances::PIP_AXIS_BOUND_DEG && e.centre_mm.dip < 1.5,
             "{}",
             report(&name, &e)
         );
