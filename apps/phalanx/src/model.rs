@@ -174,9 +174,6 @@ pub fn run(command: &Command) -> anyhow::Result<()> {
             for w in &q.length_warnings {
                 eprintln!("phalanx: warning: {w}");
             }
-            // The process ends here: the system takes the recordings' memory back at
-            // once, where freeing frame by frame took about a millisecond.
-            std::mem::forget(capture);
             Ok(())
         }
     }

@@ -208,7 +208,7 @@ fn bench_ik(c: &mut Criterion) {
         prev = Some(s);
     }
     eprintln!(
-        "mean PIP error on the bench frames: user-axis {:.3} mm ({:.1} Gauss-Newton iterations a frame), k Jacobian {:.3} mm ({fails} of {n} frames did not converge)",
+        "mean PIP error on the bench frames: user-axis {:.3} mm ({:.1} Levenberg-Marquardt iterations a frame), k Jacobian {:.3} mm ({fails} of {n} frames did not converge)",
         err_user / n as f64,
         iterations as f64 / n as f64,
         err_k / n as f64

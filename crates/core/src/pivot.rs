@@ -486,21 +486,9 @@ pub enum LandmarkError {
 }
 
 /// Locates a landmark from its stylus frames, in the frame of the receiver that
-/// carries it (thesis 4-1-1; FORMATS.md: the hand may sway).
-pub fn locate_landmark(
-    label: &str,
-    frames: &[crate::sample::Frame],
-    stylus: u8,
-    carrier: crate::sample::Segment,
-    carrier_station: u8,
-    tip_in_stylus: &Vector3,
-) -> Result<LandmarkFit, LandmarkError> {
-    let tip = |s: &Pose| s.transform_point(&Point3::from(*tip_in_stylus));
-    locate_landmark_with(label, frames, stylus, carrier, carrier_station, &tip)
-}
-
-/// [`locate_landmark`] with the stylus tip in the world given by `tip` (for a corrected
-/// stylus, [`StylusCorrection::tip`]).
+/// carries it (thesis 4-1-1; FORMATS.md: the hand may sway), with the stylus tip in
+/// the world given by `tip` (`|s| s.transform_point(&tip_in_stylus)`, or for a
+/// corrected stylus, [`StylusCorrection::tip`]).
 pub fn locate_landmark_with(
     label: &str,
     frames: &[crate::sample::Frame],

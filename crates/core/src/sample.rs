@@ -122,11 +122,6 @@ pub fn group_frames(samples: impl IntoIterator<Item = Sample>) -> Vec<Frame> {
     frames
 }
 
-/// The samples of frames, flattened back in order.
-pub fn flatten_frames(frames: &[Frame]) -> impl Iterator<Item = &Sample> {
-    frames.iter().flat_map(|f| f.samples.iter())
-}
-
 /// The role of a receiver: the segment it is taped to, or the stylus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -252,17 +252,17 @@ pub struct IkSolution {
     /// the MP from the plane the method assumes it lies in, combined with the miss.
     /// Grows when a receiver slips or the model does not fit.
     pub residual_mm: f64,
-    /// Gauss-Newton iterations the chain refinement took (0 for `thesis`).
+    /// Levenberg-Marquardt iterations the chain refinement took (0 for `thesis`).
     pub iterations: usize,
     /// `user-axis`: the running level (RMS over the last frames) of the kept root's
     /// rigid-proximal inconsistency, the noise scale the next frame's root choice
-    /// weighs it by; NaN for `thesis`.
-    pub consistency_level: f64,
+    /// weighs it by; `None` for `thesis`.
+    pub consistency_level: Option<f64>,
     /// `user-axis`: the running level (RMS over the last frames) of the chain's
     /// residual, mm: the misfit the data carry (noise and model error), which sets
     /// how much the next frame's priors weigh against them (none on exact data);
-    /// NaN for `thesis`.
-    pub residual_level_mm: f64,
+    /// `None` for `thesis`.
+    pub residual_level_mm: Option<f64>,
 }
 
 /// Two-receiver inverse kinematics: the joints from the dorsum and distal receivers.

@@ -144,8 +144,8 @@ impl InverseKinematics for ThesisTriangulation {
             miss_mm,
             residual_mm: out_of_plane_mm.hypot(miss_mm),
             iterations: 0,
-            consistency_level: f64::NAN,
-            residual_level_mm: f64::NAN,
+            consistency_level: None,
+            residual_level_mm: None,
         })
     }
 }

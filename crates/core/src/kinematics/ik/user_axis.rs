@@ -430,7 +430,7 @@ impl UserAxisChain {
         (h, g)
     }
 
-    /// Damped Gauss-Newton over the chain's angles, inside the limits (METHODS §9).
+    /// Levenberg-Marquardt (damped Gauss-Newton) over the chain's angles, inside the limits (METHODS §9).
     fn refine(
         &self,
         q0: Q,
@@ -658,7 +658,7 @@ impl InverseKinematics for UserAxisChain {
         // The inconsistency's noise scale: measured on the frames before (the kept
         // roots' running RMS), the configured figure until there are any.
         let measured_level = previous
-            .map(|p| p.consistency_level)
+            .and_then(|p| p.consistency_level)
             .filter(|x| x.is_finite());
         let measured = measured_level.is_some();
         let level = measured_level.unwrap_or(self.options.consistency_sd);
@@ -667,7 +667,7 @@ impl InverseKinematics for UserAxisChain {
         let pick_second = score(&candidates[1]) < score(&candidates[0]);
         let chosen = candidates[usize::from(pick_second)];
         let residual_level = previous
-            .map(|p| p.residual_level_mm)
+            .and_then(|p| p.residual_level_mm)
             .filter(|x| x.is_finite());
         let (q, residual_mm, mut iterations, chain) =
             self.refine(chosen.q, &motion, prior, residual_level);
@@ -702,16 +702,16 @@ impl InverseKinematics for UserAxisChain {
             iterations,
             // A first frame starts the level from its own root (one sample) rather
             // than the configured figure, which would linger for many frames.
-            consistency_level: if measured {
+            consistency_level: Some(if measured {
                 let a = self.options.consistency_memory;
                 ((1.0 - a) * level * level + a * chosen.inconsistency.powi(2)).sqrt()
             } else {
                 chosen.inconsistency
-            },
-            residual_level_mm: residual_level.map_or(residual_mm, |level| {
+            }),
+            residual_level_mm: Some(residual_level.map_or(residual_mm, |level| {
                 let a = self.options.residual_memory;
                 ((1.0 - a) * level * level + a * residual_mm * residual_mm).sqrt()
-            }),
+            })),
         })
     }
 }
