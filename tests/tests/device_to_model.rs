@@ -194,7 +194,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     // (see crates/core/tests/model_synth.rs for their derivation): a flexion-correlated
     // ~1 mm / 1° motion of the proximal and middle receivers on the bone biases each
     // centre by up to ~1.4 mm and a length, the difference of two centres, by up to
-    // ~2.5 mm; the stylus carries no artefact, so its tip keeps issue 3's 0.2 mm.
+    // ~2.5 mm; the stylus carries no artefact, so its tip keeps the 0.2 mm of `metrics::tolerances`.
     let (model, quality) = build_model_report(&recorded, &BuildOptions::default()).unwrap();
     let grasp_truth = truth_joints.iter().find(|t| t.name == "grasp").unwrap();
     let renumbered_grasp = TruthRecording {
@@ -234,7 +234,7 @@ fn run_session(subject_id: &str, config: &SimConfig) {
     }
     assert!(errors.axis_sign_right.mp && errors.axis_sign_right.pip && errors.axis_sign_right.dip);
 
-    // The two-receiver trial, tracked, against the truth (issue 4's tolerances).
+    // The two-receiver trial, tracked, against the truth (the IK's targets, METHODS §9).
     let recorded_trial = recorded.trial("two_receiver").unwrap();
     let trial_truth = truth_joints
         .iter()

@@ -191,9 +191,9 @@ mod tests {
     use phalanx_core::model::BuildOptions;
     use std::path::Path;
 
-    /// Issue 3 on the five sessions under `data/` (stored at 30 frames a second, B with
-    /// hyperextension), default estimators, against their truth. The figures are the
-    /// issue's, except the PIP and DIP axes: the receivers' soft-tissue turn is not
+    /// The model's tolerances (`metrics::tolerances`) on the five sessions under `data/` (stored at 30 frames a second, B with
+    /// hyperextension), default estimators, against their truth. The figures are
+    /// those, except the PIP and DIP axes: the receivers' soft-tissue turn is not
     /// separable from the joint's own rotation and tilts a hinge axis by up to 1.4°
     /// (PIP) and 1.2° (DIP); see `crates/core/tests/model_synth.rs` for the derivation.
     #[test]

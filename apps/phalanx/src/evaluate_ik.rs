@@ -195,7 +195,7 @@ impl IkEvaluation {
 
 #[cfg(test)]
 mod tests {
-    //! Issue 4's accuracy targets on the five sessions under `data/`.
+    //! The IK's accuracy targets (METHODS §9) on the five sessions under `data/`.
     use super::*;
     use phalanx_core::capture::Truth;
     use phalanx_core::math::Vector3;
@@ -266,7 +266,7 @@ mod tests {
                 );
             }
             assert!(thesis.pip.mean_mm <= 3.0, "{line}");
-            // Issue 4: ≤ 1.0 mm, and ≤ 0.7 × thesis when tilted ≥ 5°, else ≤ thesis + 0.1.
+            // The target: ≤ 1.0 mm, and ≤ 0.7 × thesis when tilted ≥ 5°, else ≤ thesis + 0.1.
             let u = user.pip.mean_mm;
             assert!(u <= 1.0 && u <= thesis.pip.mean_mm + 0.1, "{line}");
             if tilt >= 5.0 && u > 0.7 * thesis.pip.mean_mm {

@@ -1,6 +1,5 @@
-//! Killing the studio mid-grasp (issue 6: "killing the process mid-grasp
-//! leaves a session folder that reopens, with every recording complete up to
-//! the kill"): the real session pipeline runs without a window
+//! Killing the studio mid-grasp (FORMATS.md, the `.partial` rule: the session
+//! folder reopens, with every recording complete up to the kill): the real session pipeline runs without a window
 //! (`phalanx-studio --headless`: device, session and recorder threads, an
 //! autopilot pressing the buttons), the process is killed with SIGKILL while
 //! the grasp records, and the folder is read back, reopened and completed.

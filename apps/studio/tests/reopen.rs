@@ -1,5 +1,5 @@
-//! Reopening a session folder in the window (issue 6: "reopening a session
-//! folder resumes where it stopped"): the folder's finished recordings make
+//! Reopening a session folder in the window (FORMATS.md, the `.partial` rule:
+//! it resumes where it stopped): the folder's finished recordings make
 //! their steps done, an unfinished one comes back as a recording waiting to be
 //! accepted, and the current step is the one the user reads.
 

@@ -1,5 +1,5 @@
 //! Per-frame cost of the two-receiver IKs, and of the `k` crate's Jacobian IK on
-//! the same chain and frames, side by side (issue 4: user-axis ≤ 5 µs, thesis ≤ 1 µs).
+//! the same chain and frames, side by side (targets: user-axis ≤ 5 µs, thesis ≤ 1 µs a frame).
 //!
 //! `cargo bench -p phalanx-core --bench ik`
 // The known chain of the tests is shared; its helpers unwrap on constants.

@@ -1,5 +1,5 @@
 //! The thesis's evaluation over many simulated subjects, by the thesis's method and by
-//! ours, with every method against the truth (issue 14): what `phalanx evaluate
+//! ours, with every method against the truth (METHODS §10): what `phalanx evaluate
 //! --subjects N --realism thesis` prints, from the library.
 //!
 //! `cargo run -p phalanx-core --release --example thesis_study -- [SUBJECTS] [REALISM] [RATE_HZ]`

@@ -1,10 +1,10 @@
 //! How long an adult index finger's bones can be: the plausibility check of a model's
-//! bone lengths (issue 11 item 4), in one place.
+//! bone lengths, in one place (METHODS §11).
 //!
 //! Sources:
 //! - A. Buryanov and V. Kotiuk, "Proportions of hand segments", *International Journal
-//!   of Morphology* 28(3):755-758, 2010 (radiographs of adult hands; the brief's
-//!   "Alexander & Viktor 2010" is the same paper, by its authors' given names). Mean
+//!   of Morphology* 28(3):755-758, 2010 (radiographs of adult hands; cited elsewhere
+//!   as "Alexander & Viktor 2010", the same paper by its authors' given names). Mean
 //!   lengths for the index finger: proximal phalanx 39.78 mm, middle 22.38 mm, distal
 //!   15.82 mm, with 3.84 mm of soft tissue past the distal bone.
 //! - The thesis's Table 4.1: five adults' lengths between joint centres, the quantity a
@@ -20,7 +20,7 @@
 //! enough to catch what the check is for: a recording in the wrong unit (inches read as
 //! millimetres make a 40 mm phalanx 1.6 mm, centimetres 4 mm), receivers mapped to the
 //! wrong segments, or a joint solve gone wrong by a centimetre (the 54 mm proximal
-//! phalanx of issue 14, +36 %).
+//! phalanx a drifting-offset centre once gave on realistic data, +36 %).
 
 use crate::capture::SegmentLengths;
 use serde::{Deserialize, Serialize};

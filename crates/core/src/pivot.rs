@@ -240,7 +240,7 @@ pub fn fit_pivot(poses: &[Pose]) -> Result<PivotFit, PivotError> {
     })
 }
 
-/// The stylus's own systematic error, learnt from its pivot (issue 14 item 4).
+/// The stylus's own systematic error, learnt from its pivot (METHODS §3).
 ///
 /// During the pivot the tip does not move, so the residual `t_i + R_i q − p` is the
 /// tracker's error at the stylus's pose, position error and orientation error times

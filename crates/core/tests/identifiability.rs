@@ -174,7 +174,7 @@ fn check(name: &str, t: &Turned, first_order_deg: f64) {
         t.first_order_deg,
         t.residual_mm
     );
-    // The small-angle figure is the (turn / range per receiver).
+    // The small-angle figure (turn / range per receiver, METHODS §16).
     assert!((t.first_order_deg - first_order_deg).abs() < 1e-3, "{name}");
     let ratio = t.error_deg / t.predicted_deg;
     assert!((0.95..=1.05).contains(&ratio), "{name}: ratio {ratio:.3}");
@@ -184,7 +184,7 @@ fn check(name: &str, t: &Turned, first_order_deg: f64) {
 
 /// DIP: one skin receiver (the middle, its parent) turning 1° over 49° of flexion (the
 /// smallest DIP peak of the simulated subjects): the axis tilts by 1° / 49° = 1.17° at
-/// small angles, the 1.2°, and 1.24° over the grasp (1.18° had it been the child).
+/// small angles, METHODS §16's 1.2°, and 1.24° over the grasp (1.18° had it been the child).
 #[test]
 fn a_one_degree_turn_over_the_dip_range_tilts_its_axis_by_turn_over_range() {
     let (e_child, e_parent) = across();
@@ -201,7 +201,7 @@ fn a_one_degree_turn_over_the_dip_range_tilts_its_axis_by_turn_over_range() {
 }
 
 /// PIP: both receivers on skin, each turning 1° over 84° of flexion, in the senses that
-/// add at small angles: 2 × 1° / 84° = 1.36°, the 1.4° (over the grasp 1.14°);
+/// add at small angles: 2 × 1° / 84° = 1.36°, METHODS §16's 1.4° (over the grasp 1.14°);
 /// one alone 0.68° (the child 0.70°, the parent 0.79°); in the same sense, 0 at small angles but 0.98° over the
 /// grasp.
 #[test]

@@ -1,4 +1,4 @@
-//! Both IKs against the simulator's truth (issue 4's "done means").
+//! Both IKs against the simulator's truth (METHODS §9; README's accuracy table).
 // Test helpers outside #[test] fns: a failure there is a test failure.
 #![allow(clippy::unwrap_used)]
 
@@ -127,7 +127,7 @@ fn both_methods_against_truth_on_presets_and_random_subjects() {
     }
 }
 
-/// Whether a subject meets issue 4's user-axis PIP target: ≤ 1.0 mm, and ≤ 0.7 ×
+/// Whether a subject meets the user-axis PIP target: ≤ 1.0 mm, and ≤ 0.7 ×
 /// the thesis method's where the PIP or DIP axis is tilted 5° or more, else ≤ the
 /// thesis method's + 0.1 mm.
 fn meets_target(s: &Scored) -> bool {
@@ -139,7 +139,7 @@ fn meets_target(s: &Scored) -> bool {
         }
 }
 
-/// Issue 4's user-axis PIP target as it can be met, default noise and soft-tissue
+/// The user-axis PIP target as it can be met, default noise and soft-tissue
 /// artefact: every subject ≤ 1.0 mm and ≤ the thesis method's + 0.1 mm; on the tilted
 /// ones (PIP or DIP axis 5° or more) ≤ 0.85 × the thesis method's, and ≤ 0.7 × on all
 /// but two of 45 (measured: preset E, tilted 9.0°, at 0.72 × (0.268 / 0.370 mm) and
@@ -155,7 +155,7 @@ fn meets_target(s: &Scored) -> bool {
 /// No estimator on these data removes it, and where the thesis method is itself
 /// excellent (little axis tilt for its orthogonal axes to miss) the ratio to it is
 /// bounded below by that shared error, not by the IK. 0.85 × is the measured worst,
-/// not derived; 0.7 × is the issue's target where the tilt dominates.
+/// not derived; 0.7 × is the target where the tilt dominates.
 #[test]
 fn user_axis_targets_as_met() {
     let mut misses = Vec::new();
@@ -178,7 +178,7 @@ fn user_axis_targets_as_met() {
     assert!(misses.len() <= 2, "{}", misses.join("\n"));
 }
 
-/// Issue 4: with noise and artefact off, the user-axis IK recovers the PIP to
+/// With noise and artefact off, the user-axis IK recovers the PIP to
 /// 1e-6 mm in every frame (the right root every time, on every subject).
 #[test]
 fn user_axis_recovers_the_pip_without_noise() {

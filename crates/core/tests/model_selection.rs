@@ -1,5 +1,5 @@
 //! The default model build against plain SCoRE + SARA and against the drifting-offset
-//! centres everywhere, on easy and on realistic data, both hands (issue 14 item 0).
+//! centres everywhere, on easy and on realistic data, both hands (`model::choose_estimators`: never worse than plain SCoRE + SARA).
 //!
 //! What is asserted, and why:
 //! - On every session the default's worst centre error is within [`MARGIN_MM`] of the

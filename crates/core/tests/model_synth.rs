@@ -1,4 +1,4 @@
-//! `build_model` on simulated subjects against their ground truth (issue 3, "Done means").
+//! `build_model` on simulated subjects against their ground truth (`metrics::tolerances`).
 //!
 //! Where the tolerances come from. The simulator adds (a) Gaussian noise, 0.05 mm and
 //! 0.05° per receiver reading, and (b) a soft-tissue artefact (STA) on the proximal and
@@ -11,10 +11,10 @@
 //!   model with variance: a drift is told from a centre offset only by the curvature of
 //!   the centre's path, so noise alone moves the centres by up to ~0.1 mm (measured:
 //!   0.06 MP, 0.08 PIP, 0.10 DIP on these 25). Axes stay at hundredths of a degree.
-//!   Checked against the issue's figures and 0.2 mm.
+//!   Checked against `tolerances::NOISE_ONLY` and 0.2 mm.
 //! - Noise and STA: the STA is modelled to first order (each sliding receiver's offset
 //!   linear in the joint angle, `model::drifting_receivers`), so centres and lengths meet
-//!   the issue's figures (measured worst: 0.08 MP, 0.43 PIP, 0.18 DIP, 0.48 mm length). Its turn is not separable from the joint's
+//!   the tolerances (measured worst: 0.08 MP, 0.43 PIP, 0.18 DIP, 0.48 mm length). Its turn is not separable from the joint's
 //!   own rotation: a receiver turning by `w` at full flexion `θ_f` as the joint turns
 //!   about `a` makes the relative rotation turn about `a + w/θ_f` (to first order), a
 //!   hinge as good as the true one. It tilts a hinge axis by up to |w|/θ_f per sliding
@@ -27,7 +27,7 @@
 //! - MP is not a hinge: the simulator couples 1.5-3.5° of abduction (quadratic in the
 //!   flexion) to it. The MP axis is the flexion axis at the reference posture
 //!   (`joint::flexion_axis_at_reference`), which is what `truth.json` holds (the pure
-//!   flexion axis, the instantaneous axis at zero flexion): the issue's 3° holds.
+//!   flexion axis, the instantaneous axis at zero flexion): the 3° of the tolerances holds.
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -140,7 +140,7 @@ fn default_noise_and_artefact_stay_within_the_artefact_bounds() {
         }
     }
     println!(
-        "hinge axes over the issue's 1.0° (the artefact's turn):\n{}",
+        "hinge axes over the 1.0° of noise alone (the artefact's turn):\n{}",
         over_issue.join("\n")
     );
 }

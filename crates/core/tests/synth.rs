@@ -1,4 +1,4 @@
-//! The simulator's truth is self-consistent (issue 2, "Done means"), and its recordings
+//! The simulator's truth is self-consistent (METHODS §15), and its recordings
 //! follow the protocol with the stated ranges.
 
 // Test helpers outside `#[test]` functions unwrap what the tests assert exists, and count

@@ -1,5 +1,5 @@
 //! The thesis's own evaluation (3-1-1, 4-2-1 … 5-2) reproduced on the `thesis` realism
-//! preset, by the thesis's method (issue 14 item 2; METHODS §10).
+//! preset, by the thesis's method (METHODS §10).
 //!
 //! Sixteen sessions (eight random subjects, both hands) at 60 Hz, to keep CI short; the
 //! full study (`phalanx evaluate --subjects 20 --realism thesis`, or the example

@@ -1,6 +1,6 @@
 //! How long reading and writing a full grasp recording takes: 20 s at 240 Hz
 //! with 5 stations, 24 000 rows (the size the studio reads after every grasp); and
-//! reading a 16-receiver, 10-minute recording at 240 Hz, 2 304 000 rows (the issue's
+//! reading a 16-receiver, 10-minute recording at 240 Hz, 2 304 000 rows (the
 //! target: under a second).
 //!
 //! ```sh

@@ -608,8 +608,8 @@ fn every_landmark_has_its_own_description() {
 }
 
 // ---------------------------------------------------------------------------
-// Reopening a session folder (issue 6: "reopening a session folder resumes
-// where it stopped"): the records written to a real folder, read back with the
+// Reopening a session folder (FORMATS.md, the `.partial` rule: it resumes
+// where it stopped): the records written to a real folder, read back with the
 // session readers, the protocol resumed from them.
 
 mod resume {

@@ -1,4 +1,4 @@
-//! Many simulated subjects through the thesis's evaluation (issue 14 items 2-3): the
+//! Many simulated subjects through the thesis's evaluation (METHODS §10, §15): the
 //! thesis's own figures (3-1-1, 4-2-1, 4-2-2, 4-2-3, 4-2-4, 5-2) computed by the thesis's
 //! method and by ours, and each of our departures from the thesis scored against the
 //! truth, side by side with the thesis's method on the same data.

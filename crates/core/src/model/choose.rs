@@ -1,5 +1,5 @@
 //! Choosing, from a first build's quality figures, between the artefact-aware estimators
-//! and the thesis's plain ones, joint by joint (issue 14; METHODS §5-6).
+//! and the thesis's plain ones, joint by joint (METHODS §5-6).
 
 // `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -32,7 +32,7 @@ pub struct EstimatorChoice {
 }
 
 /// Chooses, from a build's quality figures, between the artefact-aware estimators and the
-/// thesis's plain ones, joint by joint (issue 14 item 0: never worse than plain SCoRE +
+/// thesis's plain ones, joint by joint (the aim: never worse than plain SCoRE +
 /// SARA on data harder than our simulator). Nothing here knows which estimator is closer
 /// to the truth; it asks whether the data bear the extra model out.
 ///

@@ -186,7 +186,7 @@ pub struct BuildOptions {
     pub choose_mp_axis_from_data: bool,
     /// Correct the stylus tip for the tracker's systematic error as the pivot measured it
     /// ([`crate::pivot::StylusCorrection`]) when digitising the landmarks and the target
-    /// notches. Off by default: issue 14's study of what it buys is in
+    /// notches. Off by default: the study of what it buys is in
     /// `synth::study` (it moves the landmarks by a fraction of a millimetre).
     #[serde(default)]
     pub stylus_correction: bool,

@@ -1,5 +1,5 @@
-//! Reopening a session folder where it stopped (issue 6: "reopening a session
-//! folder resumes where it stopped").
+//! Reopening a session folder where it stopped (FORMATS.md, "Writing files: the
+//! `.partial` rule": a reopened folder resumes where it stopped).
 //!
 //! A file under its final name is an accepted step (the protocol finishes a
 //! recording into place only when its gate passes); a `.partial` file is a step
