@@ -19,7 +19,7 @@
 //! gap beyond the floor for [`WITNESS_HOLD_S`] is shown.
 
 use phalanx_core::capture::Capture;
-use phalanx_core::kinematics::fk::{FkFrame, fk_frame};
+use phalanx_core::kinematics::fk::{FkFrame, PlacedJoint, fk_frame};
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::model::FingerModel;
 use phalanx_core::sample::{Frame, Joint, Segment, Station};
@@ -201,7 +201,9 @@ impl DigitLive {
     /// witness's gaps, and each joint's axis from its parent receiver.
     pub fn update_fk(&mut self, model: &FingerModel, frame: &Frame, fk: &FkFrame) {
         for w in &mut self.witness {
-            let gap = fk.joint(w.floor.joint).and_then(|p| p.disagreement_mm());
+            let gap = fk
+                .joint(w.floor.joint)
+                .and_then(PlacedJoint::disagreement_mm);
             w.update(gap, frame.t_s);
         }
         self.distal_dir = self.distal_in_dorsum.and_then(|d| {

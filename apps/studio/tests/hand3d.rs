@@ -171,6 +171,8 @@ fn the_witness_shows_a_slipped_receiver_and_not_a_clean_recording() {
         }
     }
     let rate = s.capture.meta.rate_hz;
+    // A fraction of a second at 240 Hz: a small positive count.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let hold_frames = (phalanx_studio::digits::WITNESS_HOLD_S * rate).ceil() as usize;
     for (k, f) in slipped.iter().enumerate() {
         state.take_frame(f);

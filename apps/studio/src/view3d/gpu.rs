@@ -406,7 +406,7 @@ impl CallbackTrait for SolidView {
         if r.target.as_ref().is_none_or(|t| t.size != size) {
             r.target = Some(make_target(device, r, size));
         }
-        let mut u = Vec::with_capacity(UNIFORM_BYTES as usize);
+        let mut u = Vec::with_capacity(24 * 4);
         for f in self
             .view_proj
             .to_cols_array()
