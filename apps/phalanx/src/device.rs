@@ -190,6 +190,11 @@ pub struct SimArgs {
     /// older firmware): comma-separated, e.g. `O,@B,^E`.
     #[arg(long, value_delimiter = ',', value_parser = command_name)]
     refuse: Vec<u8>,
+    /// A unit still busy with each command for this many milliseconds after
+    /// executing it: a command arriving meanwhile is ignored (the manual gives no
+    /// time for a command to take effect).
+    #[arg(long, default_value_t = 0.0)]
+    busy_ms: f64,
 }
 
 /// A command's reply byte from its name: `O`, `@B`, `^E`.
@@ -339,7 +344,8 @@ fn live_source(id: &str, seed: u64) -> (SharedSource, Vec<Station>) {
     let stations: Vec<Station> = config.stations.stations().collect();
     let mut live = synth::LiveSubject::new(synth::Subject::from_id(id, seed), config);
     live.set_activity(synth::Activity::Grasp);
-    (source::shared(live), stations)
+    let frames = source::FnSource::new(move |_| Some(live.next_frame()));
+    (source::shared(frames), stations)
 }
 
 /// The simulated unit `device sim`'s options describe.
@@ -370,6 +376,13 @@ fn sim_config(args: &SimArgs, stations: Vec<Station>) -> anyhow::Result<SimConfi
     }
     config.distortion = args.distortion;
     config.refuse.clone_from(&args.refuse);
+    if !(args.busy_ms.is_finite() && (0.0..=5000.0).contains(&args.busy_ms)) {
+        bail!(
+            "--busy-ms {}: expected milliseconds from 0 to 5000",
+            args.busy_ms
+        );
+    }
+    config.busy = Duration::from_secs_f64(args.busy_ms / 1000.0);
     Ok(config)
 }
 

@@ -280,8 +280,8 @@ impl InverseKinematics for ThumbChain {
             miss_mm: 0.0,
             residual_mm: residual,
             iterations,
-            consistency_level: f64::NAN,
-            residual_level_mm: f64::NAN,
+            consistency_level: None,
+            residual_level_mm: None,
         })
     }
 }

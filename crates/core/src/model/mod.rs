@@ -11,19 +11,21 @@
 //!   - `joint_fit`: one joint from the grasp (4-1-2),
 //!   - `segment_frames`: the segment frames of the advanced calibration (2-2-3-2),
 //!   - `choose`: which estimators the data support;
-//! - `cmc`: the thumb's CMC, two skew axes (METHODS §11).
+//! - `finding`: the build's decisions and warnings, typed, written as sentences;
+//! - `cmc`: the thumb's CMC, two skew axes (METHODS §17).
 
 mod build;
 mod choose;
 mod cmc;
 mod file;
+mod finding;
 mod joint_fit;
 mod sagittal;
 mod segment_frames;
 mod types;
 
 pub use build::{
-    BUILD_READS, BuildReads, ModelError, build_model, build_model_report, build_model_with_drifts,
+    BUILD_READS, ModelError, build_model, build_model_report, build_model_with_drifts,
     joint_segments, landmark_carrier,
 };
 pub use choose::{
@@ -31,5 +33,6 @@ pub use choose::{
 };
 pub use cmc::{AxisInFrame, CmcError, CmcHints, CmcModel, CmcOptions, CmcQuality, fit_cmc};
 pub use file::{MODEL_FORMAT, ModelFileError};
+pub use finding::{Finding, SelectionReason};
 pub use joint_fit::{drifting_receivers, residual_noise_floor_mm};
 pub use types::*;
