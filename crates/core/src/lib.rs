@@ -5,6 +5,7 @@ pub mod capture;
 pub mod cycles;
 pub mod digit;
 pub mod functional_joint;
+pub mod hand_capture;
 pub mod hemisphere;
 pub mod joint;
 pub mod kinematics;

@@ -2,6 +2,7 @@
 
 pub mod atomic;
 mod error;
+pub mod hand;
 pub mod import;
 mod joints;
 mod json;

@@ -8,10 +8,11 @@ use phalanx_core::capture::{
     DeviceSettings, FilterSetting, HemisphereSetting, JointAxes, JointPositions, SegmentLengths,
     SessionMeta, Truth,
 };
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::{segment_of, station_name};
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::sample::{Hand, MAX_STATION, Segment, StationMap};
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The `format` tag of `session.json`.
@@ -46,12 +47,19 @@ fn check_format(
 /// Reads the station map of `session.json`: every key a segment role, every
 /// value a station 1-16, no role twice (caught by the JSON reader as a duplicate
 /// key) and no station shared.
-fn station_map(doc: &Doc<'_>, node: &Node) -> Result<StationMap, SessionError> {
+/// A thumb pass (`finger` = `thumb`) names its chain's segments for the thumb's
+/// bones (`phalanx_core::hand_capture::station_name`).
+fn station_map(doc: &Doc<'_>, node: &Node, finger: &str) -> Result<StationMap, SessionError> {
     let entries = doc.object(node, &["stations"])?;
+    let digit = finger.parse::<Digit>().ok();
     let mut pairs: Vec<(Segment, u32)> = Vec::with_capacity(entries.len());
     for (key, value) in entries {
         let field = ["stations", key.as_str()];
-        let segment: Segment = key.parse().map_err(|_| {
+        let parsed = match digit {
+            Some(d) => segment_of(d, key).ok_or(()),
+            None => key.parse::<Segment>().map_err(|_| ()),
+        };
+        let segment: Segment = parsed.map_err(|()| {
             doc.err(
                 value.line,
                 &field,
@@ -124,7 +132,8 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
             Problem::NotPositive { value: rate_hz },
         ));
     }
-    let stations = station_map(&doc, doc.get(entries, root.line, &["stations"])?)?;
+    let finger = string("finger")?;
+    let stations = station_map(&doc, doc.get(entries, root.line, &["stations"])?, &finger)?;
     let device_settings = match entries.iter().find(|(k, _)| k == "device_settings") {
         Some((_, node)) if node.value != Value::Null => {
             Some(Box::new(device_settings(&doc, node)?))
@@ -134,7 +143,7 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
     Ok(SessionMeta {
         subject: string("subject")?,
         hand,
-        finger: string("finger")?,
+        finger,
         rate_hz,
         stations,
         created: string("created")?,
@@ -298,11 +307,40 @@ struct SessionFile<'a> {
     hand: Hand,
     finger: &'a str,
     rate_hz: f64,
-    stations: BTreeMap<Segment, u32>,
+    stations: NamedStations,
     created: &'a str,
     device: &'a str,
     #[serde(skip_serializing_if = "Option::is_none")]
     device_settings: Option<&'a DeviceSettings>,
+}
+
+/// The station map as `session.json` names it: in role order, a thumb pass's roles
+/// named for the thumb's bones (`metacarpal`, `proximal`), every other's as today.
+struct NamedStations(Vec<(&'static str, u32)>);
+
+impl NamedStations {
+    fn of(map: &StationMap, finger: &str) -> Self {
+        let digit = finger.parse::<Digit>().ok();
+        Self(
+            map.iter()
+                .map(|(seg, st)| {
+                    let name = digit.map_or(seg.name(), |d| station_name(d, seg));
+                    (name, u32::from(st))
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Serialize for NamedStations {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(self.0.len()))?;
+        for (name, station) in &self.0 {
+            map.serialize_entry(name, station)?;
+        }
+        map.end()
+    }
 }
 
 fn to_json(path: &Path, value: &impl Serialize) -> Result<Vec<u8>, SessionError> {
@@ -330,7 +368,7 @@ pub fn write_session_meta(path: &Path, meta: &SessionMeta) -> Result<(), Session
         hand: meta.hand,
         finger: &meta.finger,
         rate_hz: meta.rate_hz,
-        stations: meta.stations.clone().into(),
+        stations: NamedStations::of(&meta.stations, &meta.finger),
         created: &meta.created,
         device: &meta.device,
         device_settings: meta.device_settings.as_deref(),

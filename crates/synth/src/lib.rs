@@ -110,6 +110,7 @@
 //! beyond the programmed motions, the other fingers and the thumb, and the metacarpal's
 //! own motion within the hand.
 
+pub mod hand;
 mod live;
 mod motion;
 mod realism;

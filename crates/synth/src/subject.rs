@@ -543,7 +543,7 @@ impl Subject {
 
 /// Tapes the four hand receivers on: mid-bone, a skin offset dorsal of the bone and a little
 /// to one side, turned by 10-45° about a random axis from the untwisted segment frame.
-fn place_receivers(subject: &Subject, seed: u64) -> PerReceiver<Pose> {
+pub(crate) fn place_receivers(subject: &Subject, seed: u64) -> PerReceiver<Pose> {
     let mut rng = rng_for(seed, 0x7ec);
     let g = subject.geometry();
     let c = &g.centres;
