@@ -55,6 +55,7 @@ pub mod cycles;
 pub mod digit;
 pub mod functional_joint;
 pub mod hand;
+pub mod hand_capture;
 pub mod hemisphere;
 pub mod joint;
 pub mod kinematics;
