@@ -75,3 +75,164 @@ fn a_single_finger_is_a_one_digit_hand() {
         }
     }
 }
+
+/// The thumb of a simulated hand (`phalanx-synth`'s whole-hand simulator, `basic`
+/// errors): the two-axis CMC fitted to its pass's circumduction, opposition and
+/// grasp against the true axes, within HAND.md's targets (≤ 3° in direction, ≤ 2 mm
+/// in place, set for the harsher `thesis` preset).
+#[test]
+fn the_cmc_of_a_simulated_thumb_is_fitted_within_the_targets() {
+    use phalanx_core::digit::Digit;
+    use phalanx_core::model::{CmcHints, CmcOptions, fit_cmc};
+    use phalanx_core::pose::{Pose, mean_pose};
+    use phalanx_core::sample::Segment;
+    use phalanx_synth::hand::{HandSubject, simulate_hand};
+    let subject = HandSubject::random("H1", 3);
+    let sim = simulate_hand(
+        &subject,
+        &SimConfig::default(),
+        &[Digit::Thumb, Digit::Index],
+    );
+    let pass = sim.capture.pass(Digit::Thumb).unwrap();
+    let st = &pass.capture.meta.stations;
+    let (sd, sm) = (
+        st.station(Segment::Dorsum).unwrap(),
+        st.station(Segment::Proximal).unwrap(),
+    );
+    let rel = |f: &phalanx_core::sample::Frame| Some(f.pose(sm)?.relative_to(f.pose(sd)?));
+    let motions: Vec<Pose> = phalanx_core::hand::CMC_RECORDINGS
+        .iter()
+        .filter_map(|name| pass.recording(name))
+        .flat_map(|frames| frames.iter().filter_map(rel))
+        .collect();
+    let dorsum_ref = mean_pose(
+        &pass
+            .capture
+            .reference
+            .iter()
+            .filter_map(|f| f.pose(sd).copied())
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let reference = mean_pose(
+        &pass
+            .capture
+            .reference
+            .iter()
+            .filter_map(rel)
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let truth = sim
+        .truth
+        .digits
+        .iter()
+        .find(|d| d.digit == Digit::Thumb)
+        .unwrap();
+    let cmc_truth = truth.cmc.unwrap();
+    // The hints a build takes from the grasp and the landmarks, here from the truth.
+    let hints = CmcHints {
+        flexion_in_dorsum: dorsum_ref.inverse_transform_vector(&cmc_truth.flexion_axis),
+        bone_in_dorsum: dorsum_ref
+            .inverse_transform_vector(&(truth.reference.pip - truth.reference.mp)),
+        hand: sim.capture.meta.hand,
+    };
+    let cmc = fit_cmc(&motions, &reference, &hints, &CmcOptions::default()).unwrap();
+    let a1 = dorsum_ref.transform_vector(&cmc.flexion_in_dorsum.direction);
+    let a2 = dorsum_ref.transform_vector(&cmc.abduction_in_dorsum().direction);
+    let centre = dorsum_ref.transform_point(&cmc.centre_in_dorsum_mm);
+    let deg = |a: &phalanx_core::math::Vector3, b: &phalanx_core::math::Vector3| {
+        a.dot(b).abs().min(1.0).acos().to_degrees()
+    };
+    let e1 = deg(&a1, &cmc_truth.flexion_axis);
+    let e2 = deg(&a2, &cmc_truth.abduction_axis);
+    let ec = (centre - cmc_truth.centre()).norm();
+    eprintln!(
+        "thumb CMC over {} frames: flexion axis {e1:.2}°, abduction axis {e2:.2}°, centre {ec:.2} mm; \
+         separation {:.2} mm (true {:.2}), angle {:.1}° (true {:.1}); {:?}",
+        motions.len(),
+        cmc.separation_mm,
+        cmc_truth.separation_mm(),
+        cmc.angle_between_deg,
+        cmc_truth.angle_deg(),
+        cmc.quality
+    );
+    assert!(e1 < 3.0 && e2 < 3.0 && ec < 2.0, "{e1} {e2} {ec}");
+}
+
+/// A simulated hand (`phalanx-synth`'s whole-hand simulator, `basic` errors), thumb
+/// and index: the model's thumb CMC against the true two axes, and every digit
+/// tracked from the six-receiver trial against the truth.
+#[test]
+#[ignore = "the thumb's chain build stops at its CMC slot (AxisInPlane: the CMC's flexion axis lies near the thumb's landmark plane); it needs build.rs to take the CMC centre from the two-axis fit"]
+fn a_simulated_thumb_and_index_are_built_and_tracked() {
+    use phalanx_core::digit::Digit;
+    use phalanx_synth::hand::{HandSubject, SIX_RECEIVER_TRIAL, simulate_hand};
+    let subject = HandSubject::random("H1", 3);
+    let sim = simulate_hand(
+        &subject,
+        &SimConfig::default(),
+        &[Digit::Thumb, Digit::Index],
+    );
+    let model = HandModel::build(&sim.capture, &HandBuildOptions::default()).unwrap();
+    let thumb = model.digit(Digit::Thumb).unwrap();
+    let cmc = thumb.cmc.unwrap();
+    let truth = sim
+        .truth
+        .digits
+        .iter()
+        .find(|d| d.digit == Digit::Thumb)
+        .unwrap()
+        .cmc
+        .unwrap();
+    let d = thumb.chain.reference_receivers.dorsum;
+    let a1 = d.transform_vector(&cmc.flexion_in_dorsum.direction);
+    let a2 = d.transform_vector(&cmc.abduction_in_dorsum().direction);
+    let centre = d.transform_point(&cmc.centre_in_dorsum_mm);
+    let deg = |a: &phalanx_core::math::Vector3, b: &phalanx_core::math::Vector3| {
+        a.dot(b).abs().min(1.0).acos().to_degrees()
+    };
+    let e1 = deg(&a1, &truth.flexion_axis);
+    let e2 = deg(&a2, &truth.abduction_axis);
+    let ec = (centre - truth.centre()).norm();
+    eprintln!(
+        "thumb CMC: flexion axis {e1:.2}°, abduction axis {e2:.2}°, centre {ec:.2} mm; \
+         separation {:.2} mm (true {:.2}), angle {:.1}° (true {:.1})",
+        cmc.separation_mm,
+        truth.separation_mm(),
+        cmc.angle_between_deg,
+        truth.angle_deg()
+    );
+    // HAND.md's targets (thesis preset: ≤ 3°, ≤ 2 mm); the basic simulator's errors
+    // are smaller than the thesis preset's, so the targets bound them too.
+    assert!(e1 < 3.0 && e2 < 3.0 && ec < 2.0, "{e1} {e2} {ec}");
+
+    // Six-receiver tracking: every digit against the truth.
+    let trial = &sim.capture.trial(SIX_RECEIVER_TRIAL).unwrap().frames;
+    let truth_rows = &sim
+        .truth_joints
+        .iter()
+        .find(|r| r.name == SIX_RECEIVER_TRIAL && r.digit.is_none())
+        .unwrap()
+        .joints;
+    let mut tracker = HandTracker::new(&model).unwrap();
+    let mut sq = std::collections::BTreeMap::<String, (f64, usize)>::new();
+    for frame in trial {
+        for row in tracker.feed(frame).joint_samples() {
+            let t = truth_rows
+                .iter()
+                .find(|t| t.frame == row.frame && t.digit == row.digit && t.joint == row.joint)
+                .unwrap();
+            let e = sq.entry(row.name()).or_default();
+            e.0 += (row.position - t.position).norm_squared();
+            e.1 += 1;
+        }
+    }
+    for (name, (s, n)) in &sq {
+        let rms = (s / *n as f64).sqrt();
+        eprintln!("{name}: {rms:.2} mm RMS over {n} frames");
+        // HAND.md: finger joints ≤ 3 mm, thumb ≤ 4 mm RMS (tips are the receivers').
+        let bound = if name.starts_with("thumb") { 4.0 } else { 3.0 };
+        assert!(rms < bound, "{name}: {rms}");
+    }
+}

@@ -26,31 +26,18 @@ mod tracker;
 pub use build::{CMC_RECORDINGS, DigitBuildError, HandBuildOptions, HandModelError, build_digit};
 pub use file::{HAND_MODEL_FORMAT, HandModelFileError};
 pub use thumb_ik::ThumbChain;
-pub use tracker::{HandFrame, HandJointSample, HandTracker, HandTrackerError};
+pub use tracker::{HandFrame, HandTracker, HandTrackerError};
 
-use crate::capture::{Capture, Trial};
+use crate::capture::Capture;
 use crate::digit::Digit;
 use crate::model::{CmcModel, FingerModel};
 use crate::sample::{Hand, Segment, Station};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// The stations a hand keeps on all session: the dorsum, one distal receiver per
-/// digit, the stylus (HAND.md). In JSON a flat map: `"dorsum"`, `"DIGIT.distal"`,
-/// `"stylus"`.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(try_from = "BTreeMap<String, u32>", into = "BTreeMap<String, u32>")]
-pub struct HandStations {
-    /// The dorsum receiver.
-    pub dorsum: Station,
-    /// Each digit's distal receiver (fingernail, thumbnail), in the order of the
-    /// hand's `digits`.
-    pub distal: Vec<(Digit, Station)>,
-    /// The stylus, when the hand's session has one.
-    pub stylus: Option<Station>,
-}
+pub use crate::hand_capture::{DigitPass, HandCapture, HandJointSample, HandMeta, HandStations};
 
-/// A hand's station map that cannot be.
+/// A hand's station map that cannot be (`model.json`'s `stations`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[non_exhaustive]
 pub enum HandStationsError {
@@ -82,113 +69,74 @@ pub enum HandStationsError {
     },
 }
 
-impl HandStations {
-    /// Every mapped station with its file name: `dorsum`, each `DIGIT.distal`,
-    /// `stylus`.
-    pub fn named(&self) -> Vec<(String, Station)> {
-        std::iter::once(("dorsum".to_owned(), self.dorsum))
-            .chain(self.distal.iter().map(|&(d, s)| (d.qualified("distal"), s)))
-            .chain(self.stylus.map(|s| ("stylus".to_owned(), s)))
-            .collect()
-    }
-
-    /// A digit's distal station, if mapped.
-    pub fn distal_of(&self, digit: Digit) -> Option<Station> {
-        self.distal
-            .iter()
-            .find(|&&(d, _)| d == digit)
-            .map(|&(_, s)| s)
-    }
-}
-
-impl TryFrom<BTreeMap<String, u32>> for HandStations {
-    type Error = HandStationsError;
-    fn try_from(map: BTreeMap<String, u32>) -> Result<Self, Self::Error> {
-        let mut out = HandStations::default();
-        let mut dorsum = None;
-        let mut seen: BTreeMap<Station, String> = BTreeMap::new();
-        for (key, number) in map {
-            let station = u8::try_from(number)
-                .ok()
-                .filter(|s| (1..=crate::sample::MAX_STATION).contains(s))
-                .ok_or_else(|| HandStationsError::OutOfRange {
-                    key: key.clone(),
-                    station: number,
-                })?;
-            if let Some(first) = seen.get(&station) {
-                return Err(HandStationsError::Shared {
-                    station,
-                    first: first.clone(),
-                    second: key,
-                });
-            }
-            seen.insert(station, key.clone());
-            match key.as_str() {
-                "dorsum" => dorsum = Some(station),
-                "stylus" => out.stylus = Some(station),
-                other => {
-                    let digit = other
-                        .strip_suffix(".distal")
-                        .and_then(|d| d.parse::<Digit>().ok())
-                        .ok_or_else(|| HandStationsError::UnknownKey(key.clone()))?;
-                    out.distal.push((digit, station));
-                }
+/// The hand's stations from their file form: a flat map `"dorsum"`,
+/// `"DIGIT.distal"`, `"stylus"` to station numbers.
+pub fn hand_stations_from_map(
+    map: BTreeMap<String, u32>,
+) -> Result<HandStations, HandStationsError> {
+    let mut distal = Vec::new();
+    let mut stylus = None;
+    let mut dorsum = None;
+    let mut seen: BTreeMap<Station, String> = BTreeMap::new();
+    for (key, number) in map {
+        let station = u8::try_from(number)
+            .ok()
+            .filter(|s| (1..=crate::sample::MAX_STATION).contains(s))
+            .ok_or_else(|| HandStationsError::OutOfRange {
+                key: key.clone(),
+                station: number,
+            })?;
+        if let Some(first) = seen.get(&station) {
+            return Err(HandStationsError::Shared {
+                station,
+                first: first.clone(),
+                second: key,
+            });
+        }
+        seen.insert(station, key.clone());
+        match key.as_str() {
+            "dorsum" => dorsum = Some(station),
+            "stylus" => stylus = Some(station),
+            other => {
+                let digit = other
+                    .strip_suffix(".distal")
+                    .and_then(|d| d.parse::<Digit>().ok())
+                    .ok_or_else(|| HandStationsError::UnknownKey(key.clone()))?;
+                distal.push((digit, station));
             }
         }
-        out.distal.sort_by_key(|&(d, _)| d);
-        out.dorsum = dorsum.ok_or(HandStationsError::NoDorsum)?;
-        Ok(out)
     }
+    distal.sort_by_key(|&(d, _)| d);
+    Ok(HandStations {
+        dorsum: dorsum.ok_or(HandStationsError::NoDorsum)?,
+        distal,
+        stylus,
+    })
 }
 
-impl From<HandStations> for BTreeMap<String, u32> {
-    fn from(s: HandStations) -> Self {
-        s.named()
+/// `model.json`'s `stations` of a hand: [`HandStations`] as its flat map.
+mod stations_serde {
+    use super::{HandStations, hand_stations_from_map};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    use std::collections::BTreeMap;
+
+    pub(super) fn serialize<S: Serializer>(s: &HandStations, ser: S) -> Result<S::Ok, S::Error> {
+        let map: BTreeMap<String, u32> = s
+            .named()
             .into_iter()
             .map(|(k, v)| (k, u32::from(v)))
-            .collect()
+            .collect();
+        map.serialize(ser)
     }
-}
 
-/// A hand session's `session.json`, without its `format` tag (HAND.md).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct HandMeta {
-    /// Subject identifier.
-    pub subject: String,
-    /// Which hand.
-    pub hand: Hand,
-    /// The digits measured, each with a pass folder of its name.
-    pub digits: Vec<Digit>,
-    /// The stations that stay on all session.
-    pub stations: HandStations,
-    /// The device's sampling rate, Hz (the passes carry theirs too).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rate_hz: Option<f64>,
-    /// When the session was created (RFC 3339).
-    pub created: String,
-    /// `simulated`, or the device's name.
-    pub device: String,
-}
-
-/// One digit's pass: a single-digit session as FORMATS.md defines it, plus the
-/// thumb's own recordings.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DigitPass {
-    /// The digit.
-    pub digit: Digit,
-    /// The pass's recordings. Its station map and landmark labels are in the
-    /// finger's slots ([`crate::digit::Digit::station_slot`]): a thumb pass's
-    /// `metacarpal` station is `Segment::Proximal`, its `proximal` station
-    /// `Segment::Middle`; landmark labels stay as recorded (`cmc`, `mp`, `ip`,
-    /// `tip`).
-    pub capture: Capture,
-    /// The pass's further top-level recordings: the thumb's `circumduction` and
-    /// `opposition` (file stems), empty for a finger.
-    pub extra: Vec<Trial>,
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<HandStations, D::Error> {
+        let map = BTreeMap::<String, u32>::deserialize(d)?;
+        hand_stations_from_map(map).map_err(serde::de::Error::custom)
+    }
 }
 
 impl DigitPass {
-    /// A recording of the pass by name: `grasp`, a top-level recording
+    /// A recording of the pass by name: `grasp`, `reference`, a top-level recording
     /// (`circumduction`, `opposition`) or a trial.
     pub fn recording(&self, name: &str) -> Option<&[crate::sample::Frame]> {
         match name {
@@ -202,17 +150,6 @@ impl DigitPass {
                 .map(|t| t.frames.as_slice()),
         }
     }
-}
-
-/// A hand session in memory: its passes, one per digit, and its whole-hand trials.
-#[derive(Debug, Clone, PartialEq)]
-pub struct HandCapture {
-    /// `session.json`.
-    pub meta: HandMeta,
-    /// One pass per digit of `meta.digits`, in that order.
-    pub passes: Vec<DigitPass>,
-    /// `trials/*.csv` of the whole hand (`six_receiver`, `pinch`).
-    pub trials: Vec<Trial>,
 }
 
 /// Why a hand capture's passes do not make one hand.
@@ -286,7 +223,6 @@ impl HandCapture {
             hand: capture.meta.hand,
             digits: vec![digit],
             stations,
-            rate_hz: Some(capture.meta.rate_hz),
             created: capture.meta.created.clone(),
             device: capture.meta.device.clone(),
         };
@@ -299,16 +235,6 @@ impl HandCapture {
             }],
             trials: Vec::new(),
         }
-    }
-
-    /// A digit's pass.
-    pub fn pass(&self, digit: Digit) -> Option<&DigitPass> {
-        self.passes.iter().find(|p| p.digit == digit)
-    }
-
-    /// A whole-hand trial by name.
-    pub fn trial(&self, name: &str) -> Option<&Trial> {
-        self.trials.iter().find(|t| t.name == name)
     }
 
     /// Checks that the passes make one hand (HAND.md): one pass per listed digit, each
@@ -402,6 +328,7 @@ pub struct HandModel {
     /// Which hand.
     pub hand: Hand,
     /// The stations that stay on: dorsum, each digit's distal, the stylus.
+    #[serde(with = "stations_serde")]
     pub stations: HandStations,
     /// One model per digit, thumb first.
     pub digits: BTreeMap<Digit, DigitModel>,

@@ -4,12 +4,11 @@
 //! distal receiver is missing from a frame is left out of that frame; the others
 //! are placed.
 
-use super::{HandModel, ThumbChain};
+use super::{HandJointSample, HandModel, ThumbChain};
 use crate::digit::Digit;
 use crate::kinematics::ik::{ChainOptions, IkError, UserAxisChain};
 use crate::kinematics::tracker::{FrameOutcome, QualityOptions, Tracker, TrackerError};
-use crate::math::Point3;
-use crate::sample::{Frame, Joint, Segment};
+use crate::sample::{Frame, Segment};
 
 /// Why a hand tracker could not be set up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -23,21 +22,6 @@ pub enum HandTrackerError {
         /// Why.
         error: TrackerError,
     },
-}
-
-/// One joint of one digit at one frame: a row of a hand's `joints.csv`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HandJointSample {
-    /// The device frame counter.
-    pub frame: u64,
-    /// Device time, s.
-    pub t_s: f64,
-    /// The digit.
-    pub digit: Digit,
-    /// The joint's chain slot ([`Digit::joint_name`] names it).
-    pub joint: Joint,
-    /// Its position, world, mm.
-    pub position: Point3,
 }
 
 impl HandJointSample {
