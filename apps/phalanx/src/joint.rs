@@ -1,6 +1,7 @@
 //! `phalanx joint`: one functional joint between any two receivers (FORMATS.md,
 //! joint.json): SCoRE centre, SARA axis, the angle about it, off-axis motion, the kind,
-//! and a centre only where the motion fixes one.
+//! and the centre with its uncertainty: a point where the motion fixes one, the axis
+//! line for a hinge, nothing where the motion fixes neither (METHODS §12).
 
 use anyhow::{Context as _, anyhow, bail};
 use phalanx_core::functional_joint::{FunctionalJoint, FunctionalJointOptions, analyse};
@@ -17,11 +18,14 @@ use std::path::{Path, PathBuf};
 #[command(after_help = "\
 RECEIVER is a station number (1-16), or a segment name (dorsum, proximal, middle, distal, \
 stylus) when a session.json lies beside the recording or one folder up. The axis is \
-oriented so that the motion's largest excursion from the first frame is positive. A \
-hinge's centre slides along its axis: the point given is the one nearest both \
-receivers' origins. A centre is given only if the first and second halves of the motion \
-agree on it to within --centre-tolerance-mm (a receiver turned by hand has no fixed \
-centre): otherwise it is null, with the reason in the warnings.")]
+oriented so that the motion's largest excursion from the first frame is positive. The \
+centre comes with its uncertainty (an RMS radius, mm): a block bootstrap of the fit and \
+the disagreement of the motion's two halves, split by the angle about the axis (not by \
+time). A hinge leaves the centre's place along its axis free: the axis line is given (a \
+point on it nearest both receivers' origins, and its direction), not a point. The centre \
+is null only where the motion fixes neither (too little motion, or an uncertainty larger \
+than the centre's distance to the receivers). The verdict line says which, in words. A \
+recording whose hemisphere side the import could not decide (flag h) is refused.")]
 pub struct Args {
     /// The recording CSV (a trial, a grasp, an imported file).
     pub recording: PathBuf,
@@ -37,9 +41,6 @@ pub struct Args {
     /// Plot the angle about the axis and the off-axis rotation over time to this PNG.
     #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// Largest disagreement, mm, between the two halves' centres for a centre to be given.
-    #[arg(long = "centre-tolerance-mm", default_value_t = FunctionalJointOptions::default().centre_tolerance_mm)]
-    pub centre_tolerance_mm: f64,
 }
 
 /// A station from a number or a segment name (through a session.json near the recording).
@@ -96,6 +97,17 @@ pub fn joint_json(parent: Station, child: Station, j: &FunctionalJoint) -> serde
         "off_axis_p95_deg": j.off_axis_p95_deg,
         "centre_halves_mm": j.centre_halves_mm,
         "singular_values": j.singular_values,
+        "centre_uncertainty_mm": j.centre_uncertainty_mm,
+        "centre_bootstrap_mm": j.centre_bootstrap_mm,
+        "centre_verdict": j.centre_verdict.name(),
+        "verdict": j.verdict,
+        "axis_line": j.axis_line.as_ref().map_or(serde_json::Value::Null, |l| json!({
+            "point_in_parent_mm": vec3(&l.point_in_parent_mm.coords),
+            "direction_in_parent": vec3(&j.axis_in_parent),
+            "point_in_child_mm": vec3(&l.point_in_child_mm.coords),
+            "direction_in_child": vec3(&j.axis_in_child),
+            "uncertainty_mm": l.uncertainty_mm,
+        })),
     })
 }
 
@@ -117,13 +129,29 @@ fn print_table(recording: &Path, parent: Station, child: Station, j: &Functional
         "  off-axis          {:.2} deg RMS, {:.2} deg at the 95th percentile",
         j.off_axis_rms_deg, j.off_axis_p95_deg
     );
-    match &j.centre {
-        Some(c) => {
-            println!("  centre in parent  {} mm", v(&c.in_parent_mm.coords));
-            println!("  centre in child   {} mm", v(&c.in_child_mm.coords));
+    let u = j
+        .centre_uncertainty_mm
+        .map_or_else(String::new, |u| format!(" ± {u:.1}"));
+    match (&j.centre, &j.axis_line) {
+        (Some(c), _) => {
+            println!("  centre in parent  {}{u} mm", v(&c.in_parent_mm.coords));
+            println!("  centre in child   {}{u} mm", v(&c.in_child_mm.coords));
         }
-        None => println!("  centre            not determined (see the warning)"),
+        (None, Some(l)) => {
+            println!(
+                "  axis line, parent {} mm + s {}{u} mm across",
+                v(&l.point_in_parent_mm.coords),
+                v(&j.axis_in_parent)
+            );
+            println!(
+                "  axis line, child  {} mm + s {}",
+                v(&l.point_in_child_mm.coords),
+                v(&j.axis_in_child)
+            );
+        }
+        (None, None) => println!("  centre            not determined (see the verdict)"),
     }
+    println!("  verdict           {}", j.verdict);
     println!(
         "  SCoRE residual    {:.2} mm RMS{}",
         j.centre_rms_mm,
@@ -248,14 +276,19 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for w in warnings {
         eprintln!("phalanx: warning: {w}");
     }
+    if let Some((station, n)) =
+        phalanx_core::hemisphere::ambiguous_samples(&frames, Some(&[parent, child])).first()
+    {
+        bail!(
+            "{}: the input is ambiguous: {n} samples of station {station} have a hemisphere side nothing in the recording decides (flag h, left as the device reported them by the import), so the joint cannot be analysed; re-import stating the hemisphere the device was set to (the layout's \"hemisphere\", repair-hemisphere --hemisphere)",
+            args.recording.display()
+        );
+    }
     let pairs: Vec<(f64, Pose, Pose)> = frames
         .iter()
         .filter_map(|f| Some((f.t_s, *f.pose(parent)?, *f.pose(child)?)))
         .collect();
-    let options = FunctionalJointOptions {
-        centre_tolerance_mm: args.centre_tolerance_mm,
-        ..FunctionalJointOptions::default()
-    };
+    let options = FunctionalJointOptions::default();
     let joint = analyse(&pairs, &options).with_context(|| {
         format!(
             "{}: stations {parent} and {child}",

@@ -132,11 +132,38 @@ pub fn read_capture_steps(dir: &Path) -> anyhow::Result<phalanx_core::capture::C
     Ok(capture)
 }
 
+/// Refuses a capture holding samples whose hemisphere side the import could not decide
+/// (flag `h`, METHODS §13): half of such a run is on the mirror side.
+fn refuse_ambiguous_sides(
+    capture: &phalanx_core::capture::Capture,
+    dir: &Path,
+) -> anyhow::Result<()> {
+    use phalanx_core::hemisphere::ambiguous_samples;
+    let mut recordings: Vec<(&str, &[phalanx_core::sample::Frame])> = vec![
+        ("stylus_pivot.csv", &capture.stylus_pivot),
+        ("reference.csv", &capture.reference),
+        ("grasp.csv", &capture.grasp),
+    ];
+    for l in &capture.landmarks {
+        recordings.push(("landmarks.csv", &l.frames));
+    }
+    for (name, frames) in recordings {
+        if let Some((station, n)) = ambiguous_samples(frames, None).first() {
+            anyhow::bail!(
+                "{}: the input is ambiguous: {n} samples of station {station} have a hemisphere side nothing in the recording decides (flag h, left as the device reported them by the import); re-import stating the hemisphere the device was set to, or record again inside it",
+                dir.join(name).display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs a `phalanx model` subcommand.
 pub fn run(command: &Command) -> anyhow::Result<()> {
     match command {
         Command::Build(args) => {
             let capture = read_capture_steps(&args.session)?;
+            refuse_ambiguous_sides(&capture, &args.session)?;
             let (model, q) = build_model_report(&capture, &args.options())
                 .with_context(|| format!("{}", args.session.display()))?;
             let json = model.to_json()?;

@@ -9,7 +9,10 @@
 //! much it turned about anything else, whether it is a hinge or a ball, and whether
 //! the motion fixes a centre at all. A receiver turned by hand, or a joint whose
 //! centre wanders, has no point fixed in both: the least-squares "centre" of such a
-//! motion is a compromise, not a joint, and is reported as `None` with the reason.
+//! motion is a compromise, and its uncertainty says so (METHODS §12): the centres of
+//! the motion's two halves split by the angle about the axis (not by time), and a block
+//! bootstrap of the fit. A pure hinge leaves the point along its axis free: it gets the
+//! axis line, not a point. Only a system the motion cannot fix gets neither.
 
 // `!(x >= limit)` on purpose: a NaN figure must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -18,9 +21,9 @@ use crate::joint::{
     JointError, MIN_JOINT_FRAMES, flexion_sign, motion_in_parent, relative_rotation, sara_axis,
     score, twist_angle,
 };
-use crate::math::{Point3, Rotation3, Vector3};
+use crate::math::{Matrix3, Point3, Rotation3, Vector3};
 use crate::pose::{Pose, rotation_angle};
-use nalgebra::Unit;
+use nalgebra::{Matrix6, SymmetricEigen, Unit, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// The thresholds of the judgement, with their reasons.
@@ -36,14 +39,20 @@ pub struct FunctionalJointOptions {
     /// degrees (its 95th percentile) is a ball joint (two or three degrees of freedom),
     /// below it a hinge: the same 15°, since below it the second axis is not determined.
     pub ball_off_axis_deg: f64,
-    /// Largest disagreement, mm, between the centres fitted to the first and to the second
-    /// half of the motion for the centre to be given. A centre is a point fixed in both
-    /// receivers; one that moves by more than this between two halves of the same motion
-    /// is not fixed. 5 mm is several times what noise and skin motion shift a real
-    /// joint's fitted centre by (the simulated finger's halves agree to well under a
-    /// millimetre), and a third of a finger joint's width: a centre less reproducible
-    /// than that locates nothing.
-    pub centre_tolerance_mm: f64,
+    /// Least rotation across the main axis, degrees RMS (`off_axis_rms_deg`), for the
+    /// centre's place along the axis to be fixed, and so for a point: below it, what
+    /// fixes that place would be the device's orientation noise, not motion (0.15° RMS
+    /// per receiver, manual static accuracy, about 0.2° between two; 1° is five times
+    /// that). A pure hinge gets the axis line.
+    pub point_off_axis_deg: f64,
+    /// Bootstrap replicates of the centre (METHODS §12): 200 put the RMS spread to
+    /// within about 5 % (its relative standard error is `1/√(2·200)`).
+    pub bootstrap_replicates: usize,
+    /// Contiguous blocks of frames the bootstrap resamples: whole stretches of the
+    /// recording, so that slow skin motion, correlated over many frames, is resampled
+    /// with its correlation (a frame-by-frame bootstrap would count thousands of
+    /// correlated frames as independent and claim a far smaller spread).
+    pub bootstrap_blocks: usize,
 }
 
 impl Default for FunctionalJointOptions {
@@ -51,7 +60,9 @@ impl Default for FunctionalJointOptions {
         Self {
             min_range_deg: 15.0,
             ball_off_axis_deg: 15.0,
-            centre_tolerance_mm: 5.0,
+            point_off_axis_deg: 1.0,
+            bootstrap_replicates: 200,
+            bootstrap_blocks: 20,
         }
     }
 }
@@ -93,11 +104,46 @@ pub struct AngleRangeDeg {
 /// The centre, where the motion fixes one.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FunctionalCentre {
-    /// In the parent receiver's frame, mm (for a hinge: the point of the axis nearest
-    /// both receivers' origins, the minimum-norm SCoRE solution).
+    /// In the parent receiver's frame, mm.
     pub in_parent_mm: Point3,
     /// In the child receiver's frame, mm.
     pub in_child_mm: Point3,
+}
+
+/// The axis as a line fixed in both receivers, where the motion fixes its place: a
+/// point on it (the one nearest both receivers' origins, the minimum-norm SCoRE
+/// solution) and the direction, `axis_in_parent` / `axis_in_child`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FunctionalAxisLine {
+    /// A point on the line in the parent receiver's frame, mm.
+    pub point_in_parent_mm: Point3,
+    /// The same point in the child receiver's frame, mm.
+    pub point_in_child_mm: Point3,
+    /// The line's uncertainty across its direction (RMS radius, parent frame), mm.
+    pub uncertainty_mm: f64,
+}
+
+/// What the motion fixes of the centre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CentreVerdict {
+    /// A point, with its uncertainty.
+    Point,
+    /// Only the axis line (a hinge: the place along the axis is free).
+    AxisLine,
+    /// Nothing: too little motion, or a system the motion leaves ill-conditioned.
+    None,
+}
+
+impl CentreVerdict {
+    /// `point`, `axis_line` or `none`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CentreVerdict::Point => "point",
+            CentreVerdict::AxisLine => "axis_line",
+            CentreVerdict::None => "none",
+        }
+    }
 }
 
 /// One frame of the motion, for plots.
@@ -129,13 +175,28 @@ pub struct FunctionalJoint {
     pub off_axis_rms_deg: f64,
     /// Its 95th percentile, degrees.
     pub off_axis_p95_deg: f64,
-    /// The centre, `None` when the motion does not fix one (see `warnings`).
+    /// The centre as a point, `None` when the motion does not fix one (a hinge: see
+    /// `axis_line`; otherwise `warnings` say why).
     pub centre: Option<FunctionalCentre>,
+    /// The axis as a line, where the motion fixes its place.
+    pub axis_line: Option<FunctionalAxisLine>,
+    /// What the motion fixes: a point, the axis line, or nothing.
+    pub centre_verdict: CentreVerdict,
+    /// The verdict in one plain sentence.
+    pub verdict: String,
+    /// The uncertainty of `centre` (RMS radius), or of the axis line across the axis
+    /// when there is no point, mm (METHODS §12): the bootstrap spread and half the
+    /// halves' disagreement, added in quadrature.
+    pub centre_uncertainty_mm: Option<f64>,
+    /// The bootstrap's part of it (RMS radius of the replicates' centres), mm.
+    pub centre_bootstrap_mm: Option<f64>,
     /// RMS of `|t_P + R_P c_P − t_C − R_C c_C|` of the SCoRE fit (given with or without
     /// a centre: it says how far the motion is from turning about a fixed point), mm.
     pub centre_rms_mm: f64,
-    /// How far apart the centres fitted to each half of the motion are (across the axis,
-    /// for a hinge), mm; `None` when a half moved too little to be fitted.
+    /// How far apart the centres fitted to the two halves of the motion are, the halves
+    /// split at the middle of the angle's range about the axis (by motion, not time),
+    /// mm: of the point when there is one, else across the axis; `None` when a half
+    /// cannot be fitted.
     pub centre_halves_mm: Option<f64>,
     /// Singular values of the SCoRE system over `√N`, largest first (a hinge has one
     /// near zero, a rigid pair three).
@@ -196,9 +257,9 @@ fn percentile(values: &[f64], q: f64) -> f64 {
 /// Steps (thesis 2-2-3 and 4-1-2, METHODS §4-5): the SCoRE system over every frame,
 /// its weakest right singular vector as the SARA axis, the rotation of the child since
 /// the first frame split into its turn about the axis (the joint angle) and the rest
-/// (off-axis motion), the kind from the two ranges, and the centre from SCoRE (the
-/// minimum-norm point of the axis for a hinge) kept only if the first and second halves
-/// of the motion agree on it ([`FunctionalJointOptions::centre_tolerance_mm`]).
+/// (off-axis motion), the kind from the two ranges, and the centre from SCoRE with its
+/// uncertainty (METHODS §12): a point where the motion fixes one, else the axis line
+/// (the minimum-norm point of the axis and its direction), else nothing.
 ///
 /// ```
 /// use phalanx_core::functional_joint::{analyse, FunctionalJointOptions, JointKind};
@@ -218,8 +279,10 @@ fn percentile(values: &[f64], q: f64) -> f64 {
 /// assert_eq!(joint.kind, JointKind::Hinge);
 /// assert!((joint.angle_deg.range - 80.0).abs() < 1e-6);
 /// assert!(joint.axis_in_parent.cross(&Vector3::y()).norm() < 1e-9);
-/// let centre = joint.centre.unwrap();
-/// assert!((centre.in_parent_mm - nalgebra::Point3::new(0.0, 0.0, 30.0)).norm() < 1e-6);
+/// // A pure hinge: the axis line through (0, 0, 30) mm, no point along it.
+/// assert!(joint.centre.is_none());
+/// let line = joint.axis_line.unwrap();
+/// assert!((line.point_in_parent_mm - nalgebra::Point3::new(0.0, 0.0, 30.0)).norm() < 1e-6);
 /// ```
 pub fn analyse(
     frames: &[(f64, Pose, Pose)],
@@ -285,6 +348,11 @@ pub fn analyse(
                 off_axis_rms_deg: 0.0,
                 off_axis_p95_deg: peak,
                 centre: None,
+                axis_line: None,
+                centre_verdict: CentreVerdict::None,
+                verdict: "no centre: the receivers did not turn relative to each other".to_owned(),
+                centre_uncertainty_mm: None,
+                centre_bootstrap_mm: None,
                 centre_rms_mm: f64::NAN,
                 centre_halves_mm: None,
                 singular_values: singular_values.map(|s| s / scale),
@@ -327,78 +395,15 @@ pub fn analyse(
         JointKind::Hinge
     };
 
-    // The ball's centre is a point: solve with every direction; the hinge's is a line:
-    // the minimum-norm point on it.
-    let centre_fit = if kind == JointKind::Ball {
-        score("joint", &pairs, false).unwrap_or(fit)
-    } else {
-        fit
-    };
-    let centre_rms_mm = centre_fit.residual_rms_mm;
-    let across = |v: Vector3| {
-        if kind == JointKind::Ball {
-            v
-        } else {
-            v - axis_in_parent * axis_in_parent.dot(&v)
-        }
-    };
-    // The halves: each must turn enough on its own to fix the same things.
-    let half = n / 2;
-    let moved_enough = |range_of: &[f64]| {
-        let lo = range_of.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = range_of.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        hi - lo >= options.min_range_deg
-    };
-    let centre_halves_mm = if half >= MIN_JOINT_FRAMES
-        && moved_enough(&angles[..half])
-        && moved_enough(&angles[half..])
-    {
-        let drop_weakest = kind != JointKind::Ball;
-        match (
-            score("joint", &pairs[..half], drop_weakest),
-            score("joint", &pairs[half..], drop_weakest),
-        ) {
-            (Ok(a), Ok(b)) => Some(across(a.centre_in_parent - b.centre_in_parent).norm()),
-            _ => None,
-        }
-    } else {
-        None
-    };
-
-    let centre_point = FunctionalCentre {
-        in_parent_mm: centre_fit.centre_in_parent,
-        in_child_mm: centre_fit.centre_in_child,
-    };
-    let centre = match (kind, centre_halves_mm) {
-        (JointKind::None, _) => {
-            warnings.push(format!(
-                "the joint turned through only {range:.1}° about its main axis and {off_axis_p95_deg:.1}° about others (need {:.0}°): no axis and no centre can be trusted",
-                options.min_range_deg
-            ));
-            None
-        }
-        (_, Some(d)) if !(d <= options.centre_tolerance_mm) => {
-            warnings.push(format!(
-                "no centre: the point fixed in both receivers moves by {d:.1} mm between the first and second half of the motion (tolerance {:.1} mm), so the rotation has no fixed centre (a receiver turned by hand, or a joint that slides); the least-squares point leaves {centre_rms_mm:.1} mm RMS unexplained",
-                options.centre_tolerance_mm
-            ));
-            None
-        }
-        (_, None) => {
-            warnings.push(
-                "the centre could not be checked: one half of the motion turned too little to be fitted on its own"
-                    .to_owned(),
-            );
-            Some(centre_point)
-        }
-        (_, Some(_)) => Some(centre_point),
-    };
-    if kind == JointKind::Hinge && centre.is_some() {
-        warnings.push(
-            "hinge: the centre slides freely along the axis; the point given is the one nearest both receivers' origins"
-                .to_owned(),
-        );
-    }
+    let judged = judge_centre(
+        &pairs,
+        &angles,
+        &axis_in_parent,
+        kind,
+        off_axis_rms_deg >= options.point_off_axis_deg,
+        options,
+    );
+    warnings.extend(judged.warnings.iter().cloned());
     let trace = frames
         .iter()
         .zip(angles.iter().zip(&swings))
@@ -415,14 +420,362 @@ pub fn analyse(
         angle_deg: AngleRangeDeg { min, max, range },
         off_axis_rms_deg,
         off_axis_p95_deg,
-        centre,
-        centre_rms_mm,
-        centre_halves_mm,
+        centre: judged.centre,
+        axis_line: judged.axis_line,
+        centre_verdict: judged.verdict_kind,
+        verdict: judged.verdict,
+        centre_uncertainty_mm: judged.uncertainty_mm,
+        centre_bootstrap_mm: judged.bootstrap_mm,
+        centre_rms_mm: judged.rms_mm,
+        centre_halves_mm: judged.halves_mm,
         singular_values: fit.singular_values.map(|s| s / scale),
         kind,
         warnings,
         trace,
     })
+}
+
+/// The SCoRE normal equations summed over some frames: `Σ R_Pᵀ R_C`, `Aᵀ b` and the
+/// count (the Gram matrix is `[[N I, −M], [−Mᵀ, N I]]`, `crate::joint::score`).
+#[derive(Debug, Clone, Copy)]
+struct Normal {
+    n: f64,
+    m: Matrix3,
+    atb: Vector6<f64>,
+}
+
+impl Normal {
+    fn zero() -> Self {
+        Self {
+            n: 0.0,
+            m: Matrix3::zeros(),
+            atb: Vector6::zeros(),
+        }
+    }
+
+    fn of(p: &Pose, c: &Pose) -> Self {
+        let (rp, rc) = (p.rotation.matrix(), c.rotation.matrix());
+        let b = c.translation - p.translation;
+        let bp = rp.tr_mul(&b);
+        let bc = -rc.tr_mul(&b);
+        Self {
+            n: 1.0,
+            m: rp.tr_mul(rc),
+            atb: Vector6::new(bp.x, bp.y, bp.z, bc.x, bc.y, bc.z),
+        }
+    }
+
+    fn add(&mut self, o: &Self) {
+        self.n += o.n;
+        self.m += o.m;
+        self.atb += o.atb;
+    }
+
+    /// The centre (parent, child) in full (`line == false`), or the minimum-norm point
+    /// with the weakest direction dropped (`line`); `None` where the receivers did not
+    /// turn relative to each other (three directions null, as `score` decides).
+    fn solve(&self, line: bool) -> Option<(Vector3, Vector3)> {
+        let mut ata = Matrix6::<f64>::identity() * self.n;
+        ata.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-self.m));
+        ata.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(-self.m.transpose()));
+        let eig = SymmetricEigen::new(ata);
+        let mut order: Vec<usize> = (0..6).collect();
+        order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+        let largest = eig.eigenvalues[order[0]];
+        let ratio = |rank: usize| (eig.eigenvalues[order[rank]].max(0.0) / largest).sqrt();
+        // The same null test as `score`: σ₄ / σ₁ above 1e-6; a point needs σ₆ too.
+        if !(largest > 0.0) || !(ratio(3) > 1e-6) || !line && !(ratio(5) > 1e-6) {
+            return None;
+        }
+        let mut x = Vector6::zeros();
+        for (rank, &k) in order.iter().enumerate() {
+            if ratio(rank) <= 1e-6 || (line && rank == 5) {
+                continue;
+            }
+            let v = eig.eigenvectors.column(k);
+            x += v * (v.dot(&self.atb) / eig.eigenvalues[k]);
+        }
+        Some((
+            Vector3::new(x[0], x[1], x[2]),
+            Vector3::new(x[3], x[4], x[5]),
+        ))
+    }
+}
+
+/// A reproducible stream of indices (SplitMix64, Steele et al. 2014): the bootstrap's
+/// draws, the same on every run.
+struct Draws(u64);
+
+impl Draws {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        // `n` is a block count: the remainder fits.
+        #[allow(clippy::cast_possible_truncation)]
+        let k = (z % n as u64) as usize;
+        k
+    }
+}
+
+/// What [`judge_centre`] found.
+struct Judged {
+    centre: Option<FunctionalCentre>,
+    axis_line: Option<FunctionalAxisLine>,
+    verdict_kind: CentreVerdict,
+    verdict: String,
+    uncertainty_mm: Option<f64>,
+    bootstrap_mm: Option<f64>,
+    rms_mm: f64,
+    halves_mm: Option<f64>,
+    warnings: Vec<String>,
+}
+
+/// One candidate (the point, or the axis line) with its uncertainty.
+struct Candidate {
+    cp: Vector3,
+    cc: Vector3,
+    /// RMS radius of the bootstrap replicates (across the axis for the line), mm.
+    boot: f64,
+    /// The halves' disagreement across the axis and the RMS of it their own bootstraps
+    /// explain, mm.
+    halves: Option<(f64, f64)>,
+    /// `√(boot² + (excess/2)²)`, `excess² = d² − noise²` (not below 0), mm.
+    uncertainty: f64,
+    /// Distance from the centre to the nearer receiver's origin, mm.
+    lever: f64,
+}
+
+impl Candidate {
+    /// A centre less certain than its distance to the nearer receiver locates nothing
+    /// between them: the motion does not fix it (METHODS §12).
+    fn fixed(&self) -> bool {
+        self.uncertainty <= self.lever
+    }
+
+    fn describe(&self, what: &str) -> String {
+        let halves = self.halves.map_or_else(
+            || "; the halves of the arc could not be fitted apart".to_owned(),
+            |(d, noise)| {
+                if d > 2.0 * noise {
+                    format!(
+                        "; the two halves of the arc put it {d:.1} mm apart, more than the noise explains: the centre moves with the angle (a joint that rolls or slides, skin motion, or a receiver turned by hand), and the one given is the motion's average"
+                    )
+                } else {
+                    format!("; the two halves of the arc agree within {d:.1} mm")
+                }
+            },
+        );
+        format!(
+            "{what} ±{:.1} mm (RMS radius; bootstrap ±{:.1} mm){halves}",
+            self.uncertainty, self.boot
+        )
+    }
+}
+
+/// The centre, its uncertainty and the verdict (METHODS §12).
+#[allow(clippy::too_many_lines)]
+fn judge_centre(
+    pairs: &[(Pose, Pose)],
+    angles_deg: &[f64],
+    axis: &Vector3,
+    kind: JointKind,
+    turns_across: bool,
+    options: &FunctionalJointOptions,
+) -> Judged {
+    let n = pairs.len();
+    let normals: Vec<Normal> = pairs.iter().map(|(p, c)| Normal::of(p, c)).collect();
+    let sum = |range: &mut dyn Iterator<Item = usize>| {
+        let mut acc = Normal::zero();
+        for i in range {
+            acc.add(&normals[i]);
+        }
+        acc
+    };
+    let all = sum(&mut (0..n));
+    let rms = |(cp, cc): (Vector3, Vector3)| {
+        let ss: f64 = pairs
+            .iter()
+            .map(|(p, c)| {
+                (p.translation + p.rotation * cp - c.translation - c.rotation * cc).norm_squared()
+            })
+            .sum();
+        (ss / n as f64).sqrt()
+    };
+    let across = |v: Vector3, line: bool| {
+        if line { v - axis * axis.dot(&v) } else { v }
+    };
+    // Halves by motion: the frames below and above the middle of the angle's range.
+    let lo = angles_deg.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = angles_deg.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let mid = 0.5 * (lo + hi);
+    let lower: Vec<usize> = (0..n).filter(|&i| angles_deg[i] <= mid).collect();
+    let upper: Vec<usize> = (0..n).filter(|&i| angles_deg[i] > mid).collect();
+    let halves_ok = lower.len() >= MIN_JOINT_FRAMES && upper.len() >= MIN_JOINT_FRAMES;
+    let (half_a, half_b) = (
+        sum(&mut lower.iter().copied()),
+        sum(&mut upper.iter().copied()),
+    );
+    // Blocks of contiguous frames for the bootstrap.
+    let blocks_n = options.bootstrap_blocks.clamp(2, n.max(2));
+    let blocks: Vec<Normal> = (0..blocks_n)
+        .map(|b| sum(&mut (b * n / blocks_n..(b + 1) * n / blocks_n)))
+        .collect();
+    // The RMS radius (across the axis for the line) of the centres solved on
+    // resamples of `blocks`; `None` where a tenth of the resamples cannot be solved: a
+    // system the motion does not fix.
+    let bootstrap = |blocks: &[Normal], line: bool| -> Option<f64> {
+        let k = blocks.len();
+        let mut draws = Draws(0x05EE_D0FC_E27E);
+        let mut replicates: Vec<Vector3> = Vec::with_capacity(options.bootstrap_replicates);
+        let mut failed = 0usize;
+        for _ in 0..options.bootstrap_replicates {
+            let mut acc = Normal::zero();
+            for _ in 0..k {
+                acc.add(&blocks[draws.below(k)]);
+            }
+            match acc.solve(line) {
+                Some((rp, _)) => replicates.push(rp),
+                None => failed += 1,
+            }
+        }
+        if replicates.len() < 2 || failed * 10 > options.bootstrap_replicates {
+            return None;
+        }
+        let mean = replicates.iter().sum::<Vector3>() / replicates.len() as f64;
+        Some(
+            (replicates
+                .iter()
+                .map(|r| across(r - mean, line).norm_squared())
+                .sum::<f64>()
+                / (replicates.len() - 1) as f64)
+                .sqrt(),
+        )
+    };
+    // The same blocks restricted to each half.
+    let half_blocks = |members: &[usize]| -> Vec<Normal> {
+        let mut inside = vec![false; n];
+        for &i in members {
+            inside[i] = true;
+        }
+        (0..blocks_n)
+            .map(|b| sum(&mut (b * n / blocks_n..(b + 1) * n / blocks_n).filter(|&i| inside[i])))
+            .collect()
+    };
+    let (blocks_a, blocks_b) = (half_blocks(&lower), half_blocks(&upper));
+    // The halves' disagreement across the axis (the axis line of each half: a half
+    // arc seldom fixes the place along the axis on its own, and a centre that moves
+    // with the angle, as a rolling joint's does, moves across it), and how much of it
+    // their own noise explains; `None` where a half cannot be solved on its own.
+    let halves = if halves_ok {
+        match (
+            half_a.solve(true),
+            half_b.solve(true),
+            bootstrap(&blocks_a, true),
+            bootstrap(&blocks_b, true),
+        ) {
+            (Some((a, _)), Some((b, _)), Some(ba), Some(bb)) => {
+                Some((across(a - b, true).norm(), ba.hypot(bb)))
+            }
+            _ => None,
+        }
+    } else {
+        None
+    };
+    // Only the disagreement beyond the halves' noise is the centre moving with the
+    // angle; half of it is the full fit's distance from either end.
+    let excess = halves.map_or(0.0, |(d, noise): (f64, f64)| {
+        (d * d - noise * noise).max(0.0).sqrt()
+    });
+    let candidate = |line: bool, lever: Option<f64>| -> Option<Candidate> {
+        let (cp, cc) = all.solve(line)?;
+        let boot = bootstrap(&blocks, line)?;
+        Some(Candidate {
+            cp,
+            cc,
+            boot,
+            halves,
+            uncertainty: boot.hypot(0.5 * excess),
+            lever: lever.unwrap_or_else(|| cp.norm().min(cc.norm())),
+        })
+    };
+    let none = |verdict: String, rms_mm: f64| Judged {
+        centre: None,
+        axis_line: None,
+        verdict_kind: CentreVerdict::None,
+        warnings: vec![verdict.clone()],
+        verdict,
+        uncertainty_mm: None,
+        bootstrap_mm: None,
+        rms_mm,
+        halves_mm: None,
+    };
+    let line_rms = all.solve(true).map_or(f64::NAN, rms);
+    if kind == JointKind::None {
+        return none(
+            format!(
+                "no centre: the joint turned through too little (need {:.0}° about some axis) for an axis or a centre to be trusted",
+                options.min_range_deg
+            ),
+            line_rms,
+        );
+    }
+    // The lever is the distance from the receivers to the axis line's point nearest
+    // them: a point solved along a free axis may lie anywhere, its own distance says
+    // nothing.
+    let line_candidate = candidate(true, None);
+    let lever = line_candidate.as_ref().map(|l| l.lever);
+    let line = line_candidate.filter(Candidate::fixed);
+    let axis_line = line.as_ref().map(|l| FunctionalAxisLine {
+        point_in_parent_mm: Point3::from(l.cp),
+        point_in_child_mm: Point3::from(l.cc),
+        uncertainty_mm: l.uncertainty,
+    });
+    if let Some(p) =
+        candidate(false, lever).filter(|p| (turns_across || kind == JointKind::Ball) && p.fixed())
+    {
+        return Judged {
+            centre: Some(FunctionalCentre {
+                in_parent_mm: Point3::from(p.cp),
+                in_child_mm: Point3::from(p.cc),
+            }),
+            axis_line,
+            verdict_kind: CentreVerdict::Point,
+            verdict: p.describe("centre (a point) fixed to"),
+            uncertainty_mm: Some(p.uncertainty),
+            bootstrap_mm: Some(p.boot),
+            rms_mm: rms((p.cp, p.cc)),
+            halves_mm: p.halves.map(|h| h.0),
+            warnings: Vec::new(),
+        };
+    }
+    if let Some(l) = line {
+        return Judged {
+            centre: None,
+            axis_line,
+            verdict_kind: CentreVerdict::AxisLine,
+            verdict: l.describe(
+                "the motion turns about one axis, so the centre's place along it is free: the axis line (a point on it nearest both receivers' origins, and its direction) is fixed across the axis to",
+            ),
+            uncertainty_mm: Some(l.uncertainty),
+            bootstrap_mm: Some(l.boot),
+            rms_mm: line_rms,
+            halves_mm: l.halves.map(|h| h.0),
+            warnings: vec![
+                "hinge: the centre slides freely along the axis; the axis line is given, not a point"
+                    .to_owned(),
+            ],
+        };
+    }
+    none(
+        format!(
+            "no centre: the motion does not fix one (the least-squares point is less certain than its distance to the receivers, and leaves {line_rms:.1} mm RMS unexplained)"
+        ),
+        line_rms,
+    )
 }
 
 #[cfg(test)]
@@ -471,8 +824,9 @@ mod tests {
     }
 
     #[test]
-    fn a_hand_held_rotation_has_no_centre() {
-        // The child turns about an axis whose position slides with the angle.
+    fn a_centre_that_moves_with_the_angle_says_so_in_its_uncertainty() {
+        // The child turns about y through a centre that slides 20 mm along x (parent
+        // frame) as the angle goes from 0 to 1.5 rad: a joint that rolls.
         let mut frames = joint(
             800,
             Vector3::y(),
@@ -480,14 +834,19 @@ mod tests {
             |t| 1.5 * (t * 1.5).sin().abs(),
             |_| 0.0,
         );
-        let span = frames.len() as f64;
-        for (i, (_, _, c)) in frames.iter_mut().enumerate() {
-            c.translation += Vector3::new(40.0 * (i as f64 / span), 0.0, 0.0);
+        for (t, p, c) in &mut frames {
+            let angle = 1.5 * (*t * 1.5).sin().abs();
+            c.translation += p.rotation * Vector3::new(20.0 * angle / 1.5, 0.0, 0.0);
         }
         let j = analyse(&frames, &FunctionalJointOptions::default()).unwrap();
         assert_eq!(j.kind, JointKind::Hinge);
-        assert!(j.centre.is_none(), "{j:?}");
-        assert!(j.warnings.iter().any(|w| w.contains("no centre")));
+        assert_eq!(j.centre_verdict, CentreVerdict::AxisLine, "{}", j.verdict);
+        // The halves by angle hold the centre's two ends of travel: about 10 mm apart
+        // (the means of 0-10 and 10-20 mm), and the uncertainty holds half of it.
+        let d = j.centre_halves_mm.unwrap();
+        assert!((5.0..15.0).contains(&d), "{d}");
+        assert!(j.centre_uncertainty_mm.unwrap() >= 0.5 * d);
+        assert!(j.verdict.contains("moves with the angle"), "{}", j.verdict);
         assert!((j.angle_deg.range - 1.5f64.to_degrees()).abs() < 0.5);
     }
 
@@ -515,5 +874,201 @@ mod tests {
             analyse(&frames, &FunctionalJointOptions::default()),
             Err(FunctionalJointError::TooFewFrames { .. })
         ));
+    }
+
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal as Gauss};
+
+    /// A slow 3-D wobble, `rms_mm` RMS: five sinusoids per axis between 0.3 and 2 Hz
+    /// with random phases, the shape of skin sliding over a bone as the leg swings.
+    fn wobble(rng: &mut ChaCha8Rng, rms_mm: f64) -> impl Fn(f64) -> Vector3 + use<> {
+        let waves: Vec<[(f64, f64); 3]> = (0..5)
+            .map(|_| {
+                std::array::from_fn(|_| {
+                    (
+                        rng.random_range(0.3..2.0) * std::f64::consts::TAU,
+                        rng.random_range(0.0..std::f64::consts::TAU),
+                    )
+                })
+            })
+            .collect();
+        // Each sinusoid has mean square 1/2; 5 per axis, 3 axes: scale to rms_mm.
+        let scale = rms_mm / (0.5f64 * 5.0 * 3.0).sqrt();
+        move |t| {
+            let mut w = Vector3::zeros();
+            for wave in &waves {
+                for (k, (f, ph)) in wave.iter().enumerate() {
+                    w[k] += scale * (f * t + ph).sin();
+                }
+            }
+            w
+        }
+    }
+
+    /// A knee flexed in open chain (the shank swung by the thigh muscles, the thigh
+    /// nearly still), 120 Hz: flexion 0-90° about the thigh receiver's y axis, with the
+    /// tibia's coupled internal rotation (the screw-home: 10° about the shank's long
+    /// axis over the first 22° of flexion) and up to 3° of ab/adduction, about a centre
+    /// fixed in both bones (the truth:
+    /// `KNEE_IN_THIGH`). The shank receiver slides on the skin by `wobble_mm` RMS, and
+    /// both carry the Liberty's static noise (manual: 0.8 mm RMS position, 0.15° RMS
+    /// orientation). `flexion(t)` is in 0..=1.
+    const KNEE_IN_THIGH: Vector3 = Vector3::new(15.0, -10.0, -180.0);
+    const KNEE_IN_SHANK: Vector3 = Vector3::new(-10.0, 25.0, 140.0);
+
+    fn knee(
+        seed: u64,
+        seconds: f64,
+        wobble_mm: f64,
+        coupled: bool,
+        flexion: impl Fn(f64) -> f64,
+    ) -> Vec<(f64, Pose, Pose)> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let skin = wobble(&mut rng, wobble_mm);
+        let pos = Gauss::new(0.0, 0.8 / 3f64.sqrt()).unwrap();
+        let ang = Gauss::new(0.0, 0.15f64.to_radians() / 3f64.sqrt()).unwrap();
+        let n = (seconds * 120.0) as usize;
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / 120.0;
+                let f = flexion(t);
+                let rp = Rotation3::new(Vector3::new(0.03 * (0.4 * t).sin(), 0.02, 1.2));
+                let tp = Vector3::new(450.0, 120.0 + 3.0 * (0.3 * t).sin(), -60.0);
+                // The screw-home: the tibia's rotation runs over the first 22° of
+                // flexion only, and the ab/adduction peaks mid-range.
+                let (rot, abd) = if coupled {
+                    (
+                        10f64.to_radians() * (f / 0.25).min(1.0),
+                        3f64.to_radians() * (f * std::f64::consts::PI).sin(),
+                    )
+                } else {
+                    (0.0, 0.0)
+                };
+                let rel = Rotation3::new(Vector3::y() * (90f64.to_radians() * f))
+                    * Rotation3::new(Vector3::x() * abd)
+                    * Rotation3::new(Vector3::z() * rot);
+                let rc = rp * rel;
+                let tc = tp + rp * KNEE_IN_THIGH - rc * KNEE_IN_SHANK;
+                let mut noisy = |r: Rotation3, t: Vector3, extra: Vector3| {
+                    let dr = Rotation3::new(Vector3::from_fn(|_, _| ang.sample(&mut rng)));
+                    let dt = Vector3::from_fn(|_, _| pos.sample(&mut rng));
+                    Pose::new(dr * r, t + r * extra + dt)
+                };
+                let parent = noisy(rp, tp, Vector3::zeros());
+                let child = noisy(rc, tc, skin(t));
+                (t, parent, child)
+            })
+            .collect()
+    }
+
+    fn flex_cycles(t: f64) -> f64 {
+        // Three flexion-extension cycles in 12 s, 0 to 90° and back.
+        0.5 * (1.0 - (t * std::f64::consts::TAU / 4.0).cos())
+    }
+
+    /// The knee with 4 mm RMS skin wobble: the centre is a point (the screw-home
+    /// rotation fixes its place along the flexion axis, loosely: 10° of it) whose
+    /// uncertainty, an RMS radius, covers the truth with a coverage factor of 2 (for a
+    /// 3-D normal error, |e| ≤ 2 × its RMS radius holds 99 % of the time), on every one
+    /// of five seeds; the axis line, which the whole 90° arc fixes, covers it across the
+    /// axis (2-D: 98 %) to less than the wobble itself (the motion averages the skin's
+    /// sliding).
+    #[test]
+    fn a_knee_with_skin_wobble_gets_a_centre_whose_uncertainty_covers_the_truth() {
+        for seed in 1..=5 {
+            let frames = knee(seed, 12.0, 4.0, true, flex_cycles);
+            let j = analyse(&frames, &FunctionalJointOptions::default()).unwrap();
+            let u = j.centre_uncertainty_mm.unwrap();
+            let c = j
+                .centre
+                .unwrap_or_else(|| panic!("seed {seed}: {}", j.verdict));
+            let err = (c.in_parent_mm.coords - KNEE_IN_THIGH).norm();
+            eprintln!(
+                "seed {seed}: {} ; error {err:.2} mm, u {u:.2} mm, rms {:.2} mm, halves {:?}",
+                j.verdict, j.centre_rms_mm, j.centre_halves_mm
+            );
+            assert_eq!(j.centre_verdict, CentreVerdict::Point);
+            assert!(
+                err <= 2.0 * u,
+                "seed {seed}: error {err} mm, uncertainty {u} mm"
+            );
+            let line = j.axis_line.unwrap();
+            let off = KNEE_IN_THIGH - line.point_in_parent_mm.coords;
+            let across = (off - j.axis_in_parent * j.axis_in_parent.dot(&off)).norm();
+            eprintln!(
+                "seed {seed}: line {across:.2} mm off the truth, u {:.2} mm",
+                line.uncertainty_mm
+            );
+            assert!(
+                across <= 2.0 * line.uncertainty_mm,
+                "seed {seed}: {across} mm"
+            );
+            assert!(
+                line.uncertainty_mm < 4.0,
+                "seed {seed}: {}",
+                line.uncertainty_mm
+            );
+        }
+    }
+
+    /// The same knee flexed during the first 6 s only, then held still for 6 s: halves
+    /// by time would compare a motion with none; halves by angle both hold motion, and
+    /// the centre is still found within its uncertainty.
+    #[test]
+    fn a_motion_whose_second_half_is_still_is_split_by_angle() {
+        for seed in 1..=3 {
+            let frames = knee(seed, 12.0, 4.0, true, |t| flex_cycles(t.min(6.0)));
+            let j = analyse(&frames, &FunctionalJointOptions::default()).unwrap();
+            let d = j
+                .centre_halves_mm
+                .unwrap_or_else(|| panic!("{}", j.verdict));
+            let u = j.centre_uncertainty_mm.unwrap();
+            let c = j
+                .centre
+                .unwrap_or_else(|| panic!("seed {seed}: {}", j.verdict));
+            let err = (c.in_parent_mm.coords - KNEE_IN_THIGH).norm();
+            eprintln!(
+                "seed {seed}: {} ; error {err:.2} mm, halves {d:.2} mm",
+                j.verdict
+            );
+            assert!(
+                err <= 2.0 * u,
+                "seed {seed}: error {err} mm, uncertainty {u} mm"
+            );
+        }
+    }
+
+    /// A pure hinge (no coupled rotation) with the Liberty's noise and no skin motion:
+    /// the place along the axis is free, so the axis line is given, not a point; the
+    /// true centre lies on it within twice its uncertainty (2-D across the axis: 98 %
+    /// coverage for a normal error), its direction is the truth's.
+    #[test]
+    fn a_pure_hinge_gives_the_axis_line() {
+        for seed in 1..=3 {
+            let frames = knee(seed, 12.0, 0.0, false, flex_cycles);
+            let j = analyse(&frames, &FunctionalJointOptions::default()).unwrap();
+            assert_eq!(j.kind, JointKind::Hinge);
+            assert_eq!(j.centre_verdict, CentreVerdict::AxisLine, "{}", j.verdict);
+            assert!(j.centre.is_none());
+            let line = j.axis_line.unwrap();
+            let u = j.centre_uncertainty_mm.unwrap();
+            let off = KNEE_IN_THIGH - line.point_in_parent_mm.coords;
+            let across = (off - j.axis_in_parent * j.axis_in_parent.dot(&off)).norm();
+            let tilt = j
+                .axis_in_parent
+                .cross(&Vector3::y())
+                .norm()
+                .asin()
+                .to_degrees();
+            eprintln!(
+                "seed {seed}: {} ; {across:.2} mm off the line, tilt {tilt:.3}°",
+                j.verdict
+            );
+            assert!(across <= 2.0 * u, "{across} mm, uncertainty {u} mm");
+            // 0.15° of orientation noise over 1440 frames tilts the axis by far less
+            // than a degree.
+            assert!(tilt < 0.5, "{tilt}°");
+        }
     }
 }

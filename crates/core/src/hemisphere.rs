@@ -11,10 +11,15 @@
 //! restores the continuous side.
 //!
 //! Which of the two continuous trajectories is the true one cannot be told from one
-//! receiver's samples: both fold to the same output. The repair keeps the side of the
-//! receiver's first sample, as the manual requires when hemisphere tracking is turned
-//! on ("the sensor … must be initially located in the currently set hemisphere",
-//! p. 33): set the hemisphere for the place the recording starts.
+//! receiver's samples: both fold to the same output. [`MirrorRepair`] therefore only
+//! finds the crossings and keeps the trajectory continuous (its first sample's side, a
+//! convention); the side itself is decided afterwards for the whole recording by
+//! [`SideEvidence`] (METHODS §13): from the other receivers (the distance between two
+//! receivers of one limb is plausible on one side and about twice their distance from
+//! the transmitter on the other), from the receivers that never crossed, and from the
+//! hemisphere the device was set to when the recording states it. Where nothing
+//! decides, the stretch is left as the device reported it and flagged
+//! [`AMBIGUOUS_FLAG`].
 
 // `!(x <= limit)` on purpose: a NaN figure must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -140,6 +145,9 @@ pub struct MirrorCounts {
     /// Runs of samples that continued neither side and were taken as the receiver's new
     /// place ([`MirrorOptions::settle_samples`]): motion faster than the gate, or a gap.
     pub resettled: u64,
+    /// Samples left as the device reported them, flagged [`AMBIGUOUS_FLAG`], because
+    /// nothing in the recording decides their side ([`SideEvidence::decide`]).
+    pub ambiguous: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -184,6 +192,9 @@ pub struct MirrorRepair {
     /// The last sample fed, as reported (to tell a repeat).
     last_fed: Option<(Vector3, Rotation3)>,
     counts: MirrorCounts,
+    /// The continuous run the samples decided now belong to: a new one begins at each
+    /// resettle, whose side relative to the run before is not known.
+    chain: u32,
 }
 
 impl MirrorRepair {
@@ -197,7 +208,17 @@ impl MirrorRepair {
             held_distinct: (0, 0.0),
             last_fed: None,
             counts: MirrorCounts::default(),
+            chain: 0,
         }
+    }
+
+    /// The continuous run (0, 1, … in order) that every sample decided by the last
+    /// [`MirrorRepair::feed`], [`MirrorRepair::release`] or [`MirrorRepair::finish`]
+    /// belongs to. A run's samples are continuous with each other on the sides the
+    /// decisions give; a new run begins where the receiver was taken at a new place
+    /// ([`MirrorOptions::settle_samples`]), and its side is decided on its own.
+    pub fn chain(&self) -> u32 {
+        self.chain
     }
 
     /// The counts so far.
@@ -320,6 +341,7 @@ impl MirrorRepair {
             // The receiver is somewhere new: go on from there, on the current side.
             self.held = None;
             self.counts.resettled += 1;
+            self.chain += 1;
             let d = Self::decision(self.side);
             if d == Decision::Restore {
                 self.counts.restored += n as u64;
@@ -366,6 +388,489 @@ impl Fed {
     }
 }
 
+/// The flag of a sample whose hemisphere side nothing in the recording decides: left as
+/// the device reported it (FORMATS.md, recordings' `flags`). Written first among a
+/// sample's flags so that a reader keeping one letter keeps this one.
+pub const AMBIGUOUS_FLAG: char = 'h';
+
+/// A receiver's continuous run: its station and [`MirrorRepair::chain`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct ChainKey {
+    /// The receiver.
+    pub station: Station,
+    /// The run, 0 first.
+    pub chain: u32,
+}
+
+/// What one continuous run holds, as [`MirrorRepair`] decided it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ChainTally {
+    /// Samples kept or restored (dropped ones are not counted).
+    pub samples: u64,
+    /// Of them, restored (their reported position negated).
+    pub restored: u64,
+    /// Crossings of the hemisphere boundary inside the run (the decision changing
+    /// between consecutive samples).
+    pub crossings: u64,
+    /// The first and last frame numbers of the run.
+    pub frames: (u64, u64),
+    /// Reported positions on the wrong side of a stated hemisphere zenith (by more than
+    /// the repair's slack): the statement does not describe this recording.
+    pub outside_stated: u64,
+    last: Option<Decision>,
+}
+
+/// How two runs of different receivers sat relative to each other, over the frames
+/// holding both.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairTally {
+    /// Frames holding both.
+    pub shared: u64,
+    /// Frames where the two are at least [`CLEAR_RATIO`] times nearer each other on the
+    /// same side (`|a − b|`) than with one mirrored (`|a + b|`).
+    pub same: u64,
+    /// Frames where it is the other way round.
+    pub opposite: u64,
+    /// Sum of `|a − b|`, mm.
+    pub sum_same_mm: f64,
+    /// Sum of `|a + b|`, mm.
+    pub sum_opposite_mm: f64,
+}
+
+/// A frame votes for one relative side of two receivers only when that side puts them
+/// at least this many times nearer each other than the other. `|a − b|² + |a + b|² =
+/// 2(|a|² + |b|²)`: two receivers `s` apart at about `r` from the transmitter are `s`
+/// or about `2r` apart, so the vote is clear whenever the receivers are nearer each
+/// other than to the transmitter, as receivers of one limb or one hand are.
+pub const CLEAR_RATIO: f64 = 2.0;
+
+/// The share of the shared frames that must vote for one relative side (and the least
+/// number of shared frames) for the distance between two receivers to decide it.
+pub const DISTANCE_AGREEMENT: f64 = 0.9;
+/// Least frames two runs must share for their distance to decide anything.
+pub const MIN_SHARED_FRAMES: u64 = 20;
+/// With a stated hemisphere and nothing else, the side chosen must keep at least this
+/// share of the runs' samples inside it (twice as many inside as outside): the device is
+/// set for the workspace (LIBERTY.md "Hemisphere"), so a receiver spends most of its
+/// time inside the set hemisphere, but a near even split says nothing.
+pub const HEMISPHERE_MAJORITY: f64 = 2.0 / 3.0;
+
+/// The side of one run, relative to the continuous trajectory [`MirrorRepair`] gave it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Side {
+    /// As the repair decided it.
+    AsTracked,
+    /// The whole run mirrored: kept samples restored and restored ones kept.
+    Opposite,
+    /// Not decided: every sample left as the device reported it, flagged
+    /// [`AMBIGUOUS_FLAG`].
+    Ambiguous,
+}
+
+impl Side {
+    /// What becomes of a sample the repair decided `d`, and whether it is flagged
+    /// [`AMBIGUOUS_FLAG`].
+    pub fn apply(self, d: Decision) -> (Decision, bool) {
+        match (self, d) {
+            (Side::AsTracked, d) | (Side::Opposite, d @ Decision::Drop) => (d, false),
+            (Side::Opposite, Decision::Keep) => (Decision::Restore, false),
+            (Side::Opposite, Decision::Restore) => (Decision::Keep, false),
+            (Side::Ambiguous, _) => (Decision::Keep, true),
+        }
+    }
+}
+
+/// What decided a run's side.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SideReason {
+    /// The run never crossed the boundary: it is where the device reports it.
+    NoCrossing,
+    /// Its distance to another receiver's run, whose side was decided first.
+    Distance {
+        /// The other run.
+        to: ChainKey,
+        /// Mean distance between the two on the sides chosen, mm.
+        chosen_mm: f64,
+        /// Mean distance with this run on the other side, mm.
+        other_mm: f64,
+        /// Frames voting for the chosen relative side, and frames shared.
+        votes: (u64, u64),
+    },
+    /// The stated hemisphere: the side that keeps most of the samples of these runs
+    /// (linked by their distances) inside it.
+    Hemisphere {
+        /// Samples inside and outside the set hemisphere on the side chosen.
+        inside: u64,
+        /// See `inside`.
+        outside: u64,
+    },
+    /// Undecided: the distances to the other receivers disagree with each other.
+    Conflict,
+    /// Undecided: no other receiver decides it and the hemisphere either is not stated
+    /// or is no clear majority.
+    Nothing {
+        /// Whether the hemisphere was stated (and fits the recording).
+        hemisphere_stated: bool,
+        /// Samples inside and outside the set hemisphere on the better side.
+        inside: u64,
+        /// See `inside`.
+        outside: u64,
+    },
+}
+
+/// The decision for one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SideVerdict {
+    /// The run.
+    pub key: ChainKey,
+    /// Its side.
+    pub side: Side,
+    /// Why.
+    pub reason: SideReason,
+    /// What it holds.
+    pub tally: ChainTally,
+}
+
+impl std::fmt::Display for SideVerdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let t = &self.tally;
+        write!(
+            f,
+            "station {} (frames {}-{}, {} crossings): ",
+            self.key.station, t.frames.0, t.frames.1, t.crossings
+        )?;
+        match &self.reason {
+            SideReason::NoCrossing => write!(f, "never crossed; where the device reports it"),
+            SideReason::Distance {
+                to,
+                chosen_mm,
+                other_mm,
+                votes,
+            } => write!(
+                f,
+                "side from its distance to station {}: {chosen_mm:.0} mm on average, {other_mm:.0} mm on the other side ({} of {} shared frames agree){}",
+                to.station,
+                votes.0,
+                votes.1,
+                if self.side == Side::Opposite {
+                    "; the side the repair first took was the mirror"
+                } else {
+                    ""
+                }
+            ),
+            SideReason::Hemisphere { inside, outside } => write!(
+                f,
+                "side from the stated hemisphere: {inside} samples inside it, {outside} outside{}",
+                if self.side == Side::Opposite {
+                    "; the side the repair first took was the mirror"
+                } else {
+                    ""
+                }
+            ),
+            SideReason::Conflict => write!(
+                f,
+                "AMBIGUOUS: the distances to the other receivers disagree on its side; left as the device reported it (flag {AMBIGUOUS_FLAG})"
+            ),
+            SideReason::Nothing {
+                hemisphere_stated,
+                inside,
+                outside,
+            } => {
+                write!(f, "AMBIGUOUS: no other receiver decides its side")?;
+                if *hemisphere_stated {
+                    write!(
+                        f,
+                        ", and the stated hemisphere holds only {inside} of its {} samples on the better side",
+                        inside + outside
+                    )?;
+                } else {
+                    write!(f, " and the hemisphere the device was set to is not stated")?;
+                }
+                write!(
+                    f,
+                    "; left as the device reported it (flag {AMBIGUOUS_FLAG})"
+                )
+            }
+        }
+    }
+}
+
+/// Gathers, frame by frame, what decides the side of every run of a recording, then
+/// decides ([`SideEvidence::decide`], METHODS §13). Memory grows with the number of
+/// runs and pairs of runs, not with the recording.
+#[derive(Debug, Clone, Default)]
+pub struct SideEvidence {
+    zenith: Option<(Vector3, f64)>,
+    chains: std::collections::BTreeMap<ChainKey, ChainTally>,
+    pairs: std::collections::BTreeMap<(ChainKey, ChainKey), PairTally>,
+    scratch: Vec<(ChainKey, Vector3)>,
+}
+
+impl SideEvidence {
+    /// No evidence yet. `zenith` is the hemisphere the device was set to, when the
+    /// recording states it (a zero vector, hemisphere tracking, states nothing here);
+    /// `slack_mm` how far across it a reported position may lie and still fit it.
+    pub fn new(zenith: Option<Vector3>, slack_mm: f64) -> Self {
+        Self {
+            zenith: zenith
+                .and_then(|z| z.try_normalize(1e-12))
+                .map(|z| (z, slack_mm)),
+            ..Self::default()
+        }
+    }
+
+    /// One frame: every sample's run, its reported position (mm) and what the repair
+    /// decided for it, in station order.
+    pub fn frame(&mut self, frame: u64, samples: &[(ChainKey, Vector3, Decision)]) {
+        self.scratch.clear();
+        for &(key, reported, d) in samples {
+            if d == Decision::Drop {
+                continue;
+            }
+            let t = self.chains.entry(key).or_insert_with(|| ChainTally {
+                frames: (frame, frame),
+                ..ChainTally::default()
+            });
+            t.samples += 1;
+            t.frames.1 = frame;
+            if d == Decision::Restore {
+                t.restored += 1;
+            }
+            if t.last.is_some_and(|l| l != d) {
+                t.crossings += 1;
+            }
+            t.last = Some(d);
+            if let Some((z, slack)) = self.zenith
+                && reported.dot(&z) < -slack
+            {
+                t.outside_stated += 1;
+            }
+            let tracked = if d == Decision::Restore {
+                -reported
+            } else {
+                reported
+            };
+            self.scratch.push((key, tracked));
+        }
+        for i in 0..self.scratch.len() {
+            for j in i + 1..self.scratch.len() {
+                let (ka, a) = self.scratch[i];
+                let (kb, b) = self.scratch[j];
+                if ka.station == kb.station {
+                    continue;
+                }
+                let (d_same, d_opp) = ((a - b).norm(), (a + b).norm());
+                let p = self.pairs.entry((ka.min(kb), ka.max(kb))).or_default();
+                p.shared += 1;
+                p.sum_same_mm += d_same;
+                p.sum_opposite_mm += d_opp;
+                if d_same * CLEAR_RATIO <= d_opp {
+                    p.same += 1;
+                } else if d_opp * CLEAR_RATIO <= d_same {
+                    p.opposite += 1;
+                }
+            }
+        }
+    }
+
+    /// The tally of one run, if it holds any sample.
+    pub fn chain(&self, key: ChainKey) -> Option<&ChainTally> {
+        self.chains.get(&key)
+    }
+
+    /// Decides every run's side (METHODS §13), runs in order.
+    ///
+    /// 1. A run that never crossed the boundary is where the device reports it.
+    /// 2. Two runs of different receivers that share enough frames, nearly all of which
+    ///    put them clearly nearer each other on one relative side ([`CLEAR_RATIO`],
+    ///    [`DISTANCE_AGREEMENT`]), are on that relative side: the runs so linked form
+    ///    groups, each run's side following from a run decided before it.
+    /// 3. A group holding no run of rule 1 takes the side that keeps most of its
+    ///    samples inside the stated hemisphere, if that is a clear majority
+    ///    ([`HEMISPHERE_MAJORITY`]) and the recording fits the statement.
+    /// 4. Anything else, and a group whose links contradict each other, is ambiguous.
+    #[allow(clippy::too_many_lines)]
+    pub fn decide(&self) -> Vec<SideVerdict> {
+        use std::collections::BTreeMap;
+        let keys: Vec<ChainKey> = self.chains.keys().copied().collect();
+        let index: BTreeMap<ChainKey, usize> =
+            keys.iter().enumerate().map(|(i, k)| (*k, i)).collect();
+        let tally = |i: usize| self.chains[&keys[i]];
+        let fixed = |i: usize| tally(i).crossings == 0;
+        // Links: (other, relative sign, the pair's figures).
+        let mut links: Vec<Vec<(usize, f64, PairTally)>> = vec![Vec::new(); keys.len()];
+        for (&(a, b), p) in &self.pairs {
+            let (Some(&ia), Some(&ib)) = (index.get(&a), index.get(&b)) else {
+                continue;
+            };
+            if (fixed(ia) && fixed(ib)) || p.shared < MIN_SHARED_FRAMES {
+                continue;
+            }
+            let need = DISTANCE_AGREEMENT * p.shared as f64;
+            let rel = if p.same as f64 >= need {
+                1.0
+            } else if p.opposite as f64 >= need {
+                -1.0
+            } else {
+                continue;
+            };
+            links[ia].push((ib, rel, *p));
+            links[ib].push((ia, rel, *p));
+        }
+        // The sign of each run: +1 as tracked, -1 mirrored; a fixed run's sign makes it
+        // as reported (its samples are all kept, or all restored after a resettle).
+        let own_sign = |i: usize| {
+            if tally(i).restored > 0 && tally(i).restored == tally(i).samples {
+                -1.0
+            } else {
+                1.0
+            }
+        };
+        let stated = self.zenith.is_some()
+            && self.chains.values().map(|t| t.outside_stated).sum::<u64>() * 100
+                <= self.chains.values().map(|t| t.samples).sum::<u64>();
+        let mut sign: Vec<Option<f64>> = vec![None; keys.len()];
+        let mut reason: Vec<Option<SideReason>> = vec![None; keys.len()];
+        let mut group: Vec<Option<usize>> = vec![None; keys.len()];
+        let mut verdicts_side: Vec<Side> = vec![Side::AsTracked; keys.len()];
+        for start in 0..keys.len() {
+            if group[start].is_some() {
+                continue;
+            }
+            // The group: every run linked to `start`.
+            let mut members = vec![start];
+            group[start] = Some(start);
+            let mut k = 0;
+            while k < members.len() {
+                let i = members[k];
+                for &(j, _, _) in &links[i] {
+                    if group[j].is_none() {
+                        group[j] = Some(start);
+                        members.push(j);
+                    }
+                }
+                k += 1;
+            }
+            members.sort_unstable();
+            // Signs from the fixed runs outward (breadth first), else from the first run.
+            let roots: Vec<usize> = members.iter().copied().filter(|&i| fixed(i)).collect();
+            let anchored = !roots.is_empty();
+            let mut queue: std::collections::VecDeque<usize> = std::collections::VecDeque::new();
+            if anchored {
+                for &r in &roots {
+                    sign[r] = Some(own_sign(r));
+                    reason[r] = Some(SideReason::NoCrossing);
+                    queue.push_back(r);
+                }
+            } else {
+                sign[members[0]] = Some(1.0);
+                queue.push_back(members[0]);
+            }
+            let mut conflict = false;
+            while let Some(i) = queue.pop_front() {
+                let si = sign[i].unwrap_or(1.0);
+                for &(j, rel, p) in &links[i] {
+                    let want = si * rel;
+                    match sign[j] {
+                        Some(sj) => {
+                            // Two fixed runs are not linked; any other disagreement is.
+                            #[allow(clippy::float_cmp)]
+                            if sj != want {
+                                conflict = true;
+                            }
+                        }
+                        None => {
+                            sign[j] = Some(want);
+                            let (chosen, other) = if rel > 0.0 {
+                                (p.sum_same_mm, p.sum_opposite_mm)
+                            } else {
+                                (p.sum_opposite_mm, p.sum_same_mm)
+                            };
+                            let n = p.shared.max(1) as f64;
+                            reason[j] = Some(SideReason::Distance {
+                                to: keys[i],
+                                chosen_mm: chosen / n,
+                                other_mm: other / n,
+                                votes: (if rel > 0.0 { p.same } else { p.opposite }, p.shared),
+                            });
+                            queue.push_back(j);
+                        }
+                    }
+                }
+            }
+            if conflict {
+                for &i in &members {
+                    if !fixed(i) {
+                        reason[i] = Some(SideReason::Conflict);
+                        verdicts_side[i] = Side::Ambiguous;
+                    }
+                }
+                continue;
+            }
+            if !anchored {
+                // Samples outside the set hemisphere with the group as signed now.
+                let outside: u64 = members
+                    .iter()
+                    .map(|&i| {
+                        let t = tally(i);
+                        if sign[i].unwrap_or(1.0) > 0.0 {
+                            t.restored
+                        } else {
+                            t.samples - t.restored
+                        }
+                    })
+                    .sum();
+                let total: u64 = members.iter().map(|&i| tally(i).samples).sum();
+                let (flip, out) = if outside * 2 > total {
+                    (true, total - outside)
+                } else {
+                    (false, outside)
+                };
+                let inside = total - out;
+                let clear = stated && inside as f64 >= HEMISPHERE_MAJORITY * total as f64;
+                for &i in &members {
+                    if clear {
+                        if flip {
+                            sign[i] = sign[i].map(|s| -s);
+                        }
+                        if !matches!(reason[i], Some(SideReason::Distance { .. })) {
+                            reason[i] = Some(SideReason::Hemisphere {
+                                inside,
+                                outside: out,
+                            });
+                        }
+                    } else {
+                        reason[i] = Some(SideReason::Nothing {
+                            hemisphere_stated: stated,
+                            inside,
+                            outside: out,
+                        });
+                        verdicts_side[i] = Side::Ambiguous;
+                    }
+                }
+            }
+            for &i in &members {
+                if verdicts_side[i] != Side::Ambiguous {
+                    verdicts_side[i] = if sign[i].unwrap_or(1.0) > 0.0 {
+                        Side::AsTracked
+                    } else {
+                        Side::Opposite
+                    };
+                }
+            }
+        }
+        keys.iter()
+            .enumerate()
+            .map(|(i, &key)| SideVerdict {
+                key,
+                side: verdicts_side[i],
+                reason: reason[i].clone().unwrap_or(SideReason::NoCrossing),
+                tally: tally(i),
+            })
+            .collect()
+    }
+}
+
 /// The whole repair of one recording held in memory.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct MirrorReport {
@@ -373,6 +878,8 @@ pub struct MirrorReport {
     pub per_station: Vec<(Station, MirrorCounts)>,
     /// `(frame, station)` of every restored sample, in order.
     pub restored: Vec<(u64, Station)>,
+    /// The side of every continuous run and what decided it.
+    pub sides: Vec<SideVerdict>,
 }
 
 impl MirrorReport {
@@ -385,22 +892,39 @@ impl MirrorReport {
     pub fn dropped_samples(&self) -> u64 {
         self.per_station.iter().map(|(_, c)| c.dropped).sum()
     }
+
+    /// Samples left as reported because their side is ambiguous, over all stations.
+    pub fn ambiguous_samples(&self) -> u64 {
+        self.per_station.iter().map(|(_, c)| c.ambiguous).sum()
+    }
 }
 
-/// Repairs every receiver of a recording in memory: mirrored positions negated back
-/// (their samples marked `m` where they carry no device letter), samples reported while
-/// the device switched sides removed. The recording's own order is the time order.
-pub fn repair_frames(frames: &mut Vec<Frame>, options: MirrorOptions) -> MirrorReport {
-    let mut repairs: Vec<Option<MirrorRepair>> = vec![None; usize::from(MAX_STATION) + 1];
-    // Held samples, per station: (frame index, sample index) in order.
-    let mut held: Vec<Vec<(usize, Station)>> = vec![Vec::new(); usize::from(MAX_STATION) + 1];
-    let mut decisions: Vec<(usize, Station, Decision)> = Vec::new();
-    let apply = |list: &mut Vec<(usize, Station)>,
-                 count: usize,
-                 d: Decision,
-                 out: &mut Vec<(usize, Station, Decision)>| {
-        for (fi, st) in list.drain(..count.min(list.len())) {
-            out.push((fi, st, d));
+/// Repairs every receiver of a recording in memory: each receiver's crossings found
+/// ([`MirrorRepair`]), the side of each continuous run decided from the whole recording
+/// ([`SideEvidence::decide`]; `zenith` the hemisphere the device was set to, if known),
+/// mirrored positions negated back (marked `m` where they carry no device letter),
+/// samples reported while the device switched sides removed, and runs whose side is
+/// ambiguous left as reported and marked [`AMBIGUOUS_FLAG`]. The recording's own order
+/// is the time order.
+pub fn repair_frames(
+    frames: &mut Vec<Frame>,
+    options: MirrorOptions,
+    zenith: Option<Vector3>,
+) -> MirrorReport {
+    let slots = usize::from(MAX_STATION) + 1;
+    let mut repairs: Vec<Option<MirrorRepair>> = vec![None; slots];
+    // Held samples, per station: (frame index, station) in order.
+    let mut held: Vec<Vec<(usize, Station)>> = vec![Vec::new(); slots];
+    // (frame index, station) -> (decision, run).
+    let mut decided: std::collections::BTreeMap<(usize, Station), (Decision, u32)> =
+        std::collections::BTreeMap::new();
+    let settle = |decided: &mut std::collections::BTreeMap<(usize, Station), (Decision, u32)>,
+                  list: &mut Vec<(usize, Station)>,
+                  count: usize,
+                  d: Decision,
+                  chain: u32| {
+        for key in list.drain(..count.min(list.len())) {
+            decided.insert(key, (d, chain));
         }
     };
     for (fi, frame) in frames.iter().enumerate() {
@@ -411,47 +935,124 @@ pub fn repair_frames(frames: &mut Vec<Frame>, options: MirrorOptions) -> MirrorR
             };
             let repair = slot.get_or_insert_with(|| MirrorRepair::new(options));
             let fed = repair.feed(frame.t_s, &s.pose.translation, &s.pose.rotation);
+            let chain = repair.chain();
             if let Some((n, d)) = fed.held {
-                apply(&mut held[k], n, d, &mut decisions);
+                settle(&mut decided, &mut held[k], n, d, chain);
             }
             match fed.current {
-                Some(d) => decisions.push((fi, s.station, d)),
+                Some(d) => {
+                    decided.insert((fi, s.station), (d, chain));
+                }
                 None => held[k].push((fi, s.station)),
             }
         }
     }
-    let mut per_station = Vec::new();
+    let mut counts: Vec<(Station, MirrorCounts)> = Vec::new();
     for (k, slot) in repairs.iter_mut().enumerate() {
         if let Some(repair) = slot {
             if let Some((n, d)) = repair.finish() {
-                apply(&mut held[k], n, d, &mut decisions);
+                settle(&mut decided, &mut held[k], n, d, repair.chain());
             }
+            let mut c = repair.counts();
+            (c.restored, c.stretches) = (0, 0);
             // `k` indexes stations 0..=16.
             #[allow(clippy::cast_possible_truncation)]
-            per_station.push((k as Station, repair.counts()));
+            counts.push((k as Station, c));
         }
     }
+    let mut evidence = SideEvidence::new(zenith, options.slack_mm);
+    let mut samples = Vec::new();
+    for (fi, frame) in frames.iter().enumerate() {
+        samples.clear();
+        for s in &frame.samples {
+            if let Some(&(d, chain)) = decided.get(&(fi, s.station)) {
+                let key = ChainKey {
+                    station: s.station,
+                    chain,
+                };
+                samples.push((key, s.pose.translation, d));
+            }
+        }
+        evidence.frame(frame.frame, &samples);
+    }
+    let sides = evidence.decide();
+    let side_of = |key: ChainKey| {
+        sides
+            .iter()
+            .find(|v| v.key == key)
+            .map_or(Side::AsTracked, |v| v.side)
+    };
     let mut restored = Vec::new();
-    for &(fi, st, d) in &decisions {
-        let frame = &mut frames[fi];
-        match d {
-            Decision::Keep => {}
-            Decision::Restore => {
-                if let Some(s) = frame.samples.iter_mut().find(|s| s.station == st) {
+    let mut last_restored: Vec<bool> = vec![false; slots];
+    for (fi, frame) in frames.iter_mut().enumerate() {
+        let number = frame.frame;
+        frame.samples.retain_mut(|s| {
+            let Some(&(d, chain)) = decided.get(&(fi, s.station)) else {
+                return true;
+            };
+            let (d, ambiguous) = side_of(ChainKey {
+                station: s.station,
+                chain,
+            })
+            .apply(d);
+            let c = counts.iter_mut().find(|(st, _)| *st == s.station);
+            let k = usize::from(s.station);
+            match d {
+                Decision::Drop => return false,
+                Decision::Restore => {
                     s.pose.translation = -s.pose.translation;
                     s.flag = s.flag.or(Some('m'));
-                    restored.push((frame.frame, st));
+                    restored.push((number, s.station));
+                    if let Some((_, c)) = c {
+                        c.restored += 1;
+                        c.stretches += u64::from(!last_restored[k]);
+                    }
+                }
+                Decision::Keep => {
+                    if ambiguous {
+                        s.flag = Some(AMBIGUOUS_FLAG);
+                        if let Some((_, c)) = c {
+                            c.ambiguous += 1;
+                        }
+                    }
                 }
             }
-            Decision::Drop => frame.samples.retain(|s| s.station != st),
-        }
+            last_restored[k] = d == Decision::Restore;
+            true
+        });
     }
     frames.retain(|f| !f.samples.is_empty());
     restored.sort_unstable();
     MirrorReport {
-        per_station,
+        per_station: counts,
         restored,
+        sides,
     }
+}
+
+/// Per station (in order), the samples of `frames` flagged [`AMBIGUOUS_FLAG`]: a
+/// hemisphere side nothing decided, left as reported. Only `stations` are counted when
+/// given. An analysis must refuse them: half of such a run is on the wrong side.
+pub fn ambiguous_samples(frames: &[Frame], stations: Option<&[Station]>) -> Vec<(Station, u64)> {
+    let mut counts = [0u64; MAX_STATION as usize + 1];
+    for f in frames {
+        for s in &f.samples {
+            if s.flag == Some(AMBIGUOUS_FLAG) && stations.is_none_or(|l| l.contains(&s.station)) {
+                counts[usize::from(s.station)] += 1;
+            }
+        }
+    }
+    counts
+        .iter()
+        .enumerate()
+        .filter(|&(_, &n)| n > 0)
+        // `k` indexes stations 0..=16.
+        .map(|(k, &n)| {
+            #[allow(clippy::cast_possible_truncation)]
+            let k = k as Station;
+            (k, n)
+        })
+        .collect()
 }
 
 /// [`fold_frames`] applied to every recording of a capture session (the simulator's
@@ -490,12 +1091,13 @@ mod tests {
     use crate::pose::Euler;
 
     /// A receiver sweeping across the plane y = 0 and back, 240 Hz, orientation turning
-    /// slowly: folded with zenith −y, the device mirrors the stretch where y > 0.
+    /// slowly: folded with zenith −y, the device mirrors the stretch where y > 0 (29 %
+    /// of the 10 s: where sin(0.8 t) > 3/4).
     fn sweep(n: usize) -> Vec<Frame> {
         (0..n)
             .map(|i| {
                 let t = i as f64 / 240.0;
-                let y = -20.0 + 60.0 * (t * 0.8).sin();
+                let y = -45.0 + 60.0 * (t * 0.8).sin();
                 let pose = Pose::from_liberty(
                     Vector3::new(260.0 + 5.0 * t, y, 40.0),
                     Euler::from_deg(30.0 * t, 10.0, -5.0),
@@ -514,7 +1116,7 @@ mod tests {
         let h = Vector3::new(0.0, -1.0, 0.0);
         let n = fold_frames(&mut folded, &h);
         assert!(n > 300, "{n}");
-        let report = repair_frames(&mut folded, MirrorOptions::default());
+        let report = repair_frames(&mut folded, MirrorOptions::default(), Some(h));
         assert_eq!(report.restored_samples(), n as u64);
         assert_eq!(report.dropped_samples(), 0);
         assert_eq!(folded.len(), truth.len());
@@ -525,11 +1127,58 @@ mod tests {
         }
     }
 
+    /// One receiver alone: without the hemisphere nothing tells its side, and half in,
+    /// half out, neither does the hemisphere. Left as reported, flagged.
+    #[test]
+    fn a_lone_receiver_without_a_stated_hemisphere_is_ambiguous() {
+        let truth = sweep(2400);
+        let h = Vector3::new(0.0, -1.0, 0.0);
+        let mut folded = truth.clone();
+        fold_frames(&mut folded, &h);
+        let reported = folded.clone();
+        let report = repair_frames(&mut folded, MirrorOptions::default(), None);
+        assert_eq!(report.restored_samples(), 0);
+        assert_eq!(report.ambiguous_samples(), 2400);
+        assert!(matches!(
+            report.sides[0].reason,
+            SideReason::Nothing {
+                hemisphere_stated: false,
+                ..
+            }
+        ));
+        for (a, b) in folded.iter().zip(&reported) {
+            assert_eq!(a.samples[0].pose, b.samples[0].pose);
+            assert_eq!(a.samples[0].flag, Some(AMBIGUOUS_FLAG));
+        }
+        // Half out: y = 60 sin(0.8 t) is outside half of the time.
+        let even: Vec<Frame> = sweep(2400)
+            .into_iter()
+            .map(|mut f| {
+                f.samples[0].pose.translation.y += 45.0;
+                f
+            })
+            .collect();
+        let mut folded = even;
+        fold_frames(&mut folded, &h);
+        let report = repair_frames(&mut folded, MirrorOptions::default(), Some(h));
+        assert!(
+            matches!(
+                report.sides[0].reason,
+                SideReason::Nothing {
+                    hemisphere_stated: true,
+                    ..
+                }
+            ),
+            "{}",
+            report.sides[0]
+        );
+    }
+
     #[test]
     fn an_unfolded_sweep_is_untouched() {
         let truth = sweep(2400);
         let mut same = truth.clone();
-        let report = repair_frames(&mut same, MirrorOptions::default());
+        let report = repair_frames(&mut same, MirrorOptions::default(), None);
         assert_eq!(report.restored_samples(), 0);
         assert_eq!(same, truth);
     }

@@ -142,9 +142,15 @@ fn check(subject: &str, seed: u64, hand: Hand) {
         let j = analyse(&frames, &FunctionalJointOptions::default()).unwrap();
         let what = format!("{subject} {hand} {}", case.joint);
         assert_eq!(j.kind, JointKind::Hinge, "{what}: {:?}", j.warnings);
-        let centre = j
+        // A point where the motion fixes one, else the axis line's point: either lies
+        // on the axis, and the truth is compared with the axis line.
+        let (centre_in_parent, centre_in_child): (Point3, Point3) = j
             .centre
-            .unwrap_or_else(|| panic!("{what}: no centre: {:?}", j.warnings));
+            .map(|c| (c.in_parent_mm, c.in_child_mm))
+            .or(j
+                .axis_line
+                .map(|l| (l.point_in_parent_mm, l.point_in_child_mm)))
+            .unwrap_or_else(|| panic!("{what}: no centre: {}", j.verdict));
         // Into the world at the reference posture, where the truth is.
         let parent_ref = mean_reference(&c.reference, ps);
         let axis_world = parent_ref.transform_vector(&j.axis_in_parent);
@@ -157,7 +163,7 @@ fn check(subject: &str, seed: u64, hand: Hand) {
         let axis_err = axis_world.angle(&true_axis).to_degrees();
         let true_centre =
             parent_ref.inverse_transform_point(&session.truth.reference.get(case.joint));
-        let centre_err = distance_to_line(&true_centre, &centre.in_parent_mm, &j.axis_in_parent);
+        let centre_err = distance_to_line(&true_centre, &centre_in_parent, &j.axis_in_parent);
         let range_err = (j.angle_deg.range
             - true_range_deg(
                 case.joint,
@@ -176,7 +182,7 @@ fn check(subject: &str, seed: u64, hand: Hand) {
             "{what}: centre {centre_err} mm"
         );
         assert!(range_err < RANGE_DEG, "{what}: range {range_err}°");
-        let _: Point3 = centre.in_child_mm;
+        assert!(centre_in_child.coords.iter().all(|v| v.is_finite()));
     }
 }
 

@@ -5,6 +5,8 @@
 //!   for a driver;
 //! - [`pose`]: a hinge, the pose of a rotation about an axis through a point;
 //! - [`frames`]: frames compared sample by sample within stated tolerances;
+//! - [`hemisphere`]: two receivers of a knee across a Liberty's hemisphere boundary,
+//!   and what the device reports for them;
 //! - [`noise`]: seeded noise from `rand_chacha`, the same on every platform;
 //! - [`fixtures`]: the repository's `data/` folders, copies of them, and
 //!   simulated session folders written into a temporary folder;
@@ -16,6 +18,7 @@
 
 pub mod fixtures;
 pub mod frames;
+pub mod hemisphere;
 pub mod noise;
 pub mod pose;
 pub mod pty;

@@ -31,13 +31,16 @@ pub use report::{ImportReport, SkippedRows};
 use report::{hint_note, skipped_note};
 use row::{OutFrame, Record, RowError, RowReader, row_err};
 pub use stats::{IntervalStats, StationStats};
-use writer::{MAX_PENDING_FRAMES, StationState, Writer};
+use writer::{Emit, MAX_PENDING_FRAMES, StationState, Writer};
 
 use crate::error::{Problem, SessionError};
 use crate::recording::RECORDING_HEADER;
 use crate::scan::{self, Fields};
 use crate::sink::Sink;
-use phalanx_core::hemisphere::{Decision, MirrorCounts, MirrorOptions, MirrorRepair};
+use phalanx_core::hemisphere::{
+    AMBIGUOUS_FLAG, ChainKey, Decision, MirrorCounts, MirrorOptions, MirrorRepair, Side,
+    SideEvidence, SideVerdict,
+};
 use phalanx_core::math::{Matrix3, Rotation3, Vector3};
 use phalanx_core::pose::{Euler, Pose, project_to_rotation};
 use phalanx_core::sample::{MAX_STATION, Station};
@@ -80,6 +83,10 @@ pub struct ImportOptions {
     pub repair_hemisphere: bool,
     /// The repair's thresholds.
     pub mirror: MirrorOptions,
+    /// The hemisphere zenith the device was set to, when known (`repair-hemisphere
+    /// --hemisphere`); a layout's `hemisphere` is used when this is `None`. It decides the
+    /// side of a mirrored stretch that no other receiver decides (METHODS §13).
+    pub hemisphere: Option<[f64; 3]>,
 }
 
 impl Default for ImportOptions {
@@ -90,6 +97,7 @@ impl Default for ImportOptions {
             skip_bad_rows: false,
             repair_hemisphere: true,
             mirror: MirrorOptions::default(),
+            hemisphere: None,
         }
     }
 }
@@ -147,13 +155,25 @@ fn units_hint(distance: f64) -> String {
 
 /// Imports `input` into the recording CSV `output` (written under `<output>.partial`
 /// and renamed at the end; nothing is left under `output` on failure).
+///
+/// The side of each mirrored stretch is decided from the whole recording (METHODS §13):
+/// the file is read once to find the crossings and gather the evidence, and, where that
+/// changes any side the first reading took, once more to write the decided sides.
 pub fn import_file(
     input: &Path,
     source_kind: &ImportSource,
     output: &Path,
     options: &ImportOptions,
 ) -> Result<ImportReport, ImportError> {
-    let result = import_inner(input, source_kind, output, options);
+    let result =
+        import_inner(input, source_kind, output, options, None).and_then(|(report, evidence)| {
+            let sides = evidence.decide();
+            if sides.iter().all(|v| v.side == Side::AsTracked) {
+                return Ok(ImportReport { sides, ..report });
+            }
+            let (report, _) = import_inner(input, source_kind, output, options, Some(&sides))?;
+            Ok(ImportReport { sides, ..report })
+        });
     if result.is_err() {
         let _ = std::fs::remove_file(crate::sink::partial_path(output));
     }
@@ -166,7 +186,8 @@ fn import_inner(
     source_kind: &ImportSource,
     output: &Path,
     options: &ImportOptions,
-) -> Result<ImportReport, ImportError> {
+    sides: Option<&[SideVerdict]>,
+) -> Result<(ImportReport, SideEvidence), ImportError> {
     let phalanx_layout;
     let (layout, kind) = match source_kind {
         ImportSource::Layout(l) => (Some(l), "layout"),
@@ -265,6 +286,11 @@ fn import_inner(
         records: 0,
         host_column,
     };
+    let zenith = options
+        .hemisphere
+        .or(layout.and_then(|l| l.hemisphere))
+        .map(Vector3::from);
+    let mut emit = Emit::new(zenith, options.mirror.slack_mm, sides);
 
     let mut reader = RowReader { plan: &plan };
     let mut stations: Vec<StationState> = (0..=MAX_STATION)
@@ -294,20 +320,22 @@ fn import_inner(
                         pending: &mut VecDeque<OutFrame>,
                         pending_base: &mut u64,
                         stations: &mut [StationState],
-                        writer: &mut Writer|
+                        writer: &mut Writer,
+                        emit: &mut Emit|
      -> Result<(), SessionError> {
         let seq = *pending_base + pending.len() as u64;
         let mut frame = frame;
         for (k, r) in frame.records.iter_mut().enumerate() {
             let st = &mut stations[usize::from(r.station)];
             if !options.repair_hemisphere {
-                r.decision = Some(Decision::Keep);
+                r.decision = Some((Decision::Keep, 0));
                 continue;
             }
             let repair = st
                 .repair
                 .get_or_insert_with(|| MirrorRepair::new(options.mirror));
             let fed = repair.feed(frame.t_s, &r.pose.translation, &r.pose.rotation);
+            let chain = repair.chain();
             if let Some((n, d)) = fed.held {
                 for _ in 0..n {
                     if let Some((fseq, idx)) = st.held.pop_front()
@@ -315,12 +343,12 @@ fn import_inner(
                             .checked_sub(*pending_base)
                             .and_then(|i| pending.get_mut(usize::try_from(i).ok()?))
                     {
-                        f.records[idx].decision = Some(d);
+                        f.records[idx].decision = Some((d, chain));
                     }
                 }
             }
             match fed.current {
-                Some(d) => r.decision = Some(d),
+                Some(d) => r.decision = Some((d, chain)),
                 None => st.held.push_back((seq, k)),
             }
         }
@@ -331,12 +359,13 @@ fn import_inner(
                 if let Some(repair) = st.repair.as_mut()
                     && let Some((_, d)) = repair.release()
                 {
+                    let chain = repair.chain();
                     for (fseq, idx) in st.held.drain(..) {
                         if let Some(f) = fseq
                             .checked_sub(*pending_base)
                             .and_then(|i| pending.get_mut(usize::try_from(i).ok()?))
                         {
-                            f.records[idx].decision = Some(d);
+                            f.records[idx].decision = Some((d, chain));
                         }
                     }
                 }
@@ -350,15 +379,7 @@ fn import_inner(
                 break;
             };
             *pending_base += 1;
-            for r in &mut done.records {
-                if r.decision == Some(Decision::Restore) {
-                    r.pose.translation = -r.pose.translation;
-                    if !r.flags.contains('m') {
-                        r.flags.push('m');
-                    }
-                }
-            }
-            writer.write(&done)?;
+            emit.emit(&mut done, writer)?;
         }
         Ok(())
     };
@@ -476,6 +497,7 @@ fn import_inner(
                     &mut pending_base,
                     &mut stations,
                     &mut writer,
+                    &mut emit,
                 )?;
             }
             current = Some(OutFrame {
@@ -526,6 +548,7 @@ fn import_inner(
             &mut pending_base,
             &mut stations,
             &mut writer,
+            &mut emit,
         )?;
     }
     // Whatever is still held stays on its station's current side.
@@ -533,26 +556,19 @@ fn import_inner(
         if let Some(repair) = st.repair.as_mut()
             && let Some((_, d)) = repair.release()
         {
+            let chain = repair.chain();
             for (fseq, idx) in st.held.drain(..) {
                 if let Some(f) = fseq
                     .checked_sub(pending_base)
                     .and_then(|i| pending.get_mut(usize::try_from(i).ok()?))
                 {
-                    f.records[idx].decision = Some(d);
+                    f.records[idx].decision = Some((d, chain));
                 }
             }
         }
     }
     for mut f in pending.drain(..) {
-        for r in &mut f.records {
-            if r.decision == Some(Decision::Restore) {
-                r.pose.translation = -r.pose.translation;
-                if !r.flags.contains('m') {
-                    r.flags.push('m');
-                }
-            }
-        }
-        writer.write(&f)?;
+        emit.emit(&mut f, &mut writer)?;
     }
     if writer.records == 0 {
         return Err(ImportError::Empty {
@@ -569,12 +585,13 @@ fn import_inner(
         }
         let mut stats = st.stats;
         stats.mirror = st.repair.map_or_else(MirrorCounts::default, |r| r.counts());
+        emit.counts(k, &mut stats.mirror);
         // `k` indexes 0..=16.
         #[allow(clippy::cast_possible_truncation)]
         per_station.insert(k as Station, stats);
     }
     let duration_s = last_frame.map_or(0.0, |(_, t, _)| t - t0.unwrap_or(t));
-    Ok(ImportReport {
+    let report = ImportReport {
         input: input.to_owned(),
         output: output.to_owned(),
         source: kind,
@@ -589,8 +606,10 @@ fn import_inner(
         skipped,
         repeats_dropped: options.drop_repeats,
         extra_columns: plan.extra_names.clone(),
-        hemisphere: layout.and_then(|l| l.hemisphere),
-    })
+        hemisphere: options.hemisphere.or(layout.and_then(|l| l.hemisphere)),
+        sides: Vec::new(),
+    };
+    Ok((report, emit.evidence))
 }
 
 /// The rotation of the unit quaternion `w + xi + yj + zk` (Hamilton's convention, as the

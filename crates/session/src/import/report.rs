@@ -56,8 +56,10 @@ pub struct ImportReport {
     pub repeats_dropped: bool,
     /// Extra columns kept, by their output names.
     pub extra_columns: Vec<String>,
-    /// The hemisphere zenith the layout states, if any.
+    /// The hemisphere zenith the layout (or the options) state, if any.
     pub hemisphere: Option<[f64; 3]>,
+    /// The side of every receiver's continuous run and what decided it (METHODS §13).
+    pub sides: Vec<phalanx_core::hemisphere::SideVerdict>,
 }
 
 impl ImportReport {
@@ -69,6 +71,12 @@ impl ImportReport {
     /// Samples restored from hemisphere mirrors over all stations.
     pub fn mirrored(&self) -> u64 {
         self.stations.values().map(|s| s.mirror.restored).sum()
+    }
+
+    /// Samples whose hemisphere side nothing decides, left as the device reported them
+    /// and flagged `h`, over all stations.
+    pub fn ambiguous(&self) -> u64 {
+        self.stations.values().map(|s| s.mirror.ambiguous).sum()
     }
 
     /// Rows skipped over all reasons.
@@ -135,6 +143,14 @@ impl fmt::Display for ImportReport {
                 },
             )?;
             let m = &s.mirror;
+            if m.ambiguous > 0 {
+                write!(
+                    f,
+                    "; hemisphere: {} samples of ambiguous side left as reported (flag {})",
+                    m.ambiguous,
+                    phalanx_core::hemisphere::AMBIGUOUS_FLAG
+                )?;
+            }
             if m.restored + m.dropped + m.resettled > 0 {
                 write!(
                     f,
@@ -148,10 +164,21 @@ impl fmt::Display for ImportReport {
                         m.resettled
                     )?;
                 }
-            } else {
+            } else if m.ambiguous == 0 {
                 write!(f, "; hemisphere mirrors: none")?;
             }
             writeln!(f)?;
+        }
+        for v in self.sides.iter().filter(|v| v.tally.crossings > 0) {
+            writeln!(f, "  hemisphere side: {v}")?;
+        }
+        if self.ambiguous() > 0 {
+            writeln!(
+                f,
+                "  WARNING: the hemisphere side of {} samples is ambiguous: they are left as the device reported them (flag {}), and `phalanx joint` and `model build` refuse them; state the hemisphere the device was set to (the layout's \"hemisphere\", or repair-hemisphere --hemisphere) if the receivers worked inside it",
+                self.ambiguous(),
+                phalanx_core::hemisphere::AMBIGUOUS_FLAG
+            )?;
         }
         if let Some([x, y, z]) = self.hemisphere {
             writeln!(f, "  hemisphere zenith (from the layout): [{x}, {y}, {z}]")?;

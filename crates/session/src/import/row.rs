@@ -22,7 +22,9 @@ pub(super) struct Record {
     pub(super) extras: std::rc::Rc<str>,
     /// Our own format: the row's `frame` to `roll_deg` as written.
     pub(super) text: Option<String>,
-    pub(super) decision: Option<Decision>,
+    /// The hemisphere repair's decision and the receiver's continuous run it belongs to
+    /// ([`phalanx_core::hemisphere::MirrorRepair::chain`]).
+    pub(super) decision: Option<(Decision, u32)>,
 }
 
 /// One output frame being assembled or waiting for the hemisphere repair.
