@@ -217,7 +217,7 @@ fn the_sample_sessions_in_data_pass() {
 }
 
 #[test]
-fn the_real_recording_imports_with_one_line_and_shows_one_axis_and_no_centre() {
+fn the_real_recording_imports_with_one_line_and_shows_one_axis_and_a_loose_centre() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rotation.csv");
     let report = ok(&phalanx(&[
@@ -245,15 +245,18 @@ fn the_real_recording_imports_with_one_line_and_shows_one_axis_and_no_centre() {
         "--plot",
         p(&png),
     ]));
-    assert!(table.contains("not determined"), "{table}");
+    assert!(table.contains("verdict"), "{table}");
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(j["format"], "phalanx-joint/1");
     assert_eq!(j["kind"], "hinge");
     let range = j["angle_deg"]["range"].as_f64().unwrap();
     assert!((80.0..100.0).contains(&range), "range {range}");
-    assert!(j["centre_in_parent_mm"].is_null() && j["centre_in_child_mm"].is_null());
-    assert!(!j["warnings"].as_array().unwrap().is_empty());
+    // A receiver turned by hand has no fixed centre (the SCoRE fit leaves 26 mm RMS,
+    // data/real/README.md): whatever centre is given is uncertain by centimetres.
+    let u = j["centre_uncertainty_mm"].as_f64().unwrap();
+    assert!(u > 20.0, "uncertainty {u} mm");
+    assert!(j["verdict"].as_str().is_some_and(|v| !v.is_empty()));
     let off = j["off_axis_rms_deg"].as_f64().unwrap();
     assert!(off < 5.0, "a few degrees off the axis: {off}");
     let head = std::fs::read(&png).unwrap();
@@ -296,7 +299,7 @@ fn the_real_recording_imports_with_one_line_and_shows_one_axis_and_no_centre() {
         "2",
     ]));
     assert!(
-        table.contains("hinge") && table.contains("not determined"),
+        table.contains("hinge") && table.contains("verdict"),
         "{table}"
     );
 }
@@ -368,7 +371,7 @@ fn a_simulated_session_across_the_hemisphere_is_repaired_to_the_truth() {
         "distal",
     ]));
     assert!(
-        table.contains("hinge") && table.contains("centre in parent"),
+        table.contains("hinge") && table.contains("axis line, parent"),
         "{table}"
     );
 }

@@ -744,7 +744,7 @@ fn judge_centre(
             }),
             axis_line,
             verdict_kind: CentreVerdict::Point,
-            verdict: p.describe("centre (a point) fixed to"),
+            verdict: p.describe("centre (a point) known to"),
             uncertainty_mm: Some(p.uncertainty),
             bootstrap_mm: Some(p.boot),
             rms_mm: rms((p.cp, p.cc)),
@@ -758,7 +758,7 @@ fn judge_centre(
             axis_line,
             verdict_kind: CentreVerdict::AxisLine,
             verdict: l.describe(
-                "the motion turns about one axis, so the centre's place along it is free: the axis line (a point on it nearest both receivers' origins, and its direction) is fixed across the axis to",
+                "the motion turns about one axis, so the centre's place along it is free: the axis line (a point on it nearest both receivers' origins, and its direction) is known across the axis to",
             ),
             uncertainty_mm: Some(l.uncertainty),
             bootstrap_mm: Some(l.boot),
