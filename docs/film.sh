@@ -6,6 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # FILM=igtl films only docs/studio-igtl.png; BIN=path uses a binary already built.
+# The 3D view is drawn by wgpu: under Xvfb, Mesa's llvmpipe (software) renders it.
 if [ -z "${BIN:-}" ]; then
     cargo build --release -p phalanx-studio
     BIN=target/release/phalanx-studio
@@ -41,10 +42,12 @@ while time.time() < end and s.recv(65536):
 }
 if [ "${FILM:-all}" = igtl ]; then igtl; exit 0; fi
 
-# The setup step, as a user first sees it.
-DISPLAY=:99 timeout 8 $BIN --out "$OUT-setup" --subject A >/dev/null 2>&1 &
+# The setup step, as a user first sees it: no --out, so the session folder is
+# the default one under the (here, a fresh) home's per-user data folder.
+SETUP_HOME=$(mktemp -d)
+DISPLAY=:99 HOME="$SETUP_HOME" XDG_DATA_HOME= timeout 12 $BIN --subject A >/dev/null 2>&1 &
 SETUP=$!
-sleep 5; shot setup; wait $SETUP || true
+sleep 9; shot setup; wait $SETUP || true
 
 DISPLAY=:99 $BIN --autopilot --subject B --seed 7 --out "$OUT" >/dev/null 2>&1 &
 PID=$!
@@ -54,6 +57,15 @@ waitfor "$OUT/grasp.csv.partial"; sleep 9; shot grasp
 waitfor "$OUT/model.json"
 for _ in $(seq 1 300); do ls "$OUT"/trials/*.partial >/dev/null 2>&1 && break; sleep 0.2; done
 sleep 3; shot trial
+kill $PID
+wait $PID 2>/dev/null || true
+
+# A trial with the joint centres and axes shown (--joints, the view's checkbox).
+DISPLAY=:99 $BIN --autopilot --joints --subject B --seed 7 --out "$OUT-joints" >/dev/null 2>&1 &
+PID=$!
+waitfor "$OUT-joints/model.json"
+for _ in $(seq 1 300); do ls "$OUT-joints"/trials/*.partial >/dev/null 2>&1 && break; sleep 0.2; done
+sleep 4; shot joints
 kill $PID
 wait $PID 2>/dev/null || true
 igtl
