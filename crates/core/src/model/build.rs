@@ -334,14 +334,39 @@ pub fn build_model_with_drifts(
     ] {
         q.drift = q.drift.or(e);
     }
+    let mut centre = PerJoint {
+        mp: method(drift.mp),
+        pip: method(drift.pip),
+        dip: method(drift.dip),
+    };
+    // The whole-chain fit where plain SCoRE was chosen (METHODS §6b).
+    let model = if options.chain_fit && options.choose_centres_from_data {
+        let chain = super::chain_fit::apply_chain(
+            capture,
+            model,
+            &quality,
+            [!drift.mp, !drift.pip, !drift.dip],
+        );
+        for (c, used) in [&mut centre.mp, &mut centre.pip, &mut centre.dip]
+            .into_iter()
+            .zip(chain.used)
+        {
+            if used {
+                *c = CentreMethod::Chain;
+            }
+        }
+        reasons.push(chain.reason);
+        quality
+            .length_warnings
+            .clone_from(&chain.model.quality.length_warnings);
+        chain.model
+    } else {
+        model
+    };
     quality.selection = Some(ModelSelection {
         from_data: options.choose_centres_from_data,
         mp_axis_from_data: options.choose_mp_axis_from_data,
-        centre: PerJoint {
-            mp: method(drift.mp),
-            pip: method(drift.pip),
-            dip: method(drift.dip),
-        },
+        centre,
         mp_axis: mp_axis(choice.mp_reference_axis),
         reasons,
     });

@@ -10,9 +10,11 @@
 //!   - `sagittal`: the sagittal plane and the centres on it (4-1-3),
 //!   - `joint_fit`: one joint from the grasp (4-1-2),
 //!   - `segment_frames`: the segment frames of the advanced calibration (2-2-3-2),
-//!   - `choose`: which estimators the data support.
+//!   - `choose`: which estimators the data support,
+//!   - `chain_fit`: every joint of a digit at once, with the landmarks as priors.
 
 mod build;
+mod chain_fit;
 mod choose;
 mod file;
 mod joint_fit;
@@ -23,6 +25,10 @@ mod types;
 pub use build::{
     BUILD_READS, BuildReads, ModelError, build_model, build_model_report, build_model_with_drifts,
     joint_segments, landmark_carrier,
+};
+pub use chain_fit::{
+    CHI2_6DOF_99, ChainFit, ChainInput, ChainJoint, ChainJointInput, ChainOptions, LandmarkPrior,
+    chain_fit, fit_chain, landmark_priors,
 };
 pub use choose::{
     EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,

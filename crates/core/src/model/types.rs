@@ -189,6 +189,12 @@ pub struct BuildOptions {
     /// `synth::study` (it moves the landmarks by a fraction of a millimetre).
     #[serde(default)]
     pub stylus_correction: bool,
+    /// Where the data chose plain SCoRE ([`BuildOptions::choose_centres_from_data`]), take
+    /// the whole-chain fit's centres instead (METHODS §6b: SCoRE over every grasp frame,
+    /// fused with the landmark priors where the two agree within their measured
+    /// uncertainties).
+    #[serde(default = "yes")]
+    pub chain_fit: bool,
 }
 
 fn yes() -> bool {
@@ -206,6 +212,7 @@ impl Default for BuildOptions {
             choose_centres_from_data: true,
             choose_mp_axis_from_data: true,
             stylus_correction: false,
+            chain_fit: true,
         }
     }
 }
@@ -218,14 +225,18 @@ pub enum CentreMethod {
     Score,
     /// SCoRE with the sliding receivers' offsets drifting with the joint angle.
     Drift,
+    /// The whole-chain fit (METHODS §6b): SCoRE over every grasp frame, with the
+    /// landmark priors where they agree with it.
+    Chain,
 }
 
 impl CentreMethod {
-    /// `score` or `drift` (the values of `--centre`).
+    /// `score`, `drift` or `chain`.
     pub fn name(self) -> &'static str {
         match self {
             CentreMethod::Score => "score",
             CentreMethod::Drift => "drift",
+            CentreMethod::Chain => "chain",
         }
     }
 }
