@@ -267,7 +267,7 @@ mod realistic_tests {
         assert!(q.pivot.systematic_mm() > 0.2, "{:?}", q.pivot);
         let sel = q.selection.as_ref().unwrap();
         for c in [sel.centre.mp, sel.centre.pip, sel.centre.dip] {
-            assert_eq!(c, CentreMethod::Score, "{:?}", sel.reasons);
+            assert_eq!(c, CentreMethod::Chain, "{:?}", sel.reasons);
         }
         assert!(
             sel.reasons[0].contains("systematic tracker error"),

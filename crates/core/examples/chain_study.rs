@@ -58,10 +58,13 @@ fn plain() -> BuildOptions {
     }
 }
 
+/// One joint's diagnosis: SCoRE's error, its measured SD, the landmark prior's error, χ².
+type Diagnosis = (f64, f64, f64, f64);
+
 struct Row {
     name: String,
     /// Landmarks alone, per joint: (score error, score SD, landmark prior error, chi²).
-    diag: [(f64, f64, f64, f64); 3],
+    diag: [Diagnosis; 3],
     /// Per method, centre errors [mp, pip, dip] and length errors [prox, mid, dist].
     centre: Vec<[f64; 3]>,
     length: Vec<[f64; 3]>,
@@ -202,9 +205,7 @@ fn main() {
     }
     let n = rows.len() as f64;
     for (j, name) in ["MP", "PIP", "DIP"].iter().enumerate() {
-        let m = |f: &dyn Fn(&(f64, f64, f64, f64)) -> f64| {
-            rows.iter().map(|r| f(&r.diag[j])).sum::<f64>() / n
-        };
+        let m = |f: &dyn Fn(&Diagnosis) -> f64| rows.iter().map(|r| f(&r.diag[j])).sum::<f64>() / n;
         println!(
             "{name}: SCoRE error {:.2} mm, its measured SD {:.2} mm (2-D RMS {:.2}), landmark prior error {:.2} mm, χ² {:.1}",
             m(&|d| d.0),

@@ -286,7 +286,7 @@ fn score_term(
     plane: &SagittalPlane,
     cycles: &CycleOptions,
     tracker_mm: f64,
-    options: &ChainOptions,
+    options: ChainOptions,
 ) -> Result<(Vector2, f64, f64), ModelError> {
     let name = joint.name;
     let series: Vec<(&Pose, &Pose)> = joint.grasp.iter().map(|&(_, p, c)| (p, c)).collect();
@@ -353,11 +353,18 @@ fn score_term(
         .collect();
     let high: Vec<usize> = all.iter().copied().filter(|&i| angle[i] > median).collect();
     // To first order the centre the receivers see moves linearly with the angle, so the
-    // two halves' centres, at their mean angles, extrapolate to the whole grasp's mean
-    // angle against the reference posture's (where the angle is 0): that distance is the
-    // bias of the whole-grasp centre, its RMS per coordinate that over √2.
-    let mean_of =
-        |index: &[usize]| index.iter().map(|&i| angle[i]).sum::<f64>() / index.len().max(1) as f64;
+    // two halves' centres, at their effective angles, extrapolate to the whole grasp's
+    // against the reference posture's (where the angle is 0): that distance is the bias
+    // of the whole-grasp centre, its RMS per coordinate that over √2. A frame tells the
+    // centre by how far it has turned, `|I − R(θ)|² ≈ θ²`: a solve's effective angle is
+    // the θ²-weighted mean, `Σθ³ / Σθ²`.
+    let mean_of = |index: &[usize]| {
+        let (num, den) = index.iter().fold((0.0, 0.0), |(n, d), &i| {
+            let a2 = angle[i] * angle[i];
+            (n + a2 * angle[i], d + a2)
+        });
+        if den > 0.0 { num / den } else { 0.0 }
+    };
     let (mean_low, mean_high, mean_all) = (mean_of(&low), mean_of(&high), mean_of(&all));
     let systematic = match (solve(&low), solve(&high)) {
         (Ok((a, _)), Ok((b, _))) if mean_high - mean_low > 1e-3 => {
@@ -383,7 +390,7 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
             plane,
             &input.cycles,
             input.tracker_mm,
-            options,
+            *options,
         )?);
     }
     let landmarks: Vec<Vector2> = input

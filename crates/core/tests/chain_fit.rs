@@ -1,0 +1,128 @@
+//! The whole-chain fit (`model::chain_fit`, METHODS §6b) against simulated truth.
+//!
+//! What is asserted, and why:
+//! - On exact data (no noise, no artefact, no tracker error) SCoRE over every grasp frame
+//!   is exact, its measured uncertainty vanishes, and the fused centre stays on it
+//!   whatever the landmark priors say: within 1e-3 mm (the landmark's pull is its
+//!   weight, σ_S² / σ_L² with σ_S at its 1e-3 mm floor, times its few-mm error).
+//! - With nothing on, the chain fit is the textbook SCoRE + SARA of
+//!   `python/numpy_model_build.py` (every grasp frame, the centre where the axis
+//!   crosses the sagittal plane): the same centres to rounding.
+//! - On the `thesis` preset (the first two subjects of the 40-session study, both
+//!   hands) the default build takes the chain fit where it takes plain SCoRE, and its
+//!   mean centre error is at least 25 % below textbook SCoRE's (the target of METHODS
+//!   §6b; the 40-session study measures 41 %, the four sessions here 42 %), its model
+//!   consistent: each joint's centre in both receivers is the world centre.
+
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used)]
+
+use phalanx_core::joint::{sara_axis, score};
+use phalanx_core::math::Point3;
+use phalanx_core::model::{
+    BuildOptions, CentreMethod, ChainOptions, build_model_report, chain_fit,
+};
+use phalanx_core::pose::Pose;
+use phalanx_core::sample::{Hand, Segment};
+use phalanx_synth::study::{StudyOptions, study_session};
+use phalanx_synth::{SimConfig, Subject, simulate_session};
+
+fn plain() -> BuildOptions {
+    BuildOptions {
+        artefact_drift: false,
+        mp_reference_axis: false,
+        choose_centres_from_data: false,
+        choose_mp_axis_from_data: false,
+        ..BuildOptions::default()
+    }
+}
+
+#[test]
+fn exact_data_stay_exact_and_nothing_on_is_the_textbook_score() {
+    let s = simulate_session(
+        &Subject::preset("B").unwrap(),
+        &SimConfig {
+            rate_hz: 60.0,
+            ..SimConfig::noiseless()
+        },
+    );
+    let (model, q) = build_model_report(&s.capture, &plain()).unwrap();
+    let t = &s.truth.reference;
+    let truth = [t.mp, t.pip, t.dip];
+    for options in [
+        ChainOptions::none(),
+        ChainOptions::default(),
+        ChainOptions::all(),
+    ] {
+        let fit = chain_fit(&s.capture, &model, &q, &options).unwrap();
+        assert!(fit.consistent(), "{fit:?}");
+        for (c, t) in fit.centres().iter().zip(&truth) {
+            assert!((c - t).norm() < 1e-3, "{options:?}: {}", (c - t).norm());
+        }
+    }
+    // The textbook solve by hand: every grasp frame, the SARA line across the plane.
+    let map = &s.capture.meta.stations;
+    let r = &model.reference_receivers;
+    let plane = &q.sagittal_plane;
+    let fit = chain_fit(&s.capture, &model, &q, &ChainOptions::none()).unwrap();
+    for (k, (p, c, reference)) in [
+        (Segment::Dorsum, Segment::Proximal, r.dorsum),
+        (Segment::Proximal, Segment::Middle, r.proximal),
+        (Segment::Middle, Segment::Distal, r.middle),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (sp, sc) = (map.station(p).unwrap(), map.station(c).unwrap());
+        let pairs: Vec<(Pose, Pose)> = s
+            .capture
+            .grasp
+            .iter()
+            .filter_map(|f| Some((*f.pose(sp)?, *f.pose(sc)?)))
+            .collect();
+        let f = score("joint", &pairs, true).unwrap();
+        let a = reference.rotation * sara_axis(&f).dir_in_parent;
+        let p0: Point3 = reference.transform_point(&f.centre_in_parent);
+        let x = p0 + a * ((plane.point - p0).dot(&plane.normal) / a.dot(&plane.normal));
+        assert!((fit.centres()[k] - x).norm() < 1e-9, "{k}");
+    }
+}
+
+#[test]
+fn on_thesis_data_the_default_takes_the_chain_fit_and_beats_textbook_score() {
+    let options = StudyOptions::default();
+    let (mut chain, mut textbook) = (0.0, 0.0);
+    for k in 0..2 {
+        for hand in [Hand::Right, Hand::Left] {
+            let (s, _) = study_session(&options, k, hand);
+            let t = &s.truth.reference;
+            let truth = [t.mp, t.pip, t.dip];
+            let (pm, pq) = build_model_report(&s.capture, &plain()).unwrap();
+            let none = chain_fit(&s.capture, &pm, &pq, &ChainOptions::none()).unwrap();
+            let (model, q) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+            let sel = q.selection.as_ref().unwrap();
+            for c in [sel.centre.mp, sel.centre.pip, sel.centre.dip] {
+                assert_eq!(c, CentreMethod::Chain, "{:?}", sel.reasons);
+            }
+            let r = &model.reference_receivers;
+            let m = &model.reference;
+            for (j, centre, parent, child) in [
+                (&model.joints.mp, m.mp, r.dorsum, r.proximal),
+                (&model.joints.pip, m.pip, r.proximal, r.middle),
+                (&model.joints.dip, m.dip, r.middle, r.distal),
+            ] {
+                assert!((parent.transform_point(&j.centre_in_parent_mm) - centre).norm() < 1e-9);
+                assert!((child.transform_point(&j.centre_in_child_mm) - centre).norm() < 1e-9);
+            }
+            assert!((model.lengths_mm.middle - (m.pip - m.dip).norm()).abs() < 1e-9);
+            for (k, t) in truth.iter().enumerate() {
+                chain += ([m.mp, m.pip, m.dip][k] - t).norm();
+                textbook += (none.centres()[k] - t).norm();
+            }
+        }
+    }
+    assert!(
+        chain < 0.75 * textbook,
+        "chain {chain:.2}, textbook {textbook:.2}"
+    );
+}
