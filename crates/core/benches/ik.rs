@@ -1,5 +1,5 @@
 //! Per-frame cost of the two-receiver IKs, and of the `k` crate's Jacobian IK on
-//! the same chain and frames, side by side (issue 4: user-axis ≤ 5 µs, thesis ≤ 1 µs).
+//! the same chain and frames, side by side (targets: user-axis ≤ 5 µs, thesis ≤ 1 µs a frame).
 //!
 //! `cargo bench -p phalanx-core --bench ik`
 // The known chain of the tests is shared; its helpers unwrap on constants.
@@ -208,7 +208,7 @@ fn bench_ik(c: &mut Criterion) {
         prev = Some(s);
     }
     eprintln!(
-        "mean PIP error on the bench frames: user-axis {:.3} mm ({:.1} Gauss-Newton iterations a frame), k Jacobian {:.3} mm ({fails} of {n} frames did not converge)",
+        "mean PIP error on the bench frames: user-axis {:.3} mm ({:.1} Levenberg-Marquardt iterations a frame), k Jacobian {:.3} mm ({fails} of {n} frames did not converge)",
         err_user / n as f64,
         iterations as f64 / n as f64,
         err_k / n as f64

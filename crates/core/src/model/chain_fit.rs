@@ -35,7 +35,7 @@
 // `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{ModelError, SagittalPlane};
+use super::{ModelError, SagittalPlane, SelectionReason};
 use crate::cycles::{CycleOptions, extract_cycles};
 use crate::digit::Digit;
 use crate::joint::{
@@ -603,7 +603,7 @@ pub(super) fn with_centres(
     place(&mut joints.dip, &reference.dip, &refs.middle, &refs.distal);
     model.quality.length_warnings = crate::anthropometry::check_lengths(&model.lengths_mm)
         .into_iter()
-        .map(|w| w.message)
+        .map(super::Finding::Made)
         .collect();
     model
 }
@@ -614,8 +614,8 @@ pub(super) struct ChainChoice {
     pub(super) model: super::FingerModel,
     /// Per joint (proximal to distal), whether its centre is the chain fit's.
     pub(super) used: [bool; 3],
-    /// Why, one sentence.
-    pub(super) reason: String,
+    /// Why.
+    pub(super) reason: SelectionReason,
 }
 
 /// The chain fit's centres in place of plain SCoRE's at the joints in `plain` (the
@@ -628,42 +628,26 @@ pub(super) fn apply_chain(
     quality: &super::ModelQuality,
     plain: [bool; 3],
 ) -> ChainChoice {
-    let unchanged = |model, reason: String| ChainChoice {
+    let unchanged = |model, reason| ChainChoice {
         model,
         used: [false; 3],
         reason,
     };
     if !plain.iter().any(|&p| p) {
-        return unchanged(model, "chain fit: no joint takes plain SCoRE".to_owned());
+        return unchanged(model, SelectionReason::ChainNotNeeded);
     }
-    let fit = match chain_fit(capture, &model, quality, &ChainOptions::default()) {
-        Ok(f) => f,
-        Err(e) => return unchanged(model, format!("chain fit: not made ({e}): plain SCoRE")),
+    let Ok(fit) = chain_fit(capture, &model, quality, &ChainOptions::default()) else {
+        return unchanged(model, SelectionReason::ChainNotMade);
     };
     let chi2 = fit.chi2().unwrap_or(0.0);
     let (fit, reason) = if fit.consistent() {
-        let sd: Vec<String> = fit
-            .joints
-            .iter()
-            .map(|j| format!("{:.1}/{:.1}", j.sd_mm[0], j.sd_mm[1]))
-            .collect();
-        (
-            fit,
-            format!(
-                "chain fit: the landmark priors agree with the SCoRE centres (χ² {chi2:.1} ≤ {CHI2_6DOF_99} on 6 degrees of freedom): fused, SD along the bone / dorsal {} mm",
-                sd.join(", ")
-            ),
-        )
+        let sd_mm = fit.joints.map(|j| j.sd_mm);
+        (fit, SelectionReason::ChainFused { chi2, sd_mm })
     } else {
-        match chain_fit(capture, &model, quality, &ChainOptions::none()) {
-            Ok(f) => (
-                f,
-                format!(
-                    "chain fit: the landmark priors disagree with the SCoRE centres (χ² {chi2:.1} > {CHI2_6DOF_99} on 6 degrees of freedom): SCoRE over every grasp frame alone"
-                ),
-            ),
-            Err(e) => return unchanged(model, format!("chain fit: not made ({e}): plain SCoRE")),
-        }
+        let Ok(f) = chain_fit(capture, &model, quality, &ChainOptions::none()) else {
+            return unchanged(model, SelectionReason::ChainNotMade);
+        };
+        (f, SelectionReason::ChainTextbook { chi2 })
     };
     let c = fit.centres();
     let centres = std::array::from_fn(|k| plain[k].then_some(c[k]));
