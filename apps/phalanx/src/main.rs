@@ -11,6 +11,7 @@ mod ik;
 mod import;
 mod joint;
 mod model;
+mod pivot;
 mod repair;
 mod simulate;
 mod stream;
@@ -57,6 +58,8 @@ enum Command {
     Joint(joint::Args),
     /// Find and undo hemisphere mirrors in a recording CSV.
     RepairHemisphere(repair::Args),
+    /// Stylus pivot calibration of one receiver: its tip and the pivot point.
+    Pivot(pivot::Args),
 }
 
 fn main() -> ExitCode {
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Import(args) => import::run(&args),
         Command::Joint(args) => joint::run(&args),
         Command::RepairHemisphere(args) => repair::run(&args),
+        Command::Pivot(args) => pivot::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -170,6 +170,13 @@ fn residuals(poses: &[&Pose], q: &Vector3, p: &Vector3) -> Vec<f64> {
 /// assert!((fit.tip_in_sensor_mm - q).norm() < 1e-9);
 /// ```
 pub fn fit_pivot(poses: &[Pose]) -> Result<PivotFit, PivotError> {
+    fit_pivot_with(poses, true)
+}
+
+/// [`fit_pivot`], with the rejection beyond 3 RMS (`reject`) or without it: every
+/// frame in one least-squares solve, the answer other tools publish (scikit-surgery's
+/// `pivot_calibration`, Yaniv 2015's algebraic one-step method).
+pub fn fit_pivot_with(poses: &[Pose], reject: bool) -> Result<PivotFit, PivotError> {
     if poses.len() < MIN_PIVOT_FRAMES {
         return Err(PivotError::TooFewFrames {
             frames: poses.len(),
@@ -200,7 +207,7 @@ pub fn fit_pivot(poses: &[Pose]) -> Result<PivotFit, PivotError> {
         .filter(|&(_, &r)| r <= limit)
         .map(|(p, _)| *p)
         .collect();
-    let (q, p, kept) = if kept.len() < all.len() && kept.len() >= MIN_PIVOT_FRAMES {
+    let (q, p, kept) = if reject && kept.len() < all.len() && kept.len() >= MIN_PIVOT_FRAMES {
         let (q, p) = solve_pivot(&kept)?;
         (q, p, kept)
     } else {
