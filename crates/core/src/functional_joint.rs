@@ -917,6 +917,8 @@ mod tests {
     const KNEE_IN_THIGH: Vector3 = Vector3::new(15.0, -10.0, -180.0);
     const KNEE_IN_SHANK: Vector3 = Vector3::new(-10.0, 25.0, 140.0);
 
+    // `seconds * 120` is a small positive frame count.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     fn knee(
         seed: u64,
         seconds: f64,

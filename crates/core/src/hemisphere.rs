@@ -771,15 +771,14 @@ impl SideEvidence {
                 let si = sign[i].unwrap_or(1.0);
                 for &(j, rel, p) in &links[i] {
                     let want = si * rel;
-                    match sign[j] {
-                        Some(sj) => {
-                            // Two fixed runs are not linked; any other disagreement is.
-                            #[allow(clippy::float_cmp)]
-                            if sj != want {
-                                conflict = true;
-                            }
+                    if let Some(sj) = sign[j] {
+                        // Signs are ±1. Two fixed runs are not linked; any other
+                        // disagreement is.
+                        if (sj - want).abs() > 1.0 {
+                            conflict = true;
                         }
-                        None => {
+                    } else {
+                        {
                             sign[j] = Some(want);
                             let (chosen, other) = if rel > 0.0 {
                                 (p.sum_same_mm, p.sum_opposite_mm)
