@@ -13,11 +13,11 @@ use phalanx_liberty::driver::Link;
 use phalanx_liberty::protocol::{Format, Rate, Units};
 use phalanx_liberty::settings::{Hemisphere, Settings};
 use phalanx_liberty::sim::{self, LeftState, SavedStart, SimConfig};
-use phalanx_liberty::source;
+use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, lock};
+use phalanx_studio::session::Command;
 use phalanx_studio::{Studio, StudioConfig};
 use phalanx_synth::{self as synth, LiveSubject, Subject};
 use std::time::{Duration, Instant};
@@ -33,13 +33,14 @@ fn wait(studio: &Studio, what: &str, limit: Duration, done: impl Fn(&Studio) -> 
 /// Brings the studio up on a unit in `state`, accepts the setup, and returns
 /// what session.json recorded and the worst distortion level shown.
 fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8, u8)>) {
-    let live = source::shared(LiveSubject::new(
+    let mut hand = LiveSubject::new(
         Subject::from_id("A", 2),
         synth::SimConfig {
             seed: 2,
             ..synth::SimConfig::default()
         },
-    ));
+    );
+    let live = source::shared(FnSource::new(move |_| Some(hand.next_frame())));
     let (_unit, device_end) = sim::serve_on_pty(state, live).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let config = StudioConfig {
@@ -58,7 +59,7 @@ fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8
         "five receivers seen",
         Duration::from_secs(10),
         |s| {
-            lock(s.live())
+            s.live()
                 .frame
                 .as_ref()
                 .is_some_and(|f| f.samples.len() == 5)
@@ -68,12 +69,12 @@ fn bring_up(state: SimConfig, settings: Settings) -> (DeviceSettings, Option<(u8
         &studio,
         "the device's figures",
         Duration::from_secs(5),
-        |s| !lock(s.live()).device.distortion.is_empty(),
+        |s| !s.live().device.distortion.is_empty(),
     );
-    let distortion = lock(studio.live()).device.worst_distortion();
+    let distortion = studio.live().device.worst_distortion();
     studio.command(Command::Next);
     wait(&studio, "the pivot step", Duration::from_secs(10), |s| {
-        lock(s.live()).protocol.current() == Step::StylusPivot
+        s.live().protocol.current() == Step::StylusPivot
     });
     studio.shutdown();
     let meta = phalanx_session::read_session_meta(&dir.path().join("session.json")).unwrap();

@@ -58,6 +58,10 @@ pub struct ImportReport {
     pub extra_columns: Vec<String>,
     /// The hemisphere zenith the layout (or the options) state, if any.
     pub hemisphere: Option<[f64; 3]>,
+    /// The last line, cut short (the file ended inside it) and skipped.
+    pub cut_last_line: Option<u64>,
+    /// The receivers' names in the file and the stations they became (PLUS).
+    pub tools: Vec<(Station, String)>,
     /// The side of every receiver's continuous run and what decided it (METHODS §13).
     pub sides: Vec<phalanx_core::hemisphere::SideVerdict>,
 }
@@ -142,6 +146,9 @@ impl fmt::Display for ImportReport {
                     " kept"
                 },
             )?;
+            if s.missing > 0 {
+                write!(f, "; {} rows without it (not seen)", s.missing)?;
+            }
             let m = &s.mirror;
             if m.ambiguous > 0 {
                 write!(
@@ -178,6 +185,15 @@ impl fmt::Display for ImportReport {
                 "  WARNING: the hemisphere side of {} samples is ambiguous: they are left as the device reported them (flag {}), and `phalanx joint` and `model build` refuse them; state the hemisphere the device was set to (the layout's \"hemisphere\", or repair-hemisphere --hemisphere) if the receivers worked inside it",
                 self.ambiguous(),
                 phalanx_core::hemisphere::AMBIGUOUS_FLAG
+            )?;
+        }
+        for (station, name) in &self.tools {
+            writeln!(f, "  station {station}: {name}")?;
+        }
+        if let Some(line) = self.cut_last_line {
+            writeln!(
+                f,
+                "  the last line ({line}) is cut short (the file ends inside it): skipped"
             )?;
         }
         if let Some([x, y, z]) = self.hemisphere {
