@@ -176,15 +176,6 @@ impl fmt::Display for ImportReport {
             }
             writeln!(f)?;
         }
-        for (station, name) in &self.tools {
-            writeln!(f, "  station {station}: {name}")?;
-        }
-        if let Some(line) = self.cut_last_line {
-            writeln!(
-                f,
-                "  the last line ({line}) is cut short (the file ends inside it): skipped"
-            )?;
-        }
         for v in self.sides.iter().filter(|v| v.tally.crossings > 0) {
             writeln!(f, "  hemisphere side: {v}")?;
         }
@@ -194,6 +185,15 @@ impl fmt::Display for ImportReport {
                 "  WARNING: the hemisphere side of {} samples is ambiguous: they are left as the device reported them (flag {}), and `phalanx joint` and `model build` refuse them; state the hemisphere the device was set to (the layout's \"hemisphere\", or repair-hemisphere --hemisphere) if the receivers worked inside it",
                 self.ambiguous(),
                 phalanx_core::hemisphere::AMBIGUOUS_FLAG
+            )?;
+        }
+        for (station, name) in &self.tools {
+            writeln!(f, "  station {station}: {name}")?;
+        }
+        if let Some(line) = self.cut_last_line {
+            writeln!(
+                f,
+                "  the last line ({line}) is cut short (the file ends inside it): skipped"
             )?;
         }
         if let Some([x, y, z]) = self.hemisphere {
