@@ -370,7 +370,11 @@ fn main() -> anyhow::Result<()> {
         .map(|d| d.joints.iter().flatten().count());
     h.state().command(Command::Stop);
     let asked = Instant::now();
-    while h.state().live().protocol.trials().is_empty() && asked.elapsed() < Duration::from_secs(10)
+    // Until a snapshot shows the Stop taken and this run's trial finished.
+    let sent = h.state().commands_sent();
+    while (h.state().live().commands_taken < sent
+        || h.state().live().protocol.trials().len() == trials_before)
+        && asked.elapsed() < Duration::from_secs(10)
     {
         h.step();
         std::thread::sleep(Duration::from_millis(10));
