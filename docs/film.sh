@@ -51,7 +51,7 @@ sleep 9; shot setup; wait $SETUP || true
 
 DISPLAY=:99 $BIN --autopilot --subject B --seed 7 --out "$OUT" >/dev/null 2>&1 &
 PID=$!
-waitfor "$OUT/stylus_pivot.csv.partial"; sleep 1; shot pivot
+waitfor "$OUT/stylus_pivot.csv.partial"; sleep 3; shot pivot
 waitfor "$OUT/landmarks.csv.partial"; sleep 4; shot landmarks
 waitfor "$OUT/grasp.csv.partial"; sleep 9; shot grasp
 waitfor "$OUT/model.json"
