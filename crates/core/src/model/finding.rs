@@ -5,6 +5,7 @@
 //! The build decides on the types ([`SelectionReason::concerns_mp_axis`]), never on
 //! the wording; rewording a sentence changes what a reader sees, not what is kept.
 
+use super::chain_fit::CHI2_6DOF_99;
 use super::choose::{
     IMMATERIAL_RESIDUAL_MM, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG,
 };
@@ -145,6 +146,24 @@ pub enum SelectionReason {
     },
     /// Plain SCoRE's lengths are implausible too: the choice is kept.
     PlainLengthsImplausibleToo,
+    /// The whole-chain fit (METHODS §6b): the landmark priors agree with the SCoRE
+    /// centres, the two fused.
+    ChainFused {
+        /// χ² of the SCoRE centres against the priors, 6 degrees of freedom.
+        chi2: f64,
+        /// Each joint's fused SD along the bone and dorsally, mm, proximal to distal.
+        sd_mm: [[f64; 2]; 3],
+    },
+    /// The whole-chain fit: the landmark priors disagree with the SCoRE centres, the
+    /// textbook SCoRE centres (every grasp frame) alone.
+    ChainTextbook {
+        /// χ² of the SCoRE centres against the priors, 6 degrees of freedom.
+        chi2: f64,
+    },
+    /// The whole-chain fit could not be made: plain SCoRE.
+    ChainNotMade,
+    /// No joint took plain SCoRE: no chain fit.
+    ChainNotNeeded,
 }
 
 impl SelectionReason {
@@ -221,6 +240,21 @@ impl fmt::Display for SelectionReason {
             SelectionReason::PlainLengthsImplausibleToo => f.write_str(
                 "plain SCoRE's bone lengths are outside the human range too: kept the choice above",
             ),
+            SelectionReason::ChainFused { chi2, sd_mm } => write!(
+                f,
+                "chain fit: the landmark priors agree with the SCoRE centres (χ² {chi2:.1} ≤ {CHI2_6DOF_99} on 6 degrees of freedom): fused, SD along the bone / dorsal {:.1}/{:.1}, {:.1}/{:.1}, {:.1}/{:.1} mm",
+                sd_mm[0][0], sd_mm[0][1], sd_mm[1][0], sd_mm[1][1], sd_mm[2][0], sd_mm[2][1]
+            ),
+            SelectionReason::ChainTextbook { chi2 } => write!(
+                f,
+                "chain fit: the landmark priors disagree with the SCoRE centres (χ² {chi2:.1} > {CHI2_6DOF_99} on 6 degrees of freedom): SCoRE over every grasp frame alone"
+            ),
+            SelectionReason::ChainNotMade => {
+                f.write_str("chain fit: not made (a joint solve failed): plain SCoRE")
+            }
+            SelectionReason::ChainNotNeeded => {
+                f.write_str("chain fit: no joint takes plain SCoRE")
+            }
         }
     }
 }
