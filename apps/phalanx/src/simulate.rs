@@ -2,7 +2,9 @@
 
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
+use phalanx_core::digit::Digit;
 use phalanx_core::sample::{Hand, Segment, StationMap};
+use phalanx_synth::hand::{HandSubject, simulate_hand};
 use phalanx_synth::{FieldDistortion, Mount, Realism, SimConfig, TrackerError, simulate_session};
 use std::path::PathBuf;
 
@@ -93,6 +95,33 @@ pub struct Args {
     /// does: a receiver outside it appears at its mirror image -p (the truth is unchanged).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_zenith)]
     pub hemisphere: Option<phalanx_core::math::Vector3>,
+    /// The digits to capture: `index` (the default) writes a single-finger session
+    /// folder as ever; any other list (`thumb,index,middle`, or `all`) writes the
+    /// session folder of a hand, one pass per digit, with its trials `six_receiver`
+    /// and `pinch` (FORMATS.md; its stations are the hand's, `--stations` is not used).
+    #[arg(long, default_value = "index")]
+    pub digits: String,
+}
+
+/// Parses `--digits`: `all`, or digit names separated by commas, each once.
+fn parse_digits(text: &str) -> anyhow::Result<Vec<Digit>> {
+    if text.trim() == "all" {
+        return Ok(Digit::ALL.to_vec());
+    }
+    let mut digits = Vec::new();
+    for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let d: Digit = item
+            .parse()
+            .with_context(|| format!("--digits: {item:?}"))?;
+        if digits.contains(&d) {
+            bail!("--digits: {item} is listed twice");
+        }
+        digits.push(d);
+    }
+    if digits.is_empty() {
+        bail!("--digits: no digit given (thumb, index, middle, ring, little, or all)");
+    }
+    Ok(digits)
 }
 
 /// Parses `X,Y,Z` into a hemisphere zenith.
@@ -187,6 +216,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         );
     }
 
+    let digits = parse_digits(&args.digits)?;
+    if digits != [Digit::Index] {
+        return run_hand(args, &config, &digits);
+    }
+
     let progress = ProgressBar::new(3).with_style(
         ProgressStyle::with_template("{spinner} {msg} [{bar:20}] {pos}/{len}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -220,6 +254,76 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         c.meta.subject,
         c.meta.hand,
         c.meta.rate_hz
+    );
+    Ok(())
+}
+
+/// `phalanx simulate --digits …`: the session folder of a hand (FORMATS.md), written
+/// under `<out>.partial` and renamed into place, so a failed run leaves nothing
+/// under `<out>` (with `--force` into a non-empty folder, file by file).
+fn run_hand(args: &Args, config: &SimConfig, digits: &[Digit]) -> anyhow::Result<()> {
+    if args.hemisphere.is_some() {
+        bail!(
+            "--hemisphere: folding a hand session's passes is not supported; simulate it without"
+        );
+    }
+    let mut subject = HandSubject::random(&args.subject, args.seed);
+    if args.realism == Realism::Thesis {
+        subject = subject.realistic();
+    }
+    let session = simulate_hand(&subject, config, digits);
+    let in_place = args
+        .out
+        .read_dir()
+        .is_ok_and(|mut entries| entries.next().is_some());
+    let target = if in_place {
+        args.out.clone()
+    } else {
+        phalanx_session::partial_path(&args.out)
+    };
+    if !in_place && target.exists() {
+        std::fs::remove_dir_all(&target)
+            .with_context(|| format!("removing the unfinished {}", target.display()))?;
+    }
+    let written = phalanx_session::hand::write_hand(&target, &session.capture).and_then(|()| {
+        phalanx_session::hand::write_hand_truth(&target, &session.truth, &session.truth_joints)
+    });
+    if let Err(e) = written {
+        if !in_place {
+            let _ = std::fs::remove_dir_all(&target);
+        }
+        return Err(anyhow::Error::new(e).context(format!("writing {}", args.out.display())));
+    }
+    if !in_place {
+        if args.out.is_dir() {
+            std::fs::remove_dir(&args.out)
+                .with_context(|| format!("replacing the empty folder {}", args.out.display()))?;
+        }
+        std::fs::rename(&target, &args.out)
+            .with_context(|| format!("renaming {} into place", target.display()))?;
+    }
+    let c = &session.capture;
+    let frames: usize = c
+        .passes
+        .iter()
+        .map(|p| {
+            let k = &p.capture;
+            k.stylus_pivot.len()
+                + k.reference.len()
+                + k.landmarks.iter().map(|l| l.frames.len()).sum::<usize>()
+                + k.grasp.len()
+                + p.extra.iter().map(|t| t.frames.len()).sum::<usize>()
+        })
+        .sum::<usize>()
+        + c.trials.iter().map(|t| t.frames.len()).sum::<usize>();
+    let names: Vec<&str> = c.meta.digits.iter().map(|d| d.name()).collect();
+    println!(
+        "{}: subject {} ({} hand: {}), {frames} frames at {} Hz, with truth.json and truth/",
+        args.out.display(),
+        c.meta.subject,
+        c.meta.hand,
+        names.join(", "),
+        config.rate_hz
     );
     Ok(())
 }
@@ -276,6 +380,7 @@ mod tests {
             artefact_variation: None,
             distal_mount: Mount::Skin,
             hemisphere: None,
+            digits: "index".into(),
         };
         run(&args).unwrap();
         let (capture, _) = phalanx_session::read_capture(&out).unwrap();
