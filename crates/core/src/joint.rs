@@ -26,7 +26,7 @@ type V12 = nalgebra::SVector<f64, 12>;
 const NULL_RATIO: f64 = 1e-6;
 
 /// Fewest frame pairs a joint solve accepts.
-pub const MIN_JOINT_FRAMES: usize = 10;
+pub(crate) const MIN_JOINT_FRAMES: usize = 10;
 
 /// The (parent, child) receiver poses of the frames a joint solve takes, by position:
 /// a slice of pairs, or frames picked out of a series by index without copying them (a
@@ -543,7 +543,7 @@ pub fn sara_axis(fit: &ScoreFit) -> AxisLine {
     }
 }
 
-/// A least-squares line through points ([`fit_line`]).
+/// A least-squares line through points (`fit_line`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineFit {
     /// The points' mean `e`, a point of the line, mm.
@@ -559,7 +559,7 @@ pub struct LineFit {
 /// Shakarji's least-squares line through points (thesis eq. 4.1): `e` the mean,
 /// `a` the principal eigenvector of the scatter, with the RMS spreads along and across
 /// the line. `None` for fewer than two points.
-pub fn fit_line(points: &[Point3]) -> Option<LineFit> {
+pub(crate) fn fit_line(points: &[Point3]) -> Option<LineFit> {
     if points.len() < 2 {
         return None;
     }
@@ -589,7 +589,7 @@ pub fn fit_line(points: &[Point3]) -> Option<LineFit> {
 pub struct ThesisAxis {
     /// A point of the axis (the per-cycle centres' mean), mm.
     pub point_in_parent: Point3,
-    /// The unit direction (its sign arbitrary: [`flexion_sign`] orients it).
+    /// The unit direction (its sign arbitrary: `flexion_sign` orients it).
     pub dir_in_parent: Vector3,
 }
 
@@ -624,19 +624,19 @@ pub fn distance_to_line(p: &Point3, e: &Point3, a: &Vector3) -> f64 {
 }
 
 /// The relative rotation of the child receiver in the parent receiver's frame.
-pub fn relative_rotation(parent: &Pose, child: &Pose) -> Rotation3 {
+pub(crate) fn relative_rotation(parent: &Pose, child: &Pose) -> Rotation3 {
     parent.rotation.inverse() * child.rotation
 }
 
 /// The rotation of the child since the reference, expressed in the parent frame:
 /// `ΔR = R_PC · R_PC,refᵀ`.
-pub fn motion_in_parent(rel: &Rotation3, rel_ref: &Rotation3) -> Rotation3 {
+pub(crate) fn motion_in_parent(rel: &Rotation3, rel_ref: &Rotation3) -> Rotation3 {
     rel * rel_ref.inverse()
 }
 
 /// The twist angle (radians, in (−π, π]) of a rotation about a unit axis
 /// (swing-twist decomposition): the joint angle about a hinge axis (METHODS §8).
-pub fn twist_angle(rotation: &Rotation3, axis: &Vector3) -> f64 {
+pub(crate) fn twist_angle(rotation: &Rotation3, axis: &Vector3) -> f64 {
     let q = UnitQuaternion::from_rotation_matrix(rotation);
     let w = q.w;
     let proj = q.imag().dot(axis);
@@ -647,12 +647,12 @@ pub fn twist_angle(rotation: &Rotation3, axis: &Vector3) -> f64 {
 /// The sign that makes `axis` a flexion axis: `+1` or `−1` by the mean projection
 /// of the rotation vectors of the most flexed frames (the grasp flexes from the
 /// stretched reference; true for either hand).
-pub fn flexion_sign(axis_in_parent: &Vector3, motions: &[Rotation3]) -> f64 {
+pub(crate) fn flexion_sign(axis_in_parent: &Vector3, motions: &[Rotation3]) -> f64 {
     let angles: Vec<f64> = motions.iter().map(Rotation3::angle).collect();
     flexion_sign_with(axis_in_parent, motions, &angles)
 }
 
-/// [`flexion_sign`] with the motions' rotation angles already at hand (parallel to
+/// `flexion_sign` with the motions' rotation angles already at hand (parallel to
 /// `motions`).
 pub(crate) fn flexion_sign_with(
     axis_in_parent: &Vector3,

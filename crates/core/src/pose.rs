@@ -166,7 +166,7 @@ impl Euler {
 }
 
 /// An angle wrapped into (−π, π].
-pub fn wrap_half_open(angle_rad: f64) -> f64 {
+pub(crate) fn wrap_half_open(angle_rad: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
     let mut a = angle_rad.rem_euclid(two_pi);
     if a > std::f64::consts::PI {

@@ -75,7 +75,7 @@ pub struct FourReceiverJoints {
 }
 
 /// Places the MP and PIP from the phalanx receivers of one frame (thesis 4-2-2).
-pub fn four_receiver_joints(model: &FingerModel, frame: &Frame) -> FourReceiverJoints {
+pub(crate) fn four_receiver_joints(model: &FingerModel, frame: &Frame) -> FourReceiverJoints {
     let pose = |segment| model.stations.station(segment).and_then(|s| frame.pose(s));
     let proximal = pose(Segment::Proximal);
     let middle = pose(Segment::Middle);

@@ -80,7 +80,7 @@ fn segment_in_receiver(model: &FingerModel, segment: Segment) -> Option<Rotation
 }
 
 /// The segment frames at the reference posture, world: `R_WS(ref) · R_SSeg`.
-pub fn reference_segment_rotations(model: &FingerModel) -> PerReceiver<Rotation3> {
+pub(crate) fn reference_segment_rotations(model: &FingerModel) -> PerReceiver<Rotation3> {
     let (r, s) = (&model.reference_receivers, &model.segment_in_receiver);
     PerReceiver {
         dorsum: r.dorsum.rotation * s.dorsum,

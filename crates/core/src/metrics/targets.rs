@@ -85,7 +85,7 @@ use std::fmt::Write as _;
 pub const TARGETS_TRIAL: &str = "targets";
 
 /// The prefix of the notch labels in `landmarks.csv` (`target_0` … `target_120`).
-pub const NOTCH_PREFIX: &str = "target_";
+pub(crate) const NOTCH_PREFIX: &str = "target_";
 
 /// The segmentation's thresholds (module docs: why these).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -248,7 +248,7 @@ pub struct TargetEvaluation {
 
 /// The notch labels of a capture, `(N, label)`, sorted by `N`: the landmarks named
 /// `target_N` with `N` a whole number.
-pub fn notch_labels(capture: &Capture) -> Vec<(u32, String)> {
+pub(crate) fn notch_labels(capture: &Capture) -> Vec<(u32, String)> {
     let mut v: Vec<(u32, String)> = capture
         .landmarks
         .iter()
