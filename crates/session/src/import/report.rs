@@ -56,8 +56,14 @@ pub struct ImportReport {
     pub repeats_dropped: bool,
     /// Extra columns kept, by their output names.
     pub extra_columns: Vec<String>,
-    /// The hemisphere zenith the layout states, if any.
+    /// The hemisphere zenith the layout (or the options) state, if any.
     pub hemisphere: Option<[f64; 3]>,
+    /// The last line, cut short (the file ended inside it) and skipped.
+    pub cut_last_line: Option<u64>,
+    /// The receivers' names in the file and the stations they became (PLUS).
+    pub tools: Vec<(Station, String)>,
+    /// The side of every receiver's continuous run and what decided it (METHODS §13).
+    pub sides: Vec<phalanx_core::hemisphere::SideVerdict>,
 }
 
 impl ImportReport {
@@ -69,6 +75,12 @@ impl ImportReport {
     /// Samples restored from hemisphere mirrors over all stations.
     pub fn mirrored(&self) -> u64 {
         self.stations.values().map(|s| s.mirror.restored).sum()
+    }
+
+    /// Samples whose hemisphere side nothing decides, left as the device reported them
+    /// and flagged `h`, over all stations.
+    pub fn ambiguous(&self) -> u64 {
+        self.stations.values().map(|s| s.mirror.ambiguous).sum()
     }
 
     /// Rows skipped over all reasons.
@@ -134,7 +146,18 @@ impl fmt::Display for ImportReport {
                     " kept"
                 },
             )?;
+            if s.missing > 0 {
+                write!(f, "; {} rows without it (not seen)", s.missing)?;
+            }
             let m = &s.mirror;
+            if m.ambiguous > 0 {
+                write!(
+                    f,
+                    "; hemisphere: {} samples of ambiguous side left as reported (flag {})",
+                    m.ambiguous,
+                    phalanx_core::hemisphere::AMBIGUOUS_FLAG
+                )?;
+            }
             if m.restored + m.dropped + m.resettled > 0 {
                 write!(
                     f,
@@ -148,10 +171,30 @@ impl fmt::Display for ImportReport {
                         m.resettled
                     )?;
                 }
-            } else {
+            } else if m.ambiguous == 0 {
                 write!(f, "; hemisphere mirrors: none")?;
             }
             writeln!(f)?;
+        }
+        for (station, name) in &self.tools {
+            writeln!(f, "  station {station}: {name}")?;
+        }
+        if let Some(line) = self.cut_last_line {
+            writeln!(
+                f,
+                "  the last line ({line}) is cut short (the file ends inside it): skipped"
+            )?;
+        }
+        for v in self.sides.iter().filter(|v| v.tally.crossings > 0) {
+            writeln!(f, "  hemisphere side: {v}")?;
+        }
+        if self.ambiguous() > 0 {
+            writeln!(
+                f,
+                "  WARNING: the hemisphere side of {} samples is ambiguous: they are left as the device reported them (flag {}), and `phalanx joint` and `model build` refuse them; state the hemisphere the device was set to (the layout's \"hemisphere\", or repair-hemisphere --hemisphere) if the receivers worked inside it",
+                self.ambiguous(),
+                phalanx_core::hemisphere::AMBIGUOUS_FLAG
+            )?;
         }
         if let Some([x, y, z]) = self.hemisphere {
             writeln!(f, "  hemisphere zenith (from the layout): [{x}, {y}, {z}]")?;
