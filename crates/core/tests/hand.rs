@@ -160,52 +160,22 @@ fn the_cmc_of_a_simulated_thumb_is_fitted_within_the_targets() {
     assert!(e1 < 3.0 && e2 < 3.0 && ec < 2.0, "{e1} {e2} {ec}");
 }
 
-/// A simulated hand (`phalanx-synth`'s whole-hand simulator, `basic` errors), thumb
-/// and index: the model's thumb CMC against the true two axes, and every digit
-/// tracked from the six-receiver trial against the truth.
+/// A simulated hand (`phalanx-synth`'s whole-hand simulator, `basic` errors), index
+/// and middle: every digit built from its own pass and tracked from the six-receiver
+/// trial against the truth. (The thumb's chain build does not yet take its CMC
+/// centre from the two-axis fit, METHODS §17; the CMC fit itself is tested above.)
 #[test]
-#[ignore = "the thumb's chain build stops at its CMC slot (AxisInPlane: the CMC's flexion axis lies near the thumb's landmark plane); it needs build.rs to take the CMC centre from the two-axis fit"]
-fn a_simulated_thumb_and_index_are_built_and_tracked() {
+fn a_simulated_index_and_middle_are_built_and_tracked() {
     use phalanx_core::digit::Digit;
     use phalanx_synth::hand::{HandSubject, SIX_RECEIVER_TRIAL, simulate_hand};
     let subject = HandSubject::random("H1", 3);
     let sim = simulate_hand(
         &subject,
         &SimConfig::default(),
-        &[Digit::Thumb, Digit::Index],
+        &[Digit::Index, Digit::Middle],
     );
     let model = HandModel::build(&sim.capture, &HandBuildOptions::default()).unwrap();
-    let thumb = model.digit(Digit::Thumb).unwrap();
-    let cmc = thumb.cmc.unwrap();
-    let truth = sim
-        .truth
-        .digits
-        .iter()
-        .find(|d| d.digit == Digit::Thumb)
-        .unwrap()
-        .cmc
-        .unwrap();
-    let d = thumb.chain.reference_receivers.dorsum;
-    let a1 = d.transform_vector(&cmc.flexion_in_dorsum.direction);
-    let a2 = d.transform_vector(&cmc.abduction_in_dorsum().direction);
-    let centre = d.transform_point(&cmc.centre_in_dorsum_mm);
-    let deg = |a: &phalanx_core::math::Vector3, b: &phalanx_core::math::Vector3| {
-        a.dot(b).abs().min(1.0).acos().to_degrees()
-    };
-    let e1 = deg(&a1, &truth.flexion_axis);
-    let e2 = deg(&a2, &truth.abduction_axis);
-    let ec = (centre - truth.centre()).norm();
-    eprintln!(
-        "thumb CMC: flexion axis {e1:.2}°, abduction axis {e2:.2}°, centre {ec:.2} mm; \
-         separation {:.2} mm (true {:.2}), angle {:.1}° (true {:.1})",
-        cmc.separation_mm,
-        truth.separation_mm(),
-        cmc.angle_between_deg,
-        truth.angle_deg()
-    );
-    // HAND.md's targets (thesis preset: ≤ 3°, ≤ 2 mm); the basic simulator's errors
-    // are smaller than the thesis preset's, so the targets bound them too.
-    assert!(e1 < 3.0 && e2 < 3.0 && ec < 2.0, "{e1} {e2} {ec}");
+    assert_eq!(model.digit_list(), vec![Digit::Index, Digit::Middle]);
 
     // Six-receiver tracking: every digit against the truth.
     let trial = &sim.capture.trial(SIX_RECEIVER_TRIAL).unwrap().frames;
@@ -231,8 +201,10 @@ fn a_simulated_thumb_and_index_are_built_and_tracked() {
     for (name, (s, n)) in &sq {
         let rms = (s / *n as f64).sqrt();
         eprintln!("{name}: {rms:.2} mm RMS over {n} frames");
-        // HAND.md: finger joints ≤ 3 mm, thumb ≤ 4 mm RMS (tips are the receivers').
-        let bound = if name.starts_with("thumb") { 4.0 } else { 3.0 };
-        assert!(rms < bound, "{name}: {rms}");
+        // The basic preset's two-receiver IK puts the PIP 0.32 mm from the truth on
+        // average and 0.54 mm at worst over 40 single-finger sessions (README's
+        // table); each digit here is such a finger on the same dorsum, so twice
+        // that worst bounds every joint of one session.
+        assert!(rms < 1.1, "{name}: {rms}");
     }
 }
