@@ -63,8 +63,8 @@ pub struct Summary {
     pub error: Option<String>,
 }
 
-/// The session folders under `root` (folders holding a `session.json`), sorted; the
-/// output folder is not searched.
+/// The session folders under `root` (folders holding a `session.json`; of a hand
+/// folder, each of its passes), sorted; the output folder is not searched.
 pub fn find_sessions(root: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let out = out.canonicalize().ok();
     let mut found = Vec::new();
@@ -74,6 +74,13 @@ pub fn find_sessions(root: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
             .as_ref()
             .is_some_and(|o| dir.canonicalize().ok().as_ref() == Some(o))
         {
+            continue;
+        }
+        // A hand folder's passes are single-digit sessions, each processed as one.
+        if phalanx_session::hand::is_hand_folder(&dir) {
+            let meta =
+                phalanx_session::hand::read_hand_meta(&dir.join(phalanx_session::SESSION_JSON))?;
+            found.extend(meta.digits.iter().map(|d| dir.join(d.name())));
             continue;
         }
         if dir.join(phalanx_session::SESSION_JSON).is_file() {

@@ -43,6 +43,21 @@ pub enum SessionError {
         /// What is wrong with it.
         problem: Problem,
     },
+    /// A hand session (its `session.json` lists `digits`) given where one digit's
+    /// session is read: each of its passes is such a session.
+    #[error(
+        "{}: a hand session (digits: {digits}); this reads one digit's session: give one of its passes, e.g. {}",
+        path.display(),
+        example.display()
+    )]
+    HandSession {
+        /// The hand's `session.json`.
+        path: PathBuf,
+        /// Its digits, comma-separated.
+        digits: String,
+        /// One of its pass folders.
+        example: PathBuf,
+    },
     /// A trial name that cannot be a file stem under `trials/`.
     #[error("trial name {name:?} is not a plain file name (non-empty, no `/`, `\\`, `.` prefix)")]
     BadTrialName {
@@ -67,7 +82,8 @@ impl SessionError {
         match self {
             SessionError::Io { path, .. }
             | SessionError::MissingFile { path, .. }
-            | SessionError::Invalid { path, .. } => Some(path),
+            | SessionError::Invalid { path, .. }
+            | SessionError::HandSession { path, .. } => Some(path),
             SessionError::BadTrialName { .. } => None,
         }
     }

@@ -150,6 +150,21 @@ pub fn read_capture_for(
     request: &CaptureRequest,
 ) -> Result<(Capture, Vec<Warning>), SessionError> {
     let with_trials = request.trials;
+    if hand::is_hand_folder(dir) {
+        let meta = hand::read_hand_meta(&dir.join(SESSION_JSON))?;
+        let digits: Vec<&str> = meta.digits.iter().map(|d| d.name()).collect();
+        return Err(SessionError::HandSession {
+            path: dir.join(SESSION_JSON),
+            digits: digits.join(", "),
+            example: dir.join(
+                meta.digits
+                    .iter()
+                    .find(|d| !d.is_thumb())
+                    .or(meta.digits.first())
+                    .map_or("index", |d| d.name()),
+            ),
+        });
+    }
     let meta = with_partial(read_session_meta(&dir.join(SESSION_JSON)))?;
     let stations = Some(&meta.stations);
     let (_, mut unfinished) = list_dir(dir, ".csv")?;
