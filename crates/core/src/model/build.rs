@@ -334,8 +334,12 @@ pub fn build_model_with_drifts(
         pip: method(drift.pip),
         dip: method(drift.dip),
     };
-    // The whole-chain fit where plain SCoRE was chosen (METHODS §6b).
-    let model = if options.chain_fit && options.choose_centres_from_data {
+    // The whole-chain fit where plain SCoRE was chosen (METHODS §6b); a build that chose
+    // no plain SCoRE says nothing of it.
+    let model = if options.chain_fit
+        && options.choose_centres_from_data
+        && !(drift.mp && drift.pip && drift.dip)
+    {
         let chain = super::chain_fit::apply_chain(
             capture,
             model,
