@@ -494,26 +494,11 @@ impl LiveSubject {
     }
 
     fn add_noise(&mut self, pose: &Pose) -> Pose {
-        let sd_mm = self.config.noise_pos_mm;
-        let sd_rad = self.config.noise_rot_deg.to_radians();
-        let n = &mut self.noise;
-        let dt = Vector3::new(n.normal(), n.normal(), n.normal()) * sd_mm;
-        let dw = Vector3::new(n.normal(), n.normal(), n.normal()) * sd_rad;
-        Pose::new(pose.rotation * Rotation3::new(dw), pose.translation + dt)
+        add_white_noise(&mut self.noise, &self.config, pose)
     }
 
-    /// Each station row is lost with `dropout_prob`, one row at most per frame, so a frame
-    /// is never lost whole.
     fn drop_out(&mut self, frame: &mut Frame) {
-        let n = frame.samples.len();
-        let u = self.noise.uniform(0.0, 1.0);
-        let which = self.noise.uniform(0.0, n as f64);
-        if n >= 2 && u < self.config.dropout_prob * n as f64 {
-            // `which` lies in [0, n): its floor is a valid index.
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            let i = (which.floor() as usize).min(n - 1);
-            frame.samples.remove(i);
-        }
+        drop_one_row(&mut self.noise, self.config.dropout_prob, frame);
     }
 
     /// The state at `t_s`: the current activity's target, blended in from where the subject
@@ -702,5 +687,30 @@ impl LiveSubject {
         let spin = rng.uniform(-1.0, 1.0);
         let w = (TAU * 0.9 * tau_s).sin() * 2f64.to_radians();
         (tilt + w, heading + 0.5 * w, spin)
+    }
+}
+
+/// White noise of the configured size on a pose: position `noise_pos_mm` and a
+/// rotation vector of `noise_rot_deg` per axis (one simulator's draws, in this order:
+/// shared by the single-finger and the whole-hand simulators).
+pub(crate) fn add_white_noise(noise: &mut ChaCha8Rng, config: &SimConfig, pose: &Pose) -> Pose {
+    let sd_mm = config.noise_pos_mm;
+    let sd_rad = config.noise_rot_deg.to_radians();
+    let dt = Vector3::new(noise.normal(), noise.normal(), noise.normal()) * sd_mm;
+    let dw = Vector3::new(noise.normal(), noise.normal(), noise.normal()) * sd_rad;
+    Pose::new(pose.rotation * Rotation3::new(dw), pose.translation + dt)
+}
+
+/// Each station row is lost with `dropout_prob`, one row at most per frame, so a frame
+/// is never lost whole.
+pub(crate) fn drop_one_row(noise: &mut ChaCha8Rng, dropout_prob: f64, frame: &mut Frame) {
+    let n = frame.samples.len();
+    let u = noise.uniform(0.0, 1.0);
+    let which = noise.uniform(0.0, n as f64);
+    if n >= 2 && u < dropout_prob * n as f64 {
+        // `which` lies in [0, n): its floor is a valid index.
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let i = (which.floor() as usize).min(n - 1);
+        frame.samples.remove(i);
     }
 }

@@ -419,25 +419,11 @@ impl HandLive {
     }
 
     fn add_noise(&mut self, pose: &Pose) -> Pose {
-        let sd_mm = self.config.noise_pos_mm;
-        let sd_rad = self.config.noise_rot_deg.to_radians();
-        let n = &mut self.noise;
-        let dt = Vector3::new(n.normal(), n.normal(), n.normal()) * sd_mm;
-        let dw = Vector3::new(n.normal(), n.normal(), n.normal()) * sd_rad;
-        Pose::new(pose.rotation * Rotation3::new(dw), pose.translation + dt)
+        crate::live::add_white_noise(&mut self.noise, &self.config, pose)
     }
 
-    /// One station row at most lost per frame, with `dropout_prob` per row.
     fn drop_out(&mut self, frame: &mut Frame) {
-        let n = frame.samples.len();
-        let u = self.noise.uniform(0.0, 1.0);
-        let which = self.noise.uniform(0.0, n as f64);
-        if n >= 2 && u < self.config.dropout_prob * n as f64 {
-            // `which` lies in [0, n).
-            #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            let i = (which.floor() as usize).min(n - 1);
-            frame.samples.remove(i);
-        }
+        crate::live::drop_one_row(&mut self.noise, self.config.dropout_prob, frame);
     }
 
     fn state(&self, t_s: f64) -> State {
