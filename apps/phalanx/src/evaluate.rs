@@ -2,9 +2,15 @@
 //! `truth.json`, the errors against the truth too. A session with the target task
 //! (`target_N` landmarks and `trials/targets.csv`) also gets the fingertip-versus-notch
 //! table of thesis 4-2-4 (`phalanx_core::metrics::targets`) and a `targets` object in
-//! the JSON.
+//! the JSON. A hand session folder gets every pass's tables and the hand's figures
+//! ([`hand`]); `--subjects N --digits …` a study of simulated hands ([`hand_study`]).
+
+mod hand;
+mod hand_study;
+mod hand_truth;
 
 use crate::evaluate_ik::evaluate_ik;
+use anyhow::Context as _;
 use phalanx_core::capture::{Capture, Truth, TruthRecording};
 use phalanx_core::metrics::evaluate;
 use phalanx_core::metrics::targets::{TargetEvaluation, TargetOptions, evaluate_targets};
@@ -34,6 +40,11 @@ pub struct Args {
     /// The study's first seed (subject k has seed + k).
     #[arg(long = "first-seed", default_value_t = 1000)]
     pub first_seed: u64,
+    /// The study's digits: `all`, or names such as `thumb,index,middle`. Without it the
+    /// study simulates the index finger alone (the thesis's study); with it, whole
+    /// hands (`phalanx_synth::hand`) and HAND.md's figures.
+    #[arg(long, requires = "subjects")]
+    pub digits: Option<String>,
     /// Print the figures as JSON instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -131,6 +142,10 @@ fn run_study(args: &Args, subjects: usize, options: BuildOptions) -> anyhow::Res
     if !(args.rate.is_finite() && args.rate > 0.0) {
         anyhow::bail!("--rate {} is not a positive number", args.rate);
     }
+    if let Some(digits) = &args.digits {
+        let digits = crate::simulate::parse_digits(digits).context("--digits")?;
+        return run_hand_study(args, subjects, hands, digits, options);
+    }
     let study_options = StudyOptions {
         subjects,
         realism: args.realism,
@@ -156,6 +171,42 @@ fn run_study(args: &Args, subjects: usize, options: BuildOptions) -> anyhow::Res
     Ok(())
 }
 
+/// Runs the `--subjects N --digits …` study of whole hands.
+fn run_hand_study(
+    args: &Args,
+    subjects: usize,
+    hands: Vec<phalanx_core::sample::Hand>,
+    digits: Vec<phalanx_core::digit::Digit>,
+    options: BuildOptions,
+) -> anyhow::Result<()> {
+    let study_options = hand_study::HandStudyOptions {
+        subjects,
+        realism: args.realism,
+        hands,
+        first_seed: args.first_seed,
+        rate_hz: args.rate,
+        digits,
+        build: phalanx_core::hand::HandBuildOptions {
+            finger: options,
+            ..phalanx_core::hand::HandBuildOptions::default()
+        },
+    };
+    let total = subjects * study_options.hands.len();
+    let progress = indicatif::ProgressBar::new(total as u64).with_style(
+        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:20}] {pos}/{len}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    progress.set_message("simulating and evaluating hands");
+    let study = hand_study::run_hand_study(&study_options, || progress.inc(1));
+    progress.finish_and_clear();
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&study)?);
+    } else {
+        print!("{}", study.to_table());
+    }
+    Ok(())
+}
+
 /// Runs `phalanx evaluate`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let options = args.estimator.apply(BuildOptions {
@@ -170,6 +221,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (Some(session), None) => session,
         (None, None) => anyhow::bail!("give a session folder or --subjects N"),
     };
+    if phalanx_session::hand::is_hand_folder(session) {
+        let report = hand::hand_report(session, &options)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report.to_json()?)?);
+        } else {
+            print!("{}", report.to_table());
+        }
+        return Ok(());
+    }
     let capture = crate::model::read_capture(session)?;
     let truth = phalanx_session::read_truth(session)?;
     let name = session.display().to_string();

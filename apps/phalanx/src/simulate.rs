@@ -104,7 +104,7 @@ pub struct Args {
 }
 
 /// Parses `--digits`: `all`, or digit names separated by commas, each once.
-fn parse_digits(text: &str) -> anyhow::Result<Vec<Digit>> {
+pub(crate) fn parse_digits(text: &str) -> anyhow::Result<Vec<Digit>> {
     if text.trim() == "all" {
         return Ok(Digit::ALL.to_vec());
     }

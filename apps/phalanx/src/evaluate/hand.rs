@@ -1,0 +1,151 @@
+//! `phalanx evaluate HANDDIR`: a hand session folder (FORMATS.md). Each pass gets the
+//! single-finger evaluation (the thesis's tables, [`super::report`]) on its own
+//! receivers, the thumb's with its landmarks in the finger's slots; the hand model
+//! ([`HandModel::build`]) is built once; with `truth.json`, the hand's figures against
+//! the truth ([`super::hand_truth`]).
+
+use super::hand_truth::{HandTruthFigures, finger_recordings, finger_truth, hand_truth_figures};
+use super::{Report, report};
+use phalanx_core::capture::{Capture, LandmarkRecording};
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::{HandBuildOptions, HandModel};
+use phalanx_core::model::BuildOptions;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The `format` of `phalanx evaluate HANDDIR --json` (FORMATS.md).
+pub const HAND_EVALUATION_FORMAT: &str = "phalanx-hand-evaluation/1";
+
+/// One pass's single-finger evaluation, or why it has none.
+pub enum PassReport {
+    /// The thesis's tables of the pass.
+    Done(Box<Report>),
+    /// The single-finger evaluation failed on this pass (the hand model may still
+    /// hold it: the thumb's CMC comes from its own fit).
+    Failed(String),
+}
+
+/// What `phalanx evaluate HANDDIR` prints.
+pub struct HandReport {
+    /// Subject.
+    pub subject: String,
+    /// Which hand.
+    pub hand: phalanx_core::sample::Hand,
+    /// Per pass, thumb first.
+    pub passes: Vec<(Digit, PassReport)>,
+    /// The hand model and its tracking against the truth.
+    pub truth: Option<HandTruthFigures>,
+}
+
+/// A pass's capture with the thumb's landmarks (`cmc`, `mp`, `ip`, `tip`) relabelled
+/// into the finger's slots (`mp`, `pip`, `dip`, `tip`), as the hand build does.
+fn slotted(digit: Digit, capture: &Capture) -> Capture {
+    let mut c = capture.clone();
+    if digit.is_thumb() {
+        c.landmarks = capture
+            .landmarks
+            .iter()
+            .map(|l| LandmarkRecording {
+                label: digit
+                    .joint_slot(&l.label)
+                    .map_or_else(|| l.label.clone(), |slot| slot.name().to_owned()),
+                frames: l.frames.clone(),
+            })
+            .collect();
+    }
+    c
+}
+
+/// Evaluates a hand session folder.
+pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandReport> {
+    let (capture, warnings) = phalanx_session::hand::read_hand(dir)?;
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    let truth = phalanx_session::hand::read_hand_truth(dir)?;
+    let mut passes = Vec::new();
+    for pass in &capture.passes {
+        let digit = pass.digit;
+        let name = dir.join(digit.name()).display().to_string();
+        let pass_truth = truth.as_ref().and_then(|(t, r)| {
+            let d = t.digits.iter().find(|d| d.digit == digit)?;
+            Some((
+                finger_truth(d, t.stylus_tip_in_sensor_mm),
+                finger_recordings(digit, r),
+            ))
+        });
+        let one = report(
+            &name,
+            &slotted(digit, &pass.capture),
+            pass_truth.as_ref(),
+            options,
+        );
+        passes.push((
+            digit,
+            match one {
+                Ok(r) => PassReport::Done(Box::new(r)),
+                Err(e) => {
+                    eprintln!("phalanx: warning: no single-digit evaluation of {name}: {e:#}");
+                    PassReport::Failed(format!("{e:#}"))
+                }
+            },
+        ));
+    }
+    let build = HandBuildOptions {
+        finger: *options,
+        ..HandBuildOptions::default()
+    };
+    let model = HandModel::build(&capture, &build)
+        .map_err(|e| anyhow::anyhow!("{}: hand model: {e}", dir.display()))?;
+    let truth = truth
+        .map(|(t, r)| hand_truth_figures(&capture, &model, &t, &r))
+        .transpose()?;
+    Ok(HandReport {
+        subject: capture.meta.subject.clone(),
+        hand: capture.meta.hand,
+        passes,
+        truth,
+    })
+}
+
+impl HandReport {
+    /// The `--json` document (FORMATS.md, "The evaluation of a hand").
+    pub fn to_json(&self) -> anyhow::Result<serde_json::Value> {
+        let mut passes = serde_json::Map::new();
+        for (digit, p) in &self.passes {
+            let value = match p {
+                PassReport::Done(r) => r.to_json()?,
+                PassReport::Failed(e) => serde_json::json!({ "error": e }),
+            };
+            passes.insert(digit.name().to_owned(), value);
+        }
+        Ok(serde_json::json!({
+            "format": HAND_EVALUATION_FORMAT,
+            "subject": self.subject,
+            "hand": self.hand,
+            "digits": self.passes.iter().map(|(d, _)| d.name()).collect::<Vec<_>>(),
+            "passes": passes,
+            "truth": self.truth,
+        }))
+    }
+
+    /// The tables: each pass's, then the hand's against the truth.
+    pub fn to_table(&self) -> String {
+        let mut s = String::new();
+        for (digit, p) in &self.passes {
+            let _ = writeln!(s, "== {digit} pass ==");
+            match p {
+                PassReport::Done(r) => s.push_str(&r.to_table()),
+                PassReport::Failed(e) => {
+                    let _ = writeln!(s, "no single-digit evaluation: {e}");
+                }
+            }
+            s.push('\n');
+        }
+        if let Some(t) = &self.truth {
+            s.push_str("== hand ==\n");
+            s.push_str(&t.to_table());
+        }
+        s
+    }
+}
