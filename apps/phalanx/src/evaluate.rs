@@ -155,18 +155,35 @@ fn run_study(args: &Args, subjects: usize, options: BuildOptions) -> anyhow::Res
         keep_every: 1,
         build: options,
     };
-    let total = subjects * study_options.hands.len();
+    let progress = study_progress(
+        subjects * study_options.hands.len(),
+        "simulating and evaluating",
+    );
+    let study = run_study(&study_options, |_| progress.inc(1))?;
+    progress.finish_and_clear();
+    print_study(args.json, &study, || study.to_table())
+}
+
+/// The progress bar of a study of `total` sessions.
+fn study_progress(total: usize, message: &'static str) -> indicatif::ProgressBar {
     let progress = indicatif::ProgressBar::new(total as u64).with_style(
         indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:20}] {pos}/{len}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    progress.set_message("simulating and evaluating");
-    let study = run_study(&study_options, |_| progress.inc(1))?;
-    progress.finish_and_clear();
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&study)?);
+    progress.set_message(message);
+    progress
+}
+
+/// Prints a study as JSON or as its tables.
+fn print_study(
+    json: bool,
+    study: &impl serde::Serialize,
+    table: impl FnOnce() -> String,
+) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(study)?);
     } else {
-        print!("{}", study.to_table());
+        print!("{}", table());
     }
     Ok(())
 }
@@ -191,20 +208,13 @@ fn run_hand_study(
             ..phalanx_core::hand::HandBuildOptions::default()
         },
     };
-    let total = subjects * study_options.hands.len();
-    let progress = indicatif::ProgressBar::new(total as u64).with_style(
-        indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:20}] {pos}/{len}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    let progress = study_progress(
+        subjects * study_options.hands.len(),
+        "simulating and evaluating hands",
     );
-    progress.set_message("simulating and evaluating hands");
     let study = hand_study::run_hand_study(&study_options, || progress.inc(1));
     progress.finish_and_clear();
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&study)?);
-    } else {
-        print!("{}", study.to_table());
-    }
-    Ok(())
+    print_study(args.json, &study, || study.to_table())
 }
 
 /// Runs `phalanx evaluate`.
