@@ -129,7 +129,7 @@ fn the_hand_study_summarises_every_hand() {
         rms.extend(
             joints
                 .iter()
-                .filter(|jt| !jt["name"].as_str().unwrap().ends_with(".tip"))
+                .filter(|jt| jt["name"].as_str().unwrap().split_once('.').unwrap().1 != "tip")
                 .map(|jt| jt["rms_mm"].as_f64().unwrap()),
         );
     }
