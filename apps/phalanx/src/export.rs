@@ -1,17 +1,19 @@
-//! `phalanx export`: our files out to the lab's tools (FORMATS.md, Exports).
+//! `phalanx export`: our files out to the lab's tools (FORMATS.md, Exports). A hand's
+//! joints.csv or angles.csv (joints `DIGIT.JOINT`) keeps its names: points and
+//! columns `thumb.cmc`, `index.pip`, … (`index.mp_flexion` in MOT).
 
 use anyhow::{Context as _, bail};
-use phalanx_export::angles_csv::{ANGLES_HEADER, read_angles};
+use phalanx_export::angles_csv::{ANGLES_HEADER, read_angles, read_hand_angles};
 use phalanx_export::c3d::write_c3d;
 use phalanx_export::markers::MarkerTable;
-use phalanx_export::mot::write_mot;
+use phalanx_export::mot::{hand_mot_columns, write_hand_mot, write_mot};
 use phalanx_export::trc::write_trc;
 use std::path::{Path, PathBuf};
 
 /// The format written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
-    /// C3D points (from a joints.csv): mp, pip, dip, tip in mm; a missing point has residual −1.
+    /// C3D points (from a joints.csv): mp, pip, dip, tip in mm (a hand's DIGIT.JOINT); a missing point has residual −1.
     C3d,
     /// OpenSim's marker file (from a joints.csv); a missing point is empty.
     Trc,
@@ -65,6 +67,22 @@ pub fn input_kind(path: &Path) -> anyhow::Result<Input> {
     }
 }
 
+/// Whether a joints.csv or angles.csv is a hand's: its first row's `joint` is
+/// `DIGIT.JOINT` (FORMATS.md); a file without rows is a single digit's.
+pub fn is_hand_file(path: &Path) -> anyhow::Result<bool> {
+    let text = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut lines = text.split(|&b| b == b'\n');
+    let header = String::from_utf8_lossy(lines.next().unwrap_or(&[])).into_owned();
+    let Some(column) = header.trim_end().split(',').position(|h| h == "joint") else {
+        return Ok(false);
+    };
+    let row = String::from_utf8_lossy(lines.next().unwrap_or(&[])).into_owned();
+    Ok(row
+        .split(',')
+        .nth(column)
+        .is_some_and(|joint| joint.contains('.')))
+}
+
 /// Writes one export; returns its summary line.
 pub fn export(
     input: &Path,
@@ -73,10 +91,16 @@ pub fn export(
     rate: Option<f64>,
 ) -> anyhow::Result<String> {
     let kind = input_kind(input)?;
+    let hand = is_hand_file(input)?;
     match (to, kind) {
         (Format::C3d | Format::Trc, Input::Joints) => {
-            let joints = phalanx_session::read_joints(input)?;
-            let table = MarkerTable::from_joints(input, &joints, rate)?;
+            let table = if hand {
+                let joints = phalanx_session::hand::read_hand_joints(input)?;
+                MarkerTable::from_hand_joints(input, &joints, rate)?
+            } else {
+                let joints = phalanx_session::read_joints(input)?;
+                MarkerTable::from_joints(input, &joints, rate)?
+            };
             let gaps = table.frames_with_gaps();
             let (frames, rate_hz) = (table.points.len(), table.grid.rate_hz());
             if to == Format::C3d {
@@ -97,6 +121,16 @@ pub fn export(
                     output.display()
                 ))
             }
+        }
+        (Format::Mot, Input::Angles) if hand => {
+            let rows = read_hand_angles(input)?;
+            write_hand_mot(output, &rows)?;
+            let frames = rows.chunk_by(|a, b| a.frame == b.frame).count();
+            Ok(format!(
+                "mot: {frames} frames of {} angles, degrees, to {}",
+                hand_mot_columns(&rows).len(),
+                output.display()
+            ))
         }
         (Format::Mot, Input::Angles) => {
             let rows = read_angles(input)?;

@@ -400,3 +400,99 @@ fn batch_does_every_session_and_lists_the_one_that_failed() {
         "{stdout}"
     );
 }
+
+/// A hand's joints.csv (a simulated hand's `truth/six_receiver.joints.csv`, names
+/// `DIGIT.JOINT`) exports to C3D and TRC under its own names, every point of every
+/// frame as the file holds it (ezc3d: 32-bit floats, 1e-3 mm; TRC: six decimals,
+/// 1e-6 mm); a hand's angles.csv to MOT. A single digit's export is unchanged (the
+/// tests above).
+#[test]
+fn a_hands_joints_export_to_c3d_and_trc_with_digit_joint_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let hand = dir.path().join("hand");
+    run_ok(&[
+        "simulate",
+        "--subject",
+        "H",
+        "--seed",
+        "2",
+        "--rate",
+        "60",
+        "--digits",
+        "index,middle",
+        "--created",
+        "2026-12-20T10:00:00Z",
+        "--out",
+        s(&hand),
+    ]);
+    let input = hand.join("truth/six_receiver.joints.csv");
+    let rows = phalanx_session::hand::read_hand_joints(&input).unwrap();
+    let labels = [
+        "index.mp",
+        "index.pip",
+        "index.dip",
+        "index.tip",
+        "middle.mp",
+        "middle.pip",
+        "middle.dip",
+        "middle.tip",
+    ];
+    let (c3d, trc) = (dir.path().join("hand.c3d"), dir.path().join("hand.trc"));
+    let out = run_ok(&["export", s(&input), "--to", "c3d", "-o", s(&c3d)]);
+    let line = String::from_utf8_lossy(&out.stderr);
+    let frames = rows.len() / 8;
+    assert!(
+        line.contains(&format!(
+            "{frames} frames of 8 points at 60.000 Hz (0 missing"
+        )),
+        "{line}"
+    );
+    run_ok(&["export", s(&input), "--to", "trc", "-o", s(&trc)]);
+    let text = std::fs::read_to_string(&trc).unwrap();
+    assert!(
+        text.lines()
+            .nth(3)
+            .unwrap()
+            .contains("index.mp\t\t\tindex.pip")
+    );
+    let Some(python) = python() else { return };
+    for (kind, file, tol) in [("c3d", &c3d, 1e-3), ("trc", &trc, 1e-6)] {
+        let got = read_back(&python, kind, file);
+        assert_eq!(got["labels"], serde_json::json!(labels), "{kind}");
+        let points = got["points"].as_array().unwrap();
+        assert_eq!(points.len(), frames, "{kind}");
+        for (i, r) in rows.iter().enumerate() {
+            let (k, j) = (i / 8, i % 8);
+            assert_eq!(r.name(), labels[j]);
+            let p = points[k][j].as_array().unwrap();
+            for (a, b) in p.iter().zip([r.position.x, r.position.y, r.position.z]) {
+                assert!((a.as_f64().unwrap() - b).abs() < tol, "{kind} {k} {j}");
+            }
+        }
+    }
+}
+
+/// A hand's angles.csv refused for C3D like a single digit's, and a joint name that is
+/// neither `DIGIT.JOINT` nor known is one line naming the file, line and field.
+#[test]
+fn a_hands_angles_csv_with_a_bad_joint_says_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("angles.csv");
+    std::fs::write(
+        &csv,
+        "frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg\n1,0.0,index.mp,1,2,3\n1,0.0,index.knuckle,1,,\n",
+    )
+    .unwrap();
+    let out = phalanx()
+        .args(["export", s(&csv), "--to", "mot", "-o"])
+        .arg(dir.path().join("a.mot"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("angles.csv:3") && err.contains("index.knuckle"),
+        "{err}"
+    );
+    assert!(!dir.path().join("a.mot").exists());
+}

@@ -3,6 +3,8 @@
 //! method does not estimate is an empty field, never a zero.
 
 use crate::error::{ExportError, write_atomic};
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::parse_joint_name;
 use phalanx_core::kinematics::angles::{ANGLE_JOINTS, FingerAngles};
 use phalanx_core::sample::Joint;
 use std::fmt::Write as _;
@@ -16,15 +18,75 @@ pub const ANGLE_COLUMNS: [&str; 3] = ["flexion_deg", "abduction_deg", "rotation_
 
 /// One row of `angles.csv`: one joint in one frame, degrees (`None`: not estimated).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnglesRow {
+pub struct AnglesRowOf<K> {
     /// The device frame counter.
     pub frame: u64,
     /// Device time, s.
     pub t_s: f64,
-    /// `mp`, `pip` or `dip`.
-    pub joint: Joint,
+    /// A single digit's `mp`, `pip` or `dip`; a hand's `DIGIT.JOINT`.
+    pub joint: K,
     /// `[flexion, abduction, rotation]`, degrees.
     pub angles_deg: [Option<f64>; 3],
+}
+
+/// A row of a single digit's `angles.csv` (joints `mp`, `pip`, `dip`).
+pub type AnglesRow = AnglesRowOf<Joint>;
+
+/// A row of a hand's `angles.csv` (joints `DIGIT.JOINT`: `thumb.cmc`, `index.pip`).
+pub type HandAnglesRow = AnglesRowOf<HandJoint>;
+
+/// A joint of a hand file: a digit and its chain slot (the thumb's `cmc` is its
+/// [`Joint::Mp`]), written `DIGIT.JOINT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct HandJoint {
+    /// The digit.
+    pub digit: Digit,
+    /// Its chain slot.
+    pub joint: Joint,
+}
+
+impl std::fmt::Display for HandJoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.digit.qualified_joint(self.joint))
+    }
+}
+
+/// What a row's `joint` field can be: a single digit's [`Joint`] or a hand's
+/// [`HandJoint`].
+pub trait AngleJoint: Copy + PartialEq + std::fmt::Display {
+    /// The joint a field names, if any (a tip included: [`AngleJoint::no_angles`]
+    /// refuses it).
+    fn parse_field(text: &str) -> Option<Self>;
+    /// Why a field names no joint.
+    fn not_a_joint(text: &str) -> String;
+    /// Why this joint has no angles (a tip), or `None`.
+    fn no_angles(self) -> Option<String>;
+}
+
+impl AngleJoint for Joint {
+    fn parse_field(text: &str) -> Option<Self> {
+        text.parse().ok()
+    }
+    fn not_a_joint(text: &str) -> String {
+        format!("{text:?} is not mp, pip or dip")
+    }
+    fn no_angles(self) -> Option<String> {
+        (self == Joint::Tip).then(|| "tip has no angles (mp, pip or dip)".to_owned())
+    }
+}
+
+impl AngleJoint for HandJoint {
+    fn parse_field(text: &str) -> Option<Self> {
+        parse_joint_name(text).map(|(digit, joint)| HandJoint { digit, joint })
+    }
+    fn not_a_joint(text: &str) -> String {
+        format!("{text:?} is not DIGIT.JOINT (a finger's mp, pip, dip; the thumb's cmc, mp, ip)")
+    }
+    fn no_angles(self) -> Option<String> {
+        (self.joint == Joint::Tip).then(|| {
+            format!("{self} has no angles (a finger's mp, pip, dip; the thumb's cmc, mp, ip)")
+        })
+    }
 }
 
 /// The rows of one frame's angles: one per joint whose angles are known, in chain order.
@@ -51,7 +113,7 @@ fn field(out: &mut String, v: Option<f64>) {
 }
 
 /// The text of `angles.csv` for these rows (header first).
-fn render(rows: &[AnglesRow]) -> String {
+fn render<K: AngleJoint>(rows: &[AnglesRowOf<K>]) -> String {
     let mut out = String::with_capacity(64 * (rows.len() + 1));
     out.push_str(ANGLES_HEADER);
     out.push('\n');
@@ -68,23 +130,30 @@ fn render(rows: &[AnglesRow]) -> String {
 /// Writes `angles.csv` (under `NAME.partial`, renamed when complete). Rows must come
 /// frame by frame in increasing order, each joint at most once per frame, every value
 /// finite: anything else is an error naming the row, and nothing is written.
-pub fn write_angles(path: &Path, rows: &[AnglesRow]) -> Result<(), ExportError> {
+pub fn write_angles<K: AngleJoint>(
+    path: &Path,
+    rows: &[AnglesRowOf<K>],
+) -> Result<(), ExportError> {
     check_rows(path, rows, 2)?;
     write_atomic(path, render(rows).as_bytes())
 }
 
 /// Checks the order and values of rows; `first_line` is the line of the first row.
-fn check_rows(path: &Path, rows: &[AnglesRow], first_line: u64) -> Result<(), ExportError> {
+fn check_rows<K: AngleJoint>(
+    path: &Path,
+    rows: &[AnglesRowOf<K>],
+    first_line: u64,
+) -> Result<(), ExportError> {
     let bad = |i: usize, field: &str, problem: String| ExportError::Invalid {
         path: path.to_owned(),
         line: first_line + i as u64,
         field: field.to_owned(),
         problem,
     };
-    let mut seen: Vec<Joint> = Vec::new();
+    let mut seen: Vec<K> = Vec::new();
     for (i, r) in rows.iter().enumerate() {
-        if r.joint == Joint::Tip {
-            return Err(bad(i, "joint", "tip has no angles (mp, pip or dip)".into()));
+        if let Some(problem) = r.joint.no_angles() {
+            return Err(bad(i, "joint", problem));
         }
         if !r.t_s.is_finite() {
             return Err(bad(i, "t_s", format!("{} is not finite", r.t_s)));
@@ -135,9 +204,18 @@ fn check_rows(path: &Path, rows: &[AnglesRow], first_line: u64) -> Result<(), Ex
     Ok(())
 }
 
-/// Reads `angles.csv`: its rows in file order. Columns are found by name (others are
-/// ignored); a bad value is an error naming the file, line and field.
+/// Reads a single digit's `angles.csv`: its rows in file order. Columns are found by
+/// name (others are ignored); a bad value is an error naming the file, line and field.
 pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
+    read_rows(path)
+}
+
+/// Reads a hand's `angles.csv` (joints `DIGIT.JOINT`), as [`read_angles`] does.
+pub fn read_hand_angles(path: &Path) -> Result<Vec<HandAnglesRow>, ExportError> {
+    read_rows(path)
+}
+
+fn read_rows<K: AngleJoint>(path: &Path) -> Result<Vec<AnglesRowOf<K>>, ExportError> {
     let bytes = std::fs::read(path).map_err(|e| ExportError::io(path, "cannot read", e))?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
@@ -204,20 +282,15 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
             }
         };
         let t_s = number(c_t, "t_s")?;
-        let joint: Joint = text(c_joint).parse().map_err(|_| {
-            invalid(
-                line,
-                "joint",
-                format!("{:?} is not mp, pip or dip", text(c_joint)),
-            )
-        })?;
+        let joint = K::parse_field(text(c_joint))
+            .ok_or_else(|| invalid(line, "joint", K::not_a_joint(text(c_joint))))?;
         let mut angles_deg = [None; 3];
         for (k, c) in c_angles.into_iter().enumerate() {
             if !text(c).is_empty() {
                 angles_deg[k] = Some(number(c, ANGLE_COLUMNS[k])?);
             }
         }
-        rows.push(AnglesRow {
+        rows.push(AnglesRowOf {
             frame,
             t_s,
             joint,

@@ -526,13 +526,25 @@ fn build(table: &MarkerTable) -> Result<C3d, String> {
     Ok(c3d)
 }
 
+/// A point's description: a single digit's by its bare name, a hand's `DIGIT.JOINT`
+/// by its joint (the thumb's `cmc` the midpoint of its two axes' common perpendicular).
 fn describe(label: &str) -> &'static str {
-    match label {
-        "mp" => "metacarpophalangeal joint centre",
-        "pip" => "proximal interphalangeal joint centre",
-        "dip" => "distal interphalangeal joint centre",
-        "tip" => "fingertip (distal edge of the nail)",
-        _ => "point",
+    match label.split_once('.') {
+        None => match label {
+            "mp" => "metacarpophalangeal joint centre",
+            "pip" => "proximal interphalangeal joint centre",
+            "dip" => "distal interphalangeal joint centre",
+            "tip" => "fingertip (distal edge of the nail)",
+            _ => "point",
+        },
+        Some(("thumb", joint)) => match joint {
+            "cmc" => "carpometacarpal joint (midpoint of its two axes)",
+            "mp" => "metacarpophalangeal joint centre",
+            "ip" => "interphalangeal joint centre",
+            "tip" => "thumb tip (distal edge of the nail)",
+            _ => "point",
+        },
+        Some((_, joint)) => describe(joint),
     }
 }
 

@@ -1,8 +1,11 @@
-//! The points of a `joints.csv` on a frame grid: what C3D and TRC files hold.
+//! The points of a `joints.csv` (a single digit's or a hand's) on a frame grid: what
+//! C3D and TRC files hold.
 
 use crate::error::ExportError;
 use crate::grid::FrameGrid;
 use phalanx_core::capture::JointSample;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::HandJointSample;
 use phalanx_core::math::Point3;
 use phalanx_core::sample::Joint;
 use std::path::Path;
@@ -28,26 +31,61 @@ impl MarkerTable {
         joints: &[JointSample],
         rate_hz: Option<f64>,
     ) -> Result<Self, ExportError> {
+        let labels = Joint::ALL.iter().map(|j| j.name().to_owned()).collect();
+        let rows = joints.iter().map(|s| (s.frame, s.t_s, s.joint, s.position));
+        Self::from_rows(path, labels, rows, rate_hz, |j| {
+            Joint::ALL.iter().position(|&k| k == j)
+        })
+    }
+
+    /// The joints of a hand's `joints.csv` (`DIGIT.JOINT`): a column per point of every
+    /// digit in the file, thumb first, proximal to distal (`thumb.cmc`, …,
+    /// `index.mp`, …), on the grid of its frames.
+    pub fn from_hand_joints(
+        path: &Path,
+        joints: &[HandJointSample],
+        rate_hz: Option<f64>,
+    ) -> Result<Self, ExportError> {
+        let mut digits: Vec<Digit> = joints.iter().map(|s| s.digit).collect();
+        digits.sort();
+        digits.dedup();
+        let columns: Vec<(Digit, Joint)> = digits
+            .iter()
+            .flat_map(|&d| Joint::ALL.map(|j| (d, j)))
+            .collect();
+        let labels = columns.iter().map(|&(d, j)| d.qualified_joint(j)).collect();
+        let rows = joints
+            .iter()
+            .map(|s| (s.frame, s.t_s, (s.digit, s.joint), s.position));
+        Self::from_rows(path, labels, rows, rate_hz, |k| {
+            columns.iter().position(|&c| c == k)
+        })
+    }
+
+    fn from_rows<K: Copy>(
+        path: &Path,
+        labels: Vec<String>,
+        rows: impl Iterator<Item = (u64, f64, K, Point3)> + Clone,
+        rate_hz: Option<f64>,
+        column: impl Fn(K) -> Option<usize>,
+    ) -> Result<Self, ExportError> {
         let mut frames: Vec<(u64, f64)> = Vec::new();
-        for s in joints {
-            if frames.last().is_none_or(|(f, _)| *f != s.frame) {
-                frames.push((s.frame, s.t_s));
+        for (frame, t_s, _, _) in rows.clone() {
+            if frames.last().is_none_or(|(f, _)| *f != frame) {
+                frames.push((frame, t_s));
             }
         }
         let grid = FrameGrid::of(path, &frames, rate_hz)?;
-        let mut points = vec![vec![None; Joint::ALL.len()]; grid.count];
-        for s in joints {
-            let k = grid.index(s.frame).ok_or_else(|| {
-                ExportError::unusable(path, format!("frame {} is off the grid", s.frame))
+        let mut points = vec![vec![None; labels.len()]; grid.count];
+        for (frame, _, key, position) in rows {
+            let k = grid.index(frame).ok_or_else(|| {
+                ExportError::unusable(path, format!("frame {frame} is off the grid"))
             })?;
-            let j = Joint::ALL
-                .iter()
-                .position(|&j| j == s.joint)
-                .unwrap_or_default();
-            points[k][j] = Some(s.position);
+            let j = column(key).unwrap_or_default();
+            points[k][j] = Some(position);
         }
         Ok(Self {
-            labels: Joint::ALL.iter().map(|j| j.name().to_owned()).collect(),
+            labels,
             grid,
             points,
         })

@@ -315,3 +315,161 @@ fn a_complete_mot_is_read_by_opensim_storage_too() {
         }
     }
 }
+
+/// A hand's points: the thumb and the index finger, 40 frames of every 2nd device
+/// frame at 240 Hz, the index's tip missing in frames 5-6 and the whole thumb in
+/// frame 30 (its distal receiver lost: the tracker writes no thumb rows then).
+fn hand_joints() -> Vec<phalanx_core::hand_capture::HandJointSample> {
+    use phalanx_core::digit::Digit;
+    let mut out = Vec::new();
+    for k in 0..40u64 {
+        let frame = 500 + 2 * k;
+        let t_s = 2.0 * k as f64 / 240.0;
+        for (d, digit) in [Digit::Thumb, Digit::Index].into_iter().enumerate() {
+            if digit == Digit::Thumb && k == 30 {
+                continue;
+            }
+            for (j, joint) in Joint::ALL.into_iter().enumerate() {
+                if digit == Digit::Index && joint == Joint::Tip && (5..=6).contains(&k) {
+                    continue;
+                }
+                out.push(phalanx_core::hand_capture::HandJointSample {
+                    frame,
+                    t_s,
+                    digit,
+                    joint,
+                    position: Point3::new(
+                        100.0 * d as f64 + 20.0 * j as f64 + t_s.cos(),
+                        -3.25 * (j as f64 + 1.0),
+                        10.0 + 0.5 * k as f64,
+                    ),
+                });
+            }
+        }
+    }
+    out
+}
+
+const HAND_LABELS: [&str; 8] = [
+    "thumb.cmc",
+    "thumb.mp",
+    "thumb.ip",
+    "thumb.tip",
+    "index.mp",
+    "index.pip",
+    "index.dip",
+    "index.tip",
+];
+
+/// A hand's points keep their `DIGIT.JOINT` names: C3D's `POINT:LABELS` and
+/// OpenSim's TRC marker names take the dot (ezc3d and `TimeSeriesTableVec3` read
+/// them back as written), the gaps as each format's "no data".
+#[test]
+fn a_hands_c3d_and_trc_are_read_back_with_digit_joint_labels() {
+    let table =
+        MarkerTable::from_hand_joints(Path::new("joints.csv"), &hand_joints(), None).unwrap();
+    assert_eq!(table.labels, HAND_LABELS);
+    assert_eq!(table.points.len(), 40);
+    assert!(table.points[30][..4].iter().all(Option::is_none));
+    assert!(table.points[5][7].is_none() && table.points[5][6].is_some());
+    let dir = tempfile::tempdir().unwrap();
+    let (c3d, trc) = (dir.path().join("hand.c3d"), dir.path().join("hand.trc"));
+    let w = write_c3d(&c3d, &table).unwrap();
+    assert_eq!((w.frames, w.points, w.missing), (40, 8, 6));
+    assert_eq!(
+        inspect(&std::fs::read(&c3d).unwrap()).unwrap().labels(),
+        HAND_LABELS
+    );
+    write_trc(&trc, &table).unwrap();
+    let Some(python) = python() else { return };
+    let got = read_back(&python, "c3d", &c3d);
+    assert_eq!(got["labels"], serde_json::json!(HAND_LABELS));
+    assert_points(&got["points"], &table, 1e-3, "ezc3d, hand");
+    let got = read_back(&python, "trc", &trc);
+    assert_eq!(got["labels"], serde_json::json!(HAND_LABELS));
+    assert_points(&got["points"], &table, 1e-6, "OpenSim TRC, hand");
+}
+
+/// A hand's angles: `angles.csv` with `DIGIT.JOINT` joints reads back as written, and
+/// its MOT has a column per digit's joint and angle (`thumb.cmc_flexion`, …,
+/// `index.dip_rotation`) that OpenSim's `TimeSeriesTable` reads, empty fields as NaN.
+#[test]
+fn a_hands_mot_is_read_by_opensim_with_digit_joint_columns() {
+    use phalanx_core::digit::Digit;
+    use phalanx_export::angles_csv::{HandAnglesRow, HandJoint, read_hand_angles, write_angles};
+    use phalanx_export::mot::{hand_mot_columns, write_hand_mot};
+    let mut rows = Vec::new();
+    for k in 0..20u64 {
+        for digit in [Digit::Thumb, Digit::Index] {
+            for (j, joint) in [Joint::Mp, Joint::Pip, Joint::Dip].into_iter().enumerate() {
+                if digit == Digit::Index && k == 4 {
+                    continue;
+                }
+                let a = 5.0 * (j as f64 + 1.0) + 0.25 * k as f64;
+                rows.push(HandAnglesRow {
+                    frame: k,
+                    // Exact in six decimals, so that it reads back equal.
+                    t_s: k as f64 * 0.25,
+                    joint: HandJoint { digit, joint },
+                    angles_deg: if j == 0 {
+                        [Some(a), Some(-a / 2.0), None]
+                    } else {
+                        [Some(a), None, None]
+                    },
+                });
+            }
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("angles.csv");
+    write_angles(&csv, &rows).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.lines().nth(1).unwrap().contains(",thumb.cmc,"),
+        "{text}"
+    );
+    assert_eq!(read_hand_angles(&csv).unwrap(), rows);
+    let columns = hand_mot_columns(&rows);
+    assert_eq!(columns.len(), 18);
+    assert_eq!(
+        [&columns[0], &columns[4], &columns[9], &columns[17]],
+        [
+            "thumb.cmc_flexion",
+            "thumb.mp_abduction",
+            "index.mp_flexion",
+            "index.dip_rotation"
+        ]
+    );
+    let mot = dir.path().join("angles.mot");
+    write_hand_mot(&mot, &rows).unwrap();
+    let Some(python) = python() else { return };
+    let got = read_back(&python, "mot", &mot);
+    assert_eq!(got["labels"], serde_json::json!(columns));
+    let values = got["values"].as_array().unwrap();
+    assert_eq!(values.len(), 20);
+    for r in &rows {
+        let row = values[usize::try_from(r.frame).unwrap()]
+            .as_array()
+            .unwrap();
+        let at = columns
+            .iter()
+            .position(|c| c == &format!("{}_flexion", r.joint))
+            .unwrap();
+        for (i, want) in r.angles_deg.iter().enumerate() {
+            let g = &row[at + i];
+            match want {
+                None => assert!(g.is_null(), "{}: {g}", columns[at + i]),
+                Some(w) => assert!(
+                    (g.as_f64().unwrap() - w).abs() < 1e-6,
+                    "{}",
+                    columns[at + i]
+                ),
+            }
+        }
+    }
+    assert!(
+        values[4].as_array().unwrap()[9..]
+            .iter()
+            .all(serde_json::Value::is_null)
+    );
+}
