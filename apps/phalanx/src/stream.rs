@@ -6,7 +6,9 @@
 //! the frame carries every finger receiver, the two-receiver IK otherwise), streams the
 //! joints (`--joints`) and hands the frame's messages to the OpenIGTLink server, which
 //! never blocks it (`phalanx_igtl::server`): clients come and go, a slow one is dropped,
-//! the capture goes on.
+//! the capture goes on. A hand model streams every digit ([`hand`]).
+
+mod hand;
 
 use anyhow::{Context as _, bail};
 use phalanx_core::kinematics::fk::{fk_frame, joint_samples};
@@ -16,6 +18,7 @@ use phalanx_core::kinematics::tracker::{FrameOutcome, Tracker};
 use phalanx_core::model::FingerModel;
 use phalanx_core::sample::{Frame, Segment, Station};
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
+use phalanx_igtl::hand::hand_frame_messages;
 use phalanx_igtl::{Server, ServerConfig};
 use phalanx_liberty::driver::{Driver, DriverConfig, DriverEvent};
 use phalanx_liberty::sim::{SimConfig, SimHandle};
@@ -55,7 +58,8 @@ pub struct Args {
     /// What the simulated subject does.
     #[arg(long, value_enum, default_value = "trial")]
     pub activity: ActivityArg,
-    /// The model (model.json from `phalanx model build`).
+    /// The model (model.json from `phalanx model build`): a finger's, or a hand's
+    /// (`phalanx-hand-model/1`: every digit from the dorsum and its distal receiver).
     #[arg(long)]
     pub model: PathBuf,
     /// The OpenIGTLink port (18944 is the protocol's; 0 takes any free port). The
@@ -106,7 +110,10 @@ enum DeviceEnd {
 impl Device {
     /// A Liberty on a port, or a simulated one served on a pseudo-terminal (the
     /// simulated subject doing `activity`, only the receivers it wears plugged in).
-    fn open(args: &Args) -> anyhow::Result<Self> {
+    fn open(
+        args: &Args,
+        hand_model: Option<&phalanx_core::hand::HandModel>,
+    ) -> anyhow::Result<Self> {
         let link = args.link.link();
         let (transport, sim, name): (Box<dyn Transport>, _, _) = match (&args.port, &args.sim) {
             (Some(port), _) => (
@@ -115,6 +122,22 @@ impl Device {
                 None,
                 port.clone(),
             ),
+            (None, Some(subject)) if hand_model.is_some() => {
+                if args.activity != ActivityArg::Trial {
+                    bail!(
+                        "--activity {:?}: a simulated hand streams its six receivers' free motion (--activity trial)",
+                        args.activity
+                    );
+                }
+                let model = hand_model.ok_or_else(|| anyhow::anyhow!("no hand model"))?;
+                let (plugged, mut live) = hand::simulated_hand(model, subject, args.seed);
+                let (handle, device) = phalanx_liberty::sim::serve_on_pty(
+                    SimConfig::new(plugged),
+                    source::shared(source::FnSource::new(move |_| Some(live.next_frame()))),
+                )?;
+                let name = format!("simulated hand {subject} on {}", device.name());
+                (Box::new(device), Some(handle), name)
+            }
             (None, Some(subject)) => {
                 let config = synth::SimConfig {
                     seed: args.seed,
@@ -270,6 +293,18 @@ impl<'a> Kinematics<'a> {
     }
 }
 
+/// The live kinematics: a finger's model or a hand's.
+enum Live<'a> {
+    Finger(Box<Kinematics<'a>>),
+    Hand(hand::HandKinematics),
+}
+
+/// Where `--joints` goes: a finger's joints.csv or a hand's (`DIGIT.JOINT`).
+enum JointsOut {
+    Finger(JointsWriter),
+    Hand(hand::HandJointsWriter),
+}
+
 /// Stops on a line from standard input (Enter), not on its end: a stream started with
 /// its input closed runs on.
 fn stop_on_enter() -> Arc<AtomicBool> {
@@ -288,31 +323,45 @@ fn stop_on_enter() -> Arc<AtomicBool> {
 
 /// Runs `phalanx stream`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let model = crate::fk::read_model(&args.model)?;
     if let Some(s) = args.seconds
         && !(s.is_finite() && s > 0.0)
     {
         bail!("--seconds {s}: expected a positive number");
     }
-    let mut kinematics =
-        Kinematics::new(&model).with_context(|| args.model.display().to_string())?;
+    let text = std::fs::read_to_string(&args.model)
+        .with_context(|| format!("{}: cannot read", args.model.display()))?;
+    let (finger, hand_model) = if phalanx_core::hand::HandModel::is_hand_json(&text) {
+        let m = phalanx_core::hand::HandModel::from_json(&text)
+            .with_context(|| args.model.display().to_string())?;
+        (None, Some(m))
+    } else {
+        (Some(crate::fk::read_model(&args.model)?), None)
+    };
+    let what = || args.model.display().to_string();
+    let mut live = match (&finger, &hand_model) {
+        (Some(model), _) => Live::Finger(Box::new(Kinematics::new(model).with_context(what)?)),
+        (None, Some(model)) => {
+            Live::Hand(hand::HandKinematics::new(model.clone()).with_context(what)?)
+        }
+        (None, None) => bail!("{}: no model", args.model.display()),
+    };
     let server = Server::bind((args.bind.as_str(), args.igtl), ServerConfig::default())
         .with_context(|| format!("cannot listen on {}:{}", args.bind, args.igtl))?;
     let mut stdout = std::io::stdout();
     writeln!(stdout, "igtl: listening on {}", server.local_addr())?;
     stdout.flush()?;
-    let mut device = Device::open(args)?;
+    let mut device = Device::open(args, hand_model.as_ref())?;
     eprintln!("{}: {} stations streaming", device.name, device.stations);
     let mut recording = args
         .record
         .as_deref()
         .map(RecordingWriter::create)
         .transpose()?;
-    let mut joints_out = args
-        .joints
-        .as_deref()
-        .map(JointsWriter::create)
-        .transpose()?;
+    let mut joints_out = match (&args.joints, &live) {
+        (None, _) => None,
+        (Some(path), Live::Finger(_)) => Some(JointsOut::Finger(JointsWriter::create(path)?)),
+        (Some(path), Live::Hand(_)) => Some(JointsOut::Hand(hand::HandJointsWriter::create(path)?)),
+    };
     let stop = stop_on_enter();
     let mut clock = DeviceClock::default();
     let started = Instant::now();
@@ -339,14 +388,28 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         if let Some(w) = recording.as_mut() {
             w.write_frame(&frame)?;
         }
-        let (segments, joints) = kinematics.frame(&frame);
-        if let Some(w) = joints_out.as_mut()
-            && !joints.is_empty()
-        {
-            w.write_frame(&joints)?;
-        }
         let first = clock.epoch_s().is_none();
-        server.publish(frame_messages(&mut clock, born, &frame, &segments));
+        let messages = match &mut live {
+            Live::Finger(kinematics) => {
+                let (segments, joints) = kinematics.frame(&frame);
+                if let Some(JointsOut::Finger(w)) = joints_out.as_mut()
+                    && !joints.is_empty()
+                {
+                    w.write_frame(&joints)?;
+                }
+                frame_messages(&mut clock, born, &frame, &segments)
+            }
+            Live::Hand(kinematics) => {
+                let (digits, joints) = kinematics.frame(&frame);
+                if let Some(JointsOut::Hand(w)) = joints_out.as_mut()
+                    && !joints.is_empty()
+                {
+                    w.write_frame(&joints)?;
+                }
+                hand_frame_messages(&mut clock, born, &frame, &digits)
+            }
+        };
+        server.publish(messages);
         if first && let Some(epoch) = clock.epoch_s() {
             writeln!(
                 stdout,
@@ -372,7 +435,11 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     device.driver.stop();
     let driver = device.driver.stats();
     let recorded = recording.map(RecordingWriter::finish).transpose()?;
-    let joints_path = joints_out.map(JointsWriter::finish).transpose()?;
+    let joints_path = match joints_out {
+        None => None,
+        Some(JointsOut::Finger(w)) => Some(w.finish()?),
+        Some(JointsOut::Hand(w)) => Some(w.finish()?),
+    };
     let stats = server.shutdown();
     let latency = stats.latency.unwrap_or_default();
     eprintln!(

@@ -2,7 +2,9 @@
 //! real driver, the model's live IK, and a real OpenIGTLink client (pyigtl) on
 //! loopback receiving every frame at 240 Hz for over 10 s with the poses of the run's
 //! own joints.csv and recording, while a second client connects, stalls and
-//! disconnects, and others come and go. Every wait is bounded.
+//! disconnects, and others come and go. And a hand model: a simulated hand (its six
+//! receivers), every digit placed live, one `TRANSFORM` per segment of every digit
+//! (`dorsum` once, `DIGIT.SEGMENT`) beside the raw receivers. Every wait is bounded.
 // Test helpers outside #[test] fns: a failure there is a test failure.
 #![allow(clippy::unwrap_used)]
 
@@ -19,6 +21,9 @@ use support::{data, python, run_ok, s, script};
 
 /// Device seconds streamed.
 const SECONDS: f64 = 14.0;
+
+/// Device seconds a hand streams.
+const HAND_SECONDS: f64 = 4.0;
 
 /// Waits for a child at most `limit`, killing it after that.
 fn wait(child: &mut Child, limit: Duration, what: &str) -> std::process::ExitStatus {
@@ -321,4 +326,199 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
     assert_eq!(stalled["dropped"], true, "{stalled}");
     assert!(igtl["clients_dropped_slow"].as_u64().unwrap() >= 1);
     assert!(igtl["latency_us"]["p99"].as_f64().unwrap() < 20_000.0);
+}
+
+/// A hand model of `phalanx simulate --subject H --seed 5 --digits index,middle`,
+/// built by the library (`HandModel::build`) and written as `phalanx-hand-model/1`.
+fn hand_model(dir: &Path) -> std::path::PathBuf {
+    let hand = dir.join("hand");
+    run_ok(&[
+        "simulate",
+        "--subject",
+        "H",
+        "--seed",
+        "5",
+        "--digits",
+        "index,middle",
+        "--created",
+        "2026-12-20T10:00:00Z",
+        "--out",
+        s(&hand),
+    ]);
+    let (capture, _) = phalanx_session::hand::read_hand(&hand).unwrap();
+    let model = phalanx_core::hand::HandModel::build(
+        &capture,
+        &phalanx_core::hand::HandBuildOptions::default(),
+    )
+    .unwrap();
+    let path = dir.join("model.json");
+    std::fs::write(&path, model.to_json().unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn a_hand_model_streams_every_digits_segments_to_pyigtl() {
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let model = hand_model(dir.path());
+    let (rec, joints) = (
+        dir.path().join("hand.csv"),
+        dir.path().join("hand.joints.csv"),
+    );
+    let seconds = HAND_SECONDS.to_string();
+    let mut stream = support::phalanx()
+        .args([
+            "stream",
+            "--sim",
+            "H",
+            "--seed",
+            "5",
+            "--model",
+            s(&model),
+            "--igtl",
+            "0",
+            "--seconds",
+            &seconds,
+            "--record",
+            s(&rec),
+            "--joints",
+            s(&joints),
+        ])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stream_err = stream.stderr.take().unwrap();
+    let err_text =
+        std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
+    let out = lines(&mut stream);
+    let first = out.recv_timeout(Duration::from_secs(20)).unwrap();
+    assert!(
+        first.starts_with("igtl: listening on 127.0.0.1:"),
+        "{first}"
+    );
+    let port = first.rsplit(':').next().unwrap().trim().to_owned();
+    let received = dir.path().join("received.json");
+    let (mut receiver, ready) = python_client(&python, &["receive", &port, "20", s(&received)]);
+    assert_eq!(
+        ready.recv_timeout(Duration::from_secs(30)).unwrap(),
+        "connected"
+    );
+    let epoch_line = out.recv_timeout(Duration::from_secs(30)).unwrap();
+    let epoch: f64 = epoch_line
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("{epoch_line}"));
+    let status = wait(&mut stream, Duration::from_secs(90), "phalanx stream");
+    let err_text = err_text.join().unwrap();
+    assert!(status.success(), "{err_text}");
+    assert!(wait(&mut receiver, Duration::from_mins(1), "receiver").success());
+
+    // Every device frame recorded with the six receivers' three (dorsum 1, distal 2
+    // and 3), and every digit placed in every frame.
+    let (frames, _) = phalanx_session::read_recording(&rec, None).unwrap();
+    let n = frames.len();
+    assert!(
+        n as f64 >= (HAND_SECONDS - 0.1) * 240.0,
+        "{n} frames recorded"
+    );
+    let recorded: BTreeMap<u64, &phalanx_core::sample::Frame> =
+        frames.iter().map(|f| (f.frame, f)).collect();
+    let rows = phalanx_session::hand::read_hand_joints(&joints).unwrap();
+    assert_eq!(rows.len(), 8 * n, "every digit in every frame");
+    let mut points: BTreeMap<u64, (f64, BTreeMap<String, [f64; 3]>)> = BTreeMap::new();
+    for r in &rows {
+        let e = points.entry(r.frame).or_insert((r.t_s, BTreeMap::new()));
+        let p = r.position;
+        e.1.insert(r.name(), [p.x, p.y, p.z]);
+    }
+    let by_time: Vec<(f64, u64)> = points.iter().map(|(f, (t, _))| (*t, *f)).collect();
+
+    let got_rows: Vec<(String, f64, Vec<f64>)> =
+        serde_json::from_str(&std::fs::read_to_string(&received).unwrap()).unwrap();
+    let mut got: BTreeMap<u64, BTreeMap<String, Vec<f64>>> = BTreeMap::new();
+    for (device, ts, values) in got_rows {
+        let t = ts - epoch;
+        let k = by_time.partition_point(|(tt, _)| *tt < t - 5e-5);
+        let (tt, frame) = by_time[k.min(by_time.len() - 1)];
+        assert!((tt - t).abs() < 5e-5, "{device}: {t:.6} s is no frame's");
+        assert!(
+            got.entry(frame)
+                .or_default()
+                .insert(device, values)
+                .is_none()
+        );
+    }
+    assert!(
+        got.len() as f64 >= 0.5 * n as f64,
+        "{} frames received of {n}",
+        got.len()
+    );
+    let names = [
+        "dorsum",
+        "index.distal",
+        "index.middle",
+        "index.proximal",
+        "middle.distal",
+        "middle.middle",
+        "middle.proximal",
+        "station_1",
+        "station_2",
+        "station_3",
+    ];
+    // A segment's origin is its proximal joint (FORMATS.md): the joints.csv point to
+    // its 6 decimals, the TRANSFORM's 32-bit float (1e-3 mm at 300 mm).
+    let near = |v: &[f64], p: [f64; 3]| (0..3).all(|i| (v[9 + i] - p[i]).abs() < 1e-3);
+    for (frame, messages) in &got {
+        let have: Vec<&str> = messages.keys().map(String::as_str).collect();
+        assert_eq!(have, names, "frame {frame}");
+        let j = &points[frame].1;
+        assert!(
+            near(&messages["dorsum"], j["index.mp"]),
+            "frame {frame}: dorsum"
+        );
+        for digit in ["index", "middle"] {
+            for (segment, joint) in [("proximal", "mp"), ("middle", "pip"), ("distal", "dip")] {
+                let name = format!("{digit}.{segment}");
+                let at = j[&format!("{digit}.{joint}")];
+                assert!(near(&messages[&name], at), "frame {frame}: {name} origin");
+            }
+        }
+        for (name, station) in [("station_1", 1u8), ("station_2", 2), ("station_3", 3)] {
+            let t = recorded[frame].pose(station).unwrap().translation;
+            assert!(
+                near(&messages[name], [t.x, t.y, t.z]),
+                "frame {frame}: {name}"
+            );
+        }
+    }
+}
+
+/// A simulated hand moves freely: `--activity grasp` (a finger's four receivers) is
+/// refused in one line saying what to give instead.
+#[test]
+fn a_hand_model_refuses_the_grasp_activity() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = hand_model(dir.path());
+    let out = support::phalanx()
+        .args([
+            "stream",
+            "--sim",
+            "H",
+            "--model",
+            s(&model),
+            "--igtl",
+            "0",
+            "--seconds",
+            "1",
+            "--activity",
+            "grasp",
+        ])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--activity trial"), "{err}");
 }

@@ -7,6 +7,7 @@
 use crate::message::Timestamp;
 use crate::server::FrameMessages;
 use phalanx_core::kinematics::segments::SegmentFrames;
+use phalanx_core::pose::Pose;
 use phalanx_core::sample::Frame;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
@@ -58,10 +59,28 @@ pub fn frame_messages(
     frame: &Frame,
     segments: &SegmentFrames,
 ) -> FrameMessages {
+    named_frame_messages(
+        clock,
+        born,
+        frame,
+        segments
+            .known()
+            .map(|(segment, pose)| (segment.name(), pose)),
+    )
+}
+
+/// The messages of one device frame: a `TRANSFORM` per named pose, then every
+/// receiver of the frame (`station_N`).
+pub fn named_frame_messages<'a, S: AsRef<str>>(
+    clock: &mut DeviceClock,
+    born: Instant,
+    frame: &Frame,
+    poses: impl IntoIterator<Item = (S, &'a Pose)>,
+) -> FrameMessages {
     let stamp = clock.stamp(frame.t_s);
     let mut out = FrameMessages::new(born);
-    for (segment, pose) in segments.known() {
-        out.push_transform(segment.name(), stamp, &pose.rotation, &pose.translation);
+    for (name, pose) in poses {
+        out.push_transform(name.as_ref(), stamp, &pose.rotation, &pose.translation);
     }
     for s in &frame.samples {
         out.push_transform(

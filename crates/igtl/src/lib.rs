@@ -2,6 +2,7 @@
 
 pub mod crc64;
 pub mod finger;
+pub mod hand;
 pub mod message;
 pub mod server;
 
