@@ -54,6 +54,36 @@ fn lines(child: &mut Child) -> mpsc::Receiver<String> {
     rx
 }
 
+/// `phalanx stream ARGS` started: the child, its stdout lines after the first, its
+/// stderr once it ends, and the OpenIGTLink port its first line names.
+fn start_stream(
+    args: &[&str],
+) -> (
+    Child,
+    mpsc::Receiver<String>,
+    std::thread::JoinHandle<String>,
+    String,
+) {
+    let mut stream = support::phalanx()
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stream_err = stream.stderr.take().unwrap();
+    let err_text =
+        std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
+    let out = lines(&mut stream);
+    let first = out.recv_timeout(Duration::from_secs(20)).unwrap();
+    assert!(
+        first.starts_with("igtl: listening on 127.0.0.1:"),
+        "{first}"
+    );
+    let port = first.rsplit(':').next().unwrap().trim().to_owned();
+    (stream, out, err_text, port)
+}
+
 fn python_client(python: &Path, args: &[&str]) -> (Child, mpsc::Receiver<String>) {
     let mut child = Command::new(python)
         .arg(script("igtl_client.py"))
@@ -108,41 +138,25 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
         dir.path().join("stream.json"),
     );
     let seconds = SECONDS.to_string();
-    let mut stream = support::phalanx()
-        .args([
-            "stream",
-            "--sim",
-            "B",
-            "--seed",
-            "2",
-            "--model",
-            s(&model),
-            "--igtl",
-            "0",
-            "--seconds",
-            &seconds,
-            "--record",
-            s(&rec),
-            "--joints",
-            s(&joints),
-            "--stats-json",
-            s(&stats),
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stream_err = stream.stderr.take().unwrap();
-    let err_text =
-        std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
-    let out = lines(&mut stream);
-    let first = out.recv_timeout(Duration::from_secs(20)).unwrap();
-    let port = first.rsplit(':').next().unwrap().trim().to_owned();
-    assert!(
-        first.starts_with("igtl: listening on 127.0.0.1:"),
-        "{first}"
-    );
+    let (mut stream, out, err_text, port) = start_stream(&[
+        "stream",
+        "--sim",
+        "B",
+        "--seed",
+        "2",
+        "--model",
+        s(&model),
+        "--igtl",
+        "0",
+        "--seconds",
+        &seconds,
+        "--record",
+        s(&rec),
+        "--joints",
+        s(&joints),
+        "--stats-json",
+        s(&stats),
+    ]);
 
     let received = dir.path().join("received.json");
     let (mut receiver, ready) = python_client(&python, &["receive", &port, "40", s(&received)]);
@@ -366,39 +380,23 @@ fn a_hand_model_streams_every_digits_segments_to_pyigtl() {
         dir.path().join("hand.joints.csv"),
     );
     let seconds = HAND_SECONDS.to_string();
-    let mut stream = support::phalanx()
-        .args([
-            "stream",
-            "--sim",
-            "H",
-            "--seed",
-            "5",
-            "--model",
-            s(&model),
-            "--igtl",
-            "0",
-            "--seconds",
-            &seconds,
-            "--record",
-            s(&rec),
-            "--joints",
-            s(&joints),
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stream_err = stream.stderr.take().unwrap();
-    let err_text =
-        std::thread::spawn(move || std::io::read_to_string(stream_err).unwrap_or_default());
-    let out = lines(&mut stream);
-    let first = out.recv_timeout(Duration::from_secs(20)).unwrap();
-    assert!(
-        first.starts_with("igtl: listening on 127.0.0.1:"),
-        "{first}"
-    );
-    let port = first.rsplit(':').next().unwrap().trim().to_owned();
+    let (mut stream, out, err_text, port) = start_stream(&[
+        "stream",
+        "--sim",
+        "H",
+        "--seed",
+        "5",
+        "--model",
+        s(&model),
+        "--igtl",
+        "0",
+        "--seconds",
+        &seconds,
+        "--record",
+        s(&rec),
+        "--joints",
+        s(&joints),
+    ]);
     let received = dir.path().join("received.json");
     let (mut receiver, ready) = python_client(&python, &["receive", &port, "20", s(&received)]);
     assert_eq!(
