@@ -49,7 +49,9 @@ pub struct Args {
     /// path (e.g. /dev/ttyS0, or the path `phalanx device sim` printed).
     #[arg(long, conflicts_with = "sim", required_unless_present = "sim")]
     pub port: Option<String>,
-    /// A simulated Liberty with this subject (A-E or any id), on a pseudo-terminal.
+    /// A simulated Liberty with this subject (A-E or any id), on a pseudo-terminal;
+    /// with a hand model, a simulated hand of that id (as `phalanx simulate --digits`
+    /// draws it) moving freely with the model's six receivers on.
     #[arg(long)]
     pub sim: Option<String>,
     /// The simulated subject's seed.
