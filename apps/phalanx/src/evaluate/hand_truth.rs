@@ -65,8 +65,12 @@ pub struct DigitTruthErrors {
 /// One CMC axis against the truth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct CmcAxisError {
-    /// Angle between the model's direction and the true one, degrees.
+    /// Angle between the model's line and the true one, degrees (0-90: the lines'
+    /// directions, whichever way each points).
     pub direction_deg: f64,
+    /// Whether the model's axis points the truth's way (positive into the motion it
+    /// names).
+    pub sign_right: bool,
     /// The line's place: the distance from the true axis's foot on the common
     /// perpendicular to the model's line, mm (across the axis).
     pub place_mm: f64,
@@ -256,8 +260,10 @@ fn cmc_axis_error(
     let direction = dorsum.transform_vector(&axis.direction).normalize();
     let foot = dorsum.transform_point(&axis.point_mm);
     let d = true_foot - foot;
+    let deg = angle_deg(&direction, true_axis);
     CmcAxisError {
-        direction_deg: angle_deg(&direction, true_axis),
+        direction_deg: deg.min(180.0 - deg),
+        sign_right: direction.dot(true_axis) > 0.0,
         place_mm: (d - direction * d.dot(&direction)).norm(),
         foot_mm: d.norm(),
     }
@@ -484,14 +490,17 @@ impl HandTruthFigures {
             let _ = writeln!(s, "\nThumb CMC axes vs truth");
             let _ = writeln!(
                 s,
-                "{:<10} {:>14} {:>9} {:>8}",
-                "axis", "direction deg", "place mm", "foot mm"
+                "{:<10} {:>14} {:>9} {:>8} {:>6}",
+                "axis", "direction deg", "place mm", "foot mm", "sign"
             );
             for (name, a) in [("flexion", &c.flexion), ("abduction", &c.abduction)] {
                 let _ = writeln!(
                     s,
-                    "{name:<10} {:>14.2} {:>9.2} {:>8.2}",
-                    a.direction_deg, a.place_mm, a.foot_mm
+                    "{name:<10} {:>14.2} {:>9.2} {:>8.2} {:>6}",
+                    a.direction_deg,
+                    a.place_mm,
+                    a.foot_mm,
+                    if a.sign_right { "ok" } else { "WRONG" }
                 );
             }
             let _ = writeln!(
