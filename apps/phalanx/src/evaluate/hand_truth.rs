@@ -568,3 +568,50 @@ impl HandTruthFigures {
         s
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use phalanx_core::math::Rotation3;
+    use phalanx_core::pose::Pose;
+
+    /// A model axis 2° off the true one, its foot 1.5 mm across the axis and 2 mm
+    /// along it, in a dorsum frame turned and shifted in the world: the direction
+    /// error is 2° (and 2° again with its sign flipped, the sign then wrong), the
+    /// place 1.5 mm, the foot 2.5 mm.
+    #[test]
+    fn a_cmc_axis_error_is_its_direction_place_and_foot() {
+        let dorsum = Pose::new(
+            Rotation3::from_euler_angles(0.3, -0.2, 1.1),
+            Vector3::new(100.0, -20.0, 35.0),
+        );
+        let true_axis = Vector3::new(0.0, 0.0, 1.0);
+        let true_foot = Point3::new(10.0, 5.0, -3.0);
+        let turn = Rotation3::from_axis_angle(&Vector3::x_axis(), 2f64.to_radians());
+        let world_dir = turn * true_axis;
+        let world_foot = true_foot + Vector3::new(0.0, 1.5, 0.0) + true_axis * 2.0;
+        let axis = AxisInFrame {
+            point_mm: dorsum.inverse_transform_point(&world_foot),
+            direction: dorsum.inverse_transform_vector(&world_dir),
+        };
+        let e = cmc_axis_error(&axis, &dorsum, &true_axis, &true_foot);
+        assert!((e.direction_deg - 2.0).abs() < 1e-9, "{e:?}");
+        assert!(e.sign_right);
+        // The model's line passes 1.5 mm from the true foot, less the 2° tilt's
+        // 2 mm × sin 2° along it.
+        assert!(
+            (e.place_mm - 1.5).abs() < 2.0 * 2f64.to_radians().sin() + 1e-9,
+            "{e:?}"
+        );
+        assert!((e.foot_mm - 2.5).abs() < 1e-9, "{e:?}");
+        let flipped = AxisInFrame {
+            direction: -axis.direction,
+            ..axis
+        };
+        let f = cmc_axis_error(&flipped, &dorsum, &true_axis, &true_foot);
+        assert!(
+            (f.direction_deg - 2.0).abs() < 1e-9 && !f.sign_right,
+            "{f:?}"
+        );
+    }
+}
