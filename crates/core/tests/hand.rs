@@ -160,22 +160,28 @@ fn the_cmc_of_a_simulated_thumb_is_fitted_within_the_targets() {
     assert!(e1 < 3.0 && e2 < 3.0 && ec < 2.0, "{e1} {e2} {ec}");
 }
 
-/// A simulated hand (`phalanx-synth`'s whole-hand simulator, `basic` errors), index
-/// and middle: every digit built from its own pass and tracked from the six-receiver
-/// trial against the truth. (The thumb's chain build does not yet take its CMC
-/// centre from the two-axis fit, METHODS §17; the CMC fit itself is tested above.)
+/// A simulated hand (`phalanx-synth`'s whole-hand simulator, `basic` errors), thumb,
+/// index and middle: every digit built from its own pass (the thumb with its CMC's
+/// two-axis fit, METHODS §17) and tracked from the six-receiver trial against the
+/// truth.
 #[test]
-fn a_simulated_index_and_middle_are_built_and_tracked() {
+fn a_simulated_thumb_index_and_middle_are_built_and_tracked() {
     use phalanx_core::digit::Digit;
     use phalanx_synth::hand::{HandSubject, SIX_RECEIVER_TRIAL, simulate_hand};
     let subject = HandSubject::random("H1", 3);
     let sim = simulate_hand(
         &subject,
         &SimConfig::default(),
-        &[Digit::Index, Digit::Middle],
+        &[Digit::Thumb, Digit::Index, Digit::Middle],
     );
     let model = HandModel::build(&sim.capture, &HandBuildOptions::default()).unwrap();
-    assert_eq!(model.digit_list(), vec![Digit::Index, Digit::Middle]);
+    assert_eq!(
+        model.digit_list(),
+        vec![Digit::Thumb, Digit::Index, Digit::Middle]
+    );
+    let thumb = model.digit(Digit::Thumb).unwrap();
+    let selection = thumb.chain.quality.selection.as_ref().unwrap();
+    assert_eq!(selection.centre.mp, phalanx_core::model::CentreMethod::Cmc);
 
     // Six-receiver tracking: every digit against the truth.
     let trial = &sim.capture.trial(SIX_RECEIVER_TRIAL).unwrap().frames;
@@ -203,8 +209,15 @@ fn a_simulated_index_and_middle_are_built_and_tracked() {
         eprintln!("{name}: {rms:.2} mm RMS over {n} frames");
         // The basic preset's two-receiver IK puts the PIP 0.32 mm from the truth on
         // average and 0.54 mm at worst over 40 single-finger sessions (README's
-        // table); each digit here is such a finger on the same dorsum, so twice
-        // that worst bounds every joint of one session.
-        assert!(rms < 1.1, "{name}: {rms}");
+        // table); each finger here is such a finger on the same dorsum, so twice
+        // that worst bounds every joint of one session. The thumb's MP and IP sit
+        // on their axes under their landmarks, up to d·sin τ = 9 mm · sin 15° =
+        // 2.3 mm along the axis (METHODS §17), plus that IK error.
+        let bound = if name.starts_with("thumb.") {
+            2.3 + 0.54
+        } else {
+            1.1
+        };
+        assert!(rms < bound, "{name}: {rms}");
     }
 }

@@ -5,12 +5,7 @@
 use super::{DigitModel, DigitPass, HandCapture, HandCaptureError, HandModel};
 use crate::capture::LandmarkRecording;
 use crate::digit::Digit;
-use crate::model::{
-    BuildOptions, CmcError, CmcHints, CmcModel, CmcOptions, FingerModel, ModelError, build_model,
-    fit_cmc,
-};
-use crate::pose::Pose;
-use crate::sample::{Frame, Segment};
+use crate::model::{BuildOptions, CmcError, CmcOptions, ModelError, build_model};
 use serde::{Deserialize, Serialize};
 
 /// Options of [`HandModel::build`].
@@ -53,6 +48,10 @@ pub enum HandModelError {
 
 /// The recordings of a thumb pass whose frames feed the CMC fit, in this order.
 pub const CMC_RECORDINGS: [&str; 3] = ["circumduction", "opposition", "grasp"];
+
+/// The recordings of a thumb pass that flex the CMC from the reference posture: their
+/// mean turn signs the flexion axis (circumduction circles both ways).
+pub const CMC_FLEXING: [&str; 2] = ["opposition", "grasp"];
 
 impl HandModel {
     /// Builds the model of every digit of a hand capture (METHODS §17): the passes
@@ -105,66 +104,19 @@ pub fn build_digit(
             frames: l.frames.clone(),
         })
         .collect();
-    let chain = build_model(&slotted, &options.finger)?;
-    let cmc = fit_thumb_cmc(pass, &chain, &options.cmc)?;
+    let recording = |name: &&str| pass.recording(name);
+    let thumb = crate::model::ThumbCmc {
+        recordings: CMC_RECORDINGS.iter().filter_map(recording).collect(),
+        flexing: CMC_FLEXING.iter().filter_map(recording).collect(),
+        options: options.cmc,
+    };
+    let (chain, _, cmc) = crate::model::build_thumb_chain(&slotted, &options.finger, &thumb)
+        .map_err(|e| match e {
+            ModelError::Cmc(e) => DigitBuildError::Cmc(e),
+            e => DigitBuildError::Chain(e),
+        })?;
     Ok(DigitModel {
-        chain: with_cmc(chain, &cmc),
+        chain,
         cmc: Some(cmc),
     })
-}
-
-/// The metacarpal receiver relative to the dorsum over the thumb's motions, and the
-/// CMC fitted to it.
-fn fit_thumb_cmc(
-    pass: &DigitPass,
-    chain: &FingerModel,
-    options: &CmcOptions,
-) -> Result<CmcModel, CmcError> {
-    let (Some(s_dorsum), Some(s_meta)) = (
-        chain.stations.station(Segment::Dorsum),
-        chain.stations.station(Segment::Proximal),
-    ) else {
-        return Err(CmcError::TooFewFrames {
-            frames: 0,
-            needed: options.min_frames,
-        });
-    };
-    let relative = |f: &Frame| -> Option<Pose> {
-        let (d, m) = (f.pose(s_dorsum)?, f.pose(s_meta)?);
-        Some(m.relative_to(d))
-    };
-    let motions: Vec<Pose> = CMC_RECORDINGS
-        .iter()
-        .filter_map(|name| pass.recording(name))
-        .flat_map(|frames| frames.iter().filter_map(relative))
-        .collect();
-    let refs = &chain.reference_receivers;
-    let reference = refs.proximal.relative_to(&refs.dorsum);
-    let hints = CmcHints {
-        // The grasp's hinge axis of the metacarpal against the dorsum, flexion-positive.
-        flexion_in_dorsum: chain.joints.mp.axis_in_parent,
-        bone_in_dorsum: refs
-            .dorsum
-            .inverse_transform_vector(&(chain.reference.pip - chain.reference.mp)),
-        hand: chain.hand,
-    };
-    fit_cmc(&motions, &reference, &hints, options)
-}
-
-/// The thumb's chain with its `mp` slot the CMC of the two-axis fit: the centre the
-/// midpoint of the common perpendicular, the axis the flexion axis.
-fn with_cmc(mut chain: FingerModel, cmc: &CmcModel) -> FingerModel {
-    let refs = chain.reference_receivers;
-    let centre = refs.dorsum.transform_point(&cmc.centre_in_dorsum_mm);
-    let axis = refs
-        .dorsum
-        .transform_vector(&cmc.flexion_in_dorsum.direction);
-    chain.reference.mp = centre;
-    chain.axes.mp = axis;
-    chain.joints.mp.centre_in_parent_mm = cmc.centre_in_dorsum_mm;
-    chain.joints.mp.centre_in_child_mm = refs.proximal.inverse_transform_point(&centre);
-    chain.joints.mp.axis_in_parent = cmc.flexion_in_dorsum.direction;
-    chain.joints.mp.axis_in_child = refs.proximal.inverse_transform_vector(&axis);
-    chain.lengths_mm.proximal = (chain.reference.pip - centre).norm();
-    chain
 }

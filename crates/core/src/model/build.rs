@@ -7,9 +7,11 @@
 //! (`choose`) and, if they differ from the first build's, the build again.
 
 use super::Finding;
+use super::cmc::{CmcError, CmcModel};
 use super::joint_fit::{JointEstimate, estimate_joint};
 use super::sagittal::{centre_on_plane, distance_from_plane, orient_like_flexion, sagittal_plane};
 use super::segment_frames::segment_in_receiver;
+use super::thumb::{ThumbCmc, cmc_estimate, fit_thumb_cmc};
 use super::{
     AxesKind, BuildOptions, CentreMethod, FingerModel, JointInReceivers, JointPositionsOf,
     LandmarkQuality, ModelJoints, ModelQuality, ModelSelection, MpAxisMethod, PerJoint,
@@ -93,6 +95,9 @@ pub enum ModelError {
         /// Angle between the axis and the plane normal, degrees.
         angle_deg: f64,
     },
+    /// The thumb's CMC two-axis fit failed.
+    #[error(transparent)]
+    Cmc(#[from] CmcError),
 }
 
 const MIN_REFERENCE_FRAMES: usize = 5;
@@ -230,6 +235,51 @@ pub fn build_model_with_drifts(
     capture: &Capture,
     options: &BuildOptions,
 ) -> Result<(FingerModel, ModelQuality, PerJoint<Option<DriftFit>>), ModelError> {
+    build_chain(capture, options, None).map(|b| (b.model, b.quality, b.drifts))
+}
+
+/// The thumb's chain (METHODS §17): a capture whose landmarks are in the finger's
+/// slots (`cmc` as `mp`, `mp` as `pip`, `ip` as `dip`) and whose `proximal` and
+/// `middle` receivers are the metacarpal and proximal ones; its `mp` slot the CMC of
+/// the two-axis fit over `thumb`'s recordings, its MP and IP plain SCoRE with SARA
+/// from the grasp.
+pub(crate) fn build_thumb_chain(
+    capture: &Capture,
+    options: &BuildOptions,
+    thumb: &ThumbCmc<'_>,
+) -> Result<(FingerModel, ModelQuality, CmcModel), ModelError> {
+    // The thumb's joints move too little in its grasp for the drifting-offset solve's
+    // evidence, and the chain fit's priors are a finger's (METHODS §6b): plain SCoRE.
+    let options = BuildOptions {
+        artefact_drift: false,
+        mp_reference_axis: false,
+        choose_centres_from_data: false,
+        choose_mp_axis_from_data: false,
+        chain_fit: false,
+        ..*options
+    };
+    let built = build_chain(capture, &options, Some(thumb))?;
+    let cmc = built.cmc.ok_or(ModelError::Cmc(CmcError::TooFewFrames {
+        frames: 0,
+        needed: thumb.options.min_frames,
+    }))?;
+    Ok((built.model, built.quality, cmc))
+}
+
+/// One chain's build, finished: the model, its quality report, each joint's
+/// drifting-offset solve, the thumb's CMC.
+struct Built {
+    model: FingerModel,
+    quality: ModelQuality,
+    drifts: PerJoint<Option<DriftFit>>,
+    cmc: Option<CmcModel>,
+}
+
+fn build_chain(
+    capture: &Capture,
+    options: &BuildOptions,
+    thumb: Option<&ThumbCmc<'_>>,
+) -> Result<Built, ModelError> {
     let asked = PerJoint {
         mp: options.artefact_drift,
         pip: options.artefact_drift,
@@ -249,7 +299,7 @@ pub fn build_model_with_drifts(
             MpAxisMethod::Hinge
         }
     };
-    let first = build_with(capture, options, &asked, options.mp_reference_axis)?;
+    let (first, cmc) = build_with(capture, options, &asked, options.mp_reference_axis, thumb)?;
     if !options.choose_centres_from_data && !options.choose_mp_axis_from_data {
         let (model, mut quality, drifts) = first;
         quality.selection = Some(ModelSelection {
@@ -263,7 +313,24 @@ pub fn build_model_with_drifts(
             mp_axis: mp_axis(options.mp_reference_axis),
             reasons: vec![SelectionReason::AsAsked.into()],
         });
-        return Ok(finish(model, quality, drifts));
+        if let Some(c) = &cmc {
+            let sel = quality.selection.as_mut().map(|s| {
+                s.centre.mp = CentreMethod::Cmc;
+                &mut s.reasons
+            });
+            if let Some(reasons) = sel {
+                *reasons = vec![
+                    SelectionReason::ThumbCmc {
+                        frames: c.quality.frames,
+                        separation_mm: c.separation_mm,
+                        angle_deg: c.angle_between_deg,
+                        position_rms_mm: c.quality.position_rms_mm,
+                    }
+                    .into(),
+                ];
+            }
+        }
+        return Ok(finish(model, quality, drifts, cmc.as_ref()));
     }
     let mut choice = choose_estimators(&first.1, options);
     // The evidence the choice rests on stays in the report even where the drifting-offset
@@ -287,7 +354,14 @@ pub fn build_model_with_drifts(
         if choice.drift == asked && choice.mp_reference_axis == options.mp_reference_axis {
             first
         } else {
-            build_with(capture, options, &choice.drift, choice.mp_reference_axis)?
+            build_with(
+                capture,
+                options,
+                &choice.drift,
+                choice.mp_reference_axis,
+                thumb,
+            )?
+            .0
         };
     let mut reasons = choice.reasons;
     let mut drift = choice.drift;
@@ -303,7 +377,7 @@ pub fn build_model_with_drifts(
             pip: false,
             dip: false,
         };
-        let plain = build_with(capture, options, &none, choice.mp_reference_axis)?;
+        let plain = build_with(capture, options, &none, choice.mp_reference_axis, thumb)?.0;
         if crate::anthropometry::lengths_plausible(&plain.0.lengths_mm) {
             reasons.push(SelectionReason::DriftLengthsImplausible {
                 lengths_mm: [
@@ -369,7 +443,7 @@ pub fn build_model_with_drifts(
         mp_axis: mp_axis(choice.mp_reference_axis),
         reasons: reasons.into_iter().map(Finding::Made).collect(),
     });
-    Ok(finish(model, quality, drifts))
+    Ok(finish(model, quality, drifts, cmc.as_ref()))
 }
 
 /// The model's copy of the quality report made equal to the returned one.
@@ -377,10 +451,30 @@ fn finish(
     mut model: FingerModel,
     quality: ModelQuality,
     drifts: PerJoint<Option<DriftFit>>,
-) -> (FingerModel, ModelQuality, PerJoint<Option<DriftFit>>) {
+    cmc: Option<&CmcModel>,
+) -> Built {
     model.quality = quality.clone();
-    (model, quality, drifts)
+    Built {
+        model,
+        quality,
+        drifts,
+        cmc: cmc.copied(),
+    }
 }
+
+/// The thumb's MP and IP centres (METHODS §17): the point of the joint's line nearest
+/// its landmark. The thumb's bones do not lie in one plane as a finger's do (its
+/// phalanges turn ulnarly from the metacarpal), so no sagittal plane places them; the
+/// skin crease over a hinge lies square to its axis, so the foot of the perpendicular
+/// from the crease's landmark is the centre but for the axis's tilt from the crease.
+fn under_landmark(landmark: &Point3, e: &JointEstimate, parent: &Pose) -> Point3 {
+    let p0 = parent.transform_point(&e.point_in_parent);
+    let a = (parent.rotation * e.line_in_parent).normalize();
+    p0 + a * (landmark - p0).dot(&a)
+}
+
+/// A build's model, quality report and drifting-offset solves.
+type Chain = (FingerModel, ModelQuality, PerJoint<Option<DriftFit>>);
 
 /// The model with the given estimators, joint by joint.
 fn build_with(
@@ -388,7 +482,8 @@ fn build_with(
     options: &BuildOptions,
     drift: &PerJoint<bool>,
     mp_reference_axis: bool,
-) -> Result<(FingerModel, ModelQuality, PerJoint<Option<DriftFit>>), ModelError> {
+    thumb: Option<&ThumbCmc<'_>>,
+) -> Result<(Chain, Option<CmcModel>), ModelError> {
     let map = &capture.meta.stations;
     let st = |s| station_of(map, s);
     let (s_dorsum, s_prox, s_mid, s_dist, s_stylus) = (
@@ -502,13 +597,25 @@ fn build_with(
             known,
         )
     };
-    let mp = estimate(
-        Joint::Mp,
-        (Segment::Dorsum, Segment::Proximal),
-        (s_dorsum, s_prox),
-        (&refs.dorsum, &refs.proximal),
-        &none,
-    )?;
+    // A finger's MP from the grasp; the thumb's CMC (its `mp` slot) from its two-axis
+    // fit over the thumb's motions (METHODS §17).
+    let (mp, cmc) = match thumb {
+        None => (
+            estimate(
+                Joint::Mp,
+                (Segment::Dorsum, Segment::Proximal),
+                (s_dorsum, s_prox),
+                (&refs.dorsum, &refs.proximal),
+                &none,
+            )?,
+            None,
+        ),
+        Some(t) => {
+            let bone = lm[1].1 - lm[0].1;
+            let cmc = fit_thumb_cmc(t, (s_dorsum, s_prox), refs, &bone, capture.meta.hand)?;
+            (cmc_estimate(&cmc, refs), Some(cmc))
+        }
+    };
     let dip = estimate(
         Joint::Dip,
         (Segment::Middle, Segment::Distal),
@@ -565,9 +672,18 @@ fn build_with(
     let centre =
         |joint: Joint, e: &JointEstimate, parent: &Pose| centre_on_plane(&plane, joint, e, parent);
     let reference = JointPositions {
-        mp: centre(Joint::Mp, &mp, &refs.dorsum)?,
-        pip: centre(Joint::Pip, &pip, &refs.proximal)?,
-        dip: centre(Joint::Dip, &dip, &refs.middle)?,
+        mp: match &cmc {
+            None => centre(Joint::Mp, &mp, &refs.dorsum)?,
+            Some(c) => refs.dorsum.transform_point(&c.centre_in_dorsum_mm),
+        },
+        pip: match &cmc {
+            None => centre(Joint::Pip, &pip, &refs.proximal)?,
+            Some(_) => under_landmark(&lm[1].1, &pip, &refs.proximal),
+        },
+        dip: match &cmc {
+            None => centre(Joint::Dip, &dip, &refs.middle)?,
+            Some(_) => under_landmark(&lm[2].1, &dip, &refs.middle),
+        },
         tip: lm[3].1,
     };
     let lengths_mm = SegmentLengths {
@@ -584,7 +700,8 @@ fn build_with(
     let axes = match options.axes {
         AxesKind::User => axes_user,
         AxesKind::Orthogonal => JointAxes {
-            mp: y,
+            // The thumb's CMC keeps its flexion axis: no plane normal describes a saddle.
+            mp: if cmc.is_some() { axes_user.mp } else { y },
             pip: y,
             dip: y,
         },
@@ -665,5 +782,5 @@ fn build_with(
         tip_in_distal_mm,
         quality: quality.clone(),
     };
-    Ok((model, quality, drifts))
+    Ok(((model, quality, drifts), cmc))
 }

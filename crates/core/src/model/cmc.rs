@@ -139,7 +139,7 @@ pub struct CmcModel {
     pub centre_in_metacarpal_mm: Point3,
     /// The length of the common perpendicular, mm.
     pub separation_mm: f64,
-    /// The angle between the two axes, degrees (90 = orthogonal).
+    /// The angle between the two axes as lines, degrees, 0-90 (90 = orthogonal).
     pub angle_between_deg: f64,
     /// The fit's quality.
     pub quality: CmcQuality,
@@ -702,7 +702,7 @@ pub fn fit_cmc(
         centre_in_dorsum_mm: centre,
         centre_in_metacarpal_mm: g.t0.inverse_transform_point(&centre),
         separation_mm: (f2 - f1).norm(),
-        angle_between_deg: g.a1.dot(&a2_ref).clamp(-1.0, 1.0).acos().to_degrees(),
+        angle_between_deg: g.a1.dot(&a2_ref).abs().min(1.0).acos().to_degrees(),
         quality,
     })
 }

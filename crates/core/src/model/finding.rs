@@ -164,6 +164,18 @@ pub enum SelectionReason {
     ChainNotMade,
     /// No joint took plain SCoRE: no chain fit.
     ChainNotNeeded,
+    /// The thumb: its `mp` slot is the CMC of the two-axis fit (METHODS §17), its MP
+    /// and IP plain SCoRE with SARA (no drifting offsets, no chain fit).
+    ThumbCmc {
+        /// Frames the fit used.
+        frames: usize,
+        /// The common perpendicular's length, mm.
+        separation_mm: f64,
+        /// The angle between the axes, degrees.
+        angle_deg: f64,
+        /// The metacarpal receiver's position misfit, mm RMS.
+        position_rms_mm: f64,
+    },
 }
 
 impl SelectionReason {
@@ -255,6 +267,15 @@ impl fmt::Display for SelectionReason {
             SelectionReason::ChainNotNeeded => {
                 f.write_str("chain fit: no joint takes plain SCoRE")
             }
+            SelectionReason::ThumbCmc {
+                frames,
+                separation_mm,
+                angle_deg,
+                position_rms_mm,
+            } => write!(
+                f,
+                "thumb cmc: the two-axis fit over {frames} frames of the thumb's motions (axes {separation_mm:.1} mm apart at {angle_deg:.1}°, metacarpal receiver misfit {position_rms_mm:.2} mm RMS): the midpoint of their common perpendicular; the thumb's mp and ip plain SCoRE with SARA"
+            ),
         }
     }
 }

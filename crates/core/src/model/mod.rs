@@ -13,7 +13,8 @@
 //!   - `choose`: which estimators the data support,
 //!   - `chain_fit`: every joint of a digit at once, with the landmarks as priors;
 //! - `finding`: the build's decisions and warnings, typed, written as sentences;
-//! - `cmc`: the thumb's CMC, two skew axes (METHODS §17).
+//! - `cmc`: the thumb's CMC, two skew axes (METHODS §17);
+//! - `thumb`: the thumb's CMC in its chain's build (the `mp` slot).
 
 mod build;
 mod chain_fit;
@@ -24,8 +25,10 @@ mod finding;
 mod joint_fit;
 mod sagittal;
 mod segment_frames;
+mod thumb;
 mod types;
 
+pub(crate) use build::build_thumb_chain;
 pub use build::{
     BUILD_READS, ModelError, build_model, build_model_report, build_model_with_drifts,
     joint_segments, landmark_carrier,
@@ -41,4 +44,5 @@ pub use cmc::{AxisInFrame, CmcError, CmcHints, CmcModel, CmcOptions, CmcQuality,
 pub use file::{MODEL_FORMAT, ModelFileError};
 pub use finding::{Finding, SelectionReason};
 pub use joint_fit::{drifting_receivers, residual_noise_floor_mm};
+pub(crate) use thumb::ThumbCmc;
 pub use types::*;

@@ -199,15 +199,19 @@ pub enum CentreMethod {
     /// The whole-chain fit (METHODS §6b): SCoRE over every grasp frame, with the
     /// landmark priors where they agree with it.
     Chain,
+    /// The thumb's CMC: the midpoint of its two axes' common perpendicular, from the
+    /// two-axis fit over the thumb's motions (METHODS §17), never the grasp's SCoRE.
+    Cmc,
 }
 
 impl CentreMethod {
-    /// `score`, `drift` or `chain`.
+    /// `score`, `drift`, `chain` or `cmc`.
     pub fn name(self) -> &'static str {
         match self {
             CentreMethod::Score => "score",
             CentreMethod::Drift => "drift",
             CentreMethod::Chain => "chain",
+            CentreMethod::Cmc => "cmc",
         }
     }
 }
