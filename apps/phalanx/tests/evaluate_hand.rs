@@ -165,3 +165,103 @@ fn the_hand_study_summarises_every_hand() {
     .unwrap();
     assert!(table.contains("1 hands (1 subjects"), "{table}");
 }
+
+/// A hand with the thumb at the basic preset (`thumb,index`): the thumb's pass has no
+/// thesis tables (a finger's), the hand model has its CMC, and the figures are
+/// within HAND.md's targets (stated for the harder thesis preset: each CMC axis ≤ 3°
+/// in direction and ≤ 2 mm in place, thumb joints ≤ 4 mm RMS and the fingers' ≤ 3 mm
+/// tracked from six receivers, the pinch ≤ 3 mm). The CMC's centre error is the
+/// thumb's `cmc` point's (one model point, one truth point). The pinch touches each
+/// fingertip twice, holding 1.5 s of each 2.5 s reach: at least 2 × 1.5 s × 240 Hz
+/// contact frames.
+#[test]
+fn a_hand_with_the_thumb_evaluates_its_cmc_tracking_and_pinch() {
+    let dir = tempfile::tempdir().unwrap();
+    let hand = dir.path().join("hand");
+    simulate(&hand, "thumb,index", "basic");
+    let j = json_of(&["evaluate", s(&hand), "--json"]);
+    assert_eq!(j["digits"], serde_json::json!(["thumb", "index"]));
+    assert!(
+        j["passes"]["thumb"]["error"].is_string(),
+        "{}",
+        j["passes"]["thumb"]
+    );
+    assert!(j["passes"]["index"]["truth"].is_object());
+    let truth = &j["truth"];
+    let cmc = &truth["cmc"];
+    for axis in ["flexion", "abduction"] {
+        let a = &cmc[axis];
+        assert!(a["direction_deg"].as_f64().unwrap() <= 3.0, "{axis}: {a}");
+        assert!(a["place_mm"].as_f64().unwrap() <= 2.0, "{axis}: {a}");
+        assert_eq!(a["sign_right"], true, "{axis}");
+    }
+    let thumb = named(&truth["digits"], "digit", "thumb");
+    let centre = named(&thumb["centre_mm"], "name", "thumb.cmc")["value"]
+        .as_f64()
+        .unwrap();
+    assert!((centre - cmc["centre_mm"].as_f64().unwrap()).abs() < 1e-9);
+    for jt in truth["six_receiver"]["joints"].as_array().unwrap() {
+        let name = jt["name"].as_str().unwrap();
+        let limit = if name.starts_with("thumb.") { 4.0 } else { 3.0 };
+        assert!(jt["rms_mm"].as_f64().unwrap() <= limit, "{jt}");
+    }
+    let pinch = truth["pinch"].as_array().unwrap();
+    assert_eq!(pinch.len(), 1);
+    let p = &pinch[0];
+    assert_eq!(p["finger"], "index");
+    assert!(p["frames"].as_u64().unwrap() >= 720, "{p}");
+    assert!(p["error_rms_mm"].as_f64().unwrap() <= 3.0, "{p}");
+    let table = String::from_utf8(run_ok(&["evaluate", s(&hand)]).stdout).unwrap();
+    for heading in [
+        "Thumb CMC axes vs truth",
+        "Pinch vs truth",
+        "== thumb pass ==",
+    ] {
+        assert!(table.contains(heading), "{heading}\n{table}");
+    }
+}
+
+/// The hand study with the thumb: HAND.md's seven figures, each counting its units
+/// (one hand: two CMC axes, the thumb's three joints, the index's three, one finger's
+/// pinch), the worst never below the mean.
+#[test]
+fn the_hand_study_with_the_thumb_has_every_target_figure() {
+    let j = json_of(&[
+        "evaluate",
+        "--subjects",
+        "1",
+        "--hand",
+        "right",
+        "--digits",
+        "thumb,index",
+        "--realism",
+        "basic",
+        "--json",
+    ]);
+    let sessions = j["sessions"].as_array().unwrap();
+    assert_eq!(sessions.len(), 1);
+    assert!(sessions[0]["figures"].is_object(), "{}", sessions[0]);
+    let summary = j["summary"].as_array().unwrap();
+    let n: Vec<(&str, u64)> = summary
+        .iter()
+        .map(|l| (l["figure"].as_str().unwrap(), l["n"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(
+        n,
+        [
+            ("thumb CMC flexion axis, direction", 1),
+            ("thumb CMC flexion axis, place", 1),
+            ("thumb CMC abduction axis, direction", 1),
+            ("thumb CMC abduction axis, place", 1),
+            ("six-receiver finger MP/PIP/DIP, RMS", 3),
+            ("six-receiver thumb CMC/MP/IP, RMS", 3),
+            ("pinch thumb tip to fingertip at contact, RMS error", 1),
+        ]
+    );
+    for l in summary {
+        assert!(
+            l["worst"].as_f64().unwrap() >= l["mean"].as_f64().unwrap(),
+            "{l}"
+        );
+    }
+}

@@ -1,12 +1,11 @@
-//! `phalanx evaluate HANDDIR`: a hand session folder (FORMATS.md). Each pass gets the
-//! single-finger evaluation (the thesis's tables, [`super::report`]) on its own
-//! receivers, the thumb's with its landmarks in the finger's slots; the hand model
+//! `phalanx evaluate HANDDIR`: a hand session folder (FORMATS.md). Each finger's pass
+//! gets the single-finger evaluation (the thesis's tables, [`super::report`]) on its
+//! own receivers (the thumb's has none: its CMC is no finger's MP); the hand model
 //! ([`HandModel::build`]) is built once; with `truth.json`, the hand's figures against
 //! the truth ([`super::hand_truth`]).
 
 use super::hand_truth::{HandTruthFigures, finger_recordings, finger_truth, hand_truth_figures};
 use super::{Report, report};
-use phalanx_core::capture::{Capture, LandmarkRecording};
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::{HandBuildOptions, HandModel};
 use phalanx_core::model::BuildOptions;
@@ -20,8 +19,8 @@ pub const HAND_EVALUATION_FORMAT: &str = "phalanx-hand-evaluation/1";
 pub enum PassReport {
     /// The thesis's tables of the pass.
     Done(Box<Report>),
-    /// The single-finger evaluation failed on this pass (the hand model may still
-    /// hold it: the thumb's CMC comes from its own fit).
+    /// None for this pass, and why (the thumb's; a finger's whose single-digit
+    /// evaluation failed, the hand model's build then says more).
     Failed(String),
 }
 
@@ -35,25 +34,6 @@ pub struct HandReport {
     pub passes: Vec<(Digit, PassReport)>,
     /// The hand model and its tracking against the truth.
     pub truth: Option<HandTruthFigures>,
-}
-
-/// A pass's capture with the thumb's landmarks (`cmc`, `mp`, `ip`, `tip`) relabelled
-/// into the finger's slots (`mp`, `pip`, `dip`, `tip`), as the hand build does.
-fn slotted(digit: Digit, capture: &Capture) -> Capture {
-    let mut c = capture.clone();
-    if digit.is_thumb() {
-        c.landmarks = capture
-            .landmarks
-            .iter()
-            .map(|l| LandmarkRecording {
-                label: digit
-                    .joint_slot(&l.label)
-                    .map_or_else(|| l.label.clone(), |slot| slot.name().to_owned()),
-                frames: l.frames.clone(),
-            })
-            .collect();
-    }
-    c
 }
 
 /// Evaluates a hand session folder.
@@ -74,12 +54,18 @@ pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandRep
                 finger_recordings(digit, r),
             ))
         });
-        let one = report(
-            &name,
-            &slotted(digit, &pass.capture),
-            pass_truth.as_ref(),
-            options,
-        );
+        if digit.is_thumb() {
+            // The thesis's tables are a finger's: its build's gates (an MP hinge
+            // crossing the sagittal plane, METHODS §17) are not the thumb's CMC.
+            passes.push((
+                digit,
+                PassReport::Failed(
+                    "the thesis's tables are a finger's; the thumb's model (its CMC's two axes) is the hand's, below".to_owned(),
+                ),
+            ));
+            continue;
+        }
+        let one = report(&name, &pass.capture, pass_truth.as_ref(), options);
         passes.push((
             digit,
             match one {
