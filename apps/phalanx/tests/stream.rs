@@ -342,7 +342,7 @@ fn pyigtl_receives_every_frame_with_the_runs_poses_while_other_clients_stall_and
     assert!(igtl["latency_us"]["p99"].as_f64().unwrap() < 20_000.0);
 }
 
-/// A hand model of `phalanx simulate --subject H --seed 5 --digits index,middle`,
+/// A hand model of `phalanx simulate --subject H --seed 5 --digits thumb,index`,
 /// built by the library (`HandModel::build`) and written as `phalanx-hand-model/1`.
 fn hand_model(dir: &Path) -> std::path::PathBuf {
     let hand = dir.join("hand");
@@ -353,7 +353,7 @@ fn hand_model(dir: &Path) -> std::path::PathBuf {
         "--seed",
         "5",
         "--digits",
-        "index,middle",
+        "thumb,index",
         "--created",
         "2026-12-20T10:00:00Z",
         "--out",
@@ -458,12 +458,12 @@ fn a_hand_model_streams_every_digits_segments_to_pyigtl() {
         "index.distal",
         "index.middle",
         "index.proximal",
-        "middle.distal",
-        "middle.middle",
-        "middle.proximal",
         "station_1",
         "station_2",
         "station_3",
+        "thumb.distal",
+        "thumb.metacarpal",
+        "thumb.proximal",
     ];
     // A segment's origin is its proximal joint (FORMATS.md): the joints.csv point to
     // its 6 decimals, the TRANSFORM's 32-bit float (1e-3 mm at 300 mm).
@@ -476,12 +476,19 @@ fn a_hand_model_streams_every_digits_segments_to_pyigtl() {
             near(&messages["dorsum"], j["index.mp"]),
             "frame {frame}: dorsum"
         );
-        for digit in ["index", "middle"] {
-            for (segment, joint) in [("proximal", "mp"), ("middle", "pip"), ("distal", "dip")] {
-                let name = format!("{digit}.{segment}");
-                let at = j[&format!("{digit}.{joint}")];
-                assert!(near(&messages[&name], at), "frame {frame}: {name} origin");
-            }
+        // The thumb's metacarpal starts at its CMC, its proximal phalanx at its MP.
+        for (segment, joint) in [
+            ("index.proximal", "index.mp"),
+            ("index.middle", "index.pip"),
+            ("index.distal", "index.dip"),
+            ("thumb.metacarpal", "thumb.cmc"),
+            ("thumb.proximal", "thumb.mp"),
+            ("thumb.distal", "thumb.ip"),
+        ] {
+            assert!(
+                near(&messages[segment], j[joint]),
+                "frame {frame}: {segment} origin"
+            );
         }
         for (name, station) in [("station_1", 1u8), ("station_2", 2), ("station_3", 3)] {
             let t = recorded[frame].pose(station).unwrap().translation;
