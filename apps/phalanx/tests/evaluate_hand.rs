@@ -101,6 +101,15 @@ fn a_finger_only_hand_evaluates_per_digit_and_tracks_every_joint() {
         assert_eq!(jt["frames"].as_u64().unwrap(), frames, "{jt}");
         assert!(jt["rms_mm"].as_f64().unwrap() <= 3.0, "{jt}");
     }
+
+    // Without its truth the hand still gets every pass's tables, and nothing against
+    // a truth.
+    std::fs::remove_file(hand.join("truth.json")).unwrap();
+    std::fs::remove_dir_all(hand.join("truth")).unwrap();
+    let j = json_of(&["evaluate", s(&hand), "--json"]);
+    assert!(j["truth"].is_null(), "{}", j["truth"]);
+    assert!(j["passes"]["index"]["truth"].is_null());
+    assert!(j["passes"]["middle"]["cycles"].is_object());
 }
 
 /// The study of two finger-only hands: its summary counts every joint of every hand
