@@ -5,7 +5,11 @@
 //!
 //! `cargo run -p phalanx-core --release --example chain_study -- [SUBJECTS] [REALISM] [FIRST_SEED] [--sessions]`
 //! (defaults: 4 subjects, both hands, `thesis`, seed 1000; `--sessions` prints every
-//! session's row).
+//! session's row). With `CHAIN_STUDY_DEPTH_SHIFT_MM=a,b,c` every simulated subject's
+//! MP, PIP and DIP sit `a`, `b`, `c` mm deeper under their landmarks than drawn (the
+//! simulator draws 6-9, 4-6, 3-4.5 mm): the landmark priors (`phalanx_core::model::landmark_priors`)
+//! then miss by that much, and the study shows what a prior wrong for a population
+//! costs.
 
 // A report on fixed seeds: a failed unwrap is a bug in the simulator.
 #![allow(clippy::unwrap_used)]
@@ -20,6 +24,30 @@ use phalanx_core::model::{
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Hand, Segment};
 use phalanx_synth::study::{StudyOptions, study_session};
+use phalanx_synth::{SimConfig, simulate_session};
+
+/// [`study_session`] with every landmark `shift` mm further from its joint.
+fn shifted_session(
+    options: &StudyOptions,
+    k: usize,
+    hand: Hand,
+    shift: [f64; 3],
+) -> (phalanx_synth::SimulatedSession, u64) {
+    let seed = options.first_seed + k as u64;
+    let mut subject = options.realism.subject(&format!("s{seed}"), seed);
+    for (d, s) in subject.landmark_depth_mm.iter_mut().zip(shift) {
+        *d += s;
+    }
+    let config = options.realism.config(SimConfig {
+        seed,
+        hand,
+        rate_hz: options.rate_hz,
+        keep_every: options.keep_every,
+        targets: true,
+        ..SimConfig::default()
+    });
+    (simulate_session(&subject, &config), seed)
+}
 
 /// The textbook plain SCoRE + SARA of one joint over every grasp frame holding both
 /// receivers, its centre where the SARA axis crosses the build's sagittal plane.
@@ -118,10 +146,23 @@ fn main() {
             }),
         ),
     ];
+    let shift: Option<[f64; 3]> = std::env::var("CHAIN_STUDY_DEPTH_SHIFT_MM").ok().map(|v| {
+        let d: Vec<f64> = v.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        [d[0], d[1], d[2]]
+    });
+    if let Some(d) = shift {
+        println!(
+            "landmarks {:+} / {:+} / {:+} mm deeper than drawn",
+            d[0], d[1], d[2]
+        );
+    }
     let mut rows = Vec::new();
     for k in 0..options.subjects {
         for hand in [Hand::Right, Hand::Left] {
-            let (s, seed) = study_session(&options, k, hand);
+            let (s, seed) = match shift {
+                None => study_session(&options, k, hand),
+                Some(d) => shifted_session(&options, k, hand, d),
+            };
             let truth = &s.truth;
             let t = [truth.reference.mp, truth.reference.pip, truth.reference.dip];
             let tl = [
