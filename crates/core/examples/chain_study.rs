@@ -150,11 +150,8 @@ fn main() {
         let d: Vec<f64> = v.split(',').map(|x| x.trim().parse().unwrap()).collect();
         [d[0], d[1], d[2]]
     });
-    if let Some(d) = shift {
-        println!(
-            "landmarks {:+} / {:+} / {:+} mm deeper than drawn",
-            d[0], d[1], d[2]
-        );
+    if let Some([mp, pip, dip]) = shift {
+        println!("landmarks {mp:+} / {pip:+} / {dip:+} mm deeper than drawn");
     }
     let mut rows = Vec::new();
     for k in 0..options.subjects {

@@ -2,8 +2,8 @@
 //! axes (direction, place), every digit's model centres, six-receiver tracking RMS per
 //! `DIGIT.JOINT`, and the pinch trial's thumb-tip-to-fingertip distances at contact.
 //!
-//! `cargo run -p phalanx-core --release --example hand_study -- [SUBJECTS] [REALISM] [DIGITS]`
-//! (defaults: 4 subjects, both hands, `thesis`, `thumb,index,middle`; seeds 1..=SUBJECTS).
+//! `cargo run -p phalanx-core --release --example hand_study -- [SUBJECTS] [REALISM] [DIGITS] [FIRST_SEED]`
+//! (defaults: 4 subjects, both hands, `thesis`, `thumb,index,middle`, first seed 1).
 //! `phalanx evaluate --subjects N --digits …` reports the same figures from the command line.
 //! With `HAND_STUDY_NO_TRACKER_ERROR` set, the tracker's systematic error is off (the
 //! soft-tissue artefact and axis tilts stay): what each error source contributes.
@@ -44,11 +44,12 @@ struct Row {
 }
 
 fn one(seed: u64, hand: Hand, realism: Realism, digits: &[Digit]) -> Row {
-    let mut subject = HandSubject::random(&format!("S{seed}"), seed);
+    let mut subject = HandSubject::random(&format!("s{seed}"), seed);
     if realism == Realism::Thesis {
         subject = subject.realistic();
     }
     let mut config = realism.config(SimConfig {
+        seed,
         hand,
         ..SimConfig::default()
     });
@@ -196,7 +197,8 @@ fn main() {
         .split(',')
         .map(|s| s.parse().unwrap())
         .collect();
-    let jobs: Vec<(u64, Hand)> = (1..=n)
+    let first: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let jobs: Vec<(u64, Hand)> = (first..first + n)
         .flat_map(|s| [(s, Hand::Right), (s, Hand::Left)])
         .collect();
     let rows: Vec<Row> = std::thread::scope(|scope| {

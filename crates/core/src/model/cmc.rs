@@ -360,27 +360,47 @@ fn profile_a2(rotations: &[Rotation3], a2: &Vector3) -> (Vector3, f64, f64) {
 /// `(a₁, a₂)`: `a₁ᵀ R(t) a₂` is the same at every frame, so for the right `a₁` the
 /// vectors `R(t)ᵀa₁` lie in a plane of normal `a₂`. A search over `a₁` on a grid of
 /// the half sphere, then alternating plane fits (each lowers the same sum of squares
-/// `Σ (a₁ᵀR(t)a₂ − c)²`). Undetermined when the misfit's valley is flat (one axis
-/// alone moved).
-fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3), CmcError> {
+/// `Σ (a₁ᵀR(t)a₂ − c)²`) from each of the grid's [`START_VALLEYS`] deepest valleys at
+/// least [`START_SEPARATION_DEG`] apart: the profile can have a second valley as deep
+/// as the true one (a pair of nearly parallel directions whose angles wind round), so
+/// each start is refined and the fit that explains the poses best is kept.
+fn closed_form_directions(rotations: &[Rotation3]) -> Vec<(Vector3, Vector3)> {
     const GRID: usize = 800;
     // The grid on at most 400 of the rotations, evenly spread.
     let step = rotations.len().div_ceil(400).max(1);
     let coarse: Vec<Rotation3> = rotations.iter().step_by(step).copied().collect();
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    let mut best = (f64::INFINITY, Vector3::z());
-    for k in 0..GRID {
-        // A Fibonacci lattice of the upper half sphere (a₁ and −a₁ are one axis).
-        let z = 1.0 - (k as f64 + 0.5) / GRID as f64;
-        let r = (1.0 - z * z).sqrt();
-        let phi = golden * k as f64;
-        let a1 = Vector3::new(r * phi.cos(), r * phi.sin(), z);
-        let (_, f, _) = profile_a1(&coarse, &a1);
-        if f < best.0 {
-            best = (f, a1);
+    let mut grid: Vec<(f64, Vector3)> = (0..GRID)
+        .map(|k| {
+            // A Fibonacci lattice of the upper half sphere (a₁ and −a₁ are one axis).
+            let z = 1.0 - (k as f64 + 0.5) / GRID as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = golden * k as f64;
+            let a1 = Vector3::new(r * phi.cos(), r * phi.sin(), z);
+            (profile_a1(&coarse, &a1).1, a1)
+        })
+        .collect();
+    grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let apart = START_SEPARATION_DEG.to_radians().cos();
+    let mut starts: Vec<Vector3> = Vec::with_capacity(START_VALLEYS);
+    for (_, a1) in &grid {
+        if starts.len() == START_VALLEYS {
+            break;
+        }
+        if starts.iter().all(|s| s.dot(a1).abs() < apart) {
+            starts.push(*a1);
         }
     }
-    let mut a1 = best.1;
+    starts.iter().map(|a1| alternate(rotations, *a1)).collect()
+}
+
+/// How many of the direction profile's valleys are refined.
+const START_VALLEYS: usize = 3;
+/// How far apart two valleys' directions are at least, degrees.
+const START_SEPARATION_DEG: f64 = 20.0;
+
+/// Alternating plane fits from `a1`: `a₂` from the `R(t)ᵀa₁`, `a₁` from the `R(t)a₂`.
+fn alternate(rotations: &[Rotation3], mut a1: Vector3) -> (Vector3, Vector3) {
     let (mut a2, _, _) = profile_a1(rotations, &a1);
     for _ in 0..200 {
         let (next_a1, _, _) = profile_a2(rotations, &a2);
@@ -402,9 +422,14 @@ fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3),
             break;
         }
     }
-    // The valley must be curved: 10° away from a₁ the misfit grows.
-    let (_, f, spread) = profile_a1(rotations, &a1);
-    let (e1, e2) = basis(&a1);
+    (a1, a2)
+}
+
+/// Undetermined when the profile's valley at `a1` is flat (one axis alone moved):
+/// 10° away from `a1` the misfit must grow.
+fn valley_curved(rotations: &[Rotation3], a1: &Vector3) -> Result<(), CmcError> {
+    let (_, f, spread) = profile_a1(rotations, a1);
+    let (e1, e2) = basis(a1);
     let tilt = 10f64.to_radians();
     let around = [e1, -e1, e2, -e2]
         .iter()
@@ -416,7 +441,7 @@ fn closed_form_directions(rotations: &[Rotation3]) -> Result<(Vector3, Vector3),
             value: around / f.max(f64::MIN_POSITIVE),
         });
     }
-    Ok((a1, a2))
+    Ok(())
 }
 
 /// The angles of a frame from the directions, `T₀`'s rotation taken as `r0`.
@@ -541,25 +566,153 @@ pub fn fit_cmc(
     }
     let w = options.orientation_weight_mm_per_rad;
 
-    // Step 1: directions.
+    // Step 1: directions, one start per valley of their profile.
     let rotations: Vec<Rotation3> = motions.iter().map(|m| m.rotation).collect();
-    let (a1, a2) = closed_form_directions(&rotations)?;
+    let mut best: Option<Solved> = None;
+    let mut failed = None;
+    for (a1, a2) in closed_form_directions(&rotations) {
+        match refine(motions, reference, (a1, a2), options) {
+            Ok(s) if best.as_ref().is_none_or(|b| s.cost < b.cost) => best = Some(s),
+            Ok(_) => {}
+            Err(e) => {
+                failed.get_or_insert(e);
+            }
+        }
+    }
+    let Some(Solved {
+        mut g,
+        mut angles,
+        cost,
+        iterations,
+        last_normal,
+        start: (a1, a2),
+    }) = best
+    else {
+        return Err(failed.unwrap_or(CmcError::Undetermined {
+            what: "the directions' profile",
+            value: f64::NAN,
+        }));
+    };
+    valley_curved(&rotations, &a1)?;
+
+    // Signs: flexion as the hint says, abduction by the hand (CmcHints::hand).
+    if g.a1.dot(&hints.flexion_in_dorsum) < 0.0 {
+        g.a1 = -g.a1;
+        for a in &mut angles {
+            a[0] = -a[0];
+        }
+    }
+    let a2_ref = g.t0.rotation * g.a2;
+    let along = g.a1.cross(&a2_ref).dot(&hints.bone_in_dorsum);
+    let want = match hints.hand {
+        Hand::Right => 1.0,
+        Hand::Left => -1.0,
+    };
+    if along * want < 0.0 {
+        g.a2 = -g.a2;
+        for a in &mut angles {
+            a[1] = -a[1];
+        }
+    }
+
+    // Zero at the reference: T₀ ← L₁(θ₁ref) T₀ L₂(θ₂ref), every angle less θref.
+    let theta_ref = solve_angles(&g, reference, [0.0, 0.0], w);
+    g.t0 = g.pose(theta_ref);
+    for a in &mut angles {
+        a[0] -= theta_ref[0];
+        a[1] -= theta_ref[1];
+    }
+
+    // Each point along its axis: the foot of the common perpendicular at the reference.
+    let a2_ref = g.t0.rotation * g.a2;
+    let c2_ref = g.t0.transform_point(&g.c2);
+    let (f1, f2) = common_perpendicular(&g.c1, &g.a1, &c2_ref, &a2_ref);
+    g.c1 = f1;
+    g.c2 = g.t0.inverse_transform_point(&f2);
+    let centre = Point3::from((f1.coords + f2.coords) / 2.0);
+
+    // Quality: the misfit, and the standard errors from the last normal equations.
+    let (mut sp, mut sr) = (0.0, 0.0);
+    for (m, th) in motions.iter().zip(&angles) {
+        let r = residual(&g, m, *th, w);
+        sr += Vector3::new(r[0], r[1], r[2]).norm_squared() / (w * w);
+        sp += Vector3::new(r[3], r[4], r[5]).norm_squared();
+    }
+    let dof = (6 * n).saturating_sub(2 * n + NG).max(1);
+    let sigma2 = cost / dof as f64;
+    let (direction_se, place_se) = last_normal.map_or(([f64::NAN; 2], [f64::NAN; 2]), |normal| {
+        standard_errors(&normal, sigma2)
+    });
+    let quality = CmcQuality {
+        frames: n,
+        position_rms_mm: (sp / n as f64).sqrt(),
+        orientation_rms_deg: (sr / n as f64).sqrt().to_degrees(),
+        flexion_range_deg: angle_range(0, &angles),
+        abduction_range_deg: angle_range(1, &angles),
+        iterations,
+        closed_form_change_deg: [
+            g.a1.dot(&a1).abs().min(1.0).acos().to_degrees(),
+            g.a2.dot(&a2).abs().min(1.0).acos().to_degrees(),
+        ],
+        direction_se_deg: direction_se.map(f64::to_degrees),
+        place_se_mm: place_se,
+    };
+    Ok(CmcModel {
+        flexion_in_dorsum: AxisInFrame {
+            point_mm: g.c1,
+            direction: g.a1,
+        },
+        abduction_in_metacarpal: AxisInFrame {
+            point_mm: g.c2,
+            direction: g.a2,
+        },
+        metacarpal_at_reference: g.t0,
+        centre_in_dorsum_mm: centre,
+        centre_in_metacarpal_mm: g.t0.inverse_transform_point(&centre),
+        separation_mm: (f2 - f1).norm(),
+        angle_between_deg: g.a1.dot(&a2_ref).abs().min(1.0).acos().to_degrees(),
+        quality,
+    })
+}
+
+/// One start's steps 2-3 (METHODS §17): the angles, the points, then
+/// Levenberg-Marquardt over everything.
+struct Solved {
+    g: Globals,
+    angles: Vec<[f64; 2]>,
+    cost: f64,
+    iterations: usize,
+    last_normal: Option<Normal>,
+    /// Step 1's directions this start refined.
+    start: (Vector3, Vector3),
+}
+
+/// The range of one angle over the frames, degrees.
+fn angle_range(k: usize, angles: &[[f64; 2]]) -> f64 {
+    let (lo, hi) = angles
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
+            (lo.min(a[k]), hi.max(a[k]))
+        });
+    (hi - lo).to_degrees()
+}
+
+fn refine(
+    motions: &[Pose],
+    reference: &Pose,
+    (a1, a2): (Vector3, Vector3),
+    options: &CmcOptions,
+) -> Result<Solved, CmcError> {
+    let w = options.orientation_weight_mm_per_rad;
+    let n = motions.len();
+    let rotations = motions.iter().map(|m| m.rotation);
     // Step 2: angles (T₀'s rotation is the reference's), then points and T₀'s translation.
     let r0 = reference.rotation;
     let mut angles: Vec<[f64; 2]> = rotations
-        .iter()
-        .map(|r| angles_from_directions(&a1, &a2, &r0, r))
+        .map(|r| angles_from_directions(&a1, &a2, &r0, &r))
         .collect();
-    let range = |k: usize, angles: &[[f64; 2]]| {
-        let (lo, hi) = angles
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), a| {
-                (lo.min(a[k]), hi.max(a[k]))
-            });
-        (hi - lo).to_degrees()
-    };
     for (k, what) in [(0, "flexion range, °"), (1, "abduction range, °")] {
-        let r = range(k, &angles);
+        let r = angle_range(k, &angles);
         if r < options.min_range_deg {
             return Err(CmcError::Undetermined { what, value: r });
         }
@@ -627,83 +780,13 @@ pub fn fit_cmc(
         }
     }
 
-    // Signs: flexion as the hint says, abduction by the hand (CmcHints::hand).
-    if g.a1.dot(&hints.flexion_in_dorsum) < 0.0 {
-        g.a1 = -g.a1;
-        for a in &mut angles {
-            a[0] = -a[0];
-        }
-    }
-    let a2_ref = g.t0.rotation * g.a2;
-    let along = g.a1.cross(&a2_ref).dot(&hints.bone_in_dorsum);
-    let want = match hints.hand {
-        Hand::Right => 1.0,
-        Hand::Left => -1.0,
-    };
-    if along * want < 0.0 {
-        g.a2 = -g.a2;
-        for a in &mut angles {
-            a[1] = -a[1];
-        }
-    }
-
-    // Zero at the reference: T₀ ← L₁(θ₁ref) T₀ L₂(θ₂ref), every angle less θref.
-    let theta_ref = solve_angles(&g, reference, [0.0, 0.0], w);
-    g.t0 = g.pose(theta_ref);
-    for a in &mut angles {
-        a[0] -= theta_ref[0];
-        a[1] -= theta_ref[1];
-    }
-
-    // Each point along its axis: the foot of the common perpendicular at the reference.
-    let a2_ref = g.t0.rotation * g.a2;
-    let c2_ref = g.t0.transform_point(&g.c2);
-    let (f1, f2) = common_perpendicular(&g.c1, &g.a1, &c2_ref, &a2_ref);
-    g.c1 = f1;
-    g.c2 = g.t0.inverse_transform_point(&f2);
-    let centre = Point3::from((f1.coords + f2.coords) / 2.0);
-
-    // Quality: the misfit, and the standard errors from the last normal equations.
-    let (mut sp, mut sr) = (0.0, 0.0);
-    for (m, th) in motions.iter().zip(&angles) {
-        let r = residual(&g, m, *th, w);
-        sr += Vector3::new(r[0], r[1], r[2]).norm_squared() / (w * w);
-        sp += Vector3::new(r[3], r[4], r[5]).norm_squared();
-    }
-    let dof = (6 * n).saturating_sub(2 * n + NG).max(1);
-    let sigma2 = cost / dof as f64;
-    let (direction_se, place_se) = last_normal.map_or(([f64::NAN; 2], [f64::NAN; 2]), |normal| {
-        standard_errors(&normal, sigma2)
-    });
-    let quality = CmcQuality {
-        frames: n,
-        position_rms_mm: (sp / n as f64).sqrt(),
-        orientation_rms_deg: (sr / n as f64).sqrt().to_degrees(),
-        flexion_range_deg: range(0, &angles),
-        abduction_range_deg: range(1, &angles),
+    Ok(Solved {
+        g,
+        angles,
+        cost,
         iterations,
-        closed_form_change_deg: [
-            g.a1.dot(&a1).abs().min(1.0).acos().to_degrees(),
-            g.a2.dot(&a2).abs().min(1.0).acos().to_degrees(),
-        ],
-        direction_se_deg: direction_se.map(f64::to_degrees),
-        place_se_mm: place_se,
-    };
-    Ok(CmcModel {
-        flexion_in_dorsum: AxisInFrame {
-            point_mm: g.c1,
-            direction: g.a1,
-        },
-        abduction_in_metacarpal: AxisInFrame {
-            point_mm: g.c2,
-            direction: g.a2,
-        },
-        metacarpal_at_reference: g.t0,
-        centre_in_dorsum_mm: centre,
-        centre_in_metacarpal_mm: g.t0.inverse_transform_point(&centre),
-        separation_mm: (f2 - f1).norm(),
-        angle_between_deg: g.a1.dot(&a2_ref).abs().min(1.0).acos().to_degrees(),
-        quality,
+        last_normal,
+        start: (a1, a2),
     })
 }
 
