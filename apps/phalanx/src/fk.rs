@@ -21,6 +21,10 @@ pub struct Args {
     /// Write the joints even when the result cannot be right (see below).
     #[arg(long = "allow-implausible")]
     pub allow_implausible: bool,
+    /// With a hand model: the digit the recording's roaming receivers were on (by
+    /// default the one whose receivers on every segment appear together).
+    #[arg(long)]
+    pub digit: Option<phalanx_core::digit::Digit>,
 }
 
 /// The help's note on results that cannot be right (FORMATS.md), shared by `fk` and `ik`.
@@ -47,6 +51,8 @@ pub enum CannotBeRight {
     Figure(Plausibility),
     /// No frame holds the receivers the model needs.
     NoReceivers(String),
+    /// One digit of a hand model: its figure is beyond the limit.
+    Digit(phalanx_core::digit::Digit, Plausibility),
 }
 
 impl std::fmt::Display for CannotBeRight {
@@ -54,6 +60,7 @@ impl std::fmt::Display for CannotBeRight {
         match self {
             CannotBeRight::Figure(p) => write!(f, "{p}")?,
             CannotBeRight::NoReceivers(what) => write!(f, "{what}")?,
+            CannotBeRight::Digit(digit, p) => write!(f, "{digit}: {p}")?,
         }
         write!(
             f,
@@ -73,7 +80,16 @@ pub fn read_model(path: &std::path::Path) -> anyhow::Result<FingerModel> {
 
 /// Runs `phalanx fk`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let model = read_model(&args.model)?;
+    let model = match crate::hand_track::read_any_model(&args.model)? {
+        crate::hand_track::AnyModel::Hand(hand) => return crate::hand_track::fk(args, &hand),
+        crate::hand_track::AnyModel::Finger(model) => *model,
+    };
+    if let Some(d) = args.digit {
+        anyhow::bail!(
+            "--digit {d}: {} is a single finger's model (phalanx-model/1); --digit names a digit of a hand model",
+            args.model.display()
+        );
+    }
     let (frames, warnings) = phalanx_session::read_recording(&args.recording, None)?;
     for w in warnings {
         eprintln!("phalanx: warning: {w}");

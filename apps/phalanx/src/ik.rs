@@ -49,9 +49,12 @@ pub struct Args {
 }
 
 /// Runs `phalanx ik`: a frame is written only when both the dorsum and the distal
-/// receivers are present in it.
+/// receivers are present in it (with a hand model, each digit's: `hand_track::ik`).
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let model = crate::fk::read_model(&args.model)?;
+    let model = match crate::hand_track::read_any_model(&args.model)? {
+        crate::hand_track::AnyModel::Hand(hand) => return crate::hand_track::ik(args, &hand),
+        crate::hand_track::AnyModel::Finger(model) => *model,
+    };
     let method = IkMethod::from(args.method);
     let mut tracker =
         Tracker::new(&model, method).with_context(|| format!("{}", args.model.display()))?;

@@ -7,6 +7,8 @@ mod evaluate;
 mod evaluate_ik;
 mod export;
 mod fk;
+mod hand_model;
+mod hand_track;
 mod ik;
 mod import;
 mod joint;

@@ -134,7 +134,7 @@ pub fn read_capture_steps(dir: &Path) -> anyhow::Result<phalanx_core::capture::C
 
 /// Refuses a capture holding samples whose hemisphere side the import could not decide
 /// (flag `h`, METHODS §13): half of such a run is on the mirror side.
-fn refuse_ambiguous_sides(
+pub(crate) fn refuse_ambiguous_sides(
     capture: &phalanx_core::capture::Capture,
     dir: &Path,
 ) -> anyhow::Result<()> {
@@ -158,49 +158,71 @@ fn refuse_ambiguous_sides(
     Ok(())
 }
 
+/// The quality lines of one chain's build: `prefix` starts every line (`""` for a
+/// single finger, `"index: "` for a digit of a hand), `names` labels its three joints
+/// (`MP`, `PIP`, `DIP`; the thumb's `CMC`, `MP`, `IP`) and `bones` its lengths.
+pub(crate) fn print_report(
+    prefix: &str,
+    model: &phalanx_core::model::FingerModel,
+    q: &phalanx_core::model::ModelQuality,
+    names: [&str; 3],
+) {
+    eprintln!(
+        "{prefix}model of {} ({} axes, {}): pivot RMS {:.3} mm; lengths {:.2} / {:.2} / {:.2} mm; cycles {} {} {} {} {} {}",
+        model.subject,
+        match model.axes_kind {
+            AxesKind::User => "user",
+            AxesKind::Orthogonal => "orthogonal",
+        },
+        q.axis_method.name(),
+        q.pivot.rms_mm,
+        model.lengths_mm.proximal,
+        model.lengths_mm.middle,
+        model.lengths_mm.distal,
+        names[0],
+        q.joints.mp.cycles.len(),
+        names[1],
+        q.joints.pip.cycles.len(),
+        names[2],
+        q.joints.dip.cycles.len(),
+    );
+    if let Some(sel) = &q.selection {
+        eprintln!(
+            "{prefix}estimators: centres {} {} {} {} {} {}, {} axis {} ({}; quality.selection says why)",
+            names[0],
+            sel.centre.mp.name(),
+            names[1],
+            sel.centre.pip.name(),
+            names[2],
+            sel.centre.dip.name(),
+            names[0],
+            sel.mp_axis.name(),
+            if sel.from_data {
+                "chosen from the data"
+            } else {
+                "as asked"
+            }
+        );
+    }
+    for w in &q.length_warnings {
+        eprintln!("phalanx: warning: {prefix}{w}");
+    }
+}
+
 /// Runs a `phalanx model` subcommand.
 pub fn run(command: &Command) -> anyhow::Result<()> {
     match command {
         Command::Build(args) => {
+            if phalanx_session::hand::is_hand_folder(&args.session) {
+                return crate::hand_model::build(args);
+            }
             let capture = read_capture_steps(&args.session)?;
             refuse_ambiguous_sides(&capture, &args.session)?;
             let (model, q) = build_model_report(&capture, &args.options())
                 .with_context(|| format!("{}", args.session.display()))?;
             let json = model.to_json()?;
             phalanx_session::atomic::write_atomic(&args.output, json.as_bytes())?;
-            eprintln!(
-                "model of {} ({} axes, {}): pivot RMS {:.3} mm; lengths {:.2} / {:.2} / {:.2} mm; cycles MP {} PIP {} DIP {}",
-                model.subject,
-                match model.axes_kind {
-                    AxesKind::User => "user",
-                    AxesKind::Orthogonal => "orthogonal",
-                },
-                q.axis_method.name(),
-                q.pivot.rms_mm,
-                model.lengths_mm.proximal,
-                model.lengths_mm.middle,
-                model.lengths_mm.distal,
-                q.joints.mp.cycles.len(),
-                q.joints.pip.cycles.len(),
-                q.joints.dip.cycles.len(),
-            );
-            if let Some(sel) = &q.selection {
-                eprintln!(
-                    "estimators: centres MP {} PIP {} DIP {}, MP axis {} ({}; quality.selection says why)",
-                    sel.centre.mp.name(),
-                    sel.centre.pip.name(),
-                    sel.centre.dip.name(),
-                    sel.mp_axis.name(),
-                    if sel.from_data {
-                        "chosen from the data"
-                    } else {
-                        "as asked"
-                    }
-                );
-            }
-            for w in &q.length_warnings {
-                eprintln!("phalanx: warning: {w}");
-            }
+            print_report("", &model, &q, ["MP", "PIP", "DIP"]);
             Ok(())
         }
     }

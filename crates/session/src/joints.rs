@@ -1,11 +1,14 @@
 //! `joints.csv`: joint positions per frame, written by `fk`, `ik` and the
-//! simulator's `truth/<recording>.joints.csv`.
+//! simulator's `truth/<recording>.joints.csv`; a hand's `joints.csv` and
+//! `angles.csv` streamed row by row (joints named `DIGIT.JOINT`, FORMATS.md).
 
 use crate::error::{Problem, SessionError};
 use crate::recording::Order;
 use crate::sink::Sink;
 use crate::table::{self, CutLine, Schema};
 use phalanx_core::capture::JointSample;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::{HandJointSample, joint_name};
 use phalanx_core::math::Point3;
 use phalanx_core::sample::Joint;
 use std::fmt::Write as _;
@@ -176,4 +179,227 @@ pub fn write_joints(path: &Path, joints: &[JointSample]) -> Result<(), SessionEr
         writer.write_frame(chunk)?;
     }
     writer.finish().map(|_| ())
+}
+
+/// The bit of a hand joint among a frame's rows: four per digit, in [`Digit::ALL`]'s order.
+fn hand_joint_bit(digit: Digit, joint: Joint) -> u32 {
+    let d = Digit::ALL.iter().position(|&x| x == digit).unwrap_or(0);
+    1u32 << (4 * d + joint_bit(joint).trailing_zeros() as usize)
+}
+
+/// Checks a hand row's finite values, frame order and that its `DIGIT.JOINT` is new in
+/// its frame; the error names the partial file, the line and the field.
+struct HandRows {
+    order: Order,
+    seen: u32,
+}
+
+impl HandRows {
+    fn check(
+        &mut self,
+        partial: &Path,
+        line: u64,
+        frame: u64,
+        t_s: f64,
+        values: &[(&str, Option<f64>)],
+        (digit, joint): (Digit, Joint),
+    ) -> Result<(), SessionError> {
+        for &(name, v) in values {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(SessionError::invalid(
+                    partial,
+                    line,
+                    name,
+                    Problem::NotFinite {
+                        text: v.to_string(),
+                    },
+                ));
+            }
+        }
+        if self.order.check(partial, line, frame, t_s)? {
+            self.seen = 0;
+        }
+        let bit = hand_joint_bit(digit, joint);
+        if self.seen & bit != 0 {
+            return Err(SessionError::invalid(
+                partial,
+                line,
+                "joint",
+                Problem::DuplicateJoint {
+                    joint: joint_name(digit, joint),
+                    frame,
+                },
+            ));
+        }
+        self.seen |= bit;
+        Ok(())
+    }
+}
+
+/// Streams a hand's `joints.csv` (FORMATS.md: the single digit's schema, joints named
+/// `DIGIT.JOINT`) to `<name>.partial`, one flush per frame; [`finish`](Self::finish)
+/// renames it into place, [`discard`](Self::discard) removes it.
+pub struct HandJointsWriter {
+    sink: Sink,
+    rows: HandRows,
+    buf: String,
+}
+
+impl HandJointsWriter {
+    /// Starts writing the file that will be `path` once finished.
+    pub fn create(path: &Path) -> Result<Self, SessionError> {
+        Ok(Self {
+            sink: Sink::create(path, JOINTS_HEADER)?,
+            rows: HandRows {
+                order: Order::default(),
+                seen: 0,
+            },
+            buf: String::with_capacity(80),
+        })
+    }
+
+    /// Appends the rows of one frame (frames increasing, each `DIGIT.JOINT` once a
+    /// frame, every value finite) and flushes once.
+    pub fn write_frame(&mut self, samples: &[HandJointSample]) -> Result<(), SessionError> {
+        for s in samples {
+            let p = &s.position;
+            self.rows.check(
+                self.sink.partial(),
+                self.sink.next_line,
+                s.frame,
+                s.t_s,
+                &[
+                    ("t_s", Some(s.t_s)),
+                    ("x_mm", Some(p.x)),
+                    ("y_mm", Some(p.y)),
+                    ("z_mm", Some(p.z)),
+                ],
+                (s.digit, s.joint),
+            )?;
+            self.buf.clear();
+            // Writing to a String cannot fail.
+            let _ = write!(
+                self.buf,
+                "{},{:.6},{},{:.6},{:.6},{:.6}",
+                s.frame,
+                s.t_s,
+                joint_name(s.digit, s.joint),
+                p.x,
+                p.y,
+                p.z
+            );
+            self.sink.write_line(&self.buf)?;
+        }
+        self.sink.flush()
+    }
+
+    /// Syncs the file and renames it into place; returns its final path.
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.sink.finish()
+    }
+
+    /// Abandons the file: its partial is removed, nothing is written.
+    pub fn discard(self) {
+        self.sink.discard();
+    }
+}
+
+/// The header of `angles.csv`, a single digit's and a hand's alike.
+pub const ANGLES_HEADER: &str = "frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg";
+
+/// One row of a hand's `angles.csv`: one joint of one digit in one frame, degrees;
+/// `None` is a degree of freedom not estimated (an empty field, never a zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandAnglesRow {
+    /// The device frame counter.
+    pub frame: u64,
+    /// Device time, s.
+    pub t_s: f64,
+    /// The digit.
+    pub digit: Digit,
+    /// The joint in chain order (`Joint::Mp` is the thumb's `cmc`; never `Tip`).
+    pub joint: Joint,
+    /// `[flexion, abduction, rotation]`, degrees.
+    pub angles_deg: [Option<f64>; 3],
+}
+
+/// Streams a hand's `angles.csv` (FORMATS.md: the single digit's schema, joints named
+/// `DIGIT.JOINT`) like [`HandJointsWriter`].
+pub struct HandAnglesWriter {
+    sink: Sink,
+    rows: HandRows,
+    buf: String,
+}
+
+impl HandAnglesWriter {
+    /// Starts writing the file that will be `path` once finished.
+    pub fn create(path: &Path) -> Result<Self, SessionError> {
+        Ok(Self {
+            sink: Sink::create(path, ANGLES_HEADER)?,
+            rows: HandRows {
+                order: Order::default(),
+                seen: 0,
+            },
+            buf: String::with_capacity(80),
+        })
+    }
+
+    /// Appends the rows of one frame and flushes once; a `tip` row is refused.
+    pub fn write_frame(&mut self, rows: &[HandAnglesRow]) -> Result<(), SessionError> {
+        for r in rows {
+            let partial = self.sink.partial();
+            let line = self.sink.next_line;
+            if r.joint == Joint::Tip {
+                return Err(SessionError::invalid(
+                    partial,
+                    line,
+                    "joint",
+                    Problem::UnknownJoint {
+                        text: joint_name(r.digit, r.joint),
+                    },
+                ));
+            }
+            let [f, a, x] = r.angles_deg;
+            self.rows.check(
+                partial,
+                line,
+                r.frame,
+                r.t_s,
+                &[
+                    ("t_s", Some(r.t_s)),
+                    ("flexion_deg", f),
+                    ("abduction_deg", a),
+                    ("rotation_deg", x),
+                ],
+                (r.digit, r.joint),
+            )?;
+            self.buf.clear();
+            // Writing to a String cannot fail.
+            let _ = write!(
+                self.buf,
+                "{},{:.6},{}",
+                r.frame,
+                r.t_s,
+                joint_name(r.digit, r.joint)
+            );
+            for v in r.angles_deg {
+                self.buf.push(',');
+                if let Some(v) = v {
+                    let _ = write!(self.buf, "{v:.6}");
+                }
+            }
+            self.sink.write_line(&self.buf)?;
+        }
+        self.sink.flush()
+    }
+
+    /// Syncs the file and renames it into place; returns its final path.
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.sink.finish()
+    }
+
+    /// Abandons the file: its partial is removed, nothing is written.
+    pub fn discard(self) {
+        self.sink.discard();
+    }
 }

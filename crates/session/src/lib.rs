@@ -16,7 +16,10 @@ mod table;
 
 pub use atomic::{PARTIAL_SUFFIX, partial_path};
 pub use error::{Problem, SessionError, Warning};
-pub use joints::{JOINTS_HEADER, JointsWriter, read_joints, write_joints};
+pub use joints::{
+    ANGLES_HEADER, HandAnglesRow, HandAnglesWriter, HandJointsWriter, JOINTS_HEADER, JointsWriter,
+    read_joints, write_joints,
+};
 pub use landmarks::{
     LANDMARKS_HEADER, LandmarksWriter, read_landmarks, read_partial_landmarks, recover_landmarks,
     write_landmarks,

@@ -53,6 +53,11 @@ impl Sink {
     pub fn finish(self) -> Result<PathBuf, SessionError> {
         self.out.commit()
     }
+
+    /// Abandons the file: the partial is removed.
+    pub fn discard(self) {
+        self.out.discard();
+    }
 }
 
 /// Renames a validated partial file into place, first cutting it at byte

@@ -1,0 +1,79 @@
+//! `phalanx model build HANDDIR`: the model of a whole hand from its session folder
+//! (FORMATS.md, "model.json of a hand"; METHODS §17): each pass's chain by the
+//! finger's steps, the thumb's CMC by its two-axis fit, all in the dorsum's frame.
+
+use crate::model::{BuildArgs, print_report, refuse_ambiguous_sides};
+use anyhow::Context as _;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::{HandBuildOptions, HandCapture, HandModel};
+use std::path::Path;
+
+/// The three joints of a digit's chain as the report labels them.
+pub fn joint_labels(digit: Digit) -> [&'static str; 3] {
+    if digit.is_thumb() {
+        ["CMC", "MP", "IP"]
+    } else {
+        ["MP", "PIP", "DIP"]
+    }
+}
+
+/// Reads a hand folder, printing the reader's warnings; a bad folder is its one line
+/// (the pass, the file, what is wrong).
+pub fn read_hand(dir: &Path) -> anyhow::Result<HandCapture> {
+    // The reader's error is one line already; it is not chained to its source again.
+    let (hand, warnings) =
+        phalanx_session::hand::read_hand(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
+    for w in warnings {
+        eprintln!("phalanx: warning: {w}");
+    }
+    Ok(hand)
+}
+
+/// Builds and writes the model of the hand folder `args.session`: every option applies
+/// to every digit; each digit's quality report is printed under its name.
+pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
+    let dir = &args.session;
+    let hand = read_hand(dir)?;
+    for pass in &hand.passes {
+        refuse_ambiguous_sides(&pass.capture, &dir.join(pass.digit.name()))?;
+    }
+    let options = HandBuildOptions {
+        finger: args.options(),
+        ..HandBuildOptions::default()
+    };
+    let model = HandModel::build(&hand, &options).with_context(|| format!("{}", dir.display()))?;
+    let json = model.to_json()?;
+    phalanx_session::atomic::write_atomic(&args.output, json.as_bytes())?;
+    eprintln!(
+        "hand model of {} ({} hand): {}",
+        model.subject,
+        model.hand,
+        model
+            .digit_list()
+            .iter()
+            .map(|d| d.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for (digit, m) in &model.digits {
+        let prefix = format!("{digit}: ");
+        print_report(&prefix, &m.chain, &m.chain.quality, joint_labels(*digit));
+        if let Some(cmc) = &m.cmc {
+            let q = &cmc.quality;
+            eprintln!(
+                "{prefix}CMC: two axes {:.2} mm apart at {:.1}°; fit over {} frames, RMS {:.3} mm and {:.3}°; \
+                 flexion range {:.1}°, abduction range {:.1}°; direction SE {:.2}° / {:.2}°",
+                cmc.separation_mm,
+                cmc.angle_between_deg,
+                q.frames,
+                q.position_rms_mm,
+                q.orientation_rms_deg,
+                q.flexion_range_deg,
+                q.abduction_range_deg,
+                q.direction_se_deg[0],
+                q.direction_se_deg[1],
+            );
+        }
+    }
+    Ok(())
+}
