@@ -68,6 +68,10 @@ pub struct Args {
     /// fk (every receiver), ik (dorsum and distal), or auto.
     #[arg(long, value_enum, default_value = "auto")]
     pub method: MethodArg,
+    /// With a hand model: only this digit (fk: the digit the roaming receivers were
+    /// on; by default the one whose receivers on every segment appear together).
+    #[arg(long)]
+    pub digit: Option<phalanx_core::digit::Digit>,
 }
 
 /// Refuses a `joints.csv` (or anything that is not a recording) by its header.
@@ -160,7 +164,19 @@ fn ranges(rows: &[AnglesRow]) -> String {
 
 /// Runs `phalanx angles`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let model = crate::fk::read_model(&args.model)?;
+    let model = match crate::hand_track::read_any_model(&args.model)? {
+        crate::hand_track::AnyModel::Hand(hand) => {
+            check_is_recording(&args.input)?;
+            return crate::hand_angles::run(args, &hand);
+        }
+        crate::hand_track::AnyModel::Finger(model) => *model,
+    };
+    if let Some(d) = args.digit {
+        bail!(
+            "--digit {d}: {} is a single finger's model (phalanx-model/1); --digit names a digit of a hand model",
+            args.model.display()
+        );
+    }
     check_is_recording(&args.input)?;
     let (frames, warnings) = phalanx_session::read_recording(&args.input, None)?;
     for w in warnings {

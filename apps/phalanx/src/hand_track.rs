@@ -89,7 +89,7 @@ fn chain_stations(chain: &FingerModel, digit: Digit) -> String {
 
 /// The digit `fk` places: `asked`, or the one whose dorsum, two roaming and distal
 /// receivers appear together in a frame of the recording.
-fn fk_digit(
+pub(crate) fn fk_digit(
     model: &HandModel,
     model_path: &Path,
     recording: &Path,

@@ -7,6 +7,7 @@ mod evaluate;
 mod evaluate_ik;
 mod export;
 mod fk;
+mod hand_angles;
 mod hand_model;
 mod hand_track;
 mod ik;
