@@ -1,0 +1,292 @@
+//! The command line on a hand session folder: `model build` of the whole hand, `ik`
+//! of every digit from the six staying receivers against the truth, a digit without
+//! its distal receiver left out of those frames, `fk` of one pass, `angles` of every
+//! digit against the truth's geometry, and bad hand folders refused in one line.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+#[allow(unused_imports)]
+mod support;
+
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::HandJointSample;
+use phalanx_core::math::{Point3, Rotation3, Vector3};
+use phalanx_core::sample::Joint;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use support::{phalanx, run_ok, s};
+
+/// A simulated hand (`basic` errors) with these digits, its model built; returns the
+/// folder and model.json.
+fn hand(dir: &Path, digits: &str) -> (PathBuf, PathBuf) {
+    let folder = dir.join("hand");
+    run_ok(&[
+        "simulate",
+        "--subject",
+        "Q",
+        "--seed",
+        "4",
+        "--digits",
+        digits,
+        "--keep-every",
+        "4",
+        "--created",
+        "2026-12-20T10:00:00Z",
+        "--out",
+        s(&folder),
+    ]);
+    let model = dir.join("hand.model.json");
+    let out = run_ok(&["model", "build", s(&folder), "-o", s(&model)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    for d in digits.split(',') {
+        assert!(err.contains(&format!("{d}: model of Q")), "{err}");
+    }
+    (folder, model)
+}
+
+/// Rows by (frame, digit, joint).
+fn by_key(rows: &[HandJointSample]) -> BTreeMap<(u64, Digit, Joint), Point3> {
+    rows.iter()
+        .map(|r| ((r.frame, r.digit, r.joint), r.position))
+        .collect()
+}
+
+/// The RMS distance per `DIGIT.JOINT` of `got` from `truth`, every row of `got`
+/// having its truth.
+fn rms_per_joint(got: &[HandJointSample], truth: &[HandJointSample]) -> BTreeMap<String, f64> {
+    let truth = by_key(truth);
+    let mut sq: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for r in got {
+        let t = truth[&(r.frame, r.digit, r.joint)];
+        let e = sq.entry(r.name()).or_default();
+        e.0 += (r.position - t).norm_squared();
+        e.1 += 1;
+    }
+    sq.into_iter()
+        .map(|(k, (s, n))| (k, (s / n as f64).sqrt()))
+        .collect()
+}
+
+fn six_receiver_truth(folder: &Path) -> Vec<HandJointSample> {
+    let (_, recordings) = phalanx_session::hand::read_hand_truth(folder)
+        .unwrap()
+        .unwrap();
+    recordings
+        .into_iter()
+        .find(|r| r.name == "six_receiver" && r.digit.is_none())
+        .unwrap()
+        .joints
+}
+
+#[test]
+fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, model) = hand(dir.path(), "index,middle");
+    let text = std::fs::read_to_string(&model).unwrap();
+    assert!(text.contains("\"format\": \"phalanx-hand-model/1\""));
+    let trial = folder.join("trials/six_receiver.csv");
+    let joints = dir.path().join("six.joints.csv");
+    run_ok(&["ik", "--model", s(&model), s(&trial), "-o", s(&joints)]);
+    assert!(!phalanx_session::partial_path(&joints).exists());
+    let got = phalanx_session::hand::read_hand_joints(&joints).unwrap();
+    let truth = six_receiver_truth(&folder);
+    // Every digit in every frame (no receiver is missing in the simulated trial).
+    assert_eq!(got.len(), truth.len());
+    let rms = rms_per_joint(&got, &truth);
+    assert_eq!(rms.len(), 8, "{rms:?}");
+    for (name, e) in &rms {
+        eprintln!("{name}: {e:.3} mm RMS");
+        // The basic preset's two-receiver IK puts a finger's PIP 0.32 mm from the
+        // truth on average and 0.54 mm at worst over 40 single-finger sessions
+        // (README's table; the MP and DIP closer, from their receivers); each digit
+        // of a hand is such a finger on the same dorsum, so twice that worst bounds
+        // every joint of one session (as the core's hand test).
+        assert!(*e < 1.1, "{name}: {e} mm");
+    }
+
+    // The same recording with the index's distal receiver blanked in a third of its
+    // frames: the index is absent from those frames, the middle finger everywhere.
+    let (frames, _) = phalanx_session::read_recording(&trial, None).unwrap();
+    let index_distal = 2; // HandLayout: dorsum 1, then each digit's distal in order.
+    let n = frames.len();
+    let gap = (n / 3)..(2 * n / 3);
+    let gap_frames: Vec<u64> = frames[gap.clone()].iter().map(|f| f.frame).collect();
+    let mut blanked = frames.clone();
+    for f in &mut blanked[gap] {
+        f.samples.retain(|s| s.station != index_distal);
+    }
+    let cut = dir.path().join("cut.csv");
+    phalanx_session::write_recording(&cut, &blanked).unwrap();
+    let cut_joints = dir.path().join("cut.joints.csv");
+    let out = run_ok(&["ik", "--model", s(&model), s(&cut), "-o", s(&cut_joints)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "index: {} of {n} frames solved",
+            n - gap_frames.len()
+        )),
+        "{err}"
+    );
+    let rows = phalanx_session::hand::read_hand_joints(&cut_joints).unwrap();
+    for f in &frames {
+        let digits: Vec<Digit> = rows
+            .iter()
+            .filter(|r| r.frame == f.frame)
+            .map(|r| r.digit)
+            .collect();
+        let index = digits.iter().filter(|d| **d == Digit::Index).count();
+        let middle = digits.iter().filter(|d| **d == Digit::Middle).count();
+        assert_eq!(middle, 4, "frame {}", f.frame);
+        assert_eq!(
+            index,
+            if gap_frames.contains(&f.frame) { 0 } else { 4 },
+            "frame {}",
+            f.frame
+        );
+    }
+    // The middle finger's rows do not depend on the index's receiver.
+    let full = by_key(&got);
+    for r in rows.iter().filter(|r| r.digit == Digit::Middle) {
+        assert_eq!(full[&(r.frame, r.digit, r.joint)], r.position);
+    }
+
+    // fk: a hand trial has no roaming receiver (an error naming ik, nothing written);
+    // a pass's grasp is its digit's.
+    let fk_out = dir.path().join("fk.joints.csv");
+    let o = phalanx()
+        .args(["fk", "--model", s(&model), s(&trial), "-o", s(&fk_out)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("use phalanx ik"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!fk_out.exists());
+    let grasp = folder.join("middle/grasp.csv");
+    run_ok(&["fk", "--model", s(&model), s(&grasp), "-o", s(&fk_out)]);
+    let rows = phalanx_session::hand::read_hand_joints(&fk_out).unwrap();
+    assert!(!rows.is_empty() && rows.iter().all(|r| r.digit == Digit::Middle));
+}
+
+/// The angle between two bones' directions, radians.
+fn between(a: &Vector3, b: &Vector3) -> f64 {
+    a.normalize().dot(&b.normalize()).clamp(-1.0, 1.0).acos()
+}
+
+#[test]
+fn the_hinge_angles_of_every_finger_agree_with_the_truths_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, model) = hand(dir.path(), "index,middle");
+    let trial = folder.join("trials/six_receiver.csv");
+    let angles = dir.path().join("six.angles.csv");
+    run_ok(&["angles", "--model", s(&model), s(&trial), "-o", s(&angles)]);
+    let (truth, _) = phalanx_session::hand::read_hand_truth(&folder)
+        .unwrap()
+        .unwrap();
+    let truth_rows = by_key(&six_receiver_truth(&folder));
+    let text = std::fs::read_to_string(&angles).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg")
+    );
+    let mut sq: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let (digit, joint) = phalanx_core::hand_capture::parse_joint_name(f[2]).unwrap();
+        // The two-receiver IK estimates a hinge's flexion alone (FORMATS.md).
+        if joint != Joint::Mp {
+            assert!(f[4].is_empty() && f[5].is_empty(), "{line}");
+        }
+        if joint == Joint::Mp {
+            continue;
+        }
+        let frame: u64 = f[0].parse().unwrap();
+        let flexion = f[3].parse::<f64>().unwrap().to_radians();
+        // A hinge turns the distal bone about its axis, fixed in the proximal bone:
+        // the angle between the bones' directions (joint to joint, each fixed in its
+        // segment) is that of the reference's bones with the distal one turned by
+        // the flexion. The truth's reference bones and axis make it from the file's
+        // flexion; the truth's joints of the frame make it directly.
+        let d = truth.digits.iter().find(|t| t.digit == digit).unwrap();
+        let r = &d.reference;
+        let (k, axis) = match joint {
+            Joint::Pip => (0, d.axes[1]),
+            _ => (1, d.axes[2]),
+        };
+        let refs = [r.mp, r.pip, r.dip, r.tip];
+        let (u0, v0) = (refs[k + 1] - refs[k], refs[k + 2] - refs[k + 1]);
+        let turned = Rotation3::new(axis.normalize() * flexion) * v0;
+        let from_file = between(&u0, &turned);
+        let p = |j: usize| truth_rows[&(frame, digit, Joint::ALL[j])];
+        let from_truth = between(&(p(k + 1) - p(k)), &(p(k + 2) - p(k + 1)));
+        let e = sq.entry(f[2].to_owned()).or_default();
+        e.0 += (from_file - from_truth).powi(2);
+        e.1 += 1;
+    }
+    assert_eq!(sq.len(), 4, "{sq:?}");
+    for (name, (s2, n)) in &sq {
+        let rms_deg = (s2 / *n as f64).sqrt().to_degrees();
+        eprintln!("{name}: flexion {rms_deg:.2}° RMS from the truth's geometry over {n} frames");
+        // The IK's joints lie within 1.1 mm of the truth (the bound above); a hinge
+        // angle is the angle between two bones, each turned by at most its end's
+        // error over its length: 1.1 mm over the shortest bone concerned (a middle
+        // or distal phalanx, ≥ 15 mm) on each side, 2 × 1.1 / 15 rad = 8.4°. The
+        // bound is a worst case; the RMS is asked to stay under half of it.
+        assert!(rms_deg < 4.2, "{name}: {rms_deg}°");
+    }
+}
+
+#[test]
+fn a_bad_hand_folder_is_one_line_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, _) = hand(dir.path(), "index,middle");
+    let cases: [(&str, &dyn Fn(&Path)); 3] = [
+        (
+            "station dorsum is 9, the hand's dorsum is 1",
+            &|d: &Path| {
+                let p = d.join("index/session.json");
+                let t = std::fs::read_to_string(&p).unwrap();
+                std::fs::write(&p, t.replace("\"dorsum\": 1", "\"dorsum\": 9")).unwrap();
+            },
+        ),
+        ("missing: the hand lists middle", &|d: &Path| {
+            std::fs::remove_dir_all(d.join("middle")).unwrap();
+        }),
+        ("a pass from another subject", &|d: &Path| {
+            let p = d.join("middle/session.json");
+            let t = std::fs::read_to_string(&p).unwrap();
+            std::fs::write(&p, t.replace("\"subject\": \"Q\"", "\"subject\": \"B\"")).unwrap();
+        }),
+    ];
+    for (k, (expect, spoil)) in cases.iter().enumerate() {
+        let bad = dir.path().join(format!("bad{k}"));
+        copy_dir(&folder, &bad);
+        spoil(&bad);
+        let out = dir.path().join(format!("bad{k}.json"));
+        let o = phalanx()
+            .args(["model", "build", s(&bad), "-o", s(&out)])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains(expect) && err.contains("pass "), "{err}");
+        assert!(err.contains("session.json"), "{err}");
+        assert!(!out.exists() && !phalanx_session::partial_path(&out).exists());
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
