@@ -63,8 +63,8 @@ pub struct Summary {
     pub error: Option<String>,
 }
 
-/// The session folders under `root` (folders holding a `session.json`; of a hand
-/// folder, each of its passes), sorted; the output folder is not searched.
+/// The session folders under `root` (folders holding a `session.json`; a hand folder
+/// is one, its passes are not searched), sorted; the output folder is not searched.
 pub fn find_sessions(root: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let out = out.canonicalize().ok();
     let mut found = Vec::new();
@@ -76,13 +76,7 @@ pub fn find_sessions(root: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
         {
             continue;
         }
-        // A hand folder's passes are single-digit sessions, each processed as one.
-        if phalanx_session::hand::is_hand_folder(&dir) {
-            let meta =
-                phalanx_session::hand::read_hand_meta(&dir.join(phalanx_session::SESSION_JSON))?;
-            found.extend(meta.digits.iter().map(|d| dir.join(d.name())));
-            continue;
-        }
+        // A hand folder (its passes inside) is one entry: `hand_batch`.
         if dir.join(phalanx_session::SESSION_JSON).is_file() {
             found.push(dir);
             continue;
@@ -142,6 +136,21 @@ fn recording_outputs(
             .with_context(|| format!("{name}.{ext}"))?;
     }
     Ok(())
+}
+
+/// Everything for one session folder: its summary row, filled in as far as the work
+/// got; a hand folder's rows, one per digit (`hand_batch`).
+fn session_rows(root: &Path, dir: &Path, out_root: &Path) -> Vec<Summary> {
+    if phalanx_session::hand::is_hand_folder(dir) {
+        let rel = dir.strip_prefix(root).unwrap_or(dir);
+        let name = if rel.as_os_str().is_empty() {
+            ".".to_owned()
+        } else {
+            rel.display().to_string()
+        };
+        return crate::hand_batch::hand_session(&name, dir, &out_root.join(rel));
+    }
+    vec![session(root, dir, out_root)]
 }
 
 /// Everything for one session; the summary is filled in as far as the work got.
@@ -346,11 +355,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let rows: Vec<Summary> = pool.install(|| {
         sessions
             .par_iter()
-            .map(|dir| {
-                let s = session(&args.root, dir, &args.out);
-                bar.set_message(s.session.clone());
+            .flat_map_iter(|dir| {
+                let rows = session_rows(&args.root, dir, &args.out);
+                if let Some(s) = rows.first() {
+                    bar.set_message(s.session.clone());
+                }
                 bar.inc(1);
-                s
+                rows
             })
             .collect()
     });

@@ -49,10 +49,6 @@ impl DigitAngles {
     }
 }
 
-fn deg(v: f64) -> Option<f64> {
-    Some(v.to_degrees())
-}
-
 /// The rows of one digit's angles in a frame.
 fn rows(
     frame: &Frame,
@@ -64,7 +60,7 @@ fn rows(
         .into_iter()
         .filter_map(|joint| {
             let angles_deg = match (joint, cmc) {
-                (Joint::Mp, Some([f, a])) => [deg(f), deg(a), None],
+                (Joint::Mp, Some([f, a])) => [Some(f.to_degrees()), Some(a.to_degrees()), None],
                 _ => angles.get(joint)?.to_deg(),
             };
             Some(HandAnglesRow {
@@ -160,6 +156,54 @@ fn range(rows: &[(Joint, f64)], joint: Joint) -> Option<(f64, f64)> {
         })
 }
 
+/// The angle rows of `digits` frame by frame (each frame's rows, possibly none, to
+/// `sink`): by the IK, every digit tracked from the dorsum and its distal receiver;
+/// by fk, from the receivers on every segment.
+pub fn each_frame(
+    model: &HandModel,
+    digits: &[Digit],
+    method: AngleMethod,
+    frames: &[Frame],
+    mut sink: impl FnMut(Vec<HandAnglesRow>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let mut states = BTreeMap::new();
+    for &d in digits {
+        let m = model.digit(d).context("the digit's model")?;
+        states.insert(d, DigitAngles::new(m).with_context(|| format!("{d}"))?);
+    }
+    let mut tracker = match method {
+        AngleMethod::Ik => {
+            let mut only = model.clone();
+            only.digits.retain(|d, _| digits.contains(d));
+            Some(HandTracker::new(&only)?)
+        }
+        AngleMethod::Fk => None,
+    };
+    for frame in frames {
+        let mut out = Vec::new();
+        match tracker.as_mut() {
+            Some(t) => {
+                for (digit, outcome) in t.feed(frame).digits {
+                    if let (FrameOutcome::Tracked(tf), Some(state), Some(m)) =
+                        (&outcome, states.get_mut(&digit), model.digit(digit))
+                    {
+                        out.extend(ik_rows(state, m, digit, frame, tf));
+                    }
+                }
+            }
+            None => {
+                for (digit, state) in &mut states {
+                    if let Some(m) = model.digit(*digit) {
+                        out.extend(fk_rows(state, m, *digit, frame));
+                    }
+                }
+            }
+        }
+        sink(out)?;
+    }
+    Ok(())
+}
+
 /// Runs `phalanx angles` with a hand model.
 pub fn run(args: &crate::angles::Args, model: &HandModel) -> anyhow::Result<()> {
     let (frames, warnings) = phalanx_session::read_recording(&args.input, None)?;
@@ -204,55 +248,22 @@ pub fn run(args: &crate::angles::Args, model: &HandModel) -> anyhow::Result<()> 
         Some(d) => vec![d],
         None => model.digit_list(),
     };
-    let mut states = BTreeMap::new();
-    for &d in &digits {
-        let m = model.digit(d).context("the digit's model")?;
-        states.insert(
-            d,
-            DigitAngles::new(m).with_context(|| format!("{}: {d}", args.model.display()))?,
-        );
-    }
-    let mut tracker = match method {
-        AngleMethod::Ik => {
-            let mut only = model.clone();
-            only.digits.retain(|d, _| digits.contains(d));
-            Some(HandTracker::new(&only).with_context(|| format!("{}", args.model.display()))?)
-        }
-        AngleMethod::Fk => None,
-    };
     let mut flexion: BTreeMap<Digit, Vec<(Joint, f64)>> = BTreeMap::new();
     let mut with_angles = 0usize;
     let mut writer = HandAnglesWriter::create(&args.output)?;
-    for frame in &frames {
-        let mut out = Vec::new();
-        match tracker.as_mut() {
-            Some(t) => {
-                for (digit, outcome) in t.feed(frame).digits {
-                    if let (FrameOutcome::Tracked(tf), Some(state), Some(m)) =
-                        (&outcome, states.get_mut(&digit), model.digit(digit))
-                    {
-                        out.extend(ik_rows(state, m, digit, frame, tf));
-                    }
-                }
-            }
-            None => {
-                for (digit, state) in &mut states {
-                    if let Some(m) = model.digit(*digit) {
-                        out.extend(fk_rows(state, m, *digit, frame));
-                    }
-                }
-            }
-        }
+    let written = each_frame(model, &digits, method, &frames, |out| {
         for r in &out {
             if let Some(f) = r.angles_deg[0] {
                 flexion.entry(r.digit).or_default().push((r.joint, f));
             }
         }
         with_angles += usize::from(!out.is_empty());
-        if let Err(e) = writer.write_frame(&out) {
-            writer.discard();
-            return Err(e.into());
-        }
+        writer.write_frame(&out).map_err(Into::into)
+    })
+    .with_context(|| format!("{}", args.model.display()));
+    if let Err(e) = written {
+        writer.discard();
+        return Err(e);
     }
     writer.finish()?;
     eprintln!(

@@ -268,7 +268,7 @@ pub fn ik(args: &crate::ik::Args, model: &HandModel) -> anyhow::Result<()> {
     if !args.allow_implausible {
         if let Some((d, j)) = judged.iter().find(|(_, j)| j.implausible()) {
             writer.discard();
-            return Err(CannotBeRight::Digit(*d, j.clone()).into());
+            return Err(CannotBeRight::Digit(*d, *j).into());
         }
         let any = tracker
             .digits()

@@ -8,6 +8,7 @@ mod evaluate_ik;
 mod export;
 mod fk;
 mod hand_angles;
+mod hand_batch;
 mod hand_model;
 mod hand_track;
 mod ik;

@@ -238,11 +238,14 @@ fn the_hinge_angles_of_every_finger_agree_with_the_truths_geometry() {
     }
 }
 
+/// A change that spoils a copied hand folder.
+type Spoil<'a> = &'a dyn Fn(&Path);
+
 #[test]
 fn a_bad_hand_folder_is_one_line_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
     let (folder, _) = hand(dir.path(), "index,middle");
-    let cases: [(&str, &dyn Fn(&Path)); 3] = [
+    let cases: [(&str, Spoil); 3] = [
         (
             "station dorsum is 9, the hand's dorsum is 1",
             &|d: &Path| {
@@ -289,4 +292,64 @@ fn copy_dir(from: &Path, to: &Path) {
             std::fs::copy(e.path(), target).unwrap();
         }
     }
+}
+
+fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, _) = hand(dir.path(), "index,middle");
+    let (alone, both) = (dir.path().join("alone"), dir.path().join("both"));
+    copy_dir(&support::data("A"), &alone.join("A"));
+    copy_dir(&support::data("A"), &both.join("A"));
+    copy_dir(&folder, &both.join("lab/hand"));
+    let (out_alone, out_both) = (dir.path().join("out_alone"), dir.path().join("out_both"));
+    run_ok(&["batch", s(&alone), "-o", s(&out_alone), "--jobs", "1"]);
+    run_ok(&["batch", s(&both), "-o", s(&out_both), "--jobs", "2"]);
+    // The finger's outputs and summary row, byte for byte as without the hand.
+    assert_eq!(files(&out_alone.join("A")), files(&out_both.join("A")));
+    let summary = std::fs::read_to_string(out_both.join("summary.csv")).unwrap();
+    let alone_summary = std::fs::read_to_string(out_alone.join("summary.csv")).unwrap();
+    let rows: Vec<&str> = summary.lines().collect();
+    assert_eq!(rows.len(), 4, "{summary}");
+    assert_eq!(rows[1], alone_summary.lines().nth(1).unwrap());
+    // The hand: one row per digit, named by its pass folder; every digit tracked in
+    // its trial.
+    assert!(
+        rows[2].starts_with("lab/hand/index,Q,right,ok,"),
+        "{}",
+        rows[2]
+    );
+    assert!(
+        rows[3].starts_with("lab/hand/middle,Q,right,ok,"),
+        "{}",
+        rows[3]
+    );
+    let hand_out = out_both.join("lab/hand");
+    let model = std::fs::read_to_string(hand_out.join("model.json")).unwrap();
+    assert!(model.contains("phalanx-hand-model/1"));
+    let joints =
+        phalanx_session::hand::read_hand_joints(&hand_out.join("trials/six_receiver.joints.csv"))
+            .unwrap();
+    assert_eq!(joints.len(), six_receiver_truth(&folder).len());
+    let angles = std::fs::read_to_string(hand_out.join("trials/six_receiver.angles.csv")).unwrap();
+    assert!(angles.contains(",middle.dip,"));
+    assert!(!hand_out.join("index").exists());
 }
