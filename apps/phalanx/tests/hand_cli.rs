@@ -149,6 +149,27 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
         assert_eq!(full[&(r.frame, r.digit, r.joint)], r.position);
     }
 
+    // A recording in centimetres read as millimetres cannot be this hand's: exit 3 in
+    // one line naming the digit, nothing written.
+    let mut cm = frames.clone();
+    for f in &mut cm {
+        for s in &mut f.samples {
+            s.pose.translation /= 10.0;
+        }
+    }
+    let cm_path = dir.path().join("cm.csv");
+    phalanx_session::write_recording(&cm_path, &cm).unwrap();
+    let cm_out = dir.path().join("cm.joints.csv");
+    let o = phalanx()
+        .args(["ik", "--model", s(&model), s(&cm_path), "-o", s(&cm_out)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("index: ") && err.contains("likely"), "{err}");
+    assert!(!cm_out.exists() && !phalanx_session::partial_path(&cm_out).exists());
+
     // fk: a hand trial has no roaming receiver (an error naming ik, nothing written);
     // a pass's grasp is its digit's.
     let fk_out = dir.path().join("fk.joints.csv");
