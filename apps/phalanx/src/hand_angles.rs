@@ -228,12 +228,7 @@ pub fn run(args: &crate::angles::Args, model: &HandModel) -> anyhow::Result<()> 
         anyhow::bail!(
             "--digit {d}: {} models {}, not {d}",
             args.model.display(),
-            model
-                .digit_list()
-                .iter()
-                .map(|d| d.name())
-                .collect::<Vec<_>>()
-                .join(", ")
+            crate::hand_track::names(&model.digit_list())
         );
     }
     let method = match (args.method, chosen) {

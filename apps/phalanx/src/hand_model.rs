@@ -48,12 +48,7 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
         "hand model of {} ({} hand): {}",
         model.subject,
         model.hand,
-        model
-            .digit_list()
-            .iter()
-            .map(|d| d.name())
-            .collect::<Vec<_>>()
-            .join(", ")
+        crate::hand_track::names(&model.digit_list())
     );
     for (digit, m) in &model.digits {
         let prefix = format!("{digit}: ");

@@ -151,7 +151,8 @@ pub(crate) fn fk_digit(
     }
 }
 
-fn names(digits: &[Digit]) -> String {
+/// Digits' names, comma-separated.
+pub(crate) fn names(digits: &[Digit]) -> String {
     digits
         .iter()
         .map(|d| d.name())

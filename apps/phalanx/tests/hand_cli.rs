@@ -11,9 +11,10 @@ use phalanx_core::digit::Digit;
 use phalanx_core::hand::HandJointSample;
 use phalanx_core::math::{Point3, Rotation3, Vector3};
 use phalanx_core::sample::Joint;
+use phalanx_testkit::copy_dir;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use support::{phalanx, run_ok, s};
+use support::{files, phalanx, run_ok, s};
 
 /// A simulated hand (`basic` errors) with these digits, its model built; returns the
 /// folder and model.json.
@@ -302,37 +303,6 @@ fn a_bad_hand_folder_is_one_line_and_nothing_is_written() {
     }
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let target = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            copy_dir(&e.path(), &target);
-        } else {
-            std::fs::copy(e.path(), target).unwrap();
-        }
-    }
-}
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_owned()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-                out.push((rel, std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
 #[test]
 fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
     let dir = tempfile::tempdir().unwrap();
@@ -373,4 +343,139 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
     let angles = std::fs::read_to_string(hand_out.join("trials/six_receiver.angles.csv")).unwrap();
     assert!(angles.contains(",middle.dip,"));
     assert!(!hand_out.join("index").exists());
+}
+
+/// `(frame, DIGIT.JOINT) → [flexion, abduction, rotation]` of an angles.csv, degrees.
+fn read_angles(path: &Path) -> BTreeMap<(u64, String), [Option<f64>; 3]> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let v = |k: usize| (!f[k].is_empty()).then(|| f[k].parse::<f64>().unwrap());
+            ((f[0].parse().unwrap(), f[2].to_owned()), [v(3), v(4), v(5)])
+        })
+        .collect()
+}
+
+/// A rotation by `angle` about the line through `c` along `a`, applied to `p`.
+fn about(a: &Vector3, c: &Point3, angle: f64, p: &Point3) -> Point3 {
+    c + Rotation3::new(a.normalize() * angle) * (p - c)
+}
+
+/// The thumb of a simulated hand: its CMC's two angles against the truth's (the
+/// simulator's metacarpal turns about its two true axes: the two angles that carry
+/// the true MP centre from the reference to where it is, in the dorsum's frame, are
+/// the true ones), its MP and IP hinges against the truth's geometry.
+#[test]
+#[ignore = "the thumb pass does not build before main's fix to HandModel::build"]
+fn the_thumbs_angles_agree_with_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, model) = hand(dir.path(), "thumb,index");
+    let trial = folder.join("trials/six_receiver.csv");
+    let angles_path = dir.path().join("six.angles.csv");
+    run_ok(&[
+        "angles",
+        "--model",
+        s(&model),
+        s(&trial),
+        "-o",
+        s(&angles_path),
+    ]);
+    let angles = read_angles(&angles_path);
+    let (truth, _) = phalanx_session::hand::read_hand_truth(&folder)
+        .unwrap()
+        .unwrap();
+    let t = truth
+        .digits
+        .iter()
+        .find(|d| d.digit == Digit::Thumb)
+        .unwrap();
+    let cmc = t.cmc.unwrap();
+    let r = &t.reference;
+    let truth_rows = by_key(&six_receiver_truth(&folder));
+    // The hand's motion from the reference: the dorsum receiver (station 1) against
+    // its mean over the thumb pass's reference recording.
+    let dorsum = 1;
+    let (reference, _) =
+        phalanx_session::read_recording(&folder.join("thumb/reference.csv"), None).unwrap();
+    let at_ref = phalanx_core::pose::mean_pose(
+        &reference
+            .iter()
+            .filter_map(|f| f.pose(dorsum).copied())
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let (frames, _) = phalanx_session::read_recording(&trial, None).unwrap();
+    let (mut theta, mut misfit_max) = ([0.0f64; 2], 0.0f64);
+    let mut sq: BTreeMap<&str, (f64, usize)> = BTreeMap::new();
+    let mut add = |k: &'static str, e: f64| {
+        let v = sq.entry(k).or_default();
+        v.0 += e * e;
+        v.1 += 1;
+    };
+    for f in &frames {
+        let motion = *f.pose(dorsum).unwrap() * at_ref.inverse();
+        let p = |j: Joint| motion.inverse_transform_point(&truth_rows[&(f.frame, Digit::Thumb, j)]);
+        let (mp, ip, tip) = (p(Joint::Pip), p(Joint::Dip), p(Joint::Tip));
+        // Gauss-Newton on the two angles: the MP centre turned about the abduction
+        // axis (placed at the reference), then the flexion axis.
+        let place = |th: [f64; 2]| {
+            let inner = about(&cmc.abduction_axis, &cmc.abduction_point, th[1], &r.pip);
+            about(&cmc.flexion_axis, &cmc.flexion_point, th[0], &inner)
+        };
+        for _ in 0..20 {
+            let x = place(theta);
+            let h = 1e-6;
+            let j0 = (place([theta[0] + h, theta[1]]) - x) / h;
+            let j1 = (place([theta[0], theta[1] + h]) - x) / h;
+            let e = mp - x;
+            let (a, b, c) = (j0.dot(&j0), j0.dot(&j1), j1.dot(&j1));
+            let (g0, g1) = (j0.dot(&e), j1.dot(&e));
+            let det = a * c - b * b;
+            theta[0] += (c * g0 - b * g1) / det;
+            theta[1] += (a * g1 - b * g0) / det;
+        }
+        misfit_max = misfit_max.max((place(theta) - mp).norm());
+        let Some(got) = angles.get(&(f.frame, "thumb.cmc".to_owned())) else {
+            continue;
+        };
+        assert!(got[2].is_none(), "the CMC has no third angle");
+        add("cmc flexion", got[0].unwrap() - theta[0].to_degrees());
+        add("cmc abduction", got[1].unwrap() - theta[1].to_degrees());
+        // The metacarpal's turn (both CMC angles) applied to a vector fixed in it.
+        let meta = |v: Vector3| {
+            let r2 = Rotation3::new(cmc.abduction_axis.normalize() * theta[1]);
+            Rotation3::new(cmc.flexion_axis.normalize() * theta[0]) * (r2 * v)
+        };
+        let hinge = |name: &str, axis: &Vector3, u0: Vector3, v0: Vector3| {
+            let got = angles[&(f.frame, name.to_owned())];
+            assert!(got[1].is_none() && got[2].is_none(), "{name}: a hinge");
+            between(
+                &u0,
+                &(Rotation3::new(axis.normalize() * got[0].unwrap().to_radians()) * v0),
+            )
+        };
+        let mp_file = hinge("thumb.mp", &t.axes[1], r.pip - r.mp, r.dip - r.pip);
+        add(
+            "mp",
+            (mp_file - between(&meta(r.pip - r.mp), &(ip - mp))).to_degrees(),
+        );
+        let ip_file = hinge("thumb.ip", &t.axes[2], r.dip - r.pip, r.tip - r.dip);
+        add(
+            "ip",
+            (ip_file - between(&(ip - mp), &(tip - ip))).to_degrees(),
+        );
+    }
+    eprintln!("the truth's two CMC angles miss its MP centre by {misfit_max:.4} mm at most");
+    // The two true axes carry the true MP exactly; what is left is the dorsum
+    // receiver's white noise (0.05 mm, 0.05° per axis) at the 60-100 mm from it to
+    // the thumb's MP (0.05° is 0.09 mm there), a few tenths of a mm at most.
+    assert!(misfit_max < 0.5, "{misfit_max}");
+    assert_eq!(sq.len(), 4, "{sq:?}");
+    for (name, (s2, n)) in &sq {
+        let rms = (s2 / *n as f64).sqrt();
+        eprintln!("thumb {name}: {rms:.2}° RMS from the truth over {n} frames");
+        assert!(rms < 5.0, "{name}: {rms}°");
+    }
 }

@@ -6,26 +6,7 @@
 mod support;
 
 use phalanx_core::digit::Digit;
-use std::path::Path;
-use support::{phalanx, run_ok, s};
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_owned()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-                out.push((rel, std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
+use support::{files, phalanx, run_ok, s};
 
 #[test]
 fn digits_index_is_todays_folder_byte_for_byte() {

@@ -19,12 +19,11 @@ use phalanx_core::capture::{JointPositions, SegmentLengths, Trial};
 use phalanx_core::digit::Digit;
 use phalanx_core::hand_capture::{
     CmcTruth, DigitPass, DigitTruth, HandCapture, HandJointSample, HandMeta, HandStations,
-    HandTruth, HandTruthRecording, joint_name, parse_joint_name, segment_of,
+    HandTruth, HandTruthRecording, parse_joint_name, segment_of,
 };
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::sample::{Hand, Joint, MAX_STATION, Segment, Station};
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The `format` tag of a hand's `truth.json`.
@@ -543,36 +542,18 @@ const HAND_JOINTS_SCHEMA: Schema = Schema {
 };
 
 /// Writes a hand's `joints.csv`: one row per point per digit per frame, joints named
-/// `DIGIT.JOINT` (`thumb.cmc`, `index.pip`, …), 6 decimals.
+/// `DIGIT.JOINT` (`thumb.cmc`, `index.pip`, …), 6 decimals, through a
+/// [`crate::HandJointsWriter`] (frames increasing, each name once a frame, every value
+/// finite; anything else is an error naming the row, and nothing is written).
 pub fn write_hand_joints(path: &Path, joints: &[HandJointSample]) -> Result<(), SessionError> {
-    let mut out = String::with_capacity(64 * (joints.len() + 1));
-    out.push_str(HAND_JOINTS_HEADER);
-    out.push('\n');
-    for (k, s) in joints.iter().enumerate() {
-        let p = &s.position;
-        if let Some(v) = [s.t_s, p.x, p.y, p.z].into_iter().find(|v| !v.is_finite()) {
-            return Err(SessionError::invalid(
-                path,
-                k as u64 + 2,
-                "x_mm",
-                Problem::NotFinite {
-                    text: v.to_string(),
-                },
-            ));
+    let mut writer = crate::HandJointsWriter::create(path)?;
+    for chunk in joints.chunk_by(|a, b| a.frame == b.frame) {
+        if let Err(e) = writer.write_frame(chunk) {
+            writer.discard();
+            return Err(e);
         }
-        // Writing to a String cannot fail.
-        let _ = writeln!(
-            out,
-            "{},{:.6},{},{:.6},{:.6},{:.6}",
-            s.frame,
-            s.t_s,
-            joint_name(s.digit, s.joint),
-            p.x,
-            p.y,
-            p.z
-        );
     }
-    write_atomic(path, out.as_bytes())
+    writer.finish().map(|_| ())
 }
 
 /// Reads a hand's `joints.csv`: frames increase, the rows of one frame share its

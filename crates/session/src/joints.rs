@@ -187,23 +187,36 @@ fn hand_joint_bit(digit: Digit, joint: Joint) -> u32 {
     1u32 << (4 * d + joint_bit(joint).trailing_zeros() as usize)
 }
 
-/// Checks a hand row's finite values, frame order and that its `DIGIT.JOINT` is new in
-/// its frame; the error names the partial file, the line and the field.
-struct HandRows {
+/// A hand file written row by row under its partial name: each row's values
+/// checked finite, its frame in order and its `DIGIT.JOINT` new in its frame (an
+/// error names the partial file, the line and the field).
+struct HandLines {
+    sink: Sink,
     order: Order,
     seen: u32,
+    buf: String,
 }
 
-impl HandRows {
-    fn check(
+impl HandLines {
+    fn create(path: &Path, header: &str) -> Result<Self, SessionError> {
+        Ok(Self {
+            sink: Sink::create(path, header)?,
+            order: Order::default(),
+            seen: 0,
+            buf: String::with_capacity(80),
+        })
+    }
+
+    /// Checks one row and writes `frame,t_s,DIGIT.JOINT` and what `rest` appends.
+    fn row(
         &mut self,
-        partial: &Path,
-        line: u64,
-        frame: u64,
-        t_s: f64,
-        values: &[(&str, Option<f64>)],
+        (frame, t_s): (u64, f64),
         (digit, joint): (Digit, Joint),
+        values: &[(&str, Option<f64>)],
+        rest: impl FnOnce(&mut String),
     ) -> Result<(), SessionError> {
+        let partial = self.sink.partial();
+        let line = self.sink.next_line;
         for &(name, v) in values {
             if let Some(v) = v.filter(|v| !v.is_finite()) {
                 return Err(SessionError::invalid(
@@ -232,75 +245,55 @@ impl HandRows {
             ));
         }
         self.seen |= bit;
-        Ok(())
+        self.buf.clear();
+        // Writing to a String cannot fail.
+        let _ = write!(self.buf, "{frame},{t_s:.6},{}", joint_name(digit, joint));
+        rest(&mut self.buf);
+        self.sink.write_line(&self.buf)
     }
 }
 
 /// Streams a hand's `joints.csv` (FORMATS.md: the single digit's schema, joints named
 /// `DIGIT.JOINT`) to `<name>.partial`, one flush per frame; [`finish`](Self::finish)
 /// renames it into place, [`discard`](Self::discard) removes it.
-pub struct HandJointsWriter {
-    sink: Sink,
-    rows: HandRows,
-    buf: String,
-}
+pub struct HandJointsWriter(HandLines);
 
 impl HandJointsWriter {
     /// Starts writing the file that will be `path` once finished.
     pub fn create(path: &Path) -> Result<Self, SessionError> {
-        Ok(Self {
-            sink: Sink::create(path, JOINTS_HEADER)?,
-            rows: HandRows {
-                order: Order::default(),
-                seen: 0,
-            },
-            buf: String::with_capacity(80),
-        })
+        HandLines::create(path, JOINTS_HEADER).map(Self)
     }
 
     /// Appends the rows of one frame (frames increasing, each `DIGIT.JOINT` once a
     /// frame, every value finite) and flushes once.
     pub fn write_frame(&mut self, samples: &[HandJointSample]) -> Result<(), SessionError> {
         for s in samples {
-            let p = &s.position;
-            self.rows.check(
-                self.sink.partial(),
-                self.sink.next_line,
-                s.frame,
-                s.t_s,
+            let p = s.position;
+            self.0.row(
+                (s.frame, s.t_s),
+                (s.digit, s.joint),
                 &[
                     ("t_s", Some(s.t_s)),
                     ("x_mm", Some(p.x)),
                     ("y_mm", Some(p.y)),
                     ("z_mm", Some(p.z)),
                 ],
-                (s.digit, s.joint),
+                |buf| {
+                    let _ = write!(buf, ",{:.6},{:.6},{:.6}", p.x, p.y, p.z);
+                },
             )?;
-            self.buf.clear();
-            // Writing to a String cannot fail.
-            let _ = write!(
-                self.buf,
-                "{},{:.6},{},{:.6},{:.6},{:.6}",
-                s.frame,
-                s.t_s,
-                joint_name(s.digit, s.joint),
-                p.x,
-                p.y,
-                p.z
-            );
-            self.sink.write_line(&self.buf)?;
         }
-        self.sink.flush()
+        self.0.sink.flush()
     }
 
     /// Syncs the file and renames it into place; returns its final path.
     pub fn finish(self) -> Result<PathBuf, SessionError> {
-        self.sink.finish()
+        self.0.sink.finish()
     }
 
     /// Abandons the file: its partial is removed, nothing is written.
     pub fn discard(self) {
-        self.sink.discard();
+        self.0.sink.discard();
     }
 }
 
@@ -325,34 +318,21 @@ pub struct HandAnglesRow {
 
 /// Streams a hand's `angles.csv` (FORMATS.md: the single digit's schema, joints named
 /// `DIGIT.JOINT`) like [`HandJointsWriter`].
-pub struct HandAnglesWriter {
-    sink: Sink,
-    rows: HandRows,
-    buf: String,
-}
+pub struct HandAnglesWriter(HandLines);
 
 impl HandAnglesWriter {
     /// Starts writing the file that will be `path` once finished.
     pub fn create(path: &Path) -> Result<Self, SessionError> {
-        Ok(Self {
-            sink: Sink::create(path, ANGLES_HEADER)?,
-            rows: HandRows {
-                order: Order::default(),
-                seen: 0,
-            },
-            buf: String::with_capacity(80),
-        })
+        HandLines::create(path, ANGLES_HEADER).map(Self)
     }
 
     /// Appends the rows of one frame and flushes once; a `tip` row is refused.
     pub fn write_frame(&mut self, rows: &[HandAnglesRow]) -> Result<(), SessionError> {
         for r in rows {
-            let partial = self.sink.partial();
-            let line = self.sink.next_line;
             if r.joint == Joint::Tip {
                 return Err(SessionError::invalid(
-                    partial,
-                    line,
+                    self.0.sink.partial(),
+                    self.0.sink.next_line,
                     "joint",
                     Problem::UnknownJoint {
                         text: joint_name(r.digit, r.joint),
@@ -360,46 +340,35 @@ impl HandAnglesWriter {
                 ));
             }
             let [f, a, x] = r.angles_deg;
-            self.rows.check(
-                partial,
-                line,
-                r.frame,
-                r.t_s,
+            self.0.row(
+                (r.frame, r.t_s),
+                (r.digit, r.joint),
                 &[
                     ("t_s", Some(r.t_s)),
                     ("flexion_deg", f),
                     ("abduction_deg", a),
                     ("rotation_deg", x),
                 ],
-                (r.digit, r.joint),
+                |buf| {
+                    for v in r.angles_deg {
+                        buf.push(',');
+                        if let Some(v) = v {
+                            let _ = write!(buf, "{v:.6}");
+                        }
+                    }
+                },
             )?;
-            self.buf.clear();
-            // Writing to a String cannot fail.
-            let _ = write!(
-                self.buf,
-                "{},{:.6},{}",
-                r.frame,
-                r.t_s,
-                joint_name(r.digit, r.joint)
-            );
-            for v in r.angles_deg {
-                self.buf.push(',');
-                if let Some(v) = v {
-                    let _ = write!(self.buf, "{v:.6}");
-                }
-            }
-            self.sink.write_line(&self.buf)?;
         }
-        self.sink.flush()
+        self.0.sink.flush()
     }
 
     /// Syncs the file and renames it into place; returns its final path.
     pub fn finish(self) -> Result<PathBuf, SessionError> {
-        self.sink.finish()
+        self.0.sink.finish()
     }
 
     /// Abandons the file: its partial is removed, nothing is written.
     pub fn discard(self) {
-        self.sink.discard();
+        self.0.sink.discard();
     }
 }
