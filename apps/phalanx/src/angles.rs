@@ -39,6 +39,15 @@ hinges, so their abduction and rotation are not estimated and are left empty (ne
 --method auto (the default) is fk when the recording carries the proximal and middle \
 receivers, ik when it has only the dorsum and distal.
 
+With a hand model (phalanx-hand-model/1) the rows are every digit's, joints named \
+DIGIT.JOINT (index.pip, thumb.cmc): by ik every digit from the dorsum and its distal \
+receiver; by fk one digit (--digit, or the one whose receivers on every segment are \
+there). The fingers' angles are the above. The thumb's cmc is flexion and abduction \
+about its two fitted CMC axes, 0 at the reference, rotation empty: the first \
+metacarpal relative to the dorsum, measured on the skin, not trapeziometacarpal \
+angles (skin-based thumb angles overestimate the bone's CMC rotation by about 10°). \
+The thumb's mp and ip are its chain's hinges, as a finger's PIP and DIP.
+
 INPUT must be a recording (receiver poses). A joints.csv is refused: joint positions \
 alone cannot give these angles (a chain of points does not tell flexion from \
 hyperextension, nor show a bone's turn about itself); give the recording it came from.";
