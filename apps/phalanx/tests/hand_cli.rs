@@ -81,7 +81,7 @@ fn six_receiver_truth(folder: &Path) -> Vec<HandJointSample> {
 #[test]
 fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
     let dir = tempfile::tempdir().unwrap();
-    let (folder, model) = hand(dir.path(), "index,middle");
+    let (folder, model) = hand(dir.path(), "thumb,index,middle");
     let text = std::fs::read_to_string(&model).unwrap();
     assert!(text.contains("\"format\": \"phalanx-hand-model/1\""));
     let trial = folder.join("trials/six_receiver.csv");
@@ -93,21 +93,29 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
     // Every digit in every frame (no receiver is missing in the simulated trial).
     assert_eq!(got.len(), truth.len());
     let rms = rms_per_joint(&got, &truth);
-    assert_eq!(rms.len(), 8, "{rms:?}");
+    assert_eq!(rms.len(), 12, "{rms:?}");
     for (name, e) in &rms {
         eprintln!("{name}: {e:.3} mm RMS");
         // The basic preset's two-receiver IK puts a finger's PIP 0.32 mm from the
         // truth on average and 0.54 mm at worst over 40 single-finger sessions
-        // (README's table; the MP and DIP closer, from their receivers); each digit
+        // (README's table; the MP and DIP closer, from their receivers); each finger
         // of a hand is such a finger on the same dorsum, so twice that worst bounds
-        // every joint of one session (as the core's hand test).
-        assert!(*e < 1.1, "{name}: {e} mm");
+        // every joint of one session (as the core's hand test). The thumb's chain has
+        // one more axis to fit and HAND.md allows its joints 4 mm where a finger's
+        // get 3 (the thesis preset): the finger's bound in that ratio.
+        let bound = if name.starts_with("thumb.") {
+            1.1 * 4.0 / 3.0
+        } else {
+            1.1
+        };
+        assert!(*e < bound, "{name}: {e} mm");
     }
 
     // The same recording with the index's distal receiver blanked in a third of its
     // frames: the index is absent from those frames, the middle finger everywhere.
     let (frames, _) = phalanx_session::read_recording(&trial, None).unwrap();
-    let index_distal = 2; // HandLayout: dorsum 1, then each digit's distal in order.
+    let meta = phalanx_session::hand::read_hand_meta(&folder.join("session.json")).unwrap();
+    let index_distal = meta.stations.distal_of(Digit::Index).unwrap();
     let n = frames.len();
     let gap = (n / 3)..(2 * n / 3);
     let gap_frames: Vec<u64> = frames[gap.clone()].iter().map(|f| f.frame).collect();
@@ -134,9 +142,10 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
             .filter(|r| r.frame == f.frame)
             .map(|r| r.digit)
             .collect();
-        let index = digits.iter().filter(|d| **d == Digit::Index).count();
-        let middle = digits.iter().filter(|d| **d == Digit::Middle).count();
-        assert_eq!(middle, 4, "frame {}", f.frame);
+        let count = |digit: Digit| digits.iter().filter(|d| **d == digit).count();
+        let index = count(Digit::Index);
+        assert_eq!(count(Digit::Middle), 4, "frame {}", f.frame);
+        assert_eq!(count(Digit::Thumb), 4, "frame {}", f.frame);
         assert_eq!(
             index,
             if gap_frames.contains(&f.frame) { 0 } else { 4 },
@@ -144,9 +153,9 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
             f.frame
         );
     }
-    // The middle finger's rows do not depend on the index's receiver.
+    // The other digits' rows do not depend on the index's receiver.
     let full = by_key(&got);
-    for r in rows.iter().filter(|r| r.digit == Digit::Middle) {
+    for r in rows.iter().filter(|r| r.digit != Digit::Index) {
         assert_eq!(full[&(r.frame, r.digit, r.joint)], r.position);
     }
 
@@ -168,7 +177,13 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(3), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("index: ") && err.contains("likely"), "{err}");
+    assert!(
+        ["thumb: ", "index: ", "middle: "]
+            .iter()
+            .any(|d| err.starts_with(&format!("phalanx: {d}")))
+            && err.contains("likely"),
+        "{err}"
+    );
     assert!(!cm_out.exists() && !phalanx_session::partial_path(&cm_out).exists());
 
     // fk: a hand trial has no roaming receiver (an error naming ik, nothing written);
@@ -185,10 +200,12 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!fk_out.exists());
-    let grasp = folder.join("middle/grasp.csv");
-    run_ok(&["fk", "--model", s(&model), s(&grasp), "-o", s(&fk_out)]);
-    let rows = phalanx_session::hand::read_hand_joints(&fk_out).unwrap();
-    assert!(!rows.is_empty() && rows.iter().all(|r| r.digit == Digit::Middle));
+    for digit in [Digit::Middle, Digit::Thumb] {
+        let grasp = folder.join(digit.name()).join("grasp.csv");
+        run_ok(&["fk", "--model", s(&model), s(&grasp), "-o", s(&fk_out)]);
+        let rows = phalanx_session::hand::read_hand_joints(&fk_out).unwrap();
+        assert!(!rows.is_empty() && rows.iter().all(|r| r.digit == digit));
+    }
 }
 
 /// The angle between two bones' directions, radians.
@@ -306,7 +323,7 @@ fn a_bad_hand_folder_is_one_line_and_nothing_is_written() {
 #[test]
 fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
     let dir = tempfile::tempdir().unwrap();
-    let (folder, _) = hand(dir.path(), "index,middle");
+    let (folder, _) = hand(dir.path(), "thumb,index,middle");
     let (alone, both) = (dir.path().join("alone"), dir.path().join("both"));
     copy_dir(&support::data("A"), &alone.join("A"));
     copy_dir(&support::data("A"), &both.join("A"));
@@ -319,20 +336,17 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
     let summary = std::fs::read_to_string(out_both.join("summary.csv")).unwrap();
     let alone_summary = std::fs::read_to_string(out_alone.join("summary.csv")).unwrap();
     let rows: Vec<&str> = summary.lines().collect();
-    assert_eq!(rows.len(), 4, "{summary}");
+    assert_eq!(rows.len(), 5, "{summary}");
     assert_eq!(rows[1], alone_summary.lines().nth(1).unwrap());
-    // The hand: one row per digit, named by its pass folder; every digit tracked in
-    // its trial.
-    assert!(
-        rows[2].starts_with("lab/hand/index,Q,right,ok,"),
-        "{}",
-        rows[2]
-    );
-    assert!(
-        rows[3].starts_with("lab/hand/middle,Q,right,ok,"),
-        "{}",
-        rows[3]
-    );
+    // The hand: one row per digit, named by its pass folder, thumb first; every
+    // digit tracked in both its trials.
+    for (row, digit) in rows[2..].iter().zip(["thumb", "index", "middle"]) {
+        assert!(
+            row.starts_with(&format!("lab/hand/{digit},Q,right,ok,")),
+            "{row}"
+        );
+        assert_eq!(row.split(',').nth(16), Some("2"), "{row}");
+    }
     let hand_out = out_both.join("lab/hand");
     let model = std::fs::read_to_string(hand_out.join("model.json")).unwrap();
     assert!(model.contains("phalanx-hand-model/1"));
@@ -341,7 +355,7 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
             .unwrap();
     assert_eq!(joints.len(), six_receiver_truth(&folder).len());
     let angles = std::fs::read_to_string(hand_out.join("trials/six_receiver.angles.csv")).unwrap();
-    assert!(angles.contains(",middle.dip,"));
+    assert!(angles.contains(",middle.dip,") && angles.contains(",thumb.cmc,"));
     assert!(!hand_out.join("index").exists());
 }
 
@@ -368,7 +382,6 @@ fn about(a: &Vector3, c: &Point3, angle: f64, p: &Point3) -> Point3 {
 /// the true MP centre from the reference to where it is, in the dorsum's frame, are
 /// the true ones), its MP and IP hinges against the truth's geometry.
 #[test]
-#[ignore = "the thumb pass does not build before main's fix to HandModel::build"]
 fn the_thumbs_angles_agree_with_the_truth() {
     let dir = tempfile::tempdir().unwrap();
     let (folder, model) = hand(dir.path(), "thumb,index");
@@ -476,6 +489,16 @@ fn the_thumbs_angles_agree_with_the_truth() {
     for (name, (s2, n)) in &sq {
         let rms = (s2 / *n as f64).sqrt();
         eprintln!("thumb {name}: {rms:.2}° RMS from the truth over {n} frames");
-        assert!(rms < 5.0, "{name}: {rms}°");
+        // The thumb's joints are placed within HAND.md's 4 mm (its target for the
+        // harsher thesis preset; basic is kinder). A CMC angle turns the whole
+        // metacarpal: 4 mm at the MP, 46.2 mm out (the mean metacarpal, HAND.md), is
+        // 5.0°. A hinge angle is between two bones, the MP and IP placed within 4 mm
+        // on the shorter bone's 31.6 mm (the mean proximal phalanx): 7.2°.
+        let bound = if name.starts_with("cmc") {
+            (4.0f64 / 46.2).atan().to_degrees()
+        } else {
+            (4.0f64 / 31.6).atan().to_degrees()
+        };
+        assert!(rms < bound, "{name}: {rms}° (bound {bound:.1}°)");
     }
 }
