@@ -187,16 +187,21 @@ pub(crate) fn print_report(
         q.joints.dip.cycles.len(),
     );
     if let Some(sel) = &q.selection {
+        // The thumb's first joint is the CMC: its axes are the two-axis fit's, no
+        // choice of an MP axis.
+        let first_axis = if names[0] == "CMC" {
+            "CMC axes from the two-axis fit".to_owned()
+        } else {
+            format!("{} axis {}", names[0], sel.mp_axis.name())
+        };
         eprintln!(
-            "{prefix}estimators: centres {} {} {} {} {} {}, {} axis {} ({}; quality.selection says why)",
+            "{prefix}estimators: centres {} {} {} {} {} {}, {first_axis} ({}; quality.selection says why)",
             names[0],
             sel.centre.mp.name(),
             names[1],
             sel.centre.pip.name(),
             names[2],
             sel.centre.dip.name(),
-            names[0],
-            sel.mp_axis.name(),
             if sel.from_data {
                 "chosen from the data"
             } else {
