@@ -68,14 +68,7 @@ fn rms_per_joint(got: &[HandJointSample], truth: &[HandJointSample]) -> BTreeMap
 }
 
 fn six_receiver_truth(folder: &Path) -> Vec<HandJointSample> {
-    let (_, recordings) = phalanx_session::hand::read_hand_truth(folder)
-        .unwrap()
-        .unwrap();
-    recordings
-        .into_iter()
-        .find(|r| r.name == "six_receiver" && r.digit.is_none())
-        .unwrap()
-        .joints
+    truth_of(folder, "six_receiver", None)
 }
 
 #[test]
@@ -377,26 +370,32 @@ fn about(a: &Vector3, c: &Point3, angle: f64, p: &Point3) -> Point3 {
     c + Rotation3::new(a.normalize() * angle) * (p - c)
 }
 
-/// The thumb of a simulated hand: its CMC's two angles against the truth's (the
-/// simulator's metacarpal turns about its two true axes: the two angles that carry
-/// the true MP centre from the reference to where it is, in the dorsum's frame, are
-/// the true ones), its MP and IP hinges against the truth's geometry.
-#[test]
-fn the_thumbs_angles_agree_with_the_truth() {
-    let dir = tempfile::tempdir().unwrap();
-    let (folder, model) = hand(dir.path(), "thumb,index");
-    let trial = folder.join("trials/six_receiver.csv");
-    let angles_path = dir.path().join("six.angles.csv");
-    run_ok(&[
-        "angles",
-        "--model",
-        s(&model),
-        s(&trial),
-        "-o",
-        s(&angles_path),
-    ]);
-    let angles = read_angles(&angles_path);
-    let (truth, _) = phalanx_session::hand::read_hand_truth(&folder)
+/// The truth of one recording: a hand trial's (`digit` `None`) or a pass's.
+fn truth_of(folder: &Path, name: &str, digit: Option<Digit>) -> Vec<HandJointSample> {
+    let (_, recordings) = phalanx_session::hand::read_hand_truth(folder)
+        .unwrap()
+        .unwrap();
+    recordings
+        .into_iter()
+        .find(|r| r.name == name && r.digit == digit)
+        .unwrap()
+        .joints
+}
+
+/// The RMS, degrees, of the thumb's angles in `angles_path` (of `recording`) from the
+/// truth's: the CMC's two against the two angles that carry the true MP centre about
+/// the true axes (the simulator's metacarpal turns about exactly those), the MP and
+/// IP hinges against the truth's bones. `hinges_only`: the file's MP and IP have
+/// flexion alone (ik).
+fn thumb_errors(
+    folder: &Path,
+    recording: &Path,
+    truth_rows: &[HandJointSample],
+    angles_path: &Path,
+    hinges_only: bool,
+) -> BTreeMap<&'static str, f64> {
+    let angles = read_angles(angles_path);
+    let (truth, _) = phalanx_session::hand::read_hand_truth(folder)
         .unwrap()
         .unwrap();
     let t = truth
@@ -406,10 +405,11 @@ fn the_thumbs_angles_agree_with_the_truth() {
         .unwrap();
     let cmc = t.cmc.unwrap();
     let r = &t.reference;
-    let truth_rows = by_key(&six_receiver_truth(&folder));
-    // The hand's motion from the reference: the dorsum receiver (station 1) against
-    // its mean over the thumb pass's reference recording.
-    let dorsum = 1;
+    let truth_rows = by_key(truth_rows);
+    // The hand's motion from the reference: the dorsum receiver against its mean
+    // over the thumb pass's reference recording.
+    let meta = phalanx_session::hand::read_hand_meta(&folder.join("session.json")).unwrap();
+    let dorsum = meta.stations.dorsum;
     let (reference, _) =
         phalanx_session::read_recording(&folder.join("thumb/reference.csv"), None).unwrap();
     let at_ref = phalanx_core::pose::mean_pose(
@@ -419,7 +419,7 @@ fn the_thumbs_angles_agree_with_the_truth() {
             .collect::<Vec<_>>(),
     )
     .unwrap();
-    let (frames, _) = phalanx_session::read_recording(&trial, None).unwrap();
+    let (frames, _) = phalanx_session::read_recording(recording, None).unwrap();
     let (mut theta, mut misfit_max) = ([0.0f64; 2], 0.0f64);
     let mut sq: BTreeMap<&str, (f64, usize)> = BTreeMap::new();
     let mut add = |k: &'static str, e: f64| {
@@ -428,7 +428,8 @@ fn the_thumbs_angles_agree_with_the_truth() {
         v.1 += 1;
     };
     for f in &frames {
-        let motion = *f.pose(dorsum).unwrap() * at_ref.inverse();
+        let Some(d) = f.pose(dorsum) else { continue };
+        let motion = *d * at_ref.inverse();
         let p = |j: Joint| motion.inverse_transform_point(&truth_rows[&(f.frame, Digit::Thumb, j)]);
         let (mp, ip, tip) = (p(Joint::Pip), p(Joint::Dip), p(Joint::Tip));
         // Gauss-Newton on the two angles: the MP centre turned about the abduction
@@ -463,7 +464,9 @@ fn the_thumbs_angles_agree_with_the_truth() {
         };
         let hinge = |name: &str, axis: &Vector3, u0: Vector3, v0: Vector3| {
             let got = angles[&(f.frame, name.to_owned())];
-            assert!(got[1].is_none() && got[2].is_none(), "{name}: a hinge");
+            if hinges_only {
+                assert!(got[1].is_none() && got[2].is_none(), "{name}: a hinge");
+            }
             between(
                 &u0,
                 &(Rotation3::new(axis.normalize() * got[0].unwrap().to_radians()) * v0),
@@ -486,19 +489,57 @@ fn the_thumbs_angles_agree_with_the_truth() {
     // the thumb's MP (0.05° is 0.09 mm there), a few tenths of a mm at most.
     assert!(misfit_max < 0.5, "{misfit_max}");
     assert_eq!(sq.len(), 4, "{sq:?}");
-    for (name, (s2, n)) in &sq {
-        let rms = (s2 / *n as f64).sqrt();
-        eprintln!("thumb {name}: {rms:.2}° RMS from the truth over {n} frames");
-        // The thumb's joints are placed within HAND.md's 4 mm (its target for the
-        // harsher thesis preset; basic is kinder). A CMC angle turns the whole
-        // metacarpal: 4 mm at the MP, 46.2 mm out (the mean metacarpal, HAND.md), is
-        // 5.0°. A hinge angle is between two bones, the MP and IP placed within 4 mm
-        // on the shorter bone's 31.6 mm (the mean proximal phalanx): 7.2°.
-        let bound = if name.starts_with("cmc") {
-            (4.0f64 / 46.2).atan().to_degrees()
-        } else {
-            (4.0f64 / 31.6).atan().to_degrees()
-        };
-        assert!(rms < bound, "{name}: {rms}° (bound {bound:.1}°)");
+    sq.into_iter()
+        .map(|(k, (s2, n))| (k, (s2 / n as f64).sqrt()))
+        .collect()
+}
+
+/// The thumb of a simulated hand, by ik from the six receivers and by fk from its
+/// pass's grasp: its CMC's two angles against the truth's, its MP and IP hinges
+/// against the truth's geometry.
+#[test]
+fn the_thumbs_angles_agree_with_the_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, model) = hand(dir.path(), "thumb,index,middle");
+    let cases = [
+        (
+            "ik",
+            "trials/six_receiver.csv",
+            truth_of(&folder, "six_receiver", None),
+        ),
+        (
+            "fk",
+            "thumb/grasp.csv",
+            truth_of(&folder, "grasp", Some(Digit::Thumb)),
+        ),
+    ];
+    for (method, rec, truth_rows) in &cases {
+        let recording = folder.join(rec);
+        let out = dir.path().join(format!("{method}.angles.csv"));
+        run_ok(&[
+            "angles",
+            "--model",
+            s(&model),
+            "--method",
+            method,
+            s(&recording),
+            "-o",
+            s(&out),
+        ]);
+        let errors = thumb_errors(&folder, &recording, truth_rows, &out, *method == "ik");
+        for (name, rms) in errors {
+            eprintln!("thumb {name} ({method}, {rec}): {rms:.2}° RMS from the truth");
+            // The thumb's joints are placed within HAND.md's 4 mm (its target for the
+            // harsher thesis preset; basic is kinder). A CMC angle turns the whole
+            // metacarpal: 4 mm at the MP, 46.2 mm out (the mean metacarpal, HAND.md),
+            // is 5.0°. A hinge angle is between two bones, the MP and IP placed within
+            // 4 mm on the shorter bone's 31.6 mm (the mean proximal phalanx): 7.2°.
+            let bound = if name.starts_with("cmc") {
+                (4.0f64 / 46.2).atan().to_degrees()
+            } else {
+                (4.0f64 / 31.6).atan().to_degrees()
+            };
+            assert!(rms < bound, "{method} {name}: {rms}° (bound {bound:.1}°)");
+        }
     }
 }
