@@ -1,10 +1,12 @@
 //! `phalanx batch` on a hand folder (FORMATS.md, the command table): one entry for
 //! the hand, not one per pass. Into `OUT/<hand>/`: the hand's `model.json` (every
 //! digit that builds), and per hand trial `trials/NAME.joints.csv` and
-//! `trials/NAME.angles.csv` (every digit tracked from the six staying receivers);
-//! one summary row per digit, its session `HAND/DIGIT` (its pass folder).
+//! `trials/NAME.angles.csv` (every digit tracked from the six staying receivers) with
+//! their exports `NAME.c3d`, `NAME.trc`, `NAME.mot`; one summary row per digit, its
+//! session `HAND/DIGIT` (its pass folder).
 
 use crate::batch::Summary;
+use crate::export::{Format, export};
 use anyhow::Context as _;
 use phalanx_core::hand::{HandBuildOptions, HandModel, HandTracker, build_digit};
 use phalanx_core::kinematics::angles::AngleMethod;
@@ -144,7 +146,20 @@ fn hand_steps(rel: &str, dir: &Path, out: &Path, rows: &mut Vec<Summary>) -> any
             angles.discard();
             return Err(e.context(context()));
         }
-        angles.finish()?;
+        let angles_path = angles.finish()?;
+        for (to, ext, input) in [
+            (Format::C3d, "c3d", &joints_path),
+            (Format::Trc, "trc", &joints_path),
+            (Format::Mot, "mot", &angles_path),
+        ] {
+            export(
+                input,
+                to,
+                &trials_out.join(format!("{}.{ext}", t.name)),
+                None,
+            )
+            .with_context(|| format!("trials/{}.{ext}", t.name))?;
+        }
         for r in rows.iter_mut().filter(|r| r.error.is_none()) {
             r.recordings += 1;
         }

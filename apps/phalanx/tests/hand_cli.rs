@@ -349,19 +349,22 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
     assert_eq!(joints.len(), six_receiver_truth(&folder).len());
     let angles = std::fs::read_to_string(hand_out.join("trials/six_receiver.angles.csv")).unwrap();
     assert!(angles.contains(",middle.dip,") && angles.contains(",thumb.cmc,"));
+    for ext in ["c3d", "trc", "mot"] {
+        assert!(
+            hand_out.join(format!("trials/pinch.{ext}")).is_file(),
+            "{ext}"
+        );
+    }
     assert!(!hand_out.join("index").exists());
 }
 
-/// `(frame, DIGIT.JOINT) → [flexion, abduction, rotation]` of an angles.csv, degrees.
+/// `(frame, DIGIT.JOINT) → [flexion, abduction, rotation]` of a hand's angles.csv,
+/// degrees, by the exports' reader (`phalanx_export::angles_csv::read_hand_angles`).
 fn read_angles(path: &Path) -> BTreeMap<(u64, String), [Option<f64>; 3]> {
-    let text = std::fs::read_to_string(path).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            let v = |k: usize| (!f[k].is_empty()).then(|| f[k].parse::<f64>().unwrap());
-            ((f[0].parse().unwrap(), f[2].to_owned()), [v(3), v(4), v(5)])
-        })
+    phalanx_export::angles_csv::read_hand_angles(path)
+        .unwrap()
+        .into_iter()
+        .map(|r| ((r.frame, r.joint.to_string()), r.angles_deg))
         .collect()
 }
 
