@@ -372,3 +372,92 @@ impl HandAnglesWriter {
         self.0.sink.discard();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::atomic::partial_path;
+
+    fn sample(frame: u64, digit: Digit, joint: Joint, x: f64) -> HandJointSample {
+        HandJointSample {
+            frame,
+            t_s: frame as f64 / 8.0,
+            digit,
+            joint,
+            position: Point3::new(x, 2.0, 3.0),
+        }
+    }
+
+    #[test]
+    fn a_hands_joints_stream_under_their_partial_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("joints.csv");
+        let mut w = HandJointsWriter::create(&path).unwrap();
+        let frame0 = [
+            sample(0, Digit::Thumb, Joint::Mp, 1.0),
+            sample(0, Digit::Index, Joint::Mp, 2.0),
+        ];
+        w.write_frame(&frame0).unwrap();
+        // Until finished only the partial exists.
+        assert!(partial_path(&path).exists() && !path.exists());
+        w.write_frame(&[sample(4, Digit::Index, Joint::Tip, 5.0)])
+            .unwrap();
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text.lines().nth(1),
+            Some("0,0.000000,thumb.cmc,1.000000,2.000000,3.000000")
+        );
+        let back = crate::hand::read_hand_joints(&path).unwrap();
+        assert_eq!(back.len(), 3);
+        assert_eq!(back[2], sample(4, Digit::Index, Joint::Tip, 5.0));
+    }
+
+    #[test]
+    fn a_bad_row_names_its_line_and_field_and_discard_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("joints.csv");
+        let mut w = HandJointsWriter::create(&path).unwrap();
+        let twice = [
+            sample(0, Digit::Index, Joint::Pip, 1.0),
+            sample(0, Digit::Index, Joint::Pip, 1.0),
+        ];
+        let e = w.write_frame(&twice).unwrap_err().to_string();
+        assert!(e.contains(":3:") && e.contains("joint"), "{e}");
+        let e = w
+            .write_frame(&[sample(1, Digit::Index, Joint::Dip, f64::NAN)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x_mm"), "{e}");
+        w.discard();
+        assert!(!path.exists() && !partial_path(&path).exists());
+
+        let path = dir.path().join("angles.csv");
+        let mut w = HandAnglesWriter::create(&path).unwrap();
+        let row = |frame, joint, f: Option<f64>| HandAnglesRow {
+            frame,
+            t_s: 0.5,
+            digit: Digit::Thumb,
+            joint,
+            angles_deg: [f, Some(2.0), None],
+        };
+        w.write_frame(&[row(1, Joint::Mp, Some(10.0))]).unwrap();
+        let e = w
+            .write_frame(&[row(0, Joint::Pip, Some(1.0))])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":3:") && e.contains("frame"), "{e}");
+        let e = w
+            .write_frame(&[row(2, Joint::Tip, Some(1.0))])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("thumb.tip"), "{e}");
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            format!("{ANGLES_HEADER}\n1,0.500000,thumb.cmc,10.000000,2.000000,\n")
+        );
+    }
+}
