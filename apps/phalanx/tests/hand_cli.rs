@@ -193,6 +193,43 @@ fn a_hand_is_built_and_tracked_from_six_receivers_within_the_noise() {
     );
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!fk_out.exists());
+    // A pass recording that carries another digit's distal receiver too: the roaming
+    // receivers could be either's, so fk asks which, and takes --digit.
+    let (mut grasp, _) =
+        phalanx_session::read_recording(&folder.join("index/grasp.csv"), None).unwrap();
+    let middle_distal = meta.stations.distal_of(Digit::Middle).unwrap();
+    for f in &mut grasp {
+        let mut extra = *f
+            .samples
+            .iter()
+            .find(|s| s.station == index_distal)
+            .unwrap();
+        extra.station = middle_distal;
+        f.samples.push(extra);
+        f.samples.sort_by_key(|s| s.station);
+    }
+    let both = dir.path().join("both.csv");
+    phalanx_session::write_recording(&both, &grasp).unwrap();
+    let o = phalanx()
+        .args(["fk", "--model", s(&model), s(&both), "-o", s(&fk_out)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--digit"), "{err}");
+    assert!(err.contains("index, middle"), "{err}");
+    assert!(!fk_out.exists());
+    run_ok(&[
+        "fk",
+        "--model",
+        s(&model),
+        "--digit",
+        "index",
+        s(&both),
+        "-o",
+        s(&fk_out),
+    ]);
+    let rows = phalanx_session::hand::read_hand_joints(&fk_out).unwrap();
+    assert!(!rows.is_empty() && rows.iter().all(|r| r.digit == Digit::Index));
     for digit in [Digit::Middle, Digit::Thumb] {
         let grasp = folder.join(digit.name()).join("grasp.csv");
         run_ok(&["fk", "--model", s(&model), s(&grasp), "-o", s(&fk_out)]);
