@@ -39,6 +39,15 @@ hinges, so their abduction and rotation are not estimated and are left empty (ne
 --method auto (the default) is fk when the recording carries the proximal and middle \
 receivers, ik when it has only the dorsum and distal.
 
+With a hand model (phalanx-hand-model/1) the rows are every digit's, joints named \
+DIGIT.JOINT (index.pip, thumb.cmc): by ik every digit from the dorsum and its distal \
+receiver; by fk one digit (--digit, or the one whose receivers on every segment are \
+there). The fingers' angles are the above. The thumb's cmc is flexion and abduction \
+about its two fitted CMC axes, 0 at the reference, rotation empty: the first \
+metacarpal relative to the dorsum, measured on the skin, not trapeziometacarpal \
+angles (skin-based thumb angles overestimate the bone's CMC rotation by about 10°). \
+The thumb's mp and ip are its chain's hinges, as a finger's PIP and DIP.
+
 INPUT must be a recording (receiver poses). A joints.csv is refused: joint positions \
 alone cannot give these angles (a chain of points does not tell flexion from \
 hyperextension, nor show a bone's turn about itself); give the recording it came from.";
@@ -68,6 +77,10 @@ pub struct Args {
     /// fk (every receiver), ik (dorsum and distal), or auto.
     #[arg(long, value_enum, default_value = "auto")]
     pub method: MethodArg,
+    /// With a hand model: only this digit (fk: the digit the roaming receivers were
+    /// on; by default the one whose receivers on every segment appear together).
+    #[arg(long)]
+    pub digit: Option<phalanx_core::digit::Digit>,
 }
 
 /// Refuses a `joints.csv` (or anything that is not a recording) by its header.
@@ -160,7 +173,19 @@ fn ranges(rows: &[AnglesRow]) -> String {
 
 /// Runs `phalanx angles`.
 pub fn run(args: &Args) -> anyhow::Result<()> {
-    let model = crate::fk::read_model(&args.model)?;
+    let model = match crate::hand_track::read_any_model(&args.model)? {
+        crate::hand_track::AnyModel::Hand(hand) => {
+            check_is_recording(&args.input)?;
+            return crate::hand_angles::run(args, &hand);
+        }
+        crate::hand_track::AnyModel::Finger(model) => *model,
+    };
+    if let Some(d) = args.digit {
+        bail!(
+            "--digit {d}: {} is a single finger's model (phalanx-model/1); --digit names a digit of a hand model",
+            args.model.display()
+        );
+    }
     check_is_recording(&args.input)?;
     let (frames, warnings) = phalanx_session::read_recording(&args.input, None)?;
     for w in warnings {

@@ -1,11 +1,14 @@
 //! `joints.csv`: joint positions per frame, written by `fk`, `ik` and the
-//! simulator's `truth/<recording>.joints.csv`.
+//! simulator's `truth/<recording>.joints.csv`; a hand's `joints.csv` and
+//! `angles.csv` streamed row by row (joints named `DIGIT.JOINT`, FORMATS.md).
 
 use crate::error::{Problem, SessionError};
 use crate::recording::Order;
 use crate::sink::Sink;
 use crate::table::{self, CutLine, Schema};
 use phalanx_core::capture::JointSample;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::{HandJointSample, joint_name};
 use phalanx_core::math::Point3;
 use phalanx_core::sample::Joint;
 use std::fmt::Write as _;
@@ -176,4 +179,285 @@ pub fn write_joints(path: &Path, joints: &[JointSample]) -> Result<(), SessionEr
         writer.write_frame(chunk)?;
     }
     writer.finish().map(|_| ())
+}
+
+/// The bit of a hand joint among a frame's rows: four per digit, in [`Digit::ALL`]'s order.
+fn hand_joint_bit(digit: Digit, joint: Joint) -> u32 {
+    let d = Digit::ALL.iter().position(|&x| x == digit).unwrap_or(0);
+    1u32 << (4 * d + joint_bit(joint).trailing_zeros() as usize)
+}
+
+/// A hand file written row by row under its partial name: each row's values
+/// checked finite, its frame in order and its `DIGIT.JOINT` new in its frame (an
+/// error names the partial file, the line and the field).
+struct HandLines {
+    sink: Sink,
+    order: Order,
+    seen: u32,
+    buf: String,
+}
+
+impl HandLines {
+    fn create(path: &Path, header: &str) -> Result<Self, SessionError> {
+        Ok(Self {
+            sink: Sink::create(path, header)?,
+            order: Order::default(),
+            seen: 0,
+            buf: String::with_capacity(80),
+        })
+    }
+
+    /// Checks one row and writes `frame,t_s,DIGIT.JOINT` and what `rest` appends.
+    fn row(
+        &mut self,
+        (frame, t_s): (u64, f64),
+        (digit, joint): (Digit, Joint),
+        values: &[(&str, Option<f64>)],
+        rest: impl FnOnce(&mut String),
+    ) -> Result<(), SessionError> {
+        let partial = self.sink.partial();
+        let line = self.sink.next_line;
+        for &(name, v) in values {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(SessionError::invalid(
+                    partial,
+                    line,
+                    name,
+                    Problem::NotFinite {
+                        text: v.to_string(),
+                    },
+                ));
+            }
+        }
+        if self.order.check(partial, line, frame, t_s)? {
+            self.seen = 0;
+        }
+        let bit = hand_joint_bit(digit, joint);
+        if self.seen & bit != 0 {
+            return Err(SessionError::invalid(
+                partial,
+                line,
+                "joint",
+                Problem::DuplicateJoint {
+                    joint: joint_name(digit, joint),
+                    frame,
+                },
+            ));
+        }
+        self.seen |= bit;
+        self.buf.clear();
+        // Writing to a String cannot fail.
+        let _ = write!(self.buf, "{frame},{t_s:.6},{}", joint_name(digit, joint));
+        rest(&mut self.buf);
+        self.sink.write_line(&self.buf)
+    }
+}
+
+/// Streams a hand's `joints.csv` (FORMATS.md: the single digit's schema, joints named
+/// `DIGIT.JOINT`) to `<name>.partial`, one flush per frame; [`finish`](Self::finish)
+/// renames it into place, [`discard`](Self::discard) removes it.
+pub struct HandJointsWriter(HandLines);
+
+impl HandJointsWriter {
+    /// Starts writing the file that will be `path` once finished.
+    pub fn create(path: &Path) -> Result<Self, SessionError> {
+        HandLines::create(path, JOINTS_HEADER).map(Self)
+    }
+
+    /// Appends the rows of one frame (frames increasing, each `DIGIT.JOINT` once a
+    /// frame, every value finite) and flushes once.
+    pub fn write_frame(&mut self, samples: &[HandJointSample]) -> Result<(), SessionError> {
+        for s in samples {
+            let p = s.position;
+            self.0.row(
+                (s.frame, s.t_s),
+                (s.digit, s.joint),
+                &[
+                    ("t_s", Some(s.t_s)),
+                    ("x_mm", Some(p.x)),
+                    ("y_mm", Some(p.y)),
+                    ("z_mm", Some(p.z)),
+                ],
+                |buf| {
+                    let _ = write!(buf, ",{:.6},{:.6},{:.6}", p.x, p.y, p.z);
+                },
+            )?;
+        }
+        self.0.sink.flush()
+    }
+
+    /// Syncs the file and renames it into place; returns its final path.
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.0.sink.finish()
+    }
+
+    /// Abandons the file: its partial is removed, nothing is written.
+    pub fn discard(self) {
+        self.0.sink.discard();
+    }
+}
+
+/// The header of `angles.csv`, a single digit's and a hand's alike.
+pub const ANGLES_HEADER: &str = "frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg";
+
+/// One row of a hand's `angles.csv`: one joint of one digit in one frame, degrees;
+/// `None` is a degree of freedom not estimated (an empty field, never a zero).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandAnglesRow {
+    /// The device frame counter.
+    pub frame: u64,
+    /// Device time, s.
+    pub t_s: f64,
+    /// The digit.
+    pub digit: Digit,
+    /// The joint in chain order (`Joint::Mp` is the thumb's `cmc`; never `Tip`).
+    pub joint: Joint,
+    /// `[flexion, abduction, rotation]`, degrees.
+    pub angles_deg: [Option<f64>; 3],
+}
+
+/// Streams a hand's `angles.csv` (FORMATS.md: the single digit's schema, joints named
+/// `DIGIT.JOINT`) like [`HandJointsWriter`].
+pub struct HandAnglesWriter(HandLines);
+
+impl HandAnglesWriter {
+    /// Starts writing the file that will be `path` once finished.
+    pub fn create(path: &Path) -> Result<Self, SessionError> {
+        HandLines::create(path, ANGLES_HEADER).map(Self)
+    }
+
+    /// Appends the rows of one frame and flushes once; a `tip` row is refused.
+    pub fn write_frame(&mut self, rows: &[HandAnglesRow]) -> Result<(), SessionError> {
+        for r in rows {
+            if r.joint == Joint::Tip {
+                return Err(SessionError::invalid(
+                    self.0.sink.partial(),
+                    self.0.sink.next_line,
+                    "joint",
+                    Problem::UnknownJoint {
+                        text: joint_name(r.digit, r.joint),
+                    },
+                ));
+            }
+            let [f, a, x] = r.angles_deg;
+            self.0.row(
+                (r.frame, r.t_s),
+                (r.digit, r.joint),
+                &[
+                    ("t_s", Some(r.t_s)),
+                    ("flexion_deg", f),
+                    ("abduction_deg", a),
+                    ("rotation_deg", x),
+                ],
+                |buf| {
+                    for v in r.angles_deg {
+                        buf.push(',');
+                        if let Some(v) = v {
+                            let _ = write!(buf, "{v:.6}");
+                        }
+                    }
+                },
+            )?;
+        }
+        self.0.sink.flush()
+    }
+
+    /// Syncs the file and renames it into place; returns its final path.
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.0.sink.finish()
+    }
+
+    /// Abandons the file: its partial is removed, nothing is written.
+    pub fn discard(self) {
+        self.0.sink.discard();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::atomic::partial_path;
+
+    fn sample(frame: u64, digit: Digit, joint: Joint, x: f64) -> HandJointSample {
+        HandJointSample {
+            frame,
+            t_s: frame as f64 / 8.0,
+            digit,
+            joint,
+            position: Point3::new(x, 2.0, 3.0),
+        }
+    }
+
+    #[test]
+    fn a_hands_joints_stream_under_their_partial_and_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("joints.csv");
+        let mut w = HandJointsWriter::create(&path).unwrap();
+        let frame0 = [
+            sample(0, Digit::Thumb, Joint::Mp, 1.0),
+            sample(0, Digit::Index, Joint::Mp, 2.0),
+        ];
+        w.write_frame(&frame0).unwrap();
+        // Until finished only the partial exists.
+        assert!(partial_path(&path).exists() && !path.exists());
+        w.write_frame(&[sample(4, Digit::Index, Joint::Tip, 5.0)])
+            .unwrap();
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text.lines().nth(1),
+            Some("0,0.000000,thumb.cmc,1.000000,2.000000,3.000000")
+        );
+        let back = crate::hand::read_hand_joints(&path).unwrap();
+        assert_eq!(back.len(), 3);
+        assert_eq!(back[2], sample(4, Digit::Index, Joint::Tip, 5.0));
+    }
+
+    #[test]
+    fn a_bad_row_names_its_line_and_field_and_discard_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("joints.csv");
+        let mut w = HandJointsWriter::create(&path).unwrap();
+        let twice = [
+            sample(0, Digit::Index, Joint::Pip, 1.0),
+            sample(0, Digit::Index, Joint::Pip, 1.0),
+        ];
+        let e = w.write_frame(&twice).unwrap_err().to_string();
+        assert!(e.contains(":3:") && e.contains("joint"), "{e}");
+        let e = w
+            .write_frame(&[sample(1, Digit::Index, Joint::Dip, f64::NAN)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x_mm"), "{e}");
+        w.discard();
+        assert!(!path.exists() && !partial_path(&path).exists());
+
+        let path = dir.path().join("angles.csv");
+        let mut w = HandAnglesWriter::create(&path).unwrap();
+        let row = |frame, joint, f: Option<f64>| HandAnglesRow {
+            frame,
+            t_s: 0.5,
+            digit: Digit::Thumb,
+            joint,
+            angles_deg: [f, Some(2.0), None],
+        };
+        w.write_frame(&[row(1, Joint::Mp, Some(10.0))]).unwrap();
+        let e = w
+            .write_frame(&[row(0, Joint::Pip, Some(1.0))])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":3:") && e.contains("frame"), "{e}");
+        let e = w
+            .write_frame(&[row(2, Joint::Tip, Some(1.0))])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("thumb.tip"), "{e}");
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            format!("{ANGLES_HEADER}\n1,0.500000,thumb.cmc,10.000000,2.000000,\n")
+        );
+    }
 }
