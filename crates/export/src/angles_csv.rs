@@ -5,6 +5,8 @@
 use crate::error::{ExportError, write_atomic};
 use phalanx_core::kinematics::angles::{ANGLE_JOINTS, FingerAngles};
 use phalanx_core::sample::Joint;
+use phalanx_session::Problem;
+use phalanx_session::table::{Schema, read_rows};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -69,15 +71,19 @@ fn render(rows: &[AnglesRow]) -> String {
 /// frame by frame in increasing order, each joint at most once per frame, every value
 /// finite: anything else is an error naming the row, and nothing is written.
 pub fn write_angles(path: &Path, rows: &[AnglesRow]) -> Result<(), ExportError> {
-    check_rows(path, rows, 2)?;
+    check_rows(path, rows, |i| 2 + i as u64)?;
     write_atomic(path, render(rows).as_bytes())
 }
 
-/// Checks the order and values of rows; `first_line` is the line of the first row.
-fn check_rows(path: &Path, rows: &[AnglesRow], first_line: u64) -> Result<(), ExportError> {
+/// Checks the order and values of rows; `line(i)` is the line of row `i`.
+fn check_rows(
+    path: &Path,
+    rows: &[AnglesRow],
+    line: impl Fn(usize) -> u64,
+) -> Result<(), ExportError> {
     let bad = |i: usize, field: &str, problem: String| ExportError::Invalid {
         path: path.to_owned(),
-        line: first_line + i as u64,
+        line: line(i),
         field: field.to_owned(),
         problem,
     };
@@ -135,86 +141,45 @@ fn check_rows(path: &Path, rows: &[AnglesRow], first_line: u64) -> Result<(), Ex
     Ok(())
 }
 
+/// The columns [`read_angles`] reads (others are ignored); the angles carry six
+/// decimals as [`write_angles`] writes them.
+const SCHEMA: Schema = Schema {
+    required: &[
+        "frame",
+        "t_s",
+        "joint",
+        ANGLE_COLUMNS[0],
+        ANGLE_COLUMNS[1],
+        ANGLE_COLUMNS[2],
+    ],
+    optional: &[],
+    precise: &ANGLE_COLUMNS,
+};
+
 /// Reads `angles.csv`: its rows in file order. Columns are found by name (others are
-/// ignored); a bad value is an error naming the file, line and field.
+/// ignored); a bad value is an error naming the file, line and field. The file is read
+/// by the session crate's CSV reader ([`phalanx_session::table::read_rows`]), as every
+/// file of ours is.
 pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
-    let bytes = std::fs::read(path).map_err(|e| ExportError::io(path, "cannot read", e))?;
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .flexible(false)
-        .from_reader(bytes.as_slice());
-    let invalid = |line: u64, field: &str, problem: String| ExportError::Invalid {
-        path: path.to_owned(),
-        line,
-        field: field.to_owned(),
-        problem,
-    };
-    let headers = reader
-        .headers()
-        .map_err(|e| invalid(1, "header", e.to_string()))?
-        .clone();
-    let column = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h.trim() == name)
-            .ok_or_else(|| {
-                invalid(
-                    1,
-                    name,
-                    format!("missing column (expected {ANGLES_HEADER})"),
-                )
-            })
-    };
-    let (c_frame, c_t, c_joint) = (column("frame")?, column("t_s")?, column("joint")?);
-    let c_angles = [
-        column(ANGLE_COLUMNS[0])?,
-        column(ANGLE_COLUMNS[1])?,
-        column(ANGLE_COLUMNS[2])?,
-    ];
     let mut rows = Vec::new();
-    let mut record = csv::StringRecord::new();
-    loop {
-        let line = reader.position().line();
-        match reader.read_record(&mut record) {
-            Ok(false) => break,
-            Ok(true) => {}
-            Err(e) => {
-                let line = e.position().map_or(line, csv::Position::line);
-                return Err(invalid(line, "row", e.to_string()));
-            }
-        }
-        let line = record.position().map_or(line, csv::Position::line);
-        let text = |c: usize| record.get(c).unwrap_or("").trim();
-        let frame = text(c_frame).parse::<u64>().map_err(|_| {
-            invalid(
-                line,
-                "frame",
-                format!("{:?} is not a frame number", text(c_frame)),
-            )
-        })?;
-        let number = |c: usize, name: &str| -> Result<f64, ExportError> {
-            let s = text(c);
-            let v: f64 = s
-                .parse()
-                .map_err(|_| invalid(line, name, format!("{s:?} is not a number")))?;
-            if v.is_finite() {
-                Ok(v)
-            } else {
-                Err(invalid(line, name, format!("{s:?} is not finite")))
-            }
-        };
-        let t_s = number(c_t, "t_s")?;
-        let joint: Joint = text(c_joint).parse().map_err(|_| {
-            invalid(
-                line,
-                "joint",
-                format!("{:?} is not mp, pip or dip", text(c_joint)),
+    let mut lines = Vec::new();
+    read_rows(path, &SCHEMA, |row| {
+        let frame = row.u64(0)?;
+        let t_s = row.f64(1)?;
+        let name = row.text(2);
+        let joint: Joint = name.parse().map_err(|_| {
+            row.error(
+                2,
+                Problem::UnknownJoint {
+                    text: name.to_owned(),
+                },
             )
         })?;
         let mut angles_deg = [None; 3];
-        for (k, c) in c_angles.into_iter().enumerate() {
-            if !text(c).is_empty() {
-                angles_deg[k] = Some(number(c, ANGLE_COLUMNS[k])?);
+        for (k, angle) in angles_deg.iter_mut().enumerate() {
+            // An empty field: a degree of freedom the method does not estimate.
+            if !row.text(3 + k).is_empty() {
+                *angle = Some(row.f64(3 + k)?);
             }
         }
         rows.push(AnglesRow {
@@ -223,7 +188,75 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
             joint,
             angles_deg,
         });
-    }
-    check_rows(path, &rows, 2)?;
+        lines.push(row.line);
+        Ok(())
+    })?;
+    check_rows(path, &rows, |i| lines[i])?;
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    // Tests fail by panicking.
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    fn rows() -> Vec<AnglesRow> {
+        (0..3u64)
+            .flat_map(|f| {
+                ANGLE_JOINTS.into_iter().map(move |joint| AnglesRow {
+                    frame: 10 + f,
+                    t_s: f as f64 / 240.0,
+                    joint,
+                    angles_deg: [Some(12.5 + f as f64), None, Some(-0.25)],
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn angles_read_back_as_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("angles.csv");
+        write_angles(&path, &rows()).unwrap();
+        let read = read_angles(&path).unwrap();
+        // Written with six decimals: these values are exact in them.
+        let mut want = rows();
+        for r in &mut want {
+            r.t_s = format!("{:.6}", r.t_s).parse().unwrap();
+        }
+        assert_eq!(read, want);
+    }
+
+    #[test]
+    fn a_bad_row_is_named_by_file_line_and_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("angles.csv");
+        let bad = |text: &str| {
+            read_angles(&path_with(&path, text))
+                .unwrap_err()
+                .to_string()
+        };
+        let name = path.display().to_string();
+        // An empty line is skipped but counted.
+        let text = format!("{ANGLES_HEADER}\n1,0.0,mp,1.0,,2.0\n\n2,0.1,pip,x,,\n");
+        assert_eq!(
+            bad(&text),
+            format!("{name}:4: field flexion_deg: \"x\" is not a number")
+        );
+        let text = format!("{ANGLES_HEADER}\n1,0.0,knee,1.0,,2.0\n");
+        assert!(bad(&text).starts_with(&format!("{name}:2: field joint: ")));
+        let text = format!("{ANGLES_HEADER}\n1,0.0,tip,1.0,,2.0\n");
+        assert!(bad(&text).starts_with(&format!("{name}:2: field joint: tip has no angles")));
+        let text = format!("{ANGLES_HEADER}\n2,0.0,mp,1.0,,2.0\n\n1,0.1,mp,1.0,,2.0\n");
+        assert!(bad(&text).starts_with(&format!("{name}:4: field frame: ")));
+        let text = "frame,t_s,joint,flexion_deg\n1,0.0,mp,1.0\n";
+        assert!(bad(text).starts_with(&format!("{name}:1: field abduction_deg: ")));
+    }
+
+    fn path_with(path: &Path, text: &str) -> std::path::PathBuf {
+        std::fs::write(path, text).unwrap();
+        path.to_owned()
+    }
 }

@@ -37,7 +37,7 @@ pub enum ExportError {
         /// Why, and what to do.
         problem: String,
     },
-    /// A reader of this crate's own: reading `joints.csv`.
+    /// The session crate's readers: `joints.csv`, and the CSV rows of `angles.csv`.
     #[error(transparent)]
     Session(#[from] phalanx_session::SessionError),
     /// The C3D writer (`c3dio`) failed, or its output did not pass the C3D checks.

@@ -3,10 +3,6 @@
 //! reading a 16-receiver, 10-minute recording at 240 Hz, 2 304 000 rows (the
 //! target: under a second).
 //!
-//! Each read is timed twice in one group: through the crate's own tokenizer and number
-//! parse (`scan`), and through `csv-core` and `fast-float2` (the feature `csv-core`, on
-//! for the benches), which give the same frames.
-//!
 //! ```sh
 //! cargo bench -p phalanx-session --bench read
 //! ```
@@ -17,7 +13,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::Frame;
-use phalanx_session::{read_recording, read_recording_csv_core, write_recording};
+use phalanx_session::{read_recording, write_recording};
 use std::hint::black_box;
 
 fn recording(seconds: u64, stations: u8) -> Vec<Frame> {
@@ -43,14 +39,9 @@ fn bench(c: &mut Criterion) {
     let path = dir.path().join("grasp.csv");
     let frames = recording(20, 5);
     write_recording(&path, &frames).unwrap();
-    let mut group = c.benchmark_group("read_recording grasp.csv 24k rows");
-    group.bench_function("scan", |b| {
+    c.bench_function("read_recording grasp.csv 24k rows", |b| {
         b.iter(|| read_recording(black_box(&path), None).unwrap());
     });
-    group.bench_function("csv-core + fast-float2", |b| {
-        b.iter(|| read_recording_csv_core(black_box(&path), None).unwrap());
-    });
-    group.finish();
     let out = dir.path().join("out.csv");
     c.bench_function("write_recording grasp.csv 24k rows", |b| {
         b.iter(|| write_recording(black_box(&out), &frames).unwrap());
@@ -63,15 +54,9 @@ fn bench_long(c: &mut Criterion) {
     write_recording(&path, &recording(600, 16)).unwrap();
     let mut group = c.benchmark_group("long recording");
     group.sample_size(10);
-    group.bench_function("read_recording 16 receivers 10 min 2.3M rows, scan", |b| {
+    group.bench_function("read_recording 16 receivers 10 min 2.3M rows", |b| {
         b.iter(|| read_recording(black_box(&path), None).unwrap());
     });
-    group.bench_function(
-        "read_recording 16 receivers 10 min 2.3M rows, csv-core + fast-float2",
-        |b| {
-            b.iter(|| read_recording_csv_core(black_box(&path), None).unwrap());
-        },
-    );
     group.finish();
 }
 

@@ -5,10 +5,6 @@
 //! the reader waits for a core. The peak resident memory is printed beside what the
 //! frames read hold: the reader streams, so the difference is a few pieces, not the file.
 //!
-//! Two readers are timed, their runs taken in turn so that both see the same load: the
-//! crate's own tokenizer and number parse (`scan`), and `csv-core` with `fast-float2`
-//! (the feature `csv-core`, on for the benches), which give the same frames.
-//!
 //! ```sh
 //! cargo bench -p phalanx-session --bench read_long
 //! PHALANX_BENCH_FILE=long.csv cargo bench -p phalanx-session --bench read_long
@@ -19,23 +15,11 @@
 use phalanx_core::math::Vector3;
 use phalanx_core::pose::{Euler, Pose};
 use phalanx_core::sample::Frame;
-use phalanx_core::sample::StationMap;
-use phalanx_session::{
-    RecordingWriter, SessionError, Warning, read_recording, read_recording_csv_core,
-};
+use phalanx_session::{RecordingWriter, read_recording};
 use std::path::PathBuf;
 use std::time::Instant;
 
 const RUNS: usize = 7;
-
-type Reader =
-    fn(&std::path::Path, Option<&StationMap>) -> Result<(Vec<Frame>, Vec<Warning>), SessionError>;
-
-/// The readers compared, by name.
-const READERS: [(&str, Reader); 2] = [
-    ("scan", read_recording),
-    ("csv-core + fast-float2", read_recording_csv_core),
-];
 
 /// The recording, written frame by frame (it is never all in memory).
 fn write_long(path: &std::path::Path, seconds: u64, stations: u8) {
@@ -99,12 +83,8 @@ fn main() {
         write_long(&path, 600, 16);
     }
     let bytes = std::fs::metadata(&path).unwrap().len();
-    // Once to warm the page cache, and to check that both readers agree.
+    // Once to warm the page cache.
     let (frames, _) = read_recording(&path, None).unwrap();
-    assert!(
-        read_recording_csv_core(&path, None).unwrap().0 == frames,
-        "the two readers disagree"
-    );
     let rows: usize = frames.iter().map(|f| f.samples.len()).sum();
     // What the result itself holds: the rest of the peak is the reader's.
     let result_mb = (rows * std::mem::size_of::<phalanx_core::sample::Sample>()
@@ -112,36 +92,30 @@ fn main() {
         / 1e6;
     drop(frames);
     let load_before = load();
-    let mut wall = [Vec::new(), Vec::new()];
-    let mut cpu = [Vec::new(), Vec::new()];
-    for run in 0..RUNS {
-        // Each reader first in every other run.
-        for k in [run % 2, 1 - run % 2] {
-            let c0 = cpu_s();
-            let t0 = Instant::now();
-            let read = READERS[k].1(std::hint::black_box(&path), None).unwrap();
-            wall[k].push(t0.elapsed().as_secs_f64());
-            cpu[k].push(cpu_s() - c0);
-            drop(read);
-        }
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
+    for _ in 0..RUNS {
+        let c0 = cpu_s();
+        let t0 = Instant::now();
+        let read = read_recording(std::hint::black_box(&path), None).unwrap();
+        wall.push(t0.elapsed().as_secs_f64());
+        cpu.push(cpu_s() - c0);
+        drop(read);
     }
+    wall.sort_by(f64::total_cmp);
     println!(
-        "read_recording {} ({rows} rows, {:.0} MB), {RUNS} runs each on {} cores:",
+        "read_recording {} ({rows} rows, {:.0} MB), {RUNS} runs on {} cores:",
         path.display(),
         bytes as f64 / 1e6,
         std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
     );
-    for (k, (name, _)) in READERS.iter().enumerate() {
-        let wall = &mut wall[k];
-        wall.sort_by(f64::total_cmp);
-        println!(
-            "  {name}: wall median {:.0} ms (min {:.0}, max {:.0}); CPU mean {:.0} ms",
-            wall[RUNS / 2] * 1e3,
-            wall[0] * 1e3,
-            wall[RUNS - 1] * 1e3,
-            cpu[k].iter().sum::<f64>() / RUNS as f64 * 1e3
-        );
-    }
+    println!(
+        "  wall median {:.0} ms (min {:.0}, max {:.0}); CPU mean {:.0} ms",
+        wall[RUNS / 2] * 1e3,
+        wall[0] * 1e3,
+        wall[RUNS - 1] * 1e3,
+        cpu.iter().sum::<f64>() / RUNS as f64 * 1e3
+    );
     println!(
         "  peak resident memory {:.0} MB, of which the frames read {result_mb:.0} MB (the file is {:.0} MB)",
         peak_rss_mb(),

@@ -12,7 +12,7 @@ pub mod protocol;
 mod recording;
 mod scan;
 mod sink;
-mod table;
+pub mod table;
 
 pub use atomic::{PARTIAL_SUFFIX, partial_path};
 pub use error::{Problem, SessionError, Warning};
@@ -25,9 +25,6 @@ pub use meta::{
     SESSION_FORMAT, TRUTH_FORMAT, now_rfc3339, read_session_meta, read_truth_json,
     write_session_meta, write_truth_json,
 };
-#[cfg(feature = "csv-core")]
-#[doc(hidden)]
-pub use recording::read_recording_csv_core;
 pub use recording::{
     RECORDING_HEADER, RECORDING_HEADER_WITH_DISTORTION, RecordingWriter, read_partial_recording,
     read_recording, recover_recording, write_recording,

@@ -9,14 +9,14 @@
 //! correctly rounded and gives the same bits as `str::parse`. Anything else (exponents,
 //! long mantissas, `inf`) goes to `str::parse`.
 //!
-//! Measured against `fast-float2` (Lemire's algorithm from bytes, `parse_partial` in
-//! place of [`decimal_field`], everything else the same), on `cargo bench -p
-//! phalanx-session --bench read_long` (2 304 000 rows, 198 MB, 7 runs, 2 shared cores,
-//! load 8-16): this reader CPU mean 553 and 581 ms (wall median 918, 1015 ms),
-//! `fast-float2` 627 and 701 ms (wall 1153, 1373 ms), about 15 % slower, so the fast
-//! path stays. A `csv-core` tokenizer under the same rows (a copy of each record into
-//! its output buffer, then the same number parse) was not measured to the end; it
-//! does the `fast-float2` variant's work and more on this path.
+//! Measured against `csv-core` (the `csv` crate's tokenizer) with `fast-float2`
+//! (Lemire's algorithm) behind the same reader, side by side in one run
+//! (`docs/ARCHITECTURE.md` has the table and the commit to time it again): on
+//! `cargo bench -p phalanx-session --bench read_long` (2 304 000 rows, 198 MB, 7 runs,
+//! 2 shared cores, load 8-10) this reader's CPU mean was 721 ms, the crates' 1067 ms;
+//! `csv-core` under this number parse alone 791 ms against 537 ms. The copy of every
+//! byte into `csv-core`'s output, then a second pass over each field, is most of it;
+//! `fast-float2` is slower than the exact case on these plain decimals too.
 
 /// The fields of one record: byte ranges into the record's text, or into a scratch
 /// copy when the record had quoted fields.

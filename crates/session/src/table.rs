@@ -6,6 +6,9 @@
 //! [`crate::scan`]. Small files are read whole ([`with_bytes`], [`for_each_row`]);
 //! recordings are read in pieces of whole records ([`ChunkReader`]), which
 //! `recording.rs` parses in parallel.
+//!
+//! Other crates read their own CSV files through [`read_rows`] (`angles.csv` in
+//! `phalanx-export`): the same rules, the same errors.
 
 use crate::error::{Problem, SessionError};
 use crate::scan::{self, Fields};
@@ -20,7 +23,8 @@ pub(crate) const MIN_DECIMALS: usize = 4;
 pub(crate) const ANGLE_TOLERANCE_DEG: f64 = 1e-3;
 
 /// The columns a reader looks for.
-pub(crate) struct Schema {
+#[derive(Debug, Clone, Copy)]
+pub struct Schema {
     /// Columns that must be present, in the order the reader asks for them.
     pub required: &'static [&'static str],
     /// Columns read when present.
@@ -39,8 +43,10 @@ pub(crate) enum CutLine {
     Drop,
 }
 
-/// One data row: its fields and where it came from.
-pub(crate) struct Row<'a> {
+/// One data row: its fields and where it came from. Columns are asked for by their
+/// index in the [`Schema`]'s `required` (or `optional`) list, whatever their place in
+/// the file; each value's error names the file, line and column.
+pub struct Row<'a> {
     path: &'a Path,
     record: &'a str,
     fields: &'a Fields,
@@ -609,6 +615,21 @@ fn record_cut(buf: &[u8]) -> Option<usize> {
         pos = after;
     }
     cut
+}
+
+/// Reads every data row of the CSV file at `path` through `on_row`, after checking its
+/// header against `schema`: columns found by name (others ignored), records ending at
+/// `\n`, `\r\n` or a lone `\r`, RFC 4180 quotes, empty lines skipped, a UTF-8
+/// byte-order mark accepted, a row with fewer fields than the header refused, and a
+/// final line without its line end accepted unless it was cut inside a number of a
+/// `precise` column. Every error names the file, line and field.
+pub fn read_rows(
+    path: &Path,
+    schema: &Schema,
+    on_row: impl FnMut(&Row<'_>) -> Result<(), SessionError>,
+) -> Result<(), SessionError> {
+    let data = read_bytes(path)?;
+    for_each_row(path, &data, schema, CutLine::Check, on_row).map(|_| ())
 }
 
 /// Reads every data row of `data` (the contents of `path`) through `on_row`,

@@ -1,8 +1,6 @@
 //! Recording CSVs (`stylus_pivot.csv`, `reference.csv`, `grasp.csv`,
 //! `trials/*.csv`): long format, one row per station per frame (FORMATS.md).
 
-#[cfg(feature = "csv-core")]
-mod core_row;
 mod frames;
 mod pieces;
 mod row;
@@ -149,8 +147,6 @@ pub(crate) fn read_recording_file(
         fast: (!options.checked_only).then(|| FastRow::new(&header, 0).dropping(options.dropped)),
         cut,
         dropped: options.dropped,
-        #[cfg(feature = "csv-core")]
-        csv_core: options.csv_core,
     };
     let abandon = AtomicBool::new(false);
     let mut join = Join {
@@ -369,22 +365,6 @@ pub fn read_recording(
     Ok((frames, warnings))
 }
 
-/// [`read_recording`] through the fast path of `csv-core` and `fast-float2` in place
-/// of [`crate::scan`]'s: the same frames, warnings and errors (the benches time the two).
-#[cfg(feature = "csv-core")]
-#[doc(hidden)]
-pub fn read_recording_csv_core(
-    path: &Path,
-    stations: Option<&StationMap>,
-) -> Result<(Vec<Frame>, Vec<Warning>), SessionError> {
-    let options = ReadOptions {
-        csv_core: true,
-        ..ReadOptions::default()
-    };
-    let (frames, warnings, _) = read_recording_file(path, stations, CutLine::Check, options)?;
-    Ok((frames, warnings))
-}
-
 /// Reads the unfinished recording a [`RecordingWriter`] left at `partial`
 /// (`<name>.partial`) when it was dropped without [`RecordingWriter::finish`]:
 /// every complete row, with a cut last line dropped (and reported as
@@ -443,8 +423,8 @@ mod tests {
     ) -> Result<Read<Vec<Frame>>, String> {
         let options = ReadOptions {
             piece_size: piece,
+            checked_only: false,
             dropped,
-            ..ReadOptions::default()
         };
         read_recording_file(path, stations, cut, options).map_err(|e| e.to_string())
     }
@@ -470,17 +450,6 @@ mod tests {
                     whole, checked,
                     "the fast path and the checked path, {cut:?}"
                 );
-                #[cfg(feature = "csv-core")]
-                for piece_size in std::iter::once(None).chain(sizes.iter().copied().map(Some)) {
-                    let core = ReadOptions {
-                        piece_size,
-                        csv_core: true,
-                        ..ReadOptions::default()
-                    };
-                    let core =
-                        read_recording_file(&path, stations, cut, core).map_err(|e| e.to_string());
-                    assert_eq!(core, whole, "csv-core, pieces {piece_size:?}, {cut:?}");
-                }
                 for &size in sizes {
                     let pieces = outcome(&path, stations, cut, Some(size));
                     assert_eq!(pieces, whole, "pieces of {size} bytes, {cut:?}");

@@ -17,9 +17,6 @@ pub(super) struct PieceContext<'a> {
     pub(super) cut: CutLine,
     /// Stations checked but not kept (bit `s`): [`ReadOptions::dropped`].
     pub(super) dropped: u32,
-    /// The fast path through `csv-core` and `fast-float2`: [`ReadOptions::csv_core`].
-    #[cfg(feature = "csv-core")]
-    pub(super) csv_core: bool,
 }
 
 /// The frame being collected at the end of a piece, and the last row's frame, time and
@@ -72,23 +69,8 @@ pub(super) fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicB
     let mut rows = RowSplitter::new(ctx.path, &SCHEMA, ctx.header);
     let mut collector: Option<FrameCollector<'_>> = None;
     piece.frames = Vec::with_capacity(4);
-    #[cfg(feature = "csv-core")]
-    let mut core = ctx
-        .fast
-        .as_ref()
-        .filter(|_| ctx.csv_core)
-        .map(super::core_row::CoreRow::new);
     loop {
         // A plain record is parsed in place, without finding its end first.
-        #[cfg(feature = "csv-core")]
-        let fast = match core.as_mut() {
-            Some(core) => core.sample_line(data, records.position()),
-            None => ctx
-                .fast
-                .as_ref()
-                .and_then(|f| f.sample_line(data, records.position())),
-        };
-        #[cfg(not(feature = "csv-core"))]
         let fast = ctx
             .fast
             .as_ref()
@@ -259,10 +241,6 @@ pub(crate) struct ReadOptions {
     pub checked_only: bool,
     /// Mapped stations whose rows are checked but whose samples are not kept (bit `s`).
     pub dropped: u32,
-    /// The fast path through `csv-core` and `fast-float2` in place of [`crate::scan`]'s
-    /// (benches and tests: the two must agree).
-    #[cfg(feature = "csv-core")]
-    pub csv_core: bool,
 }
 
 std::thread_local! {
