@@ -4,7 +4,7 @@ use anyhow::{Context, bail};
 use phalanx_core::capture::DeviceSettings;
 use phalanx_core::sample::{Frame, MAX_STATION, Station};
 use phalanx_liberty::bringup::Progress;
-use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link};
+use phalanx_liberty::driver::{self, Driver, DriverConfig, DriverEvent, Link, LinkKind};
 use phalanx_liberty::protocol::{Format, Rate, Units};
 use phalanx_liberty::settings::{Hemisphere, Settings};
 use phalanx_liberty::sim::{LeftState, Pacing, SavedStart, SimConfig};
@@ -29,15 +29,6 @@ pub enum Command {
     List,
 }
 
-/// The kind of link to a Liberty (`--link`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum LinkKind {
-    /// A unit on USB, a tty made for one, or a pseudo-terminal: no baud rate.
-    Usb,
-    /// An RS-232 serial line at `--baud`.
-    Rs232,
-}
-
 /// The link options shared by `probe`, `record` and `stream`.
 #[derive(Debug, clap::Args)]
 pub struct LinkArgs {
@@ -52,10 +43,7 @@ pub struct LinkArgs {
 impl LinkArgs {
     /// The driver's link.
     pub fn link(&self) -> Link {
-        match self.link {
-            LinkKind::Rs232 => Link::Rs232 { baud: self.baud },
-            LinkKind::Usb => Link::Usb,
-        }
+        self.link.link(self.baud)
     }
 }
 

@@ -2,7 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use phalanx_liberty::driver::Link;
+use phalanx_liberty::driver::LinkKind;
 use phalanx_session::protocol::Step;
 use phalanx_studio::autopilot::Autopilot;
 use phalanx_studio::device::DeviceChoice;
@@ -64,15 +64,6 @@ struct Args {
     /// loopback) from the start, as the setup and trial steps' switch does.
     #[arg(long)]
     igtl: Option<u16>,
-}
-
-/// The kind of link to a Liberty (`--link`), as `phalanx`'s.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum LinkKind {
-    /// A unit on USB, a tty made for one, or a pseudo-terminal: no baud rate.
-    Usb,
-    /// An RS-232 serial line at `--baud`.
-    Rs232,
 }
 
 /// The step after which `--headless` stops (`--until`), by its short name.
@@ -151,10 +142,7 @@ fn main() -> anyhow::Result<()> {
         }
         Some(path) => DeviceChoice::Port {
             path: path.clone(),
-            link: match args.link {
-                LinkKind::Rs232 => Link::Rs232 { baud: args.baud },
-                LinkKind::Usb => Link::Usb,
-            },
+            link: args.link.link(args.baud),
             baud: args.baud,
             settings: phalanx_liberty::settings::Settings::default(),
         },

@@ -25,6 +25,29 @@ use std::time::{Duration, Instant};
 /// The share of a serial link's capacity a configuration may use.
 pub const USABLE_SHARE: f64 = 0.9;
 
+/// The kind of link to a Liberty, as a command line names it (`--link usb|rs232`):
+/// with the baud rate of an RS-232 line it makes the [`Link`]. A `clap` value (feature
+/// `clap`) for the CLI and the studio alike.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum LinkKind {
+    /// A unit on USB, a tty made for one, or a pseudo-terminal: no baud rate.
+    #[default]
+    Usb,
+    /// An RS-232 serial line at `--baud`.
+    Rs232,
+}
+
+impl LinkKind {
+    /// The link of this kind; `baud` is used by an RS-232 line only.
+    pub fn link(self, baud: u32) -> Link {
+        match self {
+            LinkKind::Usb => Link::Usb,
+            LinkKind::Rs232 => Link::Rs232 { baud },
+        }
+    }
+}
+
 /// The link to the unit, as the user states it (LIBERTY.md, "Bandwidth").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Link {
