@@ -91,7 +91,7 @@ pub fn joint_json(parent: Station, child: Station, j: &FunctionalJoint) -> serde
         "off_axis_rms_deg": j.off_axis_rms_deg,
         "centre_in_parent_mm": centre(|c| c.in_parent_mm.coords),
         "centre_in_child_mm": centre(|c| c.in_child_mm.coords),
-        "centre_rms_mm": if j.centre_rms_mm.is_finite() { json!(j.centre_rms_mm) } else { serde_json::Value::Null },
+        "centre_rms_mm": j.centre_rms_mm,
         "kind": j.kind.name(),
         "warnings": j.warnings,
         "off_axis_p95_deg": j.off_axis_p95_deg,
@@ -153,8 +153,11 @@ fn print_table(recording: &Path, parent: Station, child: Station, j: &Functional
     }
     println!("  verdict           {}", j.verdict);
     println!(
-        "  SCoRE residual    {:.2} mm RMS{}",
-        j.centre_rms_mm,
+        "  SCoRE residual    {}{}",
+        j.centre_rms_mm.map_or_else(
+            || "none (the receivers did not turn relative to each other)".to_owned(),
+            |r| format!("{r:.2} mm RMS")
+        ),
         j.centre_halves_mm.map_or_else(String::new, |d| format!(
             "; the two halves' centres {d:.2} mm apart"
         ))

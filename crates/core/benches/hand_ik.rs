@@ -60,8 +60,8 @@ fn cmc_on(model: &FingerModel) -> CmcModel {
             abduction_range_deg: 0.0,
             iterations: 0,
             closed_form_change_deg: [0.0; 2],
-            direction_se_deg: [0.0; 2],
-            place_se_mm: [0.0; 2],
+            direction_se_deg: Some([0.0; 2]),
+            place_se_mm: Some([0.0; 2]),
         },
     }
 }

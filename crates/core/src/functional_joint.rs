@@ -191,8 +191,9 @@ pub struct FunctionalJoint {
     /// The bootstrap's part of it (RMS radius of the replicates' centres), mm.
     pub centre_bootstrap_mm: Option<f64>,
     /// RMS of `|t_P + R_P c_P − t_C − R_C c_C|` of the SCoRE fit (given with or without
-    /// a centre: it says how far the motion is from turning about a fixed point), mm.
-    pub centre_rms_mm: f64,
+    /// a centre: it says how far the motion is from turning about a fixed point), mm;
+    /// `None` when the receivers did not turn relative to each other (no fit to judge).
+    pub centre_rms_mm: Option<f64>,
     /// How far apart the centres fitted to the two halves of the motion are, the halves
     /// split at the middle of the angle's range about the axis (by motion, not time),
     /// mm: of the point when there is one, else across the axis; `None` when a half
@@ -353,7 +354,7 @@ pub fn analyse(
                 verdict: "no centre: the receivers did not turn relative to each other".to_owned(),
                 centre_uncertainty_mm: None,
                 centre_bootstrap_mm: None,
-                centre_rms_mm: f64::NAN,
+                centre_rms_mm: None,
                 centre_halves_mm: None,
                 singular_values: singular_values.map(|s| s / scale),
                 kind: JointKind::None,
@@ -529,7 +530,7 @@ struct Judged {
     verdict: String,
     uncertainty_mm: Option<f64>,
     bootstrap_mm: Option<f64>,
-    rms_mm: f64,
+    rms_mm: Option<f64>,
     halves_mm: Option<f64>,
     warnings: Vec<String>,
 }
@@ -702,7 +703,7 @@ fn judge_centre(
             lever: lever.unwrap_or_else(|| cp.norm().min(cc.norm())),
         })
     };
-    let none = |verdict: String, rms_mm: f64| Judged {
+    let none = |verdict: String, rms_mm: Option<f64>| Judged {
         centre: None,
         axis_line: None,
         verdict_kind: CentreVerdict::None,
@@ -713,7 +714,7 @@ fn judge_centre(
         rms_mm,
         halves_mm: None,
     };
-    let line_rms = all.solve(true).map_or(f64::NAN, rms);
+    let line_rms = all.solve(true).map(rms);
     if kind == JointKind::None {
         return none(
             format!(
@@ -747,7 +748,7 @@ fn judge_centre(
             verdict: p.describe("centre (a point) known to"),
             uncertainty_mm: Some(p.uncertainty),
             bootstrap_mm: Some(p.boot),
-            rms_mm: rms((p.cp, p.cc)),
+            rms_mm: Some(rms((p.cp, p.cc))),
             halves_mm: p.halves.map(|h| h.0),
             warnings: Vec::new(),
         };
@@ -770,9 +771,12 @@ fn judge_centre(
             ],
         };
     }
+    let unexplained = line_rms.map_or_else(String::new, |r| {
+        format!(", and leaves {r:.1} mm RMS unexplained")
+    });
     none(
         format!(
-            "no centre: the motion does not fix one (the least-squares point is less certain than its distance to the receivers, and leaves {line_rms:.1} mm RMS unexplained)"
+            "no centre: the motion does not fix one (the least-squares point is less certain than its distance to the receivers{unexplained})"
         ),
         line_rms,
     )
@@ -820,7 +824,11 @@ mod tests {
         assert_eq!(j.kind, JointKind::Ball);
         let c = j.centre.unwrap();
         assert!((c.in_parent_mm.coords - Vector3::new(10.0, -5.0, 30.0)).norm() < 1e-6);
-        assert!(j.centre_rms_mm < 1e-6);
+        assert!(
+            j.centre_rms_mm.is_some_and(|r| r < 1e-6),
+            "{:?}",
+            j.centre_rms_mm
+        );
     }
 
     #[test]
@@ -987,7 +995,7 @@ mod tests {
                 .unwrap_or_else(|| panic!("seed {seed}: {}", j.verdict));
             let err = (c.in_parent_mm.coords - KNEE_IN_THIGH).norm();
             eprintln!(
-                "seed {seed}: {} ; error {err:.2} mm, u {u:.2} mm, rms {:.2} mm, halves {:?}",
+                "seed {seed}: {} ; error {err:.2} mm, u {u:.2} mm, rms {:?} mm, halves {:?}",
                 j.verdict, j.centre_rms_mm, j.centre_halves_mm
             );
             assert_eq!(j.centre_verdict, CentreVerdict::Point);

@@ -61,13 +61,10 @@ const WEIGHT_MM_PER_RAD: f64 = 160.0;
 const RESTART_MM: f64 = 3.0;
 
 fn finite(what: &'static str, v: &[f64]) -> Result<(), IkError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(IkError::InvalidModel {
-            what,
-            value: f64::NAN,
-        })
+    match v.iter().find(|x| !x.is_finite()) {
+        None => Ok(()),
+        // The value that is not finite is the one reported.
+        Some(&value) => Err(IkError::InvalidModel { what, value }),
     }
 }
 
@@ -83,9 +80,8 @@ fn unit(what: &'static str, v: &Vector3) -> Result<Vector3, IkError> {
 impl ThumbChain {
     /// Prepares the IK of a thumb model (its chain and its CMC).
     pub fn new(model: &DigitModel) -> Result<Self, IkError> {
-        let cmc = model.cmc.as_ref().ok_or(IkError::InvalidModel {
-            what: "the thumb's CMC (the model has none)",
-            value: f64::NAN,
+        let cmc = model.cmc.as_ref().ok_or(IkError::MissingModelPart {
+            what: "the thumb's CMC",
         })?;
         let chain = &model.chain;
         let d = chain.reference_receivers.dorsum;

@@ -116,10 +116,12 @@ pub struct CmcQuality {
     pub closed_form_change_deg: [f64; 2],
     /// Standard error of each axis's direction from the fit's residual, degrees
     /// (flexion, abduction): what white noise of the residual's size alone would
-    /// leave; a soft-tissue artefact adds a bias the residual does not show.
-    pub direction_se_deg: [f64; 2],
-    /// Standard error of each axis's place across it, mm (flexion, abduction).
-    pub place_se_mm: [f64; 2],
+    /// leave; a soft-tissue artefact adds a bias the residual does not show. `None`
+    /// when the fit's normal equations could not be inverted (no standard error).
+    pub direction_se_deg: Option<[f64; 2]>,
+    /// Standard error of each axis's place across it, mm (flexion, abduction); `None`
+    /// as `direction_se_deg`.
+    pub place_se_mm: Option<[f64; 2]>,
 }
 
 /// The thumb's CMC: two axes and their common perpendicular (HAND.md).
@@ -209,6 +211,12 @@ pub enum CmcError {
         /// Its value.
         value: f64,
     },
+    /// The points' least squares (the axes' places and `T₀`'s translation) has no
+    /// solution for these directions and angles.
+    #[error(
+        "the thumb's motion does not place the CMC axes (their least squares is singular); record circumduction.csv again, circling the thumb as widely as it goes"
+    )]
+    Unplaced,
 }
 
 /// A rotation by `angle` about the line through `c` along the unit `a`.
@@ -564,11 +572,7 @@ pub fn fit_cmc(
             return Err(CmcError::Undetermined { what, value: r });
         }
     }
-    let (p0, c1, c2) =
-        linear_points(&a1, &a2, &r0, motions, &angles).ok_or(CmcError::Undetermined {
-            what: "the points' least squares",
-            value: f64::NAN,
-        })?;
+    let (p0, c1, c2) = linear_points(&a1, &a2, &r0, motions, &angles).ok_or(CmcError::Unplaced)?;
     let mut g = Globals {
         a1,
         c1,
@@ -672,9 +676,7 @@ pub fn fit_cmc(
     }
     let dof = (6 * n).saturating_sub(2 * n + NG).max(1);
     let sigma2 = cost / dof as f64;
-    let (direction_se, place_se) = last_normal.map_or(([f64::NAN; 2], [f64::NAN; 2]), |normal| {
-        standard_errors(&normal, sigma2)
-    });
+    let standard = last_normal.and_then(|normal| standard_errors(&normal, sigma2));
     let quality = CmcQuality {
         frames: n,
         position_rms_mm: (sp / n as f64).sqrt(),
@@ -686,8 +688,8 @@ pub fn fit_cmc(
             g.a1.dot(&a1).abs().min(1.0).acos().to_degrees(),
             g.a2.dot(&a2).abs().min(1.0).acos().to_degrees(),
         ],
-        direction_se_deg: direction_se.map(f64::to_degrees),
-        place_se_mm: place_se,
+        direction_se_deg: standard.map(|(direction, _)| direction.map(f64::to_degrees)),
+        place_se_mm: standard.map(|(_, place)| place),
     };
     Ok(CmcModel {
         flexion_in_dorsum: AxisInFrame {
@@ -775,8 +777,9 @@ fn solve_step(n: &Normal, lambda: f64) -> Option<(Vg, Vec<[f64; 2]>)> {
 }
 
 /// Standard errors of the axes (direction rad, place mm) from the undamped reduced
-/// normal equations and the residual variance per degree of freedom.
-fn standard_errors(n: &Normal, sigma2: f64) -> ([f64; 2], [f64; 2]) {
+/// normal equations and the residual variance per degree of freedom; `None` when the
+/// reduced system cannot be inverted.
+fn standard_errors(n: &Normal, sigma2: f64) -> Option<([f64; 2], [f64; 2])> {
     let mut s = n.u;
     for (wt, v, _) in &n.frames {
         if let Some(vi) = v.try_inverse() {
@@ -788,15 +791,13 @@ fn standard_errors(n: &Normal, sigma2: f64) -> ([f64; 2], [f64; 2]) {
     let dm = DMatrix::from_fn(NG, NG, |i, j| s[(i, j)]);
     let svd = dm.svd(true, true);
     let tol = svd.singular_values.max() * 1e-10;
-    let Ok(cov) = svd.pseudo_inverse(tol) else {
-        return ([f64::NAN; 2], [f64::NAN; 2]);
-    };
+    let cov = svd.pseudo_inverse(tol).ok()?;
     let pair = |k: usize| {
         (sigma2 * (cov[(k, k)] + cov[(k + 1, k + 1)]))
             .max(0.0)
             .sqrt()
     };
-    ([pair(0), pair(4)], [pair(2), pair(6)])
+    Some(([pair(0), pair(4)], [pair(2), pair(6)]))
 }
 
 #[cfg(test)]
@@ -1023,22 +1024,15 @@ mod tests {
         let fit = fit_cmc(&motions, &reference, &truth.hints(), &CmcOptions::default()).unwrap();
         let (dir, place, _) = errors(&fit, &truth, th_ref);
         let q = fit.quality;
+        let (direction_se, place_se) = (q.direction_se_deg.unwrap(), q.place_se_mm.unwrap());
         // Each error against four of the fit's own standard errors (a 2-D error's
         // RMS is its SE; beyond 4 happens less than once in 3000 for Gaussian noise).
         for k in 0..2 {
-            assert!(
-                dir[k] < 4.0 * q.direction_se_deg[k],
-                "{dir:?} {:?}",
-                q.direction_se_deg
-            );
-            assert!(
-                place[k] < 4.0 * q.place_se_mm[k],
-                "{place:?} {:?}",
-                q.place_se_mm
-            );
+            assert!(dir[k] < 4.0 * direction_se[k], "{dir:?} {direction_se:?}");
+            assert!(place[k] < 4.0 * place_se[k], "{place:?} {place_se:?}");
         }
         // And the standard errors are those of white noise of this size: small.
-        assert!(q.direction_se_deg.iter().all(|&s| s < 0.5), "{q:?}");
+        assert!(direction_se.iter().all(|&s| s < 0.5), "{q:?}");
         assert!(q.position_rms_mm < 0.3, "{q:?}");
     }
 
@@ -1076,9 +1070,10 @@ mod tests {
         // s away, and the turn moves the axis by k times the receiver's lever arm
         // (≤ 30 mm here) as well. Plus four standard errors of the noise.
         let lever = 30.0;
+        let (direction_se, place_se) = (q.direction_se_deg.unwrap(), q.place_se_mm.unwrap());
         for k in 0..2 {
-            let dir_bound = (2f64.sqrt() * turn).to_degrees() + 4.0 * q.direction_se_deg[k];
-            let place_bound = slide + lever * turn + 4.0 * q.place_se_mm[k];
+            let dir_bound = (2f64.sqrt() * turn).to_degrees() + 4.0 * direction_se[k];
+            let place_bound = slide + lever * turn + 4.0 * place_se[k];
             assert!(dir[k] < dir_bound, "axis {k}: {dir:?} > {dir_bound}");
             assert!(
                 place[k] < place_bound,

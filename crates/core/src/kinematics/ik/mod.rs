@@ -88,6 +88,12 @@ pub enum IkError {
         /// Its value.
         value: f64,
     },
+    /// A part of the model the IK needs is not there.
+    #[error("model: {what} is missing")]
+    MissingModelPart {
+        /// The part.
+        what: &'static str,
+    },
     /// A receiver pose holds a NaN or an infinity.
     #[error("the {receiver} receiver's pose is not finite")]
     NonFinitePose {
@@ -356,13 +362,10 @@ pub(crate) fn check_unit(what: &'static str, v: &Vector3) -> Result<Vector3, IkE
 }
 
 pub(crate) fn check_point(what: &'static str, p: &Point3) -> Result<Point3, IkError> {
-    if p.coords.iter().all(|c| c.is_finite()) {
-        Ok(*p)
-    } else {
-        Err(IkError::InvalidModel {
-            what,
-            value: f64::NAN,
-        })
+    match p.coords.iter().find(|c| !c.is_finite()) {
+        None => Ok(*p),
+        // The coordinate that is not finite is the value reported.
+        Some(&value) => Err(IkError::InvalidModel { what, value }),
     }
 }
 
