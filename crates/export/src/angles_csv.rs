@@ -3,10 +3,11 @@
 //! method does not estimate is an empty field, never a zero.
 
 use crate::error::{ExportError, write_atomic};
+use phalanx_core::digit::Digit;
+use phalanx_core::hand_capture::parse_joint_name;
 use phalanx_core::kinematics::angles::{ANGLE_JOINTS, FingerAngles};
 use phalanx_core::sample::Joint;
-use phalanx_session::Problem;
-use phalanx_session::table::{Schema, read_rows};
+use phalanx_session::{Problem, table};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -18,15 +19,75 @@ pub const ANGLE_COLUMNS: [&str; 3] = ["flexion_deg", "abduction_deg", "rotation_
 
 /// One row of `angles.csv`: one joint in one frame, degrees (`None`: not estimated).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnglesRow {
+pub struct AnglesRowOf<K> {
     /// The device frame counter.
     pub frame: u64,
     /// Device time, s.
     pub t_s: f64,
-    /// `mp`, `pip` or `dip`.
-    pub joint: Joint,
+    /// A single digit's `mp`, `pip` or `dip`; a hand's `DIGIT.JOINT`.
+    pub joint: K,
     /// `[flexion, abduction, rotation]`, degrees.
     pub angles_deg: [Option<f64>; 3],
+}
+
+/// A row of a single digit's `angles.csv` (joints `mp`, `pip`, `dip`).
+pub type AnglesRow = AnglesRowOf<Joint>;
+
+/// A row of a hand's `angles.csv` (joints `DIGIT.JOINT`: `thumb.cmc`, `index.pip`).
+pub type HandAnglesRow = AnglesRowOf<HandJoint>;
+
+/// A joint of a hand file: a digit and its chain slot (the thumb's `cmc` is its
+/// [`Joint::Mp`]), written `DIGIT.JOINT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct HandJoint {
+    /// The digit.
+    pub digit: Digit,
+    /// Its chain slot.
+    pub joint: Joint,
+}
+
+impl std::fmt::Display for HandJoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.digit.qualified_joint(self.joint))
+    }
+}
+
+/// What a row's `joint` field can be: a single digit's [`Joint`] or a hand's
+/// [`HandJoint`].
+pub trait AngleJoint: Copy + PartialEq + std::fmt::Display {
+    /// The joint a field names, if any (a tip included: [`AngleJoint::no_angles`]
+    /// refuses it).
+    fn parse_field(text: &str) -> Option<Self>;
+    /// Why a field names no joint.
+    fn not_a_joint(text: &str) -> String;
+    /// Why this joint has no angles (a tip), or `None`.
+    fn no_angles(self) -> Option<String>;
+}
+
+impl AngleJoint for Joint {
+    fn parse_field(text: &str) -> Option<Self> {
+        text.parse().ok()
+    }
+    fn not_a_joint(text: &str) -> String {
+        format!("{text:?} is not mp, pip or dip")
+    }
+    fn no_angles(self) -> Option<String> {
+        (self == Joint::Tip).then(|| "tip has no angles (mp, pip or dip)".to_owned())
+    }
+}
+
+impl AngleJoint for HandJoint {
+    fn parse_field(text: &str) -> Option<Self> {
+        parse_joint_name(text).map(|(digit, joint)| HandJoint { digit, joint })
+    }
+    fn not_a_joint(text: &str) -> String {
+        format!("{text:?} is not DIGIT.JOINT (a finger's mp, pip, dip; the thumb's cmc, mp, ip)")
+    }
+    fn no_angles(self) -> Option<String> {
+        (self.joint == Joint::Tip).then(|| {
+            format!("{self} has no angles (a finger's mp, pip, dip; the thumb's cmc, mp, ip)")
+        })
+    }
 }
 
 /// The rows of one frame's angles: one per joint whose angles are known, in chain order.
@@ -53,7 +114,7 @@ fn field(out: &mut String, v: Option<f64>) {
 }
 
 /// The text of `angles.csv` for these rows (header first).
-fn render(rows: &[AnglesRow]) -> String {
+fn render<K: AngleJoint>(rows: &[AnglesRowOf<K>]) -> String {
     let mut out = String::with_capacity(64 * (rows.len() + 1));
     out.push_str(ANGLES_HEADER);
     out.push('\n');
@@ -70,15 +131,18 @@ fn render(rows: &[AnglesRow]) -> String {
 /// Writes `angles.csv` (under `NAME.partial`, renamed when complete). Rows must come
 /// frame by frame in increasing order, each joint at most once per frame, every value
 /// finite: anything else is an error naming the row, and nothing is written.
-pub fn write_angles(path: &Path, rows: &[AnglesRow]) -> Result<(), ExportError> {
+pub fn write_angles<K: AngleJoint>(
+    path: &Path,
+    rows: &[AnglesRowOf<K>],
+) -> Result<(), ExportError> {
     check_rows(path, rows, |i| 2 + i as u64)?;
     write_atomic(path, render(rows).as_bytes())
 }
 
 /// Checks the order and values of rows; `line(i)` is the line of row `i`.
-fn check_rows(
+fn check_rows<K: AngleJoint>(
     path: &Path,
-    rows: &[AnglesRow],
+    rows: &[AnglesRowOf<K>],
     line: impl Fn(usize) -> u64,
 ) -> Result<(), ExportError> {
     let bad = |i: usize, field: &str, problem: String| ExportError::Invalid {
@@ -87,10 +151,10 @@ fn check_rows(
         field: field.to_owned(),
         problem,
     };
-    let mut seen: Vec<Joint> = Vec::new();
+    let mut seen: Vec<K> = Vec::new();
     for (i, r) in rows.iter().enumerate() {
-        if r.joint == Joint::Tip {
-            return Err(bad(i, "joint", "tip has no angles (mp, pip or dip)".into()));
+        if let Some(problem) = r.joint.no_angles() {
+            return Err(bad(i, "joint", problem));
         }
         if !r.t_s.is_finite() {
             return Err(bad(i, "t_s", format!("{} is not finite", r.t_s)));
@@ -141,9 +205,21 @@ fn check_rows(
     Ok(())
 }
 
-/// The columns [`read_angles`] reads (others are ignored); the angles carry six
-/// decimals as [`write_angles`] writes them.
-const SCHEMA: Schema = Schema {
+/// Reads a single digit's `angles.csv`: its rows in file order. Columns are found by
+/// name (others are ignored); a bad value is an error naming the file, line and field.
+/// Read by the session crate's CSV reader, as every file of ours is.
+pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
+    read_rows(path)
+}
+
+/// Reads a hand's `angles.csv` (joints `DIGIT.JOINT`), as [`read_angles`] does.
+pub fn read_hand_angles(path: &Path) -> Result<Vec<HandAnglesRow>, ExportError> {
+    read_rows(path)
+}
+
+/// The columns the readers read (others are ignored); the angles carry six decimals
+/// as [`write_angles`] writes them.
+const SCHEMA: table::Schema = table::Schema {
     required: &[
         "frame",
         "t_s",
@@ -156,25 +232,32 @@ const SCHEMA: Schema = Schema {
     precise: &ANGLE_COLUMNS,
 };
 
-/// Reads `angles.csv`: its rows in file order. Columns are found by name (others are
-/// ignored); a bad value is an error naming the file, line and field. The file is read
-/// by the session crate's CSV reader ([`phalanx_session::table::read_rows`]), as every
-/// file of ours is.
-pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
+/// The rows of `path`, read by the session crate's CSV reader
+/// ([`phalanx_session::table::read_rows`]) as every file of ours is.
+fn read_rows<K: AngleJoint>(path: &Path) -> Result<Vec<AnglesRowOf<K>>, ExportError> {
     let mut rows = Vec::new();
     let mut lines = Vec::new();
-    read_rows(path, &SCHEMA, |row| {
+    // A joint field that names no joint of this kind, said in this crate's words.
+    let mut not_a_joint = None;
+    let read = table::read_rows(path, &SCHEMA, |row| {
         let frame = row.u64(0)?;
         let t_s = row.f64(1)?;
         let name = row.text(2);
-        let joint: Joint = name.parse().map_err(|_| {
-            row.error(
+        let Some(joint) = K::parse_field(name) else {
+            not_a_joint = Some(ExportError::Invalid {
+                path: path.to_owned(),
+                line: row.line,
+                field: "joint".to_owned(),
+                problem: K::not_a_joint(name),
+            });
+            // Stops the reading; the error above is the one returned.
+            return Err(row.error(
                 2,
                 Problem::UnknownJoint {
                     text: name.to_owned(),
                 },
-            )
-        })?;
+            ));
+        };
         let mut angles_deg = [None; 3];
         for (k, angle) in angles_deg.iter_mut().enumerate() {
             // An empty field: a degree of freedom the method does not estimate.
@@ -182,7 +265,7 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
                 *angle = Some(row.f64(3 + k)?);
             }
         }
-        rows.push(AnglesRow {
+        rows.push(AnglesRowOf {
             frame,
             t_s,
             joint,
@@ -190,11 +273,14 @@ pub fn read_angles(path: &Path) -> Result<Vec<AnglesRow>, ExportError> {
         });
         lines.push(row.line);
         Ok(())
-    })?;
+    });
+    if let Some(e) = not_a_joint {
+        return Err(e);
+    }
+    read?;
     check_rows(path, &rows, |i| lines[i])?;
     Ok(rows)
 }
-
 #[cfg(test)]
 mod tests {
     // Tests fail by panicking.
@@ -253,6 +339,28 @@ mod tests {
         assert!(bad(&text).starts_with(&format!("{name}:4: field frame: ")));
         let text = "frame,t_s,joint,flexion_deg\n1,0.0,mp,1.0\n";
         assert!(bad(text).starts_with(&format!("{name}:1: field abduction_deg: ")));
+    }
+
+    #[test]
+    fn a_hands_joints_are_read_by_their_digit_and_named_in_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("angles.csv");
+        let text = format!("{ANGLES_HEADER}\n1,0.0,thumb.cmc,1.0,2.0,\n1,0.0,index.pip,3.0,,\n");
+        let rows = read_hand_angles(&path_with(&path, &text)).unwrap();
+        let joints: Vec<String> = rows.iter().map(|r| r.joint.to_string()).collect();
+        assert_eq!(joints, ["thumb.cmc", "index.pip"]);
+        assert_eq!(rows[0].angles_deg, [Some(1.0), Some(2.0), None]);
+        let text = format!("{ANGLES_HEADER}\n1,0.0,thumb.cmc,1.0,2.0,\n\n2,0.1,pip,3.0,,\n");
+        let err = read_hand_angles(&path_with(&path, &text))
+            .unwrap_err()
+            .to_string();
+        let name = path.display().to_string();
+        assert!(
+            err.starts_with(&format!(
+                "{name}:4: field joint: \"pip\" is not DIGIT.JOINT"
+            )),
+            "{err}"
+        );
     }
 
     fn path_with(path: &Path, text: &str) -> std::path::PathBuf {
