@@ -2,10 +2,9 @@
 //! checked field by field, with `file:line:field` errors.
 //!
 //! A reader tells a final row without a newline, which is fine when it is complete,
-//! from a row cut short by an interrupted writer. Records are split by
-//! [`crate::scan`]. Small files are read whole ([`with_bytes`], [`for_each_row`]);
-//! recordings are read in pieces of whole records ([`ChunkReader`]), which
-//! `recording.rs` parses in parallel.
+//! from a row cut short by an interrupted writer. Records are split by `scan.rs`.
+//! Small files are read whole (`with_bytes`, `for_each_row`); recordings are read in
+//! pieces of whole records (`ChunkReader`), which `recording.rs` parses in parallel.
 //!
 //! Other crates read their own CSV files through [`read_rows`] (`angles.csv` in
 //! `phalanx-export`): the same rules, the same errors.
@@ -17,10 +16,10 @@ use std::path::{Path, PathBuf};
 
 /// Positions and angles carry at least this many decimals (FORMATS.md); only
 /// used to recognise a number cut short at the very end of a file.
-pub(crate) const MIN_DECIMALS: usize = 4;
+pub const MIN_DECIMALS: usize = 4;
 
 /// Angles may exceed (−180, 180] by this much, for rounding in other writers.
-pub(crate) const ANGLE_TOLERANCE_DEG: f64 = 1e-3;
+pub const ANGLE_TOLERANCE_DEG: f64 = 1e-3;
 
 /// The columns a reader looks for.
 #[derive(Debug, Clone, Copy)]
