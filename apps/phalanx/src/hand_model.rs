@@ -57,7 +57,7 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
             let q = &cmc.quality;
             eprintln!(
                 "{prefix}CMC: two axes {:.2} mm apart at {:.1}°; fit over {} frames, RMS {:.3} mm and {:.3}°; \
-                 flexion range {:.1}°, abduction range {:.1}°; direction SE {:.2}° / {:.2}°",
+                 flexion range {:.1}°, abduction range {:.1}°; direction SE {}",
                 cmc.separation_mm,
                 cmc.angle_between_deg,
                 q.frames,
@@ -65,8 +65,10 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
                 q.orientation_rms_deg,
                 q.flexion_range_deg,
                 q.abduction_range_deg,
-                q.direction_se_deg[0],
-                q.direction_se_deg[1],
+                q.direction_se_deg.map_or_else(
+                    || "not defined (the fit's system is singular)".to_owned(),
+                    |[f, a]| format!("{f:.2}° / {a:.2}°")
+                ),
             );
         }
     }

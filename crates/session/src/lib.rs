@@ -12,7 +12,7 @@ pub mod protocol;
 mod recording;
 mod scan;
 mod sink;
-mod table;
+pub mod table;
 
 pub use atomic::{PARTIAL_SUFFIX, partial_path};
 pub use error::{Problem, SessionError, Warning};
