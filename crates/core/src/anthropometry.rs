@@ -1,5 +1,7 @@
-//! How long an adult index finger's bones can be: the plausibility check of a model's
-//! bone lengths, in one place (METHODS §11).
+//! How long an adult's digit bones can be: the plausibility check of a model's bone
+//! lengths, in one place (METHODS §11). The index finger's ranges are the thesis's
+//! ([`INDEX_FINGER`]); every other digit's ([`bone_ranges`]) are Buryanov & Kotiuk's
+//! means for that digit (HAND.md's table), taken between joint centres the same way.
 //!
 //! Sources:
 //! - A. Buryanov and V. Kotiuk, "Proportions of hand segments", *International Journal
@@ -23,6 +25,7 @@
 //! phalanx a drifting-offset centre once gave on realistic data, +36 %).
 
 use crate::capture::SegmentLengths;
+use crate::digit::Digit;
 use serde::{Deserialize, Serialize};
 
 /// One bone's reference length and its plausible range.
@@ -64,6 +67,47 @@ pub const INDEX_FINGER: [BoneRange; 3] = [
     ),
 ];
 
+/// Buryanov & Kotiuk 2010's mean bone lengths, mm, of the middle, ring and little
+/// fingers (proximal, middle, distal) and of the thumb (metacarpal, proximal,
+/// distal), as HAND.md tabulates them.
+const MEANS_MM: [(Digit, [f64; 3]); 4] = [
+    (Digit::Middle, [44.6, 26.3, 17.4]),
+    (Digit::Ring, [41.4, 25.7, 17.3]),
+    (Digit::Little, [32.7, 18.1, 16.0]),
+    (Digit::Thumb, [46.2, 31.6, 21.7]),
+];
+
+/// The soft tissue past the distal bone, mm (Buryanov & Kotiuk 2010's index finger;
+/// taken for every digit).
+const PAD_MM: f64 = 3.84;
+
+/// A digit's three bones and their plausible ranges, proximal to distal (the thumb's
+/// metacarpal, proximal and distal phalanx). The index finger's are [`INDEX_FINGER`];
+/// another finger's are its bone means between joint centres the way the index's are
+/// (the middle phalanx 25.26 / 22.38 = 13 % longer between centres than as a bone, the
+/// distal one with its pad), each ± [`RANGE_FRACTION`].
+pub fn bone_ranges(digit: Digit) -> [BoneRange; 3] {
+    let Some((_, [p, m, d])) = MEANS_MM.iter().find(|(g, _)| *g == digit).copied() else {
+        return INDEX_FINGER;
+    };
+    let source = "Buryanov & Kotiuk 2010, between joint centres";
+    if digit.is_thumb() {
+        // The thumb's metacarpal and proximal phalanx between the CMC, MP and IP
+        // centres; no middle phalanx to scale.
+        [
+            range("metacarpal", p, source),
+            range("proximal", m, source),
+            range("distal", d + PAD_MM, source),
+        ]
+    } else {
+        [
+            range("proximal", p, source),
+            range("middle", m * (25.26 / 22.38), source),
+            range("distal", d + PAD_MM, source),
+        ]
+    }
+}
+
 /// A length this many times beyond the plausible range is a recording in another
 /// unit (inches read as millimetres make a 40 mm phalanx 1.6 mm, centimetres 4 mm),
 /// not a misplaced receiver.
@@ -96,10 +140,14 @@ impl std::fmt::Display for LengthWarning {
         } else {
             "check the station map (which receiver is on which segment), the landmarks and the grasp"
         };
+        let bone = if r.bone == "metacarpal" {
+            "metacarpal".to_owned()
+        } else {
+            format!("{} phalanx", r.bone)
+        };
         write!(
             f,
-            "the {} phalanx is {v:.1} mm, outside the adult range {:.0}-{:.0} mm ({} mean {:.1} mm ± {:.0} %): {why}",
-            r.bone,
+            "the {bone} is {v:.1} mm, outside the adult range {:.0}-{:.0} mm ({} mean {:.1} mm ± {:.0} %): {why}",
             r.min_mm,
             r.max_mm,
             r.source,
@@ -121,8 +169,13 @@ impl std::fmt::Display for LengthWarning {
 /// assert_eq!(check_lengths(&inches).len(), 3);
 /// ```
 pub fn check_lengths(lengths: &SegmentLengths) -> Vec<LengthWarning> {
+    check_digit_lengths(Digit::Index, lengths)
+}
+
+/// [`check_lengths`] against a digit's own ranges ([`bone_ranges`]).
+pub fn check_digit_lengths(digit: Digit, lengths: &SegmentLengths) -> Vec<LengthWarning> {
     let values = [lengths.proximal, lengths.middle, lengths.distal];
-    INDEX_FINGER
+    bone_ranges(digit)
         .iter()
         .zip(values)
         .filter(|(r, v)| !(r.min_mm..=r.max_mm).contains(v))
@@ -177,5 +230,45 @@ mod tests {
         assert_eq!(w.len(), 1);
         assert!(!w[0].wrong_unit() && w[0].range.bone == "proximal", "{w:?}");
         assert!(w[0].to_string().contains("station map"), "{}", w[0]);
+    }
+
+    #[test]
+    fn each_digit_is_checked_against_its_own_bones() {
+        // A thumb of HAND.md's means between its CMC, MP and IP centres, pad included.
+        let thumb = SegmentLengths {
+            proximal: 46.0,
+            middle: 32.0,
+            distal: 25.0,
+        };
+        assert!(check_digit_lengths(Digit::Thumb, &thumb).is_empty());
+        // Against the index finger's, its proximal phalanx (the middle slot) is long.
+        let warnings = check_lengths(&thumb);
+        assert_eq!(warnings.len(), 0, "{warnings:?}");
+        let long = SegmentLengths {
+            middle: 37.6,
+            ..thumb
+        };
+        assert!(check_digit_lengths(Digit::Thumb, &long).is_empty());
+        assert_eq!(check_lengths(&long).len(), 1);
+        let w = check_digit_lengths(
+            Digit::Thumb,
+            &SegmentLengths {
+                proximal: 20.0,
+                ..thumb
+            },
+        );
+        assert!(
+            w[0].to_string().starts_with("the metacarpal is 20.0 mm"),
+            "{}",
+            w[0]
+        );
+        // A little finger's bones are a fifth shorter than the index's.
+        let little = SegmentLengths {
+            proximal: 26.0,
+            middle: 16.0,
+            distal: 15.0,
+        };
+        assert!(check_digit_lengths(Digit::Little, &little).is_empty());
+        assert!(!check_lengths(&little).is_empty());
     }
 }

@@ -145,6 +145,12 @@ pub const BUILD_READS: CaptureRequest = CaptureRequest {
     trials: false,
 };
 
+/// The digit a session names in `finger`; a name phalanx does not know (another
+/// tool's label) is checked as the index finger, the thesis's.
+pub(super) fn digit_of(finger: &str) -> crate::digit::Digit {
+    finger.parse().unwrap_or(crate::digit::Digit::Index)
+}
+
 fn station_of(map: &StationMap, segment: Segment) -> Result<Station, ModelError> {
     map.station(segment)
         .ok_or(ModelError::MissingStation { segment })
@@ -367,7 +373,11 @@ fn build_chain(
     let mut drift = choice.drift;
     let (model, quality, drifts) = if options.choose_centres_from_data
         && (drift.mp || drift.pip || drift.dip)
-        && !crate::anthropometry::lengths_plausible(&model.lengths_mm)
+        && !crate::anthropometry::check_digit_lengths(
+            digit_of(&capture.meta.finger),
+            &model.lengths_mm,
+        )
+        .is_empty()
     {
         // The last guard: a bone outside the human range with a drifting-offset centre
         // in it, where plain SCoRE gives plausible lengths, is the drift fitting
@@ -378,7 +388,12 @@ fn build_chain(
             dip: false,
         };
         let plain = build_with(capture, options, &none, choice.mp_reference_axis, thumb)?.0;
-        if crate::anthropometry::lengths_plausible(&plain.0.lengths_mm) {
+        if crate::anthropometry::check_digit_lengths(
+            digit_of(&capture.meta.finger),
+            &plain.0.lengths_mm,
+        )
+        .is_empty()
+        {
             reasons.push(SelectionReason::DriftLengthsImplausible {
                 lengths_mm: [
                     model.lengths_mm.proximal,
@@ -749,10 +764,13 @@ fn build_with(
         reference_frames,
         reference_sway_deg: sway,
         selection: None,
-        length_warnings: crate::anthropometry::check_lengths(&lengths_mm)
-            .into_iter()
-            .map(Finding::Made)
-            .collect(),
+        length_warnings: crate::anthropometry::check_digit_lengths(
+            digit_of(&capture.meta.finger),
+            &lengths_mm,
+        )
+        .into_iter()
+        .map(Finding::Made)
+        .collect(),
         stylus_correction,
     };
     let drifts = PerJoint {

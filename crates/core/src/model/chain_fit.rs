@@ -601,10 +601,13 @@ pub(super) fn with_centres(
         &refs.middle,
     );
     place(&mut joints.dip, &reference.dip, &refs.middle, &refs.distal);
-    model.quality.length_warnings = crate::anthropometry::check_lengths(&model.lengths_mm)
-        .into_iter()
-        .map(super::Finding::Made)
-        .collect();
+    model.quality.length_warnings = crate::anthropometry::check_digit_lengths(
+        super::build::digit_of(&model.finger),
+        &model.lengths_mm,
+    )
+    .into_iter()
+    .map(super::Finding::Made)
+    .collect();
     model
 }
 
