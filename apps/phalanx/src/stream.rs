@@ -304,7 +304,7 @@ enum Live<'a> {
 /// Where `--joints` goes: a finger's joints.csv or a hand's (`DIGIT.JOINT`).
 enum JointsOut {
     Finger(JointsWriter),
-    Hand(hand::HandJointsWriter),
+    Hand(phalanx_session::HandJointsWriter),
 }
 
 /// Stops on a line from standard input (Enter), not on its end: a stream started with
@@ -362,7 +362,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let mut joints_out = match (&args.joints, &live) {
         (None, _) => None,
         (Some(path), Live::Finger(_)) => Some(JointsOut::Finger(JointsWriter::create(path)?)),
-        (Some(path), Live::Hand(_)) => Some(JointsOut::Hand(hand::HandJointsWriter::create(path)?)),
+        (Some(path), Live::Hand(_)) => Some(JointsOut::Hand(
+            phalanx_session::HandJointsWriter::create(path)?,
+        )),
     };
     let stop = stop_on_enter();
     let mut clock = DeviceClock::default();

@@ -11,8 +11,8 @@ use phalanx_session::{Problem, table};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The header of `angles.csv`.
-pub const ANGLES_HEADER: &str = "frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg";
+/// The header of `angles.csv` (the session crate writes it).
+pub use phalanx_session::ANGLES_HEADER;
 
 /// The angle columns, in file order.
 pub const ANGLE_COLUMNS: [&str; 3] = ["flexion_deg", "abduction_deg", "rotation_deg"];
