@@ -1,125 +1,37 @@
 //! Per-frame cost of whole-hand tracking from six receivers (target: ≤ 25 µs a frame
 //! on one core, 5 × the finger's): `HandTracker::feed` on a five-digit hand, four
-//! fingers by the user-axis chain and the thumb by `ThumbChain`, and the fingers'
-//! and the thumb's chains alone.
+//! fingers by the user-axis chain and the thumb by `ThumbChain`, and the thumb's and
+//! the index's chains alone.
 //!
 //! `cargo bench -p phalanx-core --bench hand_ik`
 //!
-//! The hand: the four fingers are models built from simulated sessions of four
-//! subjects (the `basic` simulator); each digit reads the same two stations of one
-//! session's `two_receiver` trial, so every chain solves a real frame. The thumb's
-//! chain is the first subject's finger with a CMC whose two axes are its MP's flexion
-//! and abduction axes (4.6 mm apart, as Chang & Pollard's): the thumb's IK then
-//! solves that finger's frames with its four angles, as many iterations as a thumb.
+//! The hand: a simulated whole right hand (`phalanx-synth`'s whole-hand simulator,
+//! `basic` errors), its model built from its five passes by `HandModel::build`, and
+//! its `six_receiver` trial: every chain solves the frames it would in a lab.
 // Bench fixtures unwrap what the simulator always provides.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use phalanx_core::digit::Digit;
-use phalanx_core::hand::{DigitModel, HandModel, HandStations, HandTracker};
-use phalanx_core::math::{Point3, Vector3};
-use phalanx_core::model::{
-    AxisInFrame, BuildOptions, CmcModel, CmcQuality, FingerModel, build_model,
-};
-use phalanx_core::sample::{Frame, Segment};
-use phalanx_synth::{SimConfig, Subject, TWO_RECEIVER_TRIAL, simulate_session};
-use std::collections::BTreeMap;
+use phalanx_core::hand::{HandBuildOptions, HandModel, HandTracker};
+use phalanx_core::sample::Frame;
+use phalanx_synth::SimConfig;
+use phalanx_synth::hand::{HandSubject, SIX_RECEIVER_TRIAL, simulate_hand};
 use std::hint::black_box;
 
-/// A CMC on a finger's MP: flexion about its MP axis, abduction about its
-/// proximal segment frame's dorsal direction, the two 4.6 mm apart.
-fn cmc_on(model: &FingerModel) -> CmcModel {
-    let refs = &model.reference_receivers;
-    let flexion = model.joints.mp.axis_in_parent;
-    let centre = model.joints.mp.centre_in_parent_mm;
-    let metacarpal = refs.proximal.relative_to(&refs.dorsum);
-    let abd_in_meta = -(model.segment_in_receiver.proximal * Vector3::z());
-    let abd_in_dorsum = metacarpal.transform_vector(&abd_in_meta);
-    let n = flexion.cross(&abd_in_dorsum).normalize();
-    let foot2 = centre + n * 4.6;
-    CmcModel {
-        flexion_in_dorsum: AxisInFrame {
-            point_mm: centre,
-            direction: flexion,
-        },
-        abduction_in_metacarpal: AxisInFrame {
-            point_mm: metacarpal.inverse_transform_point(&foot2),
-            direction: abd_in_meta,
-        },
-        metacarpal_at_reference: metacarpal,
-        centre_in_dorsum_mm: Point3::from((centre.coords + foot2.coords) / 2.0),
-        centre_in_metacarpal_mm: metacarpal
-            .inverse_transform_point(&Point3::from((centre.coords + foot2.coords) / 2.0)),
-        separation_mm: 4.6,
-        angle_between_deg: flexion.angle(&abd_in_dorsum).to_degrees(),
-        quality: CmcQuality {
-            frames: 0,
-            position_rms_mm: 0.0,
-            orientation_rms_deg: 0.0,
-            flexion_range_deg: 0.0,
-            abduction_range_deg: 0.0,
-            iterations: 0,
-            closed_form_change_deg: [0.0; 2],
-            direction_se_deg: Some([0.0; 2]),
-            place_se_mm: Some([0.0; 2]),
-        },
-    }
-}
-
 fn hand() -> (HandModel, Vec<Frame>) {
-    let sessions: Vec<_> = ["A", "B", "C", "D"]
-        .iter()
-        .map(|id| simulate_session(&Subject::preset(id).unwrap(), &SimConfig::default()))
-        .collect();
-    let models: Vec<FingerModel> = sessions
-        .iter()
-        .map(|s| build_model(&s.capture, &BuildOptions::default()).unwrap())
-        .collect();
-    let frames = sessions[0]
+    let sim = simulate_hand(
+        &HandSubject::random("bench", 1),
+        &SimConfig::default(),
+        &Digit::ALL,
+    );
+    let model = HandModel::build(&sim.capture, &HandBuildOptions::default()).unwrap();
+    let frames = sim
         .capture
-        .trial(TWO_RECEIVER_TRIAL)
+        .trial(SIX_RECEIVER_TRIAL)
         .unwrap()
         .frames
         .clone();
-    // Every digit on the first session's stations (all four sessions number them alike).
-    let st = &models[0].stations;
-    let mut digits = BTreeMap::new();
-    let mut thumb = models[0].clone();
-    thumb.finger = "thumb".into();
-    let cmc = cmc_on(&thumb);
-    digits.insert(
-        Digit::Thumb,
-        DigitModel {
-            chain: thumb,
-            cmc: Some(cmc),
-        },
-    );
-    for (digit, model) in [Digit::Index, Digit::Middle, Digit::Ring, Digit::Little]
-        .into_iter()
-        .zip(&models)
-    {
-        let mut m = model.clone();
-        m.finger = digit.name().into();
-        m.stations = st.clone();
-        digits.insert(
-            digit,
-            DigitModel {
-                chain: m,
-                cmc: None,
-            },
-        );
-    }
-    let distal = st.station(Segment::Distal).unwrap();
-    let model = HandModel {
-        subject: "A".into(),
-        hand: models[0].hand,
-        stations: HandStations {
-            dorsum: st.station(Segment::Dorsum).unwrap(),
-            distal: Digit::ALL.iter().map(|&d| (d, distal)).collect(),
-            stylus: None,
-        },
-        digits,
-    };
     (model, frames)
 }
 
@@ -150,7 +62,7 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.finish();
-    // The thumb's fit to the finger's frames: how hard its chain works here.
+    // How hard the thumb's chain works on its frames.
     let mut tracker = HandTracker::new(&model).unwrap();
     let mut iterations = 0usize;
     let mut residual = Vec::new();
