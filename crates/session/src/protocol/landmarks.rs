@@ -7,6 +7,7 @@
 
 use super::{Active, Blocked, Protocol, Quality, Record, RecordingFile, Step, figures, rebased};
 use phalanx_core::capture::LandmarkRecording;
+use phalanx_core::digit::Digit;
 use phalanx_core::math::Point3;
 use phalanx_core::model::landmark_carrier;
 use phalanx_core::sample::{Frame, Joint, Segment};
@@ -28,19 +29,21 @@ pub(super) struct Captured {
 }
 
 impl Captured {
-    /// The protocol's landmark of a recording read from `landmarks.csv`; `None`
-    /// for a label that is not a joint's (the file may carry targets too).
-    pub fn from_recording(rec: &LandmarkRecording) -> Option<Self> {
+    /// The protocol's landmark of a recording read from `landmarks.csv`, its
+    /// label the digit's own (a thumb's `cmc`, `mp`, `ip`, `tip`; a finger's
+    /// bare joint names); `None` for a label that is not a joint's (the file
+    /// may carry targets too).
+    pub fn from_recording(rec: &LandmarkRecording, digit: Digit) -> Option<Self> {
         Some(Self {
-            joint: rec.label.parse().ok()?,
+            joint: digit.joint_slot(&rec.label)?,
             frames: rec.frames.clone(),
         })
     }
 
-    /// As the model builder takes it.
-    pub fn to_recording(&self) -> LandmarkRecording {
+    /// As the model builder takes it (the digit's own label).
+    pub fn to_recording(&self, digit: Digit) -> LandmarkRecording {
         LandmarkRecording {
-            label: self.joint.name().to_owned(),
+            label: digit.joint_name(self.joint).to_owned(),
             frames: self.frames.clone(),
         }
     }
@@ -51,7 +54,7 @@ impl Captured {
 pub struct LandmarkStatus {
     /// The landmark's joint.
     pub joint: Joint,
-    /// Its label: `tip`, `dip`, `pip` or `mp`.
+    /// Its label: `tip`, `dip`, `pip` or `mp` (a thumb's `tip`, `ip`, `mp`, `cmc`).
     pub label: &'static str,
     /// Frames captured (0: not captured).
     pub frames: usize,
@@ -64,12 +67,21 @@ pub struct LandmarkStatus {
 impl Protocol {
     /// The label being captured, while a landmark records.
     pub fn capturing_landmark(&self) -> Option<&'static str> {
-        self.active.as_ref()?.label.map(Joint::name)
+        let digit = self.digit();
+        self.active.as_ref()?.label.map(|j| digit.joint_name(j))
     }
 
     /// The first landmark not yet captured, in protocol order.
     pub fn next_landmark(&self) -> Option<&'static str> {
-        self.next_landmark_joint().map(Joint::name)
+        let digit = self.digit();
+        self.next_landmark_joint().map(|j| digit.joint_name(j))
+    }
+
+    /// The session's digit: its `finger` (`index` when that names no digit, as
+    /// the single-finger protocol has always read it). Landmark labels are
+    /// its own (`Digit::joint_name`): a finger's the bare joint names.
+    pub fn digit(&self) -> Digit {
+        self.meta.finger.parse().unwrap_or(Digit::Index)
     }
 
     /// The first landmark not yet captured, in protocol order, as its joint.
@@ -81,6 +93,7 @@ impl Protocol {
 
     /// Every landmark's capture, in protocol order.
     pub fn landmark_statuses(&self) -> Vec<LandmarkStatus> {
+        let digit = self.digit();
         LANDMARK_JOINTS
             .into_iter()
             .map(|joint| {
@@ -90,7 +103,7 @@ impl Protocol {
                     .map_or((None, None), |(s, w)| (Some(s), Some(w)));
                 LandmarkStatus {
                     joint,
-                    label: joint.name(),
+                    label: digit.joint_name(joint),
                     frames: rec.map_or(0, |r| r.frames.len()),
                     repeatability_mm,
                     world_mm,
@@ -99,13 +112,17 @@ impl Protocol {
             .collect()
     }
 
-    /// Captures the landmark of a label (`tip`, `dip`, `pip` or `mp`): see
-    /// [`Protocol::capture_joint`]. Any other label is refused.
+    /// Captures the landmark of a label (`tip`, `dip`, `pip` or `mp`; the
+    /// thumb's `tip`, `ip`, `mp`, `cmc`): see [`Protocol::capture_joint`]. Any
+    /// other label is refused.
     pub fn capture_landmark(&mut self, label: &str) -> Result<Vec<Record>, Blocked> {
         self.require_current("Capture", Step::Landmarks)?;
-        let joint = label.parse().map_err(|_| Blocked::UnknownLandmark {
-            label: label.to_owned(),
-        })?;
+        let joint = self
+            .digit()
+            .joint_slot(label)
+            .ok_or_else(|| Blocked::UnknownLandmark {
+                label: label.to_owned(),
+            })?;
         self.capture_joint(joint)
     }
 
@@ -126,11 +143,12 @@ impl Protocol {
             self.landmarks.retain(|r| r.joint != joint);
             out.push(Record::Begin(RecordingFile::Landmarks));
             let t0 = self.landmarks_t0();
+            let digit = self.digit();
             for rec in &self.landmarks {
                 for f in &rec.frames {
                     out.push(rebased(
                         RecordingFile::Landmarks,
-                        Some(rec.joint.name().to_owned()),
+                        Some(digit.joint_name(rec.joint).to_owned()),
                         f,
                         t0.unwrap_or(f.t_s),
                     ));
@@ -170,7 +188,8 @@ impl Protocol {
         if let Some(rec) = self.landmarks.iter_mut().find(|r| Some(r.joint) == joint) {
             rec.frames.push(frame.clone());
         }
-        let label = joint.map(|j| j.name().to_owned());
+        let digit = self.digit();
+        let label = joint.map(|j| digit.joint_name(j).to_owned());
         let record = rebased(RecordingFile::Landmarks, label, frame, t0);
         (record, covered_s >= self.gates.landmark_duration_s)
     }

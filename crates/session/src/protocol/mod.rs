@@ -39,6 +39,7 @@ pub mod figures;
 mod folder;
 mod gates;
 mod grasp;
+pub mod hand;
 mod landmarks;
 mod model;
 mod prompts;
@@ -53,7 +54,7 @@ pub use folder::{Applied, FolderWriter, KEPT_SUFFIX, kept_path};
 pub use gates::Gates;
 pub use landmarks::{LANDMARK_JOINTS, LANDMARKS, LandmarkStatus};
 pub use model::ModelFailure;
-pub use prompts::{describe_landmark, landmark_description};
+pub use prompts::{describe_digit_landmark, describe_landmark, landmark_description};
 
 use figures::{CycleCounter, PivotAccumulator, PivotSolution, StillnessWindow};
 use landmarks::Captured;
@@ -149,6 +150,9 @@ pub enum RecordingFile {
     Grasp,
     /// `trials/<name>.csv`.
     Trial(String),
+    /// `<name>.csv` beside the step files: a thumb pass's `circumduction.csv`
+    /// and `opposition.csv` (FORMATS.md, "The session folder of a hand").
+    Named(String),
 }
 
 impl RecordingFile {
@@ -160,6 +164,7 @@ impl RecordingFile {
             RecordingFile::Landmarks => "landmarks.csv".into(),
             RecordingFile::Grasp => "grasp.csv".into(),
             RecordingFile::Trial(name) => format!("trials/{name}.csv"),
+            RecordingFile::Named(name) => format!("{name}.csv"),
         }
     }
 }
@@ -420,7 +425,9 @@ impl Protocol {
             RecordingFile::Reference => self.record_reference(frame, positions, start, covered_s),
             RecordingFile::Landmarks => self.record_landmark(frame, covered_s),
             RecordingFile::Grasp => self.record_grasp(frame, start),
-            file @ RecordingFile::Trial(_) => (rebased(file, None, frame, start), false),
+            file @ (RecordingFile::Trial(_) | RecordingFile::Named(_)) => {
+                (rebased(file, None, frame, start), false)
+            }
         };
         if stop {
             self.active = None;

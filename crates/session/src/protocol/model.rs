@@ -2,7 +2,7 @@
 //! to the builder elsewhere (a worker thread, the CLI), and its outcome kept
 //! for the gate.
 
-use super::{Blocked, Captured, Protocol, Step};
+use super::{Blocked, Protocol, Step};
 use phalanx_core::capture::Capture;
 use phalanx_core::model::{FingerModel, ModelError};
 
@@ -27,7 +27,11 @@ impl Protocol {
             meta: self.meta.clone(),
             stylus_pivot: self.pivot_frames.clone(),
             reference: self.reference_frames.clone(),
-            landmarks: self.landmarks.iter().map(Captured::to_recording).collect(),
+            landmarks: self
+                .landmarks
+                .iter()
+                .map(|c| c.to_recording(self.digit()))
+                .collect(),
             grasp: self.grasp_frames.clone(),
             trials: Vec::new(),
         }

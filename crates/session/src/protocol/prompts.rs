@@ -2,6 +2,7 @@
 //! words a subject can follow (the protocol of thesis 3-2, spoken).
 
 use super::{Protocol, Step};
+use phalanx_core::digit::Digit;
 use phalanx_core::sample::{Joint, Segment};
 
 /// Where a landmark is on the finger, in words a subject can follow.
@@ -11,6 +12,21 @@ pub fn describe_landmark(joint: Joint) -> &'static str {
         Joint::Dip => "the middle of the skin crease over the last finger joint (DIP)",
         Joint::Pip => "the middle of the skin crease over the middle finger joint (PIP)",
         Joint::Mp => "the middle of the crease over the knuckle (MP)",
+    }
+}
+
+/// Where a landmark of a digit is, in words a subject can follow: a finger's
+/// as [`describe_landmark`] says, the thumb's own (its slots hold `cmc`, `mp`,
+/// `ip`, `tip`).
+pub fn describe_digit_landmark(digit: Digit, joint: Joint) -> &'static str {
+    if !digit.is_thumb() {
+        return describe_landmark(joint);
+    }
+    match joint {
+        Joint::Tip => "the middle of the distal edge of the thumbnail",
+        Joint::Dip => "the middle of the skin crease over the thumb's last joint (IP)",
+        Joint::Pip => "the middle of the knuckle at the base of the thumb's phalanx (MP)",
+        Joint::Mp => "the base of the thumb's metacarpal, where it meets the wrist (CMC)",
     }
 }
 
@@ -56,8 +72,9 @@ impl Protocol {
             Step::Landmarks => match self.next_landmark_joint() {
                 Some(joint) => format!(
                     "Keep the hand in the reference posture. Rest the stylus tip on {} and press \
-                     Capture {joint}; keep the stylus still until it is captured.",
-                    describe_landmark(joint)
+                     Capture {}; keep the stylus still until it is captured.",
+                    describe_digit_landmark(self.digit(), joint),
+                    self.digit().joint_name(joint)
                 ),
                 None => "All landmarks are captured. Capture any again if its spread is high, \
                          otherwise press Next."

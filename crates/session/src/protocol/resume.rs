@@ -503,7 +503,7 @@ impl Protocol {
                 .data
                 .iter()
                 .filter(|r| !r.frames.is_empty())
-                .filter_map(Captured::from_recording)
+                .filter_map(|r| Captured::from_recording(r, p.digit()))
                 .collect();
             match p.check_landmarks() {
                 Ok(()) => p.done[i] = !saved.partial,

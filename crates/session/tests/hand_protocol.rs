@@ -1,0 +1,264 @@
+//! The whole-hand guided session driven by the simulated hand, as a user
+//! following its prompts would: the folder it writes is a hand folder that
+//! `read_hand` accepts, and a roaming pair left on the digit before is caught
+//! and named.
+
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::{HandBuildOptions, HandModel};
+use phalanx_core::sample::{Hand, Station};
+use phalanx_session::hand::read_hand;
+use phalanx_session::protocol::Phase;
+use phalanx_session::protocol::hand::{
+    HandBlocked, HandFolderWriter, HandGates, HandPlan, HandProtocol, HandRecord, HandSetup,
+    HandStep, PassStep,
+};
+use phalanx_synth::SimConfig;
+use phalanx_synth::hand::{Carrier, HandActivity, HandLive, HandSubject};
+
+struct Run {
+    p: HandProtocol,
+    live: HandLive,
+    out: HandFolderWriter,
+}
+
+/// What the stations carry while `digits` wear the roaming pairs.
+fn carriers(plan: &HandPlan, on: &[Digit]) -> Vec<(Station, Carrier)> {
+    let mut m = vec![(plan.stations.dorsum, Carrier::Dorsum)];
+    m.extend(
+        plan.stations
+            .distal
+            .iter()
+            .map(|&(d, s)| (s, Carrier::Digit(d, 2))),
+    );
+    m.extend(plan.stations.stylus.map(|s| (s, Carrier::Stylus)));
+    for (pair, &d) in plan.pairs.iter().zip(on) {
+        m.push((pair[0], Carrier::Digit(d, 0)));
+        m.push((pair[1], Carrier::Digit(d, 1)));
+    }
+    m
+}
+
+impl Run {
+    fn new(digits: &[Digit], unit: usize, dir: &std::path::Path) -> Self {
+        let config = SimConfig::default();
+        let plan = HandPlan::new(digits, unit).expect("the unit carries the hand");
+        let subject = HandSubject::random("G", 3);
+        let all: Vec<Station> = (1..=16).collect();
+        let mut live = HandLive::new(subject, &config, &all);
+        live.set_map(carriers(&plan, &plan.passes[0]));
+        let setup = HandSetup {
+            subject: "G".into(),
+            hand: Hand::Right,
+            digits: digits.to_vec(),
+            unit_stations: unit,
+            rate_hz: config.rate_hz,
+            created: "2026-12-20T10:00:00Z".into(),
+            device: "simulated".into(),
+        };
+        Self {
+            p: HandProtocol::new(setup, HandGates::default()),
+            live,
+            out: HandFolderWriter::new(dir),
+        }
+    }
+
+    fn write(&mut self, records: Vec<HandRecord>) {
+        for r in records {
+            self.out.apply(&r).expect("the folder takes the record");
+        }
+    }
+
+    fn run_s(&mut self, seconds: f64) {
+        let n = (seconds * self.live.config().rate_hz) as usize;
+        for _ in 0..n {
+            let f = self.live.next_frame();
+            let r = self.p.push(&f);
+            self.write(r);
+        }
+    }
+
+    /// Runs until the pass protocol stops recording by itself (bounded).
+    fn run_until_idle(&mut self, most_s: f64) {
+        let rate = self.live.config().rate_hz;
+        for _ in 0..(most_s * rate) as usize {
+            if self.p.phase() != Phase::Recording {
+                return;
+            }
+            let f = self.live.next_frame();
+            let r = self.p.push(&f);
+            self.write(r);
+        }
+    }
+
+    fn act(&mut self, a: HandActivity, settle_s: f64) {
+        self.live.set_activity(a);
+        self.run_s(settle_s);
+    }
+
+    fn accept(&mut self) -> Result<(), HandBlocked> {
+        let r = self.p.accept()?;
+        self.write(r);
+        Ok(())
+    }
+
+    fn start(&mut self) {
+        let r = self.p.start().expect("the step starts");
+        self.write(r);
+    }
+
+    fn stop(&mut self) {
+        let r = self.p.stop();
+        self.write(r);
+    }
+
+    /// Walks the current digit's pass from its reference to its last motion.
+    fn pass(&mut self, d: Digit, fingers: &[Digit]) {
+        self.act(HandActivity::Reference, 1.5);
+        self.start();
+        self.run_until_idle(5.0);
+        self.accept().expect("the reference passes");
+        for label in ["tip", "dip", "pip", "mp"] {
+            // The digit's own label of the finger's slot (the thumb's `ip` for `dip`).
+            let slot = Digit::Index.joint_slot(label).expect("a finger's label");
+            let label = d.joint_name(slot);
+            self.act(HandActivity::Landmark(d, label.to_owned()), 1.0);
+            let r = self.p.capture_landmark(label).expect("captures");
+            self.write(r);
+            self.run_until_idle(2.0);
+        }
+        self.accept().expect("the landmarks pass");
+        self.act(HandActivity::Reference, 1.0);
+        self.start();
+        self.live.set_activity(HandActivity::Grasp(d));
+        self.run_until_idle(40.0);
+        self.accept().expect("the grasp passes");
+        if d.is_thumb() {
+            self.start();
+            self.act(HandActivity::Circumduction, 41.0);
+            self.stop();
+            self.accept().expect("the circumduction passes");
+            self.start();
+            self.act(
+                HandActivity::Opposition(fingers.to_vec()),
+                2.5 * fingers.len() as f64 + 0.5,
+            );
+            self.stop();
+            self.accept().expect("the opposition passes");
+        }
+    }
+}
+
+/// Index and middle on a six-station unit: one roaming pair, two passes. The
+/// pair left on the index when the middle's pass begins is refused, naming
+/// the index; moved, the pass goes on; the folder reads as a hand and builds.
+#[test]
+fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
+    let dir = tempfile::tempdir().unwrap();
+    let digits = [Digit::Index, Digit::Middle];
+    let mut run = Run::new(&digits, 6, dir.path());
+    let plan = run.p.plan().unwrap().clone();
+    assert_eq!(plan.passes.len(), 2);
+    run.act(HandActivity::Rest, 0.5);
+    run.accept().expect("setup passes");
+    assert_eq!(run.p.current(), HandStep::StylusPivot);
+    run.act(HandActivity::StylusPivot, 1.0);
+    run.start();
+    run.run_s(4.0);
+    run.accept().expect("the pivot passes");
+    assert_eq!(
+        run.p.current(),
+        HandStep::Pass(Digit::Index, PassStep::Place)
+    );
+    run.act(HandActivity::Reference, 1.0);
+    let placed = run.p.placement(Digit::Index).unwrap();
+    run.accept().expect("the pair is on the index");
+    run.pass(Digit::Index, &[]);
+    assert_eq!(
+        run.p.current(),
+        HandStep::Pass(Digit::Middle, PassStep::Place)
+    );
+
+    // The pair still on the index: caught, and the index named.
+    run.act(HandActivity::Reference, 1.0);
+    let wrong = run.p.placement(Digit::Middle).unwrap();
+    let err = run.accept().unwrap_err();
+    let text = err.to_string();
+    assert!(
+        matches!(
+            err,
+            HandBlocked::Misplaced {
+                digit: Digit::Middle,
+                ..
+            }
+        ),
+        "{text}"
+    );
+    assert!(text.contains("still on the index"), "{text}");
+    assert_eq!(wrong.nearest(), Some(Digit::Index));
+    eprintln!("on the index: {placed:?}\nleft on the index in the middle's pass: {wrong:?}");
+
+    run.live.set_map(carriers(&plan, &plan.passes[1]));
+    run.act(HandActivity::Reference, 1.0);
+    let right = run.p.placement(Digit::Middle).unwrap();
+    eprintln!("moved onto the middle: {right:?}");
+    run.accept().expect("the pair now on the middle");
+    run.pass(Digit::Middle, &[]);
+    assert_eq!(run.p.current(), HandStep::Model);
+
+    let capture = run.p.hand_capture().unwrap();
+    let model = HandModel::build(&capture, &HandBuildOptions::default()).expect("the hand builds");
+    run.p.set_model(Ok(model)).unwrap();
+    run.accept().unwrap();
+    assert_eq!(run.p.current(), HandStep::Trials);
+    run.live.set_map(carriers(&plan, &[]));
+    run.start();
+    run.act(HandActivity::FreeMotion, 3.0);
+    run.stop();
+
+    let (read, _) = read_hand(dir.path()).expect("read_hand accepts the folder");
+    assert_eq!(read.meta.digits, digits);
+    assert_eq!(read.passes.len(), 2);
+    assert_eq!(read.trials[0].name, "six_receiver");
+    assert!(
+        read.passes[1].capture.stylus_pivot.len() >= 480,
+        "the pivot written into the middle's pass"
+    );
+    HandModel::build(&read, &HandBuildOptions::default()).expect("the folder read back builds");
+
+    // Reopened: every pass done, at the model.
+    let fresh = run.p.setup().clone();
+    let resumed =
+        phalanx_session::protocol::hand::reopen_hand(dir.path(), &fresh, &HandGates::default())
+            .unwrap()
+            .expect("a hand folder");
+    assert_eq!(
+        resumed.protocol.current(),
+        HandStep::Model,
+        "{}",
+        resumed.summary
+    );
+    assert_eq!(resumed.protocol.trials(), ["six_receiver"]);
+}
+
+/// A grasp whose outer roaming receiver does not move with the digit is refused
+/// at the grasp: the pair on the index while the middle grasps.
+#[test]
+fn a_pair_that_does_not_move_with_the_digit_is_refused_at_the_grasp() {
+    use phalanx_session::protocol::hand::co_motion;
+    let config = SimConfig::default();
+    let plan = HandPlan::new(&[Digit::Index, Digit::Middle], 6).unwrap();
+    let all: Vec<Station> = (1..=16).collect();
+    let mut live = HandLive::new(HandSubject::random("G", 3), &config, &all);
+    let pair = plan.pairs[0];
+    let nail = plan.stations.distal_of(Digit::Middle).unwrap();
+    for (on, expect_ok) in [(Digit::Middle, true), (Digit::Index, false)] {
+        live.set_map(carriers(&plan, &[on]));
+        live.set_activity(HandActivity::Grasp(Digit::Middle));
+        let frames: Vec<_> = (0..(6.0 * config.rate_hz) as usize)
+            .map(|_| live.next_frame())
+            .collect();
+        let c = co_motion(&frames, plan.stations.dorsum, pair[1], nail).unwrap();
+        eprintln!("pair on the {on}: {c:?}");
+        assert_eq!(c.check(Digit::Middle, pair[1]).is_ok(), expect_ok, "{c:?}");
+    }
+}
