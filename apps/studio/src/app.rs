@@ -11,7 +11,10 @@ use crate::session::{self, Command, Input, Live, SessionState, Snapshots};
 use egui::Ui;
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::sample::Hand;
-use phalanx_session::protocol::{Gates, Step};
+use crate::hand::HandSession;
+use phalanx_core::digit::Digit;
+use phalanx_session::protocol::hand::{HandGates, HandProtocol, HandSetup, reopen_hand};
+use phalanx_session::protocol::{Gates, Protocol, Step};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{self, Sender};
@@ -75,6 +78,13 @@ fn frame_buffer(device: &DeviceChoice) -> usize {
 impl Studio {
     /// Starts the device, session and recorder threads.
     pub fn start(config: &StudioConfig) -> anyhow::Result<Self> {
+        Self::start_with_digits(config, &[])
+    }
+
+    /// Starts the studio on a whole-hand session of `digits` when they are
+    /// several (one, or none: the single-finger session; a folder that holds a
+    /// hand session is reopened as one whatever `digits` says).
+    pub fn start_with_digits(config: &StudioConfig, digits: &[Digit]) -> anyhow::Result<Self> {
         let (frames_tx, frames_rx) =
             mpsc::sync_channel::<DeviceEvent>(frame_buffer(&config.device));
         let (device_tx, device_rx) = mpsc::channel();
@@ -91,7 +101,12 @@ impl Studio {
         };
         std::fs::create_dir_all(&config.dir)?;
         // A folder that holds a session is reopened where it stopped.
-        let (protocol, resumed) = session::open(&config.dir, meta, Gates::default())?;
+        let hand_folder = phalanx_session::hand::is_hand_folder(&config.dir);
+        let (protocol, resumed) = if hand_folder {
+            (Protocol::new(meta.clone(), Gates::default()), None)
+        } else {
+            session::open(&config.dir, meta.clone(), Gates::default())?
+        };
         let mut state = SessionState::new(protocol, config.dir.clone(), info.truth.clone());
         let (rec_tx, rec_rx) = mpsc::channel::<RecorderMsg>();
         let rec_stats = state.recorder.clone();
@@ -99,6 +114,29 @@ impl Studio {
         state.device_kind = Some(info.kind);
         if let Some(resumed) = &resumed {
             session::restore(&mut state, resumed, &rec_tx);
+        }
+        if hand_folder || digits.len() > 1 {
+            state.device_kind = Some(info.kind);
+            let fresh = HandSetup {
+                subject: meta.subject.clone(),
+                hand: meta.hand,
+                digits: digits.to_vec(),
+                unit_stations: crate::hand_session::unit_stations(&state),
+                rate_hz: meta.rate_hz,
+                created: meta.created.clone(),
+                device: meta.device.clone(),
+            };
+            let gates = HandGates::default();
+            match reopen_hand(&config.dir, &fresh, &gates)? {
+                Some(r) => {
+                    for rec in r.records {
+                        let _ = rec_tx.send(RecorderMsg::Hand(rec));
+                    }
+                    state.resumed = Some(format!("Reopened {}: {}", config.dir.display(), r.summary));
+                    state.hand = Some(HandSession::new(r.protocol));
+                }
+                None => state.hand = Some(HandSession::new(HandProtocol::new(fresh, gates))),
+            }
         }
         let snapshots = Snapshots::new(Live::of(&state));
         let (inputs_tx, inputs_rx) = mpsc::channel::<Input>();

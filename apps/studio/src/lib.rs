@@ -10,6 +10,8 @@ pub mod app;
 pub mod autopilot;
 pub mod device;
 pub mod digits;
+pub mod hand;
+pub mod hand_session;
 pub mod live;
 pub mod panels;
 pub mod paths;

@@ -96,6 +96,10 @@ pub struct SessionState {
     pub digits: Vec<DigitLive>,
     /// Commands taken from the UI, in all.
     pub commands_taken: u64,
+    /// The whole-hand session, when the setup chose several digits (or a hand
+    /// folder was reopened): it takes the frames and commands instead of
+    /// `protocol`, which then stands for the single-finger session unchosen.
+    pub hand: Option<crate::hand::HandSession>,
 }
 
 impl SessionState {
@@ -129,6 +133,7 @@ impl SessionState {
             igtl: None,
             digits: Vec::new(),
             commands_taken: 0,
+            hand: None,
         }
     }
 }

@@ -3,7 +3,9 @@
 use anyhow::Context;
 use clap::Parser;
 use phalanx_liberty::driver::Link;
+use phalanx_core::digit::Digit;
 use phalanx_session::protocol::Step;
+use phalanx_session::protocol::hand::{HandStep, PassStep};
 use phalanx_studio::autopilot::Autopilot;
 use phalanx_studio::device::DeviceChoice;
 use phalanx_studio::session::{Command, IgtlRequest};
@@ -60,6 +62,12 @@ struct Args {
     /// Start the 3D view with the joint centres and axes shown (its checkbox).
     #[arg(long)]
     joints: bool,
+    /// The digits of the session: `all`, a list such as `thumb,index,middle`,
+    /// or one digit (`index`: the single-finger session, the default). Several
+    /// digits make a whole-hand session (HAND.md): the simulated device
+    /// becomes a whole hand on a 16-station unit. A reopened folder keeps its own.
+    #[arg(long, default_value = "index")]
+    digits: String,
     /// Stream the live finger over OpenIGTLink on this port (on this computer's
     /// loopback) from the start, as the setup and trial steps' switch does.
     #[arg(long)]
@@ -106,6 +114,16 @@ impl From<Until> for Step {
             Until::Trials => Step::Trials,
         }
     }
+}
+
+/// `--digits`: `all` or a comma-separated list of digit names.
+fn parse_digits(text: &str) -> Result<Vec<Digit>, String> {
+    if text == "all" {
+        return Ok(Digit::ALL.to_vec());
+    }
+    text.split(',')
+        .map(|d| d.trim().parse::<Digit>().map_err(|e| e.to_string()))
+        .collect()
 }
 
 fn main() -> anyhow::Result<()> {
@@ -169,7 +187,9 @@ fn main() -> anyhow::Result<()> {
         dir,
         subject,
     };
-    let studio = Studio::start(&config).context("cannot start the session")?;
+    let digits = parse_digits(&args.digits).map_err(|e| anyhow::anyhow!("--digits: {e}"))?;
+    let studio =
+        Studio::start_with_digits(&config, &digits).context("cannot start the session")?;
     if let Some(port) = args.igtl {
         studio.command(Command::Igtl(Some(IgtlRequest {
             port,
@@ -210,6 +230,9 @@ fn saved_subject(dir: &Path) -> anyhow::Result<Option<String>> {
     let path = dir.join(phalanx_session::SESSION_JSON);
     if !path.is_file() {
         return Ok(None);
+    }
+    if phalanx_session::hand::is_hand_folder(dir) {
+        return Ok(Some(phalanx_session::hand::read_hand_meta(&path)?.subject));
     }
     Ok(Some(phalanx_session::read_session_meta(&path)?.subject))
 }
@@ -252,6 +275,23 @@ fn save_seed(dir: &Path, seed: u64) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Whether a whole-hand session has done `until`: the first pass's step for
+/// the single-finger step names, the hand's model, a trial recorded.
+fn hand_done(h: &phalanx_studio::hand::HandView, until: Step) -> bool {
+    let done = |s: HandStep| h.steps.iter().any(|&(x, d)| x == s && d);
+    let first = h.plan.as_ref().ok().map(|p| p.digits[0]);
+    let pass = |s: PassStep| first.is_some_and(|d| done(HandStep::Pass(d, s)));
+    match until {
+        Step::Setup => done(HandStep::Setup),
+        Step::StylusPivot => done(HandStep::StylusPivot),
+        Step::Reference => pass(PassStep::Reference),
+        Step::Landmarks => pass(PassStep::Landmarks),
+        Step::Grasp => pass(PassStep::Grasp),
+        Step::Model => done(HandStep::Model),
+        Step::Trials => !h.trials.is_empty(),
+    }
+}
+
 /// How often the headless run reports.
 const REPORT_EVERY: Duration = Duration::from_millis(100);
 
@@ -262,6 +302,8 @@ const REPORT_EVERY: Duration = Duration::from_millis(100);
 fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
     let mut pilot = Autopilot::default();
     let mut step = None;
+    let mut hand_step = None;
+    let mut message = None;
     let mut last_report = Instant::now();
     if let Some(r) = &studio.live().resumed {
         println!("resumed {r}");
@@ -271,9 +313,20 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
         let l = studio.live();
         let command = pilot.next(&l, studio.commands_sent());
         let p = &l.protocol;
-        if step != Some(p.current()) {
+        if let Some(h) = &l.hand {
+            if hand_step != Some(h.current) {
+                hand_step = Some(h.current);
+                println!("step {}", h.current);
+            }
+        } else if step != Some(p.current()) {
             step = Some(p.current());
             println!("step {}", p.current());
+        }
+        if message != l.message {
+            message.clone_from(&l.message);
+            if let Some(m) = &message {
+                println!("message {m}");
+            }
         }
         let (written, recorder_error) = (l.recorder.frames_written, l.recorder.error.clone());
         if last_report.elapsed() >= REPORT_EVERY {
@@ -290,11 +343,14 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
                 l.device.dropped,
             );
         }
-        let done = if until == Step::Trials {
-            !p.trials().is_empty()
-        } else {
-            p.is_done(until)
+        let done = match &l.hand {
+            Some(h) => hand_done(h, until),
+            None if until == Step::Trials => !p.trials().is_empty(),
+            None => p.is_done(until),
         };
+        if let Some(Some(Err(e))) = l.hand.as_ref().map(|h| &h.model) {
+            break Err(anyhow::anyhow!("the hand model could not be built: {e}"));
+        }
         if done {
             break Ok(());
         }
@@ -315,9 +371,24 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
     studio.shutdown();
     let l = studio.live();
     let written = studio.recorder_stats().frames_written;
+    if let Some(h) = &l.hand {
+        for (d, r) in &h.reports {
+            println!(
+                "digit {d} lengths_mm={:.1},{:.1},{:.1} pivot_rms_mm={:.2}",
+                r.lengths_mm[0], r.lengths_mm[1], r.lengths_mm[2], r.pivot_rms_mm
+            );
+        }
+        if let Some((sep, angle)) = h.cmc {
+            println!("thumb cmc separation_mm={sep:.1} angle_deg={angle:.1}");
+        }
+        let (frames, placed) = h.trial_placed;
+        println!("trials {} six_receiver_frames={frames} digit_placements={placed}", h.trials.join(","));
+    }
     println!(
         "finished step={} recorded={} written={written} dropped={} dir={}",
-        l.protocol.current(),
+        l.hand
+            .as_ref()
+            .map_or_else(|| l.protocol.current().to_string(), |h| h.current.to_string()),
         l.frames_recorded,
         l.device.dropped,
         l.dir.display()

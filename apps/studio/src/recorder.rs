@@ -4,6 +4,7 @@
 //! loses at most the frames still in the channel.
 
 use phalanx_session::atomic::write_atomic;
+use phalanx_session::protocol::hand::{HandFolderWriter, HandRecord};
 use phalanx_session::protocol::{FolderWriter, Record};
 use std::path::PathBuf;
 use std::sync::mpsc::Receiver;
@@ -16,6 +17,8 @@ pub enum RecorderMsg {
     Record(Record),
     /// Write `model.json` (its text).
     Model(String),
+    /// A record of the whole-hand session (its folder, a pass folder).
+    Hand(HandRecord),
 }
 
 /// The recorder's figures, shared with the UI.
@@ -39,8 +42,15 @@ pub fn spawn(
         .name("recorder".into())
         .spawn(move || {
             let mut folder = FolderWriter::new(&dir);
+            let mut hand = HandFolderWriter::new(&dir);
             for msg in messages {
-                let result = handle(&mut folder, msg);
+                let result = match msg {
+                    RecorderMsg::Hand(r) => hand
+                        .apply(&r)
+                        .map(|a| (a.frames, a.finished))
+                        .map_err(anyhow::Error::from),
+                    msg => handle(&mut folder, msg),
+                };
                 if let Ok(mut s) = stats.lock() {
                     match result {
                         Ok((frames, finished)) => {
@@ -67,5 +77,6 @@ fn handle(folder: &mut FolderWriter, msg: RecorderMsg) -> anyhow::Result<(u64, O
             let applied = folder.apply(&r)?;
             Ok((applied.frames, applied.finished))
         }
+        RecorderMsg::Hand(_) => Ok((0, None)),
     }
 }

@@ -7,12 +7,16 @@
 use crate::device::{DeviceCommand, DeviceEvent, DeviceKind};
 use crate::recorder::RecorderMsg;
 use phalanx_core::capture::SessionMeta;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::HandModel;
+use phalanx_session::protocol::hand::HandStep;
 use phalanx_core::math::Rotation3;
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::sample::{Hand, Segment, StationMap};
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::{Server, ServerConfig};
 use phalanx_session::protocol::resume::{Resumed, reopen};
+use phalanx_session::protocol::hand::HandRecord;
 use phalanx_session::protocol::{Gates, ModelFailure, Phase, Protocol, Record, Step};
 use phalanx_synth::Activity;
 use std::path::Path;
@@ -48,6 +52,11 @@ pub enum Command {
     /// Start (`Some`) or stop (`None`) streaming the live finger over OpenIGTLink, at
     /// any step, recording or not.
     Igtl(Option<IgtlRequest>),
+    /// The setup's digit choice: several start the whole-hand session, one is
+    /// the single-finger session (setup only).
+    SetDigits(Vec<Digit>),
+    /// Go back to a step of the whole-hand session.
+    RedoHand(HandStep),
 }
 
 /// Where the OpenIGTLink server listens.
@@ -67,6 +76,8 @@ pub enum Input {
     Command(Command),
     /// From the model thread.
     Model(Box<Result<FingerModel, ModelFailure>>),
+    /// From the hand model's thread.
+    HandModel(Box<Result<HandModel, String>>),
 }
 
 /// Opens the session folder: a folder that holds a `session.json` is reopened
@@ -139,6 +150,8 @@ pub fn run(
     device: &Sender<DeviceCommand>,
 ) {
     let mut activity = None;
+    let mut hand_map = None;
+    let mut hand_activity = None;
     let mut reference_rel: Option<[Rotation3; 3]> = None;
     let mut igtl: Option<(Server, DeviceClock)> = None;
     let mut igtl_shown = Instant::now();
@@ -154,6 +167,7 @@ pub fn run(
         let l = &mut state;
         let commanded = pending.iter().any(|i| matches!(i, Input::Command(_)));
         let mut records = Vec::new();
+        let mut hand_records = Vec::new();
         for input in pending {
             if matches!(input, Input::Command(_)) {
                 l.commands_taken += 1;
@@ -161,6 +175,21 @@ pub fn run(
             match input {
                 Input::Command(Command::Igtl(request)) => {
                     igtl = switch_igtl(l, igtl.take(), request);
+                }
+                Input::Command(Command::SetDigits(digits)) => {
+                    match crate::hand_session::set_digits(l, digits) {
+                        Ok(()) => l.message = None,
+                        Err(e) => l.message = Some(e),
+                    }
+                }
+                Input::Command(cmd) if l.hand.is_some() => {
+                    match crate::hand_session::apply_hand(l, cmd, inputs_tx) {
+                        Ok(r) => {
+                            hand_records.extend(r);
+                            l.message = None;
+                        }
+                        Err(e) => l.message = Some(e),
+                    }
                 }
                 Input::Command(cmd) => match apply(l, cmd.clone(), inputs_tx) {
                     Ok(r) => {
@@ -179,12 +208,23 @@ pub fn run(
                     Err(e) => l.message = Some(e),
                 },
                 Input::Model(result) => model_built(l, *result, recorder),
+                Input::HandModel(result) => {
+                    if let Some(text) = crate::hand_session::hand_model_built(l, *result) {
+                        let _ = recorder.send(RecorderMsg::Model(text));
+                    }
+                }
             }
         }
         match event {
             Some(DeviceEvent::Frame(frame, truth)) => {
                 let born = Instant::now();
                 l.frames_received += 1;
+                if let Some(h) = l.hand.as_mut() {
+                    hand_records.extend(h.protocol.push(&frame));
+                    h.update_live(&frame);
+                    l.true_joints = truth;
+                    l.frame = Some(frame);
+                } else {
                 records.extend(l.protocol.push(&frame));
                 if !l.protocol.is_done(Step::Reference) {
                     reference_rel = None;
@@ -206,6 +246,7 @@ pub fn run(
                 }
                 l.true_joints = truth;
                 l.frame = Some(frame);
+                }
             }
             Some(DeviceEvent::Opened(info)) => device_opened(l, *info, device),
             Some(DeviceEvent::Stats(stats)) => l.device = stats,
@@ -221,6 +262,34 @@ pub fn run(
                 l.frames_recorded += 1;
             }
             let _ = recorder.send(RecorderMsg::Record(r));
+        }
+        for r in hand_records {
+            if matches!(
+                r,
+                HandRecord::Pass(_, Record::Frame { .. }) | HandRecord::Hand(Record::Frame { .. })
+            ) {
+                l.frames_recorded += 1;
+            }
+            let _ = recorder.send(RecorderMsg::Hand(r));
+        }
+        if let Some(h) = &l.hand
+            && l.device_kind == Some(DeviceKind::Simulated)
+        {
+            // The simulated hand's receivers where the pass wants them, and doing
+            // what the step asks.
+            let map = h.carriers();
+            if hand_map.as_ref() != Some(&map) {
+                let _ = device.send(DeviceCommand::SimulateHand {
+                    hand: l.protocol.meta().hand,
+                    map: map.clone(),
+                });
+                hand_map = Some(map);
+            }
+            let wanted = h.activity();
+            if hand_activity.as_ref() != Some(&wanted) {
+                let _ = device.send(DeviceCommand::HandActivity(wanted.clone()));
+                hand_activity = Some(wanted);
+            }
         }
         let wanted = activity_for(&l.protocol);
         if commanded || published.elapsed() >= PUBLISH_EVERY {
@@ -307,7 +376,7 @@ fn apply(
             meta.stations = with_station(&meta.stations, segment, station)?;
             p.set_meta(meta).map(|()| Vec::new())
         }
-        Command::Igtl(_) => return Ok(Vec::new()),
+        Command::Igtl(_) | Command::SetDigits(_) | Command::RedoHand(_) => return Ok(Vec::new()),
         Command::BuildModel => {
             if p.current() != Step::Model {
                 return Err("Build model belongs to the Model step".into());

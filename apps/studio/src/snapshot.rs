@@ -222,6 +222,9 @@ pub struct Live {
     /// Commands the session thread has taken from the UI, in all (a command sent
     /// as the `n`th shows its effect in the first snapshot with `n` or more).
     pub commands_taken: u64,
+    /// The whole-hand session, when one runs: then `protocol` is its current
+    /// pass's (the first pass's before the passes begin).
+    pub hand: Option<crate::hand::HandView>,
 }
 
 impl Live {
@@ -233,7 +236,13 @@ impl Live {
     /// The snapshot of the session thread's state now.
     pub fn of(s: &SessionState) -> Self {
         Self {
-            protocol: ProtocolView::of(&s.protocol, s.frame.as_ref()),
+            protocol: ProtocolView::of(
+                s.hand
+                    .as_ref()
+                    .and_then(|h| h.protocol.current_pass())
+                    .unwrap_or(&s.protocol),
+                s.frame.as_ref(),
+            ),
             frame: s.frame.clone(),
             true_joints: s.true_joints,
             angles: s.angles.clone(),
@@ -245,8 +254,15 @@ impl Live {
             message: s.message.clone(),
             building: s.building,
             report: s.report.clone(),
-            skeleton: s.skeleton,
-            digits: s.digits.clone(),
+            skeleton: match &s.hand {
+                // The scene draws the digits once a model places them.
+                Some(h) if h.digits.iter().any(|d| d.joints.iter().any(Option::is_some)) => {
+                    Some([None; 4])
+                }
+                Some(_) => None,
+                None => s.skeleton,
+            },
+            digits: s.hand.as_ref().map_or_else(|| s.digits.clone(), |h| h.digits.clone()),
             truth: s.truth.clone(),
             dir: s.dir.clone(),
             frames_received: s.frames_received,
@@ -261,6 +277,7 @@ impl Live {
             resumed: s.resumed.clone(),
             igtl: s.igtl,
             commands_taken: s.commands_taken,
+            hand: s.hand.as_ref().map(crate::hand::HandView::of),
         }
     }
 }

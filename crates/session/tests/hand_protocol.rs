@@ -169,7 +169,7 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
         run.p.current(),
         HandStep::Pass(Digit::Index, PassStep::Place)
     );
-    run.act(HandActivity::Reference, 1.0);
+    run.act(HandActivity::Grasp(Digit::Index), 5.0);
     let placed = run.p.placement(Digit::Index).unwrap();
     run.accept().expect("the pair is on the index");
     run.pass(Digit::Index, &[]);
@@ -178,8 +178,11 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
         HandStep::Pass(Digit::Middle, PassStep::Place)
     );
 
-    // The pair still on the index: caught, and the index named.
-    run.act(HandActivity::Reference, 1.0);
+    // The pair still on the index: caught, and the index named. Without a bend
+    // the check asks for one.
+    run.act(HandActivity::Reference, 4.5);
+    assert!(matches!(run.accept(), Err(HandBlocked::Bend { digit: Digit::Middle })));
+    run.act(HandActivity::Grasp(Digit::Middle), 5.0);
     let wrong = run.p.placement(Digit::Middle).unwrap();
     let err = run.accept().unwrap_err();
     let text = err.to_string();
@@ -198,7 +201,7 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
     eprintln!("on the index: {placed:?}\nleft on the index in the middle's pass: {wrong:?}");
 
     run.live.set_map(carriers(&plan, &plan.passes[1]));
-    run.act(HandActivity::Reference, 1.0);
+    run.act(HandActivity::Grasp(Digit::Middle), 5.0);
     let right = run.p.placement(Digit::Middle).unwrap();
     eprintln!("moved onto the middle: {right:?}");
     run.accept().expect("the pair now on the middle");

@@ -35,7 +35,12 @@ pub(super) fn run_liberty(
         loop {
             match commands.try_recv() {
                 // A real hand does what it likes, and its receivers are where they are.
-                Ok(DeviceCommand::Activity(_) | DeviceCommand::Simulate { .. }) => {}
+                Ok(
+                    DeviceCommand::Activity(_)
+                    | DeviceCommand::Simulate { .. }
+                    | DeviceCommand::SimulateHand { .. }
+                    | DeviceCommand::HandActivity(_),
+                ) => {}
                 Ok(DeviceCommand::Switch(to)) => {
                     driver.stop();
                     return Exit::Switch(to);

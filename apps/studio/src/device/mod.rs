@@ -15,6 +15,7 @@ mod liberty;
 mod simulated;
 
 use liberty::run_liberty;
+pub use simulated::SIMULATED_HAND_STATIONS;
 use simulated::{Simulated, run_simulated};
 
 /// Where frames come from.
@@ -107,6 +108,20 @@ pub enum DeviceCommand {
         /// Which station carries which role.
         stations: StationMap,
     },
+    /// The simulated subject becomes a whole hand (`phalanx_synth::hand::HandLive`,
+    /// made once, on a 16-station unit) whose stations carry `map`: the dorsum,
+    /// the nails, the stylus and the roaming pairs where the pass has them. Sent
+    /// again with another map, the same hand's receivers move (ignored by a real
+    /// tracker, whose receivers are where the user taped them).
+    SimulateHand {
+        /// Right or left.
+        hand: Hand,
+        /// Which station carries which receiver.
+        map: Vec<(Station, phalanx_synth::hand::Carrier)>,
+    },
+    /// What the simulated hand should do (ignored by a real tracker and by a
+    /// simulated single finger).
+    HandActivity(phalanx_synth::hand::HandActivity),
     /// Close the device and open this one instead; if it cannot be opened, the
     /// previous device is opened again and the failure reported.
     Switch(DeviceChoice),

@@ -3,7 +3,8 @@
 
 use super::{Clock, DeviceCommand, DeviceEvent, DeviceInfo, DeviceKind, DeviceStats, Exit};
 use phalanx_core::capture::DeviceSettings;
-use phalanx_core::sample::{Hand, StationMap};
+use phalanx_core::sample::{Frame, Hand, Station, StationMap};
+use phalanx_synth::hand::{HandLive, HandSubject};
 use phalanx_synth::{LiveSubject, SimConfig, Subject};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError};
 use std::time::{Duration, Instant};
@@ -12,6 +13,8 @@ use std::time::{Duration, Instant};
 /// for another hand or other stations.
 pub(super) struct Simulated {
     hand: LiveSubject,
+    /// The whole hand, once a hand session asked for it: it streams instead.
+    whole: Option<HandLive>,
     subject: String,
     seed: u64,
     speed: f64,
@@ -39,6 +42,7 @@ impl Simulated {
             .with_grasp_lead(SIMULATED_GRASP_LEAD_S);
         Self {
             hand: live,
+            whole: None,
             subject: subject.to_owned(),
             seed,
             speed,
@@ -58,6 +62,44 @@ impl Simulated {
                 rate_hz: Some(self.hand.config().rate_hz),
                 ..DeviceSettings::default()
             }),
+        }
+    }
+}
+
+/// The stations of the simulated unit of a hand session (a 16-station Liberty).
+pub const SIMULATED_HAND_STATIONS: u8 = 16;
+
+impl Simulated {
+    /// The whole hand of this subject and seed (`phalanx simulate --digits`'s),
+    /// made at its first use; its receivers then carry `map`.
+    fn simulate_hand(&mut self, hand: Hand, map: Vec<(Station, phalanx_synth::hand::Carrier)>) {
+        if self.whole.as_ref().is_none_or(|w| w.config().hand != hand) {
+            let config = SimConfig {
+                seed: self.seed,
+                hand,
+                ..SimConfig::default()
+            };
+            let stations: Vec<Station> = (1..=SIMULATED_HAND_STATIONS).collect();
+            let mut live = HandLive::new(HandSubject::random(&self.subject, self.seed), &config, &stations);
+            // The hand's clock starts where the finger's is, so that frames run on.
+            while live.time_s() < self.hand.time_s() {
+                live.next_frame();
+            }
+            self.whole = Some(live);
+        }
+        if let Some(w) = self.whole.as_mut() {
+            w.set_map(map);
+        }
+    }
+
+    /// The next frame and, for the single finger, its true joints.
+    fn next(&mut self) -> (Frame, Option<phalanx_core::capture::JointPositions>) {
+        match self.whole.as_mut() {
+            Some(w) => (w.next_frame(), None),
+            None => {
+                let frame = self.hand.next_frame();
+                (frame, Some(self.hand.true_joints()))
+            }
         }
     }
 }
@@ -85,6 +127,12 @@ pub(super) fn run_simulated(
         loop {
             match commands.try_recv() {
                 Ok(DeviceCommand::Activity(a)) => sim.hand.set_activity(a),
+                Ok(DeviceCommand::SimulateHand { hand, map }) => sim.simulate_hand(hand, map),
+                Ok(DeviceCommand::HandActivity(a)) => {
+                    if let Some(w) = sim.whole.as_mut() {
+                        w.set_activity(a);
+                    }
+                }
                 Ok(DeviceCommand::Simulate { hand, stations }) => {
                     sim = Simulated::new(&sim.subject, sim.seed, speed, hand, stations);
                     rate_hz = sim.hand.config().rate_hz;
@@ -103,12 +151,12 @@ pub(super) fn run_simulated(
                 Err(TryRecvError::Empty) => break,
             }
         }
-        let frame = clock.stamp(sim.hand.next_frame(), rate_hz);
-        let truth = sim.hand.true_joints();
+        let (frame, truth) = sim.next();
+        let frame = clock.stamp(frame, rate_hz);
         stats.frames += 1;
         paced_frames += 1;
         window_frames += 1;
-        let event = DeviceEvent::Frame(frame, Some(truth));
+        let event = DeviceEvent::Frame(frame, truth);
         if paced {
             match events.try_send(event) {
                 Ok(()) => {}

@@ -8,6 +8,7 @@ mod device;
 mod digits;
 mod figure;
 mod grasp;
+mod hand;
 mod igtl;
 mod landmarks;
 mod model;
@@ -48,6 +49,9 @@ pub struct StudioView {
     igtl: IgtlForm,
     /// How the 3D view draws (shaded once the GPU pipelines are installed).
     pub view3d: ViewOptions,
+    /// The digit whose angles the plot shows (a hand session; `None`: the
+    /// current pass's digit, or the first).
+    pub angle_digit: Option<phalanx_core::digit::Digit>,
 }
 
 /// What the user asked for in one frame of the window.
@@ -75,6 +79,7 @@ impl StudioView {
             setup: DeviceSetup::new(device, ports),
             igtl: IgtlForm::default(),
             view3d: ViewOptions::default(),
+            angle_digit: None,
         }
     }
 
@@ -87,7 +92,11 @@ impl StudioView {
             .default_size(230.0)
             .resizable(false)
             .show(ui, |ui| {
-                steps::steps_ui(ui, &l.protocol, commands);
+                if let Some(h) = &l.hand {
+                    hand::hand_steps_ui(ui, l, h, commands);
+                } else {
+                    steps::steps_ui(ui, &l.protocol, commands);
+                }
                 if let Some(resumed) = &l.resumed {
                     ui.separator();
                     ui.label(RichText::new(resumed).small());
@@ -98,6 +107,10 @@ impl StudioView {
             .resizable(false)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
+                    if let Some(h) = &l.hand {
+                        hand_right_ui(ui, l, h, &mut self.angle_digit, commands);
+                        return;
+                    }
                     let switch = step_ui(
                         ui,
                         l,
@@ -130,7 +143,7 @@ impl StudioView {
                 let aspect = f64::from(rect.width()) / f64::from(rect.height().max(1.0));
                 // The first view jumps to the hand; after that the camera glides.
                 let step = if self.camera_placed { 0.08 } else { 1.0 };
-                let points = scene::framed_points(&scene, l.protocol.current());
+                let points = scene::framed_points(&scene, scene_step(l));
                 self.camera.frame_points(&points, aspect, step);
                 self.camera_placed |= !points.is_empty();
             }
@@ -145,6 +158,60 @@ impl StudioView {
         });
         out
     }
+}
+
+/// The single-finger step the scene frames as (the stylus kept in view while
+/// it is used): a hand session's pivot and landmarks as the finger's.
+fn scene_step(l: &Live) -> Step {
+    use phalanx_session::protocol::hand::{HandStep, PassStep};
+    match l.hand.as_ref().map(|h| h.current) {
+        None => l.protocol.current(),
+        Some(HandStep::StylusPivot) => Step::StylusPivot,
+        Some(HandStep::Pass(_, PassStep::Landmarks)) => Step::Landmarks,
+        Some(HandStep::Trials) => Step::Trials,
+        Some(_) => Step::Reference,
+    }
+}
+
+/// The right panel of a hand session: the step's title, prompt, live figure,
+/// its fields and buttons, the messages, the digits live, the hand report and
+/// the plots (the angles of the digit chosen).
+fn hand_right_ui(
+    ui: &mut Ui,
+    l: &Live,
+    h: &crate::hand::HandView,
+    angle_digit: &mut Option<phalanx_core::digit::Digit>,
+    commands: &mut Vec<Command>,
+) {
+    use phalanx_session::protocol::hand::HandStep;
+    ui.heading(h.current.to_string());
+    ui.label(RichText::new(&h.instructions).size(15.0));
+    ui.add_space(6.0);
+    if let Some(q) = h.quality {
+        let colour = if q.passes() { GOOD } else { BAD };
+        let cmp = if q.lower_is_better { "≤" } else { "≥" };
+        ui.label(
+            RichText::new(format!("{}: {:.1} {} (needs {cmp} {:.1})", q.name, q.value, q.unit, q.limit))
+                .color(colour)
+                .size(16.0),
+        );
+    }
+    ui.separator();
+    hand::hand_step_ui(ui, l, h, commands);
+    if let Some(message) = &l.message {
+        ui.add_space(4.0);
+        ui.colored_label(BAD, message);
+    }
+    if matches!(h.current, HandStep::Model | HandStep::Trials) && !l.digits.is_empty() {
+        ui.separator();
+        digits::digits_ui(ui, l);
+    }
+    if !h.reports.is_empty() {
+        ui.separator();
+        hand::hand_report_ui(ui, h);
+    }
+    ui.separator();
+    plots::hand_angles_ui(ui, l, h, angle_digit);
 }
 
 /// The right panel: the current step's title, instructions, figure, fields and
@@ -167,7 +234,10 @@ fn step_ui(
     ui.separator();
     let mut switch = None;
     match step {
-        Step::Setup => switch = setup::setup_step_ui(ui, l, subject, setup, commands),
+        Step::Setup => {
+            hand::digit_choice_ui(ui, &[], commands);
+            switch = setup::setup_step_ui(ui, l, subject, setup, commands);
+        }
         Step::StylusPivot | Step::Reference => {
             recording::pivot_or_reference_ui(ui, p, commands);
         }

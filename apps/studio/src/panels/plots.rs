@@ -59,3 +59,69 @@ pub(super) fn plots_ui(ui: &mut Ui, l: &Live) {
             }
         });
 }
+
+/// A hand session's angle plot: the digit chosen in its selector (the current
+/// pass's digit until one is chosen), its joints by the digit's own names.
+pub(super) fn hand_angles_ui(
+    ui: &mut Ui,
+    l: &Live,
+    h: &crate::hand::HandView,
+    chosen: &mut Option<phalanx_core::digit::Digit>,
+) {
+    let now = l.frame.as_ref().map_or(0.0, |f| f.t_s);
+    let current = match h.current {
+        phalanx_session::protocol::hand::HandStep::Pass(d, _) => Some(d),
+        _ => None,
+    };
+    let digits: Vec<_> = h.angles.iter().map(|(d, _)| *d).collect();
+    let shown = chosen
+        .filter(|d| digits.contains(d))
+        .or(current.filter(|d| digits.contains(d)))
+        .or(digits.first().copied());
+    ui.horizontal(|ui| {
+        ui.label(RichText::new("Joint angles of").strong());
+        egui::ComboBox::from_id_salt("angle_digit")
+            .selected_text(shown.map_or("—", |d| d.name()))
+            .show_ui(ui, |ui| {
+                for d in &digits {
+                    if ui.selectable_label(shown == Some(*d), d.name()).clicked() {
+                        *chosen = Some(*d);
+                    }
+                }
+            });
+        ui.label(
+            RichText::new(if h.reports.is_empty() {
+                "(rotation since the reference posture, °)"
+            } else {
+                "(ISB joint coordinate system flexion, °)"
+            })
+            .small(),
+        );
+    });
+    let Some(d) = shown else {
+        return;
+    };
+    let Some((_, history)) = h.angles.iter().find(|(x, _)| *x == d) else {
+        return;
+    };
+    Plot::new("hand_angles_plot")
+        .height(170.0)
+        .legend(Legend::default())
+        .include_y(0.0)
+        .include_y(90.0)
+        .include_x(-HISTORY_S)
+        .include_x(0.0)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .x_axis_label("s")
+        .show(ui, |plot| {
+            for (k, name) in d.joint_names()[..3].iter().enumerate() {
+                let points: PlotPoints = history
+                    .iter()
+                    .filter_map(|(t, a)| Some([t - now, a[k]?]))
+                    .collect();
+                plot.line(Line::new(format!("{d}.{name}"), points));
+            }
+        });
+}

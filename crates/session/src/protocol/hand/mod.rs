@@ -135,6 +135,15 @@ pub enum HandBlocked {
         /// What was measured.
         why: String,
     },
+    /// The digit has not bent while its pair was checked.
+    #[error(
+        "bend and straighten the {digit} twice, so that its roaming receivers can be seen to move \
+         with it, then press Next"
+    )]
+    Bend {
+        /// The digit of the pass.
+        digit: Digit,
+    },
     /// A thumb motion that is too short or too small.
     #[error("{what}: press Start and do it again")]
     Motion {
@@ -179,6 +188,11 @@ pub enum HandBlocked {
     Model(String),
 }
 
+fn capitalised(s: &str) -> String {
+    let mut c = s.chars();
+    c.next().map_or_else(String::new, |f| f.to_uppercase().chain(c).collect())
+}
+
 fn list(stations: &[Station]) -> String {
     stations
         .iter()
@@ -213,7 +227,8 @@ pub struct HandGates {
     pub opposition_per_finger_s: f64,
     /// How near the thumb's nail receiver must come to each fingertip's, mm.
     pub opposition_reach_mm: f64,
-    /// The window of frames the placement check averages, seconds.
+    /// The window of frames the placement check looks at, seconds: two bends
+    /// of the digit at the grasp's two-second tempo.
     pub placement_window_s: f64,
 }
 
@@ -226,7 +241,7 @@ impl Default for HandGates {
     /// the least. The thumbnail and a fingernail at a pad-to-pad pinch are two
     /// distal phalanges' thickness apart (about 12-15 mm each with the pads)
     /// plus the receivers' half-heights: under 40 mm; 45 mm leaves room for a
-    /// larger hand. Placement: half a second of rest averaged.
+    /// larger hand. Placement: the last 4 s, two bends at the grasp's tempo.
     fn default() -> Self {
         Self {
             pass: Gates::default(),
@@ -234,7 +249,7 @@ impl Default for HandGates {
             circumduction_min_swing_deg: 20.0,
             opposition_per_finger_s: 2.0,
             opposition_reach_mm: 45.0,
-            placement_window_s: 0.5,
+            placement_window_s: 4.0,
         }
     }
 }
@@ -522,7 +537,7 @@ impl HandProtocol {
         self.active.as_ref().map_or(0, |a| a.frames.len())
     }
 
-    /// Where the roaming pair of `digit` is, from the last half second of frames.
+    /// Where the roaming pair of `digit` is, from the placement window's frames.
     pub fn placement(&self, digit: Digit) -> Option<Placement> {
         let plan = self.plan.as_ref().ok()?;
         let pair = plan.pair_of(digit)?;
@@ -1200,16 +1215,18 @@ impl HandProtocol {
                         "receiver {a} on the {d}'s {na} phalanx and receiver {b} on its {nb} phalanx"
                     )
                 };
+                let bend = if d.is_thumb() { "bend and straighten the thumb" } else { "bend and straighten the finger" };
                 if plan.moves_onto(d) && !plan.digits_before(d).is_empty() {
                     format!(
                         "Move the roaming receivers onto the {d}: {bones}. Leave the dorsum and the \
-                         nails where they are. Rest the hand flat, then press Next: the receivers \
-                         are checked to sit on the {d}."
+                         nails where they are. Then {bend} twice and press Next: the receivers are \
+                         checked to sit on the {d} and move with it."
                     )
                 } else {
                     format!(
-                        "The {d}'s pass: {bones}. Rest the hand flat, then press Next: the \
-                         receivers are checked to sit on the {d}."
+                        "The {d}'s pass: {bones}. {} twice and press Next: the receivers are \
+                         checked to sit on the {d} and move with it.",
+                        capitalised(bend)
                     )
                 }
             }

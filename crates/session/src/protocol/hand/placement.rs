@@ -2,15 +2,21 @@
 //! digit's pass records anything, its roaming pair must be on that digit, not
 //! left on the digit before. Two checks, both from the receivers alone:
 //!
-//! - **At rest** ([`placement`]): the outer roaming receiver (a finger's middle
-//!   phalanx, the thumb's proximal phalanx) lies next to the named digit's nail
-//!   receiver: nearer to it than to any other digit's nail, and no farther from
-//!   it than the two phalanges between them are long; the inner receiver no
-//!   farther from the outer than its own two phalanges.
-//! - **In the grasp** ([`co_motion`]): the named digit's nail travels tens of
-//!   millimetres relative to the dorsum, and a receiver on the same digit, one
-//!   joint away, travels with it: their distance changes only by what the one
-//!   joint between them does to two receivers taped on its dorsal side.
+//! - **Within reach** ([`placement`]): the outer roaming receiver (a finger's
+//!   middle phalanx, the thumb's proximal phalanx) lies no farther from the
+//!   named digit's nail receiver than the two phalanges between them are long;
+//!   the inner receiver no farther from the outer than its own two bones.
+//! - **Moving with the digit** ([`co_motion`]), while the digit bends (the
+//!   placement step asks for two bends; the grasp has ten): the named digit's
+//!   nail travels tens of millimetres relative to the dorsum, and a receiver
+//!   on the same digit, one joint away, travels with it: their distance
+//!   changes only by what the one joint between them does to two receivers
+//!   taped on its dorsal side. A receiver left on another digit keeps its
+//!   distance to that digit's nail instead, which names it.
+//!
+//! Nearness alone cannot tell: at rest a finger's middle phalanx lies about as
+//! near its neighbour's nail as its own (the simulated hands put them 23 and
+//! 26 mm, 28 and 26 mm apart).
 
 use super::HandBlocked;
 use phalanx_core::digit::Digit;
@@ -63,7 +69,7 @@ pub const CO_MOTION_MM: f64 = 15.0;
 /// receiver) moves the nail 30 mm and more.
 pub const CO_MOTION_MIN_TRAVEL_MM: f64 = 2.0 * CO_MOTION_MM;
 
-/// Where the roaming pair is found, at rest.
+/// Where the roaming pair is found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Placement {
     /// The digit the pass names.
@@ -72,6 +78,11 @@ pub struct Placement {
     pub outer: Station,
     /// Its mean distance to each digit's nail receiver seen, mm, nearest first.
     pub to_nails_mm: Vec<(Digit, f64)>,
+    /// How much each of those distances changed over the frames, mm (least and
+    /// largest): a nail on the same digit keeps it.
+    pub ranges_mm: Vec<(Digit, f64)>,
+    /// The named digit's nail and the outer receiver over the frames.
+    pub co: Option<CoMotion>,
     /// The mean distance between the two roaming receivers, mm.
     pub pair_mm: Option<f64>,
 }
@@ -90,7 +101,18 @@ impl Placement {
         self.to_nails_mm.first().map(|&(d, _)| d)
     }
 
-    /// The gate: the pair on the named digit.
+    /// Another digit whose nail keeps its distance to the outer receiver best
+    /// (where the pair is, when it is not on the named digit).
+    pub fn kept_by(&self) -> Option<Digit> {
+        self.ranges_mm
+            .iter()
+            .filter(|(d, r)| *d != self.digit && *r <= CO_MOTION_MM)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|&(d, _)| d)
+    }
+
+    /// The gate: the pair within reach of the named digit's nail, and (once the
+    /// digit has bent) moving with it.
     pub fn check(&self) -> Result<(), HandBlocked> {
         let misplaced = |why: String| HandBlocked::Misplaced {
             digit: self.digit,
@@ -102,19 +124,27 @@ impl Placement {
                 self.digit
             ))
         })?;
-        if let Some(nearest) = self.nearest().filter(|&d| d != self.digit) {
-            let near = self.to_nails_mm[0].1;
-            return Err(misplaced(format!(
-                "roaming receiver {} is {near:.0} mm from the {nearest}'s nail but {own:.0} mm \
-                 from the {}'s: the pair is still on the {nearest}",
-                self.outer, self.digit
-            )));
+        let bent = self.co.filter(|c| c.nail_travel_mm >= CO_MOTION_MIN_TRAVEL_MM);
+        if let Some(co) = bent {
+            co.check(self.digit, self.outer).map_err(|e| match (e, self.kept_by()) {
+                (HandBlocked::Misplaced { digit, why }, Some(on)) => HandBlocked::Misplaced {
+                    digit,
+                    why: format!(
+                        "{why}; it keeps its distance to the {on}'s nail: the pair is still on the {on}"
+                    ),
+                },
+                (e, _) => e,
+            })?;
         }
         let reach = outer_reach_mm(self.digit);
         if own > reach {
+            let on = self
+                .nearest()
+                .filter(|&d| d != self.digit)
+                .map_or_else(String::new, |d| format!(" (it is nearest the {d}'s)"));
             return Err(misplaced(format!(
                 "roaming receiver {} is {own:.0} mm from the {}'s nail, farther than the two \
-                 phalanges between them reach ({reach:.0} mm)",
+                 phalanges between them reach ({reach:.0} mm){on}",
                 self.outer, self.digit
             )));
         }
@@ -127,6 +157,9 @@ impl Placement {
                     self.digit
                 )));
             }
+        }
+        if bent.is_none() {
+            return Err(HandBlocked::Bend { digit: self.digit });
         }
         Ok(())
     }
@@ -163,10 +196,24 @@ pub fn placement(
         .filter_map(|&(d, s)| Some((d, mean_distance(outer, s)?)))
         .collect();
     to_nails_mm.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let owned: Vec<Frame> = frames.iter().map(|f| (*f).clone()).collect();
+    let ranges_mm = stations
+        .distal
+        .iter()
+        .filter_map(|&(d, s)| {
+            let c = co_motion(&owned, stations.dorsum, outer, s)?;
+            Some((d, c.distance_mm.1 - c.distance_mm.0))
+        })
+        .collect();
+    let co = stations
+        .distal_of(digit)
+        .and_then(|nail| co_motion(&owned, stations.dorsum, outer, nail));
     Some(Placement {
         digit,
         outer,
         to_nails_mm,
+        ranges_mm,
+        co,
         pair_mm: mean_distance(inner, outer),
     })
 }
