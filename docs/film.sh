@@ -42,6 +42,24 @@ while time.time() < end and s.recv(65536):
 }
 if [ "${FILM:-all}" = igtl ]; then igtl; exit 0; fi
 
+# The whole hand (--digits): its setup with the digit choice and the station
+# plan; then thumb, index and middle under the autopilot at 4x real time (one
+# pass on the simulated 16-station unit): the thumb's pass, the hand model's
+# report per digit, a six-receiver trial with the shaded hand.
+hand() {
+    DISPLAY=:99 timeout 12 $BIN --digits all --subject H --out "$OUT-hand-setup" >/dev/null 2>&1 &
+    local setup=$!
+    sleep 9; shot hand-setup; wait $setup || true
+    DISPLAY=:99 $BIN --autopilot --digits thumb,index,middle --speed 4 --subject H --seed 5 --out "$OUT-hand" >/dev/null 2>&1 &
+    local pid=$!
+    waitfor "$OUT-hand/thumb/grasp.csv.partial"; sleep 3; shot hand-thumb
+    waitfor "$OUT-hand/model.json"; sleep 1; shot hand-report
+    waitfor "$OUT-hand/trials/six_receiver.csv.partial"; sleep 2; shot hand-trial
+    kill $pid 2>/dev/null || true
+    wait $pid 2>/dev/null || true
+}
+if [ "${FILM:-all}" = hand ]; then hand; exit 0; fi
+
 # The setup step, as a user first sees it: no --out, so the session folder is
 # the default one under the (here, a fresh) home's per-user data folder.
 SETUP_HOME=$(mktemp -d)
@@ -69,3 +87,4 @@ sleep 4; shot joints
 kill $PID
 wait $PID 2>/dev/null || true
 igtl
+hand

@@ -5,14 +5,14 @@
 
 use crate::autopilot::Autopilot;
 use crate::device::{self, DeviceChoice, DeviceCommand, DeviceEvent};
+use crate::hand::HandSession;
 use crate::panels::StudioView;
 use crate::recorder::{self, RecorderMsg, RecorderStats};
 use crate::session::{self, Command, Input, Live, SessionState, Snapshots};
 use egui::Ui;
 use phalanx_core::capture::SessionMeta;
-use phalanx_core::sample::Hand;
-use crate::hand::HandSession;
 use phalanx_core::digit::Digit;
+use phalanx_core::sample::Hand;
 use phalanx_session::protocol::hand::{HandGates, HandProtocol, HandSetup, reopen_hand};
 use phalanx_session::protocol::{Gates, Protocol, Step};
 use std::path::PathBuf;
@@ -132,7 +132,8 @@ impl Studio {
                     for rec in r.records {
                         let _ = rec_tx.send(RecorderMsg::Hand(rec));
                     }
-                    state.resumed = Some(format!("Reopened {}: {}", config.dir.display(), r.summary));
+                    state.resumed =
+                        Some(format!("Reopened {}: {}", config.dir.display(), r.summary));
                     state.hand = Some(HandSession::new(r.protocol));
                 }
                 None => state.hand = Some(HandSession::new(HandProtocol::new(fresh, gates))),

@@ -117,7 +117,10 @@ impl Autopilot {
         let elapsed = t - self.since_t_s;
         let settled = elapsed >= SETTLE_S;
         let refused = self.sent.is_some();
-        let fingers = h.plan.as_ref().map_or(0, |p| p.digits.iter().filter(|d| !d.is_thumb()).count());
+        let fingers = h
+            .plan
+            .as_ref()
+            .map_or(0, |p| p.digits.iter().filter(|d| !d.is_thumb()).count());
         let command = match (h.current, h.phase) {
             (HandStep::Setup, _) => settled.then_some(Command::Next),
             // A refused placement is tried again once the hand has settled anew.
@@ -129,8 +132,12 @@ impl Autopilot {
             }
             (HandStep::StylusPivot | HandStep::Pass(_, PassStep::Grasp), Phase::Idle)
             | (HandStep::Pass(_, PassStep::Circumduction | PassStep::Opposition), Phase::Idle)
-            | (HandStep::Trials, Phase::Idle | Phase::Recorded) => settled.then_some(Command::Start),
-            (HandStep::StylusPivot, Phase::Recording) => (elapsed >= PIVOT_S).then_some(Command::Next),
+            | (HandStep::Trials, Phase::Idle | Phase::Recorded) => {
+                settled.then_some(Command::Start)
+            }
+            (HandStep::StylusPivot, Phase::Recording) => {
+                (elapsed >= PIVOT_S).then_some(Command::Next)
+            }
             (HandStep::Pass(_, PassStep::Circumduction), Phase::Recording) => {
                 (elapsed >= CIRCUMDUCTION_S).then_some(Command::Stop)
             }
@@ -145,11 +152,21 @@ impl Autopilot {
                 HandStep::StylusPivot
                 | HandStep::Pass(
                     _,
-                    PassStep::Reference | PassStep::Grasp | PassStep::Circumduction | PassStep::Opposition,
+                    PassStep::Reference
+                    | PassStep::Grasp
+                    | PassStep::Circumduction
+                    | PassStep::Opposition,
                 ),
                 Phase::Recorded,
-            ) => Some(if refused { Command::Start } else { Command::Next }),
-            (HandStep::Pass(_, PassStep::Reference | PassStep::Grasp | PassStep::Landmarks), Phase::Recording) => None,
+            ) => Some(if refused {
+                Command::Start
+            } else {
+                Command::Next
+            }),
+            (
+                HandStep::Pass(_, PassStep::Reference | PassStep::Grasp | PassStep::Landmarks),
+                Phase::Recording,
+            ) => None,
             (HandStep::Pass(d, PassStep::Landmarks), _) => match landmark {
                 Some(label) => settled.then_some(Command::Capture(label)),
                 None if refused => Some(Command::RedoHand(HandStep::Pass(d, PassStep::Landmarks))),

@@ -24,7 +24,10 @@ use std::collections::{BTreeMap, VecDeque};
 /// minimum for scissors, or one finger as the single-finger session).
 pub const DIGIT_CHOICES: [(&str, &[Digit]); 3] = [
     ("all five", &Digit::ALL),
-    ("thumb, index, middle", &[Digit::Thumb, Digit::Index, Digit::Middle]),
+    (
+        "thumb, index, middle",
+        &[Digit::Thumb, Digit::Index, Digit::Middle],
+    ),
     ("index only (the single-finger session)", &[Digit::Index]),
 ];
 
@@ -101,7 +104,10 @@ impl HandSession {
             .filter_map(|(&d, m)| Some((d, JointCoordinateSystems::new(&m.chain).ok()?)))
             .collect();
         self.model = Some(model.clone());
-        self.tracker = Some(HandTracker::new(model).map_err(|e| format!("six-receiver tracking unavailable: {e}"))?);
+        self.tracker = Some(
+            HandTracker::new(model)
+                .map_err(|e| format!("six-receiver tracking unavailable: {e}"))?,
+        );
         Ok(())
     }
 
@@ -126,8 +132,12 @@ impl HandSession {
                     self.trial_placed.1 += 1;
                 }
                 if let Some(live) = self.digits.iter_mut().find(|l| l.digit == d.name()) {
-                    live.joints = tracked.map_or_else(|| vec![None; 4], |t| Joint::ALL.map(|j| Some(t.joints().get(j))).to_vec());
-                    live.ik_residual_mm = tracked.map(|t| (t.quality.residual_mm, t.quality.baseline_mm));
+                    live.joints = tracked.map_or_else(
+                        || vec![None; 4],
+                        |t| Joint::ALL.map(|j| Some(t.joints().get(j))).to_vec(),
+                    );
+                    live.ik_residual_mm =
+                        tracked.map(|t| (t.quality.residual_mm, t.quality.baseline_mm));
                     live.ik_alarm = tracked.is_some_and(|t| t.quality.alarm_since_frame.is_some());
                     live.distal_dir = model.digit(*d).and_then(|m| {
                         let dorsum = frame.pose(m.chain.stations.station(Segment::Dorsum)?)?;
@@ -135,10 +145,15 @@ impl HandSession {
                     });
                 }
                 if history
-                    && let (Some(t), Some(m), Some(jcs)) = (tracked, model.digit(*d), self.jcs.get(d))
+                    && let (Some(t), Some(m), Some(jcs)) =
+                        (tracked, model.digit(*d), self.jcs.get(d))
                     && let Some(a) = ik_angles(jcs, &m.chain, frame, t)
                 {
-                    push_angles(self.angles.entry(*d).or_default(), t_of(frame), a.flexion_deg());
+                    push_angles(
+                        self.angles.entry(*d).or_default(),
+                        t_of(frame),
+                        a.flexion_deg(),
+                    );
                 }
             }
             return;
@@ -166,7 +181,9 @@ impl HandSession {
         if let Some((_, rel)) = &self.reference_rel {
             for (k, (a, b)) in pairs.into_iter().enumerate() {
                 if let (Some(pa), Some(pb)) = (pose(a), pose(b)) {
-                    angles[k] = Some(angle_between(&rel[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees());
+                    angles[k] = Some(
+                        angle_between(&rel[k], &(pa.rotation.inverse() * pb.rotation)).to_degrees(),
+                    );
                 }
             }
         }
@@ -212,10 +229,15 @@ impl HandSession {
             // The placement prompt's two bends (the grasp program's first cycles).
             HandStep::Pass(d, PassStep::Place) => HandActivity::Grasp(d),
             HandStep::Pass(_, PassStep::Circumduction) if recording => HandActivity::Circumduction,
-            HandStep::Pass(_, PassStep::Opposition) if recording => HandActivity::Opposition(fingers),
+            HandStep::Pass(_, PassStep::Opposition) if recording => {
+                HandActivity::Opposition(fingers)
+            }
             HandStep::Pass(..) => HandActivity::Reference,
             HandStep::Trials if recording => {
-                if p.trials().len() % 2 == 1 && !fingers.is_empty() && p.digits().contains(&Digit::Thumb) {
+                if p.trials().len() % 2 == 1
+                    && !fingers.is_empty()
+                    && p.digits().contains(&Digit::Thumb)
+                {
                     // The pinch: the thumb tip on each fingertip, twice through.
                     HandActivity::Opposition(fingers.iter().chain(&fingers).copied().collect())
                 } else {
@@ -235,7 +257,10 @@ impl HandSession {
         };
         let on: Vec<Digit> = match self.protocol.current() {
             HandStep::Trials => Vec::new(),
-            HandStep::Pass(d, _) => plan.pass_of(d).map(|(i, _)| plan.passes[i].clone()).unwrap_or_default(),
+            HandStep::Pass(d, _) => plan
+                .pass_of(d)
+                .map(|(i, _)| plan.passes[i].clone())
+                .unwrap_or_default(),
             HandStep::Model => plan.passes.last().cloned().unwrap_or_default(),
             HandStep::Setup | HandStep::StylusPivot => plan.passes[0].clone(),
         };
@@ -257,7 +282,12 @@ fn push_angles(h: &mut AngleHistory, t: f64, a: [Option<f64>; 3]) {
 /// What the stations carry while `on` wear the roaming pairs (one pair each, in order).
 pub fn carriers(plan: &HandPlan, on: &[Digit]) -> Vec<(Station, Carrier)> {
     let mut m = vec![(plan.stations.dorsum, Carrier::Dorsum)];
-    m.extend(plan.stations.distal.iter().map(|&(d, s)| (s, Carrier::Digit(d, 2))));
+    m.extend(
+        plan.stations
+            .distal
+            .iter()
+            .map(|&(d, s)| (s, Carrier::Digit(d, 2))),
+    );
     m.extend(plan.stations.stylus.map(|s| (s, Carrier::Stylus)));
     for (pair, &d) in plan.pairs.iter().zip(on) {
         m.push((pair[0], Carrier::Digit(d, 0)));
@@ -303,6 +333,9 @@ pub struct HandView {
     pub trial_placed: (usize, usize),
     /// Each digit's angles.
     pub angles: Vec<(Digit, AngleHistory)>,
+    /// What each station of the plan carries now, by its file name (`dorsum`,
+    /// `thumb.distal`, `index.proximal` while the index wears the pair, `stylus`).
+    pub station_names: Vec<(Station, String)>,
 }
 
 impl HandView {
@@ -324,16 +357,33 @@ impl HandView {
                 _ => None,
             },
             recording_frames: p.recording_frames(),
-            model: p.model().map(|m| m.as_ref().map(|_| ()).map_err(Clone::clone)),
+            model: p
+                .model()
+                .map(|m| m.as_ref().map(|_| ()).map_err(Clone::clone)),
             reports: h.reports.clone(),
-            cmc: h
-                .model
-                .as_ref()
-                .and_then(|m| m.digit(Digit::Thumb)?.cmc.as_ref().map(|c| (c.separation_mm, c.angle_between_deg))),
+            cmc: h.model.as_ref().and_then(|m| {
+                m.digit(Digit::Thumb)?
+                    .cmc
+                    .as_ref()
+                    .map(|c| (c.separation_mm, c.angle_between_deg))
+            }),
             trials: p.trials().to_vec(),
             next_trial: p.next_trial_name(),
             trial_placed: h.trial_placed,
             angles: h.angles.iter().map(|(d, a)| (*d, a.clone())).collect(),
+            station_names: h
+                .carriers()
+                .into_iter()
+                .map(|(s, c)| {
+                    let name = match c {
+                        Carrier::Dorsum => "dorsum".to_owned(),
+                        Carrier::Stylus => "stylus".to_owned(),
+                        Carrier::Digit(d, 2) => format!("{d}.distal"),
+                        Carrier::Digit(d, k) => format!("{d}.{}", d.roaming_stations()[k.min(1)]),
+                    };
+                    (s, name)
+                })
+                .collect(),
         }
     }
 

@@ -9,8 +9,10 @@ use crate::live::SessionState;
 use crate::session::{Command, Input};
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::{HandBuildOptions, HandModel};
-use phalanx_session::protocol::hand::{HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep};
 use phalanx_session::protocol::Step;
+use phalanx_session::protocol::hand::{
+    HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep,
+};
 use std::sync::mpsc::Sender;
 
 /// The stations of the unit: the simulated Liberty's 16; a real unit's, the
@@ -39,7 +41,11 @@ fn setup_of(l: &SessionState, digits: Vec<Digit>) -> HandSetup {
 /// The setup's digit choice: several digits start (or change) the hand
 /// session; one is the single-finger session as it has always been.
 pub fn set_digits(l: &mut SessionState, digits: Vec<Digit>) -> Result<(), String> {
-    if l.protocol.current() != Step::Setup || l.hand.as_ref().is_some_and(|h| h.protocol.is_done(HandStep::Setup)) {
+    if l.protocol.current() != Step::Setup
+        || l.hand
+            .as_ref()
+            .is_some_and(|h| h.protocol.is_done(HandStep::Setup))
+    {
         return Err("the digits are chosen in the setup, before it is accepted".into());
     }
     if digits.len() <= 1 {
@@ -50,7 +56,10 @@ pub fn set_digits(l: &mut SessionState, digits: Vec<Digit>) -> Result<(), String
     match l.hand.as_mut() {
         Some(h) => h.protocol.set_setup(setup).map_err(|e| e.to_string()),
         None => {
-            l.hand = Some(HandSession::new(HandProtocol::new(setup, HandGates::default())));
+            l.hand = Some(HandSession::new(HandProtocol::new(
+                setup,
+                HandGates::default(),
+            )));
             Ok(())
         }
     }
@@ -114,9 +123,11 @@ pub fn apply_hand(
             std::thread::Builder::new()
                 .name("model".into())
                 .spawn(move || {
-                    let result = std::panic::catch_unwind(|| HandModel::build(&capture, &HandBuildOptions::default()))
-                        .map_err(|_| "the model thread stopped".to_owned())
-                        .and_then(|built| built.map_err(|e| e.to_string()));
+                    let result = std::panic::catch_unwind(|| {
+                        HandModel::build(&capture, &HandBuildOptions::default())
+                    })
+                    .map_err(|_| "the model thread stopped".to_owned())
+                    .and_then(|built| built.map_err(|e| e.to_string()));
                     let _ = tx.send(Input::HandModel(Box::new(result)));
                 })
                 .map_err(|e| format!("cannot start the model thread: {e}"))?;

@@ -2,8 +2,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use phalanx_liberty::driver::Link;
 use phalanx_core::digit::Digit;
+use phalanx_liberty::driver::Link;
 use phalanx_session::protocol::Step;
 use phalanx_session::protocol::hand::{HandStep, PassStep};
 use phalanx_studio::autopilot::Autopilot;
@@ -188,8 +188,7 @@ fn main() -> anyhow::Result<()> {
         subject,
     };
     let digits = parse_digits(&args.digits).map_err(|e| anyhow::anyhow!("--digits: {e}"))?;
-    let studio =
-        Studio::start_with_digits(&config, &digits).context("cannot start the session")?;
+    let studio = Studio::start_with_digits(&config, &digits).context("cannot start the session")?;
     if let Some(port) = args.igtl {
         studio.command(Command::Igtl(Some(IgtlRequest {
             port,
@@ -382,13 +381,17 @@ fn headless(mut studio: Studio, until: Step) -> anyhow::Result<()> {
             println!("thumb cmc separation_mm={sep:.1} angle_deg={angle:.1}");
         }
         let (frames, placed) = h.trial_placed;
-        println!("trials {} six_receiver_frames={frames} digit_placements={placed}", h.trials.join(","));
+        println!(
+            "trials {} six_receiver_frames={frames} digit_placements={placed}",
+            h.trials.join(",")
+        );
     }
     println!(
         "finished step={} recorded={} written={written} dropped={} dir={}",
-        l.hand
-            .as_ref()
-            .map_or_else(|| l.protocol.current().to_string(), |h| h.current.to_string()),
+        l.hand.as_ref().map_or_else(
+            || l.protocol.current().to_string(),
+            |h| h.current.to_string()
+        ),
         l.frames_recorded,
         l.device.dropped,
         l.dir.display()

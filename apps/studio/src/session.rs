@@ -9,14 +9,14 @@ use crate::recorder::RecorderMsg;
 use phalanx_core::capture::SessionMeta;
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::HandModel;
-use phalanx_session::protocol::hand::HandStep;
 use phalanx_core::math::Rotation3;
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::sample::{Hand, Segment, StationMap};
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::{Server, ServerConfig};
-use phalanx_session::protocol::resume::{Resumed, reopen};
 use phalanx_session::protocol::hand::HandRecord;
+use phalanx_session::protocol::hand::HandStep;
+use phalanx_session::protocol::resume::{Resumed, reopen};
 use phalanx_session::protocol::{Gates, ModelFailure, Phase, Protocol, Record, Step};
 use phalanx_synth::Activity;
 use std::path::Path;
@@ -225,27 +225,27 @@ pub fn run(
                     l.true_joints = truth;
                     l.frame = Some(frame);
                 } else {
-                records.extend(l.protocol.push(&frame));
-                if !l.protocol.is_done(Step::Reference) {
-                    reference_rel = None;
-                } else if reference_rel.is_none() {
-                    reference_rel = reference_relatives(&l.protocol);
-                }
-                let segments = update_live(l, &frame, reference_rel.as_ref(), igtl.is_some());
-                if let Some((server, clock)) = igtl.as_mut() {
-                    // Hands the frame to the server's client queues and returns: a
-                    // slow client is dropped, never waited for.
-                    server.publish(frame_messages(clock, born, &frame, &segments));
-                    if igtl_shown.elapsed() >= IGTL_STATUS_EVERY {
-                        igtl_shown = Instant::now();
-                        l.igtl = Some(IgtlStatus {
-                            address: server.local_addr(),
-                            stats: server.stats(),
-                        });
+                    records.extend(l.protocol.push(&frame));
+                    if !l.protocol.is_done(Step::Reference) {
+                        reference_rel = None;
+                    } else if reference_rel.is_none() {
+                        reference_rel = reference_relatives(&l.protocol);
                     }
-                }
-                l.true_joints = truth;
-                l.frame = Some(frame);
+                    let segments = update_live(l, &frame, reference_rel.as_ref(), igtl.is_some());
+                    if let Some((server, clock)) = igtl.as_mut() {
+                        // Hands the frame to the server's client queues and returns: a
+                        // slow client is dropped, never waited for.
+                        server.publish(frame_messages(clock, born, &frame, &segments));
+                        if igtl_shown.elapsed() >= IGTL_STATUS_EVERY {
+                            igtl_shown = Instant::now();
+                            l.igtl = Some(IgtlStatus {
+                                address: server.local_addr(),
+                                stats: server.stats(),
+                            });
+                        }
+                    }
+                    l.true_joints = truth;
+                    l.frame = Some(frame);
                 }
             }
             Some(DeviceEvent::Opened(info)) => device_opened(l, *info, device),

@@ -256,13 +256,20 @@ impl Live {
             report: s.report.clone(),
             skeleton: match &s.hand {
                 // The scene draws the digits once a model places them.
-                Some(h) if h.digits.iter().any(|d| d.joints.iter().any(Option::is_some)) => {
+                Some(h)
+                    if h.digits
+                        .iter()
+                        .any(|d| d.joints.iter().any(Option::is_some)) =>
+                {
                     Some([None; 4])
                 }
                 Some(_) => None,
                 None => s.skeleton,
             },
-            digits: s.hand.as_ref().map_or_else(|| s.digits.clone(), |h| h.digits.clone()),
+            digits: s
+                .hand
+                .as_ref()
+                .map_or_else(|| s.digits.clone(), |h| h.digits.clone()),
             truth: s.truth.clone(),
             dir: s.dir.clone(),
             frames_received: s.frames_received,

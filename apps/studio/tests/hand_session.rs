@@ -18,7 +18,15 @@ use std::process::Command;
 /// Runs the headless studio on `dir` until `until`; its stdout lines.
 fn headless(dir: &Path, digits: &str, until: &str) -> Vec<String> {
     let out = Command::new(env!("CARGO_BIN_EXE_phalanx-studio"))
-        .args(["--headless", "--speed", "25", "--subject", "H", "--seed", "5"])
+        .args([
+            "--headless",
+            "--speed",
+            "25",
+            "--subject",
+            "H",
+            "--seed",
+            "5",
+        ])
         .args(["--digits", digits, "--until", until, "--out"])
         .arg(dir)
         .output()
@@ -57,12 +65,22 @@ fn check_hand_folder(dir: &Path, digits: &[Digit]) {
     assert!(capture.trials.iter().any(|t| t.name == "six_receiver"));
     // The trial holds only the staying receivers: the dorsum and the nails.
     let staying = 1 + digits.len();
-    assert!(capture.trials[0].frames.iter().all(|f| f.samples.len() <= staying));
+    assert!(
+        capture.trials[0]
+            .frames
+            .iter()
+            .all(|f| f.samples.len() <= staying)
+    );
     for pass in &capture.passes {
-        assert!(pass.capture.stylus_pivot.len() >= 480, "{}: the session's pivot", pass.digit);
+        assert!(
+            pass.capture.stylus_pivot.len() >= 480,
+            "{}: the session's pivot",
+            pass.digit
+        );
         assert_eq!(pass.capture.landmarks.len(), 4);
     }
-    let built = HandModel::build(&capture, &HandBuildOptions::default()).expect("the folder builds");
+    let built =
+        HandModel::build(&capture, &HandBuildOptions::default()).expect("the folder builds");
     let saved = HandModel::from_json(&std::fs::read_to_string(dir.join("model.json")).unwrap())
         .expect("model.json is a hand model");
     assert_eq!(saved.digit_list(), built.digit_list());
@@ -73,10 +91,19 @@ fn check_hand_folder(dir: &Path, digits: &[Digit]) {
 fn headless_walks_index_and_middle_to_a_hand_model_and_a_six_receiver_trial() {
     let dir = tempfile::tempdir().unwrap();
     let out = headless(dir.path(), "index,middle", "trials");
-    for step in ["index: Place the roaming pair", "middle: Grasp", "Hand model", "Trials"] {
+    for step in [
+        "index: Place the roaming pair",
+        "middle: Grasp",
+        "Hand model",
+        "Trials",
+    ] {
         assert!(out.contains(&format!("step {step}")), "{out:#?}");
     }
-    assert!(out.iter().any(|l| l.starts_with("digit middle lengths_mm=")), "{out:#?}");
+    assert!(
+        out.iter()
+            .any(|l| l.starts_with("digit middle lengths_mm=")),
+        "{out:#?}"
+    );
     check_hand_folder(dir.path(), &[Digit::Index, Digit::Middle]);
 }
 
@@ -84,10 +111,36 @@ fn headless_walks_index_and_middle_to_a_hand_model_and_a_six_receiver_trial() {
 fn a_hand_session_stopped_after_its_pivot_reopens_there_and_completes() {
     let dir = tempfile::tempdir().unwrap();
     let out = headless(dir.path(), "index,middle", "pivot");
-    assert!(out.last().unwrap().starts_with("finished step=index: Place"), "{out:#?}");
+    assert!(
+        out.last()
+            .unwrap()
+            .starts_with("finished step=index: Place"),
+        "{out:#?}"
+    );
     // Reopened with other digits asked for: the folder's own are kept.
     let out = headless(dir.path(), "all", "trials");
     assert!(out.iter().any(|l| l.starts_with("resumed ")), "{out:#?}");
     assert!(!out.contains(&"step Stylus pivot".to_owned()), "{out:#?}");
     check_hand_folder(dir.path(), &[Digit::Index, Digit::Middle]);
+}
+
+/// Thumb, index and middle: on the simulated 16-station unit one pass
+/// instruments all three (three roaming pairs); the thumb's pass adds its
+/// circumduction and opposition, and its model has the CMC's two axes.
+#[test]
+fn headless_walks_thumb_index_and_middle_with_the_thumbs_motions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = headless(dir.path(), "thumb,index,middle", "trials");
+    for step in ["thumb: Circumduction", "thumb: Opposition", "Hand model"] {
+        assert!(out.contains(&format!("step {step}")), "{out:#?}");
+    }
+    assert!(
+        out.iter()
+            .any(|l| l.starts_with("thumb cmc separation_mm=")),
+        "{out:#?}"
+    );
+    for file in ["circumduction.csv", "opposition.csv"] {
+        assert!(dir.path().join("thumb").join(file).is_file(), "{file}");
+    }
+    check_hand_folder(dir.path(), &[Digit::Thumb, Digit::Index, Digit::Middle]);
 }

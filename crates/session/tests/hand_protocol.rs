@@ -181,7 +181,12 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
     // The pair still on the index: caught, and the index named. Without a bend
     // the check asks for one.
     run.act(HandActivity::Reference, 4.5);
-    assert!(matches!(run.accept(), Err(HandBlocked::Bend { digit: Digit::Middle })));
+    assert!(matches!(
+        run.accept(),
+        Err(HandBlocked::Bend {
+            digit: Digit::Middle
+        })
+    ));
     run.act(HandActivity::Grasp(Digit::Middle), 5.0);
     let wrong = run.p.placement(Digit::Middle).unwrap();
     let err = run.accept().unwrap_err();

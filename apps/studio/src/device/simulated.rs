@@ -80,7 +80,11 @@ impl Simulated {
                 ..SimConfig::default()
             };
             let stations: Vec<Station> = (1..=SIMULATED_HAND_STATIONS).collect();
-            let mut live = HandLive::new(HandSubject::random(&self.subject, self.seed), &config, &stations);
+            let mut live = HandLive::new(
+                HandSubject::random(&self.subject, self.seed),
+                &config,
+                &stations,
+            );
             // The hand's clock starts where the finger's is, so that frames run on.
             while live.time_s() < self.hand.time_s() {
                 live.next_frame();

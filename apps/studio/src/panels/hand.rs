@@ -36,8 +36,17 @@ pub(super) fn digit_choice_ui(ui: &mut Ui, asked: &[Digit], commands: &mut Vec<C
 /// a Redo button on each done one.
 pub(super) fn hand_steps_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command>) {
     ui.heading("Hand session");
-    let digits: Vec<&str> = h.plan.as_ref().map(|p| p.digits.iter().map(|d| d.name()).collect()).unwrap_or_default();
-    ui.label(format!("Subject {} · {} hand · {}", l.protocol.meta().subject, l.protocol.meta().hand, digits.join(", ")));
+    let digits: Vec<&str> = h
+        .plan
+        .as_ref()
+        .map(|p| p.digits.iter().map(|d| d.name()).collect())
+        .unwrap_or_default();
+    ui.label(format!(
+        "Subject {} · {} hand · {}",
+        l.protocol.meta().subject,
+        l.protocol.meta().hand,
+        digits.join(", ")
+    ));
     ui.separator();
     egui::ScrollArea::vertical().show(ui, |ui| {
         let mut digit = None;
@@ -63,7 +72,8 @@ pub(super) fn hand_steps_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut 
             ui.horizontal(|ui| {
                 ui.label(RichText::new(mark).color(colour).strong());
                 ui.label(RichText::new(title).color(colour));
-                if done && !current && step != HandStep::Setup && ui.small_button("Redo").clicked() {
+                if done && !current && step != HandStep::Setup && ui.small_button("Redo").clicked()
+                {
                     commands.push(Command::RedoHand(step));
                 }
             });
@@ -75,18 +85,25 @@ pub(super) fn hand_steps_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut 
 /// and the unit's budget.
 fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command>) {
     digit_choice_ui(ui, &h.asked, commands);
-    ui.label(format!("Unit: {} stations · device {}", h.unit_stations, l.protocol.meta().device));
+    ui.label(format!(
+        "Unit: {} stations · device {}",
+        h.unit_stations,
+        l.protocol.meta().device
+    ));
     match &h.plan {
         Ok(plan) => {
-            ui.label(RichText::new(format!(
-                "Station plan: {} of {} stations, {} roaming pair{}, {} pass{}",
-                plan.stations_used(),
-                plan.unit_stations,
-                plan.pairs.len(),
-                if plan.pairs.len() == 1 { "" } else { "s" },
-                plan.passes.len(),
-                if plan.passes.len() == 1 { "" } else { "es" },
-            )).strong());
+            ui.label(
+                RichText::new(format!(
+                    "Station plan: {} of {} stations, {} roaming pair{}, {} pass{}",
+                    plan.stations_used(),
+                    plan.unit_stations,
+                    plan.pairs.len(),
+                    if plan.pairs.len() == 1 { "" } else { "s" },
+                    plan.passes.len(),
+                    if plan.passes.len() == 1 { "" } else { "es" },
+                ))
+                .strong(),
+            );
             let frame = l.frame.as_ref();
             egui::Grid::new("hand_plan").striped(true).show(ui, |ui| {
                 for head in ["station", "carries", "seen"] {
@@ -97,7 +114,10 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
                     ui.label(s.to_string());
                     ui.label(what);
                     let seen = frame.and_then(|f| f.pose(s)).is_some();
-                    ui.colored_label(if seen { GOOD } else { BAD }, if seen { "seen" } else { "NOT SEEN" });
+                    ui.colored_label(
+                        if seen { GOOD } else { BAD },
+                        if seen { "seen" } else { "NOT SEEN" },
+                    );
                     ui.end_row();
                 }
             });
@@ -105,7 +125,13 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
                 .passes
                 .iter()
                 .enumerate()
-                .map(|(i, p)| format!("pass {}: {}", i + 1, p.iter().map(|d| d.name()).collect::<Vec<_>>().join(" + ")))
+                .map(|(i, p)| {
+                    format!(
+                        "pass {}: {}",
+                        i + 1,
+                        p.iter().map(|d| d.name()).collect::<Vec<_>>().join(" + ")
+                    )
+                })
                 .collect();
             ui.label(passes.join(" · "));
         }
@@ -129,7 +155,9 @@ fn placement_ui(ui: &mut Ui, h: &HandView, digit: Digit, commands: &mut Vec<Comm
             if ok { GOOD } else { BAD },
             match p.nearest() {
                 Some(n) if n == digit && ok => format!("the roaming pair is on the {digit}"),
-                Some(n) if n != digit => format!("the roaming pair looks to be on the {n}, not the {digit}"),
+                Some(n) if n != digit => {
+                    format!("the roaming pair looks to be on the {n}, not the {digit}")
+                }
                 _ => format!("the roaming pair is not where the {digit}'s would be"),
             },
         );
@@ -159,14 +187,20 @@ fn placement_ui(ui: &mut Ui, h: &HandView, digit: Digit, commands: &mut Vec<Comm
 /// The hand model: Build, then one report row per digit.
 fn hand_model_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command>) {
     ui.horizontal(|ui| {
-        if ui.add_enabled(!l.building, egui::Button::new("Build model")).clicked() {
+        if ui
+            .add_enabled(!l.building, egui::Button::new("Build model"))
+            .clicked()
+        {
             commands.push(Command::BuildModel);
         }
         if l.building {
             ui.spinner();
             ui.label("building every digit…");
         }
-        if ui.add_enabled(matches!(h.model, Some(Ok(()))), egui::Button::new("Next")).clicked() {
+        if ui
+            .add_enabled(matches!(h.model, Some(Ok(()))), egui::Button::new("Next"))
+            .clicked()
+        {
             commands.push(Command::Next);
         }
     });
@@ -183,13 +217,21 @@ pub fn hand_report_ui(ui: &mut Ui, h: &HandView) {
     }
     ui.label(RichText::new("Hand model, per digit").strong());
     egui::Grid::new("hand_report").striped(true).show(ui, |ui| {
-        for head in ["digit", "bones (mm)", "joint: range°, centre-axis mm", "pivot mm"] {
+        for head in [
+            "digit",
+            "bones (mm)",
+            "joint: range°, centre-axis mm",
+            "pivot mm",
+        ] {
             ui.strong(head);
         }
         ui.end_row();
         for (d, r) in &h.reports {
             ui.label(d.name());
-            ui.label(format!("{:.1} / {:.1} / {:.1}", r.lengths_mm[0], r.lengths_mm[1], r.lengths_mm[2]));
+            ui.label(format!(
+                "{:.1} / {:.1} / {:.1}",
+                r.lengths_mm[0], r.lengths_mm[1], r.lengths_mm[2]
+            ));
             let joints: Vec<String> = r
                 .joints
                 .iter()
@@ -198,7 +240,8 @@ pub fn hand_report_ui(ui: &mut Ui, h: &HandView) {
                         "{} {:.0}°, {}",
                         d.joint_name(j.joint),
                         j.range_deg,
-                        j.centre_to_axis_mm.map_or_else(|| "—".to_owned(), |m| format!("{m:.1}"))
+                        j.centre_to_axis_mm
+                            .map_or_else(|| "—".to_owned(), |m| format!("{m:.1}"))
                     )
                 })
                 .collect();
@@ -219,14 +262,26 @@ pub fn hand_report_ui(ui: &mut Ui, h: &HandView) {
 fn hand_trials_ui(ui: &mut Ui, h: &HandView, commands: &mut Vec<Command>) {
     let recording = h.phase == Phase::Recording;
     ui.horizontal(|ui| {
-        if ui.add_enabled(!recording, egui::Button::new(format!("Start trial ({})", h.next_trial))).clicked() {
+        if ui
+            .add_enabled(
+                !recording,
+                egui::Button::new(format!("Start trial ({})", h.next_trial)),
+            )
+            .clicked()
+        {
             commands.push(Command::Start);
         }
-        if ui.add_enabled(recording, egui::Button::new("Stop trial")).clicked() {
+        if ui
+            .add_enabled(recording, egui::Button::new("Stop trial"))
+            .clicked()
+        {
             commands.push(Command::Stop);
         }
         if recording {
-            ui.label(RichText::new(format!("recording… {} frames", h.recording_frames)).color(Color32::RED));
+            ui.label(
+                RichText::new(format!("recording… {} frames", h.recording_frames))
+                    .color(Color32::RED),
+            );
         }
     });
     if !h.trials.is_empty() {

@@ -191,9 +191,16 @@ fn hand_right_ui(
         let colour = if q.passes() { GOOD } else { BAD };
         let cmp = if q.lower_is_better { "≤" } else { "≥" };
         ui.label(
-            RichText::new(format!("{}: {:.1} {} (needs {cmp} {:.1})", q.name, q.value, q.unit, q.limit))
-                .color(colour)
-                .size(16.0),
+            RichText::new(if q.unit == "mm" {
+                format!("{}: {:.1} mm (needs {cmp} {:.1})", q.name, q.value, q.limit)
+            } else {
+                format!(
+                    "{}: {:.0} {} (needs {cmp} {:.0})",
+                    q.name, q.value, q.unit, q.limit
+                )
+            })
+            .color(colour)
+            .size(16.0),
         );
     }
     ui.separator();

@@ -31,9 +31,21 @@ pub(super) fn scene_of(l: &Live) -> Scene {
         return scene;
     };
     let meta = l.protocol.meta();
+    // A hand session's stations by the plan's names (the pass's roles do not
+    // name the other digits' nails).
+    let hand_name = |st| {
+        l.hand
+            .as_ref()
+            .and_then(|h| h.station_names.iter().find(|(s, _)| *s == st))
+            .map(|(_, n)| n.clone())
+    };
+    let is_stylus = |st| match &l.hand {
+        Some(_) => hand_name(st).as_deref() == Some("stylus"),
+        None => meta.stations.segment(st) == Some(Segment::Stylus),
+    };
     for s in &frame.samples {
         let role = meta.stations.segment(s.station);
-        if role == Some(Segment::Stylus) {
+        if is_stylus(s.station) {
             continue;
         }
         let m = s.pose.rotation.matrix();
@@ -42,19 +54,27 @@ pub(super) fn scene_of(l: &Live) -> Scene {
             m.column(1).into_owned(),
             m.column(2).into_owned(),
         ];
-        let label = role.map_or_else(
-            || format!("{}", s.station),
-            |r| format!("{} {r}", s.station),
-        );
+        let label = match (&l.hand, hand_name(s.station)) {
+            (Some(_), Some(n)) => format!("{} {n}", s.station),
+            (Some(_), None) => format!("{}", s.station),
+            (None, _) => role.map_or_else(
+                || format!("{}", s.station),
+                |r| format!("{} {r}", s.station),
+            ),
+        };
         scene
             .receivers
             .push((s.pose.translation.into(), axes, label));
     }
-    if let Some(p) = meta
-        .stations
-        .station(Segment::Stylus)
-        .and_then(|st| frame.pose(st))
-    {
+    let stylus = match &l.hand {
+        Some(h) => h
+            .station_names
+            .iter()
+            .find(|(_, n)| n == "stylus")
+            .map(|(s, _)| *s),
+        None => meta.stations.station(Segment::Stylus),
+    };
+    if let Some(p) = stylus.and_then(|st| frame.pose(st)) {
         scene.stylus = Some((p.translation.into(), l.protocol.stylus_tip()));
     }
     // Landmarks are where the stylus touched them, in the world: they mean

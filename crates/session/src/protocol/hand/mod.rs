@@ -190,7 +190,8 @@ pub enum HandBlocked {
 
 fn capitalised(s: &str) -> String {
     let mut c = s.chars();
-    c.next().map_or_else(String::new, |f| f.to_uppercase().chain(c).collect())
+    c.next()
+        .map_or_else(String::new, |f| f.to_uppercase().chain(c).collect())
 }
 
 fn list(stations: &[Station]) -> String {
@@ -1215,7 +1216,11 @@ impl HandProtocol {
                         "receiver {a} on the {d}'s {na} phalanx and receiver {b} on its {nb} phalanx"
                     )
                 };
-                let bend = if d.is_thumb() { "bend and straighten the thumb" } else { "bend and straighten the finger" };
+                let bend = if d.is_thumb() {
+                    "bend and straighten the thumb"
+                } else {
+                    "bend and straighten the finger"
+                };
                 if plan.moves_onto(d) && !plan.digits_before(d).is_empty() {
                     format!(
                         "Move the roaming receivers onto the {d}: {bones}. Leave the dorsum and the \

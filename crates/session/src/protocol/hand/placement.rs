@@ -124,7 +124,9 @@ impl Placement {
                 self.digit
             ))
         })?;
-        let bent = self.co.filter(|c| c.nail_travel_mm >= CO_MOTION_MIN_TRAVEL_MM);
+        let bent = self
+            .co
+            .filter(|c| c.nail_travel_mm >= CO_MOTION_MIN_TRAVEL_MM);
         if let Some(co) = bent {
             co.check(self.digit, self.outer).map_err(|e| match (e, self.kept_by()) {
                 (HandBlocked::Misplaced { digit, why }, Some(on)) => HandBlocked::Misplaced {
