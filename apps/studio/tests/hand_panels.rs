@@ -174,7 +174,7 @@ fn the_hand_setup_draws_the_digit_choice_and_the_station_plan() {
     h.get_by_label("dorsum: the back of the hand, all session");
     h.get_by_label("thumb.distal: the thumb's thumbnail, all session");
     h.get_by_label("pass 1: thumb + index + middle + ring · pass 2: little");
-    h.get_by_label("roaming: thumb.metacarpal, little.proximal (passes: thumb → little)");
+    h.get_by_label("roaming: thumb.metacarpal, little.proximal (passes: thumb, then little)");
     h.snapshot("hand_setup");
     h.get_by_label("thumb, index, middle").click();
     h.run();
@@ -196,11 +196,12 @@ fn the_hand_setup_draws_the_digit_choice_and_the_station_plan() {
     }
     let mut h = harness(Live::of(&s));
     h.run();
-    h.get_by_label(
-        "The thumb, index, middle, ring, little need 9 stations (the dorsum, 5 distal receivers, \
-         the roaming pair, the stylus), but this unit has 8: choose fewer digits (this unit \
-         carries at most 4 in one session) or a unit with more stations.",
-    );
+    // As the step's prompt and as the plan's refusal.
+    let refusal = "The thumb, index, middle, ring, little need 9 stations (the dorsum, 5 distal \
+                   receivers, the roaming pair, the stylus), but this unit has 8: choose fewer \
+                   digits (this unit carries at most 4 in one session) or a unit with more stations.";
+    assert_eq!(h.query_all_by_label(refusal).count(), 2);
+    assert!(h.query_by_label("Station plan").is_none());
 }
 
 /// The middle's pass on a 6-station unit (one roaming pair) with the pair

@@ -9,7 +9,13 @@ use phalanx_session::protocol::Step;
 
 /// The gate's figure and its limit, green when it passes.
 pub(super) fn quality_ui(ui: &mut Ui, protocol: &ProtocolView) {
-    if let Some(q) = protocol.quality() {
+    quality_figure_ui(ui, protocol.quality());
+}
+
+/// A quality figure and its limit, green when it passes (any step's, a hand
+/// step's too).
+pub(super) fn quality_figure_ui(ui: &mut Ui, quality: Option<phalanx_session::protocol::Quality>) {
+    if let Some(q) = quality {
         let colour = if q.passes() { GOOD } else { BAD };
         let value = if q.unit == "mm" {
             format!("{:.2} {}", q.value, q.unit)

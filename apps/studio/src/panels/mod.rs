@@ -187,22 +187,7 @@ fn hand_right_ui(
     ui.heading(h.current.to_string());
     ui.label(RichText::new(&h.instructions).size(15.0));
     ui.add_space(6.0);
-    if let Some(q) = h.quality {
-        let colour = if q.passes() { GOOD } else { BAD };
-        let cmp = if q.lower_is_better { "≤" } else { "≥" };
-        ui.label(
-            RichText::new(if q.unit == "mm" {
-                format!("{}: {:.1} mm (needs {cmp} {:.1})", q.name, q.value, q.limit)
-            } else {
-                format!(
-                    "{}: {:.0} {} (needs {cmp} {:.0})",
-                    q.name, q.value, q.unit, q.limit
-                )
-            })
-            .color(colour)
-            .size(16.0),
-        );
-    }
+    figure::quality_figure_ui(ui, h.quality);
     ui.separator();
     hand::hand_step_ui(ui, l, h, commands);
     if let Some(message) = &l.message {

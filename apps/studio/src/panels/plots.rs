@@ -79,8 +79,8 @@ pub(super) fn hand_angles_ui(
         .or(current.filter(|d| digits.contains(d)))
         .or(digits.first().copied());
     ui.horizontal(|ui| {
-        ui.label(RichText::new("Joint angles of").strong());
-        egui::ComboBox::from_id_salt("angle_digit")
+        ui.label(RichText::new("Joint angles").strong());
+        egui::ComboBox::from_label("of the digit")
             .selected_text(shown.map_or("—", |d| d.name()))
             .show_ui(ui, |ui| {
                 for d in &digits {

@@ -243,7 +243,7 @@ impl CoMotion {
             return Err(HandBlocked::Misplaced {
                 digit,
                 why: format!(
-                    "in the grasp the {digit}'s nail moved {:.0} mm, but its distance to roaming \
+                    "as the {digit} bent, its nail moved {:.0} mm, but its distance to roaming \
                      receiver {outer} went from {lo:.0} to {hi:.0} mm (a receiver on the same \
                      digit keeps it within {CO_MOTION_MM:.0} mm): that receiver is on another digit",
                     self.nail_travel_mm

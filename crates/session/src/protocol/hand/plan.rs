@@ -207,7 +207,11 @@ impl HandPlan {
                     .collect();
                 rows.push((
                     s,
-                    format!("roaming: {} (passes: {})", names.join(", "), on.join(" → ")),
+                    format!(
+                        "roaming: {} (passes: {})",
+                        names.join(", "),
+                        on.join(", then ")
+                    ),
                 ));
             }
         }
