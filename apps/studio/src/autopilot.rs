@@ -130,8 +130,11 @@ impl Autopilot {
                 }
                 settled.then_some(Command::Next)
             }
-            (HandStep::StylusPivot | HandStep::Pass(_, PassStep::Grasp), Phase::Idle)
-            | (HandStep::Pass(_, PassStep::Circumduction | PassStep::Opposition), Phase::Idle)
+            (
+                HandStep::StylusPivot
+                | HandStep::Pass(_, PassStep::Grasp | PassStep::Circumduction | PassStep::Opposition),
+                Phase::Idle,
+            )
             | (HandStep::Trials, Phase::Idle | Phase::Recorded) => {
                 settled.then_some(Command::Start)
             }

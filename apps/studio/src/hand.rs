@@ -216,7 +216,9 @@ impl HandSession {
         let recording = p.phase() == Phase::Recording;
         let fingers: Vec<Digit> = p.digits().into_iter().filter(|d| !d.is_thumb()).collect();
         match p.current() {
+            // Nothing recorded at the model, nor between trials.
             HandStep::Setup | HandStep::Model => HandActivity::Rest,
+            HandStep::Trials if !recording => HandActivity::Rest,
             HandStep::StylusPivot => HandActivity::StylusPivot,
             HandStep::Pass(d, PassStep::Landmarks) => {
                 let pass = p.pass(d);
@@ -233,7 +235,7 @@ impl HandSession {
                 HandActivity::Opposition(fingers)
             }
             HandStep::Pass(..) => HandActivity::Reference,
-            HandStep::Trials if recording => {
+            HandStep::Trials => {
                 if p.trials().len() % 2 == 1
                     && !fingers.is_empty()
                     && p.digits().contains(&Digit::Thumb)
@@ -244,7 +246,6 @@ impl HandSession {
                     HandActivity::FreeMotion
                 }
             }
-            HandStep::Trials => HandActivity::Rest,
         }
     }
 

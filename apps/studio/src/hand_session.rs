@@ -53,22 +53,21 @@ pub fn set_digits(l: &mut SessionState, digits: Vec<Digit>) -> Result<(), String
         return Ok(());
     }
     let setup = setup_of(l, digits);
-    match l.hand.as_mut() {
-        Some(h) => h.protocol.set_setup(setup).map_err(|e| e.to_string()),
-        None => {
-            l.hand = Some(HandSession::new(HandProtocol::new(
-                setup,
-                HandGates::default(),
-            )));
-            Ok(())
-        }
+    if let Some(h) = l.hand.as_mut() {
+        h.protocol.set_setup(setup).map_err(|e| e.to_string())
+    } else {
+        l.hand = Some(HandSession::new(HandProtocol::new(
+            setup,
+            HandGates::default(),
+        )));
+        Ok(())
     }
 }
 
 /// Applies a command to the hand session.
 pub fn apply_hand(
     l: &mut SessionState,
-    cmd: Command,
+    cmd: &Command,
     inputs_tx: &Sender<Input>,
 ) -> Result<Vec<HandRecord>, String> {
     let unit = unit_stations(l);
@@ -77,7 +76,7 @@ pub fn apply_hand(
         return Ok(Vec::new());
     };
     let p = &mut h.protocol;
-    if cmd == Command::Start && p.current() == HandStep::Trials {
+    if *cmd == Command::Start && p.current() == HandStep::Trials {
         h.new_trial();
     }
     let p = &mut h.protocol;
@@ -85,6 +84,7 @@ pub fn apply_hand(
         Command::Start => p.start(),
         Command::Stop => Ok(p.stop()),
         Command::Capture(label) => p.capture_landmark(label),
+        Command::RedoHand(step) => p.redo(*step),
         Command::Next => p.accept(),
         Command::Redo(step) => {
             // A single-finger step of the current pass.
@@ -94,13 +94,12 @@ pub fn apply_hand(
                 Step::Grasp => Some(PassStep::Grasp),
                 _ => None,
             };
-            match (p.current_digit(), pass_step, step) {
+            match (p.current_digit(), pass_step, *step) {
                 (_, _, Step::StylusPivot) => p.redo(HandStep::StylusPivot),
                 (Some(d), Some(s), _) => p.redo(HandStep::Pass(d, s)),
                 _ => return Err(format!("{step} is not a step of this pass")),
             }
         }
-        Command::RedoHand(step) => p.redo(step),
         Command::SetSubject(_) | Command::SetHand(_) => {
             let mut setup = p.setup().clone();
             setup.subject = subject;
@@ -149,23 +148,20 @@ pub fn apply_hand(
 pub fn hand_model_built(l: &mut SessionState, result: Result<HandModel, String>) -> Option<String> {
     l.building = false;
     let h = l.hand.as_mut()?;
-    let text = match &result {
-        Ok(model) => {
-            if let Err(e) = h.take_model(model) {
-                l.message = Some(e);
-            }
-            match model.to_json() {
-                Ok(t) => Some(t),
-                Err(e) => {
-                    l.message = Some(format!("model.json: {e}"));
-                    None
-                }
+    let text = if let Ok(model) = &result {
+        if let Err(e) = h.take_model(model) {
+            l.message = Some(e);
+        }
+        match model.to_json() {
+            Ok(t) => Some(t),
+            Err(e) => {
+                l.message = Some(format!("model.json: {e}"));
+                None
             }
         }
-        Err(_) => {
-            h.drop_model();
-            None
-        }
+    } else {
+        h.drop_model();
+        None
     };
     if let Err(e) = h.protocol.set_model(result) {
         l.message = Some(e.to_string());

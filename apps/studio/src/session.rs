@@ -183,7 +183,7 @@ pub fn run(
                     }
                 }
                 Input::Command(cmd) if l.hand.is_some() => {
-                    match crate::hand_session::apply_hand(l, cmd, inputs_tx) {
+                    match crate::hand_session::apply_hand(l, &cmd, inputs_tx) {
                         Ok(r) => {
                             hand_records.extend(r);
                             l.message = None;

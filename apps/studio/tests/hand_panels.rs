@@ -4,6 +4,15 @@
 //! and the hand model's report per digit. The states are made by walking the
 //! hand protocol on the simulated hand's frames in this thread.
 
+// Test code: frame counts of a few seconds at 240 Hz, and unwraps of what the
+// test has just made.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss,
+    clippy::unwrap_used,
+    clippy::expect_used
+)]
+
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use phalanx_core::capture::SessionMeta;
@@ -73,48 +82,42 @@ impl Walk {
         }
     }
 
-    fn ok<T>(&mut self, r: Result<T, phalanx_session::protocol::hand::HandBlocked>, what: &str) {
-        if let Err(e) = r {
-            panic!("{what}: {e}");
-        }
-    }
-
     /// Setup, pivot and the first digit's whole pass.
     fn first_pass(&mut self, d: Digit) {
         self.run(HandActivity::Rest, 0.5);
         let r = self.p.accept();
-        self.ok(r, "setup");
+        ok(r, "setup");
         self.run(HandActivity::StylusPivot, 1.0);
         let r = self.p.start();
-        self.ok(r, "pivot starts");
+        ok(r, "pivot starts");
         self.run(HandActivity::StylusPivot, 4.0);
         let r = self.p.accept();
-        self.ok(r, "pivot");
+        ok(r, "pivot");
         self.run(HandActivity::Grasp(d), 5.0);
         let r = self.p.accept();
-        self.ok(r, "placement");
+        ok(r, "placement");
         self.run(HandActivity::Reference, 1.5);
         let r = self.p.start();
-        self.ok(r, "reference starts");
+        ok(r, "reference starts");
         self.until_idle();
         let r = self.p.accept();
-        self.ok(r, "reference");
+        ok(r, "reference");
         for slot in [Joint::Tip, Joint::Dip, Joint::Pip, Joint::Mp] {
             let label = d.joint_name(slot);
             self.run(HandActivity::Landmark(d, label.to_owned()), 1.0);
             let r = self.p.capture_landmark(label);
-            self.ok(r, "capture");
+            ok(r, "capture");
             self.until_idle();
         }
         let r = self.p.accept();
-        self.ok(r, "landmarks");
+        ok(r, "landmarks");
         self.run(HandActivity::Reference, 1.0);
         let r = self.p.start();
-        self.ok(r, "grasp starts");
+        ok(r, "grasp starts");
         self.live.set_activity(HandActivity::Grasp(d));
         self.until_idle();
         let r = self.p.accept();
-        self.ok(r, "grasp");
+        ok(r, "grasp");
     }
 
     /// The drawing's state: the session thread's, with this protocol.
@@ -137,6 +140,13 @@ impl Walk {
         s.frame = self.last;
         s.hand = Some(HandSession::new(self.p));
         s
+    }
+}
+
+/// A step that must pass, or the test stops with why it did not.
+fn ok<T>(r: Result<T, phalanx_session::protocol::hand::HandBlocked>, what: &str) {
+    if let Err(e) = r {
+        panic!("{what}: {e}");
     }
 }
 
@@ -250,29 +260,29 @@ fn the_hand_report_draws_a_row_per_digit() {
     w.first_pass(Digit::Index);
     w.run(HandActivity::Grasp(Digit::Middle), 5.0);
     let r = w.p.accept();
-    w.ok(r, "the middle's pair is on it");
+    ok(r, "the middle's pair is on it");
     // The middle's pass as the first's, from its reference on.
     w.run(HandActivity::Reference, 1.5);
     let r = w.p.start();
-    w.ok(r, "reference starts");
+    ok(r, "reference starts");
     w.until_idle();
     let r = w.p.accept();
-    w.ok(r, "reference");
+    ok(r, "reference");
     for label in ["tip", "dip", "pip", "mp"] {
         w.run(HandActivity::Landmark(Digit::Middle, label.to_owned()), 1.0);
         let r = w.p.capture_landmark(label);
-        w.ok(r, "capture");
+        ok(r, "capture");
         w.until_idle();
     }
     let r = w.p.accept();
-    w.ok(r, "landmarks");
+    ok(r, "landmarks");
     w.run(HandActivity::Reference, 1.0);
     let r = w.p.start();
-    w.ok(r, "grasp starts");
+    ok(r, "grasp starts");
     w.live.set_activity(HandActivity::Grasp(Digit::Middle));
     w.until_idle();
     let r = w.p.accept();
-    w.ok(r, "grasp");
+    ok(r, "grasp");
     assert_eq!(w.p.current(), HandStep::Model);
     let model = HandModel::build(
         &w.p.hand_capture().expect("a capture"),

@@ -3,6 +3,15 @@
 //! `read_hand` accepts, and a roaming pair left on the digit before is caught
 //! and named.
 
+// Test code: frame counts of a few seconds at 240 Hz, and unwraps of what the
+// test has just made.
+#![allow(
+    clippy::cast_possible_truncation,
+    clippy::cast_sign_loss,
+    clippy::unwrap_used,
+    clippy::expect_used
+)]
+
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::{HandBuildOptions, HandModel};
 use phalanx_core::sample::{Hand, Station};

@@ -98,12 +98,11 @@ impl Simulated {
 
     /// The next frame and, for the single finger, its true joints.
     fn next(&mut self) -> (Frame, Option<phalanx_core::capture::JointPositions>) {
-        match self.whole.as_mut() {
-            Some(w) => (w.next_frame(), None),
-            None => {
-                let frame = self.hand.next_frame();
-                (frame, Some(self.hand.true_joints()))
-            }
+        if let Some(w) = self.whole.as_mut() {
+            (w.next_frame(), None)
+        } else {
+            let frame = self.hand.next_frame();
+            (frame, Some(self.hand.true_joints()))
         }
     }
 }
