@@ -37,27 +37,8 @@ pub(super) fn plots_ui(ui: &mut Ui, l: &Live) {
         })
         .strong(),
     );
-    Plot::new("angles_plot")
-        .height(170.0)
-        .legend(Legend::default())
-        .include_y(0.0)
-        .include_y(90.0)
-        .include_x(-HISTORY_S)
-        .include_x(0.0)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
-        .x_axis_label("s")
-        .show(ui, |plot| {
-            for (k, name) in ["mp", "pip", "dip"].iter().enumerate() {
-                let points: PlotPoints = l
-                    .angles
-                    .iter()
-                    .filter_map(|(t, a)| Some([t - now, a[k]?]))
-                    .collect();
-                plot.line(Line::new(*name, points));
-            }
-        });
+    let names = ["mp", "pip", "dip"].map(str::to_owned);
+    angle_plot_ui(ui, "angles_plot", &names, &l.angles, now);
 }
 
 /// A hand session's angle plot: the digit chosen in its selector (the current
@@ -104,7 +85,19 @@ pub(super) fn hand_angles_ui(
     let Some((_, history)) = h.angles.iter().find(|(x, _)| *x == d) else {
         return;
     };
-    Plot::new("hand_angles_plot")
+    let names = d.joint_names().map(|j| format!("{d}.{j}"));
+    angle_plot_ui(ui, "hand_angles_plot", &names[..3], history, now);
+}
+
+/// The last seconds of three joints' angles, one line each, `names` in order.
+fn angle_plot_ui(
+    ui: &mut Ui,
+    id: &str,
+    names: &[String],
+    history: &std::collections::VecDeque<(f64, [Option<f64>; 3])>,
+    now: f64,
+) {
+    Plot::new(id)
         .height(170.0)
         .legend(Legend::default())
         .include_y(0.0)
@@ -116,12 +109,12 @@ pub(super) fn hand_angles_ui(
         .allow_scroll(false)
         .x_axis_label("s")
         .show(ui, |plot| {
-            for (k, name) in d.joint_names()[..3].iter().enumerate() {
+            for (k, name) in names.iter().enumerate().take(3) {
                 let points: PlotPoints = history
                     .iter()
                     .filter_map(|(t, a)| Some([t - now, a[k]?]))
                     .collect();
-                plot.line(Line::new(format!("{d}.{name}"), points));
+                plot.line(Line::new(name.clone(), points));
             }
         });
 }

@@ -166,6 +166,12 @@ pub enum HandBlocked {
         /// The first step before it not done.
         waits_for: HandStep,
     },
+    /// Nothing recorded yet.
+    #[error("nothing recorded yet for {step}: press Start")]
+    NothingRecorded {
+        /// The step.
+        step: HandStep,
+    },
     /// A recording is under way.
     #[error("{step} is still recording: press Stop first")]
     StillRecording {
@@ -843,31 +849,21 @@ impl HandProtocol {
                 let r = self.pass_mut(d)?.accept()?;
                 out.extend(r.into_iter().map(|r| HandRecord::Pass(d, r)));
             }
-            HandStep::Pass(d, s @ PassStep::Circumduction) => {
-                let frames =
-                    self.extras
-                        .get(&s)
-                        .ok_or(HandBlocked::Step(Blocked::NothingRecorded {
-                            step: Step::Grasp,
-                        }))?;
-                self.check_circumduction(d, frames)?;
+            HandStep::Pass(d, s @ (PassStep::Circumduction | PassStep::Opposition)) => {
+                let frames = self
+                    .extras
+                    .get(&s)
+                    .ok_or(HandBlocked::NothingRecorded { step: current })?;
+                let name = if s == PassStep::Circumduction {
+                    self.check_circumduction(d, frames)?;
+                    CIRCUMDUCTION
+                } else {
+                    self.check_opposition(frames)?;
+                    OPPOSITION
+                };
                 out.push(HandRecord::Pass(
                     d,
-                    Record::Finish(RecordingFile::Named(CIRCUMDUCTION.to_owned())),
-                ));
-                self.extras_done.insert(s, true);
-            }
-            HandStep::Pass(d, s @ PassStep::Opposition) => {
-                let frames =
-                    self.extras
-                        .get(&s)
-                        .ok_or(HandBlocked::Step(Blocked::NothingRecorded {
-                            step: Step::Grasp,
-                        }))?;
-                self.check_opposition(frames)?;
-                out.push(HandRecord::Pass(
-                    d,
-                    Record::Finish(RecordingFile::Named(OPPOSITION.to_owned())),
+                    Record::Finish(RecordingFile::Named(name.to_owned())),
                 ));
                 self.extras_done.insert(s, true);
             }
