@@ -54,7 +54,7 @@ hand() {
     local pid=$!
     waitfor "$OUT-hand/thumb/grasp.csv.partial"; sleep 3; shot hand-thumb
     waitfor "$OUT-hand/model.json"; sleep 1; shot hand-report
-    waitfor "$OUT-hand/trials/six_receiver.csv.partial"; sleep 2; shot hand-trial
+    waitfor "$OUT-hand/trials/six_receiver.csv"; sleep 1; shot hand-trial
     kill $pid 2>/dev/null || true
     wait $pid 2>/dev/null || true
 }
