@@ -314,6 +314,8 @@ pub struct HandView {
     pub plan: Result<HandPlan, PlanError>,
     /// The digits asked for.
     pub asked: Vec<Digit>,
+    /// Which hand.
+    pub hand: phalanx_core::sample::Hand,
     /// The unit's stations.
     pub unit_stations: usize,
     /// Where the current pass's roaming pair is found.
@@ -352,6 +354,7 @@ impl HandView {
             quality: p.quality(),
             plan: p.plan().cloned().map_err(Clone::clone),
             asked: p.setup().digits.clone(),
+            hand: p.setup().hand,
             unit_stations: p.setup().unit_stations,
             placement: match current {
                 HandStep::Pass(d, PassStep::Place) => p.placement(d),

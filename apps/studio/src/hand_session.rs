@@ -71,7 +71,6 @@ pub fn apply_hand(
     inputs_tx: &Sender<Input>,
 ) -> Result<Vec<HandRecord>, String> {
     let unit = unit_stations(l);
-    let (subject, hand) = (l.protocol.meta().subject.clone(), l.protocol.meta().hand);
     let Some(h) = l.hand.as_mut() else {
         return Ok(Vec::new());
     };
@@ -102,8 +101,11 @@ pub fn apply_hand(
         }
         Command::SetSubject(_) | Command::SetHand(_) => {
             let mut setup = p.setup().clone();
-            setup.subject = subject;
-            setup.hand = hand;
+            match cmd {
+                Command::SetSubject(subject) => setup.subject.clone_from(subject),
+                Command::SetHand(hand) => setup.hand = *hand,
+                _ => {}
+            }
             setup.unit_stations = unit;
             p.set_setup(setup).map(|()| Vec::new())
         }

@@ -272,6 +272,15 @@ pub fn run(
             }
             let _ = recorder.send(RecorderMsg::Hand(r));
         }
+        if l.hand.is_none() && hand_map.take().is_some() {
+            // Back to one finger at the setup: the simulated finger streams again.
+            hand_activity = None;
+            let meta = l.protocol.meta();
+            let _ = device.send(DeviceCommand::Simulate {
+                hand: meta.hand,
+                stations: meta.stations.clone(),
+            });
+        }
         if let Some(h) = &l.hand
             && l.device_kind == Some(DeviceKind::Simulated)
         {
@@ -280,7 +289,7 @@ pub fn run(
             let map = h.carriers();
             if hand_map.as_ref() != Some(&map) {
                 let _ = device.send(DeviceCommand::SimulateHand {
-                    hand: l.protocol.meta().hand,
+                    hand: h.protocol.setup().hand,
                     map: map.clone(),
                 });
                 hand_map = Some(map);

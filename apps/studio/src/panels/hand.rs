@@ -85,6 +85,21 @@ pub(super) fn hand_steps_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut 
 /// and the unit's budget.
 fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command>) {
     digit_choice_ui(ui, &h.asked, commands);
+    ui.horizontal(|ui| {
+        ui.label("Hand");
+        for hand in [
+            phalanx_core::sample::Hand::Right,
+            phalanx_core::sample::Hand::Left,
+        ] {
+            if ui
+                .selectable_label(h.hand == hand, hand.to_string())
+                .clicked()
+                && h.hand != hand
+            {
+                commands.push(Command::SetHand(hand));
+            }
+        }
+    });
     ui.label(format!(
         "Unit: {} stations · device {}",
         h.unit_stations,
