@@ -37,7 +37,67 @@ pub(super) fn plots_ui(ui: &mut Ui, l: &Live) {
         })
         .strong(),
     );
-    Plot::new("angles_plot")
+    let names = ["mp", "pip", "dip"].map(str::to_owned);
+    angle_plot_ui(ui, "angles_plot", &names, &l.angles, now);
+}
+
+/// A hand session's angle plot: the digit chosen in its selector (the current
+/// pass's digit until one is chosen), its joints by the digit's own names.
+pub(super) fn hand_angles_ui(
+    ui: &mut Ui,
+    l: &Live,
+    h: &crate::hand::HandView,
+    chosen: &mut Option<phalanx_core::digit::Digit>,
+) {
+    let now = l.frame.as_ref().map_or(0.0, |f| f.t_s);
+    let current = match h.current {
+        phalanx_session::protocol::hand::HandStep::Pass(d, _) => Some(d),
+        _ => None,
+    };
+    let digits: Vec<_> = h.angles.iter().map(|(d, _)| *d).collect();
+    let shown = chosen
+        .filter(|d| digits.contains(d))
+        .or(current.filter(|d| digits.contains(d)))
+        .or(digits.first().copied());
+    ui.horizontal(|ui| {
+        ui.label(RichText::new("Joint angles").strong());
+        egui::ComboBox::from_label("of the digit")
+            .selected_text(shown.map_or("—", |d| d.name()))
+            .show_ui(ui, |ui| {
+                for d in &digits {
+                    if ui.selectable_label(shown == Some(*d), d.name()).clicked() {
+                        *chosen = Some(*d);
+                    }
+                }
+            });
+        ui.label(
+            RichText::new(if h.reports.is_empty() {
+                "(rotation since the reference posture, °)"
+            } else {
+                "(ISB joint coordinate system flexion, °)"
+            })
+            .small(),
+        );
+    });
+    let Some(d) = shown else {
+        return;
+    };
+    let Some((_, history)) = h.angles.iter().find(|(x, _)| *x == d) else {
+        return;
+    };
+    let names = d.joint_names().map(|j| format!("{d}.{j}"));
+    angle_plot_ui(ui, "hand_angles_plot", &names[..3], history, now);
+}
+
+/// The last seconds of three joints' angles, one line each, `names` in order.
+fn angle_plot_ui(
+    ui: &mut Ui,
+    id: &str,
+    names: &[String],
+    history: &std::collections::VecDeque<(f64, [Option<f64>; 3])>,
+    now: f64,
+) {
+    Plot::new(id)
         .height(170.0)
         .legend(Legend::default())
         .include_y(0.0)
@@ -49,13 +109,12 @@ pub(super) fn plots_ui(ui: &mut Ui, l: &Live) {
         .allow_scroll(false)
         .x_axis_label("s")
         .show(ui, |plot| {
-            for (k, name) in ["mp", "pip", "dip"].iter().enumerate() {
-                let points: PlotPoints = l
-                    .angles
+            for (k, name) in names.iter().enumerate().take(3) {
+                let points: PlotPoints = history
                     .iter()
                     .filter_map(|(t, a)| Some([t - now, a[k]?]))
                     .collect();
-                plot.line(Line::new(*name, points));
+                plot.line(Line::new(name.clone(), points));
             }
         });
 }
