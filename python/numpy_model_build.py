@@ -76,7 +76,31 @@ def score_sara(ra, ta, rb, tb):
 
 def main(session, out):
     meta = json.load(open(f"{session}/session.json"))
-    st = meta["stations"]
+    if "digits" in meta:
+        # A hand folder (docs/FORMATS.md): every pass built the same way, the thumb's in
+        # the finger's slots (its metacarpal receiver as proximal, its proximal as
+        # middle; landmarks cmc, mp, ip as mp, pip, dip). No two-axis CMC here: the
+        # thumb's first joint is SCoRE + SARA like a finger's MP.
+        digits = {}
+        for digit in meta["digits"]:
+            pass_dir = f"{session}/{digit}"
+            st = json.load(open(f"{pass_dir}/session.json"))["stations"]
+            if digit == "thumb":
+                st = {"dorsum": st["dorsum"], "proximal": st["metacarpal"], "middle": st["proximal"],
+                      "distal": st["distal"], "stylus": st["stylus"]}
+                labels = {"mp": "cmc", "pip": "mp", "dip": "ip", "tip": "tip"}
+            else:
+                labels = {"mp": "mp", "pip": "pip", "dip": "dip", "tip": "tip"}
+            digits[digit] = build(pass_dir, st, labels)
+        model = {"format": "numpy-model-build", "digits": digits}
+    else:
+        model = build(session, meta["stations"], {"mp": "mp", "pip": "pip", "dip": "dip", "tip": "tip"})
+    with open(out, "w") as f:
+        json.dump(model, f, indent=2)
+
+
+def build(session, st, labels):
+    """One digit's build from a session folder; `labels` maps each slot to its landmark's label."""
     pivot = pd.read_csv(f"{session}/stylus_pivot.csv")
     reference = pd.read_csv(f"{session}/reference.csv")
     landmarks = pd.read_csv(f"{session}/landmarks.csv")
@@ -102,7 +126,7 @@ def main(session, out):
     carrier = {"mp": "dorsum", "pip": "proximal", "dip": "middle", "tip": "distal"}
     world = {}
     for label, seg in carrier.items():
-        rows = landmarks[landmarks["label"] == label]
+        rows = landmarks[landmarks["label"] == labels[label]]
         s_df, c_df = paired(rows, st["stylus"], st[seg])
         tips = positions(s_df) + np.einsum("nij,j->ni", rotations(s_df), tip_q)
         rc = rotations(c_df)
@@ -133,15 +157,13 @@ def main(session, out):
         "middle": float(np.linalg.norm(centres["pip"] - centres["dip"])),
         "distal": float(np.linalg.norm(centres["dip"] - world["tip"])),
     }
-    model = {
+    return {
         "format": "numpy-model-build",
         "reference": {k: list(map(float, v)) for k, v in {**centres, "tip": world["tip"]}.items()},
         "axes": {k: list(map(float, v)) for k, v in axes.items()},
         "lengths_mm": lengths,
         "quality": {"pivot_rms_mm": float(pivot_rms)},
     }
-    with open(out, "w") as f:
-        json.dump(model, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -20,9 +20,15 @@
 //! The interpreter's start with its imports alone is timed too, to show its share.
 //! `PHALANX_BENCH_PYTHON` overrides the interpreter; `PHALANX_BENCH_SESSION=DIR` only
 //! writes the session to `DIR` (to profile the build on it) and runs nothing.
+//! `PHALANX_BENCH_HAND=1` runs both on a whole hand instead (HAND.md: five passes of
+//! a simulated right hand, the thumb's with its circumduction and opposition): ours
+//! builds the hand model (the thumb's two-axis CMC included), numpy's script every
+//! pass the same plain way (the thumb's CMC as a finger's MP, which only favours it).
 
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
+use phalanx_core::digit::Digit;
+use phalanx_synth::hand::{HandSubject, simulate_hand};
 use phalanx_synth::{SimConfig, Subject, simulate_session};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -124,24 +130,31 @@ fn main() {
         grasp_cycles: 12,
         ..SimConfig::default()
     };
-    let sim = simulate_session(&Subject::from_id("A", 1), &config);
-    phalanx_session::write_capture(&session, &sim.capture).unwrap();
+    let hand = std::env::var_os("PHALANX_BENCH_HAND").is_some();
+    let write = |to: &Path| {
+        if hand {
+            let sim = simulate_hand(&HandSubject::random("A", 1), &config, &Digit::ALL);
+            phalanx_session::hand::write_hand(to, &sim.capture).unwrap();
+        } else {
+            let sim = simulate_session(&Subject::from_id("A", 1), &config);
+            phalanx_session::write_capture(to, &sim.capture).unwrap();
+        }
+    };
+    write(&session);
     // To profile the build outside the bench: the session is copied there, and that is all.
     if let Some(keep) = std::env::var_os("PHALANX_BENCH_SESSION") {
-        phalanx_session::write_capture(Path::new(&keep), &sim.capture).unwrap();
+        write(Path::new(&keep));
         println!("session written to {}", Path::new(&keep).display());
         return;
     }
     let n = rows(&session);
-    let read: usize = [
-        "stylus_pivot.csv",
-        "reference.csv",
-        "landmarks.csv",
-        "grasp.csv",
-    ]
-    .iter()
-    .map(|f| rows_of(&session.join(f)))
-    .sum();
+    // The rows of the recordings a build reads: every pass's but its trials.
+    let read: usize = walk(&session)
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "csv"))
+        .filter(|p| !p.components().any(|c| c.as_os_str() == "trials"))
+        .map(|p| rows_of(p))
+        .sum();
     let phalanx = env!("CARGO_BIN_EXE_phalanx");
     let ours_out = dir.path().join("model.json");
     let numpy_out = dir.path().join("numpy.json");
@@ -178,11 +191,19 @@ fn main() {
             last = Some(k);
         }
     }
-    // The same build: the bone lengths agree (numpy's has no soft-tissue drift model).
-    let lengths = |p: &Path| -> serde_json::Value {
+    // The same build: the bone lengths agree (numpy's has no soft-tissue drift model),
+    // digit by digit for a hand.
+    let lengths = |p: &Path| -> String {
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
-        v["lengths_mm"].clone()
+        match v["digits"].as_object() {
+            Some(digits) => digits
+                .iter()
+                .map(|(d, m)| format!("{d} {}", m["lengths_mm"]))
+                .collect::<Vec<_>>()
+                .join("; "),
+            None => v["lengths_mm"].to_string(),
+        }
     };
     let (a, b) = (lengths(&ours_out), lengths(&numpy_out));
     let wall = |v: &[(f64, f64)]| median(v.iter().map(|r| r.0).collect());
@@ -190,7 +211,12 @@ fn main() {
     let (ours_s, numpy_s, import_s) = (wall(&ours), wall(&theirs), wall(&imports));
     let (ours_c, numpy_c, import_c) = (cpu(&ours), cpu(&theirs), cpu(&imports));
     println!(
-        "model build on a {n}-row session, {read} rows in the files it reads ({RUNS} runs each, in rotating order):"
+        "model build on a {n}-row {}, {read} rows in the files it reads ({RUNS} runs each, in rotating order):",
+        if hand {
+            "hand session (five passes)"
+        } else {
+            "session"
+        }
     );
     println!("                                        wall (median)   CPU (mean)");
     println!(
@@ -223,5 +249,5 @@ fn main() {
         numpy_s / after_s,
         numpy_c / after_c
     );
-    println!("  bone lengths, ours {a} / numpy's {b}");
+    println!("  bone lengths, ours {a}\n             numpy's {b}");
 }
