@@ -402,6 +402,9 @@ fn closed_form_directions(rotations: &[Rotation3]) -> Vec<(Vector3, Vector3)> {
     starts.iter().map(|a1| alternate(rotations, *a1)).collect()
 }
 
+/// How many frames each start is refined on before the best is refined on all.
+const START_FRAMES: usize = 400;
+
 /// How many of the direction profile's valleys are refined.
 const START_VALLEYS: usize = 3;
 /// How far apart two valleys' directions are at least, degrees.
@@ -576,10 +579,14 @@ pub fn fit_cmc(
 
     // Step 1: directions, one start per valley of their profile.
     let rotations: Vec<Rotation3> = motions.iter().map(|m| m.rotation).collect();
+    // Each start refined on at most START_FRAMES of the frames, evenly spread (the
+    // valleys differ by far more than the thinning's noise); the best then on all.
+    let step = n.div_ceil(START_FRAMES).max(1);
+    let sparse: Vec<Pose> = motions.iter().step_by(step).copied().collect();
     let mut best: Option<Solved> = None;
     let mut failed = None;
     for (a1, a2) in closed_form_directions(&rotations) {
-        match refine(motions, reference, (a1, a2), options) {
+        match refine(&sparse, reference, (a1, a2), options) {
             Ok(s) if best.as_ref().is_none_or(|b| s.cost < b.cost) => best = Some(s),
             Ok(_) => {}
             Err(e) => {
@@ -587,6 +594,15 @@ pub fn fit_cmc(
             }
         }
     }
+    let best = match best {
+        Some(b) if step > 1 => {
+            let start = b.start;
+            let mut full = refine(motions, reference, (b.g.a1, b.g.a2), options)?;
+            full.start = start;
+            Some(full)
+        }
+        b => b,
+    };
     let Some(Solved {
         mut g,
         mut angles,
