@@ -305,8 +305,15 @@ pub fn ik(args: &crate::ik::Args, model: &HandModel) -> anyhow::Result<()> {
         let mut residuals = run.residuals;
         residuals.sort_by(f64::total_cmp);
         let median = residuals.get(residuals.len() / 2).copied().unwrap_or(0.0);
+        // The thumb's chain starts at its two-axis CMC (METHODS §18), a finger's is the
+        // user-axis chain.
+        let method = if digit.is_thumb() {
+            "thumb chain"
+        } else {
+            "user-axis"
+        };
         eprintln!(
-            "ik (user-axis): {digit}: {} of {} frames solved; skipped {} without dorsum, {} without distal; \
+            "ik ({method}): {digit}: {} of {} frames solved; skipped {} without dorsum, {} without distal; \
              {} unsolvable; {} suspect; median residual {median:.3} mm",
             stats.tracked,
             stats.frames,

@@ -202,7 +202,9 @@ pub(crate) fn print_report(
             sel.centre.pip.name(),
             names[2],
             sel.centre.dip.name(),
-            if sel.from_data {
+            if names[0] == "CMC" {
+                "the thumb's, METHODS §17"
+            } else if sel.from_data {
                 "chosen from the data"
             } else {
                 "as asked"

@@ -22,7 +22,7 @@ use phalanx_core::hand_capture::{
     HandTruth, HandTruthRecording, parse_joint_name, segment_of,
 };
 use phalanx_core::math::{Point3, Vector3};
-use phalanx_core::sample::{Hand, Joint, MAX_STATION, Segment, Station};
+use phalanx_core::sample::{Joint, MAX_STATION, Segment, Station};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -101,33 +101,12 @@ pub fn read_hand_meta(path: &Path) -> Result<HandMeta, SessionError> {
     let doc = Doc { path };
     let root = json::parse(path, &bytes)?;
     let entries = doc.object(&root, &[])?;
-    let format_node = doc.get(entries, root.line, &["format"])?;
-    let format = doc.str(format_node, &["format"])?;
-    if format != SESSION_FORMAT {
-        return Err(doc.err(
-            format_node.line,
-            &["format"],
-            Problem::UnknownFormat {
-                found: format.to_owned(),
-                expected: SESSION_FORMAT,
-            },
-        ));
-    }
+    crate::meta::check_format(&doc, &root, entries, SESSION_FORMAT)?;
     let string = |key: &str| -> Result<String, SessionError> {
         let node = doc.get(entries, root.line, &[key])?;
         doc.str(node, &[key]).map(str::to_owned)
     };
-    let hand_node = doc.get(entries, root.line, &["hand"])?;
-    let hand_text = doc.str(hand_node, &["hand"])?;
-    let hand: Hand = hand_text.parse().map_err(|_| {
-        doc.err(
-            hand_node.line,
-            &["hand"],
-            Problem::UnknownHand {
-                text: hand_text.to_owned(),
-            },
-        )
-    })?;
+    let hand = crate::meta::hand_of(&doc, &root, entries)?;
     let digits_node = doc.get(entries, root.line, &["digits"])?;
     let Value::Array(items) = &digits_node.value else {
         return Err(syntax(

@@ -23,7 +23,8 @@ pub const TRUTH_FORMAT: &str = "phalanx-truth/1";
 /// An axis whose length differs from 1 by more than this is refused.
 const UNIT_TOLERANCE: f64 = 1e-6;
 
-fn check_format(
+/// `format` of the document `root`, checked to be `expected` (its line on error).
+pub(crate) fn check_format(
     doc: &Doc<'_>,
     root: &Node,
     entries: &[(String, Node)],
@@ -42,6 +43,25 @@ fn check_format(
         ));
     }
     Ok(())
+}
+
+/// The `hand` of the document `root`: `left` or `right` (its line on error).
+pub(crate) fn hand_of(
+    doc: &Doc<'_>,
+    root: &Node,
+    entries: &[(String, Node)],
+) -> Result<Hand, SessionError> {
+    let node = doc.get(entries, root.line, &["hand"])?;
+    let text = doc.str(node, &["hand"])?;
+    text.parse().map_err(|_| {
+        doc.err(
+            node.line,
+            &["hand"],
+            Problem::UnknownHand {
+                text: text.to_owned(),
+            },
+        )
+    })
 }
 
 /// Reads the station map of `session.json`: every key a segment role, every
@@ -112,17 +132,7 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
         let node = doc.get(entries, root.line, &[key])?;
         doc.str(node, &[key]).map(str::to_owned)
     };
-    let hand_node = doc.get(entries, root.line, &["hand"])?;
-    let hand_text = doc.str(hand_node, &["hand"])?;
-    let hand: Hand = hand_text.parse().map_err(|_| {
-        doc.err(
-            hand_node.line,
-            &["hand"],
-            Problem::UnknownHand {
-                text: hand_text.to_owned(),
-            },
-        )
-    })?;
+    let hand = hand_of(&doc, &root, entries)?;
     let rate_node = doc.get(entries, root.line, &["rate_hz"])?;
     let rate_hz = doc.f64(rate_node, &["rate_hz"])?;
     if rate_hz <= 0.0 {
