@@ -5,7 +5,7 @@
 use crate::model::{BuildArgs, print_report, refuse_ambiguous_sides};
 use anyhow::Context as _;
 use phalanx_core::digit::Digit;
-use phalanx_core::hand::{HandBuildOptions, HandCapture, HandModel};
+use phalanx_core::hand::{HAND_BUILD_READS, HandBuildOptions, HandCapture, HandModel, HandRequest};
 use std::path::Path;
 
 /// The three joints of a digit's chain as the report labels them.
@@ -17,12 +17,13 @@ pub fn joint_labels(digit: Digit) -> [&'static str; 3] {
     }
 }
 
-/// Reads a hand folder, printing the reader's warnings; a bad folder is its one line
-/// (the pass, the file, what is wrong).
-pub fn read_hand(dir: &Path) -> anyhow::Result<HandCapture> {
+/// Reads what `request` asks of a hand folder (a model build's: [`HAND_BUILD_READS`]),
+/// printing the reader's warnings; a bad folder is its one line (the pass, the file,
+/// what is wrong).
+pub fn read_hand_for(dir: &Path, request: &HandRequest) -> anyhow::Result<HandCapture> {
     // The reader's error is one line already; it is not chained to its source again.
     let (hand, warnings) =
-        phalanx_session::hand::read_hand(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
+        phalanx_session::hand::read_hand_for(dir, request).map_err(|e| anyhow::anyhow!("{e}"))?;
     for w in warnings {
         eprintln!("phalanx: warning: {w}");
     }
@@ -33,7 +34,7 @@ pub fn read_hand(dir: &Path) -> anyhow::Result<HandCapture> {
 /// to every digit; each digit's quality report is printed under its name.
 pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
     let dir = &args.session;
-    let hand = read_hand(dir)?;
+    let hand = read_hand_for(dir, &HAND_BUILD_READS)?;
     for pass in &hand.passes {
         refuse_ambiguous_sides(&pass.capture, &dir.join(pass.digit.name()))?;
     }

@@ -12,7 +12,7 @@
 //! Likewise a digit's four points are [`Joint`]s in chain order, named in files by
 //! [`Digit::joint_names`] (`thumb.cmc` is the thumb's [`Joint::Mp`]).
 
-use crate::capture::{Capture, JointPositions, SegmentLengths, Trial};
+use crate::capture::{Capture, CaptureRequest, JointPositions, Receivers, SegmentLengths, Trial};
 use crate::digit::Digit;
 use crate::math::{Point3, Vector3};
 use crate::sample::{Hand, Joint, Segment, Station};
@@ -124,6 +124,60 @@ pub struct HandCapture {
     pub passes: Vec<DigitPass>,
     /// The hand's `trials/*.csv` (`six_receiver`, `pinch`), by name.
     pub trials: Vec<Trial>,
+}
+
+/// What a computation reads of a [`HandCapture`]: of each pass's steps what `pass`
+/// asks, of its other recordings (the thumb's `circumduction`, `opposition`) the
+/// receivers `motions` names, and whether the hand's trials at all. A reader
+/// (`phalanx_session::hand::read_hand_for`) may leave out what is not asked for: the
+/// computation's result is the same ([`crate::hand::HAND_BUILD_READS`] is a hand
+/// model build's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HandRequest {
+    /// Of each pass's steps (`pass.trials` is of the pass folder's own `trials/`).
+    pub pass: CaptureRequest,
+    /// Of each pass's other recordings ([`DigitPass::extra`]).
+    pub motions: Receivers,
+    /// Whether [`HandCapture::trials`] are read.
+    pub trials: bool,
+}
+
+impl HandRequest {
+    /// Everything: every receiver of every recording, and the trials.
+    pub const ALL: HandRequest = HandRequest {
+        pass: CaptureRequest::ALL,
+        motions: Receivers::All,
+        trials: true,
+    };
+
+    /// `hand` with only what is asked for: what a reader that leaves the rest out
+    /// gives.
+    pub fn project(&self, hand: &HandCapture) -> HandCapture {
+        HandCapture {
+            meta: hand.meta.clone(),
+            passes: hand
+                .passes
+                .iter()
+                .map(|p| DigitPass {
+                    digit: p.digit,
+                    capture: self.pass.project(&p.capture),
+                    extra: p
+                        .extra
+                        .iter()
+                        .map(|t| Trial {
+                            name: t.name.clone(),
+                            frames: self.motions.project(&t.frames, &p.capture.meta.stations),
+                        })
+                        .collect(),
+                })
+                .collect(),
+            trials: if self.trials {
+                hand.trials.clone()
+            } else {
+                Vec::new()
+            },
+        }
+    }
 }
 
 impl HandCapture {

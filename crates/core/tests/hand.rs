@@ -179,6 +179,29 @@ fn a_simulated_thumb_index_and_middle_are_built_and_tracked() {
         model.digit_list(),
         vec![Digit::Thumb, Digit::Index, Digit::Middle]
     );
+    // What the build reads (HAND_BUILD_READS) is all it uses: the same model, to the
+    // last bit, from the capture with the rest left out; leaving out the metacarpal
+    // receiver of the thumb's motions, which the CMC fit does use, changes it.
+    let build_reads = phalanx_core::hand::HAND_BUILD_READS;
+    let projected = HandModel::build(
+        &build_reads.project(&sim.capture),
+        &HandBuildOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(projected.to_json().unwrap(), model.to_json().unwrap());
+    let without_metacarpal = phalanx_core::hand::HandRequest {
+        motions: phalanx_core::capture::Receivers::Only(&[phalanx_core::sample::Segment::Dorsum]),
+        ..build_reads
+    };
+    let fewer = HandModel::build(
+        &without_metacarpal.project(&sim.capture),
+        &HandBuildOptions::default(),
+    );
+    match fewer {
+        // No metacarpal pose in the motions: the CMC fit has no frames.
+        Err(e) => assert!(e.to_string().contains("thumb"), "{e}"),
+        Ok(m) => assert_ne!(m.to_json().unwrap(), model.to_json().unwrap()),
+    }
     let thumb = model.digit(Digit::Thumb).unwrap();
     let selection = thumb.chain.quality.selection.as_ref().unwrap();
     assert_eq!(selection.centre.mp, phalanx_core::model::CentreMethod::Cmc);

@@ -13,13 +13,13 @@ use crate::recording::Order;
 use crate::table::{self, CutLine, Schema};
 use crate::{
     JOINTS_SUFFIX, SESSION_FORMAT, SESSION_JSON, TRIALS_DIR, TRUTH_DIR, TRUTH_JSON, list_dir,
-    read_capture, read_recording, stem_before, write_capture, write_recording,
+    read_capture_for, read_recording, stem_before, write_capture, write_recording,
 };
 use phalanx_core::capture::{JointPositions, SegmentLengths, Trial};
 use phalanx_core::digit::Digit;
 use phalanx_core::hand_capture::{
-    CmcTruth, DigitPass, DigitTruth, HandCapture, HandJointSample, HandMeta, HandStations,
-    HandTruth, HandTruthRecording, parse_joint_name, segment_of,
+    CmcTruth, DigitPass, DigitTruth, HandCapture, HandJointSample, HandMeta, HandRequest,
+    HandStations, HandTruth, HandTruthRecording, parse_joint_name, segment_of,
 };
 use phalanx_core::math::{Point3, Vector3};
 use phalanx_core::sample::{Joint, MAX_STATION, Segment, Station};
@@ -330,16 +330,29 @@ fn check_pass_names(digit: Digit, path: &Path) -> Result<(), HandError> {
 }
 
 /// Reads a hand folder: the hand's `session.json`, each pass named in `digits` by
-/// the single-digit reader ([`read_capture`]) after checking it belongs to the hand
+/// the single-digit reader ([`read_capture`](crate::read_capture)) after checking it belongs to the hand
 /// (the same subject and hand, its `dorsum` and `distal` stations the hand's), the
 /// thumb pass's `circumduction.csv` (required) and `opposition.csv` (when present),
 /// and the hand's `trials/*.csv` (rows of stations the hand does not map are
 /// ignored with one warning per station). Any problem is one [`HandError`].
 pub fn read_hand(dir: &Path) -> Result<(HandCapture, Vec<Warning>), HandError> {
+    read_hand_for(dir, &HandRequest::ALL)
+}
+
+/// [`read_hand`] of what `request` asks ([`phalanx_core::hand::HAND_BUILD_READS`] is
+/// a hand model build's): each pass by [`read_capture_for`] with `request.pass`, its
+/// other recordings with the receivers of `request.motions`, the hand's trials only
+/// when `request.trials`. Every row is still read and checked, so the errors and
+/// warnings are those of [`read_hand`] (of what is read). The passes are read side by
+/// side on the machine's cores; a problem is the first pass's in `digits` order, as
+/// reading them one after the other gives.
+pub fn read_hand_for(
+    dir: &Path,
+    request: &HandRequest,
+) -> Result<(HandCapture, Vec<Warning>), HandError> {
     let meta = read_hand_meta(&dir.join(SESSION_JSON))?;
-    let mut warnings = Vec::new();
-    let mut passes = Vec::new();
-    for &digit in &meta.digits {
+    let read_pass = |digit: Digit| -> Result<(DigitPass, Vec<Warning>), HandError> {
+        let mut warnings = Vec::new();
         let pass_dir = dir.join(digit.name());
         let json_path = pass_dir.join(SESSION_JSON);
         check_pass_names(digit, &json_path)?;
@@ -387,7 +400,7 @@ pub fn read_hand(dir: &Path) -> Result<(HandCapture, Vec<Warning>), HandError> {
                 }
             }
         }
-        let (capture, w) = read_capture(&pass_dir).map_err(read_err)?;
+        let (capture, w) = read_capture_for(&pass_dir, &request.pass).map_err(read_err)?;
         warnings.extend(w);
         let mut extra = Vec::new();
         if digit.is_thumb() {
@@ -405,8 +418,14 @@ pub fn read_hand(dir: &Path) -> Result<(HandCapture, Vec<Warning>), HandError> {
                     }
                     continue;
                 }
-                let (frames, w) =
-                    read_recording(&path, Some(&capture.meta.stations)).map_err(read_err)?;
+                let options = crate::recording::ReadOptions {
+                    dropped: crate::stations_outside(&capture.meta.stations, request.motions),
+                    ..crate::recording::ReadOptions::default()
+                };
+                let stations = Some(&capture.meta.stations);
+                let (frames, w, _) =
+                    crate::recording::read_recording_file(&path, stations, CutLine::Check, options)
+                        .map_err(read_err)?;
                 warnings.extend(w);
                 extra.push(Trial {
                     name: file.trim_end_matches(".csv").to_owned(),
@@ -414,15 +433,31 @@ pub fn read_hand(dir: &Path) -> Result<(HandCapture, Vec<Warning>), HandError> {
                 });
             }
         }
-        passes.push(DigitPass {
-            digit,
-            capture,
-            extra,
-        });
+        Ok((
+            DigitPass {
+                digit,
+                capture,
+                extra,
+            },
+            warnings,
+        ))
+    };
+    let sizes: Vec<u64> = meta
+        .digits
+        .iter()
+        .map(|d| crate::dir_size(&dir.join(d.name())))
+        .collect();
+    let read = |k: usize| read_pass(meta.digits[k]);
+    let mut warnings = Vec::new();
+    let mut passes = Vec::with_capacity(meta.digits.len());
+    for result in crate::side_by_side(&sizes, &read) {
+        let (pass, w) = result?;
+        warnings.extend(w);
+        passes.push(pass);
     }
     let mut trials = Vec::new();
     let trials_dir = dir.join(TRIALS_DIR);
-    if trials_dir.is_dir() {
+    if request.trials && trials_dir.is_dir() {
         let (files, partials) = list_dir(&trials_dir, ".csv")?;
         warnings.extend(
             partials

@@ -306,6 +306,19 @@ fn side_by_side<T: Send>(sizes: &[u64], job: &(dyn Fn(usize) -> T + Sync)) -> Ve
     all.into_iter().map(|(_, r)| r).collect()
 }
 
+/// The bytes of the files directly inside `dir` (0 for what cannot be listed): how
+/// [`side_by_side`] orders whole folders, largest first.
+fn dir_size(dir: &Path) -> u64 {
+    std::fs::read_dir(dir).map_or(0, |entries| {
+        entries
+            .filter_map(Result::ok)
+            .filter_map(|e| e.metadata().ok())
+            .filter(std::fs::Metadata::is_file)
+            .map(|m| m.len())
+            .sum()
+    })
+}
+
 /// A name usable as a file stem inside the session folder.
 fn check_name(name: &str) -> Result<(), SessionError> {
     let bad = name.is_empty()

@@ -5,7 +5,8 @@
 use phalanx_core::digit::Digit;
 use phalanx_core::hand_capture::{HandCapture, parse_joint_name};
 use phalanx_session::hand::{
-    HandError, is_hand_folder, read_hand, read_hand_truth, write_hand, write_hand_truth,
+    HandError, is_hand_folder, read_hand, read_hand_for, read_hand_truth, write_hand,
+    write_hand_truth,
 };
 use phalanx_synth::SimConfig;
 use phalanx_synth::hand::{HandSubject, SimulatedHand, simulate_hand};
@@ -76,6 +77,26 @@ fn a_hand_folder_reads_back_as_written() {
         assert_eq!(a.trials.len(), b.trials.len());
     };
     same(&s.capture, &back);
+    // What a hand model build reads: exactly what projecting the whole read gives
+    // (only the receivers it uses, no trials), and less than all of it.
+    let build_reads = phalanx_core::hand::HAND_BUILD_READS;
+    let (projected, w) = read_hand_for(dir.path(), &build_reads).unwrap();
+    assert!(w.is_empty(), "{w:?}");
+    assert_eq!(projected, build_reads.project(&back));
+    assert!(projected.trials.is_empty() && !back.trials.is_empty());
+    let samples = |h: &HandCapture| -> usize {
+        h.passes
+            .iter()
+            .flat_map(|p| {
+                p.capture
+                    .grasp
+                    .iter()
+                    .chain(p.extra.iter().flat_map(|t| &t.frames))
+            })
+            .map(|f| f.samples.len())
+            .sum()
+    };
+    assert!(samples(&projected) < samples(&back));
     // The thumb pass names its stations for its bones; the index pass is a
     // single-finger session as ever.
     let thumb = std::fs::read_to_string(dir.path().join("thumb/session.json")).unwrap();

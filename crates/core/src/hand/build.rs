@@ -3,10 +3,13 @@
 //! CMC by the two-axis fit ([`fit_cmc`]) over every thumb motion of its pass.
 
 use super::{DigitModel, DigitPass, HandCapture, HandCaptureError, HandModel};
-use crate::capture::LandmarkRecording;
+use crate::capture::{LandmarkRecording, Receivers};
 use crate::digit::Digit;
-use crate::model::{BuildOptions, CmcError, CmcOptions, ModelError, build_model};
+use crate::hand_capture::HandRequest;
+use crate::model::{BUILD_READS, BuildOptions, CmcError, CmcOptions, ModelError, build_model};
+use crate::sample::Segment;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Options of [`HandModel::build`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -53,6 +56,18 @@ pub const CMC_RECORDINGS: [&str; 3] = ["circumduction", "opposition", "grasp"];
 /// mean turn signs the flexion axis (circumduction circles both ways).
 pub const CMC_FLEXING: [&str; 2] = ["opposition", "grasp"];
 
+/// What [`HandModel::build`] reads of a hand capture: of every pass what
+/// [`BUILD_READS`] names (a thumb's metacarpal and proximal-phalanx receivers are in
+/// the finger's proximal and middle slots), of the thumb's circumduction and
+/// opposition the dorsum and metacarpal receivers (the CMC fit's), and no trials. A
+/// reader may leave the rest out: the model is the same (`crates/core/tests/hand.rs`),
+/// and `phalanx_session::hand::read_hand_for` does.
+pub const HAND_BUILD_READS: HandRequest = HandRequest {
+    pass: BUILD_READS,
+    motions: Receivers::Only(&[Segment::Dorsum, Segment::Proximal]),
+    trials: false,
+};
+
 impl HandModel {
     /// Builds the model of every digit of a hand capture (METHODS §17): the passes
     /// checked ([`HandCapture::check`]), each finger's pass by [`build_model`], the
@@ -64,8 +79,12 @@ impl HandModel {
     ) -> Result<Self, HandModelError> {
         capture.check()?;
         let mut digits = std::collections::BTreeMap::new();
-        for pass in &capture.passes {
-            let model = build_digit(pass, options).map_err(|error| HandModelError::Digit {
+        for (pass, model) in capture
+            .passes
+            .iter()
+            .zip(build_each(&capture.passes, options))
+        {
+            let model = model.map_err(|error| HandModelError::Digit {
                 digit: pass.digit,
                 error,
             })?;
@@ -78,6 +97,48 @@ impl HandModel {
             digits,
         })
     }
+}
+
+/// Every pass's [`build_digit`], in the passes' order, the passes shared out over the
+/// machine's cores (each digit's build is independent of the others, so the models
+/// are those of building one after the other).
+fn build_each(
+    passes: &[DigitPass],
+    options: &HandBuildOptions,
+) -> Vec<Result<DigitModel, DigitBuildError>> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, usize::from)
+        .min(passes.len());
+    if threads < 2 {
+        return passes.iter().map(|p| build_digit(p, options)).collect();
+    }
+    let next = AtomicUsize::new(0);
+    let mut built: Vec<(usize, Result<DigitModel, DigitBuildError>)> =
+        std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..threads)
+                .map(|_| {
+                    scope.spawn(|| {
+                        let mut mine = Vec::new();
+                        loop {
+                            let k = next.fetch_add(1, Ordering::Relaxed);
+                            let Some(pass) = passes.get(k) else {
+                                return mine;
+                            };
+                            mine.push((k, build_digit(pass, options)));
+                        }
+                    })
+                })
+                .collect();
+            workers
+                .into_iter()
+                .flat_map(|w| {
+                    w.join()
+                        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+                })
+                .collect()
+        });
+    built.sort_by_key(|(k, _)| *k);
+    built.into_iter().map(|(_, m)| m).collect()
 }
 
 /// One digit's model from its pass.

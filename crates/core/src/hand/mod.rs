@@ -23,7 +23,10 @@ mod file;
 mod thumb_ik;
 mod tracker;
 
-pub use build::{CMC_RECORDINGS, DigitBuildError, HandBuildOptions, HandModelError, build_digit};
+pub use build::{
+    CMC_RECORDINGS, DigitBuildError, HAND_BUILD_READS, HandBuildOptions, HandModelError,
+    build_digit,
+};
 pub use file::{HAND_MODEL_FORMAT, HandModelFileError};
 pub use thumb_ik::ThumbChain;
 pub use tracker::{HandFrame, HandTracker, HandTrackerError};
@@ -35,7 +38,9 @@ use crate::sample::{Hand, Segment, Station};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-pub use crate::hand_capture::{DigitPass, HandCapture, HandJointSample, HandMeta, HandStations};
+pub use crate::hand_capture::{
+    DigitPass, HandCapture, HandJointSample, HandMeta, HandRequest, HandStations,
+};
 
 /// A hand's station map that cannot be (`model.json`'s `stations`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -286,27 +286,151 @@ fn residual(g: &Globals, measured: &Pose, theta: [f64; 2], w: f64) -> SVector<f6
     SVector::<f64, 6>::new(rot.x, rot.y, rot.z, pos.x, pos.y, pos.z)
 }
 
-/// The Jacobian of [`residual`] in the two angles (central differences).
-fn jac_theta(g: &Globals, measured: &Pose, theta: [f64; 2], w: f64) -> Jt {
-    const H: f64 = 1e-6;
-    let mut j = Jt::zeros();
-    for k in 0..2 {
-        let mut plus = theta;
-        let mut minus = theta;
-        plus[k] += H;
-        minus[k] -= H;
-        let d = (residual(g, measured, plus, w) - residual(g, measured, minus, w)) / (2.0 * H);
-        j.set_column(k, &d);
+/// `[v]×`, the cross-product matrix of `v`.
+fn skew(v: &Vector3) -> Matrix3 {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// SO(3)'s right Jacobian at the rotation vector `phi`:
+/// `exp(φ + dφ) = exp(φ) · exp(J_r(φ) dφ)` to first order.
+fn right_jacobian(phi: &Vector3) -> Matrix3 {
+    let t2 = phi.norm_squared();
+    let k = skew(phi);
+    let (a, b) = if t2 < 1e-8 {
+        // The series of (1 − cos θ)/θ² and (θ − sin θ)/θ³.
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        let t = t2.sqrt();
+        ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
+    };
+    Matrix3::identity() - k * a + k * k * b
+}
+
+/// The inverse of SO(3)'s left Jacobian at the rotation vector `rho`:
+/// `log(exp(δ) · exp(ρ)) = ρ + J_l⁻¹(ρ) δ` to first order.
+fn left_jacobian_inverse(rho: &Vector3) -> Matrix3 {
+    let t2 = rho.norm_squared();
+    let k = skew(rho);
+    let c = if t2 < 1e-8 {
+        // The series of 1/θ² − (1 + cos θ)/(2θ sin θ).
+        1.0 / 12.0 + t2 / 720.0
+    } else {
+        let t = t2.sqrt();
+        1.0 / t2 - (1.0 + t.cos()) / (2.0 * t * t.sin())
+    };
+    Matrix3::identity() - k * 0.5 + k * k * c
+}
+
+/// The bases of both directions that [`Globals::step`] moves them along.
+struct StepBases {
+    a1: (Vector3, Vector3),
+    a2: (Vector3, Vector3),
+}
+
+impl StepBases {
+    fn of(g: &Globals) -> Self {
+        Self {
+            a1: basis(&g.a1),
+            a2: basis(&g.a2),
+        }
     }
-    j
+}
+
+/// One frame's [`residual`] and its Jacobians, analytic (METHODS §17): in the 14
+/// global parameters of [`Globals::step`] (`bases` must be `StepBases::of(g)`) and in
+/// the two angles (the globals' left zero unless `globals`).
+///
+/// With `M = R₁ R₀ R₂` the model's rotation and `M ← M exp([ε]×)` a perturbation in
+/// the metacarpal's frame, the rotation misfit `ρ = log(Mᵀ R)` moves by
+/// `−J_l⁻¹(ρ) ε`; each parameter's `ε` and its move of the model's position
+/// `t₁ + R₁ (t₀ + R₀ t₂)` (`tᵢ = cᵢ − Rᵢ cᵢ`) are written out below.
+fn frame_jacobians(
+    g: &Globals,
+    bases: &StepBases,
+    measured: &Pose,
+    theta: [f64; 2],
+    w: f64,
+    globals: bool,
+) -> (SVector<f64, 6>, Jg, Jt) {
+    let phi1 = g.a1 * theta[0];
+    let phi2 = g.a2 * theta[1];
+    let r1 = Rotation3::new(phi1);
+    let r2 = Rotation3::new(phi2);
+    let r0 = g.t0.rotation;
+    let t2 = g.c2.coords - r2 * g.c2.coords;
+    let x = g.t0.translation + r0 * t2;
+    let t1 = g.c1.coords - r1 * g.c1.coords;
+    let m_t = t1 + r1 * x;
+    let r02 = r0 * r2;
+    let m_r = r1 * r02;
+    let rho = rotation_vector(&(m_r.inverse() * measured.rotation));
+    let pos = measured.translation - m_t;
+    let r = SVector::<f64, 6>::new(w * rho.x, w * rho.y, w * rho.z, pos.x, pos.y, pos.z);
+
+    // Residual columns: rotation rows −w J_l⁻¹(ρ) ε, position rows −d(position).
+    let a = left_jacobian_inverse(&rho) * (-w);
+    let column = |eps: Vector3, d_pos: Vector3| -> SVector<f64, 6> {
+        let rot = a * eps;
+        SVector::<f64, 6>::new(rot.x, rot.y, rot.z, -d_pos.x, -d_pos.y, -d_pos.z)
+    };
+    let q = r02.inverse();
+    let r1m = r1.matrix();
+    let r10 = r1 * r0;
+    let jr1 = right_jacobian(&phi1) * theta[0];
+    let jr2 = right_jacobian(&phi2) * theta[1];
+    let x_c1 = x - g.c1.coords;
+
+    let mut jg = Jg::zeros();
+    for (i, e) in [bases.a1.0, bases.a1.1]
+        .iter()
+        .enumerate()
+        .filter(|_| globals)
+    {
+        // a₁ turned by e: R₁ ← R₁ exp([J_r(φ₁) θ₁ e]×).
+        let u = jr1 * e;
+        jg.set_column(i, &column(q * u, r1 * u.cross(&x_c1)));
+        // c₁ moved by e.
+        jg.set_column(2 + i, &column(Vector3::zeros(), e - r1m * e));
+    }
+    let r_c2 = r2 * g.c2.coords;
+    for (i, e) in [bases.a2.0, bases.a2.1]
+        .iter()
+        .enumerate()
+        .filter(|_| globals)
+    {
+        // a₂ turned by e: R₂ ← R₂ exp([J_r(φ₂) θ₂ e]×).
+        let v = jr2 * e;
+        jg.set_column(4 + i, &column(v, m_r * g.c2.coords.cross(&v)));
+        // c₂ moved by e.
+        jg.set_column(6 + i, &column(Vector3::zeros(), r10 * (e - r2 * e)));
+    }
+    let r0t2 = r0 * t2;
+    for k in (0..3).filter(|_| globals) {
+        let e = Vector3::ith(k, 1.0);
+        // T₀ turned in the dorsum frame: R₀ ← exp([e]×) R₀.
+        jg.set_column(8 + k, &column(q * e, r1 * e.cross(&r0t2)));
+        // T₀ moved.
+        jg.set_column(
+            11 + k,
+            &column(Vector3::zeros(), r1m.column(k).into_owned()),
+        );
+    }
+
+    let mut jt = Jt::zeros();
+    jt.set_column(
+        0,
+        &column(m_r.inverse() * g.a1, g.a1.cross(&(m_t - g.c1.coords))),
+    );
+    jt.set_column(1, &column(g.a2, -(r10 * g.a2.cross(&r_c2))));
+    (r, jg, jt)
 }
 
 /// The angles of one frame for fixed lines (Gauss-Newton, a few steps).
 fn solve_angles(g: &Globals, measured: &Pose, start: [f64; 2], w: f64) -> [f64; 2] {
+    let bases = StepBases::of(g);
     let mut theta = start;
     for _ in 0..20 {
-        let r = residual(g, measured, theta, w);
-        let j = jac_theta(g, measured, theta, w);
+        let (r, _, j) = frame_jacobians(g, &bases, measured, theta, w, false);
         let a = j.transpose() * j + SMatrix::<f64, 2, 2>::identity() * 1e-12;
         let Some(inv) = a.try_inverse() else { break };
         let d = -(inv * (j.transpose() * r));
@@ -399,11 +523,23 @@ fn closed_form_directions(rotations: &[Rotation3]) -> Vec<(Vector3, Vector3)> {
             starts.push(*a1);
         }
     }
-    starts.iter().map(|a1| alternate(rotations, *a1)).collect()
+    // Each start's alternation on the grid's rotations too: Levenberg-Marquardt on
+    // the frames (`refine`) takes the directions from there.
+    starts.iter().map(|a1| alternate(&coarse, *a1)).collect()
 }
 
 /// How many frames each start is refined on before the best is refined on all.
 const START_FRAMES: usize = 400;
+
+/// A start's refinement stops once a step lowers the cost by less than this part of
+/// it: the starts only choose the valley (theirs differ many times over, METHODS
+/// §17), and the chosen one's directions are refined again on all frames.
+const START_GAIN: f64 = 1e-8;
+/// A start is left once its projected final cost is above this many times the best
+/// start's so far.
+const ABANDON_FACTOR: f64 = 2.0;
+/// The last refinement stops once a step lowers the cost by less than this part.
+const FINAL_GAIN: f64 = 1e-12;
 
 /// How many of the direction profile's valleys are refined.
 const START_VALLEYS: usize = 3;
@@ -586,7 +722,14 @@ pub fn fit_cmc(
     let mut best: Option<Solved> = None;
     let mut failed = None;
     for (a1, a2) in closed_form_directions(&rotations) {
-        match refine(&sparse, reference, (a1, a2), options) {
+        match refine(
+            &sparse,
+            reference,
+            (a1, a2),
+            options,
+            START_GAIN,
+            best.as_ref().map(|b| b.cost),
+        ) {
             Ok(s) if best.as_ref().is_none_or(|b| s.cost < b.cost) => best = Some(s),
             Ok(_) => {}
             Err(e) => {
@@ -597,7 +740,14 @@ pub fn fit_cmc(
     let best = match best {
         Some(b) if step > 1 => {
             let start = b.start;
-            let mut full = refine(motions, reference, (b.g.a1, b.g.a2), options)?;
+            let mut full = refine(
+                motions,
+                reference,
+                (b.g.a1, b.g.a2),
+                options,
+                FINAL_GAIN,
+                None,
+            )?;
             full.start = start;
             Some(full)
         }
@@ -722,6 +872,8 @@ fn refine(
     reference: &Pose,
     (a1, a2): (Vector3, Vector3),
     options: &CmcOptions,
+    min_gain: f64,
+    beat: Option<f64>,
 ) -> Result<Solved, CmcError> {
     let w = options.orientation_weight_mm_per_rad;
     let n = motions.len();
@@ -758,10 +910,14 @@ fn refine(
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let mut last_normal = None;
+    // The normal equations at the current state: a rejected step only raises λ, so
+    // they are computed again only after a step is taken.
+    let mut normal: Option<Normal> = None;
+    let mut last_drop: Option<f64> = None;
     for _ in 0..options.max_iterations {
         iterations += 1;
-        let normal = normal_equations(&g, motions, &angles, w);
-        let step = solve_step(&normal, lambda);
+        let current = normal.get_or_insert_with(|| normal_equations(&g, motions, &angles, w));
+        let step = solve_step(current, lambda);
         let Some((dg, dth)) = step else {
             lambda *= 10.0;
             continue;
@@ -773,16 +929,28 @@ fn refine(
             .map(|(a, d)| [a[0] + d[0], a[1] + d[1]])
             .collect();
         let trial_cost = cost_of(&trial, &trial_angles);
-        last_normal = Some(normal);
         if trial_cost < cost {
-            let gain = (cost - trial_cost) / cost.max(f64::MIN_POSITIVE);
+            let drop = cost - trial_cost;
+            let gain = drop / cost.max(f64::MIN_POSITIVE);
             g = trial;
             angles = trial_angles;
             cost = trial_cost;
+            last_normal = normal.take();
+            // A start that cannot come near the best one's cost is left: its decrease
+            // shrinking geometrically, by the ratio of its last two drops, the rest of
+            // it is at most drop·q/(1 − q); left only while the projection stays
+            // above twice the best's cost.
+            if let (Some(beat), Some(prev)) = (beat, last_drop) {
+                let q = drop / prev;
+                if q < 1.0 && cost - drop * q / (1.0 - q) > ABANDON_FACTOR * beat {
+                    break;
+                }
+            }
+            last_drop = Some(drop);
             // The floor keeps the reduced system definite along its two gauge
             // directions (an angle's offset against T₀).
             lambda = (lambda * 0.3).max(1e-6);
-            if gain < 1e-12 || dg.norm() < 1e-12 {
+            if gain < min_gain || dg.norm() < 1e-12 {
                 break;
             }
         } else {
@@ -794,6 +962,10 @@ fn refine(
         if cost < 1e-24 * n as f64 {
             break;
         }
+    }
+    // The last iteration's equations, whether its step was taken or not.
+    if normal.is_some() {
+        last_normal = normal;
     }
 
     Ok(Solved {
@@ -815,26 +987,12 @@ struct Normal {
 }
 
 fn normal_equations(g: &Globals, motions: &[Pose], angles: &[[f64; 2]], w: f64) -> Normal {
-    const H: f64 = 1e-6;
-    // The 28 states a central difference in each global parameter needs.
-    let shifted: Vec<(Globals, Globals)> = (0..NG)
-        .map(|k| {
-            let mut d = Vg::zeros();
-            d[k] = H;
-            (g.step(&d), g.step(&(-d)))
-        })
-        .collect();
+    let bases = StepBases::of(g);
     let mut u = Mg::zeros();
     let mut bg = Vg::zeros();
     let mut frames = Vec::with_capacity(motions.len());
     for (m, th) in motions.iter().zip(angles) {
-        let r = residual(g, m, *th, w);
-        let mut jg = Jg::zeros();
-        for (k, (plus, minus)) in shifted.iter().enumerate() {
-            let d = (residual(plus, m, *th, w) - residual(minus, m, *th, w)) / (2.0 * H);
-            jg.set_column(k, &d);
-        }
-        let jt = jac_theta(g, m, *th, w);
+        let (r, jg, jt) = frame_jacobians(g, &bases, m, *th, w, true);
         u += jg.transpose() * jg;
         bg += jg.transpose() * r;
         frames.push((jg.transpose() * jt, jt.transpose() * jt, jt.transpose() * r));
@@ -1005,6 +1163,60 @@ mod tests {
             ],
             (fit.centre_in_dorsum_mm - truth.centre(th_ref)).norm(),
         )
+    }
+
+    /// The analytic Jacobians against central differences of the residual, at a state
+    /// away from the data (a misfit of a few millimetres and degrees) and at angles of
+    /// 40° and −25°, where the SO(3) Jacobians are far from the identity.
+    #[test]
+    fn analytic_jacobians_match_central_differences() {
+        let t = Truth::new();
+        let g = Globals {
+            a1: t.a1,
+            c1: t.c1,
+            a2: t.a2,
+            c2: t.c2,
+            t0: t.t0,
+        };
+        let theta = [40f64.to_radians(), -25f64.to_radians()];
+        let off = Pose::new(
+            Rotation3::new(Vector3::new(0.03, -0.05, 0.02)),
+            Vector3::new(2.0, -3.0, 1.5),
+        );
+        let measured = off * t.pose([0.6, -0.3]);
+        let w = 1.0f64.to_degrees();
+        let bases = StepBases::of(&g);
+        let (r, jg, jt) = frame_jacobians(&g, &bases, &measured, theta, w, true);
+        assert!((r - residual(&g, &measured, theta, w)).norm() < 1e-9);
+        const H: f64 = 1e-6;
+        for k in 0..NG {
+            let mut d = Vg::zeros();
+            d[k] = H;
+            let num = (residual(&g.step(&d), &measured, theta, w)
+                - residual(&g.step(&(-d)), &measured, theta, w))
+                / (2.0 * H);
+            // Central differences at h = 1e-6 of residuals of order 10-100 are good to
+            // about 1e-7 relative.
+            let err = (num - jg.column(k)).norm();
+            assert!(
+                err < 1e-6 * (1.0 + num.norm()),
+                "global {k}: {err:e} of {}",
+                num.norm()
+            );
+        }
+        for k in 0..2 {
+            let (mut plus, mut minus) = (theta, theta);
+            plus[k] += H;
+            minus[k] -= H;
+            let num =
+                (residual(&g, &measured, plus, w) - residual(&g, &measured, minus, w)) / (2.0 * H);
+            let err = (num - jt.column(k)).norm();
+            assert!(
+                err < 1e-6 * (1.0 + num.norm()),
+                "angle {k}: {err:e} of {}",
+                num.norm()
+            );
+        }
     }
 
     #[test]
