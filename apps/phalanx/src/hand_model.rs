@@ -58,7 +58,7 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
             let q = &cmc.quality;
             eprintln!(
                 "{prefix}CMC: two axes {:.2} mm apart at {:.1}°; fit over {} frames, RMS {:.3} mm and {:.3}°; \
-                 flexion range {:.1}°, abduction range {:.1}°; direction SE {}",
+                 flexion range {:.1}°, abduction range {:.1}°; flexion valley {}; direction SE {}",
                 cmc.separation_mm,
                 cmc.angle_between_deg,
                 q.frames,
@@ -66,6 +66,8 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
                 q.orientation_rms_deg,
                 q.flexion_range_deg,
                 q.abduction_range_deg,
+                q.flexion_valley_ratio
+                    .map_or_else(|| "not reported".to_owned(), |r| format!("{r:.1}×")),
                 q.direction_se_deg.map_or_else(
                     || "not defined (the fit's system is singular)".to_owned(),
                     |[f, a]| format!("{f:.2}° / {a:.2}°")

@@ -7,6 +7,8 @@
 //! `phalanx evaluate --subjects N --digits …` reports the same figures from the command line.
 //! With `HAND_STUDY_NO_TRACKER_ERROR` set, the tracker's systematic error is off (the
 //! soft-tissue artefact and axis tilts stay): what each error source contributes.
+//! `HAND_STUDY_MIN_VALLEY=R` sets the CMC fit's `min_valley_ratio` (default 2); each
+//! thumb's ratio is listed with its axes' errors.
 
 // A report on fixed seeds: a failed unwrap is a bug in the simulator.
 #![allow(clippy::unwrap_used)]
@@ -37,6 +39,7 @@ fn deg(a: &Vector3, b: &Vector3) -> f64 {
 #[derive(Default)]
 struct Row {
     cmc: Option<[f64; 4]>,
+    valley: Option<f64>,
     centres: BTreeMap<String, f64>,
     tracking: BTreeMap<String, f64>,
     pinch: BTreeMap<String, f64>,
@@ -57,7 +60,14 @@ fn one(seed: u64, hand: Hand, realism: Realism, digits: &[Digit]) -> Row {
         config.tracker_error = None;
     }
     let sim = simulate_hand(&subject, &config, digits);
-    let model = match HandModel::build(&sim.capture, &HandBuildOptions::default()) {
+    let mut options = HandBuildOptions::default();
+    if let Some(r) = std::env::var("HAND_STUDY_MIN_VALLEY")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        options.cmc.min_valley_ratio = r;
+    }
+    let model = match HandModel::build(&sim.capture, &options) {
         Ok(m) => m,
         Err(e) => {
             return Row {
@@ -91,6 +101,7 @@ fn one(seed: u64, hand: Hand, realism: Realism, digits: &[Digit]) -> Row {
                 d.transform_vector(&a.direction),
                 d.transform_point(&a.point_mm),
             );
+            row.valley = c.quality.flexion_valley_ratio;
             row.cmc = Some([
                 deg(&fa, &ct.flexion_axis),
                 deg(&aa, &ct.abduction_axis),
@@ -228,6 +239,17 @@ fn main() {
     for (k, r) in rows.iter().enumerate() {
         if let Some(e) = &r.error {
             println!("hand {k} ({:?}): {e}", jobs[k]);
+        }
+    }
+    println!(
+        "-- each thumb: flexion valley ratio; CMC flexion, abduction direction (deg), places (mm)"
+    );
+    for (k, r) in rows.iter().enumerate() {
+        if let (Some(v), Some(c)) = (r.valley, r.cmc) {
+            println!(
+                "hand {k:2} ({:?}): ratio {v:7.2}; {:5.2} {:5.2} {:5.2} {:5.2}",
+                jobs[k], c[0], c[1], c[2], c[3]
+            );
         }
     }
     let ok: Vec<&Row> = rows.iter().filter(|r| r.error.is_none()).collect();

@@ -56,6 +56,18 @@ pub struct CmcOptions {
     /// Frames fitted at most: more are thinned evenly (at 240 Hz neighbouring frames
     /// carry the same motion; the thinning keeps every part of it).
     pub max_frames: usize,
+    /// How many times the best flexion direction's misfit the direction profile must
+    /// rise to 10° away from it (`CmcQuality::flexion_valley_ratio`): below it the
+    /// valley is flat, the flexion direction not determined, and the fit refuses. The
+    /// default, 2, lies between the flat valleys of a wrong start (1.1-1.3) and the
+    /// flattest valley of a right fit over 80 simulated thumbs (3.9, `thesis`; 18.7 at
+    /// `basic`), METHODS §17.
+    #[serde(default = "default_min_valley_ratio")]
+    pub min_valley_ratio: f64,
+}
+
+fn default_min_valley_ratio() -> f64 {
+    2.0
 }
 
 impl Default for CmcOptions {
@@ -66,6 +78,7 @@ impl Default for CmcOptions {
             min_frames: 50,
             min_range_deg: 8.0,
             max_frames: 4000,
+            min_valley_ratio: default_min_valley_ratio(),
         }
     }
 }
@@ -122,6 +135,13 @@ pub struct CmcQuality {
     /// Standard error of each axis's place across it, mm (flexion, abduction); `None`
     /// as `direction_se_deg`.
     pub place_se_mm: Option<[f64; 2]>,
+    /// The direction profile's misfit 10° from the fitted flexion direction over its
+    /// misfit there (the smallest of four directions): how sharply the rotations fix
+    /// the flexion direction; the fit refuses below
+    /// [`CmcOptions::min_valley_ratio`]. `None` in a file written before it was
+    /// reported.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flexion_valley_ratio: Option<f64>,
 }
 
 /// The thumb's CMC: two axes and their common perpendicular (HAND.md).
@@ -572,9 +592,10 @@ fn alternate(rotations: &[Rotation3], mut a1: Vector3) -> (Vector3, Vector3) {
     (a1, a2)
 }
 
-/// Undetermined when the profile's valley at `a1` is flat (one axis alone moved):
-/// 10° away from `a1` the misfit must grow.
-fn valley_curved(rotations: &[Rotation3], a1: &Vector3) -> Result<(), CmcError> {
+/// The direction profile's rise 10° from `a1` (the smallest over four directions)
+/// over its value at `a1`; undetermined when it is below `min_ratio` (the valley is
+/// flat: one axis alone moved).
+fn valley_ratio(rotations: &[Rotation3], a1: &Vector3, min_ratio: f64) -> Result<f64, CmcError> {
     let (_, f, spread) = profile_a1(rotations, a1);
     let (e1, e2) = basis(a1);
     let tilt = 10f64.to_radians();
@@ -582,13 +603,14 @@ fn valley_curved(rotations: &[Rotation3], a1: &Vector3) -> Result<(), CmcError> 
         .iter()
         .map(|e| profile_a1(rotations, &(a1 * tilt.cos() + e * tilt.sin())).1)
         .fold(f64::INFINITY, f64::min);
-    if spread <= 0.0 || around <= 4.0 * f + 1e-14 {
+    let ratio = around / f.max(f64::MIN_POSITIVE);
+    if spread <= 0.0 || around <= min_ratio * f + 1e-14 {
         return Err(CmcError::Undetermined {
             what: "the misfit 10° from the best flexion direction over the best's",
-            value: around / f.max(f64::MIN_POSITIVE),
+            value: ratio,
         });
     }
-    Ok(())
+    Ok(ratio)
 }
 
 /// The angles of a frame from the directions, `T₀`'s rotation taken as `r0`.
@@ -765,7 +787,7 @@ pub fn fit_cmc(
         // Every start failed (the grid always gives one): the first start's reason.
         return Err(failed.unwrap_or(CmcError::Unplaced));
     };
-    valley_curved(&rotations, &a1)?;
+    let valley = valley_ratio(&rotations, &a1, options.min_valley_ratio)?;
 
     // Signs: flexion as the hint says, abduction by the hand (CmcHints::hand).
     if g.a1.dot(&hints.flexion_in_dorsum) < 0.0 {
@@ -826,6 +848,7 @@ pub fn fit_cmc(
         ],
         direction_se_deg: standard.map(|(direction, _)| direction.map(f64::to_degrees)),
         place_se_mm: standard.map(|(_, place)| place),
+        flexion_valley_ratio: Some(valley),
     };
     Ok(CmcModel {
         flexion_in_dorsum: AxisInFrame {
