@@ -1,5 +1,5 @@
-//! A hand's `model.json` (FORMATS.md): the hand model with its `format` tag first,
-//! each digit's entry a single-finger model body (its own stations, joints,
+//! A hand's `model.json` (FORMATS.md): the hand model with its `format` tag (keys in
+//! name order), each digit's entry a single-finger model body (its own stations, joints,
 //! quality), the thumb's with its `cmc` beside them; read back with the tag checked.
 //! A single-finger `model.json` reads as a one-digit hand too
 //! ([`HandModel::from_json`]).
@@ -31,7 +31,7 @@ pub enum HandModelFileError {
 }
 
 impl HandModel {
-    /// `model.json` text of the hand (FORMATS.md), its `format` tag first.
+    /// `model.json` text of the hand (FORMATS.md), its `format` tag, keys in name order.
     pub fn to_json(&self) -> Result<String, serde_json::Error> {
         let mut value = serde_json::to_value(self)?;
         let mut tagged = serde_json::Map::new();

@@ -1,5 +1,6 @@
-//! `model.json` (FORMATS.md): the model as JSON with its `format` tag first, and reading
-//! it back with the tag checked. The file alone drives `fk` and `ik`.
+//! `model.json` (FORMATS.md): the model as JSON with its `format` tag (keys in name
+//! order, as ever), and reading it back with the tag checked. The file alone drives
+//! `fk` and `ik`.
 
 use super::FingerModel;
 
@@ -7,7 +8,8 @@ use super::FingerModel;
 pub const MODEL_FORMAT: &str = "phalanx-model/1";
 
 impl FingerModel {
-    /// `model.json` text (FORMATS.md): the model with its `format` tag first.
+    /// `model.json` text (FORMATS.md): the model with its `format` tag, keys in name
+    /// order (the order every `model.json` so far has had; readers go by key).
     pub fn to_json(&self) -> Result<String, serde_json::Error> {
         let mut value = serde_json::to_value(self)?;
         let mut tagged = serde_json::Map::new();
