@@ -93,6 +93,8 @@ struct Row {
     name: String,
     /// Landmarks alone, per joint: (score error, score SD, landmark prior error, chi²).
     diag: [Diagnosis; 3],
+    /// The default chain fit's χ² (6 degrees of freedom).
+    chi2: f64,
     /// Per method, centre errors [mp, pip, dip] and length errors [prox, mid, dist].
     centre: Vec<[f64; 3]>,
     length: Vec<[f64; 3]>,
@@ -106,6 +108,7 @@ fn main() {
         .filter(|a| !a.starts_with("--"))
         .collect();
     let per_session = args.iter().any(|a| a == "--sessions");
+    let per_joint = args.iter().any(|a| a == "--joints");
     let defaults = StudyOptions::default();
     let options = StudyOptions {
         subjects: positional.first().map_or(4, |s| s.parse().unwrap()),
@@ -131,6 +134,23 @@ fn main() {
                 ..ChainOptions::none()
             }),
         ),
+        (
+            "landmarks + depth",
+            Some(ChainOptions {
+                landmarks: true,
+                common_depth: true,
+                ..ChainOptions::none()
+            }),
+        ),
+        (
+            "landmarks + shrink",
+            Some(ChainOptions {
+                landmarks: true,
+                shrink: true,
+                ..ChainOptions::none()
+            }),
+        ),
+        ("chain default", Some(ChainOptions::default())),
         (
             "both receivers alone",
             Some(ChainOptions {
@@ -209,6 +229,48 @@ fn main() {
                     c.chi2.unwrap_or(f64::NAN),
                 )
             });
+            if per_joint {
+                // Each joint's SCoRE and landmark-prior errors along the true bone and dorsal
+                // (in the sagittal plane, towards the landmark), for the analysis of §6b.
+                let n = pq.sagittal_plane.normal;
+                let l = &pq.landmarks;
+                let marks = [l.mp.world, l.pip.world, l.dip.world];
+                let tt = [t[0], t[1], t[2], truth.reference.tip];
+                let df = chain_fit(&s.capture, &pm, &pq, &ChainOptions::default()).unwrap();
+                for j in 0..3 {
+                    let d = |a: &Point3, b: &Point3| (b - a).normalize();
+                    let bone = if j == 0 {
+                        d(&tt[0], &tt[1])
+                    } else {
+                        (d(&tt[j - 1], &tt[j]) + d(&tt[j], &tt[j + 1])).normalize()
+                    };
+                    let bone = (bone - n * n.dot(&bone)).normalize();
+                    let mut dorsal = n.cross(&bone);
+                    if dorsal.dot(&(marks[j] - t[j])) < 0.0 {
+                        dorsal = -dorsal;
+                    }
+                    let c = &lm.joints[j];
+                    let es = c.score_centre - t[j];
+                    let el = c.landmark_centre.unwrap() - t[j];
+                    let ef = df.joints[j].centre - t[j];
+                    eprintln!(
+                        "J,s{seed},{hand},{j},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
+                        es.dot(&bone),
+                        es.dot(&dorsal),
+                        el.dot(&bone),
+                        el.dot(&dorsal),
+                        ef.dot(&bone),
+                        ef.dot(&dorsal),
+                        c.score_sd_mm,
+                        c.score_random_mm,
+                        df.joints[j].chi2.unwrap_or(f64::NAN),
+                        (marks[j] - t[j]).dot(&dorsal),
+                        df.joints[j].shrink.unwrap_or(f64::NAN),
+                        df.joints[j].sd_mm[0],
+                        df.joints[j].sd_mm[1],
+                    );
+                }
+            }
             for (name, chain) in &methods {
                 let c = match (*name, chain) {
                     ("textbook", _) => textbook(&s.capture, &pm, &pq),
@@ -227,6 +289,10 @@ fn main() {
             let row = Row {
                 name: format!("s{seed} {hand}"),
                 diag,
+                chi2: chain_fit(&s.capture, &pm, &pq, &ChainOptions::default())
+                    .unwrap()
+                    .chi2()
+                    .unwrap_or(f64::NAN),
                 centre,
                 length,
             };
@@ -236,7 +302,12 @@ fn main() {
                     .iter()
                     .map(|c| format!("{:.2}/{:.2}/{:.2}", c[0], c[1], c[2]))
                     .collect();
-                eprintln!("{:<14} {}", row.name, cells.join("  "));
+                eprintln!(
+                    "{:<14} χ² {:>6.1}  {}",
+                    row.name,
+                    row.chi2,
+                    cells.join("  ")
+                );
             }
             rows.push(row);
         }
@@ -255,10 +326,10 @@ fn main() {
     }
     let consistent = rows
         .iter()
-        .filter(|r| r.diag.iter().map(|d| d.3).sum::<f64>() <= phalanx_core::model::CHI2_6DOF_99)
+        .filter(|r| r.chi2 <= phalanx_core::model::CHI2_6DOF_99)
         .count();
     println!(
-        "landmarks consistent with SCoRE (χ² ≤ {}) in {consistent} of {} sessions",
+        "the default chain fit: landmarks consistent with SCoRE (χ² ≤ {}) in {consistent} of {} sessions",
         phalanx_core::model::CHI2_6DOF_99,
         rows.len()
     );
@@ -270,11 +341,11 @@ fn main() {
         options.first_seed
     );
     println!(
-        "{:<22} {:>22} {:>8} {:>24} {:>26} {:>12}",
+        "{:<22} {:>22} {:>8} {:>30} {:>26} {:>12}",
         "method",
         "centre MP/PIP/DIP mm",
         "mean",
-        "worst vs textbook mm",
+        "worst vs textbook [> 0.3] mm",
         "length err mean (max) mm",
         "vs plain %"
     );
@@ -290,6 +361,11 @@ fn main() {
             .iter()
             .flat_map(|r| (0..3).map(move |j| r.centre[m][j] - r.centre[0][j]))
             .fold(f64::NEG_INFINITY, f64::max);
+        let over = rows
+            .iter()
+            .flat_map(|r| (0..3).map(move |j| r.centre[m][j] - r.centre[0][j]))
+            .filter(|&d| d > 0.3)
+            .count();
         let worst_vs_plain = rows
             .iter()
             .flat_map(|r| (0..3).map(move |j| r.centre[m][j] - r.centre[1][j]))
@@ -304,11 +380,11 @@ fn main() {
             .flat_map(|r| r.length[m].iter().copied())
             .fold(0.0, f64::max);
         println!(
-            "{:<22} {:>22} {:>8.2} {:>24} {:>26} {:>12}",
+            "{:<22} {:>22} {:>8.2} {:>30} {:>26} {:>12}",
             name,
             format!("{:.2} / {:.2} / {:.2}", mean(0), mean(1), mean(2)),
             all,
-            format!("{worst_vs_textbook:+.2} (plain {worst_vs_plain:+.2})"),
+            format!("{worst_vs_textbook:+.2} [{over}] (plain {worst_vs_plain:+.2})"),
             format!("{lmean:.2} ({lmax:.2})"),
             format!("{:+.0}", 100.0 * (all / plain_mean - 1.0)),
         );

@@ -11,8 +11,14 @@
 //! - On the `thesis` preset (the first two subjects of the 40-session study, both
 //!   hands) the default build takes the chain fit where it takes plain SCoRE, and its
 //!   mean centre error is at least 25 % below textbook SCoRE's (the target of METHODS
-//!   §6b; the 40-session study measures 41 %, the four sessions here 42 %), its model
+//!   §6b; the 40-session study measures 29 %, the four sessions here 29 %), its model
 //!   consistent: each joint's centre in both receivers is the world centre.
+//! - With every simulated joint 2 / 1.5 / 1.2 mm shallower under its landmark than the
+//!   priors say (one prior SD), or 3 / 2 / 1.5 mm deeper, no joint of the default build
+//!   is worse than textbook SCoRE by more than 0.3 mm (issue 21's requirement, the
+//!   shrink's purpose; the 40-session study's worst is +0.26 mm), and the mean stays at
+//!   least 25 % below textbook (the study: 29-33 %). Subjects 1000-1009 include the
+//!   session whose dorsal side the landmarks alone once got wrong (+6.4 mm at the PIP).
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -56,6 +62,13 @@ fn exact_data_stay_exact_and_nothing_on_is_the_textbook_score() {
     ] {
         let fit = chain_fit(&s.capture, &model, &q, &options).unwrap();
         assert!(fit.consistent(), "{fit:?}");
+        if options.shrink {
+            // The priors are off by the depth's deviation from the population's (at most
+            // 1.5 / 1 / 0.75 mm, under 1 SD): forgiven, SCoRE's centre kept exactly.
+            for j in &fit.joints {
+                assert_eq!(j.shrink, Some(0.0), "{options:?}: {j:?}");
+            }
+        }
         for (c, t) in fit.centres().iter().zip(&truth) {
             assert!((c - t).norm() < 1e-3, "{options:?}: {}", (c - t).norm());
         }
@@ -125,4 +138,63 @@ fn on_thesis_data_the_default_takes_the_chain_fit_and_beats_textbook_score() {
         chain < 0.75 * textbook,
         "chain {chain:.2}, textbook {textbook:.2}"
     );
+}
+
+/// Textbook SCoRE's and the default build's centre errors at the three joints of a
+/// `thesis` session whose landmark depths are `shift` mm more than drawn.
+fn errors_with_shifted_depths(k: u64, hand: Hand, shift: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let options = StudyOptions::default();
+    let seed = options.first_seed + k;
+    let mut subject = options.realism.subject(&format!("s{seed}"), seed);
+    for (d, s) in subject.landmark_depth_mm.iter_mut().zip(shift) {
+        *d += s;
+    }
+    let config = options.realism.config(SimConfig {
+        seed,
+        hand,
+        rate_hz: options.rate_hz,
+        keep_every: options.keep_every,
+        targets: true,
+        ..SimConfig::default()
+    });
+    let s = simulate_session(&subject, &config);
+    let t = &s.truth.reference;
+    let truth = [t.mp, t.pip, t.dip];
+    let (pm, pq) = build_model_report(&s.capture, &plain()).unwrap();
+    let textbook = chain_fit(&s.capture, &pm, &pq, &ChainOptions::none())
+        .unwrap()
+        .centres();
+    let (model, _) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+    let m = &model.reference;
+    let default = [m.mp, m.pip, m.dip];
+    (
+        std::array::from_fn(|j| (textbook[j] - truth[j]).norm()),
+        std::array::from_fn(|j| (default[j] - truth[j]).norm()),
+    )
+}
+
+#[test]
+fn a_prior_one_sd_off_costs_no_joint_more_than_0_3_mm() {
+    for (shift, subjects) in [([-2.0, -1.5, -1.2], 10), ([3.0, 2.0, 1.5], 5)] {
+        let (mut chain, mut textbook) = (0.0, 0.0);
+        for k in 0..subjects {
+            for hand in [Hand::Right, Hand::Left] {
+                let (tb, de) = errors_with_shifted_depths(k, hand, shift);
+                for j in 0..3 {
+                    assert!(
+                        de[j] <= tb[j] + 0.3,
+                        "{shift:?} subject {k} {hand} joint {j}: {:.2} against textbook {:.2}",
+                        de[j],
+                        tb[j]
+                    );
+                }
+                chain += de.iter().sum::<f64>();
+                textbook += tb.iter().sum::<f64>();
+            }
+        }
+        assert!(
+            chain < 0.75 * textbook,
+            "{shift:?}: chain {chain:.2}, textbook {textbook:.2}"
+        );
+    }
 }

@@ -24,12 +24,18 @@
 //!   prior on the centre, tight along the bone, looser dorsally, with the stylus's
 //!   measured error (the pivot's residual) added.
 //!
-//! The sources are fused by their information (inverse covariances); the bone
-//! directions that orient the landmark priors come from the fused centres, so the
-//! three joints are solved together, iterated to a fixed point. The fit reports, per
-//! joint, the fused centre, its SD along the bone and dorsally, and the χ² of the
-//! SCoRE centre against the landmark prior: the build uses the chain fit only where
-//! the two agree within their measured uncertainties
+//! The sources are fused by their information (inverse covariances), the three joints
+//! at once: the landmark depths of a digit are correlated (a finger whose joints sit
+//! deeper under their creases than the priors say has them all deeper), so SCoRE's
+//! disagreement with the priors at one joint moves the others' priors too. The bone
+//! directions that orient the landmark priors come from the fused centres, iterated to a
+//! fixed point. Each joint then moves towards its prior only by the part of the
+//! disagreement its prior's own error cannot explain ([`SHRINK_THRESHOLD`] of the
+//! prior's SDs): where SCoRE happens to be right, a prior a little off (a hand unlike the
+//! population the priors describe) does not pull it away. The fit reports, per joint,
+//! the centre, its SD along the bone and dorsally (of the estimator as made, the move
+//! kept), and the χ² of the SCoRE centres against the landmark priors: the build uses
+//! the chain fit only where the two agree within their measured uncertainties
 //! ([`ChainFit::consistent`]).
 
 // `!(x > limit)` on purpose: a NaN figure must fail the check, not pass it.
@@ -42,8 +48,9 @@ use crate::joint::{
     JointError, Picked, motion_in_parent, relative_rotation, sara_axis, score_pairs,
 };
 use crate::math::{Point3, Vector3};
-type Matrix2 = nalgebra::Matrix2<f64>;
 type Vector2 = nalgebra::Vector2<f64>;
+type Matrix6 = nalgebra::Matrix6<f64>;
+type Vector6 = nalgebra::Vector6<f64>;
 use crate::pose::{Pose, rotation_angle};
 use serde::{Deserialize, Serialize};
 
@@ -58,15 +65,40 @@ pub struct ChainOptions {
     pub both_receivers: bool,
     /// One SCoRE solve per grasp, weighted by its residual.
     pub grasp_weights: bool,
+    /// The landmark depths of a digit correlated ([`COMMON_DEPTH_CORRELATION`]): a hand
+    /// whose joints sit deeper or shallower under their landmarks than the priors moves
+    /// them all.
+    pub common_depth: bool,
+    /// Each joint moves towards its prior only by the disagreement beyond
+    /// [`SHRINK_THRESHOLD`] of the prior's own SDs.
+    pub shrink: bool,
 }
+
+/// The correlation of a digit's three landmark depths ([`ChainOptions::common_depth`]).
+/// The depth is the dorsal soft tissue plus the bone head's radius ([`landmark_priors`]),
+/// both of which scale with the hand, and the priors' SDs are a near-constant fraction
+/// of their depths (27-32 %): mostly one factor per hand. METHODS §6b measures 0, 0.5,
+/// 0.8 and 0.95; the mean error falls by 0.05-0.1 mm from 0 to 0.8, no joint is worse.
+pub const COMMON_DEPTH_CORRELATION: f64 = 0.8;
+
+/// The disagreement between SCoRE's centre and a joint's prior, in the prior's own SDs
+/// (the Mahalanobis distance under the prior's covariance), forgiven the prior
+/// ([`ChainOptions::shrink`]): the move towards it is the fused move times
+/// `max(0, 1 − τ / |d|)`. Where SCoRE is right the disagreement is the prior's error, so
+/// a prior off by up to τ of its SDs moves no centre; beyond, the centre moves by the
+/// excess. METHODS §6b measures τ = 1 to 2 against landmark depths shifted by up to
+/// 3 / 2 / 1.5 mm: 1.75 is the smallest with no joint worse than textbook SCoRE by
+/// more than 0.3 mm at any shift.
+pub const SHRINK_THRESHOLD: f64 = 1.75;
 
 impl Default for ChainOptions {
     /// What the default build uses (METHODS §6b: the ingredients that earn their place).
     fn default() -> Self {
         Self {
             landmarks: true,
-            both_receivers: false,
-            grasp_weights: false,
+            common_depth: true,
+            shrink: true,
+            ..Self::none()
         }
     }
 }
@@ -78,6 +110,8 @@ impl ChainOptions {
             landmarks: true,
             both_receivers: true,
             grasp_weights: true,
+            common_depth: true,
+            shrink: true,
         }
     }
 
@@ -87,6 +121,8 @@ impl ChainOptions {
             landmarks: false,
             both_receivers: false,
             grasp_weights: false,
+            common_depth: false,
+            shrink: false,
         }
     }
 }
@@ -180,6 +216,9 @@ pub struct ChainJoint {
     pub landmark_centre: Option<Point3>,
     /// χ² (2 degrees of freedom) of the SCoRE centre against the landmark prior.
     pub chi2: Option<f64>,
+    /// The fraction of the fused move towards the prior kept (with
+    /// [`ChainOptions::shrink`]; 1 without).
+    pub shrink: Option<f64>,
 }
 
 /// The chain fit of one digit.
@@ -194,6 +233,9 @@ pub struct ChainFit {
     pub joints: [ChainJoint; 3],
     /// The bone lengths between the fused centres and to the tip, mm.
     pub lengths_mm: [f64; 3],
+    /// χ² (6 degrees of freedom) of the SCoRE centres against the landmark priors, their
+    /// correlation included (when the landmarks are used).
+    pub chi2: Option<f64>,
 }
 
 /// χ² of 6 degrees of freedom (three joints, two coordinates each) exceeded with
@@ -215,7 +257,7 @@ impl ChainFit {
 
     /// The total χ² of the SCoRE centres against the landmark priors.
     pub fn chi2(&self) -> Option<f64> {
-        self.joints.iter().map(|j| j.chi2).sum()
+        self.chi2
     }
 }
 
@@ -399,37 +441,58 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
         .map(|j| to_plane(plane, &j.landmark))
         .collect();
     let tip = to_plane(plane, &input.tip);
-    // Dorsal: the side of the landmarks from the SCoRE centres, over the three joints.
-    let side: f64 = (0..3).map(|k| (landmarks[k] - scores[k].0).y).sum();
-    let mut x: Vec<Vector2> = scores.iter().map(|s| s.0).collect();
-    let mut joints = [ChainJoint {
-        centre: Point3::origin(),
-        sd_mm: [0.0; 2],
-        score_centre: Point3::origin(),
-        score_sd_mm: 0.0,
-        score_random_mm: 0.0,
-        landmark_centre: None,
-        chi2: None,
-    }; 3];
-    // Fixed-point iterations on the bone directions (three are ample: a degree of bone
-    // direction moves a prior by depth × 0.017 ≈ 0.1 mm).
-    for _ in 0..4 {
-        let previous = x.clone();
-        for k in 0..3 {
-            let (xs, sd, random) = scores[k];
-            let ws = Matrix2::identity() / sd.max(1e-3).powi(2);
-            let mut joint = ChainJoint {
-                centre: from_plane(plane, &xs),
-                sd_mm: [sd, sd],
-                score_centre: from_plane(plane, &xs),
-                score_sd_mm: sd,
-                score_random_mm: random,
-                landmark_centre: None,
-                chi2: None,
-            };
-            if options.landmarks {
-                // The bones on either side of the joint, from the current centres (the MP's
-                // crease is square to the proximal bone alone).
+    // Dorsal: the side of the landmarks and of the child receivers (taped on the dorsal
+    // skin, 5-20 mm above the bone) from the SCoRE centres, over the three joints. The
+    // landmarks alone are a few millimetres up, within SCoRE's error of a shallow joint.
+    let side: f64 = (0..3)
+        .map(|k| {
+            let receiver = to_plane(
+                plane,
+                &Point3::from(input.joints[k].reference.1.translation),
+            );
+            (landmarks[k] - scores[k].0).y + (receiver - scores[k].0).y
+        })
+        .sum();
+    let xs = Vector6::from_iterator(scores.iter().flat_map(|s| [s.0.x, s.0.y]));
+    let mut cov_s = Matrix6::zeros();
+    for (k, s) in scores.iter().enumerate() {
+        let v = s.1.max(1e-3).powi(2);
+        cov_s[(2 * k, 2 * k)] = v;
+        cov_s[(2 * k + 1, 2 * k + 1)] = v;
+    }
+    let mut joints = [0, 1, 2].map(|k| {
+        let (xs, sd, random) = scores[k];
+        ChainJoint {
+            centre: from_plane(plane, &xs),
+            sd_mm: [sd, sd],
+            score_centre: from_plane(plane, &xs),
+            score_sd_mm: sd,
+            score_random_mm: random,
+            landmark_centre: None,
+            chi2: None,
+            shrink: None,
+        }
+    });
+    let mut total_chi2 = None;
+    if options.landmarks {
+        let rho = if options.common_depth {
+            COMMON_DEPTH_CORRELATION
+        } else {
+            0.0
+        };
+        let tau = if options.shrink {
+            SHRINK_THRESHOLD
+        } else {
+            0.0
+        };
+        let mut x: Vec<Vector2> = scores.iter().map(|s| s.0).collect();
+        // Fixed-point iterations on the bone directions (three are ample: a degree of bone
+        // direction moves a prior by depth × 0.017 ≈ 0.1 mm).
+        for _ in 0..4 {
+            let previous = x.clone();
+            // Each joint's bone (along) and dorsal directions, from the current centres
+            // (the MP's crease is square to the proximal bone alone).
+            let frames: [(Vector2, Vector2); 3] = std::array::from_fn(|k| {
                 let next = if k < 2 { previous[k + 1] } else { tip };
                 let distal = (next - previous[k]).try_normalize(1e-9);
                 let proximal = (k > 0)
@@ -445,42 +508,100 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
                 if dorsal.y * side < 0.0 {
                     dorsal = -dorsal;
                 }
-                let p = priors[k];
-                let xl = landmarks[k] - dorsal * p.depth_mm;
-                // The stylus and the carrier receiver: per coordinate √(2/3) of the 3-D RMS.
-                let s2 = input.stylus_mm.powi(2) * 2.0 / 3.0;
-                let basis = Matrix2::from_columns(&[bone, dorsal]);
-                let cov_l = basis
-                    * Matrix2::from_diagonal(&Vector2::new(
-                        p.along_sd_mm.powi(2) + s2,
-                        p.depth_sd_mm.powi(2) + s2,
-                    ))
-                    * basis.transpose();
-                let cov_s = Matrix2::identity() * sd.max(1e-3).powi(2);
-                let (Some(wl), Some(total_inv)) =
-                    (cov_l.try_inverse(), (cov_l + cov_s).try_inverse())
-                else {
-                    continue;
-                };
-                let info = ws + wl;
-                let Some(cov) = info.try_inverse() else {
-                    continue;
-                };
-                let fused = cov * (ws * xs + wl * xl);
-                let d = xs - xl;
-                joint.chi2 = Some((d.transpose() * total_inv * d)[(0, 0)]);
-                joint.landmark_centre = Some(from_plane(plane, &xl));
-                joint.centre = from_plane(plane, &fused);
-                joint.sd_mm = [
-                    (bone.transpose() * cov * bone)[(0, 0)].max(0.0).sqrt(),
-                    (dorsal.transpose() * cov * dorsal)[(0, 0)].max(0.0).sqrt(),
-                ];
-                x[k] = fused;
+                (bone, dorsal)
+            });
+            // The priors' centres and their covariance: along the bone and dorsally per
+            // joint, the depths correlated across the joints by `rho` (a common depth), the
+            // stylus and its carrier receiver per coordinate √(2/3) of the 3-D RMS.
+            let s2 = input.stylus_mm.powi(2) * 2.0 / 3.0;
+            let xl = Vector6::from_iterator((0..3).flat_map(|k| {
+                let c = landmarks[k] - frames[k].1 * priors[k].depth_mm;
+                [c.x, c.y]
+            }));
+            let mut cov_l = Matrix6::zeros();
+            for j in 0..3 {
+                for k in 0..3 {
+                    let (bj, dj) = frames[j];
+                    let (bk, dk) = frames[k];
+                    let (along, depth, stylus) = if j == k {
+                        (
+                            priors[j].along_sd_mm.powi(2),
+                            priors[j].depth_sd_mm.powi(2),
+                            s2,
+                        )
+                    } else {
+                        (
+                            0.0,
+                            rho * priors[j].depth_sd_mm * priors[k].depth_sd_mm,
+                            0.0,
+                        )
+                    };
+                    let block = bj * bk.transpose() * (along + stylus)
+                        + dj * dk.transpose() * (depth + if j == k { stylus } else { 0.0 });
+                    cov_l.fixed_view_mut::<2, 2>(2 * j, 2 * k).copy_from(&block);
+                }
             }
-            joints[k] = joint;
-        }
-        if (0..3).all(|k| (x[k] - previous[k]).norm() < 1e-6) {
-            break;
+            let (Some(ws), Some(wl), Some(total_inv)) = (
+                cov_s.try_inverse(),
+                cov_l.try_inverse(),
+                (cov_s + cov_l).try_inverse(),
+            ) else {
+                break;
+            };
+            let Some(cov) = (ws + wl).try_inverse() else {
+                break;
+            };
+            // The gain towards the priors, `x = x_S + K (x_L − x_S)`.
+            let gain = cov * wl;
+            let d = xl - xs;
+            total_chi2 = Some((d.transpose() * total_inv * d)[(0, 0)]);
+            // Each joint moves towards its prior only by the part of the disagreement its
+            // prior's own error cannot explain: the positive part of 1 − τ / |d|, |d| the
+            // disagreement in the prior's SDs.
+            let mut f = [1.0; 3];
+            for k in 0..3 {
+                let dk = d.fixed_rows::<2>(2 * k).into_owned();
+                let lk = cov_l.fixed_view::<2, 2>(2 * k, 2 * k).into_owned();
+                let m = lk
+                    .try_inverse()
+                    .map_or(0.0, |w| (dk.transpose() * w * dk)[(0, 0)].max(0.0).sqrt());
+                if tau > 0.0 {
+                    f[k] = if m > tau { 1.0 - tau / m } else { 0.0 };
+                }
+            }
+            let mut shrunk = gain;
+            for k in 0..3 {
+                for c in 0..2 {
+                    shrunk.row_mut(2 * k + c).scale_mut(f[k]);
+                }
+            }
+            let fused = xs + shrunk * d;
+            // Its covariance, the gain taken as fixed: (I − K) Σ_S (I − K)ᵀ + K Σ_L Kᵀ.
+            let i_k = Matrix6::identity() - shrunk;
+            let cov_f = i_k * cov_s * i_k.transpose() + shrunk * cov_l * shrunk.transpose();
+            for k in 0..3 {
+                let dk = d.fixed_rows::<2>(2 * k).into_owned();
+                let tk = (cov_s + cov_l)
+                    .fixed_view::<2, 2>(2 * k, 2 * k)
+                    .into_owned();
+                let ck = cov_f.fixed_view::<2, 2>(2 * k, 2 * k).into_owned();
+                let (bone, dorsal) = frames[k];
+                let xk = Vector2::new(fused[2 * k], fused[2 * k + 1]);
+                let joint = &mut joints[k];
+                joint.chi2 = tk.try_inverse().map(|w| (dk.transpose() * w * dk)[(0, 0)]);
+                joint.landmark_centre =
+                    Some(from_plane(plane, &Vector2::new(xl[2 * k], xl[2 * k + 1])));
+                joint.centre = from_plane(plane, &xk);
+                joint.shrink = Some(f[k]);
+                joint.sd_mm = [
+                    (bone.transpose() * ck * bone)[(0, 0)].max(0.0).sqrt(),
+                    (dorsal.transpose() * ck * dorsal)[(0, 0)].max(0.0).sqrt(),
+                ];
+                x[k] = xk;
+            }
+            if (0..3).all(|k| (x[k] - previous[k]).norm() < 1e-6) {
+                break;
+            }
         }
     }
     let c = joints.map(|j| j.centre);
@@ -493,6 +614,7 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
             (c[2] - input.tip).norm(),
         ],
         joints,
+        chi2: total_chi2,
     })
 }
 
