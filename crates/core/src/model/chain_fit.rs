@@ -558,21 +558,22 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
             // Each joint moves towards its prior only by the part of the disagreement its
             // prior's own error cannot explain: the positive part of 1 − τ / |d|, |d| the
             // disagreement in the prior's SDs.
-            let mut f = [1.0; 3];
-            for k in 0..3 {
+            let f: [f64; 3] = std::array::from_fn(|k| {
                 let dk = d.fixed_rows::<2>(2 * k).into_owned();
                 let lk = cov_l.fixed_view::<2, 2>(2 * k, 2 * k).into_owned();
                 let m = lk
                     .try_inverse()
                     .map_or(0.0, |w| (dk.transpose() * w * dk)[(0, 0)].max(0.0).sqrt());
-                if tau > 0.0 {
-                    f[k] = if m > tau { 1.0 - tau / m } else { 0.0 };
+                match tau {
+                    t if !(t > 0.0) => 1.0,
+                    t if m > t => 1.0 - t / m,
+                    _ => 0.0,
                 }
-            }
+            });
             let mut shrunk = gain;
-            for k in 0..3 {
+            for (k, fk) in f.iter().enumerate() {
                 for c in 0..2 {
-                    shrunk.row_mut(2 * k + c).scale_mut(f[k]);
+                    shrunk.row_mut(2 * k + c).scale_mut(*fk);
                 }
             }
             let fused = xs + shrunk * d;
