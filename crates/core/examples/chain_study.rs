@@ -23,31 +23,7 @@ use phalanx_core::model::{
 };
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Hand, Segment};
-use phalanx_synth::study::{StudyOptions, study_session};
-use phalanx_synth::{SimConfig, simulate_session};
-
-/// [`study_session`] with every landmark `shift` mm further from its joint.
-fn shifted_session(
-    options: &StudyOptions,
-    k: usize,
-    hand: Hand,
-    shift: [f64; 3],
-) -> (phalanx_synth::SimulatedSession, u64) {
-    let seed = options.first_seed + k as u64;
-    let mut subject = options.realism.subject(&format!("s{seed}"), seed);
-    for (d, s) in subject.landmark_depth_mm.iter_mut().zip(shift) {
-        *d += s;
-    }
-    let config = options.realism.config(SimConfig {
-        seed,
-        hand,
-        rate_hz: options.rate_hz,
-        keep_every: options.keep_every,
-        targets: true,
-        ..SimConfig::default()
-    });
-    (simulate_session(&subject, &config), seed)
-}
+use phalanx_synth::study::{StudyOptions, study_session, study_session_with};
 
 /// The textbook plain SCoRE + SARA of one joint over every grasp frame holding both
 /// receivers, its centre where the SARA axis crosses the build's sagittal plane.
@@ -178,7 +154,11 @@ fn main() {
         for hand in [Hand::Right, Hand::Left] {
             let (s, seed) = match shift {
                 None => study_session(&options, k, hand),
-                Some(d) => shifted_session(&options, k, hand, d),
+                Some(d) => study_session_with(&options, k, hand, |subject| {
+                    for (depth, s) in subject.landmark_depth_mm.iter_mut().zip(d) {
+                        *depth += s;
+                    }
+                }),
             };
             let truth = &s.truth;
             let t = [truth.reference.mp, truth.reference.pip, truth.reference.dip];

@@ -17,8 +17,8 @@
 //!   priors say (one prior SD), or 3 / 2 / 1.5 mm deeper, no joint of the default build
 //!   is worse than textbook SCoRE by more than 0.3 mm (issue 21's requirement, the
 //!   shrink's purpose; the 40-session study's worst is +0.26 mm), and the mean stays at
-//!   least 25 % below textbook (the study: 29-33 %). Subjects 1000-1009 include the
-//!   session whose dorsal side the landmarks alone once got wrong (+6.4 mm at the PIP).
+//!   least 25 % below textbook (the study: 28-32 %). Subjects 1000-1009 include the
+//!   session whose dorsal side the landmarks alone got wrong (+6.4 mm at the MP).
 
 // Test code: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
@@ -30,7 +30,7 @@ use phalanx_core::model::{
 };
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Hand, Segment};
-use phalanx_synth::study::{StudyOptions, study_session};
+use phalanx_synth::study::{StudyOptions, study_session, study_session_with};
 use phalanx_synth::{SimConfig, Subject, simulate_session};
 
 fn plain() -> BuildOptions {
@@ -142,22 +142,12 @@ fn on_thesis_data_the_default_takes_the_chain_fit_and_beats_textbook_score() {
 
 /// Textbook SCoRE's and the default build's centre errors at the three joints of a
 /// `thesis` session whose landmark depths are `shift` mm more than drawn.
-fn errors_with_shifted_depths(k: u64, hand: Hand, shift: [f64; 3]) -> ([f64; 3], [f64; 3]) {
-    let options = StudyOptions::default();
-    let seed = options.first_seed + k;
-    let mut subject = options.realism.subject(&format!("s{seed}"), seed);
-    for (d, s) in subject.landmark_depth_mm.iter_mut().zip(shift) {
-        *d += s;
-    }
-    let config = options.realism.config(SimConfig {
-        seed,
-        hand,
-        rate_hz: options.rate_hz,
-        keep_every: options.keep_every,
-        targets: true,
-        ..SimConfig::default()
+fn errors_with_shifted_depths(k: usize, hand: Hand, shift: [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let (s, _) = study_session_with(&StudyOptions::default(), k, hand, |subject| {
+        for (d, s) in subject.landmark_depth_mm.iter_mut().zip(shift) {
+            *d += s;
+        }
     });
-    let s = simulate_session(&subject, &config);
     let t = &s.truth.reference;
     let truth = [t.mp, t.pip, t.dip];
     let (pm, pq) = build_model_report(&s.capture, &plain()).unwrap();

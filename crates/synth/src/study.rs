@@ -170,8 +170,20 @@ pub struct Study {
 /// The subject and session `k` of a study (subject `s{seed}`, each hand), simulated with
 /// the target task.
 pub fn study_session(options: &StudyOptions, k: usize, hand: Hand) -> (SimulatedSession, u64) {
+    study_session_with(options, k, hand, |_| {})
+}
+
+/// [`study_session`] with the subject changed by `adjust` before it is simulated (a
+/// study of what one parameter costs, e.g. its landmark depths).
+pub fn study_session_with(
+    options: &StudyOptions,
+    k: usize,
+    hand: Hand,
+    adjust: impl FnOnce(&mut crate::Subject),
+) -> (SimulatedSession, u64) {
     let seed = options.first_seed + k as u64;
-    let subject = options.realism.subject(&format!("s{seed}"), seed);
+    let mut subject = options.realism.subject(&format!("s{seed}"), seed);
+    adjust(&mut subject);
     let config = options.realism.config(SimConfig {
         seed,
         hand,
