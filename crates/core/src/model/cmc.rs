@@ -1193,6 +1193,7 @@ mod tests {
     /// 40° and −25°, where the SO(3) Jacobians are far from the identity.
     #[test]
     fn analytic_jacobians_match_central_differences() {
+        const H: f64 = 1e-6;
         let t = Truth::new();
         let g = Globals {
             a1: t.a1,
@@ -1211,7 +1212,6 @@ mod tests {
         let bases = StepBases::of(&g);
         let (r, jg, jt) = frame_jacobians(&g, &bases, &measured, theta, w, true);
         assert!((r - residual(&g, &measured, theta, w)).norm() < 1e-9);
-        const H: f64 = 1e-6;
         for k in 0..NG {
             let mut d = Vg::zeros();
             d[k] = H;
