@@ -134,7 +134,15 @@ impl Studio {
                     }
                     state.resumed =
                         Some(format!("Reopened {}: {}", config.dir.display(), r.summary));
-                    state.hand = Some(HandSession::new(r.protocol));
+                    let mut hand = HandSession::new(r.protocol);
+                    // The folder's valid model.json, read back: its report and
+                    // trackers, not a build (a build only on the model's redo).
+                    if let Some(Ok(model)) = hand.protocol.model().cloned()
+                        && let Err(e) = hand.take_model(&model)
+                    {
+                        state.message = Some(e);
+                    }
+                    state.hand = Some(hand);
                 }
                 None => state.hand = Some(HandSession::new(HandProtocol::new(fresh, gates))),
             }

@@ -240,7 +240,7 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
         read.passes[1].capture.stylus_pivot.len() >= 480,
         "the pivot written into the middle's pass"
     );
-    HandModel::build(&read, &HandBuildOptions::default()).expect("the folder read back builds");
+    model_of(&read);
 
     // Reopened: every pass done, at the model.
     let fresh = run.p.setup().clone();
@@ -255,6 +255,83 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
         resumed.summary
     );
     assert_eq!(resumed.protocol.trials(), ["six_receiver"]);
+    assert!(resumed.protocol.model().is_none());
+
+    // With the model built from the folder beside it: the model is read, not
+    // built again, and the session reopens at its trials.
+    let model_json = dir.path().join("model.json");
+    let built = model_of(&read);
+    let text = built.to_json().unwrap();
+    std::fs::write(&model_json, &text).unwrap();
+    let reopened = |why: &str| {
+        phalanx_session::protocol::hand::reopen_hand(dir.path(), &fresh, &HandGates::default())
+            .unwrap()
+            .unwrap_or_else(|| panic!("{why}: a hand folder"))
+    };
+    let resumed = reopened("with its model");
+    assert_eq!(
+        resumed.protocol.current(),
+        HandStep::Trials,
+        "{}",
+        resumed.summary
+    );
+    let read_back = match resumed.protocol.model() {
+        Some(Ok(m)) => m,
+        other => panic!("the model read back: {other:?}"),
+    };
+    // As the file holds it (JSON's decimals, not the bits built).
+    assert_eq!(*read_back, HandModel::from_json(&text).unwrap());
+    assert!(
+        resumed.summary.contains("model.json: read"),
+        "{}",
+        resumed.summary
+    );
+
+    // A pass recorded again after the model was built: the model is stale.
+    let grasp = dir.path().join("middle").join("grasp.csv");
+    let later = std::fs::metadata(&model_json).unwrap().modified().unwrap()
+        + std::time::Duration::from_secs(2);
+    std::fs::File::options()
+        .append(true)
+        .open(&grasp)
+        .unwrap()
+        .set_modified(later)
+        .unwrap();
+    let resumed = reopened("its model stale");
+    assert_eq!(resumed.protocol.current(), HandStep::Model);
+    assert!(resumed.protocol.model().is_none());
+    assert!(
+        resumed
+            .summary
+            .contains("model.json is older than middle/grasp.csv"),
+        "{}",
+        resumed.summary
+    );
+
+    // A model of other digits (the index alone) is not this session's.
+    let mut other = built;
+    other.digits.retain(|d, _| *d == Digit::Index);
+    std::fs::write(&model_json, other.to_json().unwrap()).unwrap();
+    std::fs::File::options()
+        .append(true)
+        .open(&model_json)
+        .unwrap()
+        .set_modified(later + std::time::Duration::from_secs(2))
+        .unwrap();
+    let resumed = reopened("a model of the index");
+    assert_eq!(resumed.protocol.current(), HandStep::Model);
+    assert!(
+        resumed
+            .summary
+            .contains("is a model of the index, the session of the index, middle"),
+        "{}",
+        resumed.summary
+    );
+}
+
+/// The hand model of a folder read back, as `phalanx model build` makes it.
+fn model_of(read: &phalanx_core::hand_capture::HandCapture) -> HandModel {
+    HandModel::build(read, &HandBuildOptions::default()).unwrap()
 }
 
 /// A grasp whose outer roaming receiver does not move with the digit is refused

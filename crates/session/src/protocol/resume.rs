@@ -165,7 +165,7 @@ pub fn reopen(dir: &Path, gates: Gates) -> Result<Option<Resumed>, SessionError>
     Ok(read_saved(dir)?.map(|saved| Protocol::resume(saved, gates)))
 }
 
-fn modified(path: &Path) -> Option<SystemTime> {
+pub(crate) fn modified(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 

@@ -3,13 +3,18 @@
 //! ([`crate::protocol::resume::reopen`]: finished steps done, unfinished
 //! recordings recovered), the thumb's motions and the hand's trials as finished.
 
-use super::{HandGates, HandProtocol, HandRecord, HandSetup, PassStep, plan::HandPlan};
+use super::{HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep, plan::HandPlan};
 use crate::error::SessionError;
 use crate::hand::{CIRCUMDUCTION_CSV, OPPOSITION_CSV, is_hand_folder, read_hand_meta};
 use crate::protocol::Step;
-use crate::protocol::resume::reopen;
-use crate::{SESSION_JSON, TRIALS_DIR, list_dir, read_recording, stem_before};
+use crate::protocol::resume::{modified, reopen};
+use crate::{
+    GRASP_CSV, LANDMARKS_CSV, REFERENCE_CSV, SESSION_JSON, STYLUS_PIVOT_CSV, TRIALS_DIR, list_dir,
+    read_recording, stem_before,
+};
 use phalanx_core::digit::Digit;
+use phalanx_core::hand::HandModel;
+use phalanx_core::hand_capture::HandMeta;
 use phalanx_core::sample::MAX_STATION;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -90,6 +95,15 @@ pub fn reopen_hand(
         let (files, _) = list_dir(&trials_dir, ".csv")?;
         p.trials = files.iter().map(|f| stem_before(f, ".csv")).collect();
     }
+    if p.waits_for(HandStep::Model).is_none()
+        && let Some(model) = read_hand_model(dir, &meta, &mut summary)
+    {
+        // Built from the passes as they are (none redone since): the model step
+        // is done, as a single session's valid `model.json` is.
+        p.model = Some(Ok(model));
+        p.model_accepted = true;
+        summary.push_str("model.json: read; ");
+    }
     records.extend(p.advance());
     let _ = write!(summary, "resumes at {}.", p.current());
     Ok(Some(HandResumed {
@@ -97,4 +111,88 @@ pub fn reopen_hand(
         records,
         summary,
     }))
+}
+
+/// The hand folder's `model.json`, when it reads as a hand model of this session
+/// (its digits, hand and staying stations) and is no older than any recording of
+/// the passes it is built from; otherwise `None`, with why in `summary` (a model
+/// built before a pass was redone is stale: the model step is then to do again).
+fn read_hand_model(dir: &Path, meta: &HandMeta, summary: &mut String) -> Option<HandModel> {
+    let path = dir.join("model.json");
+    let built = modified(&path)?;
+    for &d in &meta.digits {
+        for file in [
+            STYLUS_PIVOT_CSV,
+            REFERENCE_CSV,
+            LANDMARKS_CSV,
+            GRASP_CSV,
+            CIRCUMDUCTION_CSV,
+            OPPOSITION_CSV,
+        ] {
+            // The thumb's motions exist only in its pass; every pass step is done
+            // (the caller checks), so a missing single-digit file cannot be.
+            if modified(&dir.join(d.name()).join(file)).is_some_and(|t| t > built) {
+                let _ = write!(
+                    summary,
+                    "model.json is older than {d}/{file}: build the model again; "
+                );
+                return None;
+            }
+        }
+    }
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) => {
+            let _ = write!(summary, "{}: cannot read ({e}); ", path.display());
+            return None;
+        }
+    };
+    // The session's JSON reader first: broken JSON is reported with its line.
+    if let Err(e) = crate::json::parse(&path, &bytes) {
+        let _ = write!(summary, "{e}; build the model again; ");
+        return None;
+    }
+    let model = match HandModel::from_json(&String::from_utf8_lossy(&bytes)) {
+        Ok(m) => m,
+        Err(e) => {
+            let e = e.to_string();
+            let e = e.strip_prefix("model.json: ").unwrap_or(&e);
+            let _ = write!(summary, "{}: {e}; build the model again; ", path.display());
+            return None;
+        }
+    };
+    let mut digits = model.digit_list();
+    digits.sort_unstable();
+    let mut want = meta.digits.clone();
+    want.sort_unstable();
+    let mut distal = model.stations.distal.clone();
+    distal.sort_unstable();
+    let mut want_distal = meta.stations.distal.clone();
+    want_distal.sort_unstable();
+    let why = if digits != want {
+        let names = |ds: &[Digit]| ds.iter().map(|d| d.name()).collect::<Vec<_>>().join(", ");
+        Some(format!(
+            "is a model of the {}, the session of the {}",
+            names(&digits),
+            names(&want)
+        ))
+    } else if model.hand != meta.hand {
+        Some(format!(
+            "is of the {} hand, the session of the {}",
+            model.hand, meta.hand
+        ))
+    } else if model.stations.dorsum != meta.stations.dorsum || distal != want_distal {
+        Some("names other stations than the session's".to_owned())
+    } else {
+        None
+    };
+    if let Some(why) = why {
+        let _ = write!(
+            summary,
+            "{}: {why}; build the model again; ",
+            path.display()
+        );
+        return None;
+    }
+    Some(model)
 }
