@@ -10,6 +10,7 @@ use crate::report::ModelReport;
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::{HandModel, HandTracker};
 use phalanx_core::kinematics::angles::{JointCoordinateSystems, ik_angles};
+use phalanx_core::kinematics::segments::{SegmentFrames, segments_ik};
 use phalanx_core::math::Rotation3;
 use phalanx_core::pose::angle_between;
 use phalanx_core::sample::{Frame, Joint, Segment, Station};
@@ -115,9 +116,14 @@ impl HandSession {
     /// trials, each digit's angles (before the model: the current pass's
     /// rotations since its reference posture, METHODS §6; in the trials: the
     /// ISB JCS flexion of the IK, as `phalanx angles --method ik`).
-    pub fn update_live(&mut self, frame: &Frame) {
+    ///
+    /// Returns, when `streaming`, the segment frames of every digit placed (the
+    /// six-receiver IK's, [`segments_ik`] on its chain, in the trials; none
+    /// before), which the OpenIGTLink stream sends as `DIGIT.SEGMENT`.
+    pub fn update_live(&mut self, frame: &Frame, streaming: bool) -> Vec<(Digit, SegmentFrames)> {
         let history = frame.frame.is_multiple_of(HISTORY_EVERY);
         let t = frame.t_s;
+        let mut segments = Vec::new();
         if self.protocol.current() == HandStep::Trials
             && let (Some(tracker), Some(model)) = (self.tracker.as_mut(), self.model.as_ref())
         {
@@ -155,17 +161,25 @@ impl HandSession {
                         a.flexion_deg(),
                     );
                 }
+                if streaming && let (Some(t), Some(m)) = (tracked, model.digit(*d)) {
+                    let pose = |s| frame.pose(m.chain.stations.station(s)?);
+                    if let (Some(dorsum), Some(distal)) =
+                        (pose(Segment::Dorsum), pose(Segment::Distal))
+                    {
+                        segments.push((*d, segments_ik(&m.chain, dorsum, distal, &t.solution)));
+                    }
+                }
             }
-            return;
+            return segments;
         }
         let Some(d) = self.protocol.current_digit() else {
-            return;
+            return segments;
         };
         let Some(pass) = self.protocol.pass(d) else {
-            return;
+            return segments;
         };
         if !history {
-            return;
+            return segments;
         }
         if self.reference_rel.as_ref().is_none_or(|(rd, _)| *rd != d) {
             self.reference_rel = reference_relatives(pass).map(|r| (d, r));
@@ -188,6 +202,7 @@ impl HandSession {
             }
         }
         push_angles(self.angles.entry(d).or_default(), t, angles);
+        segments
     }
 
     /// A fresh trial: its counts and every digit's alarms start again.

@@ -137,6 +137,8 @@ pub fn apply_hand(
         Command::SetStation(..) => {
             return Err("a hand session's stations follow its plan".into());
         }
+        // Taken by the session loop whichever session runs (the stream sends
+        // every digit's segments: `session::run`).
         Command::SetDigits(_) | Command::Igtl(_) => return Ok(Vec::new()),
     };
     let dropped = matches!(l.hand.as_ref().map(|h| h.protocol.model()), Some(None));

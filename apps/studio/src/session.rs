@@ -13,6 +13,7 @@ use phalanx_core::math::Rotation3;
 use phalanx_core::model::{BuildOptions, FingerModel, build_model};
 use phalanx_core::sample::{Hand, Segment, StationMap};
 use phalanx_igtl::finger::{DeviceClock, frame_messages};
+use phalanx_igtl::hand::hand_frame_messages;
 use phalanx_igtl::{Server, ServerConfig};
 use phalanx_session::protocol::hand::HandRecord;
 use phalanx_session::protocol::hand::HandStep;
@@ -221,7 +222,12 @@ pub fn run(
                 l.frames_received += 1;
                 if let Some(h) = l.hand.as_mut() {
                     hand_records.extend(h.protocol.push(&frame));
-                    h.update_live(&frame);
+                    let digits = h.update_live(&frame, igtl.is_some());
+                    if let Some((server, clock)) = igtl.as_mut() {
+                        // Every digit placed, `DIGIT.SEGMENT`, as `phalanx stream` on a hand.
+                        server.publish(hand_frame_messages(clock, born, &frame, &digits));
+                        show_igtl(l, server, &mut igtl_shown);
+                    }
                     l.true_joints = truth;
                     l.frame = Some(frame);
                 } else {
@@ -236,13 +242,7 @@ pub fn run(
                         // Hands the frame to the server's client queues and returns: a
                         // slow client is dropped, never waited for.
                         server.publish(frame_messages(clock, born, &frame, &segments));
-                        if igtl_shown.elapsed() >= IGTL_STATUS_EVERY {
-                            igtl_shown = Instant::now();
-                            l.igtl = Some(IgtlStatus {
-                                address: server.local_addr(),
-                                stats: server.stats(),
-                            });
-                        }
+                        show_igtl(l, server, &mut igtl_shown);
                     }
                     l.true_joints = truth;
                     l.frame = Some(frame);
@@ -480,6 +480,17 @@ fn device_opened(
 
 /// How often the UI's OpenIGTLink figures are refreshed.
 const IGTL_STATUS_EVERY: Duration = Duration::from_millis(250);
+
+/// The server's figures for the UI, every [`IGTL_STATUS_EVERY`].
+fn show_igtl(l: &mut SessionState, server: &Server, shown: &mut Instant) {
+    if shown.elapsed() >= IGTL_STATUS_EVERY {
+        *shown = Instant::now();
+        l.igtl = Some(IgtlStatus {
+            address: server.local_addr(),
+            stats: server.stats(),
+        });
+    }
+}
 
 /// Starts, restarts or stops the OpenIGTLink server; its failure to listen is the
 /// message the UI shows.

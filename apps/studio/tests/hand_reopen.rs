@@ -2,10 +2,12 @@
 //! `phalanx model build` leaves it): the studio reads the model back and
 //! stands at the trials, tracking the digits from six receivers, without
 //! building it again; the model is built again only when its step is redone.
+//! Its OpenIGTLink switch streams every digit's segments while a trial records.
 
 // Test code: unwraps of what the test has just made.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use egui_kittest::kittest::Queryable;
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::{HandBuildOptions, HandModel};
 use phalanx_session::protocol::hand::HandStep;
@@ -14,8 +16,11 @@ use phalanx_studio::session::{Command, Live};
 use phalanx_studio::{Studio, StudioConfig};
 use phalanx_synth::SimConfig;
 use phalanx_synth::hand::{HandSubject, simulate_hand};
+use std::collections::BTreeSet;
+use std::io::Read;
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
 
 const SUBJECT: &str = "H";
@@ -62,20 +67,24 @@ fn current(live: &Live) -> Option<HandStep> {
     live.hand.as_ref().map(|h| h.current)
 }
 
-#[test]
-fn a_hand_folder_with_its_model_reopens_at_the_trials_without_a_build() {
-    let dir = tempfile::tempdir().unwrap();
-    let built_at = hand_folder(dir.path());
-    let studio = Studio::start(&StudioConfig {
+fn studio(dir: &Path) -> Studio {
+    Studio::start(&StudioConfig {
         device: DeviceChoice::Simulated {
             subject: SUBJECT.into(),
             seed: SEED,
             speed: 4.0,
         },
-        dir: dir.path().to_owned(),
+        dir: dir.to_owned(),
         subject: SUBJECT.into(),
     })
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn a_hand_folder_with_its_model_reopens_at_the_trials_without_a_build() {
+    let dir = tempfile::tempdir().unwrap();
+    let built_at = hand_folder(dir.path());
+    let studio = studio(dir.path());
     let live = studio.live();
     let hand = live.hand.as_ref().expect("a hand session");
     assert_eq!(hand.current, HandStep::Trials, "{:?}", live.resumed);
@@ -127,5 +136,124 @@ fn a_hand_folder_with_its_model_reopens_at_the_trials_without_a_build() {
             .is_ok_and(|t| t > built_at)
     });
     let mut studio = studio;
+    studio.shutdown();
+}
+
+/// An OpenIGTLink client on loopback: the device names it reads and how many
+/// messages, until told to stop (or two minutes, whichever first).
+fn client(
+    port: u16,
+    stop: Arc<AtomicBool>,
+    seen: Arc<Mutex<(BTreeSet<String>, u64)>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        let (mut buf, mut chunk) = (Vec::new(), vec![0u8; 1 << 16]);
+        let start = Instant::now();
+        while !stop.load(Ordering::Relaxed) && start.elapsed() < Duration::from_mins(2) {
+            match s.read(&mut chunk) {
+                Ok(0) => break,
+                Ok(n) => buf.extend_from_slice(&chunk[..n]),
+                Err(_) => continue,
+            }
+            let mut at = 0;
+            while let Some((m, used)) = phalanx_igtl::message::decode(&buf[at..]).unwrap() {
+                at += used;
+                let mut g = seen.lock().unwrap();
+                g.0.insert(m.device_name);
+                g.1 += 1;
+            }
+            buf.drain(..at);
+        }
+    })
+}
+
+/// The switch in a hand session's trials, as a user turns it on: every frame
+/// of the trial streams the dorsum and each digit's three segments by its
+/// `DIGIT.SEGMENT` name (as `phalanx stream` on a hand model), and the
+/// receivers; the status line shows the client.
+#[test]
+fn the_openigtlink_switch_streams_every_digits_segments_in_a_hand_trial() {
+    let dir = tempfile::tempdir().unwrap();
+    hand_folder(dir.path());
+    let mut h = egui_kittest::Harness::builder()
+        .with_size(egui::Vec2::new(1400.0, 900.0))
+        .build_eframe(|_cc| studio(dir.path()));
+    let step_until = |h: &mut egui_kittest::Harness<'static, Studio>,
+                      what: &str,
+                      done: &dyn Fn(&Live) -> bool| {
+        let start = Instant::now();
+        while !done(&h.state().live()) {
+            h.step();
+            assert!(
+                start.elapsed() < Duration::from_mins(1),
+                "timed out: {what}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        h.run_steps(2);
+    };
+    step_until(&mut h, "the trials", &|l| {
+        current(l) == Some(HandStep::Trials) && l.frame.is_some()
+    });
+    // Any free port: the field cleared (18944) and 0 typed.
+    h.get_by_label("Port").focus();
+    h.run_steps(2);
+    for _ in 0..8 {
+        h.key_press(egui::Key::Backspace);
+    }
+    h.get_by_label("Port").type_text("0");
+    h.run_steps(2);
+    h.get_by_label("Stream on").click();
+    step_until(&mut h, "the server", &|l| l.igtl.is_some());
+    let port = h.state().live().igtl.unwrap().address.port();
+    let stop = Arc::new(AtomicBool::new(false));
+    let seen = Arc::new(Mutex::new((BTreeSet::new(), 0u64)));
+    let reader = client(port, stop.clone(), seen.clone());
+    step_until(&mut h, "a client", &|l| {
+        l.igtl.is_some_and(|i| i.stats.clients == 1)
+    });
+    h.get_by_label_contains("streaming on 127.0.0.1:");
+    h.get_by_label_contains("1 client ·");
+
+    h.state().command(Command::Start);
+    step_until(&mut h, "a second of the trial streamed", &|l| {
+        l.hand.as_ref().is_some_and(|h| h.trial_placed.0 >= 240)
+    });
+    h.state().command(Command::Stop);
+    step_until(&mut h, "the trial recorded", &|l| {
+        l.hand.as_ref().is_some_and(|h| !h.trials.is_empty())
+    });
+    stop.store(true, Ordering::Relaxed);
+    reader.join().unwrap();
+
+    let (names, messages) = seen.lock().unwrap().clone();
+    let mut want: BTreeSet<String> = ["dorsum"].map(str::to_owned).into();
+    for d in ["index", "middle"] {
+        for s in ["proximal", "middle", "distal"] {
+            want.insert(format!("{d}.{s}"));
+        }
+    }
+    // The receivers: the dorsum's and the two nails, at least.
+    let receivers: BTreeSet<String> = names
+        .iter()
+        .filter(|n| n.starts_with("station_"))
+        .cloned()
+        .collect();
+    let segments: BTreeSet<String> = names.difference(&receivers).cloned().collect();
+    assert_eq!(segments, want, "{names:?}");
+    assert!(receivers.len() >= 3, "{receivers:?}");
+    // A second of trial at 240 Hz: the dorsum and six segments in every frame the
+    // IK placed both digits, the receivers in every frame.
+    let placed = h.state().live().hand.as_ref().unwrap().trial_placed;
+    assert!(
+        messages >= 7 * (placed.1 / 2) as u64,
+        "{messages} messages for {placed:?}"
+    );
+    let stats = h.state().live().igtl.unwrap().stats;
+    assert_eq!(stats.dropped_slow, 0, "{stats:?}");
+    let mut studio = h.into_state();
     studio.shutdown();
 }

@@ -69,12 +69,12 @@ pub(super) fn igtl_ui(ui: &mut Ui, l: &Live, form: &mut IgtlForm, commands: &mut
                 s.messages_sent,
                 s.dropped_slow
             ));
-            ui.label(
-                RichText::new(
-                    "a TRANSFORM per segment (dorsum, proximal, middle, distal: origin at its proximal joint, mm) and per receiver (station_N), every frame",
-                )
-                .small(),
-            );
+            let what = if l.hand.is_some() {
+                "a TRANSFORM for the dorsum and per segment of every digit the six receivers place in the trials (DIGIT.SEGMENT: index.proximal, thumb.metacarpal, …: origin at its proximal joint, mm) and per receiver (station_N), every frame"
+            } else {
+                "a TRANSFORM per segment (dorsum, proximal, middle, distal: origin at its proximal joint, mm) and per receiver (station_N), every frame"
+            };
+            ui.label(RichText::new(what).small());
         }
         None => {
             ui.label(RichText::new("off").small());

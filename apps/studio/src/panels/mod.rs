@@ -108,7 +108,7 @@ impl StudioView {
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
                     if let Some(h) = &l.hand {
-                        hand_right_ui(ui, l, h, &mut self.angle_digit, commands);
+                        hand_right_ui(ui, l, h, &mut self.angle_digit, &mut self.igtl, commands);
                         return;
                     }
                     let switch = step_ui(
@@ -181,6 +181,7 @@ fn hand_right_ui(
     l: &Live,
     h: &crate::hand::HandView,
     angle_digit: &mut Option<phalanx_core::digit::Digit>,
+    igtl: &mut IgtlForm,
     commands: &mut Vec<Command>,
 ) {
     use phalanx_session::protocol::hand::HandStep;
@@ -190,6 +191,9 @@ fn hand_right_ui(
     figure::quality_figure_ui(ui, h.quality);
     ui.separator();
     hand::hand_step_ui(ui, l, h, commands);
+    if matches!(h.current, HandStep::Setup | HandStep::Trials) {
+        igtl::igtl_ui(ui, l, igtl, commands);
+    }
     if let Some(message) = &l.message {
         ui.add_space(4.0);
         ui.colored_label(BAD, message);
