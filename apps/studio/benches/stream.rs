@@ -1,12 +1,20 @@
 //! The studio under a full tracker: a simulated Liberty streaming 16 stations at
 //! 240 Hz in real time over a pseudo-terminal, brought up by the real driver,
 //! through the studio's device, session and recorder threads into a trial's
-//! recording with the live two-receiver IK, while the window is drawn at 60
-//! frames per second with the shaded hand.
+//! recording with the live IK, while the window is drawn at 60 frames per
+//! second with the shaded hand.
 //!
-//! The session folder is the simulated subject's (the same subject the unit
-//! streams), its model built, so that the studio reopens it at the trials
-//! step and the 3D view draws the tracked finger as shaded solids.
+//! By default (`--digits all`) the whole hand: the session folder is a
+//! simulated hand's (`phalanx_synth::hand::simulate_hand`, all five digits,
+//! written as `phalanx simulate --digits all` writes it) with its hand model
+//! built from the folder read back (`HandModel::build`, as `phalanx model
+//! build` on a hand folder), so that the studio reopens it at the hand's
+//! trials; the unit streams that hand moving freely (`HandLive`, the dorsum and
+//! the five nails, the stylus parked, the two roaming receivers and seven more
+//! on the table), the six-receiver trial records with every digit placed live
+//! by its IK, and the 3D view draws the five digits and the palm shaded.
+//! `--finger` runs the single finger as before: subject A's session, its model
+//! built, the two-receiver IK.
 //!
 //! `cargo bench -p phalanx-studio --bench stream -- --seconds 600`
 //! (default 60 s). It prints what every stage counted and the UI's frame
@@ -26,18 +34,22 @@
 //! (`GPU:` names the adapter), reported, not held to 60 fps.
 
 use egui_kittest::Harness;
+use phalanx_core::digit::Digit;
+use phalanx_core::hand::{HandBuildOptions, HandModel};
 use phalanx_core::math::{Rotation3, Vector3};
 use phalanx_core::model::{BuildOptions, build_model};
 use phalanx_core::pose::Pose;
-use phalanx_core::sample::Station;
+use phalanx_core::sample::{Frame, Station};
 use phalanx_liberty::driver::Link;
 use phalanx_liberty::sim;
 use phalanx_liberty::source::{self, FnSource};
 use phalanx_liberty::transport::Transport;
 use phalanx_session::protocol::Step;
+use phalanx_session::protocol::hand::HandStep;
 use phalanx_studio::device::DeviceChoice;
-use phalanx_studio::session::{Command, IgtlRequest};
+use phalanx_studio::session::{Command, IgtlRequest, Live};
 use phalanx_studio::{Studio, StudioConfig};
+use phalanx_synth::hand::{Carrier, HandActivity, HandLayout, HandLive, HandSubject};
 use phalanx_synth::{self as synth, Activity, LiveSubject, Subject};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -91,8 +103,6 @@ fn igtl_client(port: u16, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<(u64
     })
 }
 
-/// The subject's frames with stations 6 to 16 added: receivers lying on the
-/// table a little apart, with the device's noise.
 /// The simulated subject the unit streams, and whose session the studio reopens.
 fn sim_config() -> synth::SimConfig {
     synth::SimConfig {
@@ -101,23 +111,146 @@ fn sim_config() -> synth::SimConfig {
     }
 }
 
-fn source() -> source::SharedSource {
+/// What the bench runs: the whole hand (the default, `--digits all`) or the
+/// single finger (`--finger`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    Finger,
+    Hand,
+}
+
+fn mode() -> anyhow::Result<Mode> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--finger") {
+        return Ok(Mode::Finger);
+    }
+    match args
+        .iter()
+        .position(|a| a == "--digits")
+        .and_then(|i| args.get(i + 1))
+    {
+        None => Ok(Mode::Hand),
+        Some(d) if d == "all" => Ok(Mode::Hand),
+        Some(d) if d == "index" => Ok(Mode::Finger),
+        Some(d) => anyhow::bail!("--digits {d}: the bench runs `all` (the hand) or `index`"),
+    }
+}
+
+/// The hand subject the unit streams, and whose hand session the studio reopens.
+fn hand_subject() -> HandSubject {
+    HandSubject::random("A", 5)
+}
+
+/// Adds stations `from` to 16 not carried by the subject: receivers lying on
+/// the table a little apart, with a slow wobble.
+fn table_receivers(f: &mut Frame, k: u64, stations: impl Iterator<Item = Station>) {
+    for st in stations {
+        let wobble = f64::from(st) + (k as f64 * 0.01).sin() * 0.05;
+        let pose = Pose::new(
+            Rotation3::from_euler_angles(0.0, 0.0, f64::from(st) * 0.2),
+            Vector3::new(350.0 + f64::from(st) * 20.0, -150.0, wobble),
+        );
+        f.insert(st, pose, None);
+    }
+}
+
+/// The single finger's frames (subject A, pivoting the stylus) with stations 6
+/// to 16 on the table.
+fn finger_source() -> source::SharedSource {
     let mut hand = LiveSubject::new(Subject::from_id("A", 5), sim_config());
     hand.set_activity(Activity::StylusPivot);
     let mut k = 0u64;
     source::shared(FnSource::new(move |_| {
         let mut f = hand.next_frame();
         k += 1;
-        for st in 6..=STATIONS {
-            let wobble = f64::from(st) + (k as f64 * 0.01).sin() * 0.05;
-            let pose = Pose::new(
-                Rotation3::from_euler_angles(0.0, 0.0, f64::from(st) * 0.2),
-                Vector3::new(350.0 + f64::from(st) * 20.0, -150.0, wobble),
-            );
-            f.insert(st, pose, None);
-        }
+        table_receivers(&mut f, k, 6..=STATIONS);
         Some(f)
     }))
+}
+
+/// The whole hand moving freely with the trials' receivers on (the dorsum and
+/// the five nails, as the folder's layout numbers them), the stylus parked, and
+/// every other station (the roaming pair among them) on the table.
+fn hand_source(layout: &HandLayout) -> source::SharedSource {
+    let all: Vec<Station> = (1..=STATIONS).collect();
+    let mut hand = HandLive::new(hand_subject(), &sim_config(), &all);
+    let mut map = layout.staying();
+    map.extend(layout.stations.stylus.map(|s| (s, Carrier::Stylus)));
+    let worn: Vec<Station> = map.iter().map(|&(s, _)| s).collect();
+    hand.set_map(map);
+    hand.set_activity(HandActivity::FreeMotion);
+    let mut k = 0u64;
+    source::shared(FnSource::new(move |_| {
+        let mut f = hand.next_frame();
+        k += 1;
+        table_receivers(&mut f, k, all.iter().copied().filter(|s| !worn.contains(s)));
+        Some(f)
+    }))
+}
+
+/// The session folder the studio reopens and the unit's source: the finger's
+/// session and model, or the hand's folder and hand model. Returns the
+/// stations a trial records.
+fn prepare(mode: Mode, dir: &std::path::Path) -> anyhow::Result<(source::SharedSource, usize)> {
+    match mode {
+        Mode::Finger => {
+            let session = synth::simulate_session(&Subject::from_id("A", 5), &sim_config());
+            phalanx_session::write_capture(dir, &session.capture)?;
+            let model = build_model(&session.capture, &BuildOptions::default())?;
+            phalanx_session::atomic::write_atomic(
+                &dir.join("model.json"),
+                model.to_json()?.as_bytes(),
+            )?;
+            Ok((finger_source(), usize::from(STATIONS)))
+        }
+        Mode::Hand => {
+            let made = Instant::now();
+            let sim = synth::hand::simulate_hand(&hand_subject(), &sim_config(), &Digit::ALL);
+            phalanx_session::hand::write_hand(dir, &sim.capture)?;
+            // The model of the folder read back, as `phalanx model build` makes it.
+            let (read, _) = phalanx_session::hand::read_hand(dir)?;
+            let model = HandModel::build(&read, &HandBuildOptions::default())?;
+            phalanx_session::atomic::write_atomic(
+                &dir.join("model.json"),
+                model.to_json()?.as_bytes(),
+            )?;
+            println!(
+                "hand folder of {} digits and its model in {:.1} s",
+                model.digits.len(),
+                made.elapsed().as_secs_f64()
+            );
+            let layout = HandLayout::for_digits(&Digit::ALL);
+            let staying = layout.staying().len();
+            Ok((hand_source(&layout), staying))
+        }
+    }
+}
+
+/// Whether the session stands at its trials.
+fn at_trials(l: &Live) -> bool {
+    l.hand.as_ref().map_or_else(
+        || l.protocol.current() == Step::Trials,
+        |h| h.current == HandStep::Trials,
+    )
+}
+
+/// The trials recorded, and the next one's name.
+fn trials(l: &Live) -> (usize, String) {
+    l.hand.as_ref().map_or_else(
+        || (l.protocol.trials().len(), l.protocol.next_trial_name()),
+        |h| (h.trials.len(), h.next_trial.clone()),
+    )
+}
+
+/// The command that moves a reopened session on towards its trials: Next on a
+/// model (accepted), Build model on a hand model not read back.
+fn towards_trials(l: &Live) -> Option<Command> {
+    match &l.hand {
+        Some(h) if h.current == HandStep::Model && h.model.is_none() => {
+            (!l.building).then_some(Command::BuildModel)
+        }
+        _ => Some(Command::Next),
+    }
 }
 
 /// Renders each UI frame as eframe's window does (the paint callbacks'
@@ -213,16 +346,11 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 
 fn main() -> anyhow::Result<()> {
     let run_s = seconds();
+    let mode = mode()?;
     let dir = tempfile::tempdir()?;
     // The subject's session and its model: the studio reopens it at the trials step.
-    let session = synth::simulate_session(&Subject::from_id("A", 5), &sim_config());
-    phalanx_session::write_capture(dir.path(), &session.capture)?;
-    let model = build_model(&session.capture, &BuildOptions::default())?;
-    phalanx_session::atomic::write_atomic(
-        &dir.path().join("model.json"),
-        model.to_json()?.as_bytes(),
-    )?;
-    let (unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=STATIONS), source())?;
+    let (source, recorded_stations) = prepare(mode, dir.path())?;
+    let (unit, device_end) = sim::serve_on_pty(sim::SimConfig::new(1..=STATIONS), source)?;
     let config = StudioConfig {
         device: DeviceChoice::Port {
             path: device_end.name(),
@@ -298,25 +426,33 @@ fn main() -> anyhow::Result<()> {
     }
     std::thread::sleep(Duration::from_millis(500));
     let asked = Instant::now();
-    while h.state().live().protocol.current() != Step::Trials {
+    if let Some(r) = &h.state().live().resumed {
+        println!("{r}");
+    }
+    while !at_trials(&h.state().live()) {
         // A reopened session stands at its model (accepted by Next) or already at the trials.
-        h.state().command(Command::Next);
+        if let Some(c) = towards_trials(&h.state().live()) {
+            h.state().command(c);
+        }
         h.run_steps(5);
         anyhow::ensure!(
-            asked.elapsed() < Duration::from_secs(20),
+            asked.elapsed() < Duration::from_secs(60),
             "the session did not reach the trials: {:?} at {:?}",
             h.state().live().message,
-            h.state().live().protocol.current()
+            h.state().live().hand.as_ref().map(|h| h.current)
         );
         std::thread::sleep(Duration::from_millis(50));
     }
-    let trial = h.state().live().protocol.next_trial_name();
-    // The simulated session holds a trial already: this run's is the next.
-    let trials_before = h.state().live().protocol.trials().len();
+    // The simulated session holds trials already: this run's is the next.
+    let (trials_before, trial) = trials(&h.state().live());
     h.state().command(Command::Start);
 
     println!(
-        "streaming {STATIONS} stations at 240 Hz for {run_s} s into trials/{trial}.csv, drawing the shaded hand at 60 fps"
+        "{}: streaming {STATIONS} stations at 240 Hz for {run_s} s into trials/{trial}.csv, drawing the shaded hand at 60 fps",
+        match mode {
+            Mode::Hand => "the whole hand (five digits, six receivers)",
+            Mode::Finger => "the index (two receivers)",
+        }
     );
     let mut frame_times = Vec::new();
     // Per frame: the UI's step (layout, the hand's mesh), tessellation.
@@ -362,18 +498,35 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let wall = start.elapsed();
-    let shaded = h
-        .state()
-        .live()
-        .digits
-        .first()
-        .map(|d| d.joints.iter().flatten().count());
+    // Each digit's joints placed at the end (the shaded hand's), and how the
+    // hand's IK did over the trial.
+    let (shaded, hand_ik) = {
+        let l = h.state().live();
+        let shaded: Vec<(String, usize)> = l
+            .digits
+            .iter()
+            .map(|d| (d.digit.clone(), d.joints.iter().flatten().count()))
+            .collect();
+        let residuals: Vec<String> = l
+            .digits
+            .iter()
+            .map(|d| {
+                d.ik_residual_mm.map_or_else(
+                    || format!("{} -", d.digit),
+                    |(r, b)| format!("{} {r:.2} mm (level {b:.2})", d.digit),
+                )
+            })
+            .collect();
+        (
+            shaded,
+            l.hand.as_ref().map(|hv| (hv.trial_placed, residuals)),
+        )
+    };
     h.state().command(Command::Stop);
     let asked = Instant::now();
     // Until a snapshot shows the Stop taken and this run's trial finished.
     let sent = h.state().commands_sent();
-    while (h.state().live().commands_taken < sent
-        || h.state().live().protocol.trials().len() == trials_before)
+    while (h.state().live().commands_taken < sent || trials(&h.state().live()).0 == trials_before)
         && asked.elapsed() < Duration::from_secs(10)
     {
         h.step();
@@ -451,13 +604,20 @@ fn main() -> anyhow::Result<()> {
     let over = frame_times.iter().filter(|t| **t > FRAME).count();
     println!("unit: {report:?}");
     println!(
-        "3D view: {} (the digit's joints placed at the end: {shaded:?})",
+        "3D view: {} (each digit's joints placed at the end: {shaded:?})",
         if h_solid {
             "shaded, wgpu"
         } else {
             "painter lines"
         }
     );
+    if let Some(((frames, placements), residuals)) = &hand_ik {
+        println!(
+            "hand IK over the trial: {frames} frames, {placements} digit placements ({:.2} digits a frame); residual at the end: {}",
+            *placements as f64 / (*frames).max(1) as f64,
+            residuals.join(", ")
+        );
+    }
     println!(
         "driver → device thread: {} frames, {} dropped (unit counter gaps + a full channel), {:.1} Hz",
         device.frames, device.dropped, device.rate_hz
@@ -509,12 +669,27 @@ fn main() -> anyhow::Result<()> {
         frames_on_disk.len()
     );
     anyhow::ensure!(
-        rows == written * u64::from(STATIONS),
-        "torn frames: {rows} rows"
+        rows == written * recorded_stations as u64,
+        "torn frames: {rows} rows for {written} frames of {recorded_stations} stations"
     );
     anyhow::ensure!(contiguous, "a frame number is missing on disk");
     anyhow::ensure!(fps >= 59.0, "drew at {fps:.1} fps");
     anyhow::ensure!(h_solid, "the 3D view was not shaded");
-    anyhow::ensure!(shaded == Some(4), "the hand was not tracked: {shaded:?}");
+    let digits = match mode {
+        Mode::Hand => Digit::ALL.len(),
+        Mode::Finger => 1,
+    };
+    anyhow::ensure!(
+        shaded.len() == digits && shaded.iter().all(|(_, n)| *n == 4),
+        "the hand was not tracked: {shaded:?}"
+    );
+    if let Some(((frames, placements), _)) = hand_ik {
+        // The simulated unit drops no receiver: every frame holds the dorsum and
+        // every nail, so the IK places every digit in every frame.
+        anyhow::ensure!(
+            placements == digits * frames,
+            "the hand IK placed {placements} digits over {frames} frames"
+        );
+    }
     Ok(())
 }

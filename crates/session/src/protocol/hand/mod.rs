@@ -288,7 +288,11 @@ struct HandActive {
     folder: Option<Digit>,
     file: RecordingFile,
     start_t_s: Option<f64>,
+    /// A thumb motion's frames, for its gate (a trial, which has none, keeps
+    /// only its count: an hour's trial is not held in memory).
     frames: Vec<Frame>,
+    /// Frames recorded.
+    count: usize,
     /// The stations written.
     keep: Vec<Station>,
 }
@@ -541,7 +545,7 @@ impl HandProtocol {
 
     /// Frames of the hand-level recording under way.
     pub fn recording_frames(&self) -> usize {
-        self.active.as_ref().map_or(0, |a| a.frames.len())
+        self.active.as_ref().map_or(0, |a| a.count)
     }
 
     /// Where the roaming pair of `digit` is, from the placement window's frames.
@@ -648,7 +652,10 @@ impl HandProtocol {
         let mut out = Vec::new();
         if let Some(a) = self.active.as_mut() {
             let start = *a.start_t_s.get_or_insert(frame.t_s);
-            a.frames.push(frame.clone());
+            a.count += 1;
+            if a.folder.is_some() {
+                a.frames.push(frame.clone());
+            }
             let mut f = only(frame, &a.keep);
             f.t_s -= start;
             for s in &mut f.samples {
@@ -712,6 +719,7 @@ impl HandProtocol {
                     file: file.clone(),
                     start_t_s: None,
                     frames: Vec::new(),
+                    count: 0,
                     keep: self.pass_stations(d),
                 });
                 Ok(vec![HandRecord::Pass(d, Record::Begin(file))])
@@ -731,6 +739,7 @@ impl HandProtocol {
                     file: file.clone(),
                     start_t_s: None,
                     frames: Vec::new(),
+                    count: 0,
                     keep,
                 });
                 Ok(vec![HandRecord::Hand(Record::Begin(file))])
