@@ -71,10 +71,14 @@ pub fn light(camera: &OrbitCamera) -> DVec3 {
     (to_eye + up * 0.9 + left * 0.5).normalize_or(to_eye)
 }
 
-/// The palm from the digits' MP joints (a finger's first joint; the thumb has
-/// none there) and the hand's long axis: across the MPs (or, with one finger,
-/// along its MP axis), back from the MP row by the digit's length ×
-/// [`PALM_OVER_DIGIT`], as thick as the MP's segment.
+/// The palm from the digits' MP joints (a finger's first joint), the thumb's
+/// CMC (the thumb's first) and the hand's long axis: oriented across the MPs
+/// (or, with one finger, along its MP axis), it holds every finger's MP, the MP
+/// row moved back by the digit's length × [`PALM_OVER_DIGIT`] (the
+/// metacarpals' bases) and, across and along, the thumb's CMC with its
+/// segment's radius about it, so that the thumb's metacarpal starts within the
+/// palm's outline. The palm keeps the MPs' thickness: the CMC lies palmar of
+/// them, and a slab thick enough to hold it would hide the thumb.
 pub fn palm_of(digits: &[(DigitDraw, Option<Vector3>, f64)]) -> Option<Palm> {
     let fingers: Vec<&(DigitDraw, Option<Vector3>, f64)> = digits
         .iter()
@@ -95,14 +99,46 @@ pub fn palm_of(digits: &[(DigitDraw, Option<Vector3>, f64)]) -> Option<Palm> {
     // The long axis, made square to the lateral one.
     let proximal = (-(distal - lateral * distal.dot(&lateral))).try_normalize(1e-6)?;
     let normal = lateral.cross(&proximal);
+    let axes = [lateral, proximal, normal];
     let r_mp = digit.radii_mm.first().copied().unwrap_or(10.0);
-    let centroid = mps.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / mps.len() as f64;
-    let span = (last - first).norm();
     let palm_length = length * PALM_OVER_DIGIT;
+    let origin = mps.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / mps.len() as f64;
+    // Each point with its padding along the three axes: the MPs a little wider
+    // than their segment across, none along (the palm ends at the MP row), their
+    // segment's thickness through; the CMC its own segment's radius.
+    let mut held: Vec<(Point3, [Option<f64>; 3])> = Vec::new();
+    for mp in &mps {
+        let pad = [Some(r_mp * 1.1), Some(0.0), Some(r_mp * 0.9)];
+        let centre = Point3::from(origin + lateral * lateral.dot(&(mp.coords - origin)));
+        held.push((centre, pad));
+        held.push((centre + proximal * palm_length, pad));
+    }
+    if let Some((thumb, _, _)) = digits.iter().find(|(d, _, _)| d.name == "thumb")
+        && let Some(Some(cmc)) = thumb.joints.first()
+    {
+        let r = thumb.radii_mm.first().copied().unwrap_or(r_mp);
+        held.push((*cmc, [Some(r), Some(r), None]));
+    }
+    let mut centre = Vector3::zeros();
+    let mut half_mm = [0.0; 3];
+    for (k, axis) in axes.iter().enumerate() {
+        let along = |(p, pad): &(Point3, [Option<f64>; 3])| {
+            let x = axis.dot(&(p.coords - origin));
+            pad[k].map(|pad| (x - pad, x + pad))
+        };
+        let (lo, hi) = held
+            .iter()
+            .filter_map(along)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), (a, b)| {
+                (l.min(a), h.max(b))
+            });
+        centre += axis * ((lo + hi) / 2.0);
+        half_mm[k] = (hi - lo) / 2.0;
+    }
     Some(Palm {
-        centre: Point3::from(centroid + proximal * (palm_length / 2.0)),
-        axes: [lateral, proximal, normal],
-        half_mm: [span / 2.0 + r_mp * 1.1, palm_length / 2.0, r_mp * 0.9],
+        centre: Point3::from(origin + centre),
+        axes,
+        half_mm,
     })
 }
 
@@ -252,5 +288,55 @@ mod tests {
         assert!((palm.axes[1] + Vector3::x()).norm() < 1e-12);
         assert!((palm.half_mm[1] * 2.0 - 78.0 * PALM_OVER_DIGIT).abs() < 1e-9);
         assert!((palm.centre.x - (300.0 - 78.0 * PALM_OVER_DIGIT / 2.0)).abs() < 1e-9);
+    }
+
+    /// The index and the little finger across, the thumb's CMC radial of the
+    /// index's MP and back towards the wrist: the palm's outline holds the CMC,
+    /// with the thumb's radius about it, so that its metacarpal starts inside.
+    #[test]
+    fn the_palm_spans_from_the_thumbs_cmc_to_the_fingers_mps() {
+        let index = finger(false);
+        let mut little = finger(false);
+        little.name = "little".into();
+        for j in little.joints.iter_mut().flatten() {
+            j.y -= 50.0;
+        }
+        let cmc = Point3::new(300.0 - 55.0, 30.0, -8.0);
+        let thumb = DigitDraw {
+            name: "thumb".into(),
+            joints: vec![Some(cmc), Some(Point3::new(280.0, 40.0, -4.0)), None, None],
+            radii_mm: vec![10.0, 9.0, 8.0, 7.0],
+            ..finger(false)
+        };
+        let palm = palm_of(&[
+            (thumb, None, 70.0),
+            (index, Some(Vector3::x()), 78.0),
+            (little, Some(Vector3::x()), 78.0),
+        ])
+        .expect("a palm");
+        // In the palm's axes: across (the index to the little: −y), proximal (−x), normal.
+        let local = |p: &Point3| palm.axes.map(|a| a.dot(&(p - palm.centre)));
+        let at_cmc = local(&cmc);
+        // Across and along (its thickness is the MPs', as without the thumb).
+        assert!((palm.half_mm[2] - 9.0 * 0.9).abs() < 1e-9);
+        for k in 0..2 {
+            let pad = 10.0;
+            assert!(
+                at_cmc[k].abs() + pad <= palm.half_mm[k] + 1e-9,
+                "axis {k}: the CMC at {:.1} mm, the palm's half {:.1} mm",
+                at_cmc[k],
+                palm.half_mm[k]
+            );
+        }
+        // The fingers' side as before: the MP row its distal face, the little's
+        // MP inside with its radius across.
+        let little_mp = local(&Point3::new(300.0, -50.0, 0.0));
+        assert!(
+            (little_mp[1] + palm.half_mm[1]).abs() < 1e-9,
+            "{little_mp:?}"
+        );
+        assert!((little_mp[0].abs() + 9.0 * 1.1 - palm.half_mm[0]).abs() < 1e-9);
+        // Back to the metacarpals' bases: 0.87 × 78 mm behind the MP row at least.
+        assert!(palm.half_mm[1] * 2.0 >= 78.0 * PALM_OVER_DIGIT - 1e-9);
     }
 }
