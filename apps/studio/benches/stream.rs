@@ -436,7 +436,7 @@ fn main() -> anyhow::Result<()> {
         }
         h.run_steps(5);
         anyhow::ensure!(
-            asked.elapsed() < Duration::from_secs(60),
+            asked.elapsed() < Duration::from_mins(1),
             "the session did not reach the trials: {:?} at {:?}",
             h.state().live().message,
             h.state().live().hand.as_ref().map(|h| h.current)

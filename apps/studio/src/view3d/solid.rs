@@ -132,7 +132,7 @@ pub fn palm_of(digits: &[(DigitDraw, Option<Vector3>, f64)]) -> Option<Palm> {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), (a, b)| {
                 (l.min(a), h.max(b))
             });
-        centre += axis * ((lo + hi) / 2.0);
+        centre += axis * f64::midpoint(lo, hi);
         half_mm[k] = (hi - lo) / 2.0;
     }
     Some(Palm {
@@ -319,13 +319,11 @@ mod tests {
         let at_cmc = local(&cmc);
         // Across and along (its thickness is the MPs', as without the thumb).
         assert!((palm.half_mm[2] - 9.0 * 0.9).abs() < 1e-9);
-        for k in 0..2 {
-            let pad = 10.0;
+        for (k, (x, half)) in at_cmc.iter().zip(palm.half_mm).take(2).enumerate() {
+            // The thumb's radius at the CMC about it.
             assert!(
-                at_cmc[k].abs() + pad <= palm.half_mm[k] + 1e-9,
-                "axis {k}: the CMC at {:.1} mm, the palm's half {:.1} mm",
-                at_cmc[k],
-                palm.half_mm[k]
+                x.abs() + 10.0 <= half + 1e-9,
+                "axis {k}: the CMC at {x:.1} mm, the palm's half {half:.1} mm"
             );
         }
         // The fingers' side as before: the MP row its distal face, the little's
