@@ -17,11 +17,12 @@ use phalanx_studio::{Studio, StudioConfig};
 use phalanx_synth::SimConfig;
 use phalanx_synth::hand::{HandSubject, simulate_hand};
 use std::collections::BTreeSet;
-use std::io::Read;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime};
+
+mod support;
 
 const SUBJECT: &str = "H";
 const SEED: u64 = 11;
@@ -139,37 +140,6 @@ fn a_hand_folder_with_its_model_reopens_at_the_trials_without_a_build() {
     studio.shutdown();
 }
 
-/// An OpenIGTLink client on loopback: the device names it reads and how many
-/// messages, until told to stop (or two minutes, whichever first).
-fn client(
-    port: u16,
-    stop: Arc<AtomicBool>,
-    seen: Arc<Mutex<(BTreeSet<String>, u64)>>,
-) -> std::thread::JoinHandle<()> {
-    std::thread::spawn(move || {
-        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).unwrap();
-        s.set_read_timeout(Some(Duration::from_millis(100)))
-            .unwrap();
-        let (mut buf, mut chunk) = (Vec::new(), vec![0u8; 1 << 16]);
-        let start = Instant::now();
-        while !stop.load(Ordering::Relaxed) && start.elapsed() < Duration::from_mins(2) {
-            match s.read(&mut chunk) {
-                Ok(0) => break,
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
-                Err(_) => continue,
-            }
-            let mut at = 0;
-            while let Some((m, used)) = phalanx_igtl::message::decode(&buf[at..]).unwrap() {
-                at += used;
-                let mut g = seen.lock().unwrap();
-                g.0.insert(m.device_name);
-                g.1 += 1;
-            }
-            buf.drain(..at);
-        }
-    })
-}
-
 /// The switch in a hand session's trials, as a user turns it on: every frame
 /// of the trial streams the dorsum and each digit's three segments by its
 /// `DIGIT.SEGMENT` name (as `phalanx stream` on a hand model), and the
@@ -198,20 +168,13 @@ fn the_openigtlink_switch_streams_every_digits_segments_in_a_hand_trial() {
     step_until(&mut h, "the trials", &|l| {
         current(l) == Some(HandStep::Trials) && l.frame.is_some()
     });
-    // Any free port: the field cleared (18944) and 0 typed.
-    h.get_by_label("Port").focus();
-    h.run_steps(2);
-    for _ in 0..8 {
-        h.key_press(egui::Key::Backspace);
-    }
-    h.get_by_label("Port").type_text("0");
-    h.run_steps(2);
+    support::any_free_port(&mut h);
     h.get_by_label("Stream on").click();
     step_until(&mut h, "the server", &|l| l.igtl.is_some());
     let port = h.state().live().igtl.unwrap().address.port();
     let stop = Arc::new(AtomicBool::new(false));
     let seen = Arc::new(Mutex::new((BTreeSet::new(), 0u64)));
-    let reader = client(port, stop.clone(), seen.clone());
+    let reader = support::igtl_client(port, stop.clone(), seen.clone());
     step_until(&mut h, "a client", &|l| {
         l.igtl.is_some_and(|i| i.stats.clients == 1)
     });

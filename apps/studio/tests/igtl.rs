@@ -5,47 +5,13 @@
 #![allow(clippy::unwrap_used)]
 
 use egui_kittest::kittest::Queryable;
-use phalanx_igtl::message::decode;
 use phalanx_session::protocol::{Phase, Step};
 use std::collections::BTreeSet;
-use std::io::Read;
-use std::net::TcpStream;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
 
 mod support;
 use support::{SIZE, click, current, wait, wait_device};
-
-/// Reads messages until told to stop: the device names seen and the message count.
-fn client(
-    port: u16,
-    stop: Arc<AtomicBool>,
-    seen: Arc<Mutex<(BTreeSet<String>, u64)>>,
-) -> std::thread::JoinHandle<()> {
-    std::thread::spawn(move || {
-        let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
-        s.set_read_timeout(Some(Duration::from_millis(100)))
-            .unwrap();
-        let mut buf = Vec::new();
-        let mut chunk = vec![0u8; 65536];
-        while !stop.load(Ordering::Relaxed) {
-            match s.read(&mut chunk) {
-                Ok(0) => break,
-                Ok(n) => buf.extend_from_slice(&chunk[..n]),
-                Err(_) => continue,
-            }
-            let mut at = 0;
-            while let Some((m, used)) = decode(&buf[at..]).unwrap() {
-                at += used;
-                let mut g = seen.lock().unwrap();
-                g.0.insert(m.device_name);
-                g.1 += 1;
-            }
-            buf.drain(..at);
-        }
-    })
-}
 
 #[test]
 fn the_openigtlink_switch_streams_while_the_session_records() {
@@ -53,14 +19,7 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
     let mut h = support::harness(dir.path(), "A", 3, 4.0, SIZE);
     wait_device(&mut h, 0.5);
     assert!(h.query_all_by_label_contains("OpenIGTLink").count() >= 1);
-    // Any free port: clear the field (18944) and type 0.
-    h.get_by_label("Port").focus();
-    h.run_steps(2);
-    for _ in 0..8 {
-        h.key_press(egui::Key::Backspace);
-    }
-    h.get_by_label("Port").type_text("0");
-    h.run_steps(2);
+    support::any_free_port(&mut h);
     click(&mut h, "Stream on");
     wait(&mut h, "the server", |s| s.live().igtl.is_some());
     let port = h.state().live().igtl.unwrap().address.port();
@@ -69,7 +28,7 @@ fn the_openigtlink_switch_streams_while_the_session_records() {
 
     let stop = Arc::new(AtomicBool::new(false));
     let seen = Arc::new(Mutex::new((BTreeSet::new(), 0u64)));
-    let reader = client(port, stop.clone(), seen.clone());
+    let reader = support::igtl_client(port, stop.clone(), seen.clone());
     wait(&mut h, "a client", |s| {
         s.live().igtl.is_some_and(|i| i.stats.clients == 1)
     });

@@ -120,3 +120,51 @@ pub fn click(h: &mut Harness<'static, Studio>, label: &str) {
     h.get_by_label(label).click();
     h.step();
 }
+
+/// An OpenIGTLink client on loopback: the device names it reads and how many
+/// messages, until told to stop (or two minutes, whichever first).
+pub fn igtl_client(
+    port: u16,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    seen: std::sync::Arc<std::sync::Mutex<(std::collections::BTreeSet<String>, u64)>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let mut s =
+            std::net::TcpStream::connect(("127.0.0.1", port)).expect("connects on loopback");
+        s.set_read_timeout(Some(Duration::from_millis(100)))
+            .expect("a read timeout");
+        let (mut buf, mut chunk) = (Vec::new(), vec![0u8; 1 << 16]);
+        let start = Instant::now();
+        while !stop.load(std::sync::atomic::Ordering::Relaxed)
+            && start.elapsed() < Duration::from_mins(2)
+        {
+            match std::io::Read::read(&mut s, &mut chunk) {
+                Ok(0) => break,
+                Ok(n) => buf.extend_from_slice(&chunk[..n]),
+                Err(_) => continue,
+            }
+            let mut at = 0;
+            while let Some((m, used)) =
+                phalanx_igtl::message::decode(&buf[at..]).expect("a valid message")
+            {
+                at += used;
+                let mut g = seen.lock().expect("the counts' lock");
+                g.0.insert(m.device_name);
+                g.1 += 1;
+            }
+            buf.drain(..at);
+        }
+    })
+}
+
+/// Types port 0 (any free port) into the OpenIGTLink switch's field, cleared
+/// of its 18944 first, as a user would.
+pub fn any_free_port(h: &mut Harness<'static, Studio>) {
+    h.get_by_label("Port").focus();
+    h.run_steps(2);
+    for _ in 0..8 {
+        h.key_press(egui::Key::Backspace);
+    }
+    h.get_by_label("Port").type_text("0");
+    h.run_steps(2);
+}
