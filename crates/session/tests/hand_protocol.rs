@@ -356,3 +356,157 @@ fn a_pair_that_does_not_move_with_the_digit_is_refused_at_the_grasp() {
         assert_eq!(c.check(Digit::Middle, pair[1]).is_ok(), expect_ok, "{c:?}");
     }
 }
+
+/// A lab's own plugging: the index and middle on a 16-station unit (one pass,
+/// two pairs) with the dorsum, the index's nail, the first pair and the stylus
+/// moved. The hand's and each pass's `session.json`, the placement check and
+/// the trial follow the plan as changed, and the folder reopens with it.
+#[test]
+fn a_remapped_plan_is_the_folder_s_stations() {
+    use phalanx_core::sample::Segment;
+    use phalanx_session::protocol::hand::StationRole;
+    let dir = tempfile::tempdir().unwrap();
+    let digits = [Digit::Index, Digit::Middle];
+    let mut run = Run::new(&digits, 16, dir.path());
+    for (role, s) in [
+        (StationRole::Dorsum, 16),
+        (StationRole::Distal(Digit::Index), 12),
+        (
+            StationRole::Roaming {
+                pair: 0,
+                receiver: 0,
+            },
+            10,
+        ),
+        (
+            StationRole::Roaming {
+                pair: 0,
+                receiver: 1,
+            },
+            11,
+        ),
+        (StationRole::Stylus, 9),
+    ] {
+        run.p.set_station(role, s).expect("a free station");
+    }
+    // Onto a station another role has: refused, both named; the plan unchanged.
+    let err = run
+        .p
+        .set_station(StationRole::Distal(Digit::Middle), 12)
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "station 12 cannot carry the middle's distal receiver: it carries the index's distal \
+         receiver; give the index's distal receiver another station first"
+    );
+    // The subject or the hand changed: the stations stay.
+    let mut setup = run.p.setup().clone();
+    setup.subject = "H".into();
+    setup.hand = Hand::Left;
+    run.p.set_setup(setup.clone()).unwrap();
+    setup.hand = Hand::Right;
+    run.p.set_setup(setup).unwrap();
+    let plan = run.p.plan().unwrap().clone();
+    assert_eq!(plan.stations.dorsum, 16);
+    assert_eq!(
+        plan.stations.distal,
+        vec![(Digit::Index, 12), (Digit::Middle, 3)]
+    );
+    assert_eq!(plan.pairs, vec![[10, 11], [6, 7]]);
+    assert_eq!(plan.stations.stylus, Some(9));
+    assert_eq!(plan.passes.len(), 1);
+    run.live.set_map(carriers(&plan, &plan.passes[0]));
+
+    run.act(HandActivity::Rest, 0.5);
+    run.accept().expect("setup passes");
+    assert!(matches!(
+        run.p.set_station(StationRole::Stylus, 13),
+        Err(HandBlocked::SetupFixed)
+    ));
+    run.act(HandActivity::StylusPivot, 1.0);
+    run.start();
+    run.run_s(4.0);
+    run.accept().expect("the pivot passes");
+    run.act(HandActivity::Grasp(Digit::Index), 5.0);
+    assert_eq!(run.p.placement(Digit::Index).unwrap().outer, 11);
+    run.accept().expect("the pair is on the index");
+    run.pass(Digit::Index, &[]);
+    run.act(HandActivity::Grasp(Digit::Middle), 5.0);
+    assert_eq!(run.p.placement(Digit::Middle).unwrap().outer, 7);
+    run.accept().expect("the second pair is on the middle");
+    run.pass(Digit::Middle, &[]);
+    assert_eq!(run.p.current(), HandStep::Model);
+    let capture = run.p.hand_capture().unwrap();
+    let model = HandModel::build(&capture, &HandBuildOptions::default()).expect("the hand builds");
+    run.p.set_model(Ok(model)).unwrap();
+    run.accept().unwrap();
+    run.live.set_map(carriers(&plan, &[]));
+    run.start();
+    run.act(HandActivity::FreeMotion, 2.0);
+    run.stop();
+
+    let (read, _) = read_hand(dir.path()).expect("read_hand accepts the folder");
+    assert_eq!(read.meta.stations, plan.stations);
+    let pass_stations = |d: Digit| {
+        let p = read.passes.iter().find(|p| p.digit == d).unwrap();
+        let st = &p.capture.meta.stations;
+        [
+            Segment::Dorsum,
+            Segment::Proximal,
+            Segment::Middle,
+            Segment::Distal,
+            Segment::Stylus,
+        ]
+        .map(|s| st.station(s))
+    };
+    assert_eq!(
+        pass_stations(Digit::Index),
+        [Some(16), Some(10), Some(11), Some(12), Some(9)]
+    );
+    assert_eq!(
+        pass_stations(Digit::Middle),
+        [Some(16), Some(6), Some(7), Some(3), Some(9)]
+    );
+    let mut trial: Vec<Station> = read.trials[0].frames[0]
+        .samples
+        .iter()
+        .map(|s| s.station)
+        .collect();
+    trial.sort_unstable();
+    assert_eq!(trial, [3, 12, 16]);
+    model_of(&read);
+
+    // Reopened on the same unit: the plan as changed, at the model.
+    let fresh = run.p.setup().clone();
+    let resumed =
+        phalanx_session::protocol::hand::reopen_hand(dir.path(), &fresh, &HandGates::default())
+            .unwrap()
+            .expect("a hand folder");
+    assert_eq!(resumed.protocol.plan().unwrap(), &plan);
+    assert_eq!(
+        resumed.protocol.current(),
+        HandStep::Model,
+        "{}",
+        resumed.summary
+    );
+}
+
+/// The digits changed: the default plan again.
+#[test]
+fn a_change_of_digits_makes_the_default_plan_again() {
+    use phalanx_session::protocol::hand::StationRole;
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Run::new(&[Digit::Index, Digit::Middle], 16, dir.path());
+    run.p.set_station(StationRole::Dorsum, 16).unwrap();
+    let mut setup = run.p.setup().clone();
+    setup.digits = vec![Digit::Thumb, Digit::Index, Digit::Middle];
+    run.p.set_setup(setup.clone()).unwrap();
+    assert_eq!(
+        run.p.plan().unwrap(),
+        &HandPlan::new(&setup.digits, 16).unwrap()
+    );
+    assert!(matches!(
+        run.p.set_station(StationRole::Distal(Digit::Ring), 14),
+        Err(HandBlocked::Plan(_))
+    ));
+}

@@ -25,7 +25,7 @@ pub use placement::{
     CO_MOTION_MIN_TRAVEL_MM, CO_MOTION_MM, CoMotion, Placement, co_motion, outer_reach_mm,
     pair_reach_mm, placement,
 };
-pub use plan::{HandPlan, PlanError, stations_needed};
+pub use plan::{HandPlan, PlanError, StationRole, stations_needed};
 pub use resume::{HandResumed, reopen_hand};
 
 use super::{Blocked, Gates, Phase, Protocol, Quality, Record, RecordingFile, Step};
@@ -377,14 +377,40 @@ impl HandProtocol {
         })
     }
 
-    /// Changes the setup (digits, subject, hand, unit): only before it is accepted.
+    /// Changes the setup (digits, subject, hand, unit): only before it is
+    /// accepted. The plan's stations (as [`Self::set_station`] left them) are
+    /// kept while the digits and the unit's stations stay; a change of either
+    /// makes the default plan again.
     pub fn set_setup(&mut self, setup: HandSetup) -> Result<(), HandBlocked> {
         if self.setup_done {
             return Err(HandBlocked::SetupFixed);
         }
-        self.plan = HandPlan::new(&setup.digits, setup.unit_stations);
+        let plan = HandPlan::new(&setup.digits, setup.unit_stations);
+        let same = match (&plan, &self.plan) {
+            (Ok(new), Ok(old)) => {
+                new.digits == old.digits && new.unit_stations == old.unit_stations
+            }
+            _ => false,
+        };
+        if !same {
+            self.plan = plan;
+        }
         self.setup = setup;
         Ok(())
+    }
+
+    /// Puts a role of the plan on another station (a lab plugs its receivers
+    /// where it likes): only in the setup, on one of the unit's stations, and
+    /// not on one another role has. Every use of the plan follows: the hand's
+    /// and each pass's `session.json`, the placement check, the recordings.
+    pub fn set_station(&mut self, role: StationRole, station: usize) -> Result<(), HandBlocked> {
+        if self.setup_done {
+            return Err(HandBlocked::SetupFixed);
+        }
+        match self.plan.as_mut() {
+            Ok(plan) => Ok(plan.set_station(role, station)?),
+            Err(e) => Err(HandBlocked::Plan(e.clone())),
+        }
     }
 
     /// The digits of the plan (none while it cannot be made).

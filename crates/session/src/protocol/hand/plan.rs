@@ -35,6 +35,70 @@ pub enum PlanError {
         /// Stations the unit has.
         unit: usize,
     },
+    /// A role the plan does not have (a digit not chosen, a pair beyond the plan's).
+    #[error("this plan has no {role}")]
+    NoSuchRole {
+        /// The role asked for.
+        role: StationRole,
+    },
+    /// A station outside the unit's.
+    #[error("station {station} for {role} is not one of this unit's stations 1 to {unit}")]
+    StationOutOfRange {
+        /// The role.
+        role: StationRole,
+        /// The station asked for.
+        station: usize,
+        /// Stations the unit has.
+        unit: usize,
+    },
+    /// Two roles on one station.
+    #[error(
+        "station {station} cannot carry {role}: it carries {other}; give {other} another station first"
+    )]
+    StationTaken {
+        /// The station asked for.
+        station: Station,
+        /// The role it was asked for.
+        role: StationRole,
+        /// The role that has it.
+        other: StationRole,
+    },
+}
+
+/// What a station of the plan carries: a receiver that stays (the dorsum, a
+/// digit's nail), one of a roaming pair, or the stylus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum StationRole {
+    /// The dorsum receiver.
+    Dorsum,
+    /// A digit's distal (nail) receiver.
+    Distal(Digit),
+    /// A receiver of a roaming pair: `pair` from 0, `receiver` 0 the inner (a
+    /// finger's proximal, the thumb's metacarpal), 1 the outer.
+    Roaming {
+        /// The pair, from 0.
+        pair: usize,
+        /// 0 the inner receiver, 1 the outer.
+        receiver: usize,
+    },
+    /// The stylus.
+    Stylus,
+}
+
+impl std::fmt::Display for StationRole {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StationRole::Dorsum => f.write_str("the dorsum"),
+            StationRole::Distal(d) => write!(f, "the {d}'s distal receiver"),
+            StationRole::Roaming { pair, receiver } => write!(
+                f,
+                "roaming pair {}'s {} receiver",
+                pair + 1,
+                if *receiver == 0 { "inner" } else { "outer" }
+            ),
+            StationRole::Stylus => f.write_str("the stylus"),
+        }
+    }
 }
 
 fn fewer_hint(unit: usize) -> String {
@@ -121,6 +185,117 @@ impl HandPlan {
         })
     }
 
+    /// Every role of the plan with its station: the dorsum, each distal
+    /// receiver, each roaming pair's two, the stylus.
+    pub fn roles(&self) -> Vec<(StationRole, Station)> {
+        let mut out = vec![(StationRole::Dorsum, self.stations.dorsum)];
+        out.extend(
+            self.stations
+                .distal
+                .iter()
+                .map(|&(d, s)| (StationRole::Distal(d), s)),
+        );
+        for (pair, stations) in self.pairs.iter().enumerate() {
+            for (receiver, &s) in stations.iter().enumerate() {
+                out.push((StationRole::Roaming { pair, receiver }, s));
+            }
+        }
+        out.extend(self.stations.stylus.map(|s| (StationRole::Stylus, s)));
+        out
+    }
+
+    /// The station of `role`, if the plan has it.
+    pub fn station_of(&self, role: StationRole) -> Option<Station> {
+        self.roles()
+            .into_iter()
+            .find(|&(r, _)| r == role)
+            .map(|(_, s)| s)
+    }
+
+    /// Puts `role` on `station`: one of the unit's stations, and not one
+    /// another role has (the error names both). The passes stay as they are.
+    pub fn set_station(&mut self, role: StationRole, station: usize) -> Result<(), PlanError> {
+        if self.station_of(role).is_none() {
+            return Err(PlanError::NoSuchRole { role });
+        }
+        let unit = self.unit_stations;
+        let st = match Station::try_from(station) {
+            Ok(s) if (1..=unit).contains(&station) => s,
+            _ => {
+                return Err(PlanError::StationOutOfRange {
+                    role,
+                    station,
+                    unit,
+                });
+            }
+        };
+        if let Some((other, _)) = self
+            .roles()
+            .into_iter()
+            .find(|&(r, s)| s == st && r != role)
+        {
+            return Err(PlanError::StationTaken {
+                station: st,
+                role,
+                other,
+            });
+        }
+        match role {
+            StationRole::Dorsum => self.stations.dorsum = st,
+            StationRole::Stylus => self.stations.stylus = Some(st),
+            StationRole::Distal(d) => {
+                if let Some(e) = self.stations.distal.iter_mut().find(|(x, _)| *x == d) {
+                    e.1 = st;
+                }
+            }
+            StationRole::Roaming { pair, receiver } => {
+                if let Some(p) = self.pairs.get_mut(pair) {
+                    p[receiver.min(1)] = st;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The default plan of `digits` on `unit_stations` with the `known` roles
+    /// on their stations (a reopened folder's): a role not known keeps its
+    /// default station unless a known one takes it, then moves to the lowest
+    /// station free.
+    pub fn with_stations(
+        digits: &[Digit],
+        unit_stations: usize,
+        known: &[(StationRole, Station)],
+    ) -> Result<Self, PlanError> {
+        let mut plan = Self::new(digits, unit_stations)?;
+        for &(role, station) in known {
+            if plan.station_of(role) == Some(station) {
+                continue;
+            }
+            let holder = plan
+                .roles()
+                .into_iter()
+                .find(|&(r, s)| s == station && r != role)
+                .map(|(r, _)| r);
+            if let Some(other) = holder
+                && !known.iter().any(|&(r, _)| r == other)
+            {
+                let used: Vec<Station> = plan.roles().into_iter().map(|(_, s)| s).collect();
+                let free = (1..=plan.unit_stations)
+                    .find(|&s| {
+                        Station::try_from(s).is_ok_and(|s| s != station && !used.contains(&s))
+                    })
+                    .ok_or(PlanError::StationTaken {
+                        station,
+                        role,
+                        other,
+                    })?;
+                plan.set_station(other, free)?;
+            }
+            plan.set_station(role, usize::from(station))?;
+        }
+        Ok(plan)
+    }
+
     /// Stations the plan uses.
     pub fn stations_used(&self) -> usize {
         self.stations.named().len() + 2 * self.pairs.len()
@@ -181,15 +356,21 @@ impl HandPlan {
         s
     }
 
-    /// One line per station: what carries it and when, as the setup shows the plan.
-    pub fn describe(&self) -> Vec<(Station, String)> {
+    /// One line per station: its role and what carries it and when, as the
+    /// setup shows the plan.
+    pub fn describe(&self) -> Vec<(Station, StationRole, String)> {
         let mut rows = vec![(
             self.stations.dorsum,
+            StationRole::Dorsum,
             "dorsum: the back of the hand, all session".to_owned(),
         )];
         for &(d, s) in &self.stations.distal {
             let nail = if d.is_thumb() { "thumbnail" } else { "nail" };
-            rows.push((s, format!("{d}.distal: the {d}'s {nail}, all session")));
+            rows.push((
+                s,
+                StationRole::Distal(d),
+                format!("{d}.distal: the {d}'s {nail}, all session"),
+            ));
         }
         for (j, pair) in self.pairs.iter().enumerate() {
             let on: Vec<String> = self
@@ -199,6 +380,10 @@ impl HandPlan {
                 .map(|d| d.name().to_owned())
                 .collect();
             for (k, &s) in pair.iter().enumerate() {
+                let role = StationRole::Roaming {
+                    pair: j,
+                    receiver: k,
+                };
                 let names: Vec<String> = self
                     .passes
                     .iter()
@@ -207,6 +392,7 @@ impl HandPlan {
                     .collect();
                 rows.push((
                     s,
+                    role,
                     format!(
                         "roaming: {} (passes: {})",
                         names.join(", "),
@@ -216,9 +402,9 @@ impl HandPlan {
             }
         }
         if let Some(s) = self.stations.stylus {
-            rows.push((s, "stylus".to_owned()));
+            rows.push((s, StationRole::Stylus, "stylus".to_owned()));
         }
-        rows.sort_by_key(|(s, _)| *s);
+        rows.sort_by_key(|(s, _, _)| *s);
         rows
     }
 }
@@ -268,6 +454,70 @@ mod tests {
              (this unit carries at most 4 in one session) or a unit with more stations"
         );
         assert_eq!(HandPlan::new(&[], 16).unwrap_err(), PlanError::NoDigits);
+    }
+
+    #[test]
+    fn a_station_moves_to_a_free_one_and_never_onto_another_role() {
+        let mut plan = HandPlan::new(&[Digit::Thumb, Digit::Index, Digit::Middle], 8).unwrap();
+        // 8 stations, 7 used: station 8 is free.
+        plan.set_station(StationRole::Dorsum, 8).unwrap();
+        assert_eq!(plan.stations.dorsum, 8);
+        plan.set_station(
+            StationRole::Roaming {
+                pair: 0,
+                receiver: 1,
+            },
+            1,
+        )
+        .unwrap();
+        assert_eq!(plan.pairs, vec![[5, 1]]);
+        let map = plan.pass_map(Digit::Index).unwrap();
+        assert_eq!(map.station(Segment::Dorsum), Some(8));
+        assert_eq!(map.station(Segment::Middle), Some(1));
+        let err = plan
+            .set_station(StationRole::Distal(Digit::Index), 7)
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "station 7 cannot carry the index's distal receiver: it carries the stylus; give the \
+             stylus another station first"
+        );
+        assert!(matches!(
+            plan.set_station(StationRole::Stylus, 9),
+            Err(PlanError::StationOutOfRange {
+                station: 9,
+                unit: 8,
+                ..
+            })
+        ));
+        assert!(matches!(
+            plan.set_station(StationRole::Stylus, 0),
+            Err(PlanError::StationOutOfRange { .. })
+        ));
+        assert_eq!(
+            plan.set_station(StationRole::Distal(Digit::Ring), 6),
+            Err(PlanError::NoSuchRole {
+                role: StationRole::Distal(Digit::Ring)
+            })
+        );
+        assert_eq!(plan.stations_used(), 7);
+    }
+
+    #[test]
+    fn known_stations_displace_the_defaults_onto_free_ones() {
+        // The dorsum on 7 (the default stylus's): the stylus moves to 8, the free one.
+        let plan = HandPlan::with_stations(
+            &[Digit::Thumb, Digit::Index, Digit::Middle],
+            8,
+            &[
+                (StationRole::Dorsum, 7),
+                (StationRole::Distal(Digit::Thumb), 1),
+            ],
+        )
+        .unwrap();
+        assert_eq!(plan.stations.dorsum, 7);
+        assert_eq!(plan.stations.distal_of(Digit::Thumb), Some(1));
+        assert_eq!(plan.stations.stylus, Some(8));
     }
 
     #[test]

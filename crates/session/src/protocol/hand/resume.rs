@@ -3,7 +3,8 @@
 //! ([`crate::protocol::resume::reopen`]: finished steps done, unfinished
 //! recordings recovered), the thumb's motions and the hand's trials as finished.
 
-use super::{HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep, plan::HandPlan};
+use super::plan::{HandPlan, StationRole};
+use super::{HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep};
 use crate::error::SessionError;
 use crate::hand::{CIRCUMDUCTION_CSV, OPPOSITION_CSV, is_hand_folder, read_hand_meta};
 use crate::protocol::Step;
@@ -15,7 +16,7 @@ use crate::{
 use phalanx_core::digit::Digit;
 use phalanx_core::hand::HandModel;
 use phalanx_core::hand_capture::HandMeta;
-use phalanx_core::sample::MAX_STATION;
+use phalanx_core::sample::{MAX_STATION, Segment, Station};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -44,12 +45,23 @@ pub fn reopen_hand(
         return Ok(None);
     }
     let meta = read_hand_meta(&dir.join(SESSION_JSON))?;
-    let fits =
-        |unit: usize| HandPlan::new(&meta.digits, unit).is_ok_and(|p| p.stations == meta.stations);
-    let unit = std::iter::once(fresh.unit_stations)
-        .chain((1..=usize::from(MAX_STATION)).rev())
-        .find(|&u| fits(u))
-        .unwrap_or(fresh.unit_stations);
+    // Every pass folder first: their roaming pairs are the plan's.
+    let mut reopened = Vec::new();
+    for &d in &meta.digits {
+        if let Some(resumed) = reopen(&dir.join(d.name()), gates.pass.clone())? {
+            reopened.push((d, resumed));
+        }
+    }
+    let folder_pairs: Vec<(Digit, [Station; 2])> = reopened
+        .iter()
+        .filter_map(|(d, r)| {
+            let st = &r.protocol.meta().stations;
+            let a = Station::try_from(st.station(Segment::Proximal)?).ok()?;
+            let b = Station::try_from(st.station(Segment::Middle)?).ok()?;
+            Some((*d, [a, b]))
+        })
+        .collect();
+    let (unit, plan) = folder_plan(&meta, &folder_pairs, fresh.unit_stations);
     let setup = HandSetup {
         subject: meta.subject.clone(),
         hand: meta.hand,
@@ -60,14 +72,14 @@ pub fn reopen_hand(
         device: meta.device.clone(),
     };
     let mut p = HandProtocol::new(setup, gates.clone());
+    if let Some(plan) = plan {
+        p.plan = Ok(plan);
+    }
     p.setup_done = true;
     let mut records = Vec::new();
     let mut summary = String::new();
-    for &d in &meta.digits {
+    for (d, resumed) in reopened {
         let pass_dir = dir.join(d.name());
-        let Some(resumed) = reopen(&pass_dir, gates.pass.clone())? else {
-            continue;
-        };
         let _ = write!(summary, "{d}: {} ", resumed.summary());
         records.extend(resumed.records.into_iter().map(|r| HandRecord::Pass(d, r)));
         let inner = resumed.protocol;
@@ -111,6 +123,56 @@ pub fn reopen_hand(
         records,
         summary,
     }))
+}
+
+/// The unit and the plan of a hand folder: its staying stations (`meta`) and
+/// the roaming pairs of the pass folders there are. The unit is the first of
+/// `fresh`, 16, 15, … whose default plan has the folder's staying stations
+/// (the plan the studio makes unless the setup moved a station), else the
+/// first on which the folder's stations fit (a plan the setup changed: its
+/// passes as that unit's); the pass folders' pairs are put on it, each in its
+/// place in its pass. `None` for the plan when none fits: then the unit's
+/// default plan.
+fn folder_plan(
+    meta: &HandMeta,
+    pairs: &[(Digit, [Station; 2])],
+    fresh: usize,
+) -> (usize, Option<HandPlan>) {
+    let known = |unit: usize| -> Option<Vec<(StationRole, Station)>> {
+        let plan = HandPlan::new(&meta.digits, unit).ok()?;
+        let mut known = vec![(StationRole::Dorsum, meta.stations.dorsum)];
+        known.extend(
+            meta.stations
+                .distal
+                .iter()
+                .map(|&(d, s)| (StationRole::Distal(d), s)),
+        );
+        known.extend(meta.stations.stylus.map(|s| (StationRole::Stylus, s)));
+        for &(d, pair) in pairs {
+            let (_, i) = plan.pass_of(d)?;
+            for (receiver, s) in pair.into_iter().enumerate() {
+                let role = StationRole::Roaming { pair: i, receiver };
+                // Two digits of one place in their passes wear one pair.
+                if known.iter().any(|&(r, t)| r == role && t != s) {
+                    return None;
+                }
+                known.push((role, s));
+            }
+        }
+        Some(known)
+    };
+    let fit = |unit: usize| HandPlan::with_stations(&meta.digits, unit, &known(unit)?).ok();
+    let units: Vec<usize> = std::iter::once(fresh)
+        .chain((1..=usize::from(MAX_STATION)).rev())
+        .collect();
+    let default_fit = units.iter().copied().find(|&u| {
+        HandPlan::new(&meta.digits, u).is_ok_and(|p| p.stations == meta.stations)
+            && fit(u).is_some()
+    });
+    match default_fit.or_else(|| units.iter().copied().find(|&u| fit(u).is_some())) {
+        Some(u) => (u, fit(u)),
+        None => (fresh, None),
+    }
 }
 
 /// The hand folder's `model.json`, when it reads as a hand model of this session
