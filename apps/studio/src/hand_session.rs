@@ -134,8 +134,11 @@ pub fn apply_hand(
                 .map_err(|e| format!("cannot start the model thread: {e}"))?;
             return Ok(Vec::new());
         }
+        Command::SetHandStation(role, station) => p
+            .set_station(*role, usize::try_from(*station).unwrap_or(usize::MAX))
+            .map(|()| Vec::new()),
         Command::SetStation(..) => {
-            return Err("a hand session's stations follow its plan".into());
+            return Err("a hand session's stations follow its plan: set them in its station plan".into());
         }
         // Taken by the session loop whichever session runs (the stream sends
         // every digit's segments: `session::run`).

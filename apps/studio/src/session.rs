@@ -16,7 +16,7 @@ use phalanx_igtl::finger::{DeviceClock, frame_messages};
 use phalanx_igtl::hand::hand_frame_messages;
 use phalanx_igtl::{Server, ServerConfig};
 use phalanx_session::protocol::hand::HandRecord;
-use phalanx_session::protocol::hand::HandStep;
+use phalanx_session::protocol::hand::{HandStep, StationRole};
 use phalanx_session::protocol::resume::{Resumed, reopen};
 use phalanx_session::protocol::{Gates, ModelFailure, Phase, Protocol, Record, Step};
 use phalanx_synth::Activity;
@@ -58,6 +58,10 @@ pub enum Command {
     SetDigits(Vec<Digit>),
     /// Go back to a step of the whole-hand session.
     RedoHand(HandStep),
+    /// Put a role of the whole hand's station plan on a station (its setup
+    /// only); refused when another role has it. A simulated hand streams the
+    /// new plan.
+    SetHandStation(StationRole, u32),
 }
 
 /// Where the OpenIGTLink server listens.
@@ -386,6 +390,9 @@ fn apply(
             p.set_meta(meta).map(|()| Vec::new())
         }
         Command::Igtl(_) | Command::SetDigits(_) | Command::RedoHand(_) => return Ok(Vec::new()),
+        Command::SetHandStation(..) => {
+            return Err("the station plan is a whole-hand session's: choose several digits".into());
+        }
         Command::BuildModel => {
             if p.current() != Step::Model {
                 return Err("Build model belongs to the Model step".into());

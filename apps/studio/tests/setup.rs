@@ -93,3 +93,77 @@ fn setup_edits_hand_and_stations_and_the_simulated_subject_follows() {
         ]
     );
 }
+
+/// The whole hand's station plan edited in its setup through the command the
+/// plan's editors send: the dorsum onto a free station, the simulated hand
+/// streams it there and the grid shows it; the stylus onto the dorsum's is
+/// refused with both named; the plan as changed is the hand's `session.json`
+/// and the first pass's.
+#[test]
+fn the_hand_plan_takes_a_station_and_refuses_a_taken_one() {
+    use phalanx_core::digit::Digit;
+    use phalanx_session::protocol::hand::{HandStep, StationRole};
+    let dir = tempfile::tempdir().unwrap();
+    let mut h = support::harness(dir.path(), "H", 5, 10.0, SIZE);
+    let digits = vec![Digit::Thumb, Digit::Index, Digit::Middle];
+    h.state().command(Command::SetDigits(digits.clone()));
+    wait(&mut h, "the hand's plan", |s| {
+        s.live().hand.as_ref().is_some_and(|v| v.plan.is_ok())
+    });
+    let dorsum = |s: &Studio| {
+        s.live()
+            .hand
+            .as_ref()
+            .and_then(|v| v.plan.as_ref().ok().map(|p| p.stations.dorsum))
+    };
+    assert_eq!(dorsum(h.state()), Some(1));
+    h.state()
+        .command(Command::SetHandStation(StationRole::Dorsum, 16));
+    wait(&mut h, "the dorsum on 16, streamed", |s| {
+        dorsum(s) == Some(16)
+            && s.live()
+                .frame
+                .as_ref()
+                .is_some_and(|f| f.pose(16).is_some() && f.pose(1).is_none())
+    });
+    h.run_steps(2);
+    // The row keeps its place (the dorsum's, first), its station now 16.
+    h.get_by_label("dorsum: the back of the hand, all session");
+    h.state()
+        .command(Command::SetHandStation(StationRole::Stylus, 16));
+    let refusal = "station 16 cannot carry the stylus: it carries the dorsum; give the dorsum \
+                   another station first";
+    wait(&mut h, "the refusal", |s| {
+        s.live().message.as_deref() == Some(refusal)
+    });
+    h.run_steps(2);
+    h.get_by_label_contains(refusal);
+    assert_eq!(dorsum(h.state()), Some(16));
+
+    // Every receiver of the plan seen: Next writes it.
+    std::thread::sleep(Duration::from_millis(300));
+    h.state().command(Command::Next);
+    wait(&mut h, "the pivot step", |s| {
+        s.live()
+            .hand
+            .as_ref()
+            .is_some_and(|v| v.current == HandStep::StylusPivot)
+    });
+    h.state()
+        .command(Command::SetHandStation(StationRole::Dorsum, 15));
+    wait(&mut h, "the plan fixed", |s| {
+        s.live()
+            .message
+            .as_deref()
+            .is_some_and(|m| m.contains("fixed once the session has begun"))
+    });
+    let mut studio = h.into_state();
+    studio.shutdown();
+    let meta = phalanx_session::hand::read_hand_meta(&dir.path().join("session.json"))
+        .expect("the hand's session.json reads");
+    assert_eq!(meta.digits, digits);
+    assert_eq!(meta.stations.dorsum, 16);
+    let thumb = phalanx_session::read_session_meta(&dir.path().join("thumb").join("session.json"))
+        .expect("the thumb's session.json reads");
+    assert_eq!(thumb.stations.station(Segment::Dorsum), Some(16));
+}

@@ -12,7 +12,8 @@ use crate::session::{Command, Live};
 use egui::{Color32, RichText, Ui};
 use phalanx_core::digit::Digit;
 use phalanx_session::protocol::Phase;
-use phalanx_session::protocol::hand::{HandStep, PassStep};
+use phalanx_core::sample::Station;
+use phalanx_session::protocol::hand::{HandStep, PassStep, StationRole};
 
 /// The digit choice: the whole hand, thumb-index-middle, or one finger (the
 /// single-finger session).
@@ -125,8 +126,9 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
                     ui.strong(head);
                 }
                 ui.end_row();
-                for (s, what) in plan.describe() {
-                    ui.label(s.to_string());
+                for (s, role, what) in plan.describe() {
+                    // Keyed by the role: the row keeps its editor while its number changes.
+                    ui.push_id(role, |ui| station_ui(ui, plan.unit_stations, role, s, commands));
                     ui.label(what);
                     let seen = frame.and_then(|f| f.pose(s)).is_some();
                     ui.colored_label(
@@ -158,6 +160,23 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
     let ok = h.plan.is_ok();
     if ui.add_enabled(ok, egui::Button::new("Next")).clicked() {
         commands.push(Command::Next);
+    }
+}
+
+/// A role's station in the plan, to change (the session refuses one another role has).
+fn station_ui(
+    ui: &mut Ui,
+    unit: usize,
+    role: StationRole,
+    station: Station,
+    commands: &mut Vec<Command>,
+) {
+    let mut n = u32::from(station);
+    let most = u32::try_from(unit).unwrap_or(u32::MAX).max(1);
+    ui.add(egui::DragValue::new(&mut n).range(1..=most).speed(0.05))
+        .on_hover_text(format!("the station {role} is plugged into"));
+    if n != u32::from(station) {
+        commands.push(Command::SetHandStation(role, n));
     }
 }
 

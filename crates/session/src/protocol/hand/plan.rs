@@ -357,7 +357,8 @@ impl HandPlan {
     }
 
     /// One line per station: its role and what carries it and when, as the
-    /// setup shows the plan.
+    /// setup shows the plan; in the order of [`Self::roles`] (the stations'
+    /// order on the default plan), which a changed station keeps.
     pub fn describe(&self) -> Vec<(Station, StationRole, String)> {
         let mut rows = vec![(
             self.stations.dorsum,
@@ -404,7 +405,6 @@ impl HandPlan {
         if let Some(s) = self.stations.stylus {
             rows.push((s, StationRole::Stylus, "stylus".to_owned()));
         }
-        rows.sort_by_key(|(s, _, _)| *s);
         rows
     }
 }
