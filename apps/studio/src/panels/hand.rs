@@ -151,6 +151,10 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
                 })
                 .collect();
             ui.label(passes.join(" · "));
+            ui.weak(
+                "Drag or type a station number to match where the receivers are plugged in; \
+                 choosing other digits makes the default plan again.",
+            );
         }
         Err(e) => {
             ui.colored_label(BAD, format!("{e}."));
