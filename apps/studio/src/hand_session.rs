@@ -138,7 +138,9 @@ pub fn apply_hand(
             .set_station(*role, usize::try_from(*station).unwrap_or(usize::MAX))
             .map(|()| Vec::new()),
         Command::SetStation(..) => {
-            return Err("a hand session's stations follow its plan: set them in its station plan".into());
+            return Err(
+                "a hand session's stations follow its plan: set them in its station plan".into(),
+            );
         }
         // Taken by the session loop whichever session runs (the stream sends
         // every digit's segments: `session::run`).

@@ -11,8 +11,8 @@ use crate::hand::{DIGIT_CHOICES, HandView};
 use crate::session::{Command, Live};
 use egui::{Color32, RichText, Ui};
 use phalanx_core::digit::Digit;
-use phalanx_session::protocol::Phase;
 use phalanx_core::sample::Station;
+use phalanx_session::protocol::Phase;
 use phalanx_session::protocol::hand::{HandStep, PassStep, StationRole};
 
 /// The digit choice: the whole hand, thumb-index-middle, or one finger (the
@@ -128,7 +128,9 @@ fn hand_setup_ui(ui: &mut Ui, l: &Live, h: &HandView, commands: &mut Vec<Command
                 ui.end_row();
                 for (s, role, what) in plan.describe() {
                     // Keyed by the role: the row keeps its editor while its number changes.
-                    ui.push_id(role, |ui| station_ui(ui, plan.unit_stations, role, s, commands));
+                    ui.push_id(role, |ui| {
+                        station_ui(ui, plan.unit_stations, role, s, commands);
+                    });
                     ui.label(what);
                     let seen = frame.and_then(|f| f.pose(s)).is_some();
                     ui.colored_label(
