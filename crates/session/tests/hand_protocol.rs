@@ -120,6 +120,21 @@ impl Run {
         self.write(r);
     }
 
+    /// At the model step: the model built and accepted, then a free-motion
+    /// trial of `seconds` with the roaming pairs off.
+    fn model_and_trial(&mut self, plan: &HandPlan, seconds: f64) {
+        let capture = self.p.hand_capture().unwrap();
+        let model =
+            HandModel::build(&capture, &HandBuildOptions::default()).expect("the hand builds");
+        self.p.set_model(Ok(model)).unwrap();
+        self.accept().unwrap();
+        assert_eq!(self.p.current(), HandStep::Trials);
+        self.live.set_map(carriers(plan, &[]));
+        self.start();
+        self.act(HandActivity::FreeMotion, seconds);
+        self.stop();
+    }
+
     /// Walks the current digit's pass from its reference to its last motion.
     fn pass(&mut self, d: Digit, fingers: &[Digit]) {
         self.act(HandActivity::Reference, 1.5);
@@ -222,15 +237,7 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
     run.pass(Digit::Middle, &[]);
     assert_eq!(run.p.current(), HandStep::Model);
 
-    let capture = run.p.hand_capture().unwrap();
-    let model = HandModel::build(&capture, &HandBuildOptions::default()).expect("the hand builds");
-    run.p.set_model(Ok(model)).unwrap();
-    run.accept().unwrap();
-    assert_eq!(run.p.current(), HandStep::Trials);
-    run.live.set_map(carriers(&plan, &[]));
-    run.start();
-    run.act(HandActivity::FreeMotion, 3.0);
-    run.stop();
+    run.model_and_trial(&plan, 3.0);
 
     let (read, _) = read_hand(dir.path()).expect("read_hand accepts the folder");
     assert_eq!(read.meta.digits, digits);
@@ -244,10 +251,7 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
 
     // Reopened: every pass done, at the model.
     let fresh = run.p.setup().clone();
-    let resumed =
-        phalanx_session::protocol::hand::reopen_hand(dir.path(), &fresh, &HandGates::default())
-            .unwrap()
-            .expect("a hand folder");
+    let resumed = reopen(dir.path(), &fresh);
     assert_eq!(
         resumed.protocol.current(),
         HandStep::Model,
@@ -327,6 +331,16 @@ fn a_pair_left_on_the_index_is_caught_and_the_folder_is_a_hand() {
         "{}",
         resumed.summary
     );
+}
+
+/// The hand folder `dir` reopened on `fresh`'s unit.
+fn reopen(
+    dir: &std::path::Path,
+    fresh: &HandSetup,
+) -> phalanx_session::protocol::hand::HandResumed {
+    phalanx_session::protocol::hand::reopen_hand(dir, fresh, &HandGates::default())
+        .unwrap()
+        .expect("a hand folder")
 }
 
 /// The hand model of a folder read back, as `phalanx model build` makes it.
@@ -436,14 +450,7 @@ fn a_remapped_plan_is_the_folder_s_stations() {
     run.accept().expect("the second pair is on the middle");
     run.pass(Digit::Middle, &[]);
     assert_eq!(run.p.current(), HandStep::Model);
-    let capture = run.p.hand_capture().unwrap();
-    let model = HandModel::build(&capture, &HandBuildOptions::default()).expect("the hand builds");
-    run.p.set_model(Ok(model)).unwrap();
-    run.accept().unwrap();
-    run.live.set_map(carriers(&plan, &[]));
-    run.start();
-    run.act(HandActivity::FreeMotion, 2.0);
-    run.stop();
+    run.model_and_trial(&plan, 2.0);
 
     let (read, _) = read_hand(dir.path()).expect("read_hand accepts the folder");
     assert_eq!(read.meta.stations, plan.stations);
@@ -477,11 +484,7 @@ fn a_remapped_plan_is_the_folder_s_stations() {
     model_of(&read);
 
     // Reopened on the same unit: the plan as changed, at the model.
-    let fresh = run.p.setup().clone();
-    let resumed =
-        phalanx_session::protocol::hand::reopen_hand(dir.path(), &fresh, &HandGates::default())
-            .unwrap()
-            .expect("a hand folder");
+    let resumed = reopen(dir.path(), run.p.setup());
     assert_eq!(resumed.protocol.plan().unwrap(), &plan);
     assert_eq!(
         resumed.protocol.current(),

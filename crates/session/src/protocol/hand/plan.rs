@@ -119,6 +119,20 @@ fn digit_list(digits: &[Digit]) -> String {
     }
 }
 
+/// The roles of a hand's stations that stay (as its `session.json` maps them):
+/// the dorsum, each distal receiver, the stylus.
+pub(super) fn staying_roles(stations: &HandStations) -> Vec<(StationRole, Station)> {
+    let mut out = vec![(StationRole::Dorsum, stations.dorsum)];
+    out.extend(
+        stations
+            .distal
+            .iter()
+            .map(|&(d, s)| (StationRole::Distal(d), s)),
+    );
+    out.extend(stations.stylus.map(|s| (StationRole::Stylus, s)));
+    out
+}
+
 /// The plan of a hand session: the stations that stay, the roaming pairs and
 /// the passes.
 ///
@@ -188,13 +202,8 @@ impl HandPlan {
     /// Every role of the plan with its station: the dorsum, each distal
     /// receiver, each roaming pair's two, the stylus.
     pub fn roles(&self) -> Vec<(StationRole, Station)> {
-        let mut out = vec![(StationRole::Dorsum, self.stations.dorsum)];
-        out.extend(
-            self.stations
-                .distal
-                .iter()
-                .map(|&(d, s)| (StationRole::Distal(d), s)),
-        );
+        let mut out = staying_roles(&self.stations);
+        out.retain(|&(r, _)| r != StationRole::Stylus);
         for (pair, stations) in self.pairs.iter().enumerate() {
             for (receiver, &s) in stations.iter().enumerate() {
                 out.push((StationRole::Roaming { pair, receiver }, s));

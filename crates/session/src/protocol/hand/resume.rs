@@ -3,7 +3,7 @@
 //! ([`crate::protocol::resume::reopen`]: finished steps done, unfinished
 //! recordings recovered), the thumb's motions and the hand's trials as finished.
 
-use super::plan::{HandPlan, StationRole};
+use super::plan::{HandPlan, StationRole, staying_roles};
 use super::{HandGates, HandProtocol, HandRecord, HandSetup, HandStep, PassStep};
 use crate::error::SessionError;
 use crate::hand::{CIRCUMDUCTION_CSV, OPPOSITION_CSV, is_hand_folder, read_hand_meta};
@@ -140,14 +140,7 @@ fn folder_plan(
 ) -> (usize, Option<HandPlan>) {
     let known = |unit: usize| -> Option<Vec<(StationRole, Station)>> {
         let plan = HandPlan::new(&meta.digits, unit).ok()?;
-        let mut known = vec![(StationRole::Dorsum, meta.stations.dorsum)];
-        known.extend(
-            meta.stations
-                .distal
-                .iter()
-                .map(|&(d, s)| (StationRole::Distal(d), s)),
-        );
-        known.extend(meta.stations.stylus.map(|s| (StationRole::Stylus, s)));
+        let mut known = staying_roles(&meta.stations);
         for &(d, pair) in pairs {
             let (_, i) = plan.pass_of(d)?;
             for (receiver, s) in pair.into_iter().enumerate() {
