@@ -180,13 +180,7 @@ pub fn fk(args: &crate::fk::Args, model: &HandModel) -> anyhow::Result<()> {
         rows.chunk_by(|a, b| a.frame == b.frame).map(|chunk| {
             chunk
                 .iter()
-                .map(|s| HandJointSample {
-                    frame: s.frame,
-                    t_s: s.t_s,
-                    digit,
-                    joint: s.joint,
-                    position: s.position,
-                })
+                .map(|s| HandJointSample::of(digit, s))
                 .collect()
         }),
     )?;
@@ -228,20 +222,17 @@ pub fn ik(args: &crate::ik::Args, model: &HandModel) -> anyhow::Result<()> {
             *unmapped.entry(s.station).or_default() += 1;
         }
     }
-    for (station, rows) in unmapped {
-        eprintln!(
-            "phalanx: note: {}: station {station} is none of the hand's staying stations in {} ({}); its {rows} rows are not used",
-            args.recording.display(),
-            args.model.display(),
-            model
-                .stations
-                .named()
-                .iter()
-                .map(|(k, s)| format!("{k} {s}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
+    crate::ik::note_unmapped(
+        &args.recording,
+        &args.model,
+        &unmapped,
+        "is none of the hand's staying stations in",
+        model
+            .stations
+            .named()
+            .iter()
+            .map(|(k, s)| format!("{k} {s}")),
+    );
     let mut runs: BTreeMap<Digit, DigitRun> = BTreeMap::new();
     let mut writer = HandJointsWriter::create(&args.output)?;
     for frame in &frames {

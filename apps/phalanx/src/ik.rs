@@ -75,19 +75,13 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         });
     }
     frames.retain(|f| !f.samples.is_empty());
-    for (station, rows) in unmapped {
-        eprintln!(
-            "phalanx: note: {}: station {station} is not in the station map of {} ({}); its {rows} rows are not used",
-            args.recording.display(),
-            args.model.display(),
-            model
-                .stations
-                .iter()
-                .map(|(seg, st)| format!("{seg} {st}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
+    note_unmapped(
+        &args.recording,
+        &args.model,
+        &unmapped,
+        "is not in the station map of",
+        model.stations.iter().map(|(seg, st)| format!("{seg} {st}")),
+    );
     // The judge: the user-axis chain's residual, whatever the method (the thesis
     // method's figure, the MP's distance from its plane, does not grow with a wrong unit).
     let mut judge = match method {
@@ -164,4 +158,24 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         eprintln!("phalanx: warning: written anyway (--allow-implausible): {judged}");
     }
     Ok(())
+}
+
+/// A note per station of `recording` that `model`'s map leaves out (`is_not`: how the
+/// station stands to it), with its row count and the map (`map`, an entry each).
+pub(crate) fn note_unmapped(
+    recording: &std::path::Path,
+    model: &std::path::Path,
+    unmapped: &BTreeMap<u8, usize>,
+    is_not: &str,
+    map: impl Iterator<Item = String>,
+) {
+    let map: Vec<String> = map.collect();
+    for (station, rows) in unmapped {
+        eprintln!(
+            "phalanx: note: {}: station {station} {is_not} {} ({}); its {rows} rows are not used",
+            recording.display(),
+            model.display(),
+            map.join(", ")
+        );
+    }
 }

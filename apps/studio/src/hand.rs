@@ -297,19 +297,7 @@ fn push_angles(h: &mut AngleHistory, t: f64, a: [Option<f64>; 3]) {
 
 /// What the stations carry while `on` wear the roaming pairs (one pair each, in order).
 pub fn carriers(plan: &HandPlan, on: &[Digit]) -> Vec<(Station, Carrier)> {
-    let mut m = vec![(plan.stations.dorsum, Carrier::Dorsum)];
-    m.extend(
-        plan.stations
-            .distal
-            .iter()
-            .map(|&(d, s)| (s, Carrier::Digit(d, 2))),
-    );
-    m.extend(plan.stations.stylus.map(|s| (s, Carrier::Stylus)));
-    for (pair, &d) in plan.pairs.iter().zip(on) {
-        m.push((pair[0], Carrier::Digit(d, 0)));
-        m.push((pair[1], Carrier::Digit(d, 1)));
-    }
-    m
+    phalanx_synth::hand::carriers(&plan.stations, &plan.pairs, on)
 }
 
 /// The hand session as the UI draws it.

@@ -253,15 +253,49 @@ impl HandLines {
     }
 }
 
+/// A hand file streamed to `<name>.partial`, one flush per frame;
+/// [`finish`](Self::finish) renames it into place, [`discard`](Self::discard) removes
+/// it. `K` says which file: [`HandJointsWriter`] or [`HandAnglesWriter`].
+pub struct HandFileWriter<K> {
+    lines: HandLines,
+    kind: std::marker::PhantomData<K>,
+}
+
+/// The kind of [`HandJointsWriter`].
+#[derive(Debug)]
+pub enum JointsFile {}
+
+/// The kind of [`HandAnglesWriter`].
+#[derive(Debug)]
+pub enum AnglesFile {}
+
+impl<K> HandFileWriter<K> {
+    fn create_with(path: &Path, header: &str) -> Result<Self, SessionError> {
+        HandLines::create(path, header).map(|lines| Self {
+            lines,
+            kind: std::marker::PhantomData,
+        })
+    }
+
+    /// Syncs the file and renames it into place; returns its final path.
+    pub fn finish(self) -> Result<PathBuf, SessionError> {
+        self.lines.sink.finish()
+    }
+
+    /// Abandons the file: its partial is removed, nothing is written.
+    pub fn discard(self) {
+        self.lines.sink.discard();
+    }
+}
+
 /// Streams a hand's `joints.csv` (FORMATS.md: the single digit's schema, joints named
-/// `DIGIT.JOINT`) to `<name>.partial`, one flush per frame; [`finish`](Self::finish)
-/// renames it into place, [`discard`](Self::discard) removes it.
-pub struct HandJointsWriter(HandLines);
+/// `DIGIT.JOINT`) to `<name>.partial`, one flush per frame ([`HandFileWriter`]).
+pub type HandJointsWriter = HandFileWriter<JointsFile>;
 
 impl HandJointsWriter {
     /// Starts writing the file that will be `path` once finished.
     pub fn create(path: &Path) -> Result<Self, SessionError> {
-        HandLines::create(path, JOINTS_HEADER).map(Self)
+        Self::create_with(path, JOINTS_HEADER)
     }
 
     /// Appends the rows of one frame (frames increasing, each `DIGIT.JOINT` once a
@@ -269,7 +303,7 @@ impl HandJointsWriter {
     pub fn write_frame(&mut self, samples: &[HandJointSample]) -> Result<(), SessionError> {
         for s in samples {
             let p = s.position;
-            self.0.row(
+            self.lines.row(
                 (s.frame, s.t_s),
                 (s.digit, s.joint),
                 &[
@@ -283,17 +317,7 @@ impl HandJointsWriter {
                 },
             )?;
         }
-        self.0.sink.flush()
-    }
-
-    /// Syncs the file and renames it into place; returns its final path.
-    pub fn finish(self) -> Result<PathBuf, SessionError> {
-        self.0.sink.finish()
-    }
-
-    /// Abandons the file: its partial is removed, nothing is written.
-    pub fn discard(self) {
-        self.0.sink.discard();
+        self.lines.sink.flush()
     }
 }
 
@@ -318,12 +342,12 @@ pub struct HandAnglesRow {
 
 /// Streams a hand's `angles.csv` (FORMATS.md: the single digit's schema, joints named
 /// `DIGIT.JOINT`) like [`HandJointsWriter`].
-pub struct HandAnglesWriter(HandLines);
+pub type HandAnglesWriter = HandFileWriter<AnglesFile>;
 
 impl HandAnglesWriter {
     /// Starts writing the file that will be `path` once finished.
     pub fn create(path: &Path) -> Result<Self, SessionError> {
-        HandLines::create(path, ANGLES_HEADER).map(Self)
+        Self::create_with(path, ANGLES_HEADER)
     }
 
     /// Appends the rows of one frame and flushes once; a `tip` row is refused.
@@ -331,8 +355,8 @@ impl HandAnglesWriter {
         for r in rows {
             if r.joint == Joint::Tip {
                 return Err(SessionError::invalid(
-                    self.0.sink.partial(),
-                    self.0.sink.next_line,
+                    self.lines.sink.partial(),
+                    self.lines.sink.next_line,
                     "joint",
                     Problem::UnknownJoint {
                         text: joint_name(r.digit, r.joint),
@@ -340,7 +364,7 @@ impl HandAnglesWriter {
                 ));
             }
             let [f, a, x] = r.angles_deg;
-            self.0.row(
+            self.lines.row(
                 (r.frame, r.t_s),
                 (r.digit, r.joint),
                 &[
@@ -359,17 +383,7 @@ impl HandAnglesWriter {
                 },
             )?;
         }
-        self.0.sink.flush()
-    }
-
-    /// Syncs the file and renames it into place; returns its final path.
-    pub fn finish(self) -> Result<PathBuf, SessionError> {
-        self.0.sink.finish()
-    }
-
-    /// Abandons the file: its partial is removed, nothing is written.
-    pub fn discard(self) {
-        self.0.sink.discard();
+        self.lines.sink.flush()
     }
 }
 

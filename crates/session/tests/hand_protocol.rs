@@ -30,21 +30,9 @@ struct Run {
     out: HandFolderWriter,
 }
 
-/// What the stations carry while `digits` wear the roaming pairs.
+/// What the stations carry while `on` wear the roaming pairs.
 fn carriers(plan: &HandPlan, on: &[Digit]) -> Vec<(Station, Carrier)> {
-    let mut m = vec![(plan.stations.dorsum, Carrier::Dorsum)];
-    m.extend(
-        plan.stations
-            .distal
-            .iter()
-            .map(|&(d, s)| (s, Carrier::Digit(d, 2))),
-    );
-    m.extend(plan.stations.stylus.map(|s| (s, Carrier::Stylus)));
-    for (pair, &d) in plan.pairs.iter().zip(on) {
-        m.push((pair[0], Carrier::Digit(d, 0)));
-        m.push((pair[1], Carrier::Digit(d, 1)));
-    }
-    m
+    phalanx_synth::hand::carriers(&plan.stations, &plan.pairs, on)
 }
 
 impl Run {

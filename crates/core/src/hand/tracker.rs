@@ -25,6 +25,17 @@ pub enum HandTrackerError {
 }
 
 impl HandJointSample {
+    /// A single digit's point as the `digit`'s in a hand file.
+    pub fn of(digit: Digit, s: &crate::capture::JointSample) -> Self {
+        Self {
+            frame: s.frame,
+            t_s: s.t_s,
+            digit,
+            joint: s.joint,
+            position: s.position,
+        }
+    }
+
     /// The joint's `DIGIT.JOINT` name (`thumb.cmc`, `index.pip`).
     pub fn name(&self) -> String {
         self.digit.qualified_joint(self.joint)
@@ -50,13 +61,8 @@ impl HandFrame {
             .iter()
             .filter_map(|(digit, outcome)| outcome.tracked().map(|t| (*digit, t)))
             .flat_map(|(digit, t)| {
-                t.joint_samples().map(|s| HandJointSample {
-                    frame: s.frame,
-                    t_s: s.t_s,
-                    digit,
-                    joint: s.joint,
-                    position: s.position,
-                })
+                t.joint_samples()
+                    .map(move |s| HandJointSample::of(digit, &s))
             })
             .collect()
     }

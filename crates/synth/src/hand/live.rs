@@ -29,6 +29,29 @@ pub enum Carrier {
     Digit(Digit, usize),
 }
 
+/// What the stations carry on a hand whose staying receivers are `stations` while the
+/// digits `on` wear the roaming `pairs` (one pair each, in order): the map
+/// [`HandLive::set_map`] takes.
+pub fn carriers(
+    stations: &phalanx_core::hand::HandStations,
+    pairs: &[[phalanx_core::sample::Station; 2]],
+    on: &[Digit],
+) -> Vec<(phalanx_core::sample::Station, Carrier)> {
+    let mut m = vec![(stations.dorsum, Carrier::Dorsum)];
+    m.extend(
+        stations
+            .distal
+            .iter()
+            .map(|&(d, s)| (s, Carrier::Digit(d, 2))),
+    );
+    m.extend(stations.stylus.map(|s| (s, Carrier::Stylus)));
+    for (pair, &d) in pairs.iter().zip(on) {
+        m.push((pair[0], Carrier::Digit(d, 0)));
+        m.push((pair[1], Carrier::Digit(d, 1)));
+    }
+    m
+}
+
 /// What the hand (and the experimenter with the stylus) is doing.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum HandActivity {

@@ -33,7 +33,7 @@ pub use anatomy::{
     BONE_SD, Circumduction, Finger, HAND_SIZE_SD, HandSubject, Thumb, ThumbAngles, ThumbGrasp,
     bone_length_table,
 };
-pub use live::{CIRCLE_S, CIRCLES, Carrier, DigitAngles, HandActivity, HandLive};
+pub use live::{CIRCLE_S, CIRCLES, Carrier, DigitAngles, HandActivity, HandLive, carriers};
 
 use crate::SimConfig;
 use crate::live::{REACH_S, TRANSITION_S};
