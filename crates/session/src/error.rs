@@ -32,7 +32,7 @@ pub enum SessionError {
         partial: Option<PathBuf>,
     },
     /// A value in a file is not acceptable: the file, line (1-based) and field say where.
-    #[error("{}:{line}: field {field}: {problem}", path.display())]
+    #[error("{}:{line}: field {}: {problem}", path.display(), printable(field))]
     Invalid {
         /// The file.
         path: PathBuf,
@@ -64,6 +64,17 @@ pub enum SessionError {
         /// The offending name.
         name: String,
     },
+}
+
+/// A field's name as the one-line message shows it: as written, unless it holds a
+/// line break or another control character (a header read from a damaged file),
+/// then quoted with those escaped.
+fn printable(field: &str) -> std::borrow::Cow<'_, str> {
+    if field.chars().any(char::is_control) {
+        format!("{field:?}").into()
+    } else {
+        field.into()
+    }
 }
 
 fn partial_note(partial: Option<&Path>) -> String {
@@ -183,6 +194,10 @@ pub enum Problem {
         /// The decimals FORMATS.md guarantees for this column.
         min_decimals: usize,
     },
+    /// A `"` opened in this row is never closed: the rest of the file, line ends
+    /// and all, would be one field. Damage, not a line cut by a crash.
+    #[error("a `\"` opened in this row is never closed (the rest of the file would be one field)")]
+    UnclosedQuote,
     /// Text where a number belongs.
     #[error("{text:?} is not a number")]
     NotANumber {

@@ -127,7 +127,7 @@ fn read_landmarks_with(
         let Some(record) = records.next() else {
             break;
         };
-        if record.unterminated && cut == CutLine::Drop {
+        if record.is_cut() && cut == CutLine::Drop {
             dropped = Some((record.line, (record.start + bom) as u64));
             break;
         }

@@ -293,6 +293,18 @@ pub(crate) struct Record {
     pub unterminated: bool,
     /// It holds a `"`.
     pub quoted: bool,
+    /// It ended with the data because a `"` it opened is never closed, across line
+    /// ends: not a line a crash cut (a writer's last line has no line end inside it)
+    /// but damage, refused as [`Problem::UnclosedQuote`].
+    pub unclosed: bool,
+}
+
+impl Record {
+    /// The last line of an unfinished file, cut where a writer was stopped: its
+    /// readers for `.partial` files drop it ([`CutLine::Drop`]).
+    pub fn is_cut(&self) -> bool {
+        self.unterminated && !self.unclosed
+    }
 }
 
 /// The non-empty records of `data` in order (empty lines are skipped but counted).
@@ -348,12 +360,16 @@ impl Iterator for Records<'_> {
                     0
                 };
             if end > start {
+                let unclosed = unterminated
+                    && quoted
+                    && memchr::memchr2(b'\n', b'\r', &data[start..end]).is_some();
                 return Some(Record {
                     line: here,
                     start,
                     end,
                     unterminated,
                     quoted,
+                    unclosed,
                 });
             }
         }
@@ -446,6 +462,22 @@ impl<'a> RowSplitter<'a> {
             .split_known(record_text.as_bytes(), b',', record.quoted);
         let expected = self.header.names.len();
         let fields = &self.fields;
+        if record.unclosed {
+            // The open quote is in the last field the row reached.
+            let at = fields.len().saturating_sub(1);
+            let field = self
+                .header
+                .names
+                .get(at)
+                .cloned()
+                .unwrap_or_else(|| format!("column {}", at + 1));
+            return Err(SessionError::invalid(
+                self.path,
+                line,
+                field,
+                Problem::UnclosedQuote,
+            ));
+        }
         if fields.len() < expected {
             let field = self.header.names[fields.len()].clone();
             let problem = if record.unterminated {
@@ -660,7 +692,7 @@ pub(crate) fn for_each_row(
     let header = Header::parse(path, head.line, &text[head.start..head.end], schema)?;
     let mut rows = RowSplitter::new(path, schema, &header);
     for record in records {
-        if record.unterminated && cut == CutLine::Drop {
+        if record.is_cut() && cut == CutLine::Drop {
             return Ok(Some((record.line, (record.start + bom) as u64)));
         }
         rows.with_row(text, &record, record.line, &mut on_row)?;

@@ -124,6 +124,22 @@ fn valid_files() -> Vec<Vec<u8>> {
     ]
 }
 
+/// Inputs proptest once found, kept as plain tests (its seeds differ from run to run).
+#[test]
+fn found_inputs_never_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let found: &[&[u8]] = &[
+        // A quoted header field holding line breaks, then a byte that is not UTF-8:
+        // the message named the field as written and spanned three lines.
+        &[34, 10, 0, 10, 128],
+        b"\"x\ny\",t_s\n1,\xff\n",
+        b"\"a\tb\r\",frame\n\x80\n",
+    ];
+    for bytes in found {
+        read_all(dir.path(), bytes);
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(300))]
 

@@ -380,6 +380,53 @@ fn a_recording_interrupted_by_a_crash_keeps_every_complete_row() {
     assert_frames_close(&frames, &read);
 }
 
+/// A `"` in a row before the last one opens a field that would swallow the rest
+/// of the file: the partial's readers refuse it, naming the row, instead of
+/// taking everything after it for a line cut by the crash (recovering the rows
+/// before it and then losing the rest when the recovery is accepted).
+#[test]
+fn an_unclosed_quote_in_a_partial_is_damage_not_a_cut_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("grasp.csv");
+    let header = "frame,t_s,station,x_mm,y_mm,z_mm,azimuth_deg,elevation_deg,roll_deg\n";
+    let row =
+        |f: u32| format!("{f},0.000000,1,1.000000,2.000000,3.000000,0.000000,0.000000,0.000000\n");
+    let mut text = header.to_owned();
+    for f in 0..5 {
+        text += &row(f);
+    }
+    text += "5,0.000000,1,\".000000,2.000000,3.000000,0.000000,0.000000,0.000000\n";
+    for f in 6..9 {
+        text += &row(f);
+    }
+    let partial = partial_path(&path);
+    std::fs::write(&partial, &text).unwrap();
+    for err in [
+        read_partial_recording(&partial, None).unwrap_err(),
+        recover_recording(&path).unwrap_err(),
+        read_recording(&partial, None).unwrap_err(),
+    ] {
+        assert_eq!(err.problem(), Some(&Problem::UnclosedQuote), "{err}");
+        assert_eq!(err.line(), Some(7), "{err}");
+        assert_eq!(err.field(), Some("x_mm"), "{err}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(&partial).unwrap(),
+        text,
+        "left as it was"
+    );
+    assert!(!path.exists());
+    // A quote opened in the last line, which has no line end, is still a cut line.
+    let cut = format!("{}{}9,0.000000,1,\"1.0", header, row(0));
+    std::fs::write(&partial, &cut).unwrap();
+    let (frames, warnings) = read_partial_recording(&partial, None).unwrap();
+    assert_eq!(frames.len(), 1);
+    assert!(matches!(
+        warnings[..],
+        [Warning::DroppedCutLine { line: 3, .. }]
+    ));
+}
+
 /// Builds a session around a grasp that only exists as a partial and reads it.
 fn read_capture_missing_grasp(dir: &Path, grasp: &Path) -> SessionError {
     let mut c = capture();

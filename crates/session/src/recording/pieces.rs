@@ -83,7 +83,7 @@ pub(super) fn parse_piece(ctx: &PieceContext<'_>, data: &[u8], abandon: &AtomicB
             let Some(record) = records.next() else {
                 break;
             };
-            if record.unterminated && ctx.cut == CutLine::Drop {
+            if record.is_cut() && ctx.cut == CutLine::Drop {
                 piece.dropped = Some((record.line, record.start));
                 break;
             }
