@@ -18,8 +18,8 @@ use phalanx_core::capture::Capture;
 use phalanx_core::joint::{sara_axis, score};
 use phalanx_core::math::Point3;
 use phalanx_core::model::{
-    AxisMethod, BuildOptions, ChainOptions, FingerModel, ModelQuality, build_model_report,
-    chain_fit,
+    AxisMethod, BuildOptions, ChainOptions, FingerModel, ModelQuality, SelectionReason,
+    build_model_report, chain_fit,
 };
 use phalanx_core::pose::Pose;
 use phalanx_core::sample::{Hand, Segment};
@@ -71,6 +71,8 @@ struct Row {
     diag: [Diagnosis; 3],
     /// The default chain fit's χ² (6 degrees of freedom).
     chi2: f64,
+    /// What the default's gate chose: fused, a prior left out, textbook.
+    gate: String,
     /// Per method, centre errors [mp, pip, dip] and length errors [prox, mid, dist].
     centre: Vec<[f64; 3]>,
     length: Vec<[f64; 3]>,
@@ -177,7 +179,22 @@ fn main() {
                 std::array::from_fn(|i| (l[i] - tl[i]).abs())
             };
             let (pm, pq) = build_model_report(&s.capture, &plain()).unwrap();
-            let (dm, _) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+            let (dm, dq) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+            // What the default's gate made of the priors (METHODS §6b).
+            let gate = dq
+                .selection
+                .as_ref()
+                .and_then(|sel| {
+                    sel.reasons.iter().find_map(|r| match r.made()? {
+                        SelectionReason::ChainFused { .. } => Some("fused".to_owned()),
+                        SelectionReason::ChainFusedLeftOut { joint, .. } => {
+                            Some(format!("{joint} left out"))
+                        }
+                        SelectionReason::ChainTextbook { .. } => Some("textbook".to_owned()),
+                        _ => None,
+                    })
+                })
+                .unwrap_or_else(|| "no chain fit".to_owned());
             let (cm, _) = build_model_report(
                 &s.capture,
                 &BuildOptions {
@@ -273,6 +290,7 @@ fn main() {
                     .unwrap()
                     .chi2()
                     .unwrap_or(f64::NAN),
+                gate,
                 centre,
                 length,
             };
@@ -283,9 +301,10 @@ fn main() {
                     .map(|c| format!("{:.2}/{:.2}/{:.2}", c[0], c[1], c[2]))
                     .collect();
                 eprintln!(
-                    "{:<14} χ² {:>6.1}  {}",
+                    "{:<14} χ² {:>6.1} {:<13} {}",
                     row.name,
                     row.chi2,
+                    row.gate,
                     cells.join("  ")
                 );
             }
@@ -304,13 +323,16 @@ fn main() {
             m(&|d| d.3)
         );
     }
-    let consistent = rows
-        .iter()
-        .filter(|r| r.chi2 <= phalanx_core::model::CHI2_6DOF_99)
-        .count();
+    let mut gates = std::collections::BTreeMap::<&str, usize>::new();
+    for r in &rows {
+        *gates.entry(r.gate.as_str()).or_default() += 1;
+    }
+    let gates: Vec<String> = gates.iter().map(|(g, n)| format!("{g} {n}")).collect();
     println!(
-        "the default chain fit: landmarks consistent with SCoRE (χ² ≤ {}) in {consistent} of {} sessions",
+        "the default chain fit's gate (χ² ≤ {} on 6 degrees of freedom, each joint's ≤ {} on 2): {} of {} sessions",
         phalanx_core::model::CHI2_6DOF_99,
+        phalanx_core::model::CHI2_2DOF_99_OF_3,
+        gates.join(", "),
         rows.len()
     );
     println!(

@@ -188,3 +188,72 @@ fn a_prior_one_sd_off_costs_no_joint_more_than_0_3_mm() {
         );
     }
 }
+
+/// A landmark digitised at the wrong crease (the PIP's 20 mm distal, on the middle
+/// phalanx): the priors disagree with SCoRE as a whole (the χ² gate), but agree without
+/// that joint's, so the build leaves that one prior out, keeps the PIP's textbook SCoRE
+/// centre, and still fuses the MP and DIP with theirs (`ChainFusedLeftOut`): no joint
+/// worse than textbook SCoRE by more than 0.3 mm, and the two others no worse than with
+/// the landmark where it belongs by more than its correlation's share (the depths are
+/// tied: 0.5 mm).
+#[test]
+fn a_landmark_at_the_wrong_crease_is_left_out_and_the_others_still_fuse() {
+    use phalanx_core::model::SelectionReason;
+    use phalanx_core::sample::Joint;
+    let options = StudyOptions::default();
+    let mut left_out = 0;
+    for k in 0..2 {
+        for hand in [Hand::Right, Hand::Left] {
+            let (mut s, _) = study_session(&options, k, hand);
+            let t = &s.truth.reference;
+            let truth = [t.mp, t.pip, t.dip];
+            let (right, _) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+            let along = (t.dip - t.pip).normalize() * 20.0;
+            let stylus = s.capture.meta.stations.station(Segment::Stylus).unwrap();
+            for l in s.capture.landmarks.iter_mut().filter(|l| l.label == "pip") {
+                for f in &mut l.frames {
+                    for x in f.samples.iter_mut().filter(|x| x.station == stylus) {
+                        x.pose.translation += along;
+                    }
+                }
+            }
+            let (pm, pq) = build_model_report(&s.capture, &plain()).unwrap();
+            let textbook = chain_fit(&s.capture, &pm, &pq, &ChainOptions::none())
+                .unwrap()
+                .centres();
+            let (model, q) = build_model_report(&s.capture, &BuildOptions::default()).unwrap();
+            let reasons = &q.selection.as_ref().unwrap().reasons;
+            let chosen = reasons.iter().find_map(|r| match r.made() {
+                Some(SelectionReason::ChainFusedLeftOut { joint, .. }) => Some(*joint),
+                _ => None,
+            });
+            assert_eq!(chosen, Some(Joint::Pip), "{k} {hand}: {reasons:?}");
+            left_out += 1;
+            let m = &model.reference;
+            let r = &right.reference;
+            let (default, right) = ([m.mp, m.pip, m.dip], [r.mp, r.pip, r.dip]);
+            assert!(
+                (default[1] - textbook[1]).norm() < 1e-9,
+                "the PIP is textbook's"
+            );
+            for j in 0..3 {
+                let (e, tb) = (
+                    (default[j] - truth[j]).norm(),
+                    (textbook[j] - truth[j]).norm(),
+                );
+                assert!(
+                    e <= tb + 0.3,
+                    "{k} {hand} joint {j}: {e:.2} against textbook {tb:.2}"
+                );
+            }
+            for j in [0, 2] {
+                let (e, ok) = ((default[j] - truth[j]).norm(), (right[j] - truth[j]).norm());
+                assert!(
+                    e <= ok + 0.5,
+                    "{k} {hand} joint {j}: {e:.2}, with the landmark right {ok:.2}"
+                );
+            }
+        }
+    }
+    assert_eq!(left_out, 4);
+}

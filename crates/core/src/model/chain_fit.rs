@@ -233,9 +233,13 @@ pub struct ChainFit {
     pub joints: [ChainJoint; 3],
     /// The bone lengths between the fused centres and to the tip, mm.
     pub lengths_mm: [f64; 3],
-    /// χ² (6 degrees of freedom) of the SCoRE centres against the landmark priors, their
-    /// correlation included (when the landmarks are used).
+    /// χ² (6 degrees of freedom; 4 with a prior left out) of the SCoRE centres against
+    /// the landmark priors, their correlation included (when the landmarks are used).
     pub chi2: Option<f64>,
+    /// The joint (0 MP, 1 PIP, 2 DIP) whose landmark prior was left out
+    /// ([`fit_chain_without`]): it keeps its SCoRE centre.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_out: Option<usize>,
 }
 
 /// χ² of 6 degrees of freedom (three joints, two coordinates each) exceeded with
@@ -243,16 +247,37 @@ pub struct ChainFit {
 /// more than their measured uncertainties allow, and one of them is wrong.
 pub const CHI2_6DOF_99: f64 = 16.81;
 
+/// χ² of 4 degrees of freedom (two joints) exceeded with probability 0.01: the gate of
+/// a fit with one prior left out.
+pub const CHI2_4DOF_99: f64 = 13.28;
+
+/// χ² of 2 degrees of freedom (one joint) exceeded with probability 0.01 / 3
+/// (`−2 ln(0.01 / 3)`): the gate of each joint alone, 1 % over a digit's three. A
+/// landmark 20 mm off where SCoRE's own SD is 5 mm raises the total only to about 14
+/// (below [`CHI2_6DOF_99`]), its own joint's to the same: one joint's gross error
+/// hides among six degrees of freedom but not among two.
+pub const CHI2_2DOF_99_OF_3: f64 = 11.41;
+
 impl ChainFit {
     /// The fused centres, proximal to distal.
     pub fn centres(&self) -> [Point3; 3] {
         self.joints.map(|j| j.centre)
     }
 
-    /// The SCoRE centres and the landmark priors agree within their uncertainties (the
-    /// total χ² below [`CHI2_6DOF_99`]); `true` without landmarks.
+    /// The SCoRE centres and the landmark priors agree within their uncertainties: the
+    /// total χ² below [`CHI2_6DOF_99`] ([`CHI2_4DOF_99`] with a prior left out) and each
+    /// joint's below [`CHI2_2DOF_99_OF_3`]; `true` without landmarks.
     pub fn consistent(&self) -> bool {
-        self.chi2().is_none_or(|c| c <= CHI2_6DOF_99)
+        let bound = if self.left_out.is_some() {
+            CHI2_4DOF_99
+        } else {
+            CHI2_6DOF_99
+        };
+        self.chi2().is_none_or(|c| c <= bound)
+            && self
+                .joints
+                .iter()
+                .all(|j| j.chi2.is_none_or(|c| c <= CHI2_2DOF_99_OF_3))
     }
 
     /// The total χ² of the SCoRE centres against the landmark priors.
@@ -423,8 +448,27 @@ fn score_term(
 
 /// The whole-chain fit of one digit (module docs).
 pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<ChainFit, ModelError> {
+    fit_chain_without(input, options, None)
+}
+
+/// The SD a left-out prior is given: uninformative against millimetres, the others'
+/// marginal covariance unchanged (a scaled coordinate of a Gaussian leaves the rest's).
+const LEFT_OUT_SD_MM: f64 = 1e4;
+
+/// [`fit_chain`] with the landmark prior of joint `left_out` (0 MP, 1 PIP, 2 DIP) not
+/// used: that joint keeps its SCoRE centre, the χ² counts the other two joints (4
+/// degrees of freedom), and the depths' correlation still ties the two priors used.
+pub fn fit_chain_without(
+    input: &ChainInput<'_>,
+    options: &ChainOptions,
+    left_out: Option<usize>,
+) -> Result<ChainFit, ModelError> {
     let plane = &input.plane;
-    let priors = landmark_priors(input.digit);
+    let mut priors = landmark_priors(input.digit);
+    if let Some(k) = left_out.filter(|&k| k < 3) {
+        priors[k].depth_sd_mm = LEFT_OUT_SD_MM;
+        priors[k].along_sd_mm = LEFT_OUT_SD_MM;
+    }
     let mut scores = Vec::with_capacity(3);
     for j in &input.joints {
         scores.push(score_term(
@@ -616,6 +660,7 @@ pub fn fit_chain(input: &ChainInput<'_>, options: &ChainOptions) -> Result<Chain
         ],
         joints,
         chi2: total_chi2,
+        left_out: left_out.filter(|&k| k < 3 && options.landmarks),
     })
 }
 
@@ -626,6 +671,28 @@ pub fn chain_fit(
     model: &super::FingerModel,
     quality: &super::ModelQuality,
     options: &ChainOptions,
+) -> Result<ChainFit, ModelError> {
+    chain_fit_input(capture, model, quality, |input| fit_chain(input, options))
+}
+
+/// [`chain_fit`] with the default options and the landmark prior of joint `left_out`
+/// not used ([`fit_chain_without`]).
+pub fn chain_fit_without(
+    capture: &crate::capture::Capture,
+    model: &super::FingerModel,
+    quality: &super::ModelQuality,
+    left_out: Option<usize>,
+) -> Result<ChainFit, ModelError> {
+    chain_fit_input(capture, model, quality, |input| {
+        fit_chain_without(input, &ChainOptions::default(), left_out)
+    })
+}
+
+fn chain_fit_input(
+    capture: &crate::capture::Capture,
+    model: &super::FingerModel,
+    quality: &super::ModelQuality,
+    fit: impl FnOnce(&ChainInput<'_>) -> Result<ChainFit, ModelError>,
 ) -> Result<ChainFit, ModelError> {
     use crate::sample::Segment;
     let map = &capture.meta.stations;
@@ -681,7 +748,22 @@ pub fn chain_fit(
         tracker_mm: quality.pivot.systematic_mm(),
         cycles: CycleOptions::default(),
     };
-    fit_chain(&input, options)
+    fit(&input)
+}
+
+/// Where the priors and the SCoRE centres disagree as a whole: the fit with one prior
+/// left out that agrees ([`CHI2_4DOF_99`]), the most consistent of the three; `None` when
+/// none does. A landmark digitised at the wrong crease is one landmark: the other two
+/// joints keep their priors, that one its SCoRE centre.
+fn leave_one_out(
+    capture: &crate::capture::Capture,
+    model: &super::FingerModel,
+    quality: &super::ModelQuality,
+) -> Option<ChainFit> {
+    (0..3)
+        .filter_map(|k| chain_fit_without(capture, model, quality, Some(k)).ok())
+        .filter(ChainFit::consistent)
+        .min_by(|a, b| a.chi2.unwrap_or(0.0).total_cmp(&b.chi2.unwrap_or(0.0)))
 }
 
 /// The model with the given joints' centres (proximal to distal; `None` keeps a
@@ -769,6 +851,14 @@ pub(super) fn apply_chain(
     let (fit, reason) = if fit.consistent() {
         let sd_mm = fit.joints.map(|j| j.sd_mm);
         (fit, SelectionReason::ChainFused { chi2, sd_mm })
+    } else if let Some(f) = leave_one_out(capture, &model, quality) {
+        let reason = SelectionReason::ChainFusedLeftOut {
+            chi2,
+            joint: crate::sample::Joint::ALL[f.left_out.unwrap_or(0)],
+            chi2_left: f.chi2().unwrap_or(0.0),
+            sd_mm: f.joints.map(|j| j.sd_mm),
+        };
+        (f, reason)
     } else {
         let Ok(f) = chain_fit(capture, &model, quality, &ChainOptions::none()) else {
             return unchanged(model, SelectionReason::ChainNotMade);

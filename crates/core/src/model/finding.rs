@@ -5,7 +5,7 @@
 //! The build decides on the types ([`SelectionReason::concerns_mp_axis`]), never on
 //! the wording; rewording a sentence changes what a reader sees, not what is kept.
 
-use super::chain_fit::CHI2_6DOF_99;
+use super::chain_fit::{CHI2_2DOF_99_OF_3, CHI2_4DOF_99, CHI2_6DOF_99};
 use super::choose::{
     IMMATERIAL_RESIDUAL_MM, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG,
 };
@@ -154,6 +154,19 @@ pub enum SelectionReason {
         /// Each joint's fused SD along the bone and dorsally, mm, proximal to distal.
         sd_mm: [[f64; 2]; 3],
     },
+    /// The whole-chain fit: the landmark priors disagree with the SCoRE centres as a
+    /// whole, but agree with one prior left out (a landmark digitised elsewhere): the
+    /// other two fused, that joint SCoRE's.
+    ChainFusedLeftOut {
+        /// χ² of the SCoRE centres against the three priors, 6 degrees of freedom.
+        chi2: f64,
+        /// The joint whose prior is left out.
+        joint: Joint,
+        /// χ² against the other two, 4 degrees of freedom.
+        chi2_left: f64,
+        /// Each joint's fused SD along the bone and dorsally, mm, proximal to distal.
+        sd_mm: [[f64; 2]; 3],
+    },
     /// The whole-chain fit: the landmark priors disagree with the SCoRE centres, the
     /// textbook SCoRE centres (every grasp frame) alone.
     ChainTextbook {
@@ -257,9 +270,19 @@ impl fmt::Display for SelectionReason {
                 "chain fit: the landmark priors agree with the SCoRE centres (χ² {chi2:.1} ≤ {CHI2_6DOF_99} on 6 degrees of freedom): fused, SD along the bone / dorsal {:.1}/{:.1}, {:.1}/{:.1}, {:.1}/{:.1} mm",
                 sd_mm[0][0], sd_mm[0][1], sd_mm[1][0], sd_mm[1][1], sd_mm[2][0], sd_mm[2][1]
             ),
+            SelectionReason::ChainFusedLeftOut {
+                chi2,
+                joint,
+                chi2_left,
+                sd_mm,
+            } => write!(
+                f,
+                "chain fit: the landmark priors disagree with the SCoRE centres (χ² {chi2:.1} on 6 degrees of freedom, gate {CHI2_6DOF_99}; a joint's {CHI2_2DOF_99_OF_3} on 2), but not without the {joint}'s (χ² {chi2_left:.1} ≤ {CHI2_4DOF_99} on 4): the other two fused, the {joint} SCoRE's over every grasp frame; SD along the bone / dorsal {:.1}/{:.1}, {:.1}/{:.1}, {:.1}/{:.1} mm",
+                sd_mm[0][0], sd_mm[0][1], sd_mm[1][0], sd_mm[1][1], sd_mm[2][0], sd_mm[2][1]
+            ),
             SelectionReason::ChainTextbook { chi2 } => write!(
                 f,
-                "chain fit: the landmark priors disagree with the SCoRE centres (χ² {chi2:.1} > {CHI2_6DOF_99} on 6 degrees of freedom): SCoRE over every grasp frame alone"
+                "chain fit: the landmark priors disagree with the SCoRE centres (χ² {chi2:.1} on 6 degrees of freedom, gate {CHI2_6DOF_99}; a joint's {CHI2_2DOF_99_OF_3} on 2), with any one of them left out too: SCoRE over every grasp frame alone"
             ),
             SelectionReason::ChainNotMade => {
                 f.write_str("chain fit: not made (a joint solve failed): plain SCoRE")

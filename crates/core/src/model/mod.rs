@@ -34,8 +34,9 @@ pub use build::{
     joint_segments, landmark_carrier,
 };
 pub use chain_fit::{
-    CHI2_6DOF_99, ChainFit, ChainInput, ChainJoint, ChainJointInput, ChainOptions, LandmarkPrior,
-    chain_fit, fit_chain, landmark_priors,
+    CHI2_2DOF_99_OF_3, CHI2_4DOF_99, CHI2_6DOF_99, ChainFit, ChainInput, ChainJoint,
+    ChainJointInput, ChainOptions, LandmarkPrior, chain_fit, chain_fit_without, fit_chain,
+    fit_chain_without, landmark_priors,
 };
 pub use choose::{
     EstimatorChoice, MAX_DRIFT_PER_90DEG_MM, MAX_REFERENCE_AXIS_FROM_HINGE_DEG, choose_estimators,
