@@ -92,8 +92,23 @@ fn main() -> ExitCode {
             ExitCode::from(3)
         }
         Err(err) => {
-            eprintln!("phalanx: {err:#}");
+            eprintln!("phalanx: {}", one_line(&err));
             ExitCode::FAILURE
         }
     }
+}
+
+/// The error and its causes on one line, as `{:#}` prints them, but a cause whose text
+/// the line already holds (an error that shows its source in its own message, as the
+/// session's readers do) not said twice.
+fn one_line(err: &anyhow::Error) -> String {
+    let mut line = err.to_string();
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            line.push_str(": ");
+            line.push_str(&text);
+        }
+    }
+    line
 }

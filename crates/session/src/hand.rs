@@ -41,12 +41,14 @@ pub enum HandError {
     #[error(transparent)]
     Hand(#[from] SessionError),
     /// A pass's file cannot be read; the reader's error names file, line and field.
-    #[error("pass {pass}: {source}")]
+    /// The message holds the reader's whole (not also as a `source()`: a chain printed
+    /// in full, as `anyhow`'s `{:#}` does, would say it twice).
+    #[error("pass {pass}: {error}")]
     Read {
         /// The pass.
         pass: Digit,
         /// What the single-digit reader found.
-        source: SessionError,
+        error: SessionError,
     },
     /// A pass that does not belong to this hand, or is missing.
     #[error("pass {pass}: {}: {what}", path.display())]
@@ -197,8 +199,8 @@ pub fn read_hand_meta(path: &Path) -> Result<HandMeta, SessionError> {
             distal,
             stylus: find("stylus"),
         },
-        created: string("created")?,
-        device: string("device")?,
+        created: doc.optional_str(entries, &["created"])?,
+        device: doc.optional_str(entries, &["device"])?,
     })
 }
 
@@ -250,15 +252,20 @@ pub fn write_hand_meta(path: &Path, meta: &HandMeta) -> Result<(), SessionError>
             .collect(),
     );
     let digits: Vec<&str> = meta.digits.iter().map(|d| d.name()).collect();
-    let file = ordered_value(vec![
+    let mut keys = vec![
         ("format", leaf(SESSION_FORMAT)),
         ("subject", leaf(meta.subject.clone())),
         ("hand", leaf(meta.hand.to_string())),
         ("digits", leaf(digits)),
         ("stations", stations),
-        ("created", leaf(meta.created.clone())),
-        ("device", leaf(meta.device.clone())),
-    ]);
+    ];
+    // Optional metadata: a folder read without them is written without them.
+    for (key, value) in [("created", &meta.created), ("device", &meta.device)] {
+        if !value.is_empty() {
+            keys.push((key, leaf(value.clone())));
+        }
+    }
+    let file = ordered_value(keys);
     write_atomic(path, &to_pretty(path, &file)?)
 }
 
@@ -276,15 +283,9 @@ fn check_pass_names(digit: Digit, path: &Path) -> Result<(), HandError> {
         SessionError::MissingFile { .. } => pass_err(format!(
             "missing: the hand lists {digit}, so its pass folder {digit}/ must hold session.json"
         )),
-        source => HandError::Read {
-            pass: digit,
-            source,
-        },
+        error => HandError::Read { pass: digit, error },
     })?;
-    let root = json::parse(path, &bytes).map_err(|source| HandError::Read {
-        pass: digit,
-        source,
-    })?;
+    let root = json::parse(path, &bytes).map_err(|error| HandError::Read { pass: digit, error })?;
     let Value::Object(entries) = &root.value else {
         return Ok(());
     };
@@ -356,10 +357,7 @@ pub fn read_hand_for(
         let pass_dir = dir.join(digit.name());
         let json_path = pass_dir.join(SESSION_JSON);
         check_pass_names(digit, &json_path)?;
-        let read_err = |source| HandError::Read {
-            pass: digit,
-            source,
-        };
+        let read_err = |error| HandError::Read { pass: digit, error };
         let pass_meta = crate::read_session_meta(&json_path).map_err(read_err)?;
         let differ = |what: String| HandError::Pass {
             pass: digit,

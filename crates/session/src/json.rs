@@ -405,6 +405,21 @@ impl Doc<'_> {
             .ok_or_else(|| self.err(line, field, Problem::MissingKey))
     }
 
+    /// An optional text key of an object: absent or `null` reads as empty; present, it
+    /// must be a string.
+    pub fn optional_str(
+        &self,
+        entries: &[(String, Node)],
+        field: &[&str],
+    ) -> Result<String, SessionError> {
+        let key = field.last().copied().unwrap_or_default();
+        match entries.iter().find(|(k, _)| k == key) {
+            None => Ok(String::new()),
+            Some((_, node)) if node.value == Value::Null => Ok(String::new()),
+            Some((_, node)) => self.str(node, field).map(str::to_owned),
+        }
+    }
+
     pub fn str<'n>(&self, node: &'n Node, field: &[&str]) -> Result<&'n str, SessionError> {
         match &node.value {
             Value::String(s) => Ok(s),

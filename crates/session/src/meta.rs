@@ -156,8 +156,8 @@ fn parse_session_meta(path: &Path, bytes: &[u8]) -> Result<SessionMeta, SessionE
         finger,
         rate_hz,
         stations,
-        created: string("created")?,
-        device: string("device")?,
+        created: doc.optional_str(entries, &["created"])?,
+        device: doc.optional_str(entries, &["device"])?,
         device_settings,
     })
 }
@@ -318,7 +318,9 @@ struct SessionFile<'a> {
     finger: &'a str,
     rate_hz: f64,
     stations: NamedStations,
+    #[serde(skip_serializing_if = "str::is_empty")]
     created: &'a str,
+    #[serde(skip_serializing_if = "str::is_empty")]
     device: &'a str,
     #[serde(skip_serializing_if = "Option::is_none")]
     device_settings: Option<&'a DeviceSettings>,

@@ -284,3 +284,55 @@ fn a_bad_hand_session_json_names_its_line() {
         "{msg}"
     );
 }
+
+/// `created` and `device` are metadata: a folder another tool wrote without them (the
+/// hand's or a pass's `session.json`) reads, they read as empty, and the folder is
+/// written back without them. Present, they must be text.
+#[test]
+fn created_and_device_are_optional() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = written(dir.path(), &[Digit::Thumb, Digit::Index]);
+    for file in ["session.json", "index/session.json"] {
+        let path = dir.path().join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let kept: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.contains("\"created\"") && !l.contains("\"device\""))
+            .collect();
+        // The key before them now ends the object: no trailing comma.
+        let json = kept.join("\n").replace("},\n}", "}\n}");
+        std::fs::write(&path, json).unwrap();
+    }
+    let (back, _) = read_hand(dir.path()).unwrap();
+    assert_eq!(back.meta.created, "");
+    assert_eq!(back.meta.device, "");
+    assert_eq!(back.passes.len(), s.capture.passes.len());
+    let index = back
+        .passes
+        .iter()
+        .find(|p| p.digit == Digit::Index)
+        .unwrap();
+    assert_eq!(index.capture.meta.created, "");
+    let again = tempfile::tempdir().unwrap();
+    write_hand(again.path(), &back).unwrap();
+    for file in ["session.json", "index/session.json"] {
+        let text = std::fs::read_to_string(again.path().join(file)).unwrap();
+        assert!(
+            !text.contains("created") && !text.contains("device"),
+            "{text}"
+        );
+    }
+    let (twice, _) = read_hand(again.path()).unwrap();
+    assert_eq!(twice.meta, back.meta);
+    // Present, `created` must be a string.
+    edit(
+        &dir.path().join("session.json"),
+        "\"stations\"",
+        "\"created\": 5,\n  \"stations\"",
+    );
+    let msg = refused(dir.path());
+    assert!(
+        msg.contains("session.json:") && msg.contains("field created"),
+        "{msg}"
+    );
+}
