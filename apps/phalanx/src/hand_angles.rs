@@ -26,7 +26,7 @@ use phalanx_core::kinematics::angles::{
 };
 use phalanx_core::kinematics::tracker::{FrameOutcome, TrackedFrame};
 use phalanx_core::sample::{Frame, Joint, Segment};
-use phalanx_session::{HandAnglesRow, HandAnglesWriter};
+use phalanx_session::{HandAnglesRow, HandAnglesWriter, HandJoint};
 use std::collections::BTreeMap;
 
 /// One digit's angles, frame by frame.
@@ -66,8 +66,7 @@ fn rows(
             Some(HandAnglesRow {
                 frame: frame.frame,
                 t_s: frame.t_s,
-                digit,
-                joint,
+                joint: HandJoint { digit, joint },
                 angles_deg,
             })
         })
@@ -138,7 +137,7 @@ fn fk_rows(
             };
             let mut out = rows(frame, digit, &angles, cmc);
             if cmc.is_none() {
-                out.retain(|r| r.joint != Joint::Mp);
+                out.retain(|r| r.joint.joint != Joint::Mp);
             }
             out
         }
@@ -249,7 +248,10 @@ pub fn run(args: &crate::angles::Args, model: &HandModel) -> anyhow::Result<()> 
     let written = each_frame(model, &digits, method, &frames, |out| {
         for r in &out {
             if let Some(f) = r.angles_deg[0] {
-                flexion.entry(r.digit).or_default().push((r.joint, f));
+                flexion
+                    .entry(r.joint.digit)
+                    .or_default()
+                    .push((r.joint.joint, f));
             }
         }
         with_angles += usize::from(!out.is_empty());

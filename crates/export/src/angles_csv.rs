@@ -3,7 +3,6 @@
 //! method does not estimate is an empty field, never a zero.
 
 use crate::error::{ExportError, write_atomic};
-use phalanx_core::digit::Digit;
 use phalanx_core::hand_capture::parse_joint_name;
 use phalanx_core::kinematics::angles::{ANGLE_JOINTS, FingerAngles};
 use phalanx_core::sample::Joint;
@@ -17,40 +16,10 @@ pub use phalanx_session::ANGLES_HEADER;
 /// The angle columns, in file order.
 pub const ANGLE_COLUMNS: [&str; 3] = ["flexion_deg", "abduction_deg", "rotation_deg"];
 
-/// One row of `angles.csv`: one joint in one frame, degrees (`None`: not estimated).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnglesRowOf<K> {
-    /// The device frame counter.
-    pub frame: u64,
-    /// Device time, s.
-    pub t_s: f64,
-    /// A single digit's `mp`, `pip` or `dip`; a hand's `DIGIT.JOINT`.
-    pub joint: K,
-    /// `[flexion, abduction, rotation]`, degrees.
-    pub angles_deg: [Option<f64>; 3],
-}
+pub use phalanx_session::{AnglesRowOf, HandAnglesRow, HandJoint};
 
 /// A row of a single digit's `angles.csv` (joints `mp`, `pip`, `dip`).
 pub type AnglesRow = AnglesRowOf<Joint>;
-
-/// A row of a hand's `angles.csv` (joints `DIGIT.JOINT`: `thumb.cmc`, `index.pip`).
-pub type HandAnglesRow = AnglesRowOf<HandJoint>;
-
-/// A joint of a hand file: a digit and its chain slot (the thumb's `cmc` is its
-/// [`Joint::Mp`]), written `DIGIT.JOINT`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
-pub struct HandJoint {
-    /// The digit.
-    pub digit: Digit,
-    /// Its chain slot.
-    pub joint: Joint,
-}
-
-impl std::fmt::Display for HandJoint {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.digit.qualified_joint(self.joint))
-    }
-}
 
 /// What a row's `joint` field can be: a single digit's [`Joint`] or a hand's
 /// [`HandJoint`].

@@ -324,21 +324,41 @@ impl HandJointsWriter {
 /// The header of `angles.csv`, a single digit's and a hand's alike.
 pub const ANGLES_HEADER: &str = "frame,t_s,joint,flexion_deg,abduction_deg,rotation_deg";
 
-/// One row of a hand's `angles.csv`: one joint of one digit in one frame, degrees;
-/// `None` is a degree of freedom not estimated (an empty field, never a zero).
+/// One row of `angles.csv`: one joint in one frame, degrees; `None` is a degree of
+/// freedom not estimated (an empty field, never a zero). `K` is the joint field's type:
+/// a single digit's [`Joint`], a hand's [`HandJoint`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HandAnglesRow {
+pub struct AnglesRowOf<K> {
     /// The device frame counter.
     pub frame: u64,
     /// Device time, s.
     pub t_s: f64,
-    /// The digit.
-    pub digit: Digit,
-    /// The joint in chain order (`Joint::Mp` is the thumb's `cmc`; never `Tip`).
-    pub joint: Joint,
+    /// A single digit's `mp`, `pip` or `dip`; a hand's `DIGIT.JOINT`.
+    pub joint: K,
     /// `[flexion, abduction, rotation]`, degrees.
     pub angles_deg: [Option<f64>; 3],
 }
+
+/// A joint of a hand file: a digit and its chain slot (the thumb's `cmc` is its
+/// [`Joint::Mp`]), written `DIGIT.JOINT`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct HandJoint {
+    /// The digit.
+    pub digit: Digit,
+    /// Its chain slot.
+    pub joint: Joint,
+}
+
+impl std::fmt::Display for HandJoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.digit.qualified_joint(self.joint))
+    }
+}
+
+/// One row of a hand's `angles.csv`: one joint of one digit in one frame (the
+/// thumb's `cmc` in its `Joint::Mp` slot; never a `tip`). The same type the export
+/// crate reads a hand's `angles.csv` into.
+pub type HandAnglesRow = AnglesRowOf<HandJoint>;
 
 /// Streams a hand's `angles.csv` (FORMATS.md: the single digit's schema, joints named
 /// `DIGIT.JOINT`) like [`HandJointsWriter`].
@@ -353,20 +373,20 @@ impl HandAnglesWriter {
     /// Appends the rows of one frame and flushes once; a `tip` row is refused.
     pub fn write_frame(&mut self, rows: &[HandAnglesRow]) -> Result<(), SessionError> {
         for r in rows {
-            if r.joint == Joint::Tip {
+            if r.joint.joint == Joint::Tip {
                 return Err(SessionError::invalid(
                     self.lines.sink.partial(),
                     self.lines.sink.next_line,
                     "joint",
                     Problem::UnknownJoint {
-                        text: joint_name(r.digit, r.joint),
+                        text: r.joint.to_string(),
                     },
                 ));
             }
             let [f, a, x] = r.angles_deg;
             self.lines.row(
                 (r.frame, r.t_s),
-                (r.digit, r.joint),
+                (r.joint.digit, r.joint.joint),
                 &[
                     ("t_s", Some(r.t_s)),
                     ("flexion_deg", f),
@@ -452,8 +472,10 @@ mod tests {
         let row = |frame, joint, f: Option<f64>| HandAnglesRow {
             frame,
             t_s: 0.5,
-            digit: Digit::Thumb,
-            joint,
+            joint: HandJoint {
+                digit: Digit::Thumb,
+                joint,
+            },
             angles_deg: [f, Some(2.0), None],
         };
         w.write_frame(&[row(1, Joint::Mp, Some(10.0))]).unwrap();

@@ -17,8 +17,9 @@ pub mod table;
 pub use atomic::{PARTIAL_SUFFIX, partial_path};
 pub use error::{Problem, SessionError, Warning};
 pub use joints::{
-    ANGLES_HEADER, AnglesFile, HandAnglesRow, HandAnglesWriter, HandFileWriter, HandJointsWriter,
-    JOINTS_HEADER, JointsFile, JointsWriter, read_joints, write_joints,
+    ANGLES_HEADER, AnglesFile, AnglesRowOf, HandAnglesRow, HandAnglesWriter, HandFileWriter,
+    HandJoint, HandJointsWriter, JOINTS_HEADER, JointsFile, JointsWriter, read_joints,
+    write_joints,
 };
 pub use landmarks::{
     LANDMARKS_HEADER, LandmarksWriter, read_landmarks, read_partial_landmarks, recover_landmarks,
