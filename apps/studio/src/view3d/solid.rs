@@ -71,6 +71,27 @@ pub fn light(camera: &OrbitCamera) -> DVec3 {
     (to_eye + up * 0.9 + left * 0.5).normalize_or(to_eye)
 }
 
+/// The palm as a cushion: its outline (across and along) with the rim rounded
+/// through its whole thickness — the Minkowski sum of the outline shrunk by the
+/// half-thickness and a ball of that radius, i.e. a slab and four capsules along
+/// its edges — so that it reads as a palm, not a box.
+fn palm_solid(m: &mut Mesh, p: &Palm, half: [f32; 3]) {
+    let r = half[2];
+    let (hx, hy) = ((half[0] - r).max(0.0), (half[1] - r).max(0.0));
+    let c = v(&p.centre);
+    let axes = p.axes.map(|x| d(&x));
+    m.cuboid(c, axes, [hx, hy, r], PALM);
+    let corner = |sx: f32, sy: f32| c + axes[0] * (hx * sx) + axes[1] * (hy * sy);
+    for (a, b) in [
+        (corner(-1.0, -1.0), corner(1.0, -1.0)),
+        (corner(1.0, -1.0), corner(1.0, 1.0)),
+        (corner(1.0, 1.0), corner(-1.0, 1.0)),
+        (corner(-1.0, 1.0), corner(-1.0, -1.0)),
+    ] {
+        m.capsule(a, b, r, r, PALM);
+    }
+}
+
 /// The palm from the digits' MP joints (a finger's first joint), the thumb's
 /// CMC (the thumb's first) and the hand's long axis: oriented across the MPs
 /// (or, with one finger, along its MP axis), it holds every finger's MP, the MP
@@ -193,8 +214,11 @@ pub fn scene_mesh(scene: &Scene, camera: &OrbitCamera, joints: bool) -> Mesh {
     }
     if let Some(p) = &scene.palm {
         let scale = if joints { THIN } else { 1.0 };
-        let half = [f(p.half_mm[0]), f(p.half_mm[1]), f(p.half_mm[2] * scale)];
-        m.cuboid(v(&p.centre), p.axes.map(|x| d(&x)), half, PALM);
+        palm_solid(
+            &mut m,
+            p,
+            [f(p.half_mm[0]), f(p.half_mm[1]), f(p.half_mm[2] * scale)],
+        );
     }
     for (p, axes, _) in &scene.receivers {
         let c = v(p);
