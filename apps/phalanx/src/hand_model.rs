@@ -42,7 +42,20 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
         finger: args.options(),
         ..HandBuildOptions::default()
     };
-    let model = HandModel::build(&hand, &options).with_context(|| format!("{}", dir.display()))?;
+    let context = || format!("{}", dir.display());
+    let model = if args.all_digits {
+        HandModel::build(&hand, &options).with_context(context)?
+    } else {
+        let (model, failed) =
+            HandModel::build_digits_that_build(&hand, &options).with_context(context)?;
+        for e in &failed {
+            eprintln!(
+                "phalanx: warning: {}: {e}; left out of the model (record that pass again; --all-digits refuses the hand instead)",
+                dir.display()
+            );
+        }
+        model
+    };
     let json = model.to_json()?;
     phalanx_session::atomic::write_atomic(&args.output, json.as_bytes())?;
     eprintln!(

@@ -95,6 +95,11 @@ pub struct BuildArgs {
     /// Where to write model.json.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
+    /// A hand folder: refuse the hand when any digit's model fails. Without it the
+    /// model holds every digit that builds, and each that does not is a warning
+    /// naming its pass and why.
+    #[arg(long = "all-digits")]
+    pub all_digits: bool,
 }
 
 impl BuildArgs {

@@ -583,3 +583,60 @@ fn the_thumbs_angles_agree_with_the_truth() {
         }
     }
 }
+
+/// A hand whose thumb cannot be built (its metacarpal receiver's rows lost from the
+/// thumb's recordings): `model build` writes the model of the fingers, with one
+/// warning naming the thumb's pass and why; `--all-digits` refuses the hand in one
+/// line and writes nothing.
+#[test]
+fn a_digit_that_does_not_build_is_left_out_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let (folder, _) = hand(dir.path(), "thumb,index");
+    let meta = std::fs::read_to_string(folder.join("thumb/session.json")).unwrap();
+    let at = meta.find("\"metacarpal\": ").unwrap() + "\"metacarpal\": ".len();
+    let station: String = meta[at..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect();
+    for name in ["grasp.csv", "circumduction.csv", "opposition.csv"] {
+        let path = folder.join("thumb").join(name);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let kept: String = text
+            .lines()
+            .filter(|l| l.split(',').nth(2) != Some(station.as_str()))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(&path, kept).unwrap();
+    }
+    let model = dir.path().join("fingers.json");
+    let out = run_ok(&["model", "build", s(&folder), "-o", s(&model)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("left out")).collect();
+    assert_eq!(warnings.len(), 1, "{err}");
+    assert!(warnings[0].starts_with("phalanx: warning: ") && warnings[0].contains("thumb/: "));
+    assert!(
+        err.contains("hand model of Q (right hand): index\n"),
+        "{err}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let digits: Vec<&String> = json["digits"].as_object().unwrap().keys().collect();
+    assert_eq!(digits, ["index"]);
+    let refused = dir.path().join("refused.json");
+    let o = phalanx()
+        .args([
+            "model",
+            "build",
+            s(&folder),
+            "--all-digits",
+            "-o",
+            s(&refused),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("thumb/: "), "{err}");
+    assert!(!refused.exists() && !phalanx_session::partial_path(&refused).exists());
+}

@@ -7,8 +7,9 @@
 //! `phalanx evaluate --subjects N --digits …` reports the same figures from the command line.
 //! With `HAND_STUDY_NO_TRACKER_ERROR` set, the tracker's systematic error is off (the
 //! soft-tissue artefact and axis tilts stay): what each error source contributes.
-//! `HAND_STUDY_MIN_VALLEY=R` sets the CMC fit's `min_valley_ratio` (default 2); each
-//! thumb's ratio is listed with its axes' errors.
+//! `HAND_STUDY_MIN_VALLEY=R` sets the CMC fit's `min_valley_ratio` (default 1.5); each
+//! thumb's ratio is listed with its axes' errors. `HAND_STUDY_SOFT_TISSUE=K` scales the
+//! preset's soft-tissue artefact by K (a simulator whose skin slides more than ours).
 
 // A report on fixed seeds: a failed unwrap is a bug in the simulator.
 #![allow(clippy::unwrap_used)]
@@ -58,6 +59,12 @@ fn one(seed: u64, hand: Hand, realism: Realism, digits: &[Digit]) -> Row {
     });
     if std::env::var_os("HAND_STUDY_NO_TRACKER_ERROR").is_some() {
         config.tracker_error = None;
+    }
+    if let Some(k) = std::env::var("HAND_STUDY_SOFT_TISSUE")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+    {
+        config.soft_tissue *= k;
     }
     let sim = simulate_hand(&subject, &config, digits);
     let mut options = HandBuildOptions::default();

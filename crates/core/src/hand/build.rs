@@ -77,31 +77,59 @@ impl HandModel {
         capture: &HandCapture,
         options: &HandBuildOptions,
     ) -> Result<Self, HandModelError> {
+        let (model, mut failed) = Self::build_digits_that_build(capture, options)?;
+        // In pass order: the first pass that failed.
+        if failed.is_empty() {
+            Ok(model)
+        } else {
+            Err(failed.remove(0))
+        }
+    }
+
+    /// [`HandModel::build`], but a digit whose build fails is left out of the model
+    /// instead of failing the hand: the model of every digit that builds, and each
+    /// failure (a [`HandModelError::Digit`]) in pass order. An error only when the
+    /// capture's passes do not make one hand ([`HandCapture::check`]) or no digit
+    /// builds (then the first pass's error). For an analysis that wants the fingers of
+    /// a hand whose thumb's circumduction was too small, say; a guided session, which
+    /// can still record the pass again, wants [`HandModel::build`].
+    pub fn build_digits_that_build(
+        capture: &HandCapture,
+        options: &HandBuildOptions,
+    ) -> Result<(Self, Vec<HandModelError>), HandModelError> {
         capture.check()?;
         let mut digits = std::collections::BTreeMap::new();
+        let mut failed = Vec::new();
         for (pass, model) in capture
             .passes
             .iter()
             .zip(build_each(&capture.passes, options))
         {
-            let model = model.map_err(|error| HandModelError::Digit {
-                digit: pass.digit,
-                error,
-            })?;
-            digits.insert(pass.digit, model);
+            match model {
+                Ok(model) => {
+                    digits.insert(pass.digit, model);
+                }
+                Err(error) => failed.push(HandModelError::Digit {
+                    digit: pass.digit,
+                    error,
+                }),
+            }
         }
-        Ok(Self {
-            subject: capture.meta.subject.clone(),
-            hand: capture.meta.hand,
-            stations: capture.meta.stations.clone(),
-            digits,
-        })
+        if digits.is_empty() && !failed.is_empty() {
+            return Err(failed.remove(0));
+        }
+        Ok((
+            Self {
+                subject: capture.meta.subject.clone(),
+                hand: capture.meta.hand,
+                stations: capture.meta.stations.clone(),
+                digits,
+            },
+            failed,
+        ))
     }
 }
 
-/// Every pass's [`build_digit`], in the passes' order, the passes shared out over the
-/// machine's cores (each digit's build is independent of the others, so the models
-/// are those of building one after the other).
 fn build_each(
     passes: &[DigitPass],
     options: &HandBuildOptions,

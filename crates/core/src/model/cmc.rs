@@ -59,15 +59,15 @@ pub struct CmcOptions {
     /// How many times the best flexion direction's misfit the direction profile must
     /// rise to 10° away from it (`CmcQuality::flexion_valley_ratio`): below it the
     /// valley is flat, the flexion direction not determined, and the fit refuses. The
-    /// default, 2, lies between the flat valleys of a wrong start (1.1-1.3) and the
-    /// flattest valley of a right fit over 80 simulated thumbs (3.9, `thesis`; 18.7 at
-    /// `basic`), METHODS §17.
+    /// default, 1.5, lies above the flat valleys of a wrong start (1.1-1.3) and below
+    /// the flattest valley of a right fit over 80 simulated thumbs (3.9, `thesis`; 18.7
+    /// at `basic`; 1.94 with the artefact doubled), METHODS §17.
     #[serde(default = "default_min_valley_ratio")]
     pub min_valley_ratio: f64,
 }
 
 fn default_min_valley_ratio() -> f64 {
-    2.0
+    1.5
 }
 
 impl Default for CmcOptions {
