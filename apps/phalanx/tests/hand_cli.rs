@@ -601,11 +601,14 @@ fn a_digit_that_does_not_build_is_left_out_with_a_warning() {
     for name in ["grasp.csv", "circumduction.csv", "opposition.csv"] {
         let path = folder.join("thumb").join(name);
         let text = std::fs::read_to_string(&path).unwrap();
-        let kept: String = text
+        let mut kept = String::new();
+        for l in text
             .lines()
             .filter(|l| l.split(',').nth(2) != Some(station.as_str()))
-            .map(|l| format!("{l}\n"))
-            .collect();
+        {
+            kept.push_str(l);
+            kept.push('\n');
+        }
         std::fs::write(&path, kept).unwrap();
     }
     let model = dir.path().join("fingers.json");
