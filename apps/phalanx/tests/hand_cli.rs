@@ -625,6 +625,15 @@ fn a_digit_that_does_not_build_is_left_out_with_a_warning() {
         serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     let digits: Vec<&String> = json["digits"].as_object().unwrap().keys().collect();
     assert_eq!(digits, ["index"]);
+    // `evaluate` on the same folder: the hand's figures of the digits that build.
+    let out = run_ok(&["evaluate", s(&folder)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.lines()
+            .any(|l| l.contains("thumb/: ") && l.contains("left out")),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("index.pip"));
     let refused = dir.path().join("refused.json");
     let o = phalanx()
         .args([

@@ -81,8 +81,15 @@ pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandRep
         finger: *options,
         ..HandBuildOptions::default()
     };
-    let model = HandModel::build(&capture, &build)
+    // As `model build`: a digit that does not build is left out, with a warning.
+    let (model, failed) = HandModel::build_digits_that_build(&capture, &build)
         .map_err(|e| anyhow::anyhow!("{}: hand model: {e}", dir.display()))?;
+    for e in &failed {
+        eprintln!(
+            "phalanx: warning: {}: hand model: {e}; left out of the hand's figures",
+            dir.display()
+        );
+    }
     let truth = truth
         .map(|(t, r)| hand_truth_figures(&capture, &model, &t, &r))
         .transpose()?;
