@@ -5,7 +5,7 @@
 //! the JSON. A hand session folder gets every pass's tables and the hand's figures
 //! ([`hand`]); `--subjects N --digits …` a study of simulated hands ([`hand_study`]).
 
-mod hand;
+pub mod hand;
 mod hand_study;
 mod hand_truth;
 

@@ -1,6 +1,7 @@
 //! `phalanx batch` on a hand folder (FORMATS.md, the command table): one entry for
 //! the hand, not one per pass. Into `OUT/<hand>/`: the hand's `model.json` (every
-//! digit that builds), and per hand trial `trials/NAME.joints.csv` and
+//! digit that builds), its evaluation (`evaluate.txt`, `evaluate.json`: what
+//! `phalanx evaluate HAND` prints, against the truth when there is one), and per hand trial `trials/NAME.joints.csv` and
 //! `trials/NAME.angles.csv` (every digit tracked from the six staying receivers) with
 //! their exports `NAME.c3d`, `NAME.trc`, `NAME.mot`; one summary row per digit, its
 //! session `HAND/DIGIT` (its pass folder).
@@ -106,6 +107,18 @@ fn hand_steps(rel: &str, dir: &Path, out: &Path, rows: &mut Vec<Summary>) -> any
         return Ok(());
     }
     write_atomic(&out.join("model.json"), model.to_json()?.as_bytes())?;
+    // The evaluation `phalanx evaluate HAND` prints, of the model just written.
+    let report = crate::evaluate::hand::hand_report_of(
+        dir,
+        &capture,
+        truth.as_ref(),
+        &model,
+        &options.finger,
+    )
+    .context("evaluate")?;
+    write_atomic(&out.join("evaluate.txt"), report.to_table().as_bytes())?;
+    let json = serde_json::to_string_pretty(&report.to_json()?)?;
+    write_atomic(&out.join("evaluate.json"), json.as_bytes())?;
     let digits = model.digit_list();
     let trials_out = out.join("trials");
     for t in &capture.trials {

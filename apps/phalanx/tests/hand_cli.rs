@@ -393,6 +393,16 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
         );
     }
     assert!(!hand_out.join("index").exists());
+    // The hand's evaluation, as `phalanx evaluate HAND --json` gives it.
+    assert!(hand_out.join("evaluate.txt").is_file());
+    let batch: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(hand_out.join("evaluate.json")).unwrap())
+            .unwrap();
+    let alone = run_ok(&["evaluate", s(&folder), "--json"]);
+    let alone: serde_json::Value = serde_json::from_slice(&alone.stdout).unwrap();
+    assert_eq!(batch["format"], "phalanx-hand-evaluation/1");
+    assert!(batch["truth"].is_object(), "{batch}");
+    assert_eq!(batch["truth"], alone["truth"]);
 }
 
 /// `(frame, DIGIT.JOINT) → [flexion, abduction, rotation]` of a hand's angles.csv,

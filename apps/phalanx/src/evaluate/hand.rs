@@ -7,7 +7,8 @@
 use super::hand_truth::{HandTruthFigures, finger_recordings, finger_truth, hand_truth_figures};
 use super::{Report, report};
 use phalanx_core::digit::Digit;
-use phalanx_core::hand::{HandBuildOptions, HandModel};
+use phalanx_core::hand::{HandBuildOptions, HandCapture, HandModel};
+use phalanx_core::hand_capture::{HandTruth, HandTruthRecording};
 use phalanx_core::model::BuildOptions;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -43,11 +44,37 @@ pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandRep
         eprintln!("phalanx: warning: {w}");
     }
     let truth = phalanx_session::hand::read_hand_truth(dir)?;
+    let build = HandBuildOptions {
+        finger: *options,
+        ..HandBuildOptions::default()
+    };
+    // As `model build`: a digit that does not build is left out, with a warning.
+    let (model, failed) = HandModel::build_digits_that_build(&capture, &build)
+        .map_err(|e| anyhow::anyhow!("{}: hand model: {e}", dir.display()))?;
+    for e in &failed {
+        eprintln!(
+            "phalanx: warning: {}: hand model: {e}; left out of the hand's figures",
+            dir.display()
+        );
+    }
+    hand_report_of(dir, &capture, truth.as_ref(), &model, options)
+}
+
+/// The evaluation of a hand folder already read (`truth`: its `truth.json` and
+/// `truth/`, if any) and its hand model already built: each finger pass's tables,
+/// then the model against the truth. `phalanx batch` makes its hand entries' with it.
+pub fn hand_report_of(
+    dir: &Path,
+    capture: &HandCapture,
+    truth: Option<&(HandTruth, Vec<HandTruthRecording>)>,
+    model: &HandModel,
+    options: &BuildOptions,
+) -> anyhow::Result<HandReport> {
     let mut passes = Vec::new();
     for pass in &capture.passes {
         let digit = pass.digit;
         let name = dir.join(digit.name()).display().to_string();
-        let pass_truth = truth.as_ref().and_then(|(t, r)| {
+        let pass_truth = truth.and_then(|(t, r)| {
             let d = t.digits.iter().find(|d| d.digit == digit)?;
             Some((
                 finger_truth(d, t.stylus_tip_in_sensor_mm),
@@ -77,21 +104,8 @@ pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandRep
             },
         ));
     }
-    let build = HandBuildOptions {
-        finger: *options,
-        ..HandBuildOptions::default()
-    };
-    // As `model build`: a digit that does not build is left out, with a warning.
-    let (model, failed) = HandModel::build_digits_that_build(&capture, &build)
-        .map_err(|e| anyhow::anyhow!("{}: hand model: {e}", dir.display()))?;
-    for e in &failed {
-        eprintln!(
-            "phalanx: warning: {}: hand model: {e}; left out of the hand's figures",
-            dir.display()
-        );
-    }
     let truth = truth
-        .map(|(t, r)| hand_truth_figures(&capture, &model, &t, &r))
+        .map(|(t, r)| hand_truth_figures(capture, model, t, r))
         .transpose()?;
     Ok(HandReport {
         subject: capture.meta.subject.clone(),
