@@ -119,6 +119,19 @@ fn hand_steps(rel: &str, dir: &Path, out: &Path, rows: &mut Vec<Summary>) -> any
     write_atomic(&out.join("evaluate.txt"), report.to_table().as_bytes())?;
     let json = serde_json::to_string_pretty(&report.to_json()?)?;
     write_atomic(&out.join("evaluate.json"), json.as_bytes())?;
+    // A finger's row takes its pass's evaluation columns, as a finger session's does.
+    for (digit, pass) in &report.passes {
+        let (Some(row), crate::evaluate::hand::PassReport::Done(r)) = (
+            rows.iter_mut()
+                .find(|r| r.session == joined(rel, digit.name())),
+            pass,
+        ) else {
+            continue;
+        };
+        let e = &r.eval;
+        row.centre_to_axis_mm = Some([e.centre_to_axis_mm.pip.mean, e.centre_to_axis_mm.dip.mean]);
+        row.fingertip_mm = Some(e.fingertip_user_mm.mean);
+    }
     let digits = model.digit_list();
     let trials_out = out.join("trials");
     for t in &capture.trials {

@@ -376,6 +376,9 @@ fn batch_takes_a_hand_as_one_entry_beside_an_unchanged_finger() {
             "{row}"
         );
         assert_eq!(row.split(',').nth(16), Some("2"), "{row}");
+        // A finger's evaluation columns are its pass's; the thumb has none.
+        let evaluated = (12..=14).all(|k| row.split(',').nth(k).is_some_and(|f| !f.is_empty()));
+        assert_eq!(evaluated, digit != "thumb", "{row}");
     }
     let hand_out = out_both.join("lab/hand");
     let model = std::fs::read_to_string(hand_out.join("model.json")).unwrap();
