@@ -9,7 +9,7 @@
 use crate::batch::Summary;
 use crate::export::{Format, export};
 use anyhow::Context as _;
-use phalanx_core::hand::{HandBuildOptions, HandModel, HandTracker, build_digit};
+use phalanx_core::hand::{HandBuildOptions, HandModel, HandTracker};
 use phalanx_core::kinematics::angles::AngleMethod;
 use phalanx_session::atomic::write_atomic;
 use phalanx_session::{HandAnglesWriter, HandJointsWriter};
@@ -49,18 +49,17 @@ fn joined(rel: &str, name: &str) -> String {
 fn hand_steps(rel: &str, dir: &Path, out: &Path, rows: &mut Vec<Summary>) -> anyhow::Result<()> {
     let (capture, warnings) =
         phalanx_session::hand::read_hand(dir).map_err(|e| anyhow::anyhow!("{e}"))?;
-    capture.check()?;
+    let options = HandBuildOptions::default();
+    let built = HandModel::build_passes(&capture, &options)?;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let truth = phalanx_session::hand::read_hand_truth(dir)?;
-    let options = HandBuildOptions::default();
     let mut model = HandModel {
         subject: capture.meta.subject.clone(),
         hand: capture.meta.hand,
         stations: capture.meta.stations.clone(),
         digits: std::collections::BTreeMap::new(),
     };
-    for pass in &capture.passes {
-        let digit = pass.digit;
+    for (digit, built) in built {
         let mut s = Summary {
             session: joined(rel, digit.name()),
             subject: capture.meta.subject.clone(),
@@ -70,7 +69,7 @@ fn hand_steps(rel: &str, dir: &Path, out: &Path, rows: &mut Vec<Summary>) -> any
         if rows.is_empty() {
             s.warnings.extend(warnings.iter().map(ToString::to_string));
         }
-        match build_digit(pass, &options) {
+        match built {
             Ok(m) => {
                 let q = &m.chain.quality;
                 let l = m.chain.lengths_mm;

@@ -30,6 +30,22 @@ pub fn read_hand_for(dir: &Path, request: &HandRequest) -> anyhow::Result<HandCa
     Ok(hand)
 }
 
+/// The model of every digit of the hand folder `dir` that builds, each digit that
+/// does not a warning line naming its pass and why, then `left_out` (what became of it).
+pub fn build_leaving_out(
+    dir: &Path,
+    hand: &HandCapture,
+    options: &HandBuildOptions,
+    left_out: &str,
+) -> anyhow::Result<HandModel> {
+    let (model, failed) = HandModel::build_digits_that_build(hand, options)
+        .with_context(|| format!("{}", dir.display()))?;
+    for e in &failed {
+        eprintln!("phalanx: warning: {}: {e}; {left_out}", dir.display());
+    }
+    Ok(model)
+}
+
 /// Builds and writes the model of the hand folder `args.session`: every option applies
 /// to every digit; each digit's quality report is printed under its name.
 pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
@@ -42,19 +58,15 @@ pub fn build(args: &BuildArgs) -> anyhow::Result<()> {
         finger: args.options(),
         ..HandBuildOptions::default()
     };
-    let context = || format!("{}", dir.display());
     let model = if args.all_digits {
-        HandModel::build(&hand, &options).with_context(context)?
+        HandModel::build(&hand, &options).with_context(|| format!("{}", dir.display()))?
     } else {
-        let (model, failed) =
-            HandModel::build_digits_that_build(&hand, &options).with_context(context)?;
-        for e in &failed {
-            eprintln!(
-                "phalanx: warning: {}: {e}; left out of the model (record that pass again; --all-digits refuses the hand instead)",
-                dir.display()
-            );
-        }
-        model
+        build_leaving_out(
+            dir,
+            &hand,
+            &options,
+            "left out of the model (record that pass again; --all-digits refuses the hand instead)",
+        )?
     };
     let json = model.to_json()?;
     phalanx_session::atomic::write_atomic(&args.output, json.as_bytes())?;

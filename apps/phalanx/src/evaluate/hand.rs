@@ -49,14 +49,12 @@ pub fn hand_report(dir: &Path, options: &BuildOptions) -> anyhow::Result<HandRep
         ..HandBuildOptions::default()
     };
     // As `model build`: a digit that does not build is left out, with a warning.
-    let (model, failed) = HandModel::build_digits_that_build(&capture, &build)
-        .map_err(|e| anyhow::anyhow!("{}: hand model: {e}", dir.display()))?;
-    for e in &failed {
-        eprintln!(
-            "phalanx: warning: {}: hand model: {e}; left out of the hand's figures",
-            dir.display()
-        );
-    }
+    let model = crate::hand_model::build_leaving_out(
+        dir,
+        &capture,
+        &build,
+        "left out of the hand's figures",
+    )?;
     hand_report_of(dir, &capture, truth.as_ref(), &model, options)
 }
 

@@ -97,22 +97,14 @@ impl HandModel {
         capture: &HandCapture,
         options: &HandBuildOptions,
     ) -> Result<(Self, Vec<HandModelError>), HandModelError> {
-        capture.check()?;
         let mut digits = std::collections::BTreeMap::new();
         let mut failed = Vec::new();
-        for (pass, model) in capture
-            .passes
-            .iter()
-            .zip(build_each(&capture.passes, options))
-        {
+        for (digit, model) in Self::build_passes(capture, options)? {
             match model {
                 Ok(model) => {
-                    digits.insert(pass.digit, model);
+                    digits.insert(digit, model);
                 }
-                Err(error) => failed.push(HandModelError::Digit {
-                    digit: pass.digit,
-                    error,
-                }),
+                Err(error) => failed.push(HandModelError::Digit { digit, error }),
             }
         }
         if digits.is_empty() && !failed.is_empty() {
@@ -127,6 +119,29 @@ impl HandModel {
             },
             failed,
         ))
+    }
+}
+
+/// One pass's digit model, or why it has none ([`HandModel::build_passes`]).
+pub type DigitBuilt = Result<DigitModel, DigitBuildError>;
+
+impl HandModel {
+    /// Each pass's digit model or why it has none, in pass order, after the passes are
+    /// checked to make one hand ([`HandCapture::check`]): what
+    /// [`HandModel::build_digits_that_build`] gathers, for a caller that reports each
+    /// digit itself (`phalanx batch`'s summary rows). The digits are built side by side
+    /// on the machine's cores.
+    pub fn build_passes(
+        capture: &HandCapture,
+        options: &HandBuildOptions,
+    ) -> Result<Vec<(Digit, DigitBuilt)>, HandCaptureError> {
+        capture.check()?;
+        Ok(capture
+            .passes
+            .iter()
+            .map(|p| p.digit)
+            .zip(build_each(&capture.passes, options))
+            .collect())
     }
 }
 

@@ -24,8 +24,8 @@ mod thumb_ik;
 mod tracker;
 
 pub use build::{
-    CMC_RECORDINGS, DigitBuildError, HAND_BUILD_READS, HandBuildOptions, HandModelError,
-    build_digit,
+    CMC_RECORDINGS, DigitBuildError, DigitBuilt, HAND_BUILD_READS, HandBuildOptions,
+    HandModelError, build_digit,
 };
 pub use file::{HAND_MODEL_FORMAT, HandModelFileError};
 pub use thumb_ik::ThumbChain;
