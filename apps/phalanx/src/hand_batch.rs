@@ -1,10 +1,11 @@
 //! `phalanx batch` on a hand folder (FORMATS.md, the command table): one entry for
 //! the hand, not one per pass. Into `OUT/<hand>/`: the hand's `model.json` (every
 //! digit that builds), its evaluation (`evaluate.txt`, `evaluate.json`: what
-//! `phalanx evaluate HAND` prints, against the truth when there is one), and per hand trial `trials/NAME.joints.csv` and
-//! `trials/NAME.angles.csv` (every digit tracked from the six staying receivers) with
-//! their exports `NAME.c3d`, `NAME.trc`, `NAME.mot`; one summary row per digit, its
-//! session `HAND/DIGIT` (its pass folder).
+//! `phalanx evaluate HAND` prints, against the truth when there is one), and per hand
+//! trial `trials/NAME.joints.csv` and `trials/NAME.angles.csv` (every digit tracked
+//! from the six staying receivers) with their exports `NAME.c3d`, `NAME.trc`,
+//! `NAME.mot`; one summary row per digit, its session `HAND/DIGIT` (its pass folder),
+//! a finger's evaluation columns its pass's.
 
 use crate::batch::Summary;
 use crate::export::{Format, export};
